@@ -1,0 +1,38 @@
+"""brachiate: simulate and evolve a planar three-link brachiator (Timm & Lipson).
+
+The model and the experiment are specified in SPEC.md; the physics is in
+`brachiate.dynamics`, one brachiator's run in `brachiate.simulate`.
+"""
+
+from .body import PRESETS, Body, BodyError, get_body
+from .simulate import (
+    GENOME_SIZE,
+    STOP_REASONS,
+    GenomeError,
+    Grab,
+    Result,
+    Settings,
+    SettingsError,
+    Trajectory,
+    evaluate,
+    simulate,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Body",
+    "BodyError",
+    "GENOME_SIZE",
+    "GenomeError",
+    "Grab",
+    "PRESETS",
+    "Result",
+    "STOP_REASONS",
+    "Settings",
+    "SettingsError",
+    "Trajectory",
+    "evaluate",
+    "get_body",
+    "simulate",
+]

@@ -1,0 +1,472 @@
+"""Equations of motion, RK4, events and the grab impact (SPEC.md §3-§7), in numba.
+
+Everything here is scalar code over float64 numbers and 1-D arrays: no Python
+objects, no allocation and no I/O inside the loops, so the same functions can
+be compiled for the CPU (``@njit``) and, later, for CUDA (as device
+functions). The state during a swing is seven numbers::
+
+    (phi_s, theta, phi_f, w_s, w_t, w_f, energy)
+
+absolute angles from the downward vertical, counter-clockwise positive
+(SPEC §3), their rates, and the motor energy ∫ Σ|τ (ω_arm − ω_torso)| dt,
+carried by the integrator as a seventh state (SPEC §7).
+
+Equations of motion (Lagrange, support hand pinned at the origin). With
+c the arm's centre-of-mass distance from the shoulder and d the torso's:
+
+    M11 = m_a (L−c)² + I_a + (m_t + m_a) L²      M12 = m_t L d cos(φs − θ)
+    M22 = m_t d² + I_t                           M13 = −m_a L c cos(φs − φf)
+    M33 = m_a c² + I_a                           M23 = 0
+
+    M q̈ = Q − C(q, q̇) − ∂V/∂q,   Q = (τA, −τA − τB, τB)
+
+Because M23 = 0 the 3×3 solve is a Schur complement on φs: no pivoting, two
+divisions that are constants of the body and one that is not.
+
+Time inside a swing is an integer step count ``n`` (t = n dt): the torque is
+piecewise linear with knots every 0.15 s and zero after 1.5 s, and the step
+is required to divide the knot spacing and the swing limit, so no step
+straddles a kink or the jump (SPEC §4) and the swing limit of 2.0 s falls on a
+step boundary.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# --- layout of the constants vector K (model_constants) ----------------------
+K_M11 = 0
+K_A = 1  # m_t L d: M12 = A cos(φs − θ)
+K_B = 2  # m_a L c: M13 = −B cos(φs − φf)
+K_M22 = 3
+K_M33 = 4
+K_G1 = 5  # ∂V/∂φs = G1 sin φs
+K_G2 = 6  # ∂V/∂θ  = G2 sin θ
+K_G3 = 7  # ∂V/∂φf = G3 sin φf
+K_L = 8
+K_D = 9  # torso centre of mass from the shoulder
+K_IMPACT = 10  # m_t d / (I_t + m_t d²): the grab's ω jump per unit L ω_s cos(φs − θ)
+K_SIZE = 11
+
+# --- layout of the settings vector S (see simulate.Settings) ------------------
+S_DT = 0
+S_STEPS_PER_KNOT = 1
+S_STEPS_MAX = 2  # steps in the longest allowed swing (2.0 s / dt)
+S_MAX_SWINGS = 3
+S_RECORD_EVERY = 4  # trajectory sample every this many steps (record=True)
+S_BACKWARD_TOL = 5  # a grab must land more than this ahead of the handhold [m]
+S_SIZE = 6
+
+N_KNOTS = 11  # torque values per motor in a genome (SPEC §4)
+GENOME_SIZE = 3 + 2 * N_KNOTS
+
+# --- stop reasons, in SPEC §6 order -------------------------------------------
+STOP_TIMEOUT = 0
+STOP_BACKWARD = 1
+STOP_COMPLETE = 2
+STOP_INVERTED = 3
+STOP_CEILING = 4
+STOP_NUMERICAL = 5
+STOP_NAMES = ("timeout", "backward", "complete", "inverted", "ceiling", "numerical")
+
+# --- layout of one result row -------------------------------------------------
+R_DISTANCE = 0
+R_ENERGY = 1
+R_ENERGY_TOTAL = 2
+R_PERIODICITY = 3
+R_SWINGS = 4
+R_STOP = 5
+R_SIM_TIME = 6
+R_STEPS = 7  # RK4 steps taken, root-finding steps included
+R_TRAJ_ROWS = 8
+R_SIZE = 9
+
+# --- one grab record: (t, x, alpha, theta, omega) ------------------------------
+G_SIZE = 5
+# --- one trajectory sample: (t, h, phi_s, theta, phi_f, w_s, w_t, w_f, energy, swing)
+T_SIZE = 10
+
+_ROOT_ITERS = 80
+_PI = math.pi
+
+
+def model_constants(body) -> np.ndarray:
+    """The constants of the equations of motion for a `brachiate.body.Body`."""
+    L, ma, c, Ia = body.arm_length, body.arm_mass, body.arm_com, body.arm_inertia
+    mt, d, It, g = body.torso_mass, body.torso_com, body.torso_inertia, body.gravity
+    k = np.zeros(K_SIZE)
+    k[K_M11] = ma * (L - c) ** 2 + Ia + (mt + ma) * L**2
+    k[K_A] = mt * L * d
+    k[K_B] = ma * L * c
+    k[K_M22] = mt * d**2 + It
+    k[K_M33] = ma * c**2 + Ia
+    k[K_G1] = g * (ma * (L - c) + (mt + ma) * L)
+    k[K_G2] = g * mt * d
+    k[K_G3] = -g * ma * c
+    k[K_L] = L
+    k[K_D] = d
+    k[K_IMPACT] = mt * d / (It + mt * d**2)
+    return k
+
+
+@njit(cache=True, inline="always")
+def wrap_angle(a):
+    """a wrapped to (−π, π]."""
+    if -_PI < a <= _PI:
+        return a  # unchanged, bit for bit
+    w = a - 2.0 * _PI * math.floor((a + _PI) / (2.0 * _PI))
+    if w <= -_PI:
+        w += 2.0 * _PI
+    elif w > _PI:
+        w -= 2.0 * _PI
+    return w
+
+
+@njit(cache=True, inline="always")
+def derivative(k, ps, th, pf, ws, wt, wf, tau_a, tau_b):
+    """Accelerations (φs¨, θ¨, φf¨) and motor power, from the state and the two torques."""
+    s12 = math.sin(ps - th)
+    c12 = math.cos(ps - th)
+    s13 = math.sin(ps - pf)
+    c13 = math.cos(ps - pf)
+    m12 = k[K_A] * c12
+    m13 = -k[K_B] * c13
+    r1 = tau_a - k[K_A] * s12 * wt * wt + k[K_B] * s13 * wf * wf - k[K_G1] * math.sin(ps)
+    r2 = -tau_a - tau_b + k[K_A] * s12 * ws * ws - k[K_G2] * math.sin(th)
+    r3 = tau_b - k[K_B] * s13 * ws * ws - k[K_G3] * math.sin(pf)
+    inv22 = 1.0 / k[K_M22]
+    inv33 = 1.0 / k[K_M33]
+    a_s = (r1 - m12 * r2 * inv22 - m13 * r3 * inv33) / (k[K_M11] - m12 * m12 * inv22 - m13 * m13 * inv33)
+    a_t = (r2 - m12 * a_s) * inv22
+    a_f = (r3 - m13 * a_s) * inv33
+    power = abs(tau_a * (ws - wt)) + abs(tau_b * (wf - wt))
+    return a_s, a_t, a_f, power
+
+
+@njit(cache=True, inline="always")
+def torque(genome, offset, segment, u):
+    """Motor torque at fraction u ∈ [0, 1] of knot interval `segment`; zero after the last knot."""
+    if segment >= N_KNOTS - 1:
+        return 0.0
+    a = genome[offset + segment]
+    return a + u * (genome[offset + segment + 1] - a)
+
+
+@njit(cache=True)
+def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
+    """One classical RK4 step of length h ≤ dt from swing step n (time n·dt).
+
+    The torque is linear over the knot interval holding step n, so stages are
+    evaluated on that interval's line: h < dt is a partial step used to locate
+    events, and it uses the same torques as the full step would at those times.
+    """
+    seg = n // spk
+    u0 = (n - seg * spk) / spk
+    du = (h / dt) / spk
+    ta0 = torque(genome, 3, seg, u0)
+    tb0 = torque(genome, 3 + N_KNOTS, seg, u0)
+    ta1 = torque(genome, 3, seg, u0 + 0.5 * du)
+    tb1 = torque(genome, 3 + N_KNOTS, seg, u0 + 0.5 * du)
+    ta2 = torque(genome, 3, seg, u0 + du)
+    tb2 = torque(genome, 3 + N_KNOTS, seg, u0 + du)
+    hh = 0.5 * h
+
+    a1s, a1t, a1f, p1 = derivative(k, ps, th, pf, ws, wt, wf, ta0, tb0)
+    a2s, a2t, a2f, p2 = derivative(
+        k, ps + hh * ws, th + hh * wt, pf + hh * wf, ws + hh * a1s, wt + hh * a1t, wf + hh * a1f, ta1, tb1
+    )
+    v2s, v2t, v2f = ws + hh * a1s, wt + hh * a1t, wf + hh * a1f
+    a3s, a3t, a3f, p3 = derivative(
+        k, ps + hh * v2s, th + hh * v2t, pf + hh * v2f, ws + hh * a2s, wt + hh * a2t, wf + hh * a2f, ta1, tb1
+    )
+    v3s, v3t, v3f = ws + hh * a2s, wt + hh * a2t, wf + hh * a2f
+    v4s, v4t, v4f = ws + h * a3s, wt + h * a3t, wf + h * a3f
+    a4s, a4t, a4f, p4 = derivative(k, ps + h * v3s, th + h * v3t, pf + h * v3f, v4s, v4t, v4f, ta2, tb2)
+
+    h6 = h / 6.0
+    return (
+        ps + h6 * (ws + 2.0 * v2s + 2.0 * v3s + v4s),
+        th + h6 * (wt + 2.0 * v2t + 2.0 * v3t + v4t),
+        pf + h6 * (wf + 2.0 * v2f + 2.0 * v3f + v4f),
+        ws + h6 * (a1s + 2.0 * a2s + 2.0 * a3s + a4s),
+        wt + h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t),
+        wf + h6 * (a1f + 2.0 * a2f + 2.0 * a3f + a4f),
+        en + h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4),
+    )
+
+
+# Event functions g(state); an event is g crossing from one sign to the other.
+EV_GRAB = 0  # free hand height L (cos φf − cos φs): from < 0 to ≥ 0
+EV_INVERTED = 1  # cos θ (hip above shoulder when < 0): from ≥ 0 to < 0
+EV_CEILING = 2  # cos φs (shoulder above ceiling when < 0): from ≥ 0 to < 0
+
+
+@njit(cache=True, inline="always")
+def event_value(which, L, ps, th, pf):
+    if which == EV_GRAB:
+        return L * (math.cos(pf) - math.cos(ps))
+    if which == EV_INVERTED:
+        return math.cos(th)
+    return math.cos(ps)
+
+
+@njit(cache=True, inline="always")
+def event_reached(which, g):
+    if which == EV_GRAB:
+        return g >= 0.0
+    return g < 0.0
+
+
+@njit(cache=True)
+def locate_event(which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, en, g0, g1):
+    """Step length h* ∈ (0, dt] at which event `which` happens inside the step.
+
+    Illinois (modified regula falsi) on g(RK4(y0, h)), the event located to
+    the integrator's own accuracy, not at the step's end. Returns h* and the
+    number of RK4 evaluations spent; the returned h* is on the side where the
+    event has happened, so the located pose satisfies the event's condition.
+    """
+    a = 0.0
+    b = dt
+    fa = g0
+    fb = g1
+    side = 0
+    evals = 0
+    L = k[K_L]
+    for _ in range(_ROOT_ITERS):
+        if b - a <= 1e-15 * dt or fb == 0.0:
+            break
+        c = b - fb * (b - a) / (fb - fa)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        y = rk4_step(k, genome, n, spk, dt, c, ps, th, pf, ws, wt, wf, en)
+        evals += 1
+        fc = event_value(which, L, y[0], y[1], y[2])
+        if event_reached(which, fc):
+            b = c
+            fb = fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            a = c
+            fa = fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+    return b, evals
+
+
+@njit(cache=True, inline="always")
+def _finite7(y):
+    s = y[0] + y[1] + y[2] + y[3] + y[4] + y[5] + y[6]
+    return not (math.isnan(s) or math.isinf(s))
+
+
+@njit(cache=True)
+def _record(traj, row, t, h, ps, th, pf, ws, wt, wf, en, swing):
+    if row < traj.shape[0]:
+        traj[row, 0] = t
+        traj[row, 1] = h
+        traj[row, 2] = ps
+        traj[row, 3] = th
+        traj[row, 4] = pf
+        traj[row, 5] = ws
+        traj[row, 6] = wt
+        traj[row, 7] = wf
+        traj[row, 8] = en
+        traj[row, 9] = swing
+        return row + 1
+    return row
+
+
+@njit(cache=True)
+def run_brachiator(genome, k, s, result, grabs, traj):
+    """Simulate one brachiator from its genome to its stop (SPEC §5-§7).
+
+    genome: 25 numbers (α0, θ0, ω0, A0…A10, B0…B10), used as they are.
+    k: model_constants(body); s: the settings vector.
+    result: a row of R_SIZE numbers, written.
+    grabs: (≥0, G_SIZE), filled with the forward grabs while there is room.
+    traj: (≥0, T_SIZE), filled with samples every S_RECORD_EVERY steps and
+    at every grab and stop while there is room (shape (0, T_SIZE) records none).
+    """
+    dt = s[S_DT]
+    spk = np.int64(s[S_STEPS_PER_KNOT])
+    steps_max = np.int64(s[S_STEPS_MAX])
+    max_swings = np.int64(s[S_MAX_SWINGS])
+    rec_every = np.int64(s[S_RECORD_EVERY])
+    back_tol = s[S_BACKWARD_TOL]
+    L = k[K_L]
+
+    alpha = genome[0]
+    th = genome[1]
+    wt = genome[2]
+    # s_{k-1} of the periodicity sum: the genome's own initial state.
+    prev_a = alpha
+    prev_t = th
+    prev_w = wt
+
+    hold = 0.0  # x of the current handhold
+    t_start = 0.0  # run time at the start of this swing
+    energy = 0.0  # motor energy, whole run
+    energy_at_grab = 0.0
+    swings = 0
+    period_sum = 0.0
+    steps = 0
+    row = 0
+    stop = STOP_NUMERICAL
+    t_stop = 0.0
+
+    finite = True
+    for i in range(genome.shape[0]):
+        if math.isnan(genome[i]) or math.isinf(genome[i]):
+            finite = False
+
+    while finite:
+        # Double support at rest: front hand holds (φs = −α), rear lets go (φf = α).
+        ps = -alpha
+        pf = alpha
+        ws = 0.0
+        wf = 0.0
+        if rec_every > 0:
+            row = _record(traj, row, t_start, hold, ps, th, pf, ws, wt, wf, energy, swings)
+        if math.cos(th) < 0.0:
+            stop = STOP_INVERTED
+            t_stop = t_start
+            break
+        if math.cos(ps) < 0.0:
+            stop = STOP_CEILING
+            t_stop = t_start
+            break
+        below = event_value(EV_GRAB, L, ps, th, pf) < 0.0
+        n = 0
+        grabbed = False
+        stopped = False
+        while n < steps_max:
+            y = rk4_step(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy)
+            steps += 1
+            if not _finite7(y):
+                stop = STOP_NUMERICAL
+                t_stop = t_start + n * dt
+                stopped = True
+                break
+            # Which events happened in this step; the earliest wins.
+            best = -1
+            h_best = 2.0 * dt
+            for which in range(3):
+                g1 = event_value(which, L, y[0], y[1], y[2])
+                if not event_reached(which, g1):
+                    continue
+                if which == EV_GRAB and not below:
+                    continue
+                g0 = event_value(which, L, ps, th, pf)
+                h_ev, ev = locate_event(which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, energy, g0, g1)
+                steps += ev
+                # Ties go to the stops, which come after the grab in this order.
+                if h_ev < h_best or (h_ev == h_best and which != EV_GRAB):
+                    h_best = h_ev
+                    best = which
+            if best < 0:
+                if not below and event_value(EV_GRAB, L, y[0], y[1], y[2]) < 0.0:
+                    below = True
+                ps, th, pf, ws, wt, wf, energy = y
+                n += 1
+                if rec_every > 0 and n % rec_every == 0:
+                    row = _record(traj, row, t_start + n * dt, hold, ps, th, pf, ws, wt, wf, energy, swings)
+                continue
+            y = rk4_step(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy)
+            steps += 1
+            ps, th, pf, ws, wt, wf, energy = y
+            t_ev = t_start + n * dt + h_best
+            if rec_every > 0:
+                row = _record(traj, row, t_ev, hold, ps, th, pf, ws, wt, wf, energy, swings)
+            if best == EV_GRAB and math.cos(th) < 0.0:
+                best = EV_INVERTED
+            if best == EV_GRAB and math.cos(ps) < 0.0:
+                best = EV_CEILING
+            if best == EV_INVERTED:
+                stop = STOP_INVERTED
+                t_stop = t_ev
+                stopped = True
+            elif best == EV_CEILING:
+                stop = STOP_CEILING
+                t_stop = t_ev
+                stopped = True
+            else:
+                grabbed = True
+            break
+
+        if stopped:
+            break
+        if not grabbed:
+            stop = STOP_TIMEOUT
+            t_stop = t_start + steps_max * dt
+            break
+
+        # The grab: where the free hand is, and the plastic impact (SPEC §5).
+        t_grab = t_start + n * dt + h_best
+        x_new = hold + L * (math.sin(ps) - math.sin(pf))
+        if not (x_new > hold + back_tol):
+            stop = STOP_BACKWARD
+            t_stop = t_grab
+            break
+        alpha = wrap_angle(ps)
+        th = wrap_angle(th)
+        wt = wt + k[K_IMPACT] * L * ws * math.cos(ps - th)
+        hold = x_new
+        swings += 1
+        energy_at_grab = energy
+        da = alpha - prev_a
+        dth = th - prev_t
+        dw = wt - prev_w
+        period_sum += math.sqrt(da * da + dth * dth + dw * dw)
+        prev_a = alpha
+        prev_t = th
+        prev_w = wt
+        if swings - 1 < grabs.shape[0]:
+            grabs[swings - 1, 0] = t_grab
+            grabs[swings - 1, 1] = x_new
+            grabs[swings - 1, 2] = alpha
+            grabs[swings - 1, 3] = th
+            grabs[swings - 1, 4] = wt
+        t_start = t_grab
+        if swings >= max_swings:
+            stop = STOP_COMPLETE
+            t_stop = t_grab
+            if rec_every > 0:
+                row = _record(traj, row, t_grab, hold, -alpha, th, alpha, 0.0, wt, 0.0, energy, swings)
+            break
+
+    result[R_DISTANCE] = hold
+    result[R_ENERGY] = energy_at_grab
+    result[R_ENERGY_TOTAL] = energy
+    if swings == 0:
+        result[R_PERIODICITY] = 0.0
+    elif period_sum == 0.0:
+        result[R_PERIODICITY] = math.inf
+    else:
+        result[R_PERIODICITY] = swings / period_sum
+    result[R_SWINGS] = swings
+    result[R_STOP] = stop
+    result[R_SIM_TIME] = t_stop
+    result[R_STEPS] = steps
+    result[R_TRAJ_ROWS] = row
+
+
+@njit(cache=True, parallel=True)
+def run_population(genomes, k, s, results):
+    """run_brachiator for every row of `genomes`, in parallel.
+
+    Rows are independent, so the result of each is the same bit for bit
+    whatever the number of threads or their schedule. The caller sets a small
+    parallel chunk size so that threads take rows as they free up: a few
+    60-swing brachiators among many early failures do not leave a core idle.
+    """
+    no_grabs = np.zeros((0, G_SIZE))
+    no_traj = np.zeros((0, T_SIZE))
+    for i in prange(genomes.shape[0]):
+        run_brachiator(genomes[i], k, s, results[i], no_grabs, no_traj)

@@ -1,0 +1,342 @@
+"""One brachiator from genome to result, and whole populations (SPEC.md §5-§7).
+
+`simulate` runs one genome and returns a frozen `Result` with the measures of
+SPEC §7, the stop reason, every grab and, with ``record=True``, a trajectory
+sampled for drawing. `evaluate` runs an (N, 25) population in parallel and
+returns the same measures as arrays, under the names of the
+``brachiate simulate --json`` contract.
+
+The physics is in `brachiate.dynamics`; this module only validates input,
+lays out the numbers the kernel needs and names what comes back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from . import dynamics as dyn
+from .body import Body, get_body
+
+GENOME_SIZE = dyn.GENOME_SIZE
+STOP_REASONS = dyn.STOP_NAMES
+
+#: The default integration step [s]. Chosen by the convergence study in
+#: ``benchmarks/convergence.py`` (docs/convergence.md): at this step the
+#: distance of 60-swing brachiators agrees with a 16x finer step to 1e-8
+#: relative and the energy to 1e-6.
+DEFAULT_DT = 5e-4
+
+
+class GenomeError(ValueError):
+    """A genome that is not 25 finite numbers."""
+
+
+class SettingsError(ValueError):
+    """A simulation setting out of its range."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How a run is simulated and when it stops (SPEC §4, §6)."""
+
+    dt: float = field(default=DEFAULT_DT, metadata={"unit": "s", "doc": "RK4 step; must divide knot_dt and swing_time_max"})
+    swing_time_max: float = field(default=2.0, metadata={"unit": "s", "doc": "a longer swing stops the run (timeout)"})
+    max_swings: int = field(default=60, metadata={"unit": "1", "doc": "swings after which the run is complete"})
+    knot_dt: float = field(default=0.15, metadata={"unit": "s", "doc": "spacing of the 11 torque knots"})
+    backward_tol: float = field(
+        default=1e-9, metadata={"unit": "m", "doc": "a grab must land more than this ahead of the handhold"}
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("dt", "swing_time_max", "knot_dt", "backward_tol"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise SettingsError(f"{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if self.dt <= 0 or self.knot_dt <= 0 or self.swing_time_max <= 0 or self.backward_tol < 0:
+            raise SettingsError("dt, knot_dt and swing_time_max must be positive, backward_tol not negative")
+        if isinstance(self.max_swings, bool) or not isinstance(self.max_swings, int) or self.max_swings < 1:
+            raise SettingsError(f"max_swings must be a positive integer, got {self.max_swings!r}")
+        for name in ("knot_dt", "swing_time_max"):
+            ratio = getattr(self, name) / self.dt
+            if abs(ratio - round(ratio)) > 1e-9 * ratio:
+                raise SettingsError(
+                    f"dt = {self.dt} s must divide {name} = {getattr(self, name)} s, so that no step straddles "
+                    "a torque kink or the swing limit (SPEC §4)"
+                )
+
+    @property
+    def steps_per_knot(self) -> int:
+        return round(self.knot_dt / self.dt)
+
+    @property
+    def steps_max(self) -> int:
+        return round(self.swing_time_max / self.dt)
+
+    def vector(self, record_every: int = 0) -> np.ndarray:
+        s = np.zeros(dyn.S_SIZE)
+        s[dyn.S_DT] = self.dt
+        s[dyn.S_STEPS_PER_KNOT] = self.steps_per_knot
+        s[dyn.S_STEPS_MAX] = self.steps_max
+        s[dyn.S_MAX_SWINGS] = self.max_swings
+        s[dyn.S_RECORD_EVERY] = record_every
+        s[dyn.S_BACKWARD_TOL] = self.backward_tol
+        return s
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Grab:
+    """One forward grab: the state (α, θ, ω⁺) that starts the next swing."""
+
+    t: float  # [s] since the run's start
+    x: float  # [m] the new handhold
+    alpha: float  # [rad] half-angle between the arms
+    theta: float  # [rad] torso angle, wrapped to (−π, π]
+    omega: float  # [rad/s] torso rate after the impact
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """States sampled for drawing; angles and rates as in SPEC §3, ``hold`` the support hand's x.
+
+    ``swing`` is the number of grabs before the sample: the support arm is
+    the arm that started as the front arm when it is even.
+    """
+
+    t: np.ndarray
+    hold: np.ndarray
+    phi_s: np.ndarray
+    theta: np.ndarray
+    phi_f: np.ndarray
+    omega_s: np.ndarray
+    omega_t: np.ndarray
+    omega_f: np.ndarray
+    energy: np.ndarray
+    swing: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+@dataclass(frozen=True)
+class Result:
+    """What one brachiator did (SPEC §7). Units: m, J, m/J, s."""
+
+    distance: float
+    energy: float
+    energy_total: float
+    efficiency: float
+    periodicity: float
+    cost_of_transport: float
+    swings: int
+    stop_reason: str
+    sim_time: float
+    grabs: tuple[Grab, ...]
+    swing_durations: tuple[float, ...]
+    steps: int
+    genome: tuple[float, ...]
+    body: Body
+    settings: Settings
+    trajectory: Trajectory | None = None
+
+    def measures(self) -> dict:
+        """The measures of the ``simulate --json`` contract, as Python numbers."""
+        return {
+            "distance": self.distance,
+            "energy": self.energy,
+            "energy_total": self.energy_total,
+            "efficiency": self.efficiency,
+            "periodicity": self.periodicity,
+            "cost_of_transport": self.cost_of_transport,
+            "swings": self.swings,
+            "stop_reason": self.stop_reason,
+            "sim_time": self.sim_time,
+            "grabs": [dataclasses.asdict(g) for g in self.grabs],
+        }
+
+
+def efficiency_of(distance, energy):
+    """η = D / E; +inf where D > 0 and E = 0; 0 where D = 0 (SPEC §7). Works on arrays."""
+    d = np.asarray(distance, dtype=float)
+    e = np.asarray(energy, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eta = np.where(d > 0, np.where(e > 0, d / np.where(e > 0, e, 1.0), np.inf), 0.0)
+    return eta if eta.ndim else float(eta)
+
+
+def cost_of_transport_of(distance, energy, total_mass, gravity):
+    """E / (M g D); +inf where D = 0 (SPEC §7). Works on arrays."""
+    d = np.asarray(distance, dtype=float)
+    e = np.asarray(energy, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cot = np.where(d > 0, e / (total_mass * gravity * np.where(d > 0, d, 1.0)), np.inf)
+    return cot if cot.ndim else float(cot)
+
+
+def as_genome(genome) -> np.ndarray:
+    """A genome as a float64 array of 25 finite numbers, or GenomeError saying what is wrong."""
+    try:
+        g = np.asarray(genome, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise GenomeError("genome must be a list of 25 numbers") from None
+    if g.ndim != 1 or g.shape[0] != GENOME_SIZE:
+        raise GenomeError(f"genome must have {GENOME_SIZE} numbers (α0, θ0, ω0, A0…A10, B0…B10), got shape {g.shape}")
+    bad = np.flatnonzero(~np.isfinite(g))
+    if bad.size:
+        raise GenomeError(f"genome[{bad[0]}] is not finite ({g[bad[0]]})")
+    return np.ascontiguousarray(g)
+
+
+def as_population(population) -> np.ndarray:
+    try:
+        p = np.asarray(population, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise GenomeError("population must be an (N, 25) array of numbers") from None
+    if p.ndim != 2 or p.shape[1] != GENOME_SIZE:
+        raise GenomeError(f"population must have shape (N, {GENOME_SIZE}), got {p.shape}")
+    bad = np.argwhere(~np.isfinite(p))
+    if bad.size:
+        i, j = bad[0]
+        raise GenomeError(f"population[{i}, {j}] is not finite ({p[i, j]})")
+    return np.ascontiguousarray(p)
+
+
+def _settings(settings: Settings | None, dt: float | None) -> Settings:
+    settings = settings or Settings()
+    if dt is not None:
+        settings = dataclasses.replace(settings, dt=dt)
+    return settings
+
+
+def simulate(
+    genome,
+    *,
+    body: str | Body = "paper",
+    dt: float | None = None,
+    settings: Settings | None = None,
+    record: bool = False,
+    record_every: int = 20,
+) -> Result:
+    """Simulate one brachiator from its genome until it stops.
+
+    Parameters
+    ----------
+    genome: 25 finite numbers (α0, θ0, ω0, A0…A10, B0…B10), SPEC §4-§5.
+    body: a preset name (``"paper"``, ``"gibbon"``) or a `Body`.
+    dt: the RK4 step [s], overriding ``settings.dt``.
+    record: also return a `Trajectory`, sampled every ``record_every`` steps
+        and at every grab and stop.
+    """
+    g = as_genome(genome)
+    body = get_body(body)
+    settings = _settings(settings, dt)
+    if record and (not isinstance(record_every, int) or record_every < 1):
+        raise SettingsError(f"record_every must be a positive integer, got {record_every!r}")
+    k = dyn.model_constants(body)
+    s = settings.vector(record_every if record else 0)
+    result = np.zeros(dyn.R_SIZE)
+    grabs = np.zeros((settings.max_swings, dyn.G_SIZE))
+    if record:
+        per_swing = settings.steps_max // record_every + 3
+        traj = np.zeros((settings.max_swings * per_swing + 2, dyn.T_SIZE))
+    else:
+        traj = np.zeros((0, dyn.T_SIZE))
+    dyn.run_brachiator(g, k, s, result, grabs, traj)
+    return _result(g, body, settings, result, grabs, traj if record else None)
+
+
+def _result(g, body, settings, r, grabs, traj) -> Result:
+    swings = int(r[dyn.R_SWINGS])
+    distance = float(r[dyn.R_DISTANCE])
+    energy = float(r[dyn.R_ENERGY])
+    grab_list = tuple(Grab(*map(float, row)) for row in grabs[:swings])
+    times = [0.0] + [gr.t for gr in grab_list]
+    trajectory = None
+    if traj is not None:
+        rows = traj[: int(r[dyn.R_TRAJ_ROWS])]
+        trajectory = Trajectory(
+            t=rows[:, 0].copy(),
+            hold=rows[:, 1].copy(),
+            phi_s=rows[:, 2].copy(),
+            theta=rows[:, 3].copy(),
+            phi_f=rows[:, 4].copy(),
+            omega_s=rows[:, 5].copy(),
+            omega_t=rows[:, 6].copy(),
+            omega_f=rows[:, 7].copy(),
+            energy=rows[:, 8].copy(),
+            swing=rows[:, 9].astype(np.int64),
+        )
+    return Result(
+        distance=distance,
+        energy=energy,
+        energy_total=float(r[dyn.R_ENERGY_TOTAL]),
+        efficiency=efficiency_of(distance, energy),
+        periodicity=float(r[dyn.R_PERIODICITY]),
+        cost_of_transport=cost_of_transport_of(distance, energy, body.total_mass, body.gravity),
+        swings=swings,
+        stop_reason=STOP_REASONS[int(r[dyn.R_STOP])],
+        sim_time=float(r[dyn.R_SIM_TIME]),
+        grabs=grab_list,
+        swing_durations=tuple(b - a for a, b in zip(times[:-1], times[1:])),
+        steps=int(r[dyn.R_STEPS]),
+        genome=tuple(map(float, g)),
+        body=body,
+        settings=settings,
+        trajectory=trajectory,
+    )
+
+
+def evaluate(
+    population,
+    *,
+    body: str | Body = "paper",
+    dt: float | None = None,
+    settings: Settings | None = None,
+    chunk: int = 1,
+) -> dict[str, np.ndarray]:
+    """Simulate every row of an (N, 25) population, in parallel over the CPU's threads.
+
+    Returns arrays of length N by the names of the ``simulate --json``
+    contract: ``distance``, ``energy``, ``energy_total``, ``efficiency``,
+    ``periodicity``, ``cost_of_transport``, ``swings``, ``stop_reason``
+    (strings), ``sim_time``; and ``stop_code`` (index into STOP_REASONS) and
+    ``steps`` (RK4 steps taken). The results do not depend on the number of
+    threads. ``chunk`` is the number of rows a thread takes at a time.
+    """
+    p = as_population(population)
+    body = get_body(body)
+    settings = _settings(settings, dt)
+    k = dyn.model_constants(body)
+    s = settings.vector(0)
+    r = np.zeros((p.shape[0], dyn.R_SIZE))
+    if p.shape[0]:
+        with numba.parallel_chunksize(max(1, int(chunk))):
+            dyn.run_population(p, k, s, r)
+    return _measures(r, body)
+
+
+def _measures(r: np.ndarray, body: Body) -> dict[str, np.ndarray]:
+    distance = r[:, dyn.R_DISTANCE].copy()
+    energy = r[:, dyn.R_ENERGY].copy()
+    stop_code = r[:, dyn.R_STOP].astype(np.int64)
+    return {
+        "distance": distance,
+        "energy": energy,
+        "energy_total": r[:, dyn.R_ENERGY_TOTAL].copy(),
+        "efficiency": efficiency_of(distance, energy),
+        "periodicity": r[:, dyn.R_PERIODICITY].copy(),
+        "cost_of_transport": cost_of_transport_of(distance, energy, body.total_mass, body.gravity),
+        "swings": r[:, dyn.R_SWINGS].astype(np.int64),
+        "stop_reason": np.array(STOP_REASONS, dtype=object)[stop_code],
+        "sim_time": r[:, dyn.R_SIM_TIME].copy(),
+        "stop_code": stop_code,
+        "steps": r[:, dyn.R_STEPS].astype(np.int64),
+    }
