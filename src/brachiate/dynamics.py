@@ -49,7 +49,9 @@ K_G3 = 7  # ∂V/∂φf = G3 sin φf
 K_L = 8
 K_D = 9  # torso centre of mass from the shoulder
 K_IMPACT = 10  # m_t d / (I_t + m_t d²): the grab's ω jump per unit L ω_s cos(φs − θ)
-K_SIZE = 11
+K_INV22 = 11  # 1 / M22
+K_INV33 = 12  # 1 / M33
+K_SIZE = 13
 
 # --- layout of the settings vector S (see simulate.Settings) ------------------
 S_DT = 0
@@ -109,6 +111,8 @@ def model_constants(body) -> np.ndarray:
     k[K_L] = L
     k[K_D] = d
     k[K_IMPACT] = mt * d / (It + mt * d**2)
+    k[K_INV22] = 1.0 / k[K_M22]
+    k[K_INV33] = 1.0 / k[K_M33]
     return k
 
 
@@ -126,24 +130,50 @@ def wrap_angle(a):
 
 
 @njit(cache=True, inline="always")
-def derivative(k, ps, th, pf, ws, wt, wf, tau_a, tau_b):
-    """Accelerations (φs¨, θ¨, φf¨) and motor power, from the state and the two torques."""
-    s12 = math.sin(ps - th)
-    c12 = math.cos(ps - th)
-    s13 = math.sin(ps - pf)
-    c13 = math.cos(ps - pf)
+def derivative(k, sp, cp, st, ct, sf, cf, ws, wt, wf, tau_a, tau_b):
+    """Accelerations (φs¨, θ¨, φf¨) and motor power.
+
+    The angles come as their sines and cosines (sp = sin φs, ct = cos θ, …):
+    the differences φs − θ and φs − φf then cost products, not trig calls.
+    """
+    s12 = sp * ct - cp * st  # sin(φs − θ)
+    c12 = cp * ct + sp * st
+    s13 = sp * cf - cp * sf  # sin(φs − φf)
+    c13 = cp * cf + sp * sf
     m12 = k[K_A] * c12
     m13 = -k[K_B] * c13
-    r1 = tau_a - k[K_A] * s12 * wt * wt + k[K_B] * s13 * wf * wf - k[K_G1] * math.sin(ps)
-    r2 = -tau_a - tau_b + k[K_A] * s12 * ws * ws - k[K_G2] * math.sin(th)
-    r3 = tau_b - k[K_B] * s13 * ws * ws - k[K_G3] * math.sin(pf)
-    inv22 = 1.0 / k[K_M22]
-    inv33 = 1.0 / k[K_M33]
+    r1 = tau_a - k[K_A] * s12 * wt * wt + k[K_B] * s13 * wf * wf - k[K_G1] * sp
+    r2 = -tau_a - tau_b + k[K_A] * s12 * ws * ws - k[K_G2] * st
+    r3 = tau_b - k[K_B] * s13 * ws * ws - k[K_G3] * sf
+    inv22 = k[K_INV22]
+    inv33 = k[K_INV33]
     a_s = (r1 - m12 * r2 * inv22 - m13 * r3 * inv33) / (k[K_M11] - m12 * m12 * inv22 - m13 * m13 * inv33)
     a_t = (r2 - m12 * a_s) * inv22
     a_f = (r3 - m13 * a_s) * inv33
     power = abs(tau_a * (ws - wt)) + abs(tau_b * (wf - wt))
     return a_s, a_t, a_f, power
+
+
+_SMALL = 0.05  # below this |δ| [rad] the series below is exact to rounding (δ¹¹/11! < 1e-22)
+_S3, _S5, _S7, _S9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
+_C2, _C4, _C6, _C8, _C10 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
+
+
+@njit(cache=True, inline="always")
+def rotated(s0, c0, a0, delta):
+    """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0.
+
+    An RK4 stage moves each angle by a small δ from the step's start, so a
+    short Taylor series for sin δ and cos δ and one rotation replace two trig
+    calls; large δ (wild genomes) falls back to the library.
+    """
+    if abs(delta) > _SMALL:
+        return math.sin(a0 + delta), math.cos(a0 + delta)
+    d2 = delta * delta
+    # Horner in δ²; multiplications by the exact reciprocals' roundings, no divisions.
+    sd = delta * (1.0 + d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * _S9))))
+    cd = 1.0 + d2 * (_C2 + d2 * (_C4 + d2 * (_C6 + d2 * (_C8 + d2 * _C10))))
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
 
 
 @njit(cache=True, inline="always")
@@ -173,18 +203,26 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
     ta2 = torque(genome, 3, seg, u0 + du)
     tb2 = torque(genome, 3 + N_KNOTS, seg, u0 + du)
     hh = 0.5 * h
+    sp, cp = math.sin(ps), math.cos(ps)
+    st, ct = math.sin(th), math.cos(th)
+    sf, cf = math.sin(pf), math.cos(pf)
 
-    a1s, a1t, a1f, p1 = derivative(k, ps, th, pf, ws, wt, wf, ta0, tb0)
-    a2s, a2t, a2f, p2 = derivative(
-        k, ps + hh * ws, th + hh * wt, pf + hh * wf, ws + hh * a1s, wt + hh * a1t, wf + hh * a1f, ta1, tb1
-    )
+    a1s, a1t, a1f, p1 = derivative(k, sp, cp, st, ct, sf, cf, ws, wt, wf, ta0, tb0)
     v2s, v2t, v2f = ws + hh * a1s, wt + hh * a1t, wf + hh * a1f
-    a3s, a3t, a3f, p3 = derivative(
-        k, ps + hh * v2s, th + hh * v2t, pf + hh * v2f, ws + hh * a2s, wt + hh * a2t, wf + hh * a2f, ta1, tb1
-    )
+    sp2, cp2 = rotated(sp, cp, ps, hh * ws)
+    st2, ct2 = rotated(st, ct, th, hh * wt)
+    sf2, cf2 = rotated(sf, cf, pf, hh * wf)
+    a2s, a2t, a2f, p2 = derivative(k, sp2, cp2, st2, ct2, sf2, cf2, v2s, v2t, v2f, ta1, tb1)
     v3s, v3t, v3f = ws + hh * a2s, wt + hh * a2t, wf + hh * a2f
+    sp3, cp3 = rotated(sp, cp, ps, hh * v2s)
+    st3, ct3 = rotated(st, ct, th, hh * v2t)
+    sf3, cf3 = rotated(sf, cf, pf, hh * v2f)
+    a3s, a3t, a3f, p3 = derivative(k, sp3, cp3, st3, ct3, sf3, cf3, v3s, v3t, v3f, ta1, tb1)
     v4s, v4t, v4f = ws + h * a3s, wt + h * a3t, wf + h * a3f
-    a4s, a4t, a4f, p4 = derivative(k, ps + h * v3s, th + h * v3t, pf + h * v3f, v4s, v4t, v4f, ta2, tb2)
+    sp4, cp4 = rotated(sp, cp, ps, h * v3s)
+    st4, ct4 = rotated(st, ct, th, h * v3t)
+    sf4, cf4 = rotated(sf, cf, pf, h * v3f)
+    a4s, a4t, a4f, p4 = derivative(k, sp4, cp4, st4, ct4, sf4, cf4, v4s, v4t, v4f, ta2, tb2)
 
     h6 = h / 6.0
     return (
