@@ -508,3 +508,22 @@ def run_population(genomes, k, s, results):
     no_traj = np.zeros((0, T_SIZE))
     for i in prange(genomes.shape[0]):
         run_brachiator(genomes[i], k, s, results[i], no_grabs, no_traj)
+
+
+def mechanical_energy(body, ps, th, pf, ws, wt, wf):
+    """Kinetic plus potential energy [J] of the swinging brachiator (plain numpy, not the hot path).
+
+    Potential energy is zero with every centre of mass at the ceiling's
+    height. Accepts scalars or arrays.
+    """
+    L, c, ma, Ia = body.arm_length, body.arm_com, body.arm_mass, body.arm_inertia
+    d, mt, It, g = body.torso_com, body.torso_mass, body.torso_inertia, body.gravity
+    kinetic = 0.5 * (
+        (ma * (L - c) ** 2 + Ia + (mt + ma) * L**2) * ws**2
+        + (mt * d**2 + It) * wt**2
+        + (ma * c**2 + Ia) * wf**2
+        + 2.0 * mt * L * d * np.cos(ps - th) * ws * wt
+        - 2.0 * ma * L * c * np.cos(ps - pf) * ws * wf
+    )
+    potential = -g * ((ma * (L - c) + (mt + ma) * L) * np.cos(ps) + mt * d * np.cos(th) - ma * c * np.cos(pf))
+    return kinetic + potential

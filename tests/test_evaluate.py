@@ -1,0 +1,69 @@
+"""The batched evaluation: same numbers as simulate, whatever the threads or the chunking."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+import brachiate
+
+from .conftest import load_vectors
+
+CASES = load_vectors()["cases"]
+NAMES = ("distance", "energy", "energy_total", "efficiency", "periodicity", "cost_of_transport", "swings",
+         "stop_reason", "sim_time")
+
+
+def population():
+    rng = np.random.default_rng(7)
+    ref = np.array([c["genome"] for c in CASES])
+    rand = np.concatenate(
+        [rng.uniform([0.05, -0.5, -2], [1.55, 0.5, 2], (40, 3)), rng.uniform(-1.5, 1.5, (40, 22))], axis=1
+    )
+    return np.concatenate([ref, rand])
+
+
+def test_evaluate_equals_simulate_row_by_row():
+    pop = population()
+    m = brachiate.evaluate(pop)
+    assert set(NAMES) <= set(m)
+    for i, g in enumerate(pop):
+        r = brachiate.simulate(g)
+        for name in NAMES:
+            assert m[name][i] == getattr(r, name), (i, name)
+        assert len(m[name]) == len(pop)
+
+
+def test_evaluate_is_independent_of_threads_and_chunks():
+    pop = population()
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = brachiate.evaluate(pop)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        many = brachiate.evaluate(pop, chunk=1)
+        chunky = brachiate.evaluate(pop, chunk=16)
+    finally:
+        numba.set_num_threads(before)
+    for name in NAMES:
+        np.testing.assert_array_equal(one[name], many[name])
+        np.testing.assert_array_equal(one[name], chunky[name])
+
+
+def test_evaluate_body_preset_changes_the_result():
+    pop = population()[:3]
+    paper = brachiate.evaluate(pop, body="paper")
+    gibbon = brachiate.evaluate(pop, body="gibbon")
+    assert not np.array_equal(paper["distance"], gibbon["distance"])
+
+
+def test_evaluate_empty_population():
+    m = brachiate.evaluate(np.zeros((0, 25)))
+    assert all(len(v) == 0 for v in m.values())
+
+
+@pytest.mark.parametrize("bad", [np.zeros((3, 24)), np.zeros(25), [[np.nan] * 25]])
+def test_evaluate_rejects_a_malformed_population(bad):
+    with pytest.raises(brachiate.GenomeError):
+        brachiate.evaluate(bad)
