@@ -193,6 +193,15 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
     evaluated on that interval's line: h < dt is a partial step used to locate
     events, and it uses the same torques as the full step would at those times.
     """
+    return rk4_step_trig(
+        k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
+        math.sin(ps), math.cos(ps), math.sin(th), math.cos(th), math.sin(pf), math.cos(pf),
+    )
+
+
+@njit(cache=True, inline="always")
+def rk4_step_trig(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
+    """`rk4_step`, given the sines and cosines of the start angles (the run loop carries them)."""
     seg = n // spk
     u0 = (n - seg * spk) / spk
     du = (h / dt) / spk
@@ -203,9 +212,6 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
     ta2 = torque(genome, 3, seg, u0 + du)
     tb2 = torque(genome, 3 + N_KNOTS, seg, u0 + du)
     hh = 0.5 * h
-    sp, cp = math.sin(ps), math.cos(ps)
-    st, ct = math.sin(th), math.cos(th)
-    sf, cf = math.sin(pf), math.cos(pf)
 
     a1s, a1t, a1f, p1 = derivative(k, sp, cp, st, ct, sf, cf, ws, wt, wf, ta0, tb0)
     v2s, v2t, v2f = ws + hh * a1s, wt + hh * a1t, wf + hh * a1f
@@ -243,12 +249,13 @@ EV_CEILING = 2  # cos φs (shoulder above ceiling when < 0): from ≥ 0 to < 0
 
 
 @njit(cache=True, inline="always")
-def event_value(which, L, ps, th, pf):
+def event_value(which, L, cp, ct, cf):
+    """The event function from the cosines of φs, θ, φf."""
     if which == EV_GRAB:
-        return L * (math.cos(pf) - math.cos(ps))
+        return L * (cf - cp)
     if which == EV_INVERTED:
-        return math.cos(th)
-    return math.cos(ps)
+        return ct
+    return cp
 
 
 @njit(cache=True, inline="always")
@@ -259,7 +266,7 @@ def event_reached(which, g):
 
 
 @njit(cache=True)
-def locate_event(which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, en, g0, g1):
+def locate_event(which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, g0, g1):
     """Step length h* ∈ (0, dt] at which event `which` happens inside the step.
 
     Illinois (modified regula falsi) on g(RK4(y0, h)), the event located to
@@ -280,9 +287,9 @@ def locate_event(which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, en, g0, g
         c = b - fb * (b - a) / (fb - fa)
         if not (a < c < b):
             c = 0.5 * (a + b)
-        y = rk4_step(k, genome, n, spk, dt, c, ps, th, pf, ws, wt, wf, en)
+        y = rk4_step_trig(k, genome, n, spk, dt, c, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
         evals += 1
-        fc = event_value(which, L, y[0], y[1], y[2])
+        fc = event_value(which, L, math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
         if event_reached(which, fc):
             b = c
             fb = fc
@@ -380,12 +387,15 @@ def run_brachiator(genome, k, s, result, grabs, traj):
             stop = STOP_CEILING
             t_stop = t_start
             break
-        below = event_value(EV_GRAB, L, ps, th, pf) < 0.0
+        sp, cp = math.sin(ps), math.cos(ps)
+        st, ct = math.sin(th), math.cos(th)
+        sf, cf = math.sin(pf), math.cos(pf)
+        below = event_value(EV_GRAB, L, cp, ct, cf) < 0.0
         n = 0
         grabbed = False
         stopped = False
         while n < steps_max:
-            y = rk4_step(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy)
+            y = rk4_step_trig(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf)
             steps += 1
             if not _finite7(y):
                 stop = STOP_NUMERICAL
@@ -393,30 +403,37 @@ def run_brachiator(genome, k, s, result, grabs, traj):
                 stopped = True
                 break
             # Which events happened in this step; the earliest wins.
+            # The end's sines and cosines serve the events here and the next step's first stage.
+            sp1, cp1 = math.sin(y[0]), math.cos(y[0])
+            st1, ct1 = math.sin(y[1]), math.cos(y[1])
+            sf1, cf1 = math.sin(y[2]), math.cos(y[2])
             best = -1
             h_best = 2.0 * dt
             for which in range(3):
-                g1 = event_value(which, L, y[0], y[1], y[2])
+                g1 = event_value(which, L, cp1, ct1, cf1)
                 if not event_reached(which, g1):
                     continue
                 if which == EV_GRAB and not below:
                     continue
-                g0 = event_value(which, L, ps, th, pf)
-                h_ev, ev = locate_event(which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, energy, g0, g1)
+                g0 = event_value(which, L, cp, ct, cf)
+                h_ev, ev = locate_event(
+                    which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, g0, g1
+                )
                 steps += ev
                 # Ties go to the stops, which come after the grab in this order.
                 if h_ev < h_best or (h_ev == h_best and which != EV_GRAB):
                     h_best = h_ev
                     best = which
             if best < 0:
-                if not below and event_value(EV_GRAB, L, y[0], y[1], y[2]) < 0.0:
+                if not below and event_value(EV_GRAB, L, cp1, ct1, cf1) < 0.0:
                     below = True
                 ps, th, pf, ws, wt, wf, energy = y
+                sp, cp, st, ct, sf, cf = sp1, cp1, st1, ct1, sf1, cf1
                 n += 1
                 if rec_every > 0 and n % rec_every == 0:
                     row = _record(traj, row, t_start + n * dt, hold, ps, th, pf, ws, wt, wf, energy, swings)
                 continue
-            y = rk4_step(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy)
+            y = rk4_step_trig(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf)
             steps += 1
             ps, th, pf, ws, wt, wf, energy = y
             t_ev = t_start + n * dt + h_best
