@@ -63,6 +63,21 @@ def ours() -> dict:
     }
 
 
+def parallel_efficiency() -> dict:
+    """All threads against one, on 200 rows whose 8 expensive 60-swing rows sit together at the front."""
+    g = np.asarray(GENOME)
+    instant = g.copy()
+    instant[1] = 2.0  # starts inverted: stops at t = 0
+    pop = np.array([g] * 8 + [instant] * 192)
+    brachiate.evaluate(pop[:2])
+    threads = numba.config.NUMBA_NUM_THREADS
+    t_all, _ = best_of(lambda: brachiate.evaluate(pop), 3)
+    numba.set_num_threads(1)
+    t_one, _ = best_of(lambda: brachiate.evaluate(pop), 3)
+    numba.set_num_threads(threads)
+    return {"threads": threads, "efficiency": t_one / t_all / threads}
+
+
 def mujoco_speed(n_steps=100_000) -> dict:
     import mujoco
     from mujoco import rollout
@@ -114,6 +129,7 @@ def cpu_model() -> str:
 def main() -> None:
     print("our simulator ...", flush=True)
     o = ours()
+    par = parallel_efficiency()
     print("MuJoCo ...", flush=True)
     mj = mujoco_speed()
     print("scipy solve_ivp (takes a few seconds) ...", flush=True)
@@ -132,6 +148,7 @@ def main() -> None:
         "mujoco": mj,
         "scipy": sp,
         "second_process_s": cold,
+        "parallel": par,
         "ratio_vs_mujoco_mj_step": o["steps_per_s_batch_1thread"] / mj["steps_per_s_mj_step"],
         "ratio_vs_mujoco_rollout": o["steps_per_s_batch_1thread"] / mj["steps_per_s_rollout_1thread"],
         "ratio_vs_scipy": sp["one_brachiator_s"] / o["one_brachiator_s"],
@@ -172,6 +189,8 @@ def markdown(r: dict) -> str:
             f"| distance error vs dt/16: ours / scipy | {r['distance_rel_error']['ours']:.1e} / "
             f"{r['distance_rel_error']['scipy']:.1e} |",
             f"| a second `brachiate simulate` process (JIT cached) | {r['second_process_s']:.2f} s |",
+            f"| parallel efficiency, {r['parallel']['threads']} threads, 8 expensive rows together among 200 "
+            f"| {r['parallel']['efficiency']:.0%} |",
             "",
             "MuJoCo is timed stepping alone, without the grab search and the role swap our",
             "numbers include, so the ratio is conservative.",

@@ -1,4 +1,4 @@
-"""The batched evaluation: same numbers as simulate, whatever the threads or the chunking."""
+"""The batched evaluation: same numbers as simulate, whatever the threads or the order of the rows."""
 
 from __future__ import annotations
 
@@ -42,13 +42,13 @@ def test_evaluate_is_independent_of_threads_and_chunks():
         numba.set_num_threads(1)
         one = brachiate.evaluate(pop)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-        many = brachiate.evaluate(pop, chunk=1)
-        chunky = brachiate.evaluate(pop, chunk=16)
+        many = brachiate.evaluate(pop)
+        reversed_ = brachiate.evaluate(pop[::-1])
     finally:
         numba.set_num_threads(before)
     for name in NAMES:
         np.testing.assert_array_equal(one[name], many[name])
-        np.testing.assert_array_equal(one[name], chunky[name])
+        np.testing.assert_array_equal(one[name], reversed_[name][::-1])
 
 
 def test_evaluate_body_preset_changes_the_result():

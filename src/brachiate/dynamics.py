@@ -513,19 +513,23 @@ def run_brachiator(genome, k, s, result, grabs, traj):
 
 
 @njit(cache=True, parallel=True)
-def run_population(genomes, k, s, results):
-    """run_brachiator for every row of `genomes`, in parallel.
+def run_population(genomes, k, s, results, groups):
+    """run_brachiator for every row of `genomes`, in parallel over `groups` threads.
 
     Rows are independent, so the result of each is the same bit for bit
-    whatever the number of threads or their schedule. The caller sets a small
-    parallel chunk size so that threads take rows as they free up: a few
-    60-swing brachiators among many early failures do not leave a core idle.
+    whatever the number of threads or their schedule. numba's prange gives
+    each thread one contiguous block, which leaves a core idle when the few
+    60-swing brachiators of a generation sit together (elites, a sorted
+    population). So thread j takes rows j, j + groups, j + 2 groups, …: a run
+    of expensive rows is dealt out evenly, and rows in random places are
+    shared as fairly as any static split can.
     """
     no_grabs = np.zeros((0, G_SIZE))
     no_traj = np.zeros((0, T_SIZE))
-    for i in prange(genomes.shape[0]):
-        run_brachiator(genomes[i], k, s, results[i], no_grabs, no_traj)
-
+    n = genomes.shape[0]
+    for j in prange(groups):
+        for i in range(j, n, groups):
+            run_brachiator(genomes[i], k, s, results[i], no_grabs, no_traj)
 
 def mechanical_energy(body, ps, th, pf, ws, wt, wf):
     """Kinetic plus potential energy [J] of the swinging brachiator (plain numpy, not the hot path).

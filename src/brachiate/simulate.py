@@ -300,7 +300,6 @@ def evaluate(
     body: str | Body = "paper",
     dt: float | None = None,
     settings: Settings | None = None,
-    chunk: int = 1,
 ) -> dict[str, np.ndarray]:
     """Simulate every row of an (N, 25) population, in parallel over the CPU's threads.
 
@@ -309,7 +308,7 @@ def evaluate(
     ``periodicity``, ``cost_of_transport``, ``swings``, ``stop_reason``
     (strings), ``sim_time``; and ``stop_code`` (index into STOP_REASONS) and
     ``steps`` (RK4 steps taken). The results do not depend on the number of
-    threads. ``chunk`` is the number of rows a thread takes at a time.
+    threads or their schedule.
     """
     p = as_population(population)
     body = get_body(body)
@@ -318,8 +317,7 @@ def evaluate(
     s = settings.vector(0)
     r = np.zeros((p.shape[0], dyn.R_SIZE))
     if p.shape[0]:
-        with numba.parallel_chunksize(max(1, int(chunk))):
-            dyn.run_population(p, k, s, r)
+        dyn.run_population(p, k, s, r, numba.get_num_threads())
     return _measures(r, body)
 
 
