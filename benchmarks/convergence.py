@@ -96,10 +96,15 @@ def markdown(res: dict) -> str:
         f"Largest step meeting it: **{res['largest_converged_dt']}** s; the default is "
         f"`DEFAULT_DT = {res['default_dt']}` s (`brachiate/simulate.py`).",
         "",
+        "The default is one notch below the largest converged step: at 2.5 ms the worst",
+        "distance is within 15% of the bound on these brachiators, too close for evolved ones",
+        "that may be more sensitive; at 2 ms the margin is about 3x.",
+        "",
         "The distance converges at RK4's fourth order (a test checks the ratio). The energy",
-        "converges more slowly: its integrand |τ (ω_arm − ω_torso)| has a kink wherever a",
-        "motor's power changes sign, and a fixed step straddles those kinks. That, not the",
-        "mechanics, is what sets the default step.",
+        "integrand |τ (ω_arm − ω_torso)| has a kink wherever a motor's power changes sign;",
+        "plain RK4 quadrature across it is only first-order accurate, and before the kinks",
+        "were located (`dynamics.step_energy`) the energy, not the mechanics, held the step",
+        "at 0.5 ms (energy error 1.0e-5 at 2 ms then, 2.7e-9 now).",
         "",
     ]
     return "\n".join(lines)

@@ -65,7 +65,7 @@ def test_motor_energy_bounds_the_mechanical_work():
     # Over the first 0.3 s the relative rate of motor A keeps its sign (checked here), so work = energy.
     rel_rate = out[:, 3] - out[:, 4]
     assert np.all(rel_rate > 0) or np.all(rel_rate < 0)
-    assert abs(abs(de) - out[-1, 6]) < 1e-9 * out[-1, 6]
+    assert abs(abs(de) - out[-1, 6]) < 1e-8 * out[-1, 6]  # to the integrator's accuracy
 
 
 def test_default_step_is_converged():

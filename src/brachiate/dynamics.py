@@ -92,6 +92,7 @@ G_SIZE = 5
 T_SIZE = 10
 
 _ROOT_ITERS = 80
+_KINK_ITERS = 40
 _PI = math.pi
 
 
@@ -202,8 +203,14 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
 @njit(cache=True, inline="always")
 def rk4_step_trig(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
     """`rk4_step`, given the sines and cosines of the start angles (the run loop carries them)."""
+    return rk4_piece(k, genome, n, spk, dt, 0.0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
+
+
+@njit(cache=True, inline="always")
+def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
+    """An RK4 step of length h that starts h0 into swing step n (h0 + h ≤ dt)."""
     seg = n // spk
-    u0 = (n - seg * spk) / spk
+    u0 = (n - seg * spk) / spk + (h0 / dt) / spk
     du = (h / dt) / spk
     ta0 = torque(genome, 3, seg, u0)
     tb0 = torque(genome, 3 + N_KNOTS, seg, u0)
@@ -240,6 +247,115 @@ def rk4_step_trig(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
         wf + h6 * (a1f + 2.0 * a2f + 2.0 * a3f + a4f),
         en + h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4),
     )
+
+
+@njit(cache=True, inline="always")
+def motor_power(genome, offset, seg, u, w_arm, w_torso):
+    return torque(genome, offset, seg, u) * (w_arm - w_torso)
+
+
+@njit(cache=True)
+def _locate_kink(k, genome, offset, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, f0, f1):
+    """Where, in (0, h), motor `offset`'s power changes sign (Illinois on partial steps)."""
+    seg = n // spk
+    u0 = (n - seg * spk) / spk
+    arm = 3 if offset == 3 else 5
+    a = 0.0
+    b = h
+    fa = f0
+    fb = f1
+    side = 0
+    evals = 0
+    for _ in range(_KINK_ITERS):
+        if b - a <= 1e-12 * dt:
+            break
+        c = b - fb * (b - a) / (fb - fa)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        y = rk4_step_trig(k, genome, n, spk, dt, c, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
+        evals += 1
+        fc = motor_power(genome, offset, seg, u0 + (c / dt) / spk, y[arm], y[4])
+        if fc == 0.0:
+            return c, evals
+        if (fc > 0.0) == (fb > 0.0):
+            b = c
+            fb = fc
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        else:
+            a = c
+            fa = fc
+            if side == -1:
+                fb *= 0.5
+            side = -1
+    return 0.5 * (a + b), evals
+
+
+@njit(cache=True, inline="always")
+def power_changes_sign(genome, n, spk, dt, h, ws, wt, wf, y1):
+    """Whether either motor's power has changed sign over the step (a kink of the energy integrand)."""
+    seg = n // spk
+    u0 = (n - seg * spk) / spk
+    u1 = u0 + (h / dt) / spk
+    pa = motor_power(genome, 3, seg, u0, ws, wt) * motor_power(genome, 3, seg, u1, y1[3], y1[4])
+    pb = motor_power(genome, 3 + N_KNOTS, seg, u0, wf, wt) * motor_power(genome, 3 + N_KNOTS, seg, u1, y1[5], y1[4])
+    return pa < 0.0 or pb < 0.0
+
+
+@njit(cache=True)
+def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
+    """Motor energy at the end of a step of length h whose RK4 result is y1.
+
+    The integrand |τ (ω_arm − ω_torso)| has a kink where a motor's power
+    changes sign; RK4's quadrature across a kink is only first-order
+    accurate, and that, not the mechanics, limited the step. Where a motor's
+    power has changed sign over the step, the kink is located and the energy
+    integrated piecewise on either side of it (the mechanical state stays the
+    full step's, so trajectories are the plain RK4 ones). Returns the energy
+    and the RK4 evaluations spent.
+    """
+    seg = n // spk
+    u0 = (n - seg * spk) / spk
+    u1 = u0 + (h / dt) / spk
+    pa0 = motor_power(genome, 3, seg, u0, ws, wt)
+    pa1 = motor_power(genome, 3, seg, u1, y1[3], y1[4])
+    pb0 = motor_power(genome, 3 + N_KNOTS, seg, u0, wf, wt)
+    pb1 = motor_power(genome, 3 + N_KNOTS, seg, u1, y1[5], y1[4])
+    kink_a = pa0 * pa1 < 0.0
+    kink_b = pb0 * pb1 < 0.0
+    if not (kink_a or kink_b):
+        return y1[6], 0
+    evals = 0
+    c1 = h
+    c2 = h
+    if kink_a:
+        c1, e = _locate_kink(k, genome, 3, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pa0, pa1)
+        evals += e
+    if kink_b:
+        c2, e = _locate_kink(
+            k, genome, 3 + N_KNOTS, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pb0, pb1
+        )
+        evals += e
+    if c2 < c1:
+        c1, c2 = c2, c1
+    # Pieces [0, c1], [c1, c2], [c2, h]; empty ones are skipped.
+    energy = en
+    y = (ps, th, pf, ws, wt, wf, en)
+    off = 0.0
+    for cut in (c1, c2, h):
+        if cut <= off:
+            continue
+        z = rk4_piece(k, genome, n, spk, dt, off, cut - off, y[0], y[1], y[2], y[3], y[4], y[5], y[6],
+                      math.sin(y[0]), math.cos(y[0]), math.sin(y[1]), math.cos(y[1]), math.sin(y[2]), math.cos(y[2]))
+        evals += 1
+        energy += z[6] - y[6]
+        y = z
+        off = cut
+    if math.isnan(energy) or math.isinf(energy):
+        # A state so wild that the pieces overflow where the whole step did not: keep RK4's own sum.
+        return y1[6], evals
+    return energy, evals
 
 
 # Event functions g(state); an event is g crossing from one sign to the other.
@@ -427,15 +543,23 @@ def run_brachiator(genome, k, s, result, grabs, traj):
             if best < 0:
                 if not below and event_value(EV_GRAB, L, cp1, ct1, cf1) < 0.0:
                     below = True
-                ps, th, pf, ws, wt, wf, energy = y
+                if power_changes_sign(genome, n, spk, dt, dt, ws, wt, wf, y):
+                    e1, ev = step_energy(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, y)
+                    steps += ev
+                else:
+                    e1 = y[6]
+                ps, th, pf, ws, wt, wf, _ = y
+                energy = e1
                 sp, cp, st, ct, sf, cf = sp1, cp1, st1, ct1, sf1, cf1
                 n += 1
                 if rec_every > 0 and n % rec_every == 0:
                     row = _record(traj, row, t_start + n * dt, hold, ps, th, pf, ws, wt, wf, energy, swings)
                 continue
             y = rk4_step_trig(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf)
-            steps += 1
-            ps, th, pf, ws, wt, wf, energy = y
+            e1, ev = step_energy(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, y)
+            steps += 1 + ev
+            ps, th, pf, ws, wt, wf, _ = y
+            energy = e1
             t_ev = t_start + n * dt + h_best
             if rec_every > 0:
                 row = _record(traj, row, t_ev, hold, ps, th, pf, ws, wt, wf, energy, swings)
