@@ -86,6 +86,17 @@ def test_distance_converges_at_fourth_order():
     assert 10.0 < errs[0] / errs[1] < 24.0, errs
 
 
+def test_energy_converges_at_high_order_across_power_kinks():
+    """The kinks of |τ Δω| are located, so the energy converges like the mechanics, not at first order.
+
+    Plain RK4 quadrature across the kinks gave a ratio of 9.5 per halving here; now about 26.
+    """
+    genome = CASES["random_21_T1"]["genome"]
+    ref = brachiate.simulate(genome, dt=6.25e-5).energy
+    errs = [abs(brachiate.simulate(genome, dt=dt).energy - ref) for dt in (5e-3, 2.5e-3)]
+    assert errs[0] / errs[1] > 16.0, errs
+
+
 def test_grab_keeps_torso_momentum_about_shoulder_and_never_adds_kinetic_energy():
     genome = CASES["complete_paperlike_T2"]["genome"]
     r = brachiate.simulate(genome, record=True, record_every=10_000)
