@@ -92,7 +92,6 @@ G_SIZE = 5
 T_SIZE = 10
 
 _ROOT_ITERS = 80
-_KINK_ITERS = 40
 _PI = math.pi
 
 
@@ -254,30 +253,72 @@ def motor_power(genome, offset, seg, u, w_arm, w_torso):
     return torque(genome, offset, seg, u) * (w_arm - w_torso)
 
 
+# Crossings located inside a step: the events (g crossing from one sign to the
+# other) and the kinks of the energy integrand (a motor's power changing sign).
+EV_GRAB = 0  # free hand height L (cos φf − cos φs): from < 0 to ≥ 0
+EV_INVERTED = 1  # cos θ (hip above shoulder when < 0): from ≥ 0 to < 0
+EV_CEILING = 2  # cos φs (shoulder above ceiling when < 0): from ≥ 0 to < 0
+KINK_A = 3  # motor A's power τA (ω_s − ω_t) changes sign
+KINK_B = 4  # motor B's power τB (ω_f − ω_t) changes sign
+
+
+@njit(cache=True, inline="always")
+def event_value(which, L, cp, ct, cf):
+    """The event function from the cosines of φs, θ, φf."""
+    if which == EV_GRAB:
+        return L * (cf - cp)
+    if which == EV_INVERTED:
+        return ct
+    return cp
+
+
+@njit(cache=True, inline="always")
+def event_reached(which, g):
+    if which == EV_GRAB:
+        return g >= 0.0
+    return g < 0.0
+
+
+@njit(cache=True, inline="always")
+def _crossing_value(which, k, genome, n, spk, dt, h, y):
+    if which == KINK_A or which == KINK_B:
+        seg = n // spk
+        u = (n - seg * spk) / spk + (h / dt) / spk
+        if which == KINK_A:
+            return motor_power(genome, 3, seg, u, y[3], y[4])
+        return motor_power(genome, 3 + N_KNOTS, seg, u, y[5], y[4])
+    return event_value(which, k[K_L], math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
+
+
 @njit(cache=True)
-def _locate_kink(k, genome, offset, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, f0, f1):
-    """Where, in (0, h), motor `offset`'s power changes sign (Illinois on partial steps)."""
-    seg = n // spk
-    u0 = (n - seg * spk) / spk
-    arm = 3 if offset == 3 else 5
+def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, g0, g1):
+    """Step length h* ∈ (0, h] at which crossing `which` happens inside a step of length h.
+
+    Illinois (modified regula falsi) on g(RK4(y0, h*)): the crossing is found
+    to the integrator's own accuracy, not at the step's end. Returns h* and
+    the RK4 evaluations spent; h* is on the far side of the crossing, so a
+    located pose satisfies its event's condition. Events are closed to
+    1e-15 dt; kinks, which only split the energy quadrature, to 1e-12 dt.
+    """
+    kink = which == KINK_A or which == KINK_B
+    tol = (1e-12 if kink else 1e-15) * dt
     a = 0.0
     b = h
-    fa = f0
-    fb = f1
+    fa = g0
+    fb = g1
     side = 0
     evals = 0
-    for _ in range(_KINK_ITERS):
-        if b - a <= 1e-12 * dt:
+    for _ in range(_ROOT_ITERS):
+        if b - a <= tol or fb == 0.0:
             break
         c = b - fb * (b - a) / (fb - fa)
         if not (a < c < b):
             c = 0.5 * (a + b)
         y = rk4_step_trig(k, genome, n, spk, dt, c, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
         evals += 1
-        fc = motor_power(genome, offset, seg, u0 + (c / dt) / spk, y[arm], y[4])
-        if fc == 0.0:
-            return c, evals
-        if (fc > 0.0) == (fb > 0.0):
+        fc = _crossing_value(which, k, genome, n, spk, dt, c, y)
+        far = ((fc > 0.0) == (g1 > 0.0)) if kink else event_reached(which, fc)
+        if far:
             b = c
             fb = fc
             if side == 1:
@@ -289,7 +330,7 @@ def _locate_kink(k, genome, offset, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, s
             if side == -1:
                 fb *= 0.5
             side = -1
-    return 0.5 * (a + b), evals
+    return b, evals
 
 
 @njit(cache=True, inline="always")
@@ -330,11 +371,11 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
     c1 = h
     c2 = h
     if kink_a:
-        c1, e = _locate_kink(k, genome, 3, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pa0, pa1)
+        c1, e = locate_crossing(KINK_A, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pa0, pa1)
         evals += e
     if kink_b:
-        c2, e = _locate_kink(
-            k, genome, 3 + N_KNOTS, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pb0, pb1
+        c2, e = locate_crossing(
+            KINK_B, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pb0, pb1
         )
         evals += e
     if c2 < c1:
@@ -356,69 +397,6 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
         # A state so wild that the pieces overflow where the whole step did not: keep RK4's own sum.
         return y1[6], evals
     return energy, evals
-
-
-# Event functions g(state); an event is g crossing from one sign to the other.
-EV_GRAB = 0  # free hand height L (cos φf − cos φs): from < 0 to ≥ 0
-EV_INVERTED = 1  # cos θ (hip above shoulder when < 0): from ≥ 0 to < 0
-EV_CEILING = 2  # cos φs (shoulder above ceiling when < 0): from ≥ 0 to < 0
-
-
-@njit(cache=True, inline="always")
-def event_value(which, L, cp, ct, cf):
-    """The event function from the cosines of φs, θ, φf."""
-    if which == EV_GRAB:
-        return L * (cf - cp)
-    if which == EV_INVERTED:
-        return ct
-    return cp
-
-
-@njit(cache=True, inline="always")
-def event_reached(which, g):
-    if which == EV_GRAB:
-        return g >= 0.0
-    return g < 0.0
-
-
-@njit(cache=True)
-def locate_event(which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, g0, g1):
-    """Step length h* ∈ (0, dt] at which event `which` happens inside the step.
-
-    Illinois (modified regula falsi) on g(RK4(y0, h)), the event located to
-    the integrator's own accuracy, not at the step's end. Returns h* and the
-    number of RK4 evaluations spent; the returned h* is on the side where the
-    event has happened, so the located pose satisfies the event's condition.
-    """
-    a = 0.0
-    b = dt
-    fa = g0
-    fb = g1
-    side = 0
-    evals = 0
-    L = k[K_L]
-    for _ in range(_ROOT_ITERS):
-        if b - a <= 1e-15 * dt or fb == 0.0:
-            break
-        c = b - fb * (b - a) / (fb - fa)
-        if not (a < c < b):
-            c = 0.5 * (a + b)
-        y = rk4_step_trig(k, genome, n, spk, dt, c, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
-        evals += 1
-        fc = event_value(which, L, math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
-        if event_reached(which, fc):
-            b = c
-            fb = fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        else:
-            a = c
-            fa = fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-    return b, evals
 
 
 @njit(cache=True, inline="always")
@@ -532,8 +510,8 @@ def run_brachiator(genome, k, s, result, grabs, traj):
                 if which == EV_GRAB and not below:
                     continue
                 g0 = event_value(which, L, cp, ct, cf)
-                h_ev, ev = locate_event(
-                    which, k, genome, n, spk, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, g0, g1
+                h_ev, ev = locate_crossing(
+                    which, k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, g0, g1
                 )
                 steps += ev
                 # Ties go to the stops, which come after the grab in this order.
