@@ -298,10 +298,11 @@ def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
     to the integrator's own accuracy, not at the step's end. Returns h* and
     the RK4 evaluations spent; h* is on the far side of the crossing, so a
     located pose satisfies its event's condition. Events are closed to
-    1e-15 dt; kinks, which only split the energy quadrature, to 1e-12 dt.
+    1e-15 dt; kinks, which only split the energy quadrature (an error δ in
+    the kink costs O(δ²) energy), to 1e-8 dt.
     """
     kink = which == KINK_A or which == KINK_B
-    tol = (1e-12 if kink else 1e-15) * dt
+    tol = (1e-8 if kink else 1e-15) * dt
     a = 0.0
     b = h
     fa = g0
