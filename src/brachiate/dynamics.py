@@ -335,17 +335,6 @@ def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
 
 
 @njit(cache=True, inline="always")
-def power_changes_sign(genome, n, spk, dt, h, ws, wt, wf, y1):
-    """Whether either motor's power has changed sign over the step (a kink of the energy integrand)."""
-    seg = n // spk
-    u0 = (n - seg * spk) / spk
-    u1 = u0 + (h / dt) / spk
-    pa = motor_power(genome, 3, seg, u0, ws, wt) * motor_power(genome, 3, seg, u1, y1[3], y1[4])
-    pb = motor_power(genome, 3 + N_KNOTS, seg, u0, wf, wt) * motor_power(genome, 3 + N_KNOTS, seg, u1, y1[5], y1[4])
-    return pa < 0.0 or pb < 0.0
-
-
-@njit(cache=True)
 def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
     """Motor energy at the end of a step of length h whose RK4 result is y1.
 
@@ -367,7 +356,18 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
     kink_a = pa0 * pa1 < 0.0
     kink_b = pb0 * pb1 < 0.0
     if not (kink_a or kink_b):
-        return y1[6], 0
+        return y1[6], 0  # the common case, inlined into the run loop
+    return _energy_across_kinks(
+        k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1,
+        kink_a, kink_b, pa0, pa1, pb0, pb1,
+    )
+
+
+@njit(cache=True)
+def _energy_across_kinks(
+    k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1, kink_a, kink_b, pa0, pa1, pb0, pb1
+):
+    """step_energy's slow path: locate the kinks, integrate the energy piece by piece."""
     evals = 0
     c1 = h
     c2 = h
@@ -522,11 +522,8 @@ def run_brachiator(genome, k, s, result, grabs, traj):
             if best < 0:
                 if not below and event_value(EV_GRAB, L, cp1, ct1, cf1) < 0.0:
                     below = True
-                if power_changes_sign(genome, n, spk, dt, dt, ws, wt, wf, y):
-                    e1, ev = step_energy(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, y)
-                    steps += ev
-                else:
-                    e1 = y[6]
+                e1, ev = step_energy(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, y)
+                steps += ev
                 ps, th, pf, ws, wt, wf, _ = y
                 energy = e1
                 sp, cp, st, ct, sf, cf = sp1, cp1, st1, ct1, sf1, cf1
