@@ -15,8 +15,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The paper's experiment (preset paper, 100 x 53, seed 0) into runs/paper; run again, it resumes
+# an interrupted run or says the run is finished.
 run: $(STAMP)
-	$(BIN)/brachiate simulate examples/reference.json
+	@if [ -f runs/paper/config.toml ]; then $(BIN)/brachiate evolve --resume runs/paper; \
+	else $(BIN)/brachiate evolve --preset paper --out runs/paper; fi
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

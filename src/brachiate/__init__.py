@@ -18,10 +18,19 @@ from .simulate import (
     simulate,
 )
 
+from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, evolve, resume
+from .genome import GENE_NAMES, GenomeBounds
+
 __version__ = "0.1.0"
 
 __all__ = [
     "Body",
+    "BrachiationProblem",
+    "ConfigError",
+    "EvolveConfig",
+    "EvolveRun",
+    "GENE_NAMES",
+    "GenomeBounds",
     "BodyError",
     "GENOME_SIZE",
     "GenomeError",
@@ -33,6 +42,8 @@ __all__ = [
     "SettingsError",
     "Trajectory",
     "evaluate",
+    "evolve",
+    "resume",
     "get_body",
     "simulate",
 ]

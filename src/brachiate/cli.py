@@ -14,6 +14,7 @@ from pathlib import Path
 import typer
 
 from .body import PRESETS, BodyError, get_body
+from .runs import json_safe
 from .simulate import GENOME_SIZE, GenomeError, SettingsError
 
 app = typer.Typer(
@@ -37,17 +38,6 @@ class InputError(Exception):
 def fail(message: str) -> None:
     print(f"brachiate: error: {message}", file=sys.stderr)
     raise typer.Exit(2)
-
-
-def json_safe(value):
-    """Replace non-finite floats by the strings "inf", "-inf", "nan", recursively."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    return value
 
 
 def read_genome(path: str) -> list[float]:
@@ -121,6 +111,132 @@ def _print_result(result, title: str) -> None:
         d = result.swing_durations
         rows.append(("swing duration, mean", f"{sum(d) / len(d):.6g}", "s"))
     for row in rows:
+        table.add_row(*row)
+    Console().print(table)
+
+
+@app.command()
+def evolve(
+    preset: str = typer.Option(None, "--preset", help="paper | default | gibbon (default: the config's, else paper)"),
+    config: str = typer.Option(None, "--config", metavar="FILE.toml", help="settings overriding the preset"),
+    seed: int = typer.Option(None, "--seed", help="random seed (default 0)"),
+    generations: int = typer.Option(None, "--generations", help="generations, the first included (default 53)"),
+    population: int = typer.Option(None, "--population", help="population size (default 100)"),
+    algorithm: str = typer.Option(None, "--algorithm", help="paper | nsga2 | random (default paper)"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
+    resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+) -> None:
+    """Evolve brachiators (SPEC §8) into a run folder, with a checkpoint after every generation."""
+    from .evolve import ConfigError, load_config
+    from .evolve import evolve as run_evolve
+    from .evolve import resolve
+    from .evolve import resume as run_resume
+    from .runs import RunFolderError, check_new_folder, check_run_folder
+
+    given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
+             "--population": population, "--algorithm": algorithm, "--out": out}
+    try:
+        if resume is not None:
+            extra = [k for k, v in given.items() if v is not None]
+            if extra:
+                raise InputError(f"--resume takes no other settings (the run's config.toml holds them), got {extra[0]}")
+            folder = Path(resume)
+            check_run_folder(folder)
+            cfg = load_config(folder)
+            if _finished(folder):
+                print(f"{folder}: the run is already finished; nothing to do")
+        else:
+            cfg = resolve(
+                preset_name=preset,
+                config_file=config,
+                overrides={"seed": seed, "generations": generations, "population": population, "algorithm": algorithm},
+            )
+            folder = Path(out) if out is not None else Path("runs") / f"{cfg.preset}-{cfg.algorithm}-seed{cfg.seed}"
+            check_new_folder(folder)
+    except (InputError, ConfigError, RunFolderError) as e:
+        fail(str(e))
+
+    with _GenerationProgress(cfg, quiet=quiet) as bar:
+        try:
+            if resume is not None:
+                result = run_resume(folder, on_generation=bar.update)
+            else:
+                result = run_evolve(cfg, out=folder, on_generation=bar.update)
+        except RunFolderError as e:
+            fail(str(e))
+        except KeyboardInterrupt:
+            bar.stop()
+            print(f"brachiate: interrupted; continue with: brachiate evolve --resume {folder}", file=sys.stderr)
+            raise typer.Exit(130) from None
+    _print_run(result)
+
+
+def _finished(folder: Path) -> bool:
+    from .runs import CHECKPOINT_STATE
+
+    try:
+        return bool(json.loads((folder / CHECKPOINT_STATE).read_text()).get("finished"))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+class _GenerationProgress:
+    """A rich progress bar: the generation, the best distance and efficiency, the 60-swing count."""
+
+    def __init__(self, config, *, quiet: bool) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.quiet = quiet
+        self.progress = Progress(
+            TextColumn("gen"),
+            MofNCompleteColumn(),
+            BarColumn(),
+            TextColumn("{task.fields[status]}"),
+            TimeElapsedColumn(),
+            disable=quiet,
+            transient=False,
+        )
+        self.task = self.progress.add_task("evolve", total=config.generations, status="")
+
+    def __enter__(self):
+        self.progress.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.progress.stop()
+
+    def stop(self) -> None:
+        self.progress.stop()
+
+    def update(self, row: dict) -> None:
+        status = (
+            f"best {row['max_distance']:5.1f} m, {row['max_efficiency']:.3g} m/J, 60-swing {row['complete']}"
+        )
+        self.progress.update(self.task, completed=row["generation"] + 1, status=status)
+
+
+def _print_run(result) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    cfg = result.config
+    last = result.generations.to_pylist()[-1]
+    best = result.best["measures"]
+    table = Table(title=f"{result.folder}: {cfg.algorithm}, preset {cfg.preset}, seed {cfg.seed}", show_header=False)
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    for row in (
+        ("generations", f"{cfg.generations}", ""),
+        ("evaluations", f"{last['evaluations']}", ""),
+        ("best distance", f"{best['distance']:.4g}", "m"),
+        ("its efficiency", f"{best['efficiency']:.4g}", "m/J"),
+        ("its swings", f"{best['swings']}", ""),
+        ("60-swing brachiators", f"{last['complete']}", ""),
+        ("best efficiency of those", f"{last['best_complete_efficiency']:.4g}", "m/J"),
+        ("hypervolume", f"{last['hypervolume']:.4f}", "1"),
+    ):
         table.add_row(*row)
     Console().print(table)
 

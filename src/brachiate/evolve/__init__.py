@@ -1,0 +1,28 @@
+"""Evolution of brachiators (SPEC.md §8): the paper's algorithm, baselines, run folders.
+
+- `config`: the settings of a run, presets, TOML validation;
+- `selection`: Pareto fronts, the breeding pool, the elites (pymoo sorting);
+- `operators`: crossover and mutation;
+- `problem`: `BrachiationProblem`, the problem as a pymoo `Problem`;
+- `algorithms`: the paper's algorithm, random search, pymoo's NSGA-II;
+- `run`: the generation loop, checkpoints and resume.
+"""
+
+from .config import ALGORITHMS, PRESET_NAMES, ConfigError, EvolveConfig, preset, resolve
+from .problem import BrachiationProblem
+from .run import EvolveRun, evolve, hypervolume, load_config, resume
+
+__all__ = [
+    "ALGORITHMS",
+    "PRESET_NAMES",
+    "BrachiationProblem",
+    "ConfigError",
+    "EvolveConfig",
+    "EvolveRun",
+    "evolve",
+    "hypervolume",
+    "load_config",
+    "preset",
+    "resolve",
+    "resume",
+]

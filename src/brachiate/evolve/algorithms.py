@@ -1,0 +1,243 @@
+"""One generation after another: the paper's algorithm, random search and pymoo's NSGA-II.
+
+All three work on the same `BrachiationProblem`, start from the same first
+population for a given seed (the paper's smooth random walks, SPEC §8) and
+spend the same budget: the first population, then ``population - 2``
+evaluations a generation.
+
+- ``paper`` (Timm & Lipson): the breeding pool of fronts 1 and 2 plus the
+  stable-brachiator rule; the two elites copied unchanged (not evaluated
+  again); ``population - 2`` children by crossover (and mutation, if set) of
+  two distinct parents drawn uniformly from the pool.
+- ``random``: the same two elites, and ``population - 2`` fresh draws from
+  the first-population distribution: what selection and crossover buy over
+  sampling.
+- ``nsga2``: pymoo's NSGA-II (rank and crowding survival, binary tournament,
+  SBX, polynomial mutation), ``population - 2`` offspring a generation.
+
+Randomness: generation g draws from its own generator,
+``SeedSequence(seed, spawn_key=(g,))``, so a generation can be redone from
+the state of the one before it, and the generator state saved in a
+checkpoint is plain data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..genome import GenomeBounds, random_population
+from .config import EvolveConfig
+from .operators import crossover, mutate
+from .problem import MEASURES, BrachiationProblem
+from .selection import breeding_pool, elites
+
+N_ELITES = 2
+
+
+def generation_rng(seed: int, generation: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(generation,))))
+
+
+def rng_state(seed: int, generation: int) -> dict:
+    """The JSON form of generation `generation`'s generator, as a checkpoint stores it."""
+    return {
+        "seed_sequence": {"entropy": seed, "spawn_key": [generation]},
+        "bit_generator": generation_rng(seed, generation).bit_generator.state,
+    }
+
+
+@dataclass
+class Population:
+    """One generation: genes, measures, and how it was made and selected (column arrays)."""
+
+    X: np.ndarray
+    measures: dict[str, np.ndarray]
+    origin: np.ndarray  # "random" | "elite" | "child" | "offspring" | "survivor"
+    parent_a: np.ndarray
+    parent_b: np.ndarray
+    born: np.ndarray  # the generation in which this genome was evaluated
+    rank: np.ndarray = field(default=None)
+    in_pool: np.ndarray = field(default=None)
+    elite: np.ndarray = field(default=None)
+    extra: dict[str, np.ndarray] = field(default_factory=dict)  # algorithm state, e.g. NSGA-II crowding
+
+    def __len__(self) -> int:
+        return len(self.X)
+
+
+def _select(pop: Population, config: EvolveConfig) -> Population:
+    m = pop.measures
+    complete = m["stop_reason"] == "complete"
+    pop.in_pool, pop.rank = breeding_pool(m["distance"], m["efficiency"], complete, fronts=config.selection.fronts)
+    pop.elite = np.zeros(len(pop), dtype=bool)
+    if config.algorithm == "nsga2":
+        pop.in_pool = np.ones(len(pop), dtype=bool)  # every survivor may win a tournament
+    else:
+        pop.elite[list(elites(m["distance"], m["efficiency"]))] = True
+    return pop
+
+
+def _take(measures: dict[str, np.ndarray], idx) -> dict[str, np.ndarray]:
+    return {k: v[idx] for k, v in measures.items()}
+
+
+def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([p[k] for p in parts]) for k in MEASURES}
+
+
+class Algorithm:
+    """The interface the run loop drives: a first generation, then one generation from the last."""
+
+    def __init__(self, config: EvolveConfig, problem: BrachiationProblem) -> None:
+        self.config = config
+        self.problem = problem
+
+    def first(self, rng: np.random.Generator) -> Population:
+        n = self.config.population
+        X = random_population(rng, n, self.config.genome)
+        m = _trim(self.problem.measure(X))
+        pop = Population(
+            X=X,
+            measures=m,
+            origin=np.array(["random"] * n, dtype=object),
+            parent_a=np.full(n, -1),
+            parent_b=np.full(n, -1),
+            born=np.zeros(n, dtype=np.int64),
+        )
+        return _select(pop, self.config)
+
+    def next(self, prev: Population, generation: int, rng: np.random.Generator) -> Population:
+        raise NotImplementedError
+
+    def restore(self, pop: Population, generation: int) -> None:
+        """Take up the run after `generation`, whose population is `pop` (on resume)."""
+
+
+def _trim(m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return {k: m[k] for k in MEASURES}
+
+
+class PaperAlgorithm(Algorithm):
+    """Timm & Lipson's selection with crossover (and, optionally, mutation)."""
+
+    def children(self, prev: Population, n: int, rng: np.random.Generator):
+        pool = np.flatnonzero(prev.in_pool)
+        a = pool[rng.integers(0, pool.size, size=n)]
+        if pool.size >= 2:
+            # the second parent: uniform over the pool without the first
+            j = rng.integers(0, pool.size - 1, size=n)
+            pos_a = np.searchsorted(pool, a)
+            b = pool[np.where(j >= pos_a, j + 1, j)]
+        else:
+            b = a.copy()
+        X = crossover(self.config.crossover.kind, prev.X[a], prev.X[b], rng)
+        mut = self.config.mutation
+        bounds: GenomeBounds = self.config.genome
+        X = mutate(mut.kind, X, bounds.lower, bounds.upper, rng, rate=mut.rate, scale=mut.scale)
+        return X, a, b, "child"
+
+    def next(self, prev: Population, generation: int, rng: np.random.Generator) -> Population:
+        keep = np.array(elites(prev.measures["distance"], prev.measures["efficiency"]))
+        n_new = self.config.population - keep.size
+        X_new, a, b, origin = self.children(prev, n_new, rng)
+        m_new = _trim(self.problem.measure(X_new))
+        pop = Population(
+            X=np.vstack([prev.X[keep], X_new]),
+            measures=_concat([_take(prev.measures, keep), m_new]),
+            origin=np.array(["elite"] * keep.size + [origin] * n_new, dtype=object),
+            parent_a=np.concatenate([keep, a]),
+            parent_b=np.concatenate([np.full(keep.size, -1), b]),
+            born=np.concatenate([prev.born[keep], np.full(n_new, generation)]),
+        )
+        return _select(pop, self.config)
+
+
+class RandomSearch(PaperAlgorithm):
+    """The paper's two elites, and fresh random brachiators for the rest."""
+
+    def children(self, prev: Population, n: int, rng: np.random.Generator):
+        X = random_population(rng, n, self.config.genome)
+        return X, np.full(n, -1), np.full(n, -1), "random"
+
+
+class NSGA2Algorithm(Algorithm):
+    """pymoo's NSGA-II, driven one generation at a time (ask and tell)."""
+
+    def _algorithm(self, X0: np.ndarray):
+        from pymoo.algorithms.moo.nsga2 import NSGA2
+        from pymoo.operators.crossover.sbx import SBX
+        from pymoo.operators.mutation.pm import PM
+
+        s = self.config.nsga2
+        algo = NSGA2(
+            pop_size=self.config.population,
+            n_offsprings=self.config.population - N_ELITES,
+            sampling=X0,
+            crossover=SBX(prob=s.crossover_prob, eta=s.crossover_eta),
+            mutation=PM(eta=s.mutation_eta),
+            eliminate_duplicates=True,
+        )
+        algo.setup(self.problem, termination=("n_gen", 1 << 30), seed=0, verbose=False)
+        return algo
+
+    def first(self, rng: np.random.Generator) -> Population:
+        X0 = random_population(rng, self.config.population, self.config.genome)
+        self.algo = self._algorithm(X0)
+        self.algo.random_state = rng
+        off = self.algo.infill()
+        off.set("born", np.zeros(len(off), dtype=np.int64))
+        self.algo.evaluator.eval(self.problem, off, algorithm=self.algo)
+        self.algo.advance(infills=off)
+        return self._population(0)
+
+    def next(self, prev: Population, generation: int, rng: np.random.Generator) -> Population:
+        self.algo.random_state = rng
+        off = self.algo.infill()
+        off.set("born", np.full(len(off), generation, dtype=np.int64))
+        self.algo.evaluator.eval(self.problem, off, algorithm=self.algo)
+        self.algo.advance(infills=off)
+        return self._population(generation)
+
+    def _population(self, generation: int) -> Population:
+        p = self.algo.pop
+        born = np.asarray(p.get("born"), dtype=np.int64)
+        n = len(p)
+        pop = Population(
+            X=np.asarray(p.get("X"), dtype=float),
+            measures={k: np.asarray(p.get(k)) for k in MEASURES},
+            origin=np.where(born == generation, "offspring", "survivor").astype(object),
+            parent_a=np.full(n, -1),
+            parent_b=np.full(n, -1),
+            born=born,
+            extra={
+                "nsga2_rank": np.asarray(p.get("rank"), dtype=np.int64),
+                "nsga2_crowding": np.asarray(p.get("crowding"), dtype=float),
+            },
+        )
+        pop.measures["stop_reason"] = pop.measures["stop_reason"].astype(object)
+        return _select(pop, self.config)
+
+    def restore(self, pop: Population, generation: int) -> None:
+        from pymoo.core.population import Population as PymooPopulation
+
+        self.algo = self._algorithm(pop.X)
+        p = PymooPopulation.new(X=pop.X)
+        p.set("F", self.problem.objectives(pop.measures))
+        for k in MEASURES:
+            p.set(k, pop.measures[k])
+        p.set("born", pop.born)
+        p.set("rank", pop.extra["nsga2_rank"])
+        p.set("crowding", pop.extra["nsga2_crowding"])
+        p.apply(lambda ind: ind.evaluated.update({"F", "G", "H", *MEASURES}))
+        self.algo.pop = p
+        self.algo.is_initialized = True
+        self.algo.n_iter = generation + 1
+        self.algo.evaluator.n_eval = self.problem.evaluations
+
+
+def make_algorithm(config: EvolveConfig, problem: BrachiationProblem) -> Algorithm:
+    return {"paper": PaperAlgorithm, "random": RandomSearch, "nsga2": NSGA2Algorithm}[config.algorithm](
+        config, problem
+    )

@@ -1,0 +1,272 @@
+"""An evolution run's settings: presets, TOML files, validation with one-line messages.
+
+Every setting lives in a frozen dataclass; a run's ``config.toml`` holds all
+of them, resolved, so the folder alone says how it was made. A config file
+may name a ``preset`` to start from and override any key; unknown keys,
+wrong types and out-of-range values are refused with a message naming the
+key (and a guess at the intended key).
+
+Presets (SPEC.md §8 and docs/evolution.md):
+
+- ``paper``: the paper's rules, one-point crossover, no mutation.
+- ``default``: the paper's rules with Gaussian mutation.
+- ``gibbon``: ``default`` with the 0.92 m gibbon arm.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from ..body import PRESETS as BODY_PRESETS
+from ..body import Body, BodyError
+from ..genome import BoundsError, GenomeBounds
+from ..simulate import Settings, SettingsError
+from .operators import CROSSOVERS, MUTATIONS
+
+ALGORITHMS = ("paper", "nsga2", "random")
+
+
+class ConfigError(ValueError):
+    """A config that cannot be run: the message names the key and the problem."""
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The paper's breeding pool (SPEC §8)."""
+
+    fronts: int = field(default=2, metadata={"unit": "1", "doc": "Pareto fronts in the breeding pool"})
+
+
+@dataclass(frozen=True)
+class Crossover:
+    kind: str = field(default="one_point", metadata={"unit": "", "doc": " | ".join(CROSSOVERS)})
+
+
+@dataclass(frozen=True)
+class Mutation:
+    kind: str = field(default="none", metadata={"unit": "", "doc": " | ".join(MUTATIONS)})
+    rate: float = field(default=0.1, metadata={"unit": "1", "doc": "probability that a gene mutates"})
+    scale: float = field(default=0.05, metadata={"unit": "1", "doc": "step s.d. as a fraction of the gene's bounds"})
+
+
+@dataclass(frozen=True)
+class NSGA2:
+    """pymoo's NSGA-II operators (its defaults): SBX crossover, polynomial mutation."""
+
+    crossover_prob: float = field(default=0.9, metadata={"unit": "1", "doc": "SBX probability per pair"})
+    crossover_eta: float = field(default=15.0, metadata={"unit": "1", "doc": "SBX distribution index"})
+    mutation_eta: float = field(default=20.0, metadata={"unit": "1", "doc": "polynomial mutation index"})
+
+
+@dataclass(frozen=True)
+class Hypervolume:
+    """How the (distance, efficiency) front is measured (docs/evolution.md)."""
+
+    efficiency_cap: float = field(
+        default=1.0, metadata={"unit": "m/J", "doc": "efficiencies above this count as this (+inf included)"}
+    )
+
+
+@dataclass(frozen=True)
+class EvolveConfig:
+    """Everything that decides an evolution run; the same config and seed give the same run."""
+
+    preset: str = "paper"
+    algorithm: str = "paper"
+    seed: int = 0
+    population: int = 100
+    generations: int = 53
+    body: Body = field(default_factory=Body)
+    simulation: Settings = field(default_factory=Settings)
+    genome: GenomeBounds = field(default_factory=GenomeBounds)
+    selection: Selection = field(default_factory=Selection)
+    crossover: Crossover = field(default_factory=Crossover)
+    mutation: Mutation = field(default_factory=Mutation)
+    nsga2: NSGA2 = field(default_factory=NSGA2)
+    hypervolume: Hypervolume = field(default_factory=Hypervolume)
+
+    @property
+    def distance_ceiling(self) -> float:
+        """The longest possible run: every swing spans 2 L (SPEC §9) [m]."""
+        return 2.0 * self.body.arm_length * self.simulation.max_swings
+
+    def to_dict(self) -> dict:
+        out: dict = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if dataclasses.is_dataclass(v):
+                out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
+            else:
+                out[f.name] = v
+        return out
+
+
+SECTIONS = {
+    "body": Body,
+    "simulation": Settings,
+    "genome": GenomeBounds,
+    "selection": Selection,
+    "crossover": Crossover,
+    "mutation": Mutation,
+    "nsga2": NSGA2,
+    "hypervolume": Hypervolume,
+}
+TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations")
+#: Keys a config.toml written by a run may hold beyond the settings.
+INFO_SECTIONS = ("versions",)
+
+PRESET_NAMES = ("paper", "default", "gibbon")
+
+
+def preset(name: str) -> EvolveConfig:
+    """The named preset's config."""
+    if name == "paper":
+        return EvolveConfig(preset="paper")
+    if name == "default":
+        return EvolveConfig(preset="default", mutation=Mutation(kind="gaussian"))
+    if name == "gibbon":
+        return EvolveConfig(preset="gibbon", body=BODY_PRESETS["gibbon"], mutation=Mutation(kind="gaussian"))
+    raise ConfigError(f"unknown preset {name!r}; one of {', '.join(PRESET_NAMES)}")
+
+
+def _suggest(key: str, known) -> str:
+    close = difflib.get_close_matches(key, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _check_type(where: str, value, default):
+    """`value` converted to the kind of `default`, or ConfigError."""
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(default, float) or default is None:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if ok and not math.isfinite(value):
+            raise ConfigError(f"{where} must be finite, got {value}")
+        value = float(value) if ok else value
+    elif isinstance(default, str):
+        ok = isinstance(value, str)
+    elif isinstance(default, tuple):
+        ok = isinstance(value, (list, tuple)) and len(value) == 2
+        if ok:
+            value = tuple(_check_type(f"{where}[{i}]", v, 0.0) for i, v in enumerate(value))
+    else:  # pragma: no cover - every field has one of the kinds above
+        ok = True
+    if not ok:
+        kind = {bool: "true or false", int: "an integer", float: "a number", str: "a string", tuple: "a pair [low, high]"}
+        want = next((w for t, w in kind.items() if isinstance(default, t)), "a number")
+        raise ConfigError(f"{where} must be {want}, got {value!r}")
+    return value
+
+
+def _apply(base: EvolveConfig, doc: dict, source: str) -> EvolveConfig:
+    changes: dict = {}
+    for key, value in doc.items():
+        if key in INFO_SECTIONS:
+            continue
+        if key in SECTIONS:
+            if not isinstance(value, dict):
+                raise ConfigError(f"{source}: [{key}] must be a table")
+            section = getattr(base, key)
+            names = {f.name: f for f in fields(section)}
+            sub = {}
+            for k, v in value.items():
+                if k not in names:
+                    raise ConfigError(f"{source}: unknown key {k!r} in [{key}]{_suggest(k, names)}")
+                sub[k] = _check_type(f"{source}: [{key}] {k}", v, names[k].default)
+            if key == "body" and "torso_inertia" not in sub and sub.keys() & {"torso_mass", "torso_length"}:
+                sub["torso_inertia"] = None  # a uniform rod again, of the new mass and length
+            try:
+                changes[key] = dataclasses.replace(section, **sub)
+            except (BodyError, SettingsError, BoundsError, ConfigError) as e:
+                raise ConfigError(f"{source}: [{key}] {e}") from None
+        elif key in TOP_KEYS:
+            changes[key] = _check_type(f"{source}: {key}", value, getattr(EvolveConfig(), key))
+        else:
+            raise ConfigError(f"{source}: unknown key {key!r}{_suggest(key, TOP_KEYS + tuple(SECTIONS))}")
+    return dataclasses.replace(base, **changes)
+
+
+def validate(config: EvolveConfig) -> EvolveConfig:
+    """The config itself, or ConfigError for a value out of its range."""
+    if config.algorithm not in ALGORITHMS:
+        raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {config.algorithm!r}")
+    if config.seed < 0:
+        raise ConfigError(f"seed must be >= 0, got {config.seed}")
+    if config.population < 4:
+        raise ConfigError(f"population must be >= 4 (2 elites and at least 2 children), got {config.population}")
+    if config.generations < 1:
+        raise ConfigError(f"generations must be >= 1, got {config.generations}")
+    if config.selection.fronts < 1:
+        raise ConfigError(f"[selection] fronts must be >= 1, got {config.selection.fronts}")
+    if config.crossover.kind not in CROSSOVERS:
+        raise ConfigError(f"[crossover] kind must be one of {', '.join(CROSSOVERS)}, got {config.crossover.kind!r}")
+    m = config.mutation
+    if m.kind not in MUTATIONS:
+        raise ConfigError(f"[mutation] kind must be one of {', '.join(MUTATIONS)}, got {m.kind!r}")
+    if not 0.0 <= m.rate <= 1.0:
+        raise ConfigError(f"[mutation] rate must be within [0, 1], got {m.rate}")
+    if m.scale < 0.0:
+        raise ConfigError(f"[mutation] scale must be >= 0, got {m.scale}")
+    n = config.nsga2
+    if not 0.0 <= n.crossover_prob <= 1.0:
+        raise ConfigError(f"[nsga2] crossover_prob must be within [0, 1], got {n.crossover_prob}")
+    if n.crossover_eta <= 0 or n.mutation_eta <= 0:
+        raise ConfigError("[nsga2] crossover_eta and mutation_eta must be > 0")
+    if config.hypervolume.efficiency_cap <= 0:
+        raise ConfigError(f"[hypervolume] efficiency_cap must be > 0, got {config.hypervolume.efficiency_cap}")
+    return config
+
+
+def read_toml(path: str | Path) -> dict:
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{path}: no such file")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+
+
+def resolve(
+    *,
+    preset_name: str | None = None,
+    config_file: str | Path | None = None,
+    overrides: dict | None = None,
+) -> EvolveConfig:
+    """The config of a run: a preset (the file's ``preset``, else ``paper``), then the file, then overrides.
+
+    ``overrides`` holds top-level keys (``seed``, ``generations``, …) given on
+    the command line; None values are ignored.
+    """
+    doc = read_toml(config_file) if config_file is not None else {}
+    name = preset_name
+    if name is None:
+        name = doc.get("preset", "paper")
+        if not isinstance(name, str):
+            raise ConfigError(f"{config_file}: preset must be a string, got {name!r}")
+    elif "preset" in doc and doc["preset"] != name:
+        doc = {k: v for k, v in doc.items() if k != "preset"}
+    config = preset(name)
+    if doc:
+        config = _apply(config, {k: v for k, v in doc.items() if k != "preset"}, str(config_file))
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    if given:
+        config = _apply(config, given, "command line")
+    return validate(config)
+
+
+def from_dict(doc: dict, source: str) -> EvolveConfig:
+    """A config from a fully resolved dict (a run's config.toml)."""
+    name = doc.get("preset", "paper")
+    if name not in PRESET_NAMES:
+        raise ConfigError(f"{source}: unknown preset {name!r}")
+    return validate(_apply(preset(name), {k: v for k, v in doc.items() if k != "preset"}, source))

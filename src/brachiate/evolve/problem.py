@@ -1,0 +1,77 @@
+"""The brachiation problem as a pymoo `Problem`, so any pymoo algorithm can run on it.
+
+Variables: the 25 genes within `GenomeBounds`. Objectives, minimised as pymoo
+wants: ``-distance`` [m] and ``-efficiency`` [m/J]. Evaluation is vectorised:
+one call of `brachiate.evaluate` for the whole population, in parallel.
+
+An efficiency of +inf (positive distance at zero energy, SPEC §7) cannot
+enter pymoo's crowding distance; it is passed as ``efficiency_inf`` (1e6 m/J
+by default), above any efficiency a moving brachiator reaches, which keeps
+every dominance relation. The measures themselves are kept, unchanged, as
+individual attributes (``distance``, ``efficiency``, ``stop_reason``, …).
+
+Example::
+
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.optimize import minimize
+    import brachiate
+
+    res = minimize(brachiate.BrachiationProblem(), NSGA2(pop_size=100), ("n_gen", 53), seed=1)
+    res.pop.get("distance")
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pymoo.core.problem import Problem
+
+from ..body import Body, get_body
+from ..genome import GenomeBounds
+from ..simulate import Settings, evaluate
+
+#: The measures stored on every pymoo individual, by their contract names.
+MEASURES = (
+    "distance",
+    "energy",
+    "energy_total",
+    "efficiency",
+    "periodicity",
+    "cost_of_transport",
+    "swings",
+    "stop_reason",
+    "sim_time",
+)
+
+
+class BrachiationProblem(Problem):
+    """Maximise distance and efficiency of a brachiator over its 25 genes (SPEC §7-§8)."""
+
+    def __init__(
+        self,
+        *,
+        body: str | Body = "paper",
+        settings: Settings | None = None,
+        bounds: GenomeBounds | None = None,
+        efficiency_inf: float = 1e6,
+    ) -> None:
+        self.body = get_body(body)
+        self.settings = settings or Settings()
+        self.bounds = bounds or GenomeBounds()
+        self.efficiency_inf = float(efficiency_inf)
+        self.evaluations = 0
+        super().__init__(n_var=25, n_obj=2, xl=self.bounds.lower, xu=self.bounds.upper, vtype=float)
+
+    def measure(self, X: np.ndarray) -> dict[str, np.ndarray]:
+        """The measures of each row of X (the contract names), counted in `evaluations`."""
+        self.evaluations += len(X)
+        return evaluate(X, body=self.body, settings=self.settings)
+
+    def objectives(self, m: dict[str, np.ndarray]) -> np.ndarray:
+        eff = np.where(np.isposinf(m["efficiency"]), self.efficiency_inf, m["efficiency"])
+        return -np.column_stack([m["distance"], eff])
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        m = self.measure(np.asarray(X, dtype=float))
+        out["F"] = self.objectives(m)
+        for name in MEASURES:
+            out[name] = m[name]

@@ -1,0 +1,82 @@
+"""The paper's selection (SPEC.md §8): Pareto fronts, the breeding pool, the two elites.
+
+Both objectives, distance D and efficiency η, are maximised. η is +inf where
+D > 0 and E = 0 (SPEC §7); such a brachiator is better in efficiency than any
+finite one, and pymoo's sorting is given each objective's dense rank instead
+of its value, which keeps every dominance relation (ranks are a strictly
+increasing function of the value) and stays finite.
+
+Ties (two brachiators with the same longest distance, or the same highest
+efficiency) are broken by the other objective, then by the lower index, so the
+choice is deterministic.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+
+def _dense_rank(x: np.ndarray) -> np.ndarray:
+    x = np.where(np.isnan(x), -np.inf, x)
+    return np.unique(x, return_inverse=True)[1].reshape(-1).astype(float)
+
+
+def front_ranks(distance, efficiency) -> np.ndarray:
+    """The Pareto front of each brachiator, 1 for the non-dominated, 2 for the next, …"""
+    d = np.asarray(distance, dtype=float)
+    e = np.asarray(efficiency, dtype=float)
+    if d.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    F = -np.column_stack([_dense_rank(d), _dense_rank(e)])
+    fronts = NonDominatedSorting().do(F)
+    rank = np.empty(d.size, dtype=np.int64)
+    for i, front in enumerate(fronts):
+        rank[front] = i + 1
+    return rank
+
+
+def _best(primary: np.ndarray, secondary: np.ndarray, exclude: int = -1) -> int:
+    """Index of the highest `primary`, ties to the highest `secondary`, then the lowest index."""
+    order = np.lexsort((np.arange(primary.size), -_dense_rank(secondary), -_dense_rank(primary)))
+    for i in order:
+        if i != exclude:
+            return int(i)
+    raise ValueError("no candidate left")
+
+
+def longest(distance, efficiency) -> int:
+    """The longest-distance brachiator (ties: higher efficiency, then lower index)."""
+    return _best(np.asarray(distance, float), np.asarray(efficiency, float))
+
+
+def elites(distance, efficiency) -> tuple[int, int]:
+    """The two brachiators copied unchanged: the longest, and the most efficient other one.
+
+    If the longest-distance brachiator is also the most efficient, the second
+    elite is the next best by efficiency (SPEC §8 as the issue reads it).
+    """
+    d = np.asarray(distance, float)
+    e = np.asarray(efficiency, float)
+    first = _best(d, e)
+    second = _best(e, d, exclude=first)
+    return first, second
+
+
+def breeding_pool(distance, efficiency, complete, *, fronts: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's breeding pool and the front rank of every brachiator.
+
+    The pool is the first `fronts` Pareto fronts plus every brachiator that
+    completed its run (60 swings, ``complete``) with an efficiency above that
+    of the longest-distance brachiator (the paper's stable-brachiator rule).
+    Returns (in_pool boolean mask, rank).
+    """
+    d = np.asarray(distance, float)
+    e = np.asarray(efficiency, float)
+    c = np.asarray(complete, bool)
+    rank = front_ranks(d, e)
+    in_pool = rank <= fronts
+    if d.size:
+        e_longest = e[longest(d, e)]
+        in_pool |= c & (e > e_longest)
+    return in_pool, rank

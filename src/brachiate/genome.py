@@ -1,0 +1,133 @@
+"""The genome's encoding, its search bounds and the smooth random first curves (SPEC.md §4, §8).
+
+A genome is 25 numbers: the initial state (α0, θ0, ω0) and 11 torque values
+for each motor (A0…A10, B0…B10) at t = 0, 0.15, …, 1.5 s of every swing.
+
+`GenomeBounds` are the *search* bounds: the first population is drawn inside
+them and the variation operators keep children inside them. Simulating a given
+genome uses its values as they are (SPEC §4).
+
+The first population follows the paper's "thrown ball in turbulent wind": each
+torque curve starts at a uniform random value, moves with a random slope, and
+the slope changes by a small random amount at every next knot; a value that
+would leave ±τmax is held at the bound and the slope turned back (a reflecting
+wall, so curves do not stick to the bound for the rest of the swing).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .simulate import GENOME_SIZE
+
+KNOTS = 11
+GENE_NAMES: tuple[str, ...] = (
+    ("alpha0", "theta0", "omega0") + tuple(f"A{i}" for i in range(KNOTS)) + tuple(f"B{i}" for i in range(KNOTS))
+)
+assert len(GENE_NAMES) == GENOME_SIZE
+GENE_UNITS: tuple[str, ...] = ("rad", "rad", "rad/s") + ("N m",) * (2 * KNOTS)
+
+
+class BoundsError(ValueError):
+    """Genome bounds that are empty, reversed or not finite."""
+
+
+def _f(default, unit: str, doc: str):
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+@dataclass(frozen=True)
+class GenomeBounds:
+    """Where the first population is drawn and where variation keeps children.
+
+    Defaults: the initial-state bounds of SPEC §8, and ±1 N·m torques, at
+    which about half of a random first generation reaches a positive distance
+    (measured: docs/evolution.md, "The first generation"), as in the paper.
+    """
+
+    alpha0: tuple[float, float] = _f((0.05, 1.55), "rad", "half-angle between the arms at t = 0")
+    theta0: tuple[float, float] = _f((-0.5, 0.5), "rad", "torso angle at t = 0")
+    omega0: tuple[float, float] = _f((-2.0, 2.0), "rad/s", "torso angular velocity at t = 0")
+    torque_max: float = _f(1.0, "N m", "every torque value lies within ±torque_max")
+    walk_slope: float = _f(
+        0.3, "1", "first slope of a random torque curve: uniform within ±walk_slope·torque_max per knot"
+    )
+    walk_turbulence: float = _f(
+        0.1, "1", "change of the slope at every knot: uniform within ±walk_turbulence·torque_max per knot"
+    )
+
+    def __post_init__(self) -> None:
+        for name in ("alpha0", "theta0", "omega0"):
+            lo_hi = getattr(self, name)
+            if not isinstance(lo_hi, (tuple, list)) or len(lo_hi) != 2:
+                raise BoundsError(f"{name} must be a pair [low, high], got {lo_hi!r}")
+            lo, hi = lo_hi
+            for v in (lo, hi):
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise BoundsError(f"{name} bounds must be finite numbers, got {lo_hi!r}")
+            if not lo <= hi:
+                raise BoundsError(f"{name} bounds must be [low, high] with low <= high, got {list(lo_hi)}")
+            object.__setattr__(self, name, (float(lo), float(hi)))
+        for name in ("torque_max", "walk_slope", "walk_turbulence"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise BoundsError(f"{name} must be a finite number >= 0, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if self.alpha0[0] <= 0.0 or self.alpha0[1] >= math.pi / 2:
+            raise BoundsError(
+                f"alpha0 bounds must lie inside (0, π/2) rad (the free hand starts below the ceiling), "
+                f"got {list(self.alpha0)}"
+            )
+
+    @property
+    def lower(self) -> np.ndarray:
+        """The 25 lower bounds, in genome order."""
+        t = self.torque_max
+        return np.array([self.alpha0[0], self.theta0[0], self.omega0[0]] + [-t] * (2 * KNOTS))
+
+    @property
+    def upper(self) -> np.ndarray:
+        """The 25 upper bounds, in genome order."""
+        t = self.torque_max
+        return np.array([self.alpha0[1], self.theta0[1], self.omega0[1]] + [t] * (2 * KNOTS))
+
+    def to_dict(self) -> dict:
+        return {f.name: (list(v) if isinstance((v := getattr(self, f.name)), tuple) else v) for f in fields(self)}
+
+    @staticmethod
+    def units() -> dict[str, str]:
+        return {f.name: f.metadata["unit"] for f in fields(GenomeBounds)}
+
+
+def random_torque_curves(rng: np.random.Generator, n: int, bounds: GenomeBounds) -> np.ndarray:
+    """`n` smooth random torque curves of 11 knots each, within ±torque_max: shape (n, 11)."""
+    t = bounds.torque_max
+    curves = np.empty((n, KNOTS))
+    value = rng.uniform(-t, t, size=n)
+    slope = rng.uniform(-bounds.walk_slope * t, bounds.walk_slope * t, size=n)
+    curves[:, 0] = value
+    for k in range(1, KNOTS):
+        slope = slope + rng.uniform(-bounds.walk_turbulence * t, bounds.walk_turbulence * t, size=n)
+        value = value + slope
+        over = np.abs(value) > t
+        value = np.clip(value, -t, t)
+        slope = np.where(over, -slope, slope)
+        curves[:, k] = value
+    return curves
+
+
+def random_population(rng: np.random.Generator, n: int, bounds: GenomeBounds) -> np.ndarray:
+    """The paper's first population: initial states uniform in their bounds, smooth random torques.
+
+    Returns an (n, 25) array. The draws are made in a fixed order (states,
+    then motor A's curves, then motor B's) so a seed gives the same
+    population on every machine.
+    """
+    lo, hi = bounds.lower[:3], bounds.upper[:3]
+    states = lo + (hi - lo) * rng.random((n, 3))
+    a = random_torque_curves(rng, n, bounds)
+    b = random_torque_curves(rng, n, bounds)
+    return np.hstack([states, a, b])

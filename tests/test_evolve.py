@@ -1,0 +1,189 @@
+"""Evolution runs: the population rules, determinism, checkpoints and resume (SPEC §8, issue 3)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import brachiate
+from brachiate.evolve import EvolveConfig, hypervolume, load_config, preset
+from brachiate.evolve.algorithms import PaperAlgorithm, generation_rng
+from brachiate.evolve.problem import BrachiationProblem
+from brachiate.genome import GENE_NAMES
+
+FILES = ("config.toml", "individuals.parquet", "generations.parquet", "best.json")
+
+
+def small(name="default", **changes) -> EvolveConfig:
+    return dataclasses.replace(preset(name), population=20, generations=5, seed=3, **changes)
+
+
+def same_files(a: Path, b: Path, names=FILES) -> None:
+    for name in names:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), f"{name} differs"
+
+
+def test_elites_are_copied_not_evaluated_again_and_the_size_is_kept():
+    config = small()
+    problem = BrachiationProblem(body=config.body, settings=config.simulation, bounds=config.genome)
+    algo = PaperAlgorithm(config, problem)
+    pop = algo.first(generation_rng(config.seed, 0))
+    assert problem.evaluations == 20
+    for g in range(1, 4):
+        chosen = np.flatnonzero(pop.elite)
+        nxt = algo.next(pop, g, generation_rng(config.seed, g))
+        assert problem.evaluations == 20 + 18 * g  # only the 18 children are simulated
+        assert len(nxt) == 20
+        assert nxt.origin[:2].tolist() == ["elite", "elite"]
+        assert sorted(nxt.parent_a[:2].tolist()) == sorted(chosen.tolist())
+        for row, parent in enumerate(nxt.parent_a[:2]):
+            assert np.array_equal(nxt.X[row], pop.X[parent])
+            for k, v in nxt.measures.items():
+                assert v[row] == pop.measures[k][parent]
+        # every child has two distinct parents from the pool
+        a, b = nxt.parent_a[2:], nxt.parent_b[2:]
+        assert np.all(pop.in_pool[a]) and np.all(pop.in_pool[b]) and np.all(a != b)
+        assert nxt.measures["distance"].max() >= pop.measures["distance"].max()  # the longest is kept
+        pop = nxt
+
+
+def test_the_run_folder_holds_every_table(tmp_path):
+    run = brachiate.evolve(small(), out=tmp_path / "run")
+    folder = tmp_path / "run"
+    for name in FILES + ("checkpoint/population.parquet", "checkpoint/state.json"):
+        assert (folder / name).is_file(), name
+    ind = pq.read_table(folder / "individuals.parquet")
+    assert ind.num_rows == 5 * 20
+    for col in ("generation", "index", *GENE_NAMES, "distance", "energy", "efficiency", "periodicity",
+                "cost_of_transport", "swings", "stop_reason", "rank", "in_pool", "elite", "parent_a", "parent_b"):
+        assert col in ind.column_names, col
+    gen = pq.read_table(folder / "generations.parquet").to_pylist()
+    assert [r["generation"] for r in gen] == list(range(5))
+    assert all(0.0 <= r["hypervolume"] <= r["hypervolume_all"] <= 1.0 for r in gen)
+    # the tables agree with each other and with a fresh simulation of best.json
+    last = ind.filter(ind.column("generation").to_numpy() == 4).to_pydict()
+    assert gen[-1]["max_distance"] == max(last["distance"])
+    assert gen[-1]["complete"] == last["stop_reason"].count("complete")
+    best = json.loads((folder / "best.json").read_text())
+    assert best["measures"]["distance"] == max(last["distance"])
+    again = brachiate.simulate(best["genome"], body=run.config.body, settings=run.config.simulation)
+    assert again.distance == best["measures"]["distance"]
+    state = json.loads((folder / "checkpoint/state.json").read_text())
+    assert state["finished"] and state["generation"] == 4
+    cfg = load_config(folder)
+    assert cfg == run.config
+
+
+def test_hypervolume_of_a_known_front():
+    config = EvolveConfig()
+    ceiling = config.distance_ceiling  # 164.4 m
+    # two points: (ceiling/2, 1 m/J) and (ceiling, 0.5 m/J): 0.5 + 0.5*0.5 = 0.75 of the box
+    hv = hypervolume([ceiling / 2, ceiling, 0.0], [1.0, 0.5, 0.0], config)
+    assert hv == pytest.approx(0.75)
+    # efficiency above the cap, +inf included, counts as the cap
+    assert hypervolume([ceiling], [float("inf")], config) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random"])
+def test_resume_after_a_crash_gives_the_same_files(tmp_path, algorithm):
+    config = small(algorithm=algorithm)
+    brachiate.evolve(config, out=tmp_path / "whole")
+
+    class Crash(Exception):
+        pass
+
+    def crash_at_2(row):
+        if row["generation"] == 2:
+            raise Crash
+
+    with pytest.raises(Crash):
+        brachiate.evolve(config, out=tmp_path / "cut", on_generation=crash_at_2)
+    assert json.loads((tmp_path / "cut/checkpoint/state.json").read_text())["generation"] == 2
+    assert not (tmp_path / "cut/best.json").exists()
+    brachiate.resume(tmp_path / "cut")
+    same_files(tmp_path / "whole", tmp_path / "cut")
+
+
+def test_resuming_a_finished_run_changes_nothing(tmp_path):
+    brachiate.evolve(small(), out=tmp_path / "run")
+    before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
+    brachiate.resume(tmp_path / "run")
+    after = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
+    assert before.keys() == after.keys()
+    for p in before:
+        if p.name != "state.json":
+            assert before[p] == after[p], p
+
+
+def test_algorithms_start_from_the_same_first_generation():
+    firsts = []
+    for algorithm in ("paper", "nsga2", "random"):
+        run = brachiate.evolve(dataclasses.replace(small(algorithm=algorithm), generations=1))
+        t = run.individuals.to_pydict()
+        firsts.append(sorted(zip(*[t[g] for g in GENE_NAMES])))
+    assert firsts[0] == firsts[1] == firsts[2]
+
+
+def _evolve_cmd(cli, *args):
+    return [cli, "evolve", "--quiet", *args]
+
+
+def test_same_seed_same_bytes_whatever_the_threads(cli, tmp_path):
+    outs = []
+    for threads in ("1", "2"):
+        out = tmp_path / f"t{threads}"
+        env = dict(os.environ, NUMBA_NUM_THREADS=threads)
+        subprocess.run(
+            _evolve_cmd(cli, "--preset", "default", "--population", "24", "--generations", "4", "--seed", "5",
+                        "--out", str(out)), check=True, env=env, capture_output=True,
+        )
+        outs.append(out)
+    same_files(*outs)
+    other = tmp_path / "seed6"
+    subprocess.run(_evolve_cmd(cli, "--preset", "default", "--population", "24", "--generations", "4",
+                               "--seed", "6", "--out", str(other)), check=True, capture_output=True)
+    assert (other / "individuals.parquet").read_bytes() != (outs[0] / "individuals.parquet").read_bytes()
+
+
+@pytest.mark.slow
+def test_sigkill_in_the_middle_of_a_generation_then_resume(cli, tmp_path):
+    """Really kill the process (SIGKILL) while it runs, resume it, and compare with an uninterrupted run."""
+    args = ["--preset", "default", "--population", "60", "--generations", "14", "--seed", "2"]
+    whole = tmp_path / "whole"
+    subprocess.run(_evolve_cmd(cli, *args, "--out", str(whole)), check=True, capture_output=True)
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen(_evolve_cmd(cli, *args, "--out", str(cut)), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    state = cut / "checkpoint" / "state.json"
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            try:
+                if json.loads(state.read_text())["generation"] >= 3:
+                    break
+            except (FileNotFoundError, json.JSONDecodeError):
+                pass  # not written yet (a rename is atomic: never half a file)
+            time.sleep(0.002)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL
+    killed_at = json.loads(state.read_text())
+    assert not killed_at["finished"], "the run ended before it was killed: nothing was tested"
+    assert not (cut / "best.json").exists()
+    r = subprocess.run(_evolve_cmd(cli, "--resume", str(cut)), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    same_files(whole, cut)
+    assert not list(cut.rglob("*.tmp")), "a temporary file was left behind"
