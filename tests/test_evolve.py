@@ -187,3 +187,19 @@ def test_sigkill_in_the_middle_of_a_generation_then_resume(cli, tmp_path):
     assert r.returncode == 0, r.stderr
     same_files(whole, cut)
     assert not list(cut.rglob("*.tmp")), "a temporary file was left behind"
+
+
+def test_any_pymoo_algorithm_runs_on_the_problem():
+    """`BrachiationProblem` is a plain pymoo Problem: pymoo's own loop drives it, measures ride along."""
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.optimize import minimize
+
+    problem = brachiate.BrachiationProblem()
+    res = minimize(problem, NSGA2(pop_size=12), ("n_gen", 3), seed=1)
+    X = res.pop.get("X")
+    assert X.shape == (12, 25)
+    assert np.all(X >= problem.xl) and np.all(X <= problem.xu)
+    m = brachiate.evaluate(X)
+    assert np.array_equal(res.pop.get("distance"), m["distance"])
+    assert np.array_equal(res.pop.get("F")[:, 0], -m["distance"])
+    assert problem.evaluations == res.algorithm.evaluator.n_eval

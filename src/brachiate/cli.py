@@ -146,6 +146,7 @@ def evolve(
             cfg = load_config(folder)
             if _finished(folder):
                 print(f"{folder}: the run is already finished; nothing to do")
+                quiet = True
         else:
             cfg = resolve(
                 preset_name=preset,

@@ -56,10 +56,10 @@ class BrachiationProblem(Problem):
     ) -> None:
         self.body = get_body(body)
         self.settings = settings or Settings()
-        self.bounds = bounds or GenomeBounds()
+        self.genome_bounds = bounds or GenomeBounds()
         self.efficiency_inf = float(efficiency_inf)
         self.evaluations = 0
-        super().__init__(n_var=25, n_obj=2, xl=self.bounds.lower, xu=self.bounds.upper, vtype=float)
+        super().__init__(n_var=25, n_obj=2, xl=self.genome_bounds.lower, xu=self.genome_bounds.upper, vtype=float)
 
     def measure(self, X: np.ndarray) -> dict[str, np.ndarray]:
         """The measures of each row of X (the contract names), counted in `evaluations`."""
