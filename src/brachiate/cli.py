@@ -89,13 +89,6 @@ def simulate(
 
 
 def _print_result(result, title: str) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    table = Table(title=f"{title} (body: {body_name(result.body)})", show_header=False)
-    table.add_column("measure")
-    table.add_column("value", justify="right")
-    table.add_column("unit")
     rows = [
         ("distance", f"{result.distance:.6g}", "m"),
         ("energy (to last grab)", f"{result.energy:.6g}", "J"),
@@ -110,6 +103,18 @@ def _print_result(result, title: str) -> None:
     if result.swing_durations:
         d = result.swing_durations
         rows.append(("swing duration, mean", f"{sum(d) / len(d):.6g}", "s"))
+    _print_table(f"{title} (body: {body_name(result.body)})", rows)
+
+
+def _print_table(title: str, rows) -> None:
+    """Rows of (measure, value, unit), as a rich table on stdout."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=title, show_header=False)
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
     for row in rows:
         table.add_row(*row)
     Console().print(table)
@@ -218,28 +223,20 @@ class _GenerationProgress:
 
 
 def _print_run(result) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     cfg = result.config
     last = result.generations.to_pylist()[-1]
     best = result.best["measures"]
-    table = Table(title=f"{result.folder}: {cfg.algorithm}, preset {cfg.preset}, seed {cfg.seed}", show_header=False)
-    table.add_column("measure")
-    table.add_column("value", justify="right")
-    table.add_column("unit")
-    for row in (
+    rows = (
         ("generations", f"{cfg.generations}", ""),
         ("evaluations", f"{last['evaluations']}", ""),
-        ("best distance", f"{best['distance']:.4g}", "m"),
-        ("its efficiency", f"{best['efficiency']:.4g}", "m/J"),
+        ("best distance", f"{float(best['distance']):.4g}", "m"),
+        ("its efficiency", f"{float(best['efficiency']):.4g}", "m/J"),
         ("its swings", f"{best['swings']}", ""),
         ("60-swing brachiators", f"{last['complete']}", ""),
         ("best efficiency of those", f"{last['best_complete_efficiency']:.4g}", "m/J"),
         ("hypervolume", f"{last['hypervolume']:.4f}", "1"),
-    ):
-        table.add_row(*row)
-    Console().print(table)
+    )
+    _print_table(f"{result.folder}: {cfg.algorithm}, preset {cfg.preset}, seed {cfg.seed}", rows)
 
 
 def body_name(body) -> str:
