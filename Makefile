@@ -21,8 +21,18 @@ run: $(STAMP)
 	@if [ -f runs/paper/config.toml ]; then $(BIN)/brachiate evolve --resume runs/paper; \
 	else $(BIN)/brachiate evolve --preset paper --out runs/paper; fi
 
-test: $(STAMP)
+# The report's browser test needs Debian's chromium (Playwright drives it; no browser download).
+CHROMIUM := /usr/bin/chromium
+
+test: $(STAMP) $(CHROMIUM)
 	$(BIN)/python -m pytest -q
+
+$(CHROMIUM):
+	@echo "make test: installing Debian's chromium for the report's browser test"
+	@(apt-get install -y -q chromium >/dev/null 2>&1 || (apt-get update -q >/dev/null 2>&1 && \
+	  apt-get install -y -q chromium >/dev/null 2>&1)) || \
+	  { echo "make test: cannot install chromium (apt-get install chromium failed: not root, or no Debian \
+	registry); the report's browser test needs /usr/bin/chromium" >&2; exit 1; }
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

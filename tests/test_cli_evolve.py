@@ -11,8 +11,9 @@ import pytest
 from brachiate.evolve import ConfigError, resolve
 
 
-def run(cli, *args, cwd=None):
-    return subprocess.run([cli, "evolve", *args], capture_output=True, text=True, cwd=cwd)
+def run(cli, *args, cwd=None, report=False):
+    extra = [] if report else ["--no-report"]
+    return subprocess.run([cli, "evolve", *extra, *args], capture_output=True, text=True, cwd=cwd)
 
 
 def test_config_file_overrides_the_preset_and_the_command_line_overrides_both(tmp_path):
@@ -120,8 +121,9 @@ def test_resume_needs_a_run_folder_and_no_other_settings(cli, tmp_path):
 def test_evolve_writes_the_run_and_shows_progress(cli, tmp_path):
     out = tmp_path / "run"
     r = run(cli, "--preset", "gibbon", "--algorithm", "nsga2", "--population", "12", "--generations", "3",
-            "--seed", "1", "--out", str(out))
+            "--seed", "1", "--out", str(out), report=True)
     assert r.returncode == 0, r.stderr
+    assert (out / "report" / "report.html").is_file() and (out / "report" / "best.gif").is_file()
     assert "gen" in r.stdout and "3/3" in r.stdout and "60-swing" in r.stdout
     cfg = tomllib.loads((out / "config.toml").read_text())
     assert cfg["algorithm"] == "nsga2" and cfg["body"]["arm_length"] == 0.92 and cfg["seed"] == 1

@@ -135,7 +135,7 @@ def test_algorithms_start_from_the_same_first_generation():
 
 
 def _evolve_cmd(cli, *args):
-    return [cli, "evolve", "--quiet", *args]
+    return [cli, "evolve", "--quiet", "--no-report", *args]
 
 
 def test_same_seed_same_bytes_whatever_the_threads(cli, tmp_path):

@@ -131,8 +131,9 @@ def evolve(
     out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
     resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+    no_report: bool = typer.Option(False, "--no-report", help="do not write the report at the end"),
 ) -> None:
-    """Evolve brachiators (SPEC §8) into a run folder, with a checkpoint after every generation."""
+    """Evolve brachiators (SPEC §8) into a run folder, with a checkpoint after every generation, then report."""
     from .evolve import ConfigError, load_config
     from .evolve import evolve as run_evolve
     from .evolve import resolve
@@ -176,6 +177,34 @@ def evolve(
             print(f"brachiate: interrupted; continue with: brachiate evolve --resume {folder}", file=sys.stderr)
             raise typer.Exit(130) from None
     _print_run(result)
+    if not no_report:
+        from .analysis.report import write_report
+
+        page = write_report([folder])
+        print(f"report: {page}")
+
+
+@app.command()
+def report(
+    run_dirs: list[str] = typer.Argument(..., metavar="RUN_DIR...", help="one or more run folders"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR/report (one run), else beside them"),
+    animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
+) -> None:
+    """Figures, animation, claims table and report.html for one run or across several."""
+    from .analysis.report import write_report
+    from .runs import RunFolderError
+
+    try:
+        if not animation_seconds > 0:
+            raise InputError(f"--animation-seconds must be > 0, got {animation_seconds}")
+        from .analysis.data import load_run
+
+        for d in run_dirs:
+            load_run(d)  # every folder checked before anything is written
+        page = write_report(run_dirs, out, animation_seconds=animation_seconds)
+    except (InputError, RunFolderError) as e:
+        fail(str(e))
+    print(f"report: {page}")
 
 
 def _finished(folder: Path) -> bool:

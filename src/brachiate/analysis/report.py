@@ -1,0 +1,203 @@
+"""The report: figures (PNG and SVG), the animation, the claims table and one self-contained report.html.
+
+`write_report([run_dir, ...], out)` reads each run folder's tables, draws
+the figures from them, re-simulates each best brachiator for the filmstrip,
+the animation and the player, and measures the paper's claims. report.html
+loads nothing from the network: images are embedded, and the player draws the
+best brachiator on a canvas from trajectory data embedded in the page.
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import html
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import runs
+from ..runs import json_safe
+from . import figures
+from .animation import animate, frame_rows
+from .claims import claims, correlations
+from .data import RunData, load_run
+
+PLAYER_FPS = 25.0
+TEMPLATE = Path(__file__).with_name("report_template.html")
+
+
+def _png_svg(fig, base: Path) -> bytes:
+    """Save `fig` as base.png and base.svg; return the PNG bytes."""
+    out = {}
+    for ext in ("png", "svg"):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, dpi=110, metadata={"Date": None} if ext == "svg" else None)
+        out[ext] = buf.getvalue()
+        runs.atomic_write(base.with_suffix(f".{ext}"), out[ext])
+    return out["png"]
+
+
+def player_data(run: RunData, *, fps: float = PLAYER_FPS) -> dict:
+    """The best brachiator's motion for the HTML player: samples at `fps`, the body, the handholds."""
+    res = run.best_result
+    tr = res.trajectory
+    rows = frame_rows(tr.t, fps=fps, seconds=float(tr.t[-1]))
+
+    def col(v, nd=5):
+        return [round(float(x), nd) for x in v[rows]]
+
+    return {
+        "name": run.name,
+        "arm_length": run.config.body.arm_length,
+        "torso_length": run.config.body.torso_length,
+        "t": col(tr.t, 4),
+        "hold": col(tr.hold),
+        "phi_s": col(tr.phi_s),
+        "theta": col(tr.theta),
+        "phi_f": col(tr.phi_f),
+        "swing": [int(s) for s in tr.swing[rows]],
+        "handholds": [round(float(tr.hold[0]), 5)] + [round(g.x, 5) for g in res.grabs],
+        "distance": res.distance,
+        "swings": res.swings,
+    }
+
+
+def _best_measures(run: RunData) -> dict:
+    r = run.best_result
+    return {
+        "run": run.name,
+        "algorithm": run.config.algorithm,
+        "preset": run.config.preset,
+        "seed": run.config.seed,
+        "generation": run.best.get("generation"),
+        "distance": r.distance,
+        "energy": r.energy,
+        "efficiency": r.efficiency,
+        "periodicity": r.periodicity,
+        "cost_of_transport": r.cost_of_transport,
+        "swings": r.swings,
+        "stop_reason": r.stop_reason,
+        "mean_swing_duration": float(np.mean(r.swing_durations)) if r.swing_durations else float("nan"),
+    }
+
+
+def _unique_names(folders: list[Path]) -> list[str]:
+    names, seen = [], {}
+    for f in folders:
+        n = f.name or "run"
+        seen[n] = seen.get(n, 0) + 1
+        names.append(n if seen[n] == 1 else f"{n}-{seen[n]}")
+    return names
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return "+∞" if v == float("inf") else ("NaN" if v != v else f"{v:.4g}")
+    return html.escape(str(v))
+
+
+def _table(rows: list[dict], cols: list[str]) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = "".join("<tr>" + "".join(f"<td>{_fmt(r[c])}</td>" for c in cols) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def claims_markdown(table) -> str:
+    lines = ["| claim | the paper | read as | measured | holds |", "|---|---|---|---|---|"]
+    for c in table:
+        lines.append(f"| {c.key} | {c.paper} | {c.reading} | {c.measured} | {c.verdict} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(run_dirs, out: str | Path | None = None, *, animation_seconds: float = 10.0) -> Path:
+    """Write the report of one or more runs into `out` (default: RUN_DIR/report for one run); return report.html."""
+    folders = [Path(d) for d in run_dirs]
+    if not folders:
+        raise ValueError("no run folder given")
+    names = _unique_names(folders)
+    data = [dataclasses.replace(load_run(f), label=n) for f, n in zip(folders, names)]
+    if out is None:
+        out = folders[0] / "report" if len(folders) == 1 else folders[0].parent / "report"
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    sections = []
+    for run, name in zip(data, names):
+        where = out if len(data) == 1 else out / name
+        imgs = []
+        for key, draw in figures.FIGURES.items():
+            fig = draw(run)
+            png = _png_svg(fig, where / key)
+            imgs.append((key, base64.b64encode(png).decode()))
+        sections.append((name, run, imgs))
+
+    best_run = max(data, key=lambda r: r.best_result.distance)
+    anim_files = animate(best_run, out / "best", seconds=animation_seconds)
+    gif64 = base64.b64encode(anim_files[0].read_bytes()).decode()
+
+    corr = correlations(data)
+    table = claims(data, corr)
+    runs.write_json(out / "correlations.json", json_safe(corr))
+    runs.write_json(out / "claims.json", [c.to_dict() for c in table])
+    runs.atomic_write(out / "claims.md", claims_markdown(table).encode())
+    measures = [_best_measures(r) for r in data]
+    runs.write_json(out / "best_measures.json", json_safe(measures))
+
+    player = [player_data(r) for r in data]
+    page = _html(sections, measures, table, corr, player, gif64, names)
+    runs.atomic_write(out / "report.html", page.encode())
+    return out / "report.html"
+
+
+def _corr_rows(corr: dict) -> list[dict]:
+    rows = []
+    for fig, label in (("fig5", "mean periodicity ~ mean distance"), ("fig6", "efficiency ~ periodicity")):
+        for name, c in corr[fig].items():
+            rows.append(
+                {
+                    "figure": fig,
+                    "pair": label,
+                    "run": name,
+                    "n": c["n"],
+                    "Pearson r": c["pearson"],
+                    "r 95% CI": f"[{_fmt(c['pearson_ci'][0])}, {_fmt(c['pearson_ci'][1])}]",
+                    "p": c["pearson_p"],
+                    "Spearman ρ": c["spearman"],
+                    "ρ 95% CI": f"[{_fmt(c['spearman_ci'][0])}, {_fmt(c['spearman_ci'][1])}]",
+                    "p (ρ)": c["spearman_p"],
+                }
+            )
+    return rows
+
+
+def _html(sections, measures, table, corr, player, gif64, names) -> str:
+    figs_html = []
+    for name, run, imgs in sections:
+        cfg = run.config
+        figs_html.append(
+            f"<h3>{html.escape(name)} — {html.escape(cfg.algorithm)}, preset {html.escape(cfg.preset)}, "
+            f"seed {cfg.seed}, {cfg.population} × {cfg.generations}</h3>"
+        )
+        for key, b64 in imgs:
+            figs_html.append(f'<figure><img alt="{key}" src="data:image/png;base64,{b64}"><figcaption>{key}'
+                             "</figcaption></figure>")
+    claims_rows = [
+        {"claim": c.key, "the paper": c.paper, "read as": c.reading, "measured": c.measured, "holds": c.verdict}
+        for c in table
+    ]
+    measure_cols = list(measures[0])
+    options = "".join(f'<option value="{i}">{html.escape(n)}</option>' for i, n in enumerate(names))
+    page = TEMPLATE.read_text(encoding="utf-8")
+    return (
+        page.replace("{{TITLE}}", html.escape(f"brachiate report: {', '.join(names)}"))
+        .replace("{{RUN_OPTIONS}}", options)
+        .replace("{{CLAIMS}}", _table(claims_rows, ["claim", "the paper", "read as", "measured", "holds"]))
+        .replace("{{MEASURES}}", _table(measures, measure_cols))
+        .replace("{{CORRELATIONS}}", _table(_corr_rows(corr), list(_corr_rows(corr)[0])))
+        .replace("{{FIGURES}}", "\n".join(figs_html))
+        .replace("{{GIF}}", gif64)
+        .replace("{{PLAYER_DATA}}", json.dumps(json_safe(player)).replace("</", "<\\/"))
+    )
