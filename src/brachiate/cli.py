@@ -6,6 +6,7 @@ nothing on stdout (README, "Errors").
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -132,6 +133,9 @@ def evolve(
     resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
     no_report: bool = typer.Option(False, "--no-report", help="do not write the report at the end"),
+    scheduler: str = typer.Option(None, "--scheduler", metavar="ADDRESS",
+                                  help="evaluate each generation on this Dask cluster, in chunks"),
+    chunk_size: int = typer.Option(None, "--chunk-size", help="rows per Dask task (default: 4 tasks a thread)"),
 ) -> None:
     """Evolve brachiators (SPEC §8) into a run folder, with a checkpoint after every generation, then report."""
     from .evolve import ConfigError, load_config
@@ -164,12 +168,23 @@ def evolve(
     except (InputError, ConfigError, RunFolderError) as e:
         fail(str(e))
 
-    with _GenerationProgress(cfg, quiet=quiet) as bar:
+    if chunk_size is not None and chunk_size < 1:
+        fail(f"--chunk-size must be >= 1, got {chunk_size}")
+    with contextlib.ExitStack() as stack:
+        evaluator = None
+        if scheduler is not None:
+            from .cluster import ClusterError, DaskEvaluator, client
+
+            try:
+                evaluator = DaskEvaluator(stack.enter_context(client(scheduler=scheduler)), chunk_size=chunk_size)
+            except ClusterError as e:
+                fail(str(e))
+        bar = stack.enter_context(_GenerationProgress(cfg, quiet=quiet))
         try:
             if resume is not None:
-                result = run_resume(folder, on_generation=bar.update)
+                result = run_resume(folder, on_generation=bar.update, evaluator=evaluator)
             else:
-                result = run_evolve(cfg, out=folder, on_generation=bar.update)
+                result = run_evolve(cfg, out=folder, on_generation=bar.update, evaluator=evaluator)
         except RunFolderError as e:
             fail(str(e))
         except KeyboardInterrupt:
@@ -205,6 +220,106 @@ def report(
     except (InputError, RunFolderError) as e:
         fail(str(e))
     print(f"report: {page}")
+
+
+@app.command()
+def sweep(
+    sweep_file: str = typer.Argument(..., metavar="SWEEP.toml", help="a base preset or config and a [grid]"),
+    scheduler: str = typer.Option(None, "--scheduler", metavar="ADDRESS", help="a running Dask scheduler"),
+    local: int = typer.Option(None, "--local", metavar="N", help="start a local Dask cluster of N workers"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="where the run folders go (default runs/STEM)"),
+    no_report: bool = typer.Option(False, "--no-report", help="no combined report at the end"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
+) -> None:
+    """Run every point of a grid as an evolve run on a Dask cluster; resumable; one table of results."""
+    from .cluster import ClusterError, client
+    from .evolve import ConfigError
+    from .runs import RunFolderError
+    from .sweep import read_sweep, run_status, write_sweep_table
+
+    try:
+        if scheduler is not None and local is not None:
+            raise InputError("give --scheduler or --local, not both")
+        if local is not None and local < 1:
+            raise InputError(f"--local must be >= 1, got {local}")
+        points = read_sweep(sweep_file)
+        folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
+        if folder.exists() and not folder.is_dir():
+            raise InputError(f"{folder}: exists and is not a folder")
+    except (InputError, ConfigError) as e:
+        fail(str(e))
+    status = {p.name: run_status(folder / p.name) for p in points}
+    todo = [p for p in points if status[p.name] != "finished"]
+    if not todo:
+        print(f"{folder}: all {len(points)} runs already finished; nothing to do")
+        return
+    resumed = sum(status[p.name] == "resumable" for p in todo)
+    finals: dict = {}
+    errors: dict = {}
+    try:
+        with client(scheduler=scheduler, local=local) as c:
+            folder.mkdir(parents=True, exist_ok=True)
+            print(f"{folder}: {len(points)} runs, {len(points) - len(todo)} finished, {resumed} to resume, "
+                  f"{len(todo) - resumed} to start")
+            _run_sweep(c, points, todo, folder, finals, errors, quiet=quiet)
+    except ClusterError as e:
+        fail(str(e))
+    except KeyboardInterrupt:
+        print(f"brachiate: interrupted; run the same command again to finish the sweep in {folder}", file=sys.stderr)
+        raise typer.Exit(130) from None
+    write_sweep_table(folder, points, finals, errors)
+    for name, err in errors.items():
+        print(f"brachiate: run {name} failed: {err}", file=sys.stderr)
+    print(f"sweep: {folder / 'sweep.parquet'} ({len(finals)} finished, {len(errors)} failed)")
+    if not no_report and finals:
+        from .analysis.report import write_report
+
+        try:
+            page = write_report([folder / p.name for p in points if p.name in finals], folder / "report")
+            print(f"report: {page}")
+        except RunFolderError as e:
+            fail(str(e))
+    if errors:
+        raise typer.Exit(1)
+
+
+def _run_sweep(c, points, todo, folder: Path, finals: dict, errors: dict, *, quiet: bool) -> None:
+    import time
+
+    import pyarrow.parquet as pq
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .sweep import run_point, write_sweep_table
+
+    for p in points:
+        if p not in todo:
+            finals[p.name] = pq.read_table(folder / p.name / "generations.parquet").to_pylist()[-1]
+    futures = {c.submit(run_point, p.config, str(folder / p.name), pure=False, key=f"brachiate-{p.name}-{id(c)}"):
+               p.name for p in todo}
+    progress = Progress(TextColumn("runs"), MofNCompleteColumn(), BarColumn(), TextColumn("{task.fields[status]}"),
+                        TimeElapsedColumn(), disable=quiet)
+    task = progress.add_task("sweep", total=len(points), completed=len(finals), status="")
+    pending = set(futures)
+    try:
+        with progress:
+            while pending:
+                time.sleep(0.2)
+                done = {f for f in pending if f.done()}
+                pending -= done
+                for f in done:
+                    name = futures[f]
+                    if f.status == "finished":
+                        finals[name] = f.result()
+                    else:
+                        errors[name] = f"{type(f.exception()).__name__}: {f.exception()}"
+                if done:
+                    write_sweep_table(folder, points, finals, errors)
+                running = sum(len(v) for v in c.processing().values())
+                progress.update(task, completed=len(finals) + len(errors),
+                                status=f"running {running}, failed {len(errors)}")
+    except BaseException:
+        c.cancel(list(pending))
+        raise
 
 
 def _finished(folder: Path) -> bool:

@@ -248,16 +248,21 @@ def resolve(
     the command line; None values are ignored.
     """
     doc = read_toml(config_file) if config_file is not None else {}
+    return resolve_doc(doc, str(config_file), preset_name=preset_name, overrides=overrides)
+
+
+def resolve_doc(doc: dict, source: str, *, preset_name: str | None = None, overrides: dict | None = None):
+    """As `resolve`, from a parsed TOML document (`source` names it in messages)."""
     name = preset_name
     if name is None:
         name = doc.get("preset", "paper")
         if not isinstance(name, str):
-            raise ConfigError(f"{config_file}: preset must be a string, got {name!r}")
+            raise ConfigError(f"{source}: preset must be a string, got {name!r}")
     elif "preset" in doc and doc["preset"] != name:
         doc = {k: v for k, v in doc.items() if k != "preset"}
     config = preset(name)
     if doc:
-        config = _apply(config, {k: v for k, v in doc.items() if k != "preset"}, str(config_file))
+        config = _apply(config, {k: v for k, v in doc.items() if k != "preset"}, source)
     given = {k: v for k, v in (overrides or {}).items() if v is not None}
     if given:
         config = _apply(config, given, "command line")

@@ -53,18 +53,21 @@ class BrachiationProblem(Problem):
         settings: Settings | None = None,
         bounds: GenomeBounds | None = None,
         efficiency_inf: float = 1e6,
+        evaluator=None,
     ) -> None:
         self.body = get_body(body)
         self.settings = settings or Settings()
         self.genome_bounds = bounds or GenomeBounds()
         self.efficiency_inf = float(efficiency_inf)
         self.evaluations = 0
+        # where the simulations run: `evaluate` here, or e.g. brachiate.cluster.DaskEvaluator
+        self.evaluator = evaluator or evaluate
         super().__init__(n_var=25, n_obj=2, xl=self.genome_bounds.lower, xu=self.genome_bounds.upper, vtype=float)
 
     def measure(self, X: np.ndarray) -> dict[str, np.ndarray]:
         """The measures of each row of X (the contract names), counted in `evaluations`."""
         self.evaluations += len(X)
-        return evaluate(X, body=self.body, settings=self.settings)
+        return self.evaluator(X, body=self.body, settings=self.settings)
 
     def objectives(self, m: dict[str, np.ndarray]) -> np.ndarray:
         eff = np.where(np.isposinf(m["efficiency"]), self.efficiency_inf, m["efficiency"])

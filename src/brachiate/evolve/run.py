@@ -279,8 +279,8 @@ def _run(config, folder, history, rows, prev, start, problem, algo, on_generatio
     )
 
 
-def _problem(config: EvolveConfig) -> BrachiationProblem:
-    return BrachiationProblem(body=config.body, settings=config.simulation, bounds=config.genome)
+def _problem(config: EvolveConfig, evaluator=None) -> BrachiationProblem:
+    return BrachiationProblem(body=config.body, settings=config.simulation, bounds=config.genome, evaluator=evaluator)
 
 
 def evolve(
@@ -288,12 +288,16 @@ def evolve(
     *,
     out: str | Path | None = None,
     on_generation: Callable[[dict], None] | None = None,
+    evaluator=None,
 ) -> EvolveRun:
     """Run an evolution experiment (SPEC §8) from its first generation.
 
     With ``out``, the run folder is written (it must not exist or be empty)
     and a checkpoint is kept after every generation; without, the run stays
     in memory. ``on_generation`` is called with each generation's summary row.
+    ``evaluator`` runs the simulations (default: `brachiate.evaluate` on this
+    machine's threads; `brachiate.cluster.DaskEvaluator` spreads them over a
+    cluster); it does not change the results.
     """
     config = config or EvolveConfig()
     folder = None
@@ -302,7 +306,7 @@ def evolve(
         runs.check_new_folder(folder)
         folder.mkdir(parents=True, exist_ok=True)
         runs.atomic_write(folder / runs.CONFIG, config_toml(config))
-    problem = _problem(config)
+    problem = _problem(config, evaluator)
     return _run(config, folder, [], [], None, 0, problem, make_algorithm(config, problem), on_generation)
 
 
@@ -313,12 +317,14 @@ def load_config(folder: str | Path) -> EvolveConfig:
     return from_dict(read_toml(folder / runs.CONFIG), str(folder / runs.CONFIG))
 
 
-def resume(folder: str | Path, *, on_generation: Callable[[dict], None] | None = None) -> EvolveRun:
+def resume(
+    folder: str | Path, *, on_generation: Callable[[dict], None] | None = None, evaluator=None
+) -> EvolveRun:
     """Continue the run in `folder` from its last checkpoint; a finished run is only read back."""
     folder = Path(folder)
     config = load_config(folder)
     state_path = folder / runs.CHECKPOINT_STATE
-    problem = _problem(config)
+    problem = _problem(config, evaluator)
     algo = make_algorithm(config, problem)
     if not state_path.is_file():  # stopped before its first generation was written: start again
         return _run(config, folder, [], [], None, 0, problem, algo, on_generation)

@@ -1,0 +1,188 @@
+"""Sweeps: a grid of evolution runs spread over a Dask cluster, resumable, each run its own folder.
+
+A sweep file names a base (``preset = "paper"`` or ``config = "base.toml"``),
+any evolve setting applied to every run, and a ``[grid]`` whose every
+combination is one run::
+
+    preset = "paper"
+    generations = 3
+    population = 20
+    [mutation]
+    rate = 0.2
+    [grid]
+    seed = [0, 1, 2, 3]
+    arm_length = [0.92, 1.37]     # or "body.arm_length"; a bare name must be unambiguous
+
+Each run is exactly what ``brachiate evolve --no-report`` with the same
+settings writes, in ``DIR/<name>``; its folder is written atomically and
+checkpointed every generation (brachiate.runs), so it is always either
+finished or resumable. A run task that finds its folder finished returns at
+once, one that finds a checkpoint resumes it: re-running a sweep skips what
+is done and finishes what was interrupted, and a task rescheduled by Dask
+after its worker died takes up the dead worker's checkpoint.
+
+The run folders are written by the workers: on a cluster, DIR must be on a
+file system every worker sees (docs/cluster.md).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import re
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from . import runs
+from .evolve.config import SECTIONS, TOP_KEYS, ConfigError, EvolveConfig, read_toml, resolve_doc
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of a sweep: its name (its folder), its grid values and its resolved config."""
+
+    name: str
+    values: dict
+    config: EvolveConfig
+
+
+def _grid_target(key: str, source: str) -> tuple[str | None, str]:
+    """Where a grid key goes: (section or None for top level, field)."""
+    if "." in key:
+        section, name = key.split(".", 1)
+        if section not in SECTIONS or name not in {f.name for f in fields(SECTIONS[section])}:
+            raise ConfigError(f"{source}: [grid] {key!r} is not a setting")
+        return section, name
+    if key in TOP_KEYS:
+        return None, key
+    owners = [s for s, cls in SECTIONS.items() if key in {f.name for f in fields(cls)}]
+    if not owners:
+        raise ConfigError(f"{source}: [grid] {key!r} is not a setting")
+    if len(owners) > 1:
+        raise ConfigError(f"{source}: [grid] {key!r} is ambiguous; write one of {', '.join(o + '.' + key for o in owners)}")
+    return owners[0], key
+
+
+def _slug(v) -> str:
+    s = json.dumps(v) if not isinstance(v, str) else v
+    return re.sub(r"[^A-Za-z0-9.+-]+", "_", s).strip("_")
+
+
+def read_sweep(path: str | Path) -> list[Point]:
+    """Every run of the sweep file, its config resolved and validated (ConfigError naming the problem)."""
+    path = Path(path)
+    doc = read_toml(path)
+    source = str(path)
+    grid = doc.pop("grid", {})
+    if not isinstance(grid, dict) or not grid:
+        raise ConfigError(f"{source}: needs a [grid] table with at least one key, e.g. seed = [0, 1, 2]")
+    if "config" in doc:
+        base_file = doc.pop("config")
+        if not isinstance(base_file, str):
+            raise ConfigError(f"{source}: config must be a file name")
+        base_path = (path.parent / base_file) if not Path(base_file).is_absolute() else Path(base_file)
+        base = read_toml(base_path)
+        for k, v in doc.items():  # the sweep file's own settings override the base config's
+            if isinstance(v, dict) and isinstance(base.get(k), dict):
+                base[k] = {**base[k], **v}
+            else:
+                base[k] = v
+        doc = base
+    targets = {}
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{source}: [grid] {key} must be a non-empty list")
+        if len(set(map(json.dumps, values))) != len(values):
+            raise ConfigError(f"{source}: [grid] {key} lists a value twice")
+        targets[key] = _grid_target(key, source)
+    keys = list(grid)
+    points = []
+    for i, combo in enumerate(itertools.product(*(grid[k] for k in keys))):
+        point_doc = {k: (dict(v) if isinstance(v, dict) else v) for k, v in doc.items()}
+        values = dict(zip(keys, combo))
+        for key, value in values.items():
+            section, name = targets[key]
+            if section is None:
+                point_doc[name] = value
+            else:
+                point_doc.setdefault(section, {})
+                point_doc[section][name] = value
+        where = f"{source} (run {', '.join(f'{k} = {v}' for k, v in values.items())})"
+        config = resolve_doc(point_doc, where)
+        name = f"{i:03d}-" + "-".join(f"{k.split('.')[-1]}{_slug(v)}" for k, v in values.items())
+        points.append(Point(name=name, values=values, config=config))
+    return points
+
+
+def run_status(folder: Path) -> str:
+    """``finished``, ``resumable`` (a checkpoint or a config to start from), or ``new``."""
+    state = folder / runs.CHECKPOINT_STATE
+    try:
+        if json.loads(state.read_text()).get("finished"):
+            return "finished"
+    except (OSError, ValueError, AttributeError):
+        pass
+    if (folder / runs.CONFIG).is_file():
+        return "resumable"
+    return "new"
+
+
+def run_point(config: EvolveConfig, folder: str) -> dict:
+    """A Dask task: finish the run in `folder` (start, resume, or nothing if finished); its last generation."""
+    from .evolve import evolve, resume
+    from .evolve.run import load_config
+
+    f = Path(folder)
+    status = run_status(f)
+    if status == "new":
+        if f.exists() and any(f.iterdir()):
+            raise runs.RunFolderError(f"{f}: not empty and not a run")
+        evolve(config, out=f)
+    else:
+        if load_config(f) != config:
+            raise runs.RunFolderError(f"{f}: holds a run with other settings than this sweep's")
+        if status == "resumable":
+            resume(f)
+    return pq.read_table(f / runs.GENERATIONS).to_pylist()[-1]
+
+
+SWEEP_TABLE = "sweep.parquet"
+FINAL_COLUMNS = (
+    "evaluations", "max_distance", "efficiency_of_longest", "best_complete_efficiency", "complete",
+    "max_efficiency", "mean_distance", "mean_periodicity", "hypervolume", "hypervolume_all",
+)
+
+
+def sweep_table(points: list[Point], finals: dict[str, dict], errors: dict[str, str]) -> pa.Table:
+    """One row per run: its name, grid values, main settings, final measures and status."""
+    cols: dict[str, list] = {"run": [], "status": [], "error": []}
+    grid_keys = list(points[0].values) if points else []
+    for k in grid_keys:
+        cols[f"grid.{k}"] = []
+    for k in ("preset", "algorithm", "seed", "population", "generations", "arm_length"):
+        cols[k] = []
+    for k in FINAL_COLUMNS:
+        cols[k] = []
+    for p in points:
+        final = finals.get(p.name)
+        cols["run"].append(p.name)
+        cols["status"].append("finished" if final else ("failed" if p.name in errors else "unfinished"))
+        cols["error"].append(errors.get(p.name, ""))
+        for k in grid_keys:
+            cols[f"grid.{k}"].append(str(p.values[k]))
+        c = p.config
+        for k, v in (("preset", c.preset), ("algorithm", c.algorithm), ("seed", c.seed),
+                     ("population", c.population), ("generations", c.generations),
+                     ("arm_length", c.body.arm_length)):
+            cols[k].append(v)
+        for k in FINAL_COLUMNS:
+            v = final.get(k) if final else None
+            cols[k].append(None if v is None else float(v))
+    return pa.table(cols)
+
+
+def write_sweep_table(out: Path, points, finals, errors) -> None:
+    runs.write_parquet(out / SWEEP_TABLE, sweep_table(points, finals, errors))

@@ -1,0 +1,219 @@
+"""Sweeps and chunked evaluation on a real Dask cluster: a scheduler and two workers on 127.0.0.1.
+
+Every process started here is stopped here (also when a test fails): each is
+started in its own session and its whole process group is killed at teardown.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import brachiate
+from brachiate.evolve import ConfigError
+from brachiate.sweep import read_sweep
+
+DASK = str(Path(sys.executable).with_name("dask"))
+RUN_FILES = ("config.toml", "individuals.parquet", "generations.parquet", "best.json",
+             "checkpoint/population.parquet")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Processes:
+    """Processes started by a test, each in its own session, all killed at the end."""
+
+    def __init__(self) -> None:
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self, args, **kw) -> subprocess.Popen:
+        env = dict(os.environ, NUMBA_NUM_THREADS="1", **kw.pop("env", {}))
+        p = subprocess.Popen(args, start_new_session=True, env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, **kw)
+        self.procs.append(p)
+        return p
+
+    def stop(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            p.wait(timeout=30)
+
+
+@pytest.fixture
+def procs():
+    ps = Processes()
+    try:
+        yield ps
+    finally:
+        ps.stop()
+
+
+def start_cluster(procs: Processes, workers: int = 2):
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs.start([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+    ws = [procs.start([DASK, "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                       "--name", f"w{i}", "--host", "127.0.0.1"]) for i in range(workers)]
+    from distributed import Client
+
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            with Client(address, timeout=5, set_as_default=False) as c:
+                c.wait_for_workers(workers, timeout=60)
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.3)
+    return address, ws
+
+
+def write_sweep(path: Path, *, seeds=(0, 1), generations=3, population=20) -> Path:
+    path.write_text(
+        'preset = "default"\n'
+        f"generations = {generations}\npopulation = {population}\n"
+        f"[grid]\nseed = {list(seeds)}\narm_length = [0.92, 1.37]\n"
+    )
+    return path
+
+
+def local_twin(cli, run: Path, out: Path) -> Path:
+    """The same run by `brachiate evolve`, from the run's own config.toml."""
+    subprocess.run([cli, "evolve", "--config", str(run / "config.toml"), "--out", str(out), "--quiet",
+                    "--no-report"], check=True, capture_output=True)
+    return out
+
+
+def assert_same_run(a: Path, b: Path) -> None:
+    for name in RUN_FILES:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), f"{a.name}: {name} differs"
+
+
+def sweep_cmd(cli, sweep_file, out, *extra):
+    return [cli, "sweep", str(sweep_file), "--out", str(out), "--quiet", "--no-report", *extra]
+
+
+def test_sweep_file_grid_and_errors(tmp_path):
+    f = write_sweep(tmp_path / "s.toml")
+    points = read_sweep(f)
+    assert [p.name for p in points] == ["000-seed0-arm_length0.92", "001-seed0-arm_length1.37",
+                                        "002-seed1-arm_length0.92", "003-seed1-arm_length1.37"]
+    assert [(p.config.seed, p.config.body.arm_length) for p in points] == [(0, 0.92), (0, 1.37), (1, 0.92),
+                                                                           (1, 1.37)]
+    assert all(p.config.generations == 3 and p.config.mutation.kind == "gaussian" for p in points)
+    for text, words in [
+        ('preset = "paper"\n', "[grid]"),
+        ("[grid]\nkind = ['none']\n", "ambiguous"),
+        ("[grid]\narm_lenght = [1.0]\n", "not a setting"),
+        ("[grid]\nseed = []\n", "non-empty list"),
+        ("[grid]\npopulation = [2]\n", "population must be >= 4"),
+        ("[grid]\n'mutation.rate' = [0.1, 2.0]\n", "rate must be within"),
+    ]:
+        f.write_text(text)
+        with pytest.raises(ConfigError) as e:
+            read_sweep(f)
+        assert words in str(e.value)
+
+
+def test_sweep_on_a_cluster_equals_local_runs_and_survives_a_killed_worker(cli, procs, tmp_path):
+    address, workers = start_cluster(procs)
+    sweep_file = write_sweep(tmp_path / "s.toml", generations=8, population=60)
+    out = tmp_path / "sweep"
+    sweep = procs.start(sweep_cmd(cli, sweep_file, out, "--scheduler", address))
+    # kill one worker (SIGKILL) while runs are in flight: as soon as some run has a checkpoint
+    deadline = time.monotonic() + 120
+    while not list(out.glob("*/checkpoint/state.json")):
+        assert time.monotonic() < deadline, "no run started"
+        assert sweep.poll() is None, "the sweep ended before a worker could be killed"
+        time.sleep(0.01)
+    os.killpg(workers[0].pid, signal.SIGKILL)
+    assert sweep.wait(timeout=300) == 0
+    table = pq.read_table(out / "sweep.parquet").to_pylist()
+    assert [r["status"] for r in table] == ["finished"] * 4
+    for row in table:
+        run = out / row["run"]
+        assert_same_run(run, local_twin(cli, run, tmp_path / "local" / row["run"]))
+        final = pq.read_table(run / "generations.parquet").to_pylist()[-1]
+        assert row["max_distance"] == final["max_distance"]
+    # run again: nothing to do, and it says so
+    r = subprocess.run(sweep_cmd(cli, sweep_file, out, "--scheduler", address), capture_output=True, text=True)
+    assert r.returncode == 0 and "already finished; nothing to do" in r.stdout
+
+
+def test_interrupted_sweep_completes_when_run_again(cli, procs, tmp_path):
+    sweep_file = write_sweep(tmp_path / "s.toml", seeds=(0, 1, 2), generations=6, population=40)
+    out = tmp_path / "sweep"
+    sweep = procs.start(sweep_cmd(cli, sweep_file, out, "--local", "2"))
+    deadline = time.monotonic() + 120
+    while not list(out.glob("*/checkpoint/state.json")):
+        assert time.monotonic() < deadline and sweep.poll() is None
+        time.sleep(0.01)
+    sweep.send_signal(signal.SIGINT)
+    assert sweep.wait(timeout=60) == 130
+    states = [json.loads(p.read_text()) for p in out.glob("*/checkpoint/state.json")]
+    assert not all(s["finished"] for s in states) or len(states) < 6, "the sweep had finished: nothing tested"
+    r = subprocess.run(sweep_cmd(cli, sweep_file, out, "--local", "2"), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "to resume" in r.stdout
+    table = pq.read_table(out / "sweep.parquet").to_pylist()
+    assert len(table) == 6 and all(row["status"] == "finished" for row in table)
+    run = out / table[0]["run"]
+    assert_same_run(run, local_twin(cli, run, tmp_path / "local0"))
+
+
+def test_evolve_on_a_cluster_equals_local_evaluation(cli, procs, tmp_path):
+    address, _ = start_cluster(procs)
+    args = ["--preset", "default", "--population", "64", "--generations", "3", "--seed", "4", "--quiet",
+            "--no-report"]
+    subprocess.run([cli, "evolve", *args, "--out", str(tmp_path / "local")], check=True, capture_output=True)
+    r = subprocess.run([cli, "evolve", *args, "--out", str(tmp_path / "dask"), "--scheduler", address,
+                        "--chunk-size", "10"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert_same_run(tmp_path / "local", tmp_path / "dask")
+
+    from distributed import Client
+
+    from brachiate.cluster import DaskEvaluator
+
+    X = brachiate.genome.random_population(np.random.default_rng(0), 50, brachiate.GenomeBounds())
+    with Client(address, set_as_default=False) as c:
+        ev = DaskEvaluator(c, chunk_size=7)
+        got = ev(X, body=brachiate.get_body("paper"), settings=brachiate.Settings())
+        assert ev.last_tasks == 8  # 50 rows in chunks of 7, not one task per individual
+    want = brachiate.evaluate(X)
+    for k in want:
+        assert np.array_equal(got[k], want[k]), k
+
+
+def test_a_scheduler_that_does_not_answer_is_an_error_not_a_hang(cli, tmp_path):
+    sweep_file = write_sweep(tmp_path / "s.toml")
+    dead = f"tcp://127.0.0.1:{free_port()}"
+    t0 = time.monotonic()
+    r = subprocess.run(sweep_cmd(cli, sweep_file, tmp_path / "out", "--scheduler", dead), capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "does not answer" in r.stderr
+    assert time.monotonic() - t0 < 60
+    r = subprocess.run([cli, "evolve", "--population", "8", "--generations", "1", "--out", str(tmp_path / "e"),
+                        "--scheduler", dead, "--quiet"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "does not answer" in r.stderr and r.stderr.count("\n") == 1
+    assert not (tmp_path / "e").exists()
