@@ -239,3 +239,9 @@ def test_bootstrap_intervals_match_the_slow_way():
     assert np.allclose(c.spearman_ci, np.percentile(slow_rho, [2.5, 97.5]), rtol=1e-10)
     assert c.pearson == pytest.approx(st.pearsonr(x, y).statistic, rel=1e-12)
     assert c.excluded == 0 and correlate(np.r_[x, np.inf], np.r_[y, 1.0]).excluded == 1
+
+
+def test_the_same_run_gives_the_same_report_bytes(two_runs, report, tmp_path):
+    again = write_report(two_runs[:1], tmp_path / "again", animation_seconds=1.5)
+    for f in sorted(report.parent.iterdir()):
+        assert f.read_bytes() == (again.parent / f.name).read_bytes(), f.name

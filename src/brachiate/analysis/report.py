@@ -31,10 +31,13 @@ TEMPLATE = Path(__file__).with_name("report_template.html")
 
 def _png_svg(fig, base: Path) -> bytes:
     """Save `fig` as base.png and base.svg; return the PNG bytes."""
+    import matplotlib
+
     out = {}
     for ext in ("png", "svg"):
         buf = io.BytesIO()
-        fig.savefig(buf, format=ext, dpi=110, metadata={"Date": None} if ext == "svg" else None)
+        with matplotlib.rc_context({"svg.hashsalt": "brachiate"}):  # the same figure, the same SVG bytes
+            fig.savefig(buf, format=ext, dpi=110, metadata={"Date": None} if ext == "svg" else None)
         out[ext] = buf.getvalue()
         runs.atomic_write(base.with_suffix(f".{ext}"), out[ext])
     return out["png"]
