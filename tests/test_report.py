@@ -113,6 +113,10 @@ def test_report_files(report):
     assert (out / "best.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     if shutil.which("ffmpeg"):
         assert (out / "best.mp4").is_file()
+    gaits = json.loads((out / "periodic.json").read_text())
+    assert gaits and all(set(g) >= {"fixed_point", "multipliers", "spectral_radius", "stable", "periodicity"}
+                         for g in gaits)
+    assert (out / "periodicity_vs_multiplier.png").is_file()
     table = json.loads((out / "claims.json").read_text())
     assert [c["key"] for c in table] == ["fig3", "fig4", "fig5", "fig6", "fig2"]
     page = report.read_text()

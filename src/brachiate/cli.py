@@ -12,6 +12,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import typer
 
 from .body import PRESETS, BodyError, get_body
@@ -320,6 +321,116 @@ def _run_sweep(c, points, todo, folder: Path, finals: dict, errors: dict, *, qui
     except BaseException:
         c.cancel(list(pending))
         raise
+
+
+@app.command()
+def periodic(
+    genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome"'),
+    body: str = typer.Option("paper", "--body", help=f"body preset: {' | '.join(PRESETS)}"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+    basin_samples: int = typer.Option(0, "--basin", metavar="N", help="also sample N starts around s* (basin)"),
+    continue_to: float = typer.Option(None, "--continue-arm-length", metavar="L",
+                                      help="follow s* while the arm length goes to L [m]"),
+    steps: int = typer.Option(40, "--steps", help="continuation steps"),
+) -> None:
+    """The periodic gait of a genome's torques: fixed point s* of the swing map, multipliers, stability."""
+    from .analysis import periodic as per
+
+    try:
+        genome = read_genome(genome_file)
+        body_obj = get_body(body)
+        if basin_samples < 0:
+            raise InputError(f"--basin must be >= 0, got {basin_samples}")
+        if continue_to is not None and not (math.isfinite(continue_to) and continue_to > 0):
+            raise InputError(f"--continue-arm-length must be a positive length, got {continue_to}")
+        if steps < 1:
+            raise InputError(f"--steps must be >= 1, got {steps}")
+    except (InputError, BodyError) as e:
+        fail(str(e))
+    found, states, _ = per.fixed_points_of(genome, body=body_obj)
+    fp, start, start_swing = per.nearest_fixed_point(genome, body=body_obj)
+    doc = fp.to_dict()
+    doc["others"] = [
+        {**f.to_dict(), "start_distance": float(np.linalg.norm(np.asarray(genome[:3]) - f.state))}
+        for f, _ in found if f is not fp and np.linalg.norm(f.state - fp.state) > 0
+    ]
+    doc["run_settles_on_it"] = bool(
+        fp.converged and len(states) and np.linalg.norm(states[-1] - fp.state) < 1e-2
+    )
+    doc["start_distance"] = float(np.linalg.norm(np.asarray(genome[:3]) - fp.state)) if fp.converged else None
+    doc["newton_start"] = [float(x) for x in start]
+    doc["newton_start_swing"] = start_swing
+    if fp.converged and basin_samples:
+        doc["basin"] = per.basin(fp, genome[3:], body=body_obj, samples=basin_samples)
+    if fp.converged and continue_to is not None:
+        doc["continuation"] = per.continuation(genome[3:], fp.state, body=body_obj, to=continue_to, steps=steps)
+    if as_json:
+        print(json.dumps(json_safe(doc), allow_nan=False))
+        return
+    _print_periodic(doc, genome_file)
+
+
+def _print_periodic(doc: dict, title: str) -> None:
+    rows = [("converged", f"{doc['converged']} ({doc['status']}, {doc['iterations']} Newton iterations)", "")]
+    if doc["converged"]:
+        a, t, w = doc["fixed_point"]
+        mults = ", ".join(f"{re:.4g}{im:+.4g}i" if im else f"{re:.4g}" for re, im in doc["multipliers"])
+        rows += [
+            ("fixed point s* (α, θ, ω)", f"{a:.10g}, {t:.10g}, {w:.10g}", "rad, rad, rad/s"),
+            ("residual ‖P(s*) − s*‖", f"{doc['residual']:.3g}", ""),
+            ("multipliers", mults, ""),
+            ("largest |multiplier|", f"{doc['spectral_radius']:.6g}", ""),
+            ("stable", str(doc["stable"]), ""),
+            ("distance per swing", f"{doc['distance_per_swing']:.6g}", "m"),
+            ("energy per swing", f"{doc['energy_per_swing']:.6g}", "J"),
+            ("efficiency of the gait", f"{doc['efficiency']:.6g}", "m/J"),
+            ("swing duration", f"{doc['swing_duration']:.6g}", "s"),
+            ("genome's start to s*", f"{doc['start_distance']:.6g}", "‖Δs‖"),
+            ("the genome's run settles on s*", str(doc["run_settles_on_it"]), ""),
+        ]
+        for o in doc["others"]:
+            a, t, w = o["fixed_point"]
+            rows.append(("other fixed point", f"{a:.6g}, {t:.6g}, {w:.6g}; max |μ| {o['spectral_radius']:.4g}", ""))
+        if "basin" in doc:
+            b = doc["basin"]
+            rows.append(("basin (60 swings)", f"{b['converged']}/{b['samples']} converge", ""))
+        if "continuation" in doc:
+            c = doc["continuation"]
+            last = c[-1]
+            lost = [p for p in c if not p["converged"]]
+            unstable = [p for p in c if p["converged"] and not p["stable"]]
+            rows.append(("continuation", f"{len(c)} steps to arm {last['arm_length']:.4g} m", ""))
+            rows.append(("  lost at", f"{lost[0]['arm_length']:.4g} m" if lost else "not lost", ""))
+            rows.append(("  unstable from", f"{unstable[0]['arm_length']:.4g} m" if unstable else "stable throughout",
+                         ""))
+    else:
+        rows.append(("residual where Newton stopped", f"{doc['residual']:.3g}", ""))
+    _print_table(f"{title}: periodic gait", rows)
+
+
+@app.command()
+def passive(
+    body: str = typer.Option("paper", "--body", help=f"body preset: {' | '.join(PRESETS)}"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+) -> None:
+    """Search fixed points of the zero-torque swing map (perfectly efficient gaits) from a grid of starts."""
+    from .analysis import periodic as per
+
+    try:
+        body_obj = get_body(body)
+    except BodyError as e:
+        fail(str(e))
+    res = per.passive_search(body=body_obj)
+    if as_json:
+        print(json.dumps(json_safe(res), allow_nan=False))
+        return
+    rows = [("starts (α × θ × ω grid)", str(res["starts"]), ""), ("made a swing", str(res["swung"]), ""),
+            ("Newton or least squares converged", str(res["converged"]), ""),
+            ("distinct fixed points", str(len(res["fixed_points"])), ""),
+            ("smallest residual seen", f"{res['smallest_residual']:.3g}", "")]
+    if res["smallest_residual_at"]:
+        rows.append(("  at (α, θ, ω)", ", ".join(f"{x:.6g}" for x in res["smallest_residual_at"]), ""))
+    _print_table(f"passive gaits, body {body}", rows)
 
 
 def _finished(folder: Path) -> bool:

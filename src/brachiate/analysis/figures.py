@@ -259,3 +259,32 @@ FIGURES = {
     "fig6_efficiency_vs_periodicity": efficiency_vs_periodicity,
     "history": history,
 }
+
+
+def periodicity_vs_multiplier(rows: list[dict]) -> Figure:
+    """The paper's periodicity against the largest Floquet multiplier of the gait each brachiator is near."""
+    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
+    ax = fig.add_subplot()
+    ok = [r for r in rows if r["converged"]]
+    x = np.array([r["spectral_radius"] for r in ok])
+    y = np.array([r["periodicity"] for r in ok])
+    stable = np.array([r["stable"] for r in ok], dtype=bool)
+    if ok:
+        a = ax.scatter(x[stable], y[stable], color="C0", s=24, label="stable gait")
+        a.set_gid("stable")
+        b = ax.scatter(x[~stable], y[~stable], color="C3", marker="x", s=30, label="unstable gait")
+        b.set_gid("unstable")
+        ax.axvline(1.0, color="0.5", ls="--", lw=1)
+        ax.legend(fontsize=8, loc="upper right")
+    c = correlate(x, y)
+    note = f"Spearman ρ = {c.spearman:.3f} (p = {c.spearman_p:.2g}), n = {c.n}"
+    failed = len(rows) - len(ok)
+    if failed:
+        note += f"\n{failed} without a fixed point (not drawn)"
+    ax.text(0.02, 0.97, note, transform=ax.transAxes, fontsize=8, va="top")
+    if ok and np.all(x > 0):
+        ax.set_xscale("log")
+    ax.set_xlabel("largest |Floquet multiplier| of the nearest periodic gait (log)")
+    ax.set_ylabel("periodicity P [1/‖Δs‖] (the paper's measure)")
+    ax.set_title("Periodicity against the stability of the gait")
+    return fig

@@ -115,7 +115,9 @@ def claims_markdown(table) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(run_dirs, out: str | Path | None = None, *, animation_seconds: float = 10.0) -> Path:
+def write_report(
+    run_dirs, out: str | Path | None = None, *, animation_seconds: float = 10.0, gaits_per_run: int = 10
+) -> Path:
     """Write the report of one or more runs into `out` (default: RUN_DIR/report for one run); return report.html."""
     folders = [Path(d) for d in run_dirs]
     if not folders:
@@ -149,8 +151,15 @@ def write_report(run_dirs, out: str | Path | None = None, *, animation_seconds: 
     measures = [_best_measures(r) for r in data]
     runs.write_json(out / "best_measures.json", json_safe(measures))
 
+    from .periodic import evolved_gaits
+
+    gaits = [row for r in data for row in evolved_gaits(r, top=gaits_per_run)]
+    runs.write_json(out / "periodic.json", json_safe(gaits))
+    gait_png = _png_svg(figures.periodicity_vs_multiplier(gaits), out / "periodicity_vs_multiplier")
+
     player = [player_data(r) for r in data]
-    page = _html(sections, measures, table, corr, player, gif64, names)
+    page = _html(sections, measures, table, corr, player, gif64, names, gaits,
+                 base64.b64encode(gait_png).decode())
     runs.atomic_write(out / "report.html", page.encode())
     return out / "report.html"
 
@@ -176,7 +185,20 @@ def _corr_rows(corr: dict) -> list[dict]:
     return rows
 
 
-def _html(sections, measures, table, corr, player, gif64, names) -> str:
+def _gait_rows(gaits: list[dict]) -> list[dict]:
+    out = []
+    for g in gaits:
+        mults = ", ".join(f"{re:.3f}{im:+.3f}i" if abs(im) > 0 else f"{re:.3f}" for re, im in g["multipliers"])
+        out.append({
+            "run": g["run"], "index": g["index"], "distance": g["distance"], "periodicity": g["periodicity"],
+            "fixed point (α, θ, ω)": ", ".join(f"{v:.5f}" for v in g["fixed_point"]) if g["converged"] else "—",
+            "residual": g["residual"], "multipliers": mults if g["converged"] else "—",
+            "max |μ|": g["spectral_radius"], "stable": g["stable"], "start → s*": g["start_distance"],
+        })
+    return out
+
+
+def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_png) -> str:
     figs_html = []
     for name, run, imgs in sections:
         cfg = run.config
@@ -202,5 +224,7 @@ def _html(sections, measures, table, corr, player, gif64, names) -> str:
         .replace("{{CORRELATIONS}}", _table(_corr_rows(corr), list(_corr_rows(corr)[0])))
         .replace("{{FIGURES}}", "\n".join(figs_html))
         .replace("{{GIF}}", gif64)
+        .replace("{{GAITS}}", _table(_gait_rows(gaits), list(_gait_rows(gaits)[0])) if gaits else "<p>none</p>")
+        .replace("{{GAIT_FIGURE}}", gait_png)
         .replace("{{PLAYER_DATA}}", json.dumps(json_safe(player)).replace("</", "<\\/"))
     )

@@ -1,0 +1,429 @@
+"""Periodic gaits exactly: the swing return map, its fixed points, their Floquet multipliers and basins.
+
+A swing starts in double support from s = (α, θ, ω) (SPEC §5) and, if it
+ends with a grab, ends in the same kind of state s' at the next handhold:
+with the torque genome fixed, a swing is a map P: s → s', and an exactly
+periodic gait is a fixed point s* = P(s*). Its stability is that of the map:
+the eigenvalues of the Jacobian DP(s*) (the gait's Floquet multipliers);
+stable when all have modulus below 1.
+
+- `swing`: one application of P, with the swing's distance and energy, and
+  a flag when the swing fails (any stop but a grab).
+- `fixed_point`: Newton's method on P(s) − s with a central-difference
+  Jacobian and a backtracking line search; residual, iterations and status
+  reported as they are.
+- `basin`: starting states sampled around s*, counted as converging when
+  their 60th grab state lies within a tolerance of s*.
+- `continuation`: a fixed point followed while a body parameter changes.
+- `passive_search`: fixed points of the zero-torque map from a grid of starts.
+
+The map is evaluated by `brachiate.simulate` with one swing, so every grab is
+located inside the RK4 step and P is smooth to near rounding (docs/periodic.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..body import Body, get_body
+from ..simulate import Settings, as_genome, simulate
+
+STATE_NAMES = ("alpha", "theta", "omega")
+
+
+@dataclass(frozen=True)
+class Swing:
+    """One application of the return map."""
+
+    ok: bool
+    state: np.ndarray  # s' = (α, θ, ω⁺) at the grab; NaN if the swing failed
+    distance: float  # [m] from the support hand to the new handhold
+    energy: float  # [J] motor energy of the swing
+    duration: float  # [s]
+    stop_reason: str
+
+
+def swing(s, torques, *, body: str | Body = "paper", settings: Settings | None = None) -> Swing:
+    """P(s): one swing from state `s` = (α, θ, ω) under `torques` (22 values: A0…A10, B0…B10)."""
+    settings = dataclasses.replace(settings or Settings(), max_swings=1)
+    genome = np.concatenate([np.asarray(s, dtype=float), np.asarray(torques, dtype=float)])
+    r = simulate(as_genome(genome), body=body, settings=settings)
+    if r.swings != 1:
+        return Swing(False, np.full(3, np.nan), float("nan"), r.energy_total, r.sim_time, r.stop_reason)
+    g = r.grabs[0]
+    return Swing(True, np.array([g.alpha, g.theta, g.omega]), g.x, r.energy, g.t, "grab")
+
+
+class SwingFailed(Exception):
+    pass
+
+
+def _map(s, torques, body, settings) -> np.ndarray:
+    out = swing(s, torques, body=body, settings=settings)
+    if not out.ok:
+        raise SwingFailed(out.stop_reason)
+    return out.state
+
+
+def jacobian(s, torques, *, body="paper", settings=None, step: float = 1e-6) -> np.ndarray:
+    """DP(s) by central differences (step relative to each coordinate's scale, at least `step`)."""
+    s = np.asarray(s, dtype=float)
+    J = np.empty((3, 3))
+    for j in range(3):
+        h = step * max(1.0, abs(s[j]))
+        e = np.zeros(3)
+        e[j] = h
+        J[:, j] = (_map(s + e, torques, body, settings) - _map(s - e, torques, body, settings)) / (2 * h)
+    return J
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    """What Newton's method found, reported as it is."""
+
+    converged: bool
+    state: np.ndarray
+    residual: float  # ‖P(s) − s‖₂ at `state`
+    iterations: int
+    status: str  # "converged", "swing failed", "no progress", "max iterations"
+    jacobian: np.ndarray = field(repr=False)
+    multipliers: np.ndarray  # eigenvalues of DP(s*), by decreasing modulus
+    distance_per_swing: float
+    energy_per_swing: float
+    swing_duration: float
+
+    @property
+    def stable(self) -> bool:
+        return bool(self.converged and np.all(np.abs(self.multipliers) < 1.0))
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.max(np.abs(self.multipliers))) if self.multipliers.size else float("nan")
+
+    @property
+    def efficiency(self) -> float:
+        """Distance over energy of one swing of the periodic gait [m/J] (+inf at zero energy)."""
+        if self.energy_per_swing > 0:
+            return self.distance_per_swing / self.energy_per_swing
+        return math.inf if self.distance_per_swing > 0 else 0.0
+
+    def to_dict(self) -> dict:
+        return {
+            "converged": self.converged,
+            "status": self.status,
+            "fixed_point": [float(x) for x in self.state],
+            "residual": self.residual,
+            "iterations": self.iterations,
+            "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
+            "spectral_radius": self.spectral_radius,
+            "stable": self.stable,
+            "distance_per_swing": self.distance_per_swing,
+            "energy_per_swing": self.energy_per_swing,
+            "efficiency": self.efficiency,
+            "swing_duration": self.swing_duration,
+        }
+
+
+def newton(F, J, x0, *, tol: float = 1e-11, max_iter: int = 40):
+    """Newton's method with backtracking for F(x) = 0; F and J may raise SwingFailed.
+
+    Returns (x, ‖F(x)‖, iterations, status). Generic: the tests run it on
+    maps with analytically known fixed points.
+    """
+    x = np.asarray(x0, dtype=float)
+    try:
+        f = F(x)
+    except SwingFailed:
+        return x, float("inf"), 0, "swing failed"
+    norm = float(np.linalg.norm(f))
+    for it in range(1, max_iter + 1):
+        if norm <= tol:
+            return x, norm, it - 1, "converged"
+        try:
+            step = np.linalg.solve(J(x), -f)
+        except (SwingFailed, np.linalg.LinAlgError):
+            return x, norm, it, "swing failed"
+        lam = 1.0
+        for _ in range(30):
+            try:
+                x_new = x + lam * step
+                f_new = F(x_new)
+                n_new = float(np.linalg.norm(f_new))
+                if n_new < norm or n_new <= tol:
+                    break
+            except SwingFailed:
+                pass
+            lam *= 0.5
+        else:
+            return x, norm, it, "no progress"
+        x, f, norm = x_new, f_new, n_new
+    return x, norm, max_iter, "converged" if norm <= tol else "max iterations"
+
+
+def fixed_point(
+    torques,
+    start,
+    *,
+    body: str | Body = "paper",
+    settings: Settings | None = None,
+    tol: float = 1e-11,
+    max_iter: int = 40,
+) -> FixedPoint:
+    """The fixed point of the return map nearest `start` that Newton's method reaches."""
+    body = get_body(body)
+    torques = np.asarray(torques, dtype=float)
+
+    def F(s):
+        return _map(s, torques, body, settings) - s
+
+    def J(s):
+        return jacobian(s, torques, body=body, settings=settings) - np.eye(3)
+
+    x, norm, it, status = newton(F, J, start, tol=tol, max_iter=max_iter)
+    converged = status == "converged"
+    nan3 = np.full(3, np.nan)
+    if converged:
+        Jm = jacobian(x, torques, body=body, settings=settings)
+        mult = np.linalg.eigvals(Jm)
+        mult = mult[np.argsort(-np.abs(mult), kind="stable")]
+        sw = swing(x, torques, body=body, settings=settings)
+        return FixedPoint(True, x, norm, it, status, Jm, mult, sw.distance, sw.energy, sw.duration)
+    return FixedPoint(False, x, norm, it, status, np.full((3, 3), np.nan), nan3.astype(complex), math.nan,
+                      math.nan, math.nan)
+
+
+def fixed_points_of(genome, *, body="paper", settings: Settings | None = None, tol: float = 1e-11):
+    """Fixed points for a genome's torques, by Newton from its start and from its run's grab states.
+
+    Starts: the genome's own (α0, θ0, ω0), then the grab states after swings
+    1, 2, 4, 8, 16, 32 and the last. Returns (distinct converged fixed points,
+    each as (FixedPoint, swing index of the start that found it); the run's
+    grab states).
+    """
+    g = as_genome(genome)
+    torques = g[3:]
+    run = simulate(g, body=body, settings=settings)
+    states = np.array([[gr.alpha, gr.theta, gr.omega] for gr in run.grabs]).reshape(-1, 3)
+    starts = [(0, g[:3])]
+    for k in sorted({1, 2, 4, 8, 16, 32, len(states)}):
+        if 1 <= k <= len(states):
+            starts.append((k, states[k - 1]))
+    found: list[tuple[FixedPoint, int]] = []
+    failures: list[FixedPoint] = []
+    for k, s in starts:
+        if any(np.linalg.norm(s - f.state) < 1e-9 for f, _ in found):
+            continue
+        fp = fixed_point(torques, s, body=body, settings=settings, tol=tol)
+        if not fp.converged:
+            failures.append(fp)
+        elif all(np.linalg.norm(fp.state - f.state) > 1e-7 for f, _ in found):
+            found.append((fp, k))
+    return found, states, failures
+
+
+def nearest_fixed_point(genome, *, body="paper", settings: Settings | None = None, tol: float = 1e-11):
+    """The fixed point nearest the genome's initial state, among those Newton finds (`fixed_points_of`).
+
+    Returns (FixedPoint, the start Newton used, which swing's state that
+    start was: 0 for the genome's own). Without any converged fixed point,
+    the failed attempt with the smallest residual.
+    """
+    g = as_genome(genome)
+    found, states, failures = fixed_points_of(g, body=body, settings=settings, tol=tol)
+    if found:
+        fp, k = min(found, key=lambda fk: np.linalg.norm(fk[0].state - g[:3]))
+        return fp, (g[:3] if k == 0 else states[k - 1]), k
+    fp = min(failures, key=lambda f: f.residual)
+    return fp, g[:3], 0
+
+
+def gait_fixed_point(genome, *, body="paper", settings: Settings | None = None, near: float = 1e-2):
+    """The fixed point the genome's run settles on: nearest its last grab state, if within `near` (‖Δs‖).
+
+    None when the run does not approach a period-1 gait (too few swings, a
+    longer cycle, or no fixed point found).
+    """
+    found, states, _ = fixed_points_of(genome, body=body, settings=settings)
+    if not found or len(states) == 0:
+        return None
+    fp, _ = min(found, key=lambda fk: np.linalg.norm(fk[0].state - states[-1]))
+    return fp if np.linalg.norm(fp.state - states[-1]) < near else None
+
+
+def grab_states(s, torques, *, body="paper", settings: Settings | None = None, swings: int = 60) -> np.ndarray:
+    """The grab states of up to `swings` swings from `s` (fewer rows if the run stops)."""
+    settings = dataclasses.replace(settings or Settings(), max_swings=swings)
+    r = simulate(np.concatenate([np.asarray(s, float), np.asarray(torques, float)]), body=body, settings=settings)
+    return np.array([[g.alpha, g.theta, g.omega] for g in r.grabs]).reshape(-1, 3)
+
+
+def basin(
+    fp: FixedPoint,
+    torques,
+    *,
+    body="paper",
+    settings: Settings | None = None,
+    samples: int = 100,
+    radius=(0.05, 0.05, 0.2),
+    swings: int = 60,
+    tol: float = 1e-3,
+    seed: int = 0,
+) -> dict:
+    """The fraction of starts sampled uniformly in s* ± radius whose 60th grab state is within `tol` of s*.
+
+    A start counts as converging when its run completes the 60 swings and
+    ends within `tol` (‖Δs‖) of s*: from the box's edge a gait whose largest
+    multiplier is 0.9 comes to ~2e-4 in 60 swings.
+    """
+    rng = np.random.default_rng(seed)
+    r = np.asarray(radius, dtype=float)
+    starts = fp.state + rng.uniform(-1.0, 1.0, size=(samples, 3)) * r
+    converged = 0
+    for s in starts:
+        states = grab_states(s, torques, body=body, settings=settings, swings=swings)
+        if len(states) == swings and np.linalg.norm(states[-1] - fp.state) < tol:
+            converged += 1
+    return {"samples": samples, "converged": converged, "fraction": converged / samples,
+            "radius": [float(x) for x in r], "swings": swings, "tol": tol, "seed": seed}
+
+
+def continuation(
+    torques,
+    start,
+    *,
+    body: str | Body = "paper",
+    settings: Settings | None = None,
+    parameter: str = "arm_length",
+    to: float = 0.92,
+    steps: int = 40,
+    halvings: int = 6,
+) -> list[dict]:
+    """Follow the fixed point from `start` while `parameter` of the body goes to `to`.
+
+    Steps of (to − from)/steps; each starts Newton from the last fixed point,
+    and a step whose Newton fails is halved, up to `halvings` times. The list
+    ends with the first failed entry where the fixed point is lost even at the
+    smallest step; each converged entry says whether it is stable.
+    """
+    body = get_body(body)
+    v0 = float(getattr(body, parameter))
+    h0 = (to - v0) / steps
+    fp = fixed_point(torques, start, body=body, settings=settings)
+    out = [{parameter: v0, **fp.to_dict()}]
+    if not fp.converged:
+        return out
+    v, s, h = v0, fp.state, h0
+    while (to - v) * np.sign(h0) > 1e-12:
+        h = h if abs(h) <= abs(to - v) else to - v
+        b = dataclasses.replace(body, **{parameter: v + h})
+        fp = fixed_point(torques, s, body=b, settings=settings)
+        if fp.converged:
+            v, s = v + h, fp.state
+            out.append({parameter: v, **fp.to_dict()})
+            h = h0 if abs(h) * 2 > abs(h0) else 2 * h
+            continue
+        if abs(h) < abs(h0) / 2**halvings:
+            out.append({parameter: v + h, **fp.to_dict()})
+            break
+        h /= 2
+    return out
+
+
+def passive_search(
+    *,
+    body: str | Body = "paper",
+    settings: Settings | None = None,
+    alphas=np.linspace(0.1, 1.5, 8),
+    thetas=np.linspace(-0.5, 0.5, 5),
+    omegas=np.linspace(-2.0, 2.0, 9),
+    tol: float = 1e-10,
+) -> dict:
+    """Fixed points of the zero-torque return map, by Newton from every start of a grid.
+
+    Returns how many starts there were, how many made a swing at all, how many
+    converged, and the distinct fixed points found (to 1e-6).
+    """
+    from scipy.optimize import least_squares
+
+    torques = np.zeros(22)
+    found: list[FixedPoint] = []
+    swung = converged = 0
+    closest = (math.inf, None)
+    starts = [(a, t, w) for a in alphas for t in thetas for w in omegas]
+
+    def residual(s):
+        out = swing(s, torques, body=body, settings=settings)
+        return out.state - s if out.ok else np.full(3, 10.0)  # a failed swing is far from any fixed point
+
+    for s in starts:
+        if not swing(s, torques, body=body, settings=settings).ok:
+            continue
+        swung += 1
+        fp = fixed_point(torques, s, body=body, settings=settings, tol=tol, max_iter=30)
+        if not fp.converged:
+            # Newton stalled: minimise the residual instead, to see how close a fixed point comes
+            ls = least_squares(residual, np.asarray(s, float), bounds=([1e-3, -np.pi / 2, -20], [np.pi / 2 - 1e-3,
+                               np.pi / 2, 20]), x_scale=[0.1, 0.1, 1.0], diff_step=1e-7, max_nfev=200)
+            r = float(np.linalg.norm(ls.fun))
+            if r < closest[0]:
+                closest = (r, ls.x)
+            if r > 1e-6:
+                continue
+            fp = fixed_point(torques, ls.x, body=body, settings=settings, tol=tol, max_iter=30)
+            if not fp.converged:
+                continue
+        converged += 1
+        if fp.residual < closest[0]:
+            closest = (fp.residual, fp.state)
+        if all(np.linalg.norm(fp.state - f.state) > 1e-6 for f in found):
+            found.append(fp)
+    return {"body": get_body(body).to_dict(), "starts": len(starts), "swung": swung, "converged": converged,
+            "fixed_points": [f.to_dict() for f in found], "smallest_residual": closest[0],
+            "smallest_residual_at": None if closest[1] is None else [float(x) for x in closest[1]]}
+
+
+def evolved_gaits(run, *, top: int = 10) -> list[dict]:
+    """For the `top` longest distinct brachiators of a run's last generation: the nearest fixed point.
+
+    Each row: the brachiator's distance, swings and the paper's periodicity,
+    and its gait's fixed point, residual, multipliers, largest |multiplier|,
+    stability and the distance from its start to s*.
+    """
+    from ..genome import GENE_NAMES
+
+    g = run.generation(-1)
+    order = np.argsort(-g["distance"], kind="stable")
+    rows, seen = [], set()
+    for i in order:
+        genome = np.array([g[n][i] for n in GENE_NAMES], dtype=float)
+        key = genome.tobytes()
+        if key in seen or g["distance"][i] <= 0:
+            continue
+        seen.add(key)
+        fp = gait_fixed_point(genome, body=run.config.body, settings=run.config.simulation)
+        d = fp.to_dict() if fp is not None else {
+            "converged": False, "fixed_point": [math.nan] * 3, "residual": math.nan, "multipliers": [],
+            "spectral_radius": math.nan, "stable": False, "distance_per_swing": math.nan, "efficiency": math.nan}
+        rows.append({
+            "run": run.name,
+            "index": int(g["index"][i]),
+            "distance": float(g["distance"][i]),
+            "swings": int(g["swings"][i]),
+            "periodicity": float(g["periodicity"][i]),
+            "converged": d["converged"],
+            "fixed_point": d["fixed_point"],
+            "residual": d["residual"],
+            "multipliers": d["multipliers"],
+            "spectral_radius": d["spectral_radius"],
+            "stable": d["stable"],
+            "gait_distance_per_swing": d["distance_per_swing"],
+            "gait_efficiency": d["efficiency"],
+            "start_distance": float(np.linalg.norm(genome[:3] - fp.state)) if fp is not None else float("nan"),
+        })
+        if len(rows) == top:
+            break
+    return rows
