@@ -137,6 +137,7 @@ def evolve(
     scheduler: str = typer.Option(None, "--scheduler", metavar="ADDRESS",
                                   help="evaluate each generation on this Dask cluster, in chunks"),
     chunk_size: int = typer.Option(None, "--chunk-size", help="rows per Dask task (default: 4 tasks a thread)"),
+    device: str = typer.Option("cpu", "--device", help="cpu | cuda (one GPU thread per brachiator)"),
 ) -> None:
     """Evolve brachiators (SPEC §8) into a run folder, with a checkpoint after every generation, then report."""
     from .evolve import ConfigError, load_config
@@ -171,6 +172,15 @@ def evolve(
 
     if chunk_size is not None and chunk_size < 1:
         fail(f"--chunk-size must be >= 1, got {chunk_size}")
+    if device not in ("cpu", "cuda"):
+        fail(f"--device must be cpu or cuda, got {device!r}")
+    if device == "cuda" and scheduler is not None:
+        fail("--device cuda and --scheduler cannot be combined")
+    if device == "cuda":
+        from . import gpu
+
+        if not gpu.available():
+            fail("--device cuda: no CUDA GPU found (numba-cuda sees none)")
     with contextlib.ExitStack() as stack:
         evaluator = None
         if scheduler is not None:
@@ -180,6 +190,12 @@ def evolve(
                 evaluator = DaskEvaluator(stack.enter_context(client(scheduler=scheduler)), chunk_size=chunk_size)
             except ClusterError as e:
                 fail(str(e))
+        if device == "cuda":
+            import functools
+
+            from .simulate import evaluate as evaluate_population
+
+            evaluator = functools.partial(evaluate_population, device="cuda")
         bar = stack.enter_context(_GenerationProgress(cfg, quiet=quiet))
         try:
             if resume is not None:

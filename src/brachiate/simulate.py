@@ -300,23 +300,33 @@ def evaluate(
     body: str | Body = "paper",
     dt: float | None = None,
     settings: Settings | None = None,
+    device: str = "cpu",
 ) -> dict[str, np.ndarray]:
-    """Simulate every row of an (N, 25) population, in parallel over the CPU's threads.
+    """Simulate every row of an (N, 25) population, in parallel over the CPU's threads (or on a GPU).
 
     Returns arrays of length N by the names of the ``simulate --json``
     contract: ``distance``, ``energy``, ``energy_total``, ``efficiency``,
     ``periodicity``, ``cost_of_transport``, ``swings``, ``stop_reason``
     (strings), ``sim_time``; and ``stop_code`` (index into STOP_REASONS) and
     ``steps`` (RK4 steps taken). The results do not depend on the number of
-    threads or their schedule.
+    threads or their schedule. ``device="cuda"`` runs one GPU thread per
+    brachiator (brachiate.gpu): the same results to ~1e-9 relative.
     """
     p = as_population(population)
     body = get_body(body)
     settings = _settings(settings, dt)
     k = dyn.model_constants(body)
     s = settings.vector(0)
+    if device not in ("cpu", "cuda"):
+        raise SettingsError(f"device must be 'cpu' or 'cuda', got {device!r}")
     r = np.zeros((p.shape[0], dyn.R_SIZE))
-    if p.shape[0]:
+    if p.shape[0] and device == "cuda":
+        from . import gpu
+
+        if not gpu.available():
+            raise SettingsError("device 'cuda': no CUDA GPU found (numba-cuda sees none)")
+        r = gpu.run_population(p, k, s)
+    elif p.shape[0]:
         dyn.run_population(p, k, s, r, numba.get_num_threads())
     return _measures(r, body)
 
