@@ -193,8 +193,8 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
     evaluated on that interval's line: h < dt is a partial step used to locate
     events, and it uses the same torques as the full step would at those times.
     """
-    return rk4_step_trig(
-        k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
+    return rk4_piece_call(
+        k, genome, n, spk, dt, 0.0, h, ps, th, pf, ws, wt, wf, en,
         math.sin(ps), math.cos(ps), math.sin(th), math.cos(th), math.sin(pf), math.cos(pf),
     )
 
@@ -246,6 +246,13 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
         wf + h6 * (a1f + 2.0 * a2f + 2.0 * a3f + a4f),
         en + h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4),
     )
+
+
+@njit(cache=True)
+def rk4_piece_call(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
+    """`rk4_piece` as a call, for the rare paths (event and kink location): the run loop inlines its own
+    copy, and one shared compiled copy here halves the first compile of the package."""
+    return rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
 
 
 @njit(cache=True, inline="always")
@@ -315,7 +322,7 @@ def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
         c = b - fb * (b - a) / (fb - fa)
         if not (a < c < b):
             c = 0.5 * (a + b)
-        y = rk4_step_trig(k, genome, n, spk, dt, c, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
+        y = rk4_piece_call(k, genome, n, spk, dt, 0.0, c, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
         evals += 1
         fc = _crossing_value(which, k, genome, n, spk, dt, c, y)
         far = ((fc > 0.0) == (g1 > 0.0)) if kink else event_reached(which, fc)
@@ -364,6 +371,12 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
 
 
 @njit(cache=True)
+def step_energy_outlined(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
+    """`step_energy` as a call, for the rare short steps (keeps run_brachiator's compiled size down)."""
+    return step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1)
+
+
+@njit(cache=True)
 def _energy_across_kinks(
     k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1, kink_a, kink_b, pa0, pa1, pb0, pb1
 ):
@@ -371,12 +384,13 @@ def _energy_across_kinks(
     evals = 0
     c1 = h
     c2 = h
+    # np.int64(...): a plain integer, not a literal, so locate_crossing is compiled once for all events
     if kink_a:
-        c1, e = locate_crossing(KINK_A, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pa0, pa1)
+        c1, e = locate_crossing(np.int64(KINK_A), k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pa0, pa1)
         evals += e
     if kink_b:
         c2, e = locate_crossing(
-            KINK_B, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pb0, pb1
+            np.int64(KINK_B), k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pb0, pb1
         )
         evals += e
     if c2 < c1:
@@ -388,7 +402,7 @@ def _energy_across_kinks(
     for cut in (c1, c2, h):
         if cut <= off:
             continue
-        z = rk4_piece(k, genome, n, spk, dt, off, cut - off, y[0], y[1], y[2], y[3], y[4], y[5], y[6],
+        z = rk4_piece_call(k, genome, n, spk, dt, off, cut - off, y[0], y[1], y[2], y[3], y[4], y[5], y[6],
                       math.sin(y[0]), math.cos(y[0]), math.sin(y[1]), math.cos(y[1]), math.sin(y[2]), math.cos(y[2]))
         evals += 1
         energy += z[6] - y[6]
@@ -486,7 +500,7 @@ def run_brachiator(genome, k, s, result, grabs, traj):
         st, ct = math.sin(th), math.cos(th)
         sf, cf = math.sin(pf), math.cos(pf)
         below = event_value(EV_GRAB, L, cp, ct, cf) < 0.0
-        n = 0
+        n = np.int64(0)  # not a literal 0: the callees are compiled for int64 once
         grabbed = False
         stopped = False
         while n < steps_max:
@@ -531,8 +545,10 @@ def run_brachiator(genome, k, s, result, grabs, traj):
                 if rec_every > 0 and n % rec_every == 0:
                     row = _record(traj, row, t_start + n * dt, hold, ps, th, pf, ws, wt, wf, energy, swings)
                 continue
-            y = rk4_step_trig(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf)
-            e1, ev = step_energy(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, y)
+            # The short step to the event: rare, so called, not inlined (half the compile time of this function).
+            y = rk4_step(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy)
+            e1, ev = step_energy_outlined(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct,
+                                          sf, cf, y)
             steps += 1 + ev
             ps, th, pf, ws, wt, wf, _ = y
             energy = e1
