@@ -1,13 +1,21 @@
-"""Speed, measured side by side in one process (writes docs/performance.md).
+"""Speed, measured side by side in one process (writes docs/performance.md and .json).
 
-    .venv/bin/python -m benchmarks            # or: make bench
+    .venv/bin/python -m benchmarks            # or: make bench   (about 3 minutes on 2 cores)
 
 - our RK4 steps per second on one thread (one brachiator, and a batch);
 - MuJoCo stepping the same model with its RK4 integrator at the same step,
   one thread (`mj_step` in a loop and `mujoco.rollout`);
 - one 60-swing brachiator against the scipy `solve_ivp` (RK45, rtol 1e-9)
   implementation in `benchmarks/scipy_baseline.py`, with the accuracy of each;
-- the time of a second `brachiate simulate` process (the JIT cache at work).
+- the time of a second `brachiate simulate` process (the JIT cache at work);
+- MuJoCo `rollout` with all threads, and MuJoCo driving a whole 60-swing run
+  with the grab handled in Python (what one would build), with its accuracy;
+- the floating-point work of one RK4 step (counted in the optimised LLVM IR)
+  against the machine's peak;
+- the paper's experiment end to end (`brachiate evolve --preset paper`), warm
+  and cold JIT cache, and a cProfile of where its time goes;
+- scaling: wall time against population (10^2 … 10^5) and swings per run,
+  and the memory per individual; parallel efficiency on evolved brachiators.
 
 Not a test: nothing here asserts a time. Ratios are what carries over
 between machines; the absolute numbers are this machine's.
@@ -16,6 +24,7 @@ between machines; the absolute numbers are this machine's.
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import subprocess
@@ -102,6 +111,159 @@ def mujoco_speed(n_steps=100_000) -> dict:
             "steps_per_s_rollout_1thread": n_steps / t_roll}
 
 
+def mujoco_rollout_threads(n_states: int = 64, n_steps: int = 4000) -> dict:
+    """MuJoCo rollout of many initial states with one MjData per thread (all threads)."""
+    import mujoco
+    from mujoco import rollout
+
+    from brachiate.validation import mujoco_model
+
+    threads = os.cpu_count() or 1
+    model, data = mujoco_model.build("paper", DEFAULT_DT)
+    size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    rng = np.random.default_rng(0)
+    state = np.zeros((n_states, size))
+    for i in range(n_states):
+        data.qpos[:] = (-0.8 + 0.1 * rng.random(), 0.9, 0.7)
+        data.qvel[:] = (0.0, 1.0, -1.0)
+        mujoco.mj_forward(model, data)
+        mujoco.mj_getState(model, data, state[i], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    t, _ = best_of(lambda: rollout.rollout(model, datas, state, nstep=n_steps), 3)
+    return {"threads": threads, "steps_per_s_rollout_all_threads": n_states * n_steps / t}
+
+
+def mujoco_full_run() -> dict:
+    """MuJoCo stepping a whole 60-swing run, the grab found and applied in Python (the validation driver)."""
+    from brachiate.validation import mujoco_model
+
+    t, r = best_of(lambda: mujoco_model.run(GENOME, dt=DEFAULT_DT, swings=60), 1)
+    return {"one_brachiator_s": t, "distance": float(r.grabs[-1][1]), "swings": len(r.grabs), "steps": r.steps}
+
+
+def flops_per_step() -> dict:
+    """Floating-point instructions of one RK4 step, counted in the optimised LLVM IR of `rk4_piece_call`.
+
+    Each call of sin/cos counts as 20 flops (a libm call is about that much
+    arithmetic); the counts are of instructions in straight-line code, so an
+    estimate of the work, not of the time.
+    """
+    import re
+
+    from brachiate import dynamics as dyn
+
+    fresh = numba.njit(dyn.rk4_piece_call.py_func)  # compiled here, so its IR can be read (not from the cache)
+    k = dyn.model_constants(brachiate.get_body("paper"))
+    fresh(k, np.asarray(GENOME), np.int64(0), np.int64(75), DEFAULT_DT, 0.0, DEFAULT_DT,
+          -0.5, 0.1, 0.4, 0.0, 0.5, 0.0, 0.0, math.sin(-0.5), math.cos(-0.5), math.sin(0.1), math.cos(0.1),
+          math.sin(0.4), math.cos(0.4))
+    ir = next(iter(fresh.inspect_llvm().values()))
+    ops = {op: len(re.findall(rf"= {op} ", ir)) for op in ("fadd", "fsub", "fmul", "fdiv")}
+    ops["sqrt"] = len(re.findall(r"@llvm\.sqrt\.f64", ir))
+    calls = len(re.findall(r"call [^@]*@(sin|cos)\b", ir))
+    # the run loop takes sin and cos of the three end angles once a step (the stages use Taylor rotations)
+    loop_trig = 6
+    total = sum(ops.values()) + 20 * (calls + loop_trig)
+    return {"ops": ops, "sin_cos_calls": calls + loop_trig, "flops": total}
+
+
+def peak_flops() -> dict:
+    """Double-precision peak: cores × clock × 16 flops/cycle (two 4-wide FMA units, AVX2)."""
+    mhz = 0.0
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("cpu MHz"):
+                mhz = max(mhz, float(line.split(":", 1)[1]))
+    except OSError:
+        pass
+    cores = os.cpu_count() or 1
+    per_core = mhz * 1e6 * 16
+    return {"mhz": mhz, "cores": cores, "peak_per_core": per_core, "peak": per_core * cores}
+
+
+def end_to_end() -> dict:
+    """`brachiate evolve --preset paper` (100 x 53, seed 0, no report): cold JIT cache, then warm."""
+    import tempfile
+
+    cli = Path(sys.executable).with_name("brachiate")
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "nbcache"))
+        for label in ("cold", "warm"):
+            cmd = [str(cli), "evolve", "--preset", "paper", "--out", str(Path(tmp) / label), "--quiet",
+                   "--no-report"]
+            t = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, env=env)
+            out[f"{label}_s"] = time.perf_counter() - t
+    return out
+
+
+def profile_evolve() -> dict:
+    """cProfile of the paper's experiment in this process: the share of time inside the physics."""
+    import cProfile
+    import pstats
+
+    from brachiate.evolve import preset
+
+    prof = cProfile.Profile()
+    prof.enable()
+    t = time.perf_counter()
+    brachiate.evolve(preset("paper"))
+    wall = time.perf_counter() - t
+    prof.disable()
+    stats = pstats.Stats(prof)
+    physics = sum(v[3] for k, v in stats.stats.items() if k[2] == "run_population")
+    evaluate = sum(v[3] for k, v in stats.stats.items() if k[2] == "evaluate" and "simulate.py" in k[0])
+    return {"wall_s": wall, "physics_s": physics, "evaluate_s": evaluate, "physics_share": physics / wall}
+
+
+def scaling() -> dict:
+    """Wall time against population size (random first generations) and against swings per run."""
+    import tracemalloc
+
+    from brachiate.genome import GenomeBounds, random_population
+
+    rows = []
+    for n in (100, 1000, 10_000, 100_000):
+        pop = random_population(np.random.default_rng(n), n, GenomeBounds())
+        brachiate.evaluate(pop[:2])
+        tracemalloc.start()
+        t = time.perf_counter()
+        m = brachiate.evaluate(pop)
+        wall = time.perf_counter() - t
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        rows.append({"population": n, "wall_s": wall, "steps": int(m["steps"].sum()),
+                     "us_per_individual": wall / n * 1e6, "ns_per_step": wall / m["steps"].sum() * 1e9,
+                     "bytes_per_individual": peak / n})
+    swings = []
+    pop = np.tile(np.asarray(GENOME), (64, 1))
+    for k in (5, 10, 20, 40, 60):
+        st = brachiate.Settings(max_swings=k)
+        brachiate.evaluate(pop[:1], settings=st)
+        t, m = best_of(lambda: brachiate.evaluate(pop, settings=st), 3)
+        swings.append({"swings": k, "wall_s": t, "ms_per_swing": t / k * 1e3})
+    return {"population": rows, "swings": swings}
+
+
+def evolved_parallel_efficiency() -> dict:
+    """All threads against one on a generation of evolved brachiators: 100 starts near the reference gait."""
+    from brachiate.analysis.periodic import nearest_fixed_point
+
+    fp, _, _ = nearest_fixed_point(GENOME)
+    rng = np.random.default_rng(3)
+    pop = np.tile(np.asarray(GENOME), (100, 1))
+    pop[:, :3] = fp.state + rng.uniform(-0.02, 0.02, size=(100, 3))
+    m = brachiate.evaluate(pop)
+    threads = numba.config.NUMBA_NUM_THREADS
+    t_all, _ = best_of(lambda: brachiate.evaluate(pop), 3)
+    numba.set_num_threads(1)
+    t_one, _ = best_of(lambda: brachiate.evaluate(pop), 3)
+    numba.set_num_threads(threads)
+    return {"threads": threads, "complete": int((m["stop_reason"] == "complete").sum()),
+            "efficiency": t_one / t_all / threads}
+
+
 def scipy_speed() -> dict:
     t, r = best_of(lambda: scipy_baseline.simulate(GENOME), 1)
     return {"one_brachiator_s": t, **{k: float(v) if not isinstance(v, str) else v for k, v in r.items()}}
@@ -134,8 +296,18 @@ def main() -> None:
     mj = mujoco_speed()
     print("scipy solve_ivp (takes a few seconds) ...", flush=True)
     sp = scipy_speed()
+    mjt = mujoco_rollout_threads()
+    print("MuJoCo driving a 60-swing run ...", flush=True)
+    mjr = mujoco_full_run()
     reference = brachiate.simulate(GENOME, dt=DEFAULT_DT / 16)
     cold = second_process_s()
+    print("floating-point work, scaling, end to end ...", flush=True)
+    fl = flops_per_step()
+    peak = peak_flops()
+    sc = scaling()
+    epar = evolved_parallel_efficiency()
+    e2e = end_to_end()
+    prof = profile_evolve()
     res = {
         "date": time.strftime("%Y-%m-%d"),
         "cpu": cpu_model(),
@@ -155,8 +327,22 @@ def main() -> None:
         "distance_rel_error": {
             "ours": abs(o["distance"] - reference.distance) / reference.distance,
             "scipy": abs(sp["distance"] - reference.distance) / reference.distance,
+            "mujoco": abs(mjr["distance"] - reference.distance) / reference.distance,
         },
+        "mujoco_threads": mjt,
+        "mujoco_full_run": mjr,
+        "ratio_vs_mujoco_full_run": mjr["one_brachiator_s"] / o["one_brachiator_s"],
+        "flops": fl,
+        "peak": peak,
+        "achieved_flops_per_core": o["steps_per_s_batch_1thread"] * fl["flops"],
+        "scaling": sc,
+        "evolved_parallel": epar,
+        "end_to_end": e2e,
+        "profile": prof,
     }
+    res["all_threads_ratio_vs_rollout"] = (
+        sc["population"][-1]["steps"] / sc["population"][-1]["wall_s"] / mjt["steps_per_s_rollout_all_threads"]
+    )
     docs = ROOT / "docs"
     docs.mkdir(exist_ok=True)
     (docs / "performance.json").write_text(json.dumps(res, indent=1))
@@ -192,8 +378,67 @@ def markdown(r: dict) -> str:
             f"| parallel efficiency, {r['parallel']['threads']} threads, 8 expensive rows together among 200 "
             f"| {r['parallel']['efficiency']:.0%} |",
             "",
-            "MuJoCo is timed stepping alone, without the grab search and the role swap our",
-            "numbers include, so the ratio is conservative.",
+            f"| MuJoCo `rollout`, all {r['mujoco_threads']['threads']} threads, steps/s | "
+            f"{r['mujoco_threads']['steps_per_s_rollout_all_threads']:.3g} |",
+            f"| ours, all threads, 10^5 random brachiators, steps/s (ratio to rollout, all threads) | "
+            f"{r['scaling']['population'][-1]['steps'] / r['scaling']['population'][-1]['wall_s']:.3g} "
+            f"({r['all_threads_ratio_vs_rollout']:.0f}x) |",
+            f"| one 60-swing brachiator: MuJoCo `mj_step` with the grab in Python | "
+            f"{r['mujoco_full_run']['one_brachiator_s']:.2f} s, **{r['ratio_vs_mujoco_full_run']:.0f}x** ours |",
+            f"| distance error vs dt/16: MuJoCo with the grab in Python | {r['distance_rel_error']['mujoco']:.1e} |",
+            "",
+            "MuJoCo per-step rates are of stepping alone, without the grab search and the role swap our",
+            "numbers include, so those ratios are conservative.",
+            "",
+            "## Floating-point work and the machine's peak",
+            "",
+            f"One RK4 step (optimised LLVM IR of `rk4_piece_call`): {r['flops']['ops']}, "
+            f"and {r['flops']['sin_cos_calls']} sin/cos a step in the run loop (20 flops each): about "
+            f"**{r['flops']['flops']} flops**.",
+            f"Peak: {r['peak']['mhz']:.0f} MHz × 16 flops/cycle (AVX2 FMA) = {r['peak']['peak_per_core'] / 1e9:.1f} "
+            f"GFLOP/s per core. Achieved on one thread: {r['achieved_flops_per_core'] / 1e9:.2f} GFLOP/s, "
+            f"**{r['achieved_flops_per_core'] / r['peak']['peak_per_core']:.1%} of peak**. Scalar double code",
+            "reaches at most 1/8 of that peak (no SIMD lanes, one of two FMA units); see the README for what",
+            "would close the gap.",
+            "",
+            "## The paper's experiment end to end",
+            "",
+            "`brachiate evolve --preset paper` (100 × 53, seed 0, `--no-report`), a fresh process each:",
+            "",
+            f"| JIT cache | wall |",
+            f"| --- | ---: |",
+            f"| cold (empty `NUMBA_CACHE_DIR`: everything compiled) | {r['end_to_end']['cold_s']:.1f} s |",
+            f"| warm | {r['end_to_end']['warm_s']:.1f} s |",
+            "",
+            f"cProfile of the same run in one process: {r['profile']['wall_s']:.2f} s, of which "
+            f"{r['profile']['physics_s']:.2f} s ({r['profile']['physics_share']:.0%}) inside the compiled",
+            "physics (`run_population`); the rest is selection, operators, Parquet writes and Python.",
+            "",
+            "## Scaling",
+            "",
+            "Random first-generation brachiators (most stop within a swing or two), all threads:",
+            "",
+            "| population | wall [s] | µs per individual | ns per RK4 step | bytes per individual (peak) |",
+            "| ---: | ---: | ---: | ---: | ---: |",
+        ]
+        + [
+            f"| {p['population']} | {p['wall_s']:.3f} | {p['us_per_individual']:.1f} | {p['ns_per_step']:.0f} "
+            f"| {p['bytes_per_individual']:.0f} |"
+            for p in r["scaling"]["population"]
+        ]
+        + [
+            "",
+            "The reference brachiator, 64 copies, all threads, by swings per run:",
+            "",
+            "| swings | wall [s] | ms per swing |",
+            "| ---: | ---: | ---: |",
+        ]
+        + [f"| {w['swings']} | {w['wall_s']:.3f} | {w['ms_per_swing']:.2f} |" for w in r["scaling"]["swings"]]
+        + [
+            "",
+            f"Parallel efficiency on evolved brachiators (100 starts near the reference gait, "
+            f"{r['evolved_parallel']['complete']} complete 60 swings), {r['evolved_parallel']['threads']} threads: "
+            f"**{r['evolved_parallel']['efficiency']:.0%}**.",
             "",
         ]
     )
