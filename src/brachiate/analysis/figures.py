@@ -152,18 +152,26 @@ def pareto_chart(run: RunData, generation: int = 0) -> Figure:
     return fig
 
 
-def periodicity_vs_distance(run: RunData) -> Figure:
-    """Fig. 4: periodicity against distance in the last generation."""
+def _last_generation_scatter(run: RunData, x: str, y: str, *, xlabel: str, ylabel: str, title: str,
+                             color: str) -> Figure:
+    """One measure against another over the last generation, with both correlations; edges for ±∞."""
     g = run.generation(-1)
     fig = Figure(figsize=(6.4, 4.6), layout="constrained")
     ax = fig.add_subplot()
-    n_inf = scatter_with_inf(ax, g["distance"], g["periodicity"], gid="points", color="C0", s=18)
-    c = correlate(g["distance"], g["periodicity"])
-    ax.set_xlabel("distance D [m]")
-    ax.set_ylabel("periodicity P [1/‖Δs‖]")
-    ax.set_title(f"Fig. 4 — periodicity against distance, generation {run.last_generation}")
-    _note(ax, _corr_text(c, "") + (f"\n{n_inf} with P = +∞ ({INF_NOTE})" if n_inf else ""))
+    n_inf = scatter_with_inf(ax, g[x], g[y], gid="points", color=color, s=18)
+    c = correlate(g[x], g[y])
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{title}, generation {run.last_generation}")
+    _note(ax, _corr_text(c, "") + (f"\n{n_inf} non-finite ({INF_NOTE})" if n_inf else ""))
     return fig
+
+
+def periodicity_vs_distance(run: RunData) -> Figure:
+    """Fig. 4: periodicity against distance in the last generation."""
+    return _last_generation_scatter(run, "distance", "periodicity", xlabel="distance D [m]",
+                                    ylabel="periodicity P [1/‖Δs‖]", title="Fig. 4 — periodicity against distance",
+                                    color="C0")
 
 
 def fig5_data(run: RunData) -> dict[str, np.ndarray]:
@@ -195,16 +203,9 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure:
 
 def efficiency_vs_periodicity(run: RunData) -> Figure:
     """Fig. 6: efficiency against periodicity in the last generation."""
-    g = run.generation(-1)
-    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
-    ax = fig.add_subplot()
-    n_inf = scatter_with_inf(ax, g["periodicity"], g["efficiency"], gid="points", color="C2", s=18)
-    c = correlate(g["periodicity"], g["efficiency"])
-    ax.set_xlabel("periodicity P [1/‖Δs‖]")
-    ax.set_ylabel("efficiency η [m/J]")
-    ax.set_title(f"Fig. 6 — efficiency against periodicity, generation {run.last_generation}")
-    _note(ax, _corr_text(c, "") + (f"\n{n_inf} non-finite ({INF_NOTE})" if n_inf else ""))
-    return fig
+    return _last_generation_scatter(run, "periodicity", "efficiency", xlabel="periodicity P [1/‖Δs‖]",
+                                    ylabel="efficiency η [m/J]", title="Fig. 6 — efficiency against periodicity",
+                                    color="C2")
 
 
 def history(run: RunData) -> Figure:
