@@ -116,7 +116,7 @@ def model_constants(body) -> np.ndarray:
     return k
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def wrap_angle(a):
     """a wrapped to (−π, π]."""
     if -_PI < a <= _PI:
@@ -129,7 +129,7 @@ def wrap_angle(a):
     return w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def derivative(k, sp, cp, st, ct, sf, cf, ws, wt, wf, tau_a, tau_b):
     """Accelerations (φs¨, θ¨, φf¨) and motor power.
 
@@ -159,7 +159,7 @@ _S3, _S5, _S7, _S9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
 _C2, _C4, _C6, _C8, _C10 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rotated(s0, c0, a0, delta):
     """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0.
 
@@ -176,7 +176,7 @@ def rotated(s0, c0, a0, delta):
     return s0 * cd + c0 * sd, c0 * cd - s0 * sd
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def torque(genome, offset, segment, u):
     """Motor torque at fraction u ∈ [0, 1] of knot interval `segment`; zero after the last knot."""
     if segment >= N_KNOTS - 1:
@@ -185,7 +185,7 @@ def torque(genome, offset, segment, u):
     return a + u * (genome[offset + segment + 1] - a)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
     """One classical RK4 step of length h ≤ dt from swing step n (time n·dt).
 
@@ -199,13 +199,13 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rk4_step_trig(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
     """`rk4_step`, given the sines and cosines of the start angles (the run loop carries them)."""
     return rk4_piece(k, genome, n, spk, dt, 0.0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
     """An RK4 step of length h that starts h0 into swing step n (h0 + h ≤ dt)."""
     seg = n // spk
@@ -248,14 +248,14 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_piece_call(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
     """`rk4_piece` as a call, for the rare paths (event and kink location): the run loop inlines its own
     copy, and one shared compiled copy here halves the first compile of the package."""
     return rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def motor_power(genome, offset, seg, u, w_arm, w_torso):
     return torque(genome, offset, seg, u) * (w_arm - w_torso)
 
@@ -269,7 +269,7 @@ KINK_A = 3  # motor A's power τA (ω_s − ω_t) changes sign
 KINK_B = 4  # motor B's power τB (ω_f − ω_t) changes sign
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def event_value(which, L, cp, ct, cf):
     """The event function from the cosines of φs, θ, φf."""
     if which == EV_GRAB:
@@ -279,14 +279,14 @@ def event_value(which, L, cp, ct, cf):
     return cp
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def event_reached(which, g):
     if which == EV_GRAB:
         return g >= 0.0
     return g < 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _crossing_value(which, k, genome, n, spk, dt, h, y):
     if which == KINK_A or which == KINK_B:
         seg = n // spk
@@ -297,7 +297,7 @@ def _crossing_value(which, k, genome, n, spk, dt, h, y):
     return event_value(which, k[K_L], math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, g0, g1):
     """Step length h* ∈ (0, h] at which crossing `which` happens inside a step of length h.
 
@@ -341,7 +341,7 @@ def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
     return b, evals
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
     """Motor energy at the end of a step of length h whose RK4 result is y1.
 
@@ -370,13 +370,13 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_energy_outlined(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
     """`step_energy` as a call, for the rare short steps (keeps run_brachiator's compiled size down)."""
     return step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _energy_across_kinks(
     k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1, kink_a, kink_b, pa0, pa1, pb0, pb1
 ):
@@ -414,13 +414,13 @@ def _energy_across_kinks(
     return energy, evals
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _finite7(y):
     s = y[0] + y[1] + y[2] + y[3] + y[4] + y[5] + y[6]
     return not (math.isnan(s) or math.isinf(s))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _record(traj, row, t, h, ps, th, pf, ws, wt, wf, en, swing):
     if row < traj.shape[0]:
         traj[row, 0] = t
@@ -437,7 +437,7 @@ def _record(traj, row, t, h, ps, th, pf, ws, wt, wf, en, swing):
     return row
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_brachiator(genome, k, s, result, grabs, traj):
     """Simulate one brachiator from its genome to its stop (SPEC §5-§7).
 
@@ -628,7 +628,7 @@ def run_brachiator(genome, k, s, result, grabs, traj):
     result[R_TRAJ_ROWS] = row
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def run_population(genomes, k, s, results, groups):
     """run_brachiator for every row of `genomes`, in parallel over `groups` threads.
 
