@@ -200,12 +200,6 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def rk4_step_trig(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
-    """`rk4_step`, given the sines and cosines of the start angles (the run loop carries them)."""
-    return rk4_piece(k, genome, n, spk, dt, 0.0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
     """An RK4 step of length h that starts h0 into swing step n (h0 + h ≤ dt)."""
     seg = n // spk
@@ -504,7 +498,8 @@ def run_brachiator(genome, k, s, result, grabs, traj):
         grabbed = False
         stopped = False
         while n < steps_max:
-            y = rk4_step_trig(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf)
+            # A call, not an inlined copy: as fast (measured), and half the first compile.
+            y = rk4_piece_call(k, genome, n, spk, dt, 0.0, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf)
             steps += 1
             if not _finite7(y):
                 stop = STOP_NUMERICAL
