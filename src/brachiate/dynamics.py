@@ -244,8 +244,8 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
 
 @njit(cache=True, error_model="numpy")
 def rk4_piece_call(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
-    """`rk4_piece` as a call, for the rare paths (event and kink location): the run loop inlines its own
-    copy, and one shared compiled copy here halves the first compile of the package."""
+    """`rk4_piece` as a call: the run loop, event location and kink integration share this one compiled
+    copy. Inlining it at each call site was no faster (measured) and tripled the first compile."""
     return rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
 
 
