@@ -203,3 +203,23 @@ def test_any_pymoo_algorithm_runs_on_the_problem():
     assert np.array_equal(res.pop.get("distance"), m["distance"])
     assert np.array_equal(res.pop.get("F")[:, 0], -m["distance"])
     assert problem.evaluations == res.algorithm.evaluator.n_eval
+
+
+def test_the_archive_front_keeps_the_hypervolume_of_everything():
+    from brachiate.evolve.run import archive_front
+
+    config = EvolveConfig()
+    rng = np.random.default_rng(11)
+    archive = np.zeros((0, 2))
+    d_all, e_all = [], []
+    for _ in range(6):
+        d = rng.choice([0.0, 1.0, 5.0, 40.0, 90.0], size=30) * rng.random(30)
+        e = rng.random(30) * rng.choice([0.1, 1.0, 3.0], size=30)
+        archive = archive_front(archive, d, e)
+        d_all.append(d)
+        e_all.append(e)
+        assert hypervolume(archive[:, 0], archive[:, 1], config) == pytest.approx(
+            hypervolume(np.concatenate(d_all), np.concatenate(e_all), config), rel=1e-12)
+    # in any order, the same front in the same order
+    again = archive_front(np.zeros((0, 2)), np.concatenate(d_all)[::-1], np.concatenate(e_all)[::-1])
+    assert np.array_equal(again, archive)

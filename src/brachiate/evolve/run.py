@@ -159,7 +159,20 @@ def _numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
     return out
 
 
-def _summary(generation: int, pop: Population, history: list[dict], evaluations: int, config: EvolveConfig) -> dict:
+def archive_front(archive: np.ndarray, d: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """The non-dominated (distance, efficiency) points of `archive` (rows) and the new points, sorted.
+
+    Everything simulated so far would do for `hypervolume_all`, since dominated
+    points add no area; keeping only the front keeps the cost per generation
+    flat. Sorted, without repeats, so the same points always come in the same
+    order (the same hypervolume to the bit, resumed or not).
+    """
+    pts = np.vstack([archive, np.column_stack([d, e])]) if archive.size else np.column_stack([d, e])
+    pts = pts[front_ranks(pts[:, 0], pts[:, 1]) == 1]
+    return np.unique(pts, axis=0)
+
+
+def _summary(generation: int, pop: Population, archive: np.ndarray, evaluations: int, config: EvolveConfig) -> dict:
     m = pop.measures
     d, e = m["distance"], m["efficiency"]
     complete = m["stop_reason"] == "complete"
@@ -177,9 +190,7 @@ def _summary(generation: int, pop: Population, history: list[dict], evaluations:
     row["best_complete_efficiency"] = float(e[complete].max()) if complete.any() else float("nan")
     row["front_size"] = int((front_ranks(d, e) == 1).sum())
     row["hypervolume"] = hypervolume(d, e, config)
-    all_d = np.concatenate([h["distance"] for h in history])
-    all_e = np.concatenate([h["efficiency"] for h in history])
-    row["hypervolume_all"] = hypervolume(all_d, all_e, config)
+    row["hypervolume_all"] = hypervolume(archive[:, 0], archive[:, 1], config)
     return row
 
 
@@ -256,12 +267,16 @@ class _Writer:
 
 def _run(config, folder, history, rows, prev, start, problem, algo, on_generation) -> EvolveRun:
     writer = _Writer(folder)
+    archive = np.zeros((0, 2))
+    for h in history:  # resumed: the front of everything simulated before
+        archive = archive_front(archive, h["distance"], h["efficiency"])
     for g in range(start, config.generations):
         rng = generation_rng(config.seed, g)
         pop = algo.first(rng) if g == 0 else algo.next(prev, g, rng)
         cols = _columns(g, pop)
         history.append(cols)
-        rows.append(_summary(g, pop, history, problem.evaluations, config))
+        archive = archive_front(archive, pop.measures["distance"], pop.measures["efficiency"])
+        rows.append(_summary(g, pop, archive, problem.evaluations, config))
         writer.generation(history, rows, pop, g, problem.evaluations, config)
         if on_generation is not None:
             on_generation(rows[-1])
