@@ -90,7 +90,7 @@ def markdown(rows: list[dict], seeds: int, firsts: list[dict]) -> str:
         "",
         "## The first generation",
         "",
-        f"Random first generations of 100 (the paper's smooth random walks, `GenomeBounds` defaults but the torque",
+        "Random first generations of 100 (the paper's smooth random walks, `GenomeBounds` defaults but the torque",
         f"bound), {firsts[0]['seeds']} seeds each: the fraction reaching a positive distance, and how many complete",
         "60 swings by chance. The default bound is ±1 N·m: about half move, as in the paper.",
         "",
