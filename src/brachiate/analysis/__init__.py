@@ -10,6 +10,6 @@
 """
 
 from .data import RunData, load_run
+from .report import write_report
 
-
-__all__ = ["RunData", "load_run"]
+__all__ = ["RunData", "load_run", "write_report"]
