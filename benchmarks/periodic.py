@@ -30,8 +30,8 @@ def one_run(folder: Path) -> dict:
     run = load_run(folder)
     genome = np.array(run.best["genome"])
     body, settings = run.config.body, run.config.simulation
-    found, states, _ = per.fixed_points_of(genome, body=body, settings=settings)
-    gait = per.gait_fixed_point(genome, body=body, settings=settings)
+    search = per.fixed_points_of(genome, body=body, settings=settings)
+    gait = search.settled()
     out = {
         "run": str(folder),
         "distance": run.best["measures"]["distance"],
@@ -39,7 +39,7 @@ def one_run(folder: Path) -> dict:
         "periodicity": run.best["measures"]["periodicity"],
         "fixed_points": [
             {**fp.to_dict(), "start_distance": float(np.linalg.norm(genome[:3] - fp.state)), "found_from_swing": k}
-            for fp, k in found
+            for fp, k in search.found
         ],
         "gait": gait.to_dict() if gait is not None else None,
     }

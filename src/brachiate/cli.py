@@ -363,16 +363,14 @@ def periodic(
             raise InputError(f"--steps must be >= 1, got {steps}")
     except (InputError, BodyError) as e:
         fail(str(e))
-    found, states, _ = per.fixed_points_of(genome, body=body_obj)
-    fp, start, start_swing = per.nearest_fixed_point(genome, body=body_obj)
+    search = per.fixed_points_of(genome, body=body_obj)
+    fp, start, start_swing = search.nearest()
     doc = fp.to_dict()
     doc["others"] = [
-        {**f.to_dict(), "start_distance": float(np.linalg.norm(np.asarray(genome[:3]) - f.state))}
-        for f, _ in found if f is not fp and np.linalg.norm(f.state - fp.state) > 0
+        {**f.to_dict(), "start_distance": float(np.linalg.norm(search.start - f.state))}
+        for f, _ in search.found if f is not fp
     ]
-    doc["run_settles_on_it"] = bool(
-        fp.converged and len(states) and np.linalg.norm(states[-1] - fp.state) < 1e-2
-    )
+    doc["run_settles_on_it"] = search.settled() is fp
     doc["start_distance"] = float(np.linalg.norm(np.asarray(genome[:3]) - fp.state)) if fp.converged else None
     doc["newton_start"] = [float(x) for x in start]
     doc["newton_start_swing"] = start_swing

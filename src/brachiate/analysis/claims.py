@@ -116,19 +116,16 @@ def claims(runs: list[RunData], corr: dict | None = None) -> list[Claim]:
     fails = [_failure_fraction(r) for r in runs]
     plong = [periodic_long_fraction(r) for r in runs]
     show = [_showcase(r) for r in runs]
-    f5 = [corr["fig5"][r.name] for r in runs]
-    f6 = [corr["fig6"][r.name] for r in runs]
 
-    def rs(cs):
-        return ", ".join(f"{c['pearson']:.2f}" for c in cs)
-
-    def pooled(key):
-        if "pooled" not in corr[key]:
-            c = corr[key][runs[0].name]
-        else:
-            c = corr[key]["pooled"]
+    def correlation_claim(key: str, paper: str, over: str) -> Claim:
+        per_run = [corr[key][r.name] for r in runs]
+        c = corr[key].get("pooled", per_run[0])
         lo, hi = c["pearson_ci"]
-        return f"r = {c['pearson']:.2f} [95% {lo:.2f}, {hi:.2f}], ρ = {c['spearman']:.2f}"
+        measured = f"r = {c['pearson']:.2f} [95% {lo:.2f}, {hi:.2f}], ρ = {c['spearman']:.2f}"
+        if n > 1:
+            measured += "; per run r: " + ", ".join(f"{x['pearson']:.2f}" for x in per_run)
+        return Claim(key, paper, f"Pearson r ≥ {STRONG} with p < {P_MAX}, {over}", measured,
+                     tuple(_strong(x) for x in per_run))
 
     return [
         Claim(
@@ -145,20 +142,10 @@ def claims(runs: list[RunData], corr: dict | None = None) -> list[Claim]:
             f"fraction {np.mean(plong):.2f} (runs: {', '.join(f'{p:.2f}' for p in plong)})",
             tuple(p >= 0.9 for p in plong),
         ),
-        Claim(
-            "fig5",
-            "Mean periodicity and mean distance of the population are strongly correlated.",
-            f"Pearson r ≥ {STRONG} with p < {P_MAX}, one point a generation",
-            f"{pooled('fig5')}" + (f"; per run r: {rs(f5)}" if n > 1 else ""),
-            tuple(_strong_d(c) for c in f5),
-        ),
-        Claim(
-            "fig6",
-            "Efficiency and periodicity are strongly correlated.",
-            f"Pearson r ≥ {STRONG} with p < {P_MAX}, last generation, finite pairs",
-            f"{pooled('fig6')}" + (f"; per run r: {rs(f6)}" if n > 1 else ""),
-            tuple(_strong_d(c) for c in f6),
-        ),
+        correlation_claim("fig5", "Mean periodicity and mean distance of the population are strongly correlated.",
+                          "one point a generation"),
+        correlation_claim("fig6", "Efficiency and periodicity are strongly correlated.",
+                          "last generation, finite pairs"),
         Claim(
             "fig2",
             "A brachiator travels 167 m in 60 swings at 0.26 m/J.",
@@ -171,5 +158,5 @@ def claims(runs: list[RunData], corr: dict | None = None) -> list[Claim]:
     ]
 
 
-def _strong_d(c: dict) -> bool:
+def _strong(c: dict) -> bool:
     return bool(np.isfinite(c["pearson"]) and c["pearson"] >= STRONG and c["pearson_p"] < P_MAX)

@@ -59,9 +59,9 @@ def _note(ax, text: str) -> None:
             bbox={"boxstyle": "round", "fc": "white", "ec": "0.8", "alpha": 0.9})
 
 
-def _corr_text(c, label: str) -> str:
+def _corr_text(c) -> str:
     return (
-        f"{label}\nPearson r = {c.pearson:.3f} (p = {c.pearson_p:.2g})\n"
+        f"Pearson r = {c.pearson:.3f} (p = {c.pearson_p:.2g})\n"
         f"Spearman ρ = {c.spearman:.3f} (p = {c.spearman_p:.2g})\nn = {c.n}"
         + (f", {c.excluded} non-finite left out" if c.excluded else "")
     )
@@ -163,7 +163,7 @@ def _last_generation_scatter(run: RunData, x: str, y: str, *, xlabel: str, ylabe
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(f"{title}, generation {run.last_generation}")
-    _note(ax, _corr_text(c, "") + (f"\n{n_inf} non-finite ({INF_NOTE})" if n_inf else ""))
+    _note(ax, _corr_text(c) + (f"\n{n_inf} non-finite ({INF_NOTE})" if n_inf else ""))
     return fig
 
 
@@ -197,7 +197,7 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure:
     ax.set_ylabel("mean periodicity [1/‖Δs‖]")
     ax.set_title("Fig. 5 — mean periodicity against mean distance, per generation")
     inf_p = int(run.generations["inf_periodicity"].sum())
-    _note(ax, _corr_text(c, "") + (f"\nmeans over finite P; {inf_p} individuals with P = +∞" if inf_p else ""))
+    _note(ax, _corr_text(c) + (f"\nmeans over finite P; {inf_p} individuals with P = +∞" if inf_p else ""))
     return fig
 
 

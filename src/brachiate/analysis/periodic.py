@@ -196,13 +196,38 @@ def fixed_point(
                       math.nan, math.nan)
 
 
-def fixed_points_of(genome, *, body="paper", settings: Settings | None = None, tol: float = 1e-11):
+@dataclass(frozen=True)
+class GaitSearch:
+    """The fixed points Newton found for one genome's torques, with the run they were started from."""
+
+    start: np.ndarray  # the genome's own (α0, θ0, ω0)
+    found: list  # (FixedPoint, swing index of the start that found it), distinct and converged
+    states: np.ndarray  # the genome's run: grab states, one row a swing
+    failures: list  # the FixedPoints of the starts where Newton failed
+
+    def nearest(self):
+        """(the fixed point nearest the genome's start, the Newton start used, its swing index: 0 = the genome's).
+
+        Without any converged fixed point: the failed attempt with the smallest residual.
+        """
+        if self.found:
+            fp, k = min(self.found, key=lambda fk: np.linalg.norm(fk[0].state - self.start))
+            return fp, (self.start if k == 0 else self.states[k - 1]), k
+        return min(self.failures, key=lambda f: f.residual), self.start, 0
+
+    def settled(self, near: float = 1e-2):
+        """The fixed point the genome's run settles on (nearest its last grab state, within `near`), or None."""
+        if not self.found or len(self.states) == 0:
+            return None
+        fp, _ = min(self.found, key=lambda fk: np.linalg.norm(fk[0].state - self.states[-1]))
+        return fp if np.linalg.norm(fp.state - self.states[-1]) < near else None
+
+
+def fixed_points_of(genome, *, body="paper", settings: Settings | None = None, tol: float = 1e-11) -> GaitSearch:
     """Fixed points for a genome's torques, by Newton from its start and from its run's grab states.
 
     Starts: the genome's own (α0, θ0, ω0), then the grab states after swings
-    1, 2, 4, 8, 16, 32 and the last. Returns (distinct converged fixed points,
-    each as (FixedPoint, swing index of the start that found it); the run's
-    grab states).
+    1, 2, 4, 8, 16, 32 and the last.
     """
     g = as_genome(genome)
     torques = g[3:]
@@ -222,36 +247,17 @@ def fixed_points_of(genome, *, body="paper", settings: Settings | None = None, t
             failures.append(fp)
         elif all(np.linalg.norm(fp.state - f.state) > 1e-7 for f, _ in found):
             found.append((fp, k))
-    return found, states, failures
+    return GaitSearch(start=g[:3].copy(), found=found, states=states, failures=failures)
 
 
 def nearest_fixed_point(genome, *, body="paper", settings: Settings | None = None, tol: float = 1e-11):
-    """The fixed point nearest the genome's initial state, among those Newton finds (`fixed_points_of`).
-
-    Returns (FixedPoint, the start Newton used, which swing's state that
-    start was: 0 for the genome's own). Without any converged fixed point,
-    the failed attempt with the smallest residual.
-    """
-    g = as_genome(genome)
-    found, states, failures = fixed_points_of(g, body=body, settings=settings, tol=tol)
-    if found:
-        fp, k = min(found, key=lambda fk: np.linalg.norm(fk[0].state - g[:3]))
-        return fp, (g[:3] if k == 0 else states[k - 1]), k
-    fp = min(failures, key=lambda f: f.residual)
-    return fp, g[:3], 0
+    """`fixed_points_of(genome).nearest()`: (FixedPoint, Newton start, its swing index)."""
+    return fixed_points_of(genome, body=body, settings=settings, tol=tol).nearest()
 
 
 def gait_fixed_point(genome, *, body="paper", settings: Settings | None = None, near: float = 1e-2):
-    """The fixed point the genome's run settles on: nearest its last grab state, if within `near` (‖Δs‖).
-
-    None when the run does not approach a period-1 gait (too few swings, a
-    longer cycle, or no fixed point found).
-    """
-    found, states, _ = fixed_points_of(genome, body=body, settings=settings)
-    if not found or len(states) == 0:
-        return None
-    fp, _ = min(found, key=lambda fk: np.linalg.norm(fk[0].state - states[-1]))
-    return fp if np.linalg.norm(fp.state - states[-1]) < near else None
+    """`fixed_points_of(genome).settled(near)`: the fixed point the genome's run settles on, or None."""
+    return fixed_points_of(genome, body=body, settings=settings).settled(near)
 
 
 def grab_states(s, torques, *, body="paper", settings: Settings | None = None, swings: int = 60) -> np.ndarray:

@@ -214,6 +214,8 @@ def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_png
         for c in table
     ]
     measure_cols = list(measures[0])
+    corr_rows = _corr_rows(corr)
+    gait_rows = _gait_rows(gaits)
     options = "".join(f'<option value="{i}">{html.escape(n)}</option>' for i, n in enumerate(names))
     page = TEMPLATE.read_text(encoding="utf-8")
     return (
@@ -221,10 +223,10 @@ def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_png
         .replace("{{RUN_OPTIONS}}", options)
         .replace("{{CLAIMS}}", _table(claims_rows, ["claim", "the paper", "read as", "measured", "holds"]))
         .replace("{{MEASURES}}", _table(measures, measure_cols))
-        .replace("{{CORRELATIONS}}", _table(_corr_rows(corr), list(_corr_rows(corr)[0])))
+        .replace("{{CORRELATIONS}}", _table(corr_rows, list(corr_rows[0])))
         .replace("{{FIGURES}}", "\n".join(figs_html))
         .replace("{{GIF}}", gif64)
-        .replace("{{GAITS}}", _table(_gait_rows(gaits), list(_gait_rows(gaits)[0])) if gaits else "<p>none</p>")
+        .replace("{{GAITS}}", _table(gait_rows, list(gait_rows[0])) if gait_rows else "<p>none</p>")
         .replace("{{GAIT_FIGURE}}", gait_png)
         .replace("{{PLAYER_DATA}}", json.dumps(json_safe(player)).replace("</", "<\\/"))
     )
