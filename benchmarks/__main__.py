@@ -2,7 +2,8 @@
 
     .venv/bin/python -m benchmarks            # or: make bench   (about 3 minutes on 2 cores)
 
-- our RK4 steps per second on one thread (one brachiator, and a batch);
+- our RK4 steps per second on one thread (one brachiator; a batch in SIMD
+  lanes; a random first generation);
 - MuJoCo stepping the same model with its RK4 integrator at the same step,
   one thread (`mj_step` in a loop and `mujoco.rollout`);
 - one 60-swing brachiator against the scipy `solve_ivp` (RK45, rtol 1e-9)
@@ -61,12 +62,17 @@ def ours() -> dict:
     numba.set_num_threads(1)
     brachiate.evaluate(pop[:1])
     t_batch, m = best_of(lambda: brachiate.evaluate(pop), 3)
+    from brachiate.genome import GenomeBounds, random_population
+
+    first = random_population(np.random.default_rng(5), 10_000, GenomeBounds())
+    t_first, mf = best_of(lambda: brachiate.evaluate(first), 3)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     return {
         "one_brachiator_s": t_one,
         "steps": r.steps,
         "steps_per_s_one": r.steps / t_one,
         "steps_per_s_batch_1thread": float(m["steps"].sum()) / t_batch,
+        "steps_per_s_first_generation_1thread": float(mf["steps"].sum()) / t_first,
         "distance": r.distance,
         "energy": r.energy,
     }
@@ -142,29 +148,32 @@ def mujoco_full_run() -> dict:
 
 
 def flops_per_step() -> dict:
-    """Floating-point instructions of one RK4 step, counted in the optimised LLVM IR of `rk4_piece_call`.
+    """Floating-point instructions of one RK4 step, counted in optimised LLVM IR.
 
-    Each call of sin/cos counts as 20 flops (a libm call is about that much
-    arithmetic); the counts are of instructions in straight-line code, so an
-    estimate of the work, not of the time.
+    The step's four stages are counted in `rk4_piece_call` (the scalar copy of
+    the arithmetic `lanes.lane_step` runs in SIMD lanes); to it come the three
+    rotations that carry the end angles' sines and cosines, counted in
+    `rotated_series`. The counts are of instructions in straight-line code
+    (the rare library fallback aside), so an estimate of the work, not of the time.
     """
     import re
 
     from brachiate import dynamics as dyn
+
+    def count(ir: str) -> dict:
+        return {op: len(re.findall(rf"= {op} (?:double|<)", ir)) for op in ("fadd", "fsub", "fmul", "fdiv")}
 
     fresh = numba.njit(dyn.rk4_piece_call.py_func)  # compiled here, so its IR can be read (not from the cache)
     k = dyn.model_constants(brachiate.get_body("paper"))
     fresh(k, np.asarray(GENOME), np.int64(0), np.int64(75), DEFAULT_DT, 0.0, DEFAULT_DT,
           -0.5, 0.1, 0.4, 0.0, 0.5, 0.0, 0.0, math.sin(-0.5), math.cos(-0.5), math.sin(0.1), math.cos(0.1),
           math.sin(0.4), math.cos(0.4))
-    ir = next(iter(fresh.inspect_llvm().values()))
-    ops = {op: len(re.findall(rf"= {op} ", ir)) for op in ("fadd", "fsub", "fmul", "fdiv")}
-    ops["sqrt"] = len(re.findall(r"@llvm\.sqrt\.f64", ir))
-    calls = len(re.findall(r"call [^@]*@(sin|cos)\b", ir))
-    # the run loop takes sin and cos of the three end angles once a step (the stages use Taylor rotations)
-    loop_trig = 6
-    total = sum(ops.values()) + 20 * (calls + loop_trig)
-    return {"ops": ops, "sin_cos_calls": calls + loop_trig, "flops": total}
+    stages = count(next(iter(fresh.inspect_llvm().values())))
+    rot = numba.njit(dyn.rotated_series.py_func)
+    rot(0.1, 0.9, 0.01)
+    rotation = count(next(iter(rot.inspect_llvm().values())))
+    ops = {op: stages[op] + 3 * rotation[op] for op in stages}
+    return {"ops": ops, "stages": stages, "rotation": rotation, "flops": sum(ops.values())}
 
 
 def peak_flops() -> dict:
@@ -323,6 +332,10 @@ def main() -> None:
         "parallel": par,
         "ratio_vs_mujoco_mj_step": o["steps_per_s_batch_1thread"] / mj["steps_per_s_mj_step"],
         "ratio_vs_mujoco_rollout": o["steps_per_s_batch_1thread"] / mj["steps_per_s_rollout_1thread"],
+        "ratio_first_generation_vs_mujoco_rollout": (
+            o["steps_per_s_first_generation_1thread"] / mj["steps_per_s_rollout_1thread"]
+        ),
+        "lanes_speedup": o["steps_per_s_batch_1thread"] / o["steps_per_s_one"],
         "ratio_vs_scipy": sp["one_brachiator_s"] / o["one_brachiator_s"],
         "distance_rel_error": {
             "ours": abs(o["distance"] - reference.distance) / reference.distance,
@@ -364,10 +377,14 @@ def markdown(r: dict) -> str:
             "| what | value |",
             "| --- | --- |",
             f"| ours: RK4 steps/s, one brachiator (events, grabs, energy included) | {o['steps_per_s_one']:.3g} |",
-            f"| ours: RK4 steps/s, batch of 64 on 1 thread | {o['steps_per_s_batch_1thread']:.3g} |",
+            f"| ours: RK4 steps/s, batch of 64 (60-swing) on 1 thread, in SIMD lanes | "
+            f"{o['steps_per_s_batch_1thread']:.3g} ({r['lanes_speedup']:.1f}x one at a time) |",
+            f"| ours: RK4 steps/s, a random first generation of 10^4 on 1 thread | "
+            f"{o['steps_per_s_first_generation_1thread']:.3g} ({r['ratio_first_generation_vs_mujoco_rollout']:.0f}x "
+            f"`rollout`) |",
             f"| MuJoCo RK4 steps/s, `mj_step` loop (no events) | {mj['steps_per_s_mj_step']:.3g} |",
             f"| MuJoCo RK4 steps/s, `rollout`, 1 thread (no events) | {mj['steps_per_s_rollout_1thread']:.3g} |",
-            f"| **ratio to MuJoCo per step** (`mj_step` / `rollout`) | **{r['ratio_vs_mujoco_mj_step']:.0f}x / "
+            f"| **ratio to MuJoCo per step, batched** (`mj_step` / `rollout`) | **{r['ratio_vs_mujoco_mj_step']:.0f}x / "
             f"{r['ratio_vs_mujoco_rollout']:.0f}x** |",
             f"| one 60-swing brachiator: ours | {o['one_brachiator_s'] * 1e3:.1f} ms ({o['steps']} steps) |",
             f"| one 60-swing brachiator: scipy `solve_ivp` RK45, rtol 1e-9 | {sp['one_brachiator_s']:.2f} s |",
@@ -392,14 +409,16 @@ def markdown(r: dict) -> str:
             "",
             "## Floating-point work and the machine's peak",
             "",
-            f"One RK4 step (optimised LLVM IR of `rk4_piece_call`): {r['flops']['ops']}, "
-            f"and {r['flops']['sin_cos_calls']} sin/cos a step in the run loop (20 flops each): about "
-            f"**{r['flops']['flops']} flops**.",
-            f"Peak: {r['peak']['mhz']:.0f} MHz × 16 flops/cycle (AVX2 FMA) = {r['peak']['peak_per_core'] / 1e9:.1f} "
-            f"GFLOP/s per core. Achieved on one thread: {r['achieved_flops_per_core'] / 1e9:.2f} GFLOP/s, "
-            f"**{r['achieved_flops_per_core'] / r['peak']['peak_per_core']:.1%} of peak**. Scalar double code",
-            "reaches at most 1/8 of that peak (no SIMD lanes, one of two FMA units); see the README for what",
-            "would close the gap.",
+            f"One RK4 step (optimised LLVM IR: the stages in `rk4_piece_call` {r['flops']['stages']}, plus three "
+            f"rotations carrying the end angles' sines and cosines, {r['flops']['rotation']} each): about "
+            f"**{r['flops']['flops']} flops**, no library sin/cos.",
+            f"Peak: {r['peak']['mhz']:.0f} MHz × 16 flops/cycle (two 256-bit FMA pipes) = "
+            f"{r['peak']['peak_per_core'] / 1e9:.1f} GFLOP/s per core. Achieved on one thread, batched: "
+            f"{r['achieved_flops_per_core'] / 1e9:.2f} GFLOP/s, "
+            f"**{r['achieved_flops_per_core'] / r['peak']['peak_per_core']:.1%} of peak**, with every root-finding",
+            "evaluation counted as a step. The batch runs the steps in SIMD lanes (`brachiate.lanes`); what is",
+            "left is the scalar event and kink location (about 1 evaluation in 6 on a 60-swing run), one",
+            "division per stage, and no FMA (numba does not contract, which keeps results bit-identical).",
             "",
             "## The paper's experiment end to end",
             "",

@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 # --- layout of the constants vector K (model_constants) ----------------------
 K_M11 = 0
@@ -121,7 +121,10 @@ def wrap_angle(a):
     """a wrapped to (−π, π]."""
     if -_PI < a <= _PI:
         return a  # unchanged, bit for bit
-    w = a - 2.0 * _PI * math.floor((a + _PI) / (2.0 * _PI))
+    if abs(a) < 1e6:
+        w = a - 2.0 * _PI * math.floor((a + _PI) / (2.0 * _PI))
+    else:  # far out (a genome's α0 = 1e17): the library's exact range reduction, not a rounded multiple of 2π
+        w = math.atan2(math.sin(a), math.cos(a))
     if w <= -_PI:
         w += 2.0 * _PI
     elif w > _PI:
@@ -130,50 +133,78 @@ def wrap_angle(a):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def derivative(k, sp, cp, st, ct, sf, cf, ws, wt, wf, tau_a, tau_b):
-    """Accelerations (φs¨, θ¨, φf¨) and motor power.
+def body_terms(k):
+    """The constants the accelerations read, as a tuple: loaded once, outside the loops."""
+    return (k[K_A], k[K_B], k[K_G1], k[K_G2], k[K_G3], k[K_INV22], k[K_INV33], k[K_M11])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def accelerations(c, sp, cp, st, ct, sf, cf, ws, wt, wf, tau_a, tau_b):
+    """Accelerations (φs¨, θ¨, φf¨) and motor power, from `body_terms` c.
 
     The angles come as their sines and cosines (sp = sin φs, ct = cos θ, …):
     the differences φs − θ and φs − φf then cost products, not trig calls.
     """
+    k_a, k_b, k_g1, k_g2, k_g3, inv22, inv33, m11 = c
     s12 = sp * ct - cp * st  # sin(φs − θ)
     c12 = cp * ct + sp * st
     s13 = sp * cf - cp * sf  # sin(φs − φf)
     c13 = cp * cf + sp * sf
-    m12 = k[K_A] * c12
-    m13 = -k[K_B] * c13
-    r1 = tau_a - k[K_A] * s12 * wt * wt + k[K_B] * s13 * wf * wf - k[K_G1] * sp
-    r2 = -tau_a - tau_b + k[K_A] * s12 * ws * ws - k[K_G2] * st
-    r3 = tau_b - k[K_B] * s13 * ws * ws - k[K_G3] * sf
-    inv22 = k[K_INV22]
-    inv33 = k[K_INV33]
-    a_s = (r1 - m12 * r2 * inv22 - m13 * r3 * inv33) / (k[K_M11] - m12 * m12 * inv22 - m13 * m13 * inv33)
+    m12 = k_a * c12
+    m13 = -k_b * c13
+    r1 = tau_a - k_a * s12 * wt * wt + k_b * s13 * wf * wf - k_g1 * sp
+    r2 = -tau_a - tau_b + k_a * s12 * ws * ws - k_g2 * st
+    r3 = tau_b - k_b * s13 * ws * ws - k_g3 * sf
+    a_s = (r1 - m12 * r2 * inv22 - m13 * r3 * inv33) / (m11 - m12 * m12 * inv22 - m13 * m13 * inv33)
     a_t = (r2 - m12 * a_s) * inv22
     a_f = (r3 - m13 * a_s) * inv33
     power = abs(tau_a * (ws - wt)) + abs(tau_b * (wf - wt))
     return a_s, a_t, a_f, power
 
 
-_SMALL = 0.05  # below this |δ| [rad] the series below is exact to rounding (δ¹¹/11! < 1e-22)
+@njit(cache=True, inline="always", error_model="numpy")
+def derivative(k, sp, cp, st, ct, sf, cf, ws, wt, wf, tau_a, tau_b):
+    """`accelerations` for the constants vector k."""
+    return accelerations(body_terms(k), sp, cp, st, ct, sf, cf, ws, wt, wf, tau_a, tau_b)
+
+
+SMALL_ROTATION = 0.05  # below this |δ| [rad] the series below is exact to rounding (δ¹¹/11! < 1e-22)
 _S3, _S5, _S7, _S9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
 _C2, _C4, _C6, _C8, _C10 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def rotated(s0, c0, a0, delta):
-    """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0.
+def rotated_series(s0, c0, delta):
+    """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0, by a Taylor series for δ: exact for |δ| ≤ SMALL_ROTATION.
 
-    An RK4 stage moves each angle by a small δ from the step's start, so a
-    short Taylor series for sin δ and cos δ and one rotation replace two trig
-    calls; large δ (wild genomes) falls back to the library.
+    Branch-free, so a loop of it over SIMD lanes vectorizes.
     """
-    if abs(delta) > _SMALL:
-        return math.sin(a0 + delta), math.cos(a0 + delta)
     d2 = delta * delta
     # Horner in δ²; multiplications by the exact reciprocals' roundings, no divisions.
     sd = delta * (1.0 + d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * _S9))))
     cd = 1.0 + d2 * (_C2 + d2 * (_C4 + d2 * (_C6 + d2 * (_C8 + d2 * _C10))))
     return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+
+
+@njit(cache=True, error_model="numpy")
+def sin_cos(a):
+    """(sin a, cos a) by the library, as a call: the rare path of `rotated`, kept out of line."""
+    return math.sin(a), math.cos(a)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def rotated(s0, c0, a0, delta, exact):
+    """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0.
+
+    An RK4 stage moves each angle by a small δ from the step's start, so a
+    short series and one rotation replace two trig calls. With `exact`, a δ
+    too large for the series (wild genomes) goes to the library; without, the
+    series is used regardless (branch-free, so a loop of it vectorizes) and
+    `rk4_stages` reports it, for the caller to take the step again exactly.
+    """
+    if exact and abs(delta) > SMALL_ROTATION:
+        return sin_cos(a0 + delta)
+    return rotated_series(s0, c0, delta)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -200,6 +231,62 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, exact):
+    """The four stages of one classical RK4 step of length h, torques given at its start, middle and end.
+
+    Returns the new state (7 numbers), the angles' increments over the step
+    (dφs, dθ, dφf) and whether any rotation was by more than SMALL_ROTATION
+    (a step taken with ``exact=False`` is then not exact, and must be taken
+    again with ``exact=True``).
+    """
+    hh = 0.5 * h
+    a1s, a1t, a1f, p1 = accelerations(c, sp, cp, st, ct, sf, cf, ws, wt, wf, ta0, tb0)
+    v2s, v2t, v2f = ws + hh * a1s, wt + hh * a1t, wf + hh * a1f
+    d2s, d2t, d2f = hh * ws, hh * wt, hh * wf
+    sp2, cp2 = rotated(sp, cp, ps, d2s, exact)
+    st2, ct2 = rotated(st, ct, th, d2t, exact)
+    sf2, cf2 = rotated(sf, cf, pf, d2f, exact)
+    a2s, a2t, a2f, p2 = accelerations(c, sp2, cp2, st2, ct2, sf2, cf2, v2s, v2t, v2f, ta1, tb1)
+    v3s, v3t, v3f = ws + hh * a2s, wt + hh * a2t, wf + hh * a2f
+    d3s, d3t, d3f = hh * v2s, hh * v2t, hh * v2f
+    sp3, cp3 = rotated(sp, cp, ps, d3s, exact)
+    st3, ct3 = rotated(st, ct, th, d3t, exact)
+    sf3, cf3 = rotated(sf, cf, pf, d3f, exact)
+    a3s, a3t, a3f, p3 = accelerations(c, sp3, cp3, st3, ct3, sf3, cf3, v3s, v3t, v3f, ta1, tb1)
+    v4s, v4t, v4f = ws + h * a3s, wt + h * a3t, wf + h * a3f
+    d4s, d4t, d4f = h * v3s, h * v3t, h * v3f
+    sp4, cp4 = rotated(sp, cp, ps, d4s, exact)
+    st4, ct4 = rotated(st, ct, th, d4t, exact)
+    sf4, cf4 = rotated(sf, cf, pf, d4f, exact)
+    a4s, a4t, a4f, p4 = accelerations(c, sp4, cp4, st4, ct4, sf4, cf4, v4s, v4t, v4f, ta2, tb2)
+
+    h6 = h / 6.0
+    dps = h6 * (ws + 2.0 * v2s + 2.0 * v3s + v4s)
+    dth = h6 * (wt + 2.0 * v2t + 2.0 * v3t + v4t)
+    dpf = h6 * (wf + 2.0 * v2f + 2.0 * v3f + v4f)
+    # | not or: no branches, so the lanes' loop stays vectorizable
+    big = (
+        (abs(d2s) > SMALL_ROTATION) | (abs(d2t) > SMALL_ROTATION) | (abs(d2f) > SMALL_ROTATION)
+        | (abs(d3s) > SMALL_ROTATION) | (abs(d3t) > SMALL_ROTATION) | (abs(d3f) > SMALL_ROTATION)
+        | (abs(d4s) > SMALL_ROTATION) | (abs(d4t) > SMALL_ROTATION) | (abs(d4f) > SMALL_ROTATION)
+        | (abs(dps) > SMALL_ROTATION) | (abs(dth) > SMALL_ROTATION) | (abs(dpf) > SMALL_ROTATION)
+    )
+    return (
+        ps + dps,
+        th + dth,
+        pf + dpf,
+        ws + h6 * (a1s + 2.0 * a2s + 2.0 * a3s + a4s),
+        wt + h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t),
+        wf + h6 * (a1f + 2.0 * a2f + 2.0 * a3f + a4f),
+        en + h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4),
+        dps,
+        dth,
+        dpf,
+        big,
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
     """An RK4 step of length h that starts h0 into swing step n (h0 + h ≤ dt)."""
     seg = n // spk
@@ -211,35 +298,9 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
     tb1 = torque(genome, 3 + N_KNOTS, seg, u0 + 0.5 * du)
     ta2 = torque(genome, 3, seg, u0 + du)
     tb2 = torque(genome, 3 + N_KNOTS, seg, u0 + du)
-    hh = 0.5 * h
-
-    a1s, a1t, a1f, p1 = derivative(k, sp, cp, st, ct, sf, cf, ws, wt, wf, ta0, tb0)
-    v2s, v2t, v2f = ws + hh * a1s, wt + hh * a1t, wf + hh * a1f
-    sp2, cp2 = rotated(sp, cp, ps, hh * ws)
-    st2, ct2 = rotated(st, ct, th, hh * wt)
-    sf2, cf2 = rotated(sf, cf, pf, hh * wf)
-    a2s, a2t, a2f, p2 = derivative(k, sp2, cp2, st2, ct2, sf2, cf2, v2s, v2t, v2f, ta1, tb1)
-    v3s, v3t, v3f = ws + hh * a2s, wt + hh * a2t, wf + hh * a2f
-    sp3, cp3 = rotated(sp, cp, ps, hh * v2s)
-    st3, ct3 = rotated(st, ct, th, hh * v2t)
-    sf3, cf3 = rotated(sf, cf, pf, hh * v2f)
-    a3s, a3t, a3f, p3 = derivative(k, sp3, cp3, st3, ct3, sf3, cf3, v3s, v3t, v3f, ta1, tb1)
-    v4s, v4t, v4f = ws + h * a3s, wt + h * a3t, wf + h * a3f
-    sp4, cp4 = rotated(sp, cp, ps, h * v3s)
-    st4, ct4 = rotated(st, ct, th, h * v3t)
-    sf4, cf4 = rotated(sf, cf, pf, h * v3f)
-    a4s, a4t, a4f, p4 = derivative(k, sp4, cp4, st4, ct4, sf4, cf4, v4s, v4t, v4f, ta2, tb2)
-
-    h6 = h / 6.0
-    return (
-        ps + h6 * (ws + 2.0 * v2s + 2.0 * v3s + v4s),
-        th + h6 * (wt + 2.0 * v2t + 2.0 * v3t + v4t),
-        pf + h6 * (wf + 2.0 * v2f + 2.0 * v3f + v4f),
-        ws + h6 * (a1s + 2.0 * a2s + 2.0 * a3s + a4s),
-        wt + h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t),
-        wf + h6 * (a1f + 2.0 * a2f + 2.0 * a3f + a4f),
-        en + h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4),
-    )
+    c = body_terms(k)
+    y = rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, True)
+    return y[0], y[1], y[2], y[3], y[4], y[5], y[6]
 
 
 @njit(cache=True, error_model="numpy")
@@ -407,240 +468,6 @@ def _energy_across_kinks(
         return y1[6], evals
     return energy, evals
 
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _finite7(y):
-    s = y[0] + y[1] + y[2] + y[3] + y[4] + y[5] + y[6]
-    return not (math.isnan(s) or math.isinf(s))
-
-
-@njit(cache=True, error_model="numpy")
-def _record(traj, row, t, h, ps, th, pf, ws, wt, wf, en, swing):
-    if row < traj.shape[0]:
-        traj[row, 0] = t
-        traj[row, 1] = h
-        traj[row, 2] = ps
-        traj[row, 3] = th
-        traj[row, 4] = pf
-        traj[row, 5] = ws
-        traj[row, 6] = wt
-        traj[row, 7] = wf
-        traj[row, 8] = en
-        traj[row, 9] = swing
-        return row + 1
-    return row
-
-
-@njit(cache=True, error_model="numpy")
-def run_brachiator(genome, k, s, result, grabs, traj):
-    """Simulate one brachiator from its genome to its stop (SPEC §5-§7).
-
-    genome: 25 numbers (α0, θ0, ω0, A0…A10, B0…B10), used as they are.
-    k: model_constants(body); s: the settings vector.
-    result: a row of R_SIZE numbers, written.
-    grabs: (≥0, G_SIZE), filled with the forward grabs while there is room.
-    traj: (≥0, T_SIZE), filled with samples every S_RECORD_EVERY steps and
-    at every grab and stop while there is room (shape (0, T_SIZE) records none).
-    """
-    dt = s[S_DT]
-    spk = np.int64(s[S_STEPS_PER_KNOT])
-    steps_max = np.int64(s[S_STEPS_MAX])
-    max_swings = np.int64(s[S_MAX_SWINGS])
-    rec_every = np.int64(s[S_RECORD_EVERY])
-    back_tol = s[S_BACKWARD_TOL]
-    L = k[K_L]
-
-    alpha = genome[0]
-    th = genome[1]
-    wt = genome[2]
-    # s_{k-1} of the periodicity sum: the genome's own initial state.
-    prev_a = alpha
-    prev_t = th
-    prev_w = wt
-
-    hold = 0.0  # x of the current handhold
-    t_start = 0.0  # run time at the start of this swing
-    energy = 0.0  # motor energy, whole run
-    energy_at_grab = 0.0
-    swings = 0
-    period_sum = 0.0
-    steps = 0
-    row = 0
-    stop = STOP_NUMERICAL
-    t_stop = 0.0
-
-    finite = True
-    for i in range(genome.shape[0]):
-        if math.isnan(genome[i]) or math.isinf(genome[i]):
-            finite = False
-
-    while finite:
-        # Double support at rest: front hand holds (φs = −α), rear lets go (φf = α).
-        ps = -alpha
-        pf = alpha
-        ws = 0.0
-        wf = 0.0
-        if rec_every > 0:
-            row = _record(traj, row, t_start, hold, ps, th, pf, ws, wt, wf, energy, swings)
-        if math.cos(th) < 0.0:
-            stop = STOP_INVERTED
-            t_stop = t_start
-            break
-        if math.cos(ps) < 0.0:
-            stop = STOP_CEILING
-            t_stop = t_start
-            break
-        sp, cp = math.sin(ps), math.cos(ps)
-        st, ct = math.sin(th), math.cos(th)
-        sf, cf = math.sin(pf), math.cos(pf)
-        below = event_value(EV_GRAB, L, cp, ct, cf) < 0.0
-        n = np.int64(0)  # not a literal 0: the callees are compiled for int64 once
-        grabbed = False
-        stopped = False
-        while n < steps_max:
-            # A call, not an inlined copy: as fast (measured), and half the first compile.
-            y = rk4_piece_call(k, genome, n, spk, dt, 0.0, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf)
-            steps += 1
-            if not _finite7(y):
-                stop = STOP_NUMERICAL
-                t_stop = t_start + n * dt
-                stopped = True
-                break
-            # Which events happened in this step; the earliest wins.
-            # The end's sines and cosines serve the events here and the next step's first stage.
-            sp1, cp1 = math.sin(y[0]), math.cos(y[0])
-            st1, ct1 = math.sin(y[1]), math.cos(y[1])
-            sf1, cf1 = math.sin(y[2]), math.cos(y[2])
-            best = -1
-            h_best = 2.0 * dt
-            for which in range(3):
-                g1 = event_value(which, L, cp1, ct1, cf1)
-                if not event_reached(which, g1):
-                    continue
-                if which == EV_GRAB and not below:
-                    continue
-                g0 = event_value(which, L, cp, ct, cf)
-                h_ev, ev = locate_crossing(
-                    which, k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, g0, g1
-                )
-                steps += ev
-                # Ties go to the stops, which come after the grab in this order.
-                if h_ev < h_best or (h_ev == h_best and which != EV_GRAB):
-                    h_best = h_ev
-                    best = which
-            if best < 0:
-                if not below and event_value(EV_GRAB, L, cp1, ct1, cf1) < 0.0:
-                    below = True
-                e1, ev = step_energy(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct, sf, cf, y)
-                steps += ev
-                ps, th, pf, ws, wt, wf, _ = y
-                energy = e1
-                sp, cp, st, ct, sf, cf = sp1, cp1, st1, ct1, sf1, cf1
-                n += 1
-                if rec_every > 0 and n % rec_every == 0:
-                    row = _record(traj, row, t_start + n * dt, hold, ps, th, pf, ws, wt, wf, energy, swings)
-                continue
-            # The short step to the event: rare, so called, not inlined (half the compile time of this function).
-            y = rk4_step(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy)
-            e1, ev = step_energy_outlined(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, energy, sp, cp, st, ct,
-                                          sf, cf, y)
-            steps += 1 + ev
-            ps, th, pf, ws, wt, wf, _ = y
-            energy = e1
-            t_ev = t_start + n * dt + h_best
-            if rec_every > 0:
-                row = _record(traj, row, t_ev, hold, ps, th, pf, ws, wt, wf, energy, swings)
-            if best == EV_GRAB and math.cos(th) < 0.0:
-                best = EV_INVERTED
-            if best == EV_GRAB and math.cos(ps) < 0.0:
-                best = EV_CEILING
-            if best == EV_INVERTED:
-                stop = STOP_INVERTED
-                t_stop = t_ev
-                stopped = True
-            elif best == EV_CEILING:
-                stop = STOP_CEILING
-                t_stop = t_ev
-                stopped = True
-            else:
-                grabbed = True
-            break
-
-        if stopped:
-            break
-        if not grabbed:
-            stop = STOP_TIMEOUT
-            t_stop = t_start + steps_max * dt
-            break
-
-        # The grab: where the free hand is, and the plastic impact (SPEC §5).
-        t_grab = t_start + n * dt + h_best
-        x_new = hold + L * (math.sin(ps) - math.sin(pf))
-        if not (x_new > hold + back_tol):
-            stop = STOP_BACKWARD
-            t_stop = t_grab
-            break
-        alpha = wrap_angle(ps)
-        th = wrap_angle(th)
-        wt = wt + k[K_IMPACT] * L * ws * math.cos(ps - th)
-        hold = x_new
-        swings += 1
-        energy_at_grab = energy
-        da = alpha - prev_a
-        dth = th - prev_t
-        dw = wt - prev_w
-        period_sum += math.sqrt(da * da + dth * dth + dw * dw)
-        prev_a = alpha
-        prev_t = th
-        prev_w = wt
-        if swings - 1 < grabs.shape[0]:
-            grabs[swings - 1, 0] = t_grab
-            grabs[swings - 1, 1] = x_new
-            grabs[swings - 1, 2] = alpha
-            grabs[swings - 1, 3] = th
-            grabs[swings - 1, 4] = wt
-        t_start = t_grab
-        if swings >= max_swings:
-            stop = STOP_COMPLETE
-            t_stop = t_grab
-            if rec_every > 0:
-                row = _record(traj, row, t_grab, hold, -alpha, th, alpha, 0.0, wt, 0.0, energy, swings)
-            break
-
-    result[R_DISTANCE] = hold
-    result[R_ENERGY] = energy_at_grab
-    result[R_ENERGY_TOTAL] = energy
-    if swings == 0:
-        result[R_PERIODICITY] = 0.0
-    elif period_sum == 0.0:
-        result[R_PERIODICITY] = math.inf
-    else:
-        result[R_PERIODICITY] = swings / period_sum
-    result[R_SWINGS] = swings
-    result[R_STOP] = stop
-    result[R_SIM_TIME] = t_stop
-    result[R_STEPS] = steps
-    result[R_TRAJ_ROWS] = row
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def run_population(genomes, k, s, results, groups):
-    """run_brachiator for every row of `genomes`, in parallel over `groups` threads.
-
-    Rows are independent, so the result of each is the same bit for bit
-    whatever the number of threads or their schedule. numba's prange gives
-    each thread one contiguous block, which leaves a core idle when the few
-    60-swing brachiators of a generation sit together (elites, a sorted
-    population). So thread j takes rows j, j + groups, j + 2 groups, …: a run
-    of expensive rows is dealt out evenly, and rows in random places are
-    shared as fairly as any static split can.
-    """
-    no_grabs = np.zeros((0, G_SIZE))
-    no_traj = np.zeros((0, T_SIZE))
-    n = genomes.shape[0]
-    for j in prange(groups):
-        for i in range(j, n, groups):
-            run_brachiator(genomes[i], k, s, results[i], no_grabs, no_traj)
 
 def mechanical_energy(body, ps, th, pf, ws, wt, wf):
     """Kinetic plus potential energy [J] of the swinging brachiator (plain numpy, not the hot path).

@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from . import dynamics as dyn
+from . import lanes
 from .body import Body, get_body
 
 GENOME_SIZE = dyn.GENOME_SIZE
@@ -249,7 +250,7 @@ def simulate(
         traj = np.zeros((settings.max_swings * per_swing + 2, dyn.T_SIZE))
     else:
         traj = np.zeros((0, dyn.T_SIZE))
-    dyn.run_brachiator(g, k, s, result, grabs, traj)
+    lanes.run_brachiator(g, k, s, result, grabs, traj, np.zeros(lanes.WORK_SIZE))
     return _result(g, body, settings, result, grabs, traj if record else None)
 
 
@@ -327,7 +328,7 @@ def evaluate(
             raise SettingsError("device 'cuda': no CUDA GPU found (numba-cuda sees none)")
         r = gpu.run_population(p, k, s)
     elif p.shape[0]:
-        dyn.run_population(p, k, s, r, numba.get_num_threads())
+        lanes.run_population(p, k, s, r, numba.get_num_threads())
     return _measures(r, body)
 
 

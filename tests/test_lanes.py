@@ -1,0 +1,140 @@
+"""The run loop in SIMD lanes (brachiate.lanes): the same numbers as one brachiator at a time, bit for bit."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numba
+import numpy as np
+
+import brachiate
+from brachiate import dynamics as dyn
+from brachiate import lanes
+from brachiate.genome import GenomeBounds, random_population
+
+from .conftest import ROOT
+
+K = dyn.model_constants(brachiate.get_body("paper"))
+S = brachiate.Settings().vector(0)
+REFERENCE = json.loads((ROOT / "examples" / "reference.json").read_text())["genome"]
+
+
+def mixed_population() -> np.ndarray:
+    """More rows than LANES (lanes are refilled and compacted), with every kind of run in it."""
+    rng = np.random.default_rng(11)
+    random = random_population(rng, 150, GenomeBounds())
+    near = np.tile(np.asarray(REFERENCE), (40, 1))
+    near[:, :3] += rng.uniform(-0.02, 0.02, (40, 3))  # mostly 60 swings
+    wild = random_population(rng, 20, GenomeBounds())
+    wild[:, 3:] *= 40.0  # ±40 N·m: spins fast enough for rotations beyond the series (Z_BIG)
+    odd = np.tile(np.asarray(REFERENCE), (4, 1))
+    odd[0, 1] = 2.5  # starts inverted
+    odd[1, 0] = 1e17  # a huge α0
+    odd[2, 5] = math.nan  # not finite
+    odd[3, 3:] = 0.0  # no torque at all
+    return np.concatenate([random, near, wild, odd])
+
+
+def one_at_a_time(pop: np.ndarray) -> np.ndarray:
+    out = np.zeros((pop.shape[0], dyn.R_SIZE))
+    z = np.zeros(lanes.WORK_SIZE)
+    for i, g in enumerate(pop):
+        lanes.run_brachiator(g, K, S, out[i], np.zeros((0, dyn.G_SIZE)), np.zeros((0, dyn.T_SIZE)), z)
+    return out
+
+
+def test_lanes_equal_one_brachiator_at_a_time_bit_for_bit():
+    pop = mixed_population()
+    scalar = one_at_a_time(pop)
+    for groups in (1, 2, 3):
+        batched = np.zeros_like(scalar)
+        lanes.run_population(pop, K, S, batched, groups)
+        assert np.array_equal(batched, scalar, equal_nan=True), groups
+    # and whatever the neighbours: the rows reversed give each row the same result
+    backwards = np.zeros_like(scalar)
+    lanes.run_population(pop[::-1].copy(), K, S, backwards, 2)
+    assert np.array_equal(backwards[::-1], scalar, equal_nan=True)
+    stops = {dyn.STOP_NAMES[int(s)] for s in scalar[:, dyn.R_STOP]}
+    assert {"complete", "inverted", "numerical", "timeout"} <= stops
+
+
+def test_the_gpu_kernels_body_equals_the_cpu_lanes():
+    """run_lane (lane_step inlined, any stride: what each CUDA thread runs) against run_brachiator."""
+    pop = mixed_population()[::7].copy()
+    scalar = one_at_a_time(pop)
+    n = pop.shape[0]
+    z = np.zeros(lanes.Z_SIZE * n)
+    out = np.zeros_like(scalar)
+    for i in range(n):
+        lanes.run_lane(pop[i], K, S, out[i], np.zeros((0, dyn.G_SIZE)), np.zeros((0, dyn.T_SIZE)), z, i, n)
+    assert np.array_equal(out, scalar, equal_nan=True)
+
+
+def test_simulate_and_evaluate_are_the_lanes():
+    pop = mixed_population()[::5].copy()
+    m = brachiate.evaluate(pop)
+    scalar = one_at_a_time(pop)
+    assert np.array_equal(m["distance"], scalar[:, dyn.R_DISTANCE])
+    assert np.array_equal(m["energy_total"], scalar[:, dyn.R_ENERGY_TOTAL], equal_nan=True)
+    r = brachiate.simulate(REFERENCE)
+    i = np.flatnonzero((pop == np.asarray(REFERENCE)).all(axis=1))
+    assert r.distance == float(one_at_a_time(np.array([REFERENCE]))[0, dyn.R_DISTANCE])
+    assert i.size == 0 or m["distance"][i[0]] == r.distance
+
+
+def _lane_with(ws: float) -> np.ndarray:
+    """A LANES-wide work array whose lane 0 hangs at rest but for the support arm's rate ws."""
+    z = np.zeros(lanes.WORK_SIZE)
+    w = lanes.LANES
+    state = {lanes.Z_PS: -0.3, lanes.Z_TH: 0.1, lanes.Z_PF: 0.3, lanes.Z_WS: ws}
+    for f, v in state.items():
+        z[f * w] = v
+    for f, a in ((lanes.Z_SP, lanes.Z_PS), (lanes.Z_ST, lanes.Z_TH), (lanes.Z_SF, lanes.Z_PF)):
+        z[f * w] = math.sin(z[a * w])
+        z[(f + 1) * w] = math.cos(z[a * w])
+    return z
+
+
+def _step(z: np.ndarray) -> None:
+    spk = brachiate.Settings().steps_per_knot
+    dt = brachiate.Settings().dt
+    lanes.lanes_step(z, 1, dyn.body_terms(K), K[dyn.K_L], dt, (dt / dt) / spk, float(spk), 1e18)
+
+
+def test_a_rotation_beyond_the_series_is_flagged_and_taken_again_exactly():
+    w = lanes.LANES
+    calm, fast = _lane_with(1.0), _lane_with(60.0)  # 60 rad/s: a half-step turns the arm 0.06 rad > 0.05
+    _step(calm)
+    _step(fast)
+    assert calm[lanes.Z_BIG * w] == 0.0 and calm[lanes.Z_FLAG * w] == 0.0 and calm[lanes.Z_N * w] == 1.0
+    assert fast[lanes.Z_BIG * w] == 1.0 and fast[lanes.Z_FLAG * w] == 1.0 and fast[lanes.Z_N * w] == 0.0
+    # The flagged lane kept its state; slow_step takes the step with the library's sin and cos.
+    g = np.zeros(dyn.GENOME_SIZE)
+    start = [fast[f * w] for f in range(13)]
+    exact = dyn.rk4_piece_call(K, g, np.int64(0), np.int64(brachiate.Settings().steps_per_knot), brachiate.Settings().dt,
+                               0.0, brachiate.Settings().dt, *start)
+    lanes.slow_step(fast, np.int64(0), np.int64(w), g, K, S, np.zeros((0, 5)), np.zeros((0, 10)), np.zeros(dyn.R_SIZE))
+    assert [fast[f * w] for f in range(6)] == list(exact[:6])
+    assert fast[lanes.Z_N * w] == 1.0
+
+
+def test_carried_sines_and_cosines_stay_those_of_the_angles():
+    z = _lane_with(1.0)
+    w = lanes.LANES
+    for _ in range(700):  # most of a swing, no knots or events looked at (steps_max, spk huge)
+        lanes.lanes_step(z, 1, dyn.body_terms(K), K[dyn.K_L], 0.002, 0.0, 1e18, 1e18)
+        z[lanes.Z_FLAG * w] = 0.0
+    for s_f, a_f in ((lanes.Z_SP, lanes.Z_PS), (lanes.Z_ST, lanes.Z_TH), (lanes.Z_SF, lanes.Z_PF)):
+        a = z[a_f * w]
+        assert abs(z[s_f * w] - math.sin(a)) < 1e-13 and abs(z[(s_f + 1) * w] - math.cos(a)) < 1e-13
+    assert z[lanes.Z_N * w] == 700.0
+
+
+def test_the_lanes_loop_is_vectorized():
+    """A branch or a call in lane_step would silently cost the SIMD speed-up: the loop must use vectors."""
+    fresh = numba.njit(error_model="numpy")(lanes.lanes_step.py_func)  # compiled here, so its IR can be read
+    _ = fresh(np.zeros(lanes.WORK_SIZE), 1, dyn.body_terms(K), 1.0, 0.002, 0.01, 75.0, 1e18)
+    ir = "".join(fresh.inspect_llvm().values())
+    assert any(f"<{n} x double>" in ir for n in (2, 4, 8)), "lanes_step did not vectorize"
+    assert "fdiv <" in ir  # the accelerations' division itself runs in vector registers
