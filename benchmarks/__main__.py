@@ -79,11 +79,16 @@ def ours() -> dict:
 
 
 def parallel_efficiency() -> dict:
-    """All threads against one, on 200 rows whose 8 expensive 60-swing rows sit together at the front."""
+    """All threads against one, on 400 rows whose 64 expensive 60-swing rows sit together at the front.
+
+    64, not fewer: one thread advances up to 64 brachiators together in SIMD
+    lanes, so a handful of expensive rows costs one thread hardly more than
+    half of them costs each of two.
+    """
     g = np.asarray(GENOME)
     instant = g.copy()
     instant[1] = 2.0  # starts inverted: stops at t = 0
-    pop = np.array([g] * 8 + [instant] * 192)
+    pop = np.array([g] * 64 + [instant] * 336)
     brachiate.evaluate(pop[:2])
     threads = numba.config.NUMBA_NUM_THREADS
     t_all, _ = best_of(lambda: brachiate.evaluate(pop), 3)
@@ -265,10 +270,12 @@ def evolved_parallel_efficiency() -> dict:
     pop[:, :3] = fp.state + rng.uniform(-0.02, 0.02, size=(100, 3))
     m = brachiate.evaluate(pop)
     threads = numba.config.NUMBA_NUM_THREADS
-    t_all, _ = best_of(lambda: brachiate.evaluate(pop), 3)
-    numba.set_num_threads(1)
-    t_one, _ = best_of(lambda: brachiate.evaluate(pop), 3)
-    numba.set_num_threads(threads)
+    t_all = t_one = math.inf
+    for _ in range(4):  # interleaved, so a VM's slow spell weighs on both sides alike
+        t_all = min(t_all, best_of(lambda: brachiate.evaluate(pop), 1)[0])
+        numba.set_num_threads(1)
+        t_one = min(t_one, best_of(lambda: brachiate.evaluate(pop), 1)[0])
+        numba.set_num_threads(threads)
     return {"threads": threads, "complete": int((m["stop_reason"] == "complete").sum()),
             "efficiency": t_one / t_all / threads}
 
@@ -392,7 +399,7 @@ def markdown(r: dict) -> str:
             f"| distance error vs dt/16: ours / scipy | {r['distance_rel_error']['ours']:.1e} / "
             f"{r['distance_rel_error']['scipy']:.1e} |",
             f"| a second `brachiate simulate` process (JIT cached) | {r['second_process_s']:.2f} s |",
-            f"| parallel efficiency, {r['parallel']['threads']} threads, 8 expensive rows together among 200 "
+            f"| parallel efficiency, {r['parallel']['threads']} threads, 64 expensive rows together among 400 "
             f"| {r['parallel']['efficiency']:.0%} |",
             "",
             f"| MuJoCo `rollout`, all {r['mujoco_threads']['threads']} threads, steps/s | "

@@ -32,7 +32,7 @@ def ptx_check() -> dict:
     # numba-cuda asks the current device for its compute capability when it compiles a called @jit
     # function; with no device, tell it the target's.
     dispatcher.get_current_device = lambda: types.SimpleNamespace(compute_capability=(9, 0))
-    sig = (float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1])
+    sig = (float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], float64[::1])
     t = time.perf_counter()
     ptx, _ = cuda.compile_ptx(gpu.population_kernel.py_func, sig, cc=(9, 0))
     return {"target": "sm_90", "compile_s": time.perf_counter() - t, "ptx_chars": len(ptx),

@@ -28,6 +28,9 @@ piecewise linear with knots every 0.15 s and zero after 1.5 s, and the step
 is required to divide the knot spacing and the swing limit, so no step
 straddles a kink or the jump (SPEC §4) and the swing limit of 2.0 s falls on a
 step boundary.
+
+The run loop that drives these functions (swings, grabs, stops, SIMD lanes)
+is `brachiate.lanes`.
 """
 
 from __future__ import annotations
