@@ -1,4 +1,4 @@
-"""Equations of motion, RK4, events and the grab impact (SPEC.md §3-§7), in numba.
+"""Equations of motion, RK4, in-step event location and energy across kinks (SPEC.md §3-§7), in numba.
 
 Everything here is scalar code over float64 numbers and 1-D arrays: no Python
 objects, no allocation and no I/O inside the loops, so the same functions can
