@@ -100,6 +100,36 @@ WORK_SIZE = Z_SIZE * LANES  # the work array of run_brachiator and of one run_la
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _state(z, j, stride, base):
+    """The 13 fields (φs, θ, φf, ωs, ωt, ωf, energy, sin/cos of the angles) from field `base` on."""
+    return (
+        z[(base + Z_PS) * stride + j], z[(base + Z_TH) * stride + j], z[(base + Z_PF) * stride + j],
+        z[(base + Z_WS) * stride + j], z[(base + Z_WT) * stride + j], z[(base + Z_WF) * stride + j],
+        z[(base + Z_EN) * stride + j],
+        z[(base + Z_SP) * stride + j], z[(base + Z_CP) * stride + j], z[(base + Z_ST) * stride + j],
+        z[(base + Z_CT) * stride + j], z[(base + Z_SF) * stride + j], z[(base + Z_CF) * stride + j],
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put_state(z, j, stride, base, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
+    """Write the 13 fields of `_state` from field `base` on."""
+    z[(base + Z_PS) * stride + j] = ps
+    z[(base + Z_TH) * stride + j] = th
+    z[(base + Z_PF) * stride + j] = pf
+    z[(base + Z_WS) * stride + j] = ws
+    z[(base + Z_WT) * stride + j] = wt
+    z[(base + Z_WF) * stride + j] = wf
+    z[(base + Z_EN) * stride + j] = en
+    z[(base + Z_SP) * stride + j] = sp
+    z[(base + Z_CP) * stride + j] = cp
+    z[(base + Z_ST) * stride + j] = st
+    z[(base + Z_CT) * stride + j] = ct
+    z[(base + Z_SF) * stride + j] = sf
+    z[(base + Z_CF) * stride + j] = cf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
     """The candidate RK4 step of lane j, and its commit where nothing needs `slow_step` (branch-free).
 
@@ -107,19 +137,7 @@ def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
     step; spk and steps_max as floats. The torques at the stages are read off
     the lane's torque line exactly as `dyn.torque` computes them.
     """
-    ps = z[Z_PS * stride + j]
-    th = z[Z_TH * stride + j]
-    pf = z[Z_PF * stride + j]
-    ws = z[Z_WS * stride + j]
-    wt = z[Z_WT * stride + j]
-    wf = z[Z_WF * stride + j]
-    en = z[Z_EN * stride + j]
-    sp = z[Z_SP * stride + j]
-    cp = z[Z_CP * stride + j]
-    st = z[Z_ST * stride + j]
-    ct = z[Z_CT * stride + j]
-    sf = z[Z_SF * stride + j]
-    cf = z[Z_CF * stride + j]
+    ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf = _state(z, j, stride, 0)
     m = z[Z_M * stride + j]
     n = z[Z_N * stride + j]
     steps = z[Z_STEPS * stride + j]
@@ -155,36 +173,17 @@ def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
     flag = big | not_finite | event | kink | (m + 1.0 >= spk) | (n + 1.0 >= steps_max)
     ybelow = 1.0 if (below | (g1 < 0.0)) else 0.0
 
-    z[(Z_Y + Z_PS) * stride + j] = y0
-    z[(Z_Y + Z_TH) * stride + j] = y1
-    z[(Z_Y + Z_PF) * stride + j] = y2
-    z[(Z_Y + Z_WS) * stride + j] = y3
-    z[(Z_Y + Z_WT) * stride + j] = y4
-    z[(Z_Y + Z_WF) * stride + j] = y5
-    z[(Z_Y + Z_EN) * stride + j] = y6
-    z[(Z_Y + Z_SP) * stride + j] = sp1
-    z[(Z_Y + Z_CP) * stride + j] = cp1
-    z[(Z_Y + Z_ST) * stride + j] = st1
-    z[(Z_Y + Z_CT) * stride + j] = ct1
-    z[(Z_Y + Z_SF) * stride + j] = sf1
-    z[(Z_Y + Z_CF) * stride + j] = cf1
+    _put_state(z, j, stride, Z_Y, y0, y1, y2, y3, y4, y5, y6, sp1, cp1, st1, ct1, sf1, cf1)
     z[Z_YBELOW * stride + j] = ybelow
     z[Z_FLAG * stride + j] = 1.0 if flag else 0.0
     z[Z_BIG * stride + j] = 1.0 if big else 0.0
     # The commit, as selects: a flagged lane keeps its state for slow_step.
-    z[Z_PS * stride + j] = ps if flag else y0
-    z[Z_TH * stride + j] = th if flag else y1
-    z[Z_PF * stride + j] = pf if flag else y2
-    z[Z_WS * stride + j] = ws if flag else y3
-    z[Z_WT * stride + j] = wt if flag else y4
-    z[Z_WF * stride + j] = wf if flag else y5
-    z[Z_EN * stride + j] = en if flag else y6
-    z[Z_SP * stride + j] = sp if flag else sp1
-    z[Z_CP * stride + j] = cp if flag else cp1
-    z[Z_ST * stride + j] = st if flag else st1
-    z[Z_CT * stride + j] = ct if flag else ct1
-    z[Z_SF * stride + j] = sf if flag else sf1
-    z[Z_CF * stride + j] = cf if flag else cf1
+    _put_state(
+        z, j, stride, 0,
+        ps if flag else y0, th if flag else y1, pf if flag else y2, ws if flag else y3, wt if flag else y4,
+        wf if flag else y5, en if flag else y6, sp if flag else sp1, cp if flag else cp1, st if flag else st1,
+        ct if flag else ct1, sf if flag else sf1, cf if flag else cf1,
+    )
     z[Z_BELOW * stride + j] = below_f if flag else ybelow
     z[Z_M * stride + j] = m if flag else m + 1.0
     z[Z_N * stride + j] = n if flag else n + 1.0
@@ -342,19 +341,7 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     back_tol = s[S_BACKWARD_TOL]
     L = k[K_L]
 
-    ps = z[Z_PS * stride + j]
-    th = z[Z_TH * stride + j]
-    pf = z[Z_PF * stride + j]
-    ws = z[Z_WS * stride + j]
-    wt = z[Z_WT * stride + j]
-    wf = z[Z_WF * stride + j]
-    en = z[Z_EN * stride + j]
-    sp = z[Z_SP * stride + j]
-    cp = z[Z_CP * stride + j]
-    st = z[Z_ST * stride + j]
-    ct = z[Z_CT * stride + j]
-    sf = z[Z_SF * stride + j]
-    cf = z[Z_CF * stride + j]
+    ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf = _state(z, j, stride, 0)
     n = np.int64(z[Z_N * stride + j])
     below = z[Z_BELOW * stride + j] != 0.0
     hold = z[Z_HOLD * stride + j]
@@ -369,14 +356,8 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
         st1, ct1 = math.sin(y[1]), math.cos(y[1])
         sf1, cf1 = math.sin(y[2]), math.cos(y[2])
     else:
-        y = (
-            z[(Z_Y + Z_PS) * stride + j], z[(Z_Y + Z_TH) * stride + j], z[(Z_Y + Z_PF) * stride + j],
-            z[(Z_Y + Z_WS) * stride + j], z[(Z_Y + Z_WT) * stride + j], z[(Z_Y + Z_WF) * stride + j],
-            z[(Z_Y + Z_EN) * stride + j],
-        )
-        sp1, cp1 = z[(Z_Y + Z_SP) * stride + j], z[(Z_Y + Z_CP) * stride + j]
-        st1, ct1 = z[(Z_Y + Z_ST) * stride + j], z[(Z_Y + Z_CT) * stride + j]
-        sf1, cf1 = z[(Z_Y + Z_SF) * stride + j], z[(Z_Y + Z_CF) * stride + j]
+        y0, y1, y2, y3, y4, y5, y6, sp1, cp1, st1, ct1, sf1, cf1 = _state(z, j, stride, Z_Y)
+        y = (y0, y1, y2, y3, y4, y5, y6)
     z[Z_STEPS * stride + j] = steps
     if not _finite7(y):
         _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), t_start + n * dt)
@@ -407,19 +388,7 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
         e1, ev = dyn.step_energy_outlined(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y)
         steps += ev
         n += 1
-        z[Z_PS * stride + j] = y[0]
-        z[Z_TH * stride + j] = y[1]
-        z[Z_PF * stride + j] = y[2]
-        z[Z_WS * stride + j] = y[3]
-        z[Z_WT * stride + j] = y[4]
-        z[Z_WF * stride + j] = y[5]
-        z[Z_EN * stride + j] = e1
-        z[Z_SP * stride + j] = sp1
-        z[Z_CP * stride + j] = cp1
-        z[Z_ST * stride + j] = st1
-        z[Z_CT * stride + j] = ct1
-        z[Z_SF * stride + j] = sf1
-        z[Z_CF * stride + j] = cf1
+        _put_state(z, j, stride, 0, y[0], y[1], y[2], y[3], y[4], y[5], e1, sp1, cp1, st1, ct1, sf1, cf1)
         z[Z_BELOW * stride + j] = 1.0 if below else 0.0
         z[Z_N * stride + j] = n
         seg = n // spk
