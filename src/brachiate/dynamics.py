@@ -421,7 +421,7 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
     kink_a = pa0 * pa1 < 0.0
     kink_b = pb0 * pb1 < 0.0
     if not (kink_a or kink_b):
-        return y1[6], 0  # the common case, inlined into the run loop
+        return y1[6], 0  # the common case: no kink in this step
     return _energy_across_kinks(
         k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1,
         kink_a, kink_b, pa0, pa1, pb0, pb1,
@@ -430,7 +430,7 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
 
 @njit(cache=True, error_model="numpy")
 def step_energy_outlined(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
-    """`step_energy` as a call, for the rare short steps (keeps run_brachiator's compiled size down)."""
+    """`step_energy` as a call: `lanes.slow_step` calls this one compiled copy for full and short steps alike."""
     return step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1)
 
 
