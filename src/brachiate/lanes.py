@@ -37,6 +37,7 @@ from numba import njit
 
 from . import dynamics as dyn
 from .dynamics import (
+    EV_CEILING,
     EV_GRAB,
     EV_INVERTED,
     G_SIZE,
@@ -214,6 +215,17 @@ def _record(traj, row, t, h, ps, th, pf, ws, wt, wf, en, swing):
     return row
 
 
+@njit(cache=True, error_model="numpy")
+def _record_lane(z, j, stride, traj, dt):
+    """A trajectory sample of lane j's state as it stands, at step Z_N of its swing."""
+    z[Z_ROW * stride + j] = _record(
+        traj, np.int64(z[Z_ROW * stride + j]), z[Z_T_START * stride + j] + z[Z_N * stride + j] * dt,
+        z[Z_HOLD * stride + j], z[Z_PS * stride + j], z[Z_TH * stride + j], z[Z_PF * stride + j],
+        z[Z_WS * stride + j], z[Z_WT * stride + j], z[Z_WF * stride + j], z[Z_EN * stride + j],
+        z[Z_SWINGS * stride + j],
+    )
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _finite7(y):
     s = y[0] + y[1] + y[2] + y[3] + y[4] + y[5] + y[6]
@@ -277,11 +289,10 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     z[Z_PF * stride + j] = pf
     z[Z_WS * stride + j] = 0.0
     z[Z_WF * stride + j] = 0.0
+    z[Z_N * stride + j] = 0.0
+    z[Z_M * stride + j] = 0.0
     if s[S_RECORD_EVERY] > 0:
-        z[Z_ROW * stride + j] = _record(
-            traj, np.int64(z[Z_ROW * stride + j]), t_start, z[Z_HOLD * stride + j], ps, th, pf, 0.0, wt, 0.0,
-            z[Z_EN * stride + j], z[Z_SWINGS * stride + j],
-        )
+        _record_lane(z, j, stride, traj, dt)
     if math.cos(th) < 0.0:
         _finish(z, j, stride, result, np.int64(STOP_INVERTED), t_start)
         return
@@ -298,8 +309,6 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     z[Z_SF * stride + j] = sf
     z[Z_CF * stride + j] = cf
     z[Z_BELOW * stride + j] = 1.0 if dyn.event_value(EV_GRAB, k[K_L], cp, ct, cf) < 0.0 else 0.0
-    z[Z_N * stride + j] = 0.0
-    z[Z_M * stride + j] = 0.0
     _set_torque_line(z, j, stride, genome, np.int64(0))
     if steps_max <= 0:
         _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), t_start)
@@ -397,8 +406,7 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
         z[Z_M * stride + j] = n - seg * spk
         z[Z_STEPS * stride + j] = steps
         if rec_every > 0 and n % rec_every == 0:
-            z[Z_ROW * stride + j] = _record(traj, row, t_start + n * dt, hold, y[0], y[1], y[2], y[3], y[4], y[5],
-                                            e1, float(swings))
+            _record_lane(z, j, stride, traj, dt)
         if n >= steps_max:
             _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), t_start + steps_max * dt)
         return
@@ -419,11 +427,11 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     if best == EV_GRAB and math.cos(th) < 0.0:
         best = EV_INVERTED
     if best == EV_GRAB and math.cos(ps) < 0.0:
-        best = dyn.EV_CEILING
+        best = EV_CEILING
     if best == EV_INVERTED:
         _finish(z, j, stride, result, np.int64(STOP_INVERTED), t_ev)
         return
-    if best == dyn.EV_CEILING:
+    if best == EV_CEILING:
         _finish(z, j, stride, result, np.int64(STOP_CEILING), t_ev)
         return
 
@@ -498,11 +506,7 @@ def run_brachiator(genome, k, s, result, grabs, traj, z):
         if z[Z_FLAG * LANES] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z_N * LANES]) % rec_every == 0:
-            z[Z_ROW * LANES] = _record(
-                traj, np.int64(z[Z_ROW * LANES]), z[Z_T_START * LANES] + z[Z_N * LANES] * dt, z[Z_HOLD * LANES],
-                z[Z_PS * LANES], z[Z_TH * LANES], z[Z_PF * LANES], z[Z_WS * LANES], z[Z_WT * LANES],
-                z[Z_WF * LANES], z[Z_EN * LANES], z[Z_SWINGS * LANES],
-            )
+            _record_lane(z, lane, stride, traj, dt)
 
 
 @njit(cache=True, error_model="numpy")
@@ -519,12 +523,7 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
         if z[Z_FLAG * stride + lane] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z_N * stride + lane]) % rec_every == 0:
-            z[Z_ROW * stride + lane] = _record(
-                traj, np.int64(z[Z_ROW * stride + lane]), z[Z_T_START * stride + lane] + z[Z_N * stride + lane] * dt,
-                z[Z_HOLD * stride + lane], z[Z_PS * stride + lane], z[Z_TH * stride + lane], z[Z_PF * stride + lane],
-                z[Z_WS * stride + lane], z[Z_WT * stride + lane], z[Z_WF * stride + lane], z[Z_EN * stride + lane],
-                z[Z_SWINGS * stride + lane],
-            )
+            _record_lane(z, lane, stride, traj, dt)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
