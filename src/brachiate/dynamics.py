@@ -176,19 +176,6 @@ _S3, _S5, _S7, _S9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
 _C2, _C4, _C6, _C8, _C10 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def rotated_series(s0, c0, delta):
-    """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0, by a Taylor series for δ: exact for |δ| ≤ SMALL_ROTATION.
-
-    Branch-free, so a loop of it over SIMD lanes vectorizes.
-    """
-    d2 = delta * delta
-    # Horner in δ²; multiplications by the exact reciprocals' roundings, no divisions.
-    sd = delta * (1.0 + d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * _S9))))
-    cd = 1.0 + d2 * (_C2 + d2 * (_C4 + d2 * (_C6 + d2 * (_C8 + d2 * _C10))))
-    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
-
-
 @njit(cache=True, error_model="numpy")
 def sin_cos(a):
     """(sin a, cos a) by the library, as a call: the rare path of `rotated`, kept out of line."""
@@ -200,14 +187,41 @@ def rotated(s0, c0, a0, delta, exact):
     """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0.
 
     An RK4 stage moves each angle by a small δ from the step's start, so a
-    short series and one rotation replace two trig calls. With `exact`, a δ
-    too large for the series (wild genomes) goes to the library; without, the
-    series is used regardless (branch-free, so a loop of it vectorizes) and
-    `rk4_stages` reports it, for the caller to take the step again exactly.
+    short Taylor series for δ (exact to rounding for |δ| ≤ SMALL_ROTATION)
+    and one rotation replace two trig calls. With `exact`, a larger δ (wild
+    genomes) goes to the library; without, the series is used regardless
+    (branch-free, so a loop of it vectorizes) and `rk4_stages` reports it,
+    for the caller to take the step again exactly. Callers pass `exact` as a
+    constant. (The series is written here, not in a function of its own:
+    every level of numba inlining costs compile time, ~0.1 s a copy.)
     """
     if exact and abs(delta) > SMALL_ROTATION:
         return sin_cos(a0 + delta)
-    return rotated_series(s0, c0, delta)
+    d2 = delta * delta
+    # Horner in δ²; multiplications by the exact reciprocals' roundings, no divisions.
+    sd = delta * (1.0 + d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * _S9))))
+    cd = 1.0 + d2 * (_C2 + d2 * (_C4 + d2 * (_C6 + d2 * (_C8 + d2 * _C10))))
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def rotated_series(s0, c0, delta):
+    """`rotated` by the series alone, whatever δ."""
+    return rotated(s0, c0, 0.0, delta, False)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def torque_line(genome, segment):
+    """Both motors' torque on knot interval `segment` as lines a + u (b − a), u ∈ [0, 1]: (aA, bA − aA, aB, bB − aB).
+
+    Zero after the last knot. a + u·0 is exactly `torque`'s 0.0 there, so
+    either form gives the same numbers bit for bit.
+    """
+    if segment >= N_KNOTS - 1:
+        return 0.0, 0.0, 0.0, 0.0
+    a = genome[3 + segment]
+    b = genome[3 + N_KNOTS + segment]
+    return a, genome[3 + segment + 1] - a, b, genome[3 + N_KNOTS + segment + 1] - b
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -295,12 +309,12 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
     seg = n // spk
     u0 = (n - seg * spk) / spk + (h0 / dt) / spk
     du = (h / dt) / spk
-    ta0 = torque(genome, 3, seg, u0)
-    tb0 = torque(genome, 3 + N_KNOTS, seg, u0)
-    ta1 = torque(genome, 3, seg, u0 + 0.5 * du)
-    tb1 = torque(genome, 3 + N_KNOTS, seg, u0 + 0.5 * du)
-    ta2 = torque(genome, 3, seg, u0 + du)
-    tb2 = torque(genome, 3 + N_KNOTS, seg, u0 + du)
+    ta, dta, tb, dtb = torque_line(genome, seg)  # what `torque` gives at the three stage times
+    u1 = u0 + 0.5 * du
+    u2 = u0 + du
+    ta0, tb0 = ta + u0 * dta, tb + u0 * dtb
+    ta1, tb1 = ta + u1 * dta, tb + u1 * dtb
+    ta2, tb2 = ta + u2 * dta, tb + u2 * dtb
     c = body_terms(k)
     y = rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, True)
     return y[0], y[1], y[2], y[3], y[4], y[5], y[6]

@@ -234,19 +234,12 @@ def _finite7(y):
 
 @njit(cache=True, error_model="numpy")
 def _set_torque_line(z, j, stride, genome, seg):
-    """The lane's torque line for knot interval `seg`: dyn.torque's a and b − a; zero after the last knot."""
-    if seg >= N_KNOTS - 1:
-        z[Z_TA * stride + j] = 0.0
-        z[Z_DTA * stride + j] = 0.0
-        z[Z_TB * stride + j] = 0.0
-        z[Z_DTB * stride + j] = 0.0
-        return
-    a = genome[3 + seg]
-    b = genome[3 + N_KNOTS + seg]
-    z[Z_TA * stride + j] = a
-    z[Z_DTA * stride + j] = genome[3 + seg + 1] - a
-    z[Z_TB * stride + j] = b
-    z[Z_DTB * stride + j] = genome[3 + N_KNOTS + seg + 1] - b
+    """The lane's torque line for knot interval `seg` (dyn.torque_line)."""
+    ta, dta, tb, dtb = dyn.torque_line(genome, seg)
+    z[Z_TA * stride + j] = ta
+    z[Z_DTA * stride + j] = dta
+    z[Z_TB * stride + j] = tb
+    z[Z_DTB * stride + j] = dtb
 
 
 @njit(cache=True, error_model="numpy")
