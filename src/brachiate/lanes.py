@@ -43,7 +43,6 @@ from .dynamics import (
     G_SIZE,
     K_IMPACT,
     K_L,
-    N_KNOTS,
     R_DISTANCE,
     R_ENERGY,
     R_ENERGY_TOTAL,
@@ -270,7 +269,6 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     dt = s[S_DT]
     steps_max = np.int64(s[S_STEPS_MAX])
     alpha = z[Z_ALPHA * stride + j]
-    wt = z[Z_WT * stride + j]
     t_start = z[Z_T_START * stride + j]
     # Wrapped (a no-op for any α, θ in range): the angles and their carried sines and cosines move
     # together only where an angle's rounding is fine, which it is not for a genome's α0 = 1e17.
