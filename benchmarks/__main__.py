@@ -155,11 +155,11 @@ def mujoco_full_run() -> dict:
 def flops_per_step() -> dict:
     """Floating-point instructions of one RK4 step, counted in optimised LLVM IR.
 
-    The step's four stages are counted in `rk4_piece_call` (the scalar copy of
-    the arithmetic `lanes.lane_step` runs in SIMD lanes); to it come the three
-    rotations that carry the end angles' sines and cosines, counted in
-    `rotated_series`. The counts are of instructions in straight-line code
-    (the rare library fallback aside), so an estimate of the work, not of the time.
+    The step's four stages are `dyn.rk4_stages` with the lanes' series
+    rotations, compiled here as scalar code (the arithmetic `lanes.lane_step`
+    runs in SIMD lanes); to it come the three rotations that carry the end
+    angles' sines and cosines, counted in `rotated_series`. The code is
+    straight-line, so this is an estimate of the work, not of the time.
     """
     import re
 
@@ -168,12 +168,15 @@ def flops_per_step() -> dict:
     def count(ir: str) -> dict:
         return {op: len(re.findall(rf"= {op} (?:double|<)", ir)) for op in ("fadd", "fsub", "fmul", "fdiv")}
 
-    fresh = numba.njit(dyn.rk4_piece_call.py_func)  # compiled here, so its IR can be read (not from the cache)
-    k = dyn.model_constants(brachiate.get_body("paper"))
-    fresh(k, np.asarray(GENOME), np.int64(0), np.int64(75), DEFAULT_DT, 0.0, DEFAULT_DT,
-          -0.5, 0.1, 0.4, 0.0, 0.5, 0.0, 0.0, math.sin(-0.5), math.cos(-0.5), math.sin(0.1), math.cos(0.1),
-          math.sin(0.4), math.cos(0.4))
-    stages = count(next(iter(fresh.inspect_llvm().values())))
+    @numba.njit(error_model="numpy")  # compiled here, so its IR can be read (not from the cache)
+    def lane_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2):
+        return dyn.rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2,
+                              dyn.rotated)
+
+    c = dyn.body_terms(dyn.model_constants(brachiate.get_body("paper")))
+    lane_stages(c, DEFAULT_DT, -0.5, 0.1, 0.4, 0.0, 0.5, 0.0, 0.0, math.sin(-0.5), math.cos(-0.5), math.sin(0.1),
+                math.cos(0.1), math.sin(0.4), math.cos(0.4), 1.0, 2.0, 1.5, 2.5, 2.0, 3.0)
+    stages = count(next(iter(lane_stages.inspect_llvm().values())))
     rot = numba.njit(dyn.rotated_series.py_func)
     rot(0.1, 0.9, 0.01)
     rotation = count(next(iter(rot.inspect_llvm().values())))
@@ -416,7 +419,7 @@ def markdown(r: dict) -> str:
             "",
             "## Floating-point work and the machine's peak",
             "",
-            f"One RK4 step (optimised LLVM IR: the stages in `rk4_piece_call` {r['flops']['stages']}, plus three "
+            f"One RK4 step (optimised LLVM IR: the stages, `rk4_stages` with the lanes' rotations, {r['flops']['stages']}, plus three "
             f"rotations carrying the end angles' sines and cosines, {r['flops']['rotation']} each): about "
             f"**{r['flops']['flops']} flops**, no library sin/cos.",
             f"Peak: {r['peak']['mhz']:.0f} MHz × 16 flops/cycle (two 256-bit FMA pipes) = "

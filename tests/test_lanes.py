@@ -138,3 +138,43 @@ def test_the_lanes_loop_is_vectorized():
     ir = "".join(fresh.inspect_llvm().values())
     assert any(f"<{n} x double>" in ir for n in (2, 4, 8)), "lanes_step did not vectorize"
     assert "fdiv <" in ir  # the accelerations' division itself runs in vector registers
+
+
+@numba.njit(error_model="numpy")
+def _select(cond, a, b):
+    return dyn.select(cond, a, b)
+
+
+def test_select_is_the_conditional_expression_bit_for_bit():
+    for a, b in ((1.5, -2.0), (-0.0, 0.0), (math.nan, 3.0), (math.inf, -math.inf)):
+        for cond in (True, False):
+            got, want = _select(cond, a, b), (a if cond else b)
+            assert math.copysign(1.0, got) == math.copysign(1.0, want)
+            assert got == want or (math.isnan(got) and math.isnan(want))
+    assert _select(False, np.int64(3), np.int64(4)) == 4
+
+
+def test_select_refuses_two_types():
+    with np.testing.assert_raises(numba.TypingError):
+        _select(True, 1.0, np.int64(2))
+
+
+def test_the_exact_rotation_is_the_series_or_the_library():
+    a0, s0, c0 = 0.7, math.sin(0.7), math.cos(0.7)
+    assert dyn.rotated_exact(s0, c0, a0, 0.3) == (math.sin(1.0), math.cos(1.0))  # |δ| > SMALL_ROTATION
+    small = dyn.rotated_exact(s0, c0, a0, 0.01)
+    assert small == dyn.rotated_series(s0, c0, 0.01)
+    assert abs(small[0] - math.sin(0.71)) < 1e-15 and abs(small[1] - math.cos(0.71)) < 1e-15
+
+
+def test_the_kernels_inlined_functions_are_one_block_each():
+    """numba copies an inlined function's whole scope once per block of it at every call site; a branch
+    (an `if`, a conditional expression, `and`/`or`) in these cost seconds of first compile. Use
+    `dyn.select` and `|`, or move the branch into a called function as `dyn.rotated_exact` does."""
+    from numba.core.compiler import run_frontend
+
+    kernel = (lanes.lane_step, lanes._state, lanes._put_state, dyn.rk4_stages, dyn.accelerations,
+              dyn.rotated, dyn.rotated_series, dyn.body_terms)
+    for f in kernel:
+        assert f.targetoptions.get("inline") == "always", f.py_func.__name__
+        assert len(run_frontend(f.py_func).blocks) == 1, f"{f.py_func.__name__} has a branch"

@@ -38,7 +38,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 # --- layout of the constants vector K (model_constants) ----------------------
 K_M11 = 0
@@ -119,9 +120,28 @@ def model_constants(body) -> np.ndarray:
     return k
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@intrinsic
+def select(typingctx, cond, a, b):
+    """`a if cond else b` for two numbers of one type, as one LLVM ``select``.
+
+    Python's conditional expression is a branch and two blocks in numba's IR,
+    and numba copies an inlined function's whole scope once per block: the
+    lanes' commit (twenty of them) then cost seconds of compile time. A
+    select is neither, and it vectorizes.
+    """
+    if not isinstance(cond, types.Boolean) or a != b or not isinstance(a, (types.Float, types.Integer)):
+        return None
+    sig = a(cond, a, b)
+
+    def codegen(context, builder, signature, args):
+        return builder.select(args[0], args[1], args[2])
+
+    return sig, codegen
+
+
+@njit(cache=True, error_model="numpy")
 def wrap_angle(a):
-    """a wrapped to (−π, π]."""
+    """a wrapped to (−π, π]. A call, not inlined: its branches would cost compile time at each call site."""
     if -_PI < a <= _PI:
         return a  # unchanged, bit for bit
     if abs(a) < 1e6:
@@ -176,27 +196,14 @@ _S3, _S5, _S7, _S9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
 _C2, _C4, _C6, _C8, _C10 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
 
 
-@njit(cache=True, error_model="numpy")
-def sin_cos(a):
-    """(sin a, cos a) by the library, as a call: the rare path of `rotated`, kept out of line."""
-    return math.sin(a), math.cos(a)
-
-
 @njit(cache=True, inline="always", error_model="numpy")
-def rotated(s0, c0, a0, delta, exact):
-    """(sin, cos) of a0 + δ from s0 = sin a0, c0 = cos a0.
+def rotated_series(s0, c0, delta):
+    """(sin, cos) of a + δ from s0 = sin a, c0 = cos a, by a short Taylor series for δ and one rotation.
 
-    An RK4 stage moves each angle by a small δ from the step's start, so a
-    short Taylor series for δ (exact to rounding for |δ| ≤ SMALL_ROTATION)
-    and one rotation replace two trig calls. With `exact`, a larger δ (wild
-    genomes) goes to the library; without, the series is used regardless
-    (branch-free, so a loop of it vectorizes) and `rk4_stages` reports it,
-    for the caller to take the step again exactly. Callers pass `exact` as a
-    constant. (The series is written here, not in a function of its own:
-    every level of numba inlining costs compile time, ~0.1 s a copy.)
+    An RK4 stage moves each angle by a small δ from the step's start; for
+    |δ| ≤ SMALL_ROTATION the series is exact to rounding and replaces two trig
+    calls. It is branch-free, so a loop of it vectorizes.
     """
-    if exact and abs(delta) > SMALL_ROTATION:
-        return sin_cos(a0 + delta)
     d2 = delta * delta
     # Horner in δ²; multiplications by the exact reciprocals' roundings, no divisions.
     sd = delta * (1.0 + d2 * (_S3 + d2 * (_S5 + d2 * (_S7 + d2 * _S9))))
@@ -205,9 +212,27 @@ def rotated(s0, c0, a0, delta, exact):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def rotated_series(s0, c0, delta):
-    """`rotated` by the series alone, whatever δ."""
-    return rotated(s0, c0, 0.0, delta, False)
+def rotated(s0, c0, a0, delta):
+    """`rotated_series` in `rk4_stages`' form (a0 = the angle itself, unused): the lanes' rotation.
+
+    Whatever δ: `rk4_stages` reports a δ over SMALL_ROTATION, for the caller
+    to take the step again with `rotated_exact`.
+    """
+    return rotated_series(s0, c0, delta)
+
+
+@njit(cache=True, error_model="numpy")
+def rotated_exact(s0, c0, a0, delta):
+    """`rotated`, or the library's sin and cos of a0 + δ where |δ| > SMALL_ROTATION (wild genomes).
+
+    A call, not inlined by numba: the scalar path's rotation. Its branch
+    stays out of the callers' numba IR, where every block of an inlined
+    function costs a copy of its whole scope at compile time.
+    """
+    if abs(delta) > SMALL_ROTATION:
+        a = a0 + delta
+        return math.sin(a), math.cos(a)
+    return rotated_series(s0, c0, delta)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -248,33 +273,37 @@ def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, exact):
+def rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, rotate):
     """The four stages of one classical RK4 step of length h, torques given at its start, middle and end.
+
+    `rotate` is how the angles move inside the step: `rotated` (the series,
+    inlined and branch-free: the lanes) or `rotated_exact` (a call: the
+    scalar path). numba inlines a call through the argument like a direct one.
 
     Returns the new state (7 numbers), the angles' increments over the step
     (dφs, dθ, dφf) and whether any rotation was by more than SMALL_ROTATION
-    (a step taken with ``exact=False`` is then not exact, and must be taken
-    again with ``exact=True``).
+    (a step taken with `rotated` is then not exact, and must be taken again
+    with `rotated_exact`).
     """
     hh = 0.5 * h
     a1s, a1t, a1f, p1 = accelerations(c, sp, cp, st, ct, sf, cf, ws, wt, wf, ta0, tb0)
     v2s, v2t, v2f = ws + hh * a1s, wt + hh * a1t, wf + hh * a1f
     d2s, d2t, d2f = hh * ws, hh * wt, hh * wf
-    sp2, cp2 = rotated(sp, cp, ps, d2s, exact)
-    st2, ct2 = rotated(st, ct, th, d2t, exact)
-    sf2, cf2 = rotated(sf, cf, pf, d2f, exact)
+    sp2, cp2 = rotate(sp, cp, ps, d2s)
+    st2, ct2 = rotate(st, ct, th, d2t)
+    sf2, cf2 = rotate(sf, cf, pf, d2f)
     a2s, a2t, a2f, p2 = accelerations(c, sp2, cp2, st2, ct2, sf2, cf2, v2s, v2t, v2f, ta1, tb1)
     v3s, v3t, v3f = ws + hh * a2s, wt + hh * a2t, wf + hh * a2f
     d3s, d3t, d3f = hh * v2s, hh * v2t, hh * v2f
-    sp3, cp3 = rotated(sp, cp, ps, d3s, exact)
-    st3, ct3 = rotated(st, ct, th, d3t, exact)
-    sf3, cf3 = rotated(sf, cf, pf, d3f, exact)
+    sp3, cp3 = rotate(sp, cp, ps, d3s)
+    st3, ct3 = rotate(st, ct, th, d3t)
+    sf3, cf3 = rotate(sf, cf, pf, d3f)
     a3s, a3t, a3f, p3 = accelerations(c, sp3, cp3, st3, ct3, sf3, cf3, v3s, v3t, v3f, ta1, tb1)
     v4s, v4t, v4f = ws + h * a3s, wt + h * a3t, wf + h * a3f
     d4s, d4t, d4f = h * v3s, h * v3t, h * v3f
-    sp4, cp4 = rotated(sp, cp, ps, d4s, exact)
-    st4, ct4 = rotated(st, ct, th, d4t, exact)
-    sf4, cf4 = rotated(sf, cf, pf, d4f, exact)
+    sp4, cp4 = rotate(sp, cp, ps, d4s)
+    st4, ct4 = rotate(st, ct, th, d4t)
+    sf4, cf4 = rotate(sf, cf, pf, d4f)
     a4s, a4t, a4f, p4 = accelerations(c, sp4, cp4, st4, ct4, sf4, cf4, v4s, v4t, v4f, ta2, tb2)
 
     h6 = h / 6.0
@@ -316,7 +345,7 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
     ta1, tb1 = ta + u1 * dta, tb + u1 * dtb
     ta2, tb2 = ta + u2 * dta, tb + u2 * dtb
     c = body_terms(k)
-    y = rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, True)
+    y = rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, rotated_exact)
     return y[0], y[1], y[2], y[3], y[4], y[5], y[6]
 
 
@@ -358,7 +387,7 @@ def event_reached(which, g):
     return g < 0.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _crossing_value(which, k, genome, n, spk, dt, h, y):
     if which == KINK_A or which == KINK_B:
         seg = n // spk
@@ -413,7 +442,7 @@ def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
     return b, evals
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
     """Motor energy at the end of a step of length h whose RK4 result is y1.
 
@@ -423,7 +452,8 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
     power has changed sign over the step, the kink is located and the energy
     integrated piecewise on either side of it (the mechanical state stays the
     full step's, so trajectories are the plain RK4 ones). Returns the energy
-    and the RK4 evaluations spent.
+    and the RK4 evaluations spent. A call: `lanes.slow_step` runs this one
+    compiled copy for full and short steps alike.
     """
     seg = n // spk
     u0 = (n - seg * spk) / spk
@@ -440,12 +470,6 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
         k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1,
         kink_a, kink_b, pa0, pa1, pb0, pb1,
     )
-
-
-@njit(cache=True, error_model="numpy")
-def step_energy_outlined(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
-    """`step_energy` as a call: `lanes.slow_step` calls this one compiled copy for full and short steps alike."""
-    return step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1)
 
 
 @njit(cache=True, error_model="numpy")

@@ -65,6 +65,7 @@ from .dynamics import (
     STOP_NUMERICAL,
     STOP_TIMEOUT,
     T_SIZE,
+    select,
 )
 
 LANES = 64  # brachiators advanced together per thread (8 AVX-512 vectors of doubles)
@@ -157,7 +158,7 @@ def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
     ta2 = ta + u2 * dta
     tb2 = tb + u2 * dtb
     y0, y1, y2, y3, y4, y5, y6, dps, dth, dpf, big = dyn.rk4_stages(
-        c, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, False
+        c, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, dyn.rotated
     )
     sp1, cp1 = dyn.rotated_series(sp, cp, dps)
     st1, ct1 = dyn.rotated_series(st, ct, dth)
@@ -171,23 +172,24 @@ def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
     total = y0 + y1 + y2 + y3 + y4 + y5 + y6
     not_finite = (total - total) != 0.0
     flag = big | not_finite | event | kink | (m + 1.0 >= spk) | (n + 1.0 >= steps_max)
-    ybelow = 1.0 if (below | (g1 < 0.0)) else 0.0
+    ybelow = select(below | (g1 < 0.0), 1.0, 0.0)
 
     _put_state(z, j, stride, Z_Y, y0, y1, y2, y3, y4, y5, y6, sp1, cp1, st1, ct1, sf1, cf1)
     z[Z_YBELOW * stride + j] = ybelow
-    z[Z_FLAG * stride + j] = 1.0 if flag else 0.0
-    z[Z_BIG * stride + j] = 1.0 if big else 0.0
+    z[Z_FLAG * stride + j] = select(flag, 1.0, 0.0)
+    z[Z_BIG * stride + j] = select(big, 1.0, 0.0)
     # The commit, as selects: a flagged lane keeps its state for slow_step.
     _put_state(
         z, j, stride, 0,
-        ps if flag else y0, th if flag else y1, pf if flag else y2, ws if flag else y3, wt if flag else y4,
-        wf if flag else y5, en if flag else y6, sp if flag else sp1, cp if flag else cp1, st if flag else st1,
-        ct if flag else ct1, sf if flag else sf1, cf if flag else cf1,
+        select(flag, ps, y0), select(flag, th, y1), select(flag, pf, y2),
+        select(flag, ws, y3), select(flag, wt, y4), select(flag, wf, y5), select(flag, en, y6),
+        select(flag, sp, sp1), select(flag, cp, cp1), select(flag, st, st1),
+        select(flag, ct, ct1), select(flag, sf, sf1), select(flag, cf, cf1),
     )
-    z[Z_BELOW * stride + j] = below_f if flag else ybelow
-    z[Z_M * stride + j] = m if flag else m + 1.0
-    z[Z_N * stride + j] = n if flag else n + 1.0
-    z[Z_STEPS * stride + j] = steps if flag else steps + 1.0
+    z[Z_BELOW * stride + j] = select(flag, below_f, ybelow)
+    z[Z_M * stride + j] = select(flag, m, m + 1.0)
+    z[Z_N * stride + j] = select(flag, n, n + 1.0)
+    z[Z_STEPS * stride + j] = select(flag, steps, steps + 1.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -385,7 +387,7 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     if best < 0:  # a plain step, with the energy split at kinks and the next knot's torque line
         if not below and dyn.event_value(EV_GRAB, L, cp1, ct1, cf1) < 0.0:
             below = True
-        e1, ev = dyn.step_energy_outlined(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y)
+        e1, ev = dyn.step_energy(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y)
         steps += ev
         n += 1
         _put_state(z, j, stride, 0, y[0], y[1], y[2], y[3], y[4], y[5], e1, sp1, cp1, st1, ct1, sf1, cf1)
@@ -404,8 +406,7 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
 
     # The short step to the event, from the same start (and its carried sines and cosines).
     y = dyn.rk4_piece_call(k, genome, n, spk, dt, 0.0, h_best, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
-    e1, ev = dyn.step_energy_outlined(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct,
-                                      sf, cf, y)
+    e1, ev = dyn.step_energy(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y)
     steps += 1 + ev
     ps, th, pf, ws, wt, wf, _ = y
     en = e1
@@ -518,16 +519,19 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_lanes(genomes, k, s, results, first, every):
+def run_lanes(genomes, k, s, results, first, every, z, rows, no_grabs, no_traj):
     """Rows first, first + every, … of `genomes`, LANES at a time in SIMD lanes; a finished lane's place
     goes to the next row, and when none is left the last live lane moves into it, so the vector loop
-    only ever runs over live lanes."""
+    only ever runs over live lanes.
+
+    z: WORK_SIZE numbers and rows: LANES integers of work space; no_grabs and
+    no_traj: (0, G_SIZE) and (0, T_SIZE). The caller allocates them (numba's
+    own np.zeros would cost most of a second of first compile).
+    """
+    if z.shape[0] < WORK_SIZE or rows.shape[0] < LANES:
+        raise ValueError("run_lanes: the work arrays need WORK_SIZE and LANES numbers")
     c, L, dt, du, spk, steps_max = _loop_constants(k, s)
-    no_grabs = np.zeros((0, G_SIZE))
-    no_traj = np.zeros((0, T_SIZE))
-    z = np.zeros(Z_SIZE * LANES)
     stride = np.int64(LANES)
-    rows = np.zeros(LANES, dtype=np.int64)
     n_rows = genomes.shape[0]
     every = np.int64(every)
     nxt = np.int64(first)
@@ -571,9 +575,14 @@ def run_population(genomes, k, s, results, groups):
     second compile of the whole loop at first use (~3 s) for nothing more.
     """
     groups = max(1, min(int(groups), genomes.shape[0]))
+
+    def rows_of(first: int) -> None:
+        work = np.zeros(WORK_SIZE), np.zeros(LANES, dtype=np.int64), np.zeros((0, G_SIZE)), np.zeros((0, T_SIZE))
+        run_lanes(genomes, k, s, results, first, groups, *work)
+
     if groups == 1:
-        run_lanes(genomes, k, s, results, 0, 1)
+        rows_of(0)
         return
     with ThreadPoolExecutor(max_workers=groups) as pool:
-        for done in [pool.submit(run_lanes, genomes, k, s, results, j, groups) for j in range(groups)]:
+        for done in [pool.submit(rows_of, j) for j in range(groups)]:
             done.result()
