@@ -173,8 +173,18 @@ def test_the_kernels_inlined_functions_are_one_block_each():
     `dyn.select` and `|`, or move the branch into a called function as `dyn.rotated_exact` does."""
     from numba.core.compiler import run_frontend
 
-    kernel = (lanes.lane_step, lanes._state, lanes._put_state, dyn.rk4_stages, dyn.accelerations,
-              dyn.rotated, dyn.rotated_series, dyn.body_terms)
+    kernel = (lanes.lane_step, lanes._state, lanes._put_state, dyn.rk4_piece, dyn.rk4_stages, dyn.accelerations,
+              dyn.rotated, dyn.rotated_series, dyn.body_terms, dyn.torque_line)
     for f in kernel:
         assert f.targetoptions.get("inline") == "always", f.py_func.__name__
         assert len(run_frontend(f.py_func).blocks) == 1, f"{f.py_func.__name__} has a branch"
+
+
+def test_the_torque_line_is_the_torque_on_every_interval_and_zero_after_the_last_knot():
+    g = np.random.default_rng(5).uniform(-3.0, 3.0, dyn.GENOME_SIZE)
+    for seg in range(dyn.N_KNOTS + 2):
+        a, da, b, db = dyn.torque_line(g, seg)
+        for u in (0.0, 0.25, 1.0):
+            assert a + u * da == dyn.torque(g, 3, seg, u)
+            assert b + u * db == dyn.torque(g, 3 + dyn.N_KNOTS, seg, u)
+        assert (seg < dyn.N_KNOTS - 1) or (a, da, b, db) == (0.0, 0.0, 0.0, 0.0)

@@ -240,13 +240,19 @@ def torque_line(genome, segment):
     """Both motors' torque on knot interval `segment` as lines a + u (b − a), u ∈ [0, 1]: (aA, bA − aA, aB, bB − aB).
 
     Zero after the last knot. a + u·0 is exactly `torque`'s 0.0 there, so
-    either form gives the same numbers bit for bit.
+    either form gives the same numbers bit for bit. Branch-free (selects, the
+    reads kept inside the genome), as `rk4_piece` inlines it.
     """
-    if segment >= N_KNOTS - 1:
-        return 0.0, 0.0, 0.0, 0.0
-    a = genome[3 + segment]
-    b = genome[3 + N_KNOTS + segment]
-    return a, genome[3 + segment + 1] - a, b, genome[3 + N_KNOTS + segment + 1] - b
+    after = segment >= N_KNOTS - 1
+    i = min(segment, N_KNOTS - 2)
+    a = genome[3 + i]
+    b = genome[3 + N_KNOTS + i]
+    return (
+        select(after, 0.0, a),
+        select(after, 0.0, genome[3 + i + 1] - a),
+        select(after, 0.0, b),
+        select(after, 0.0, genome[3 + N_KNOTS + i + 1] - b),
+    )
 
 
 @njit(cache=True, inline="always", error_model="numpy")
