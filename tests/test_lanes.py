@@ -38,8 +38,9 @@ def mixed_population() -> np.ndarray:
 
 def one_at_a_time(pop: np.ndarray) -> np.ndarray:
     out = np.zeros((pop.shape[0], dyn.R_SIZE))
+    z = np.zeros(lanes.WORK_SIZE)
     for i, g in enumerate(pop):
-        lanes.run_brachiator(g, K, S, out[i], np.zeros((0, dyn.G_SIZE)), np.zeros((0, dyn.T_SIZE)))
+        lanes.run_brachiator(g, K, S, out[i], np.zeros((0, dyn.G_SIZE)), np.zeros((0, dyn.T_SIZE)), z)
     return out
 
 
@@ -58,8 +59,8 @@ def test_lanes_equal_one_brachiator_at_a_time_bit_for_bit():
     assert {"complete", "inverted", "numerical", "timeout"} <= stops
 
 
-def test_the_gpu_kernels_layout_gives_the_same_results():
-    """run_lane in lane i of n side by side (what CUDA thread i runs), against a lane of its own."""
+def test_the_gpu_kernels_body_equals_the_cpu_lanes():
+    """run_lane (lane_step inlined, any stride: what each CUDA thread runs) against run_brachiator."""
     pop = mixed_population()[::7].copy()
     scalar = one_at_a_time(pop)
     n = pop.shape[0]

@@ -15,12 +15,10 @@ state, its torque line, its counters), kept in a flat float64 array ``z`` at
   loop would do it (event location, energy across kinks, the grab and impact,
   the next swing, the stops).
 
-`run_brachiator` runs one lane (`run_lane`, `lane_step` compiled as scalar
-code) and `run_population` runs ``LANES`` per thread in blocks of ``BLOCK``
-(`lanes_step`, compiled as vectors), refilling lanes as brachiators finish.
-Both call the same two functions on each lane, a lane's arithmetic does not
-depend on its neighbours, and vector and scalar instructions round alike (no
-FMA contraction), so a brachiator's result is the same bit for bit however it
+`run_brachiator` drives one lane (stride 1) and `run_population` drives
+``LANES`` per thread, refilling lanes as brachiators finish. Both call the
+same two functions on each lane, and a lane's arithmetic does not depend on
+its neighbours, so a brachiator's result is the same bit for bit however it
 is run (tests/test_lanes.py).
 
 Within a swing, the sines and cosines of the angles are carried from step to
@@ -71,8 +69,6 @@ from .dynamics import (
 )
 
 LANES = 64  # brachiators advanced together per thread (8 AVX-512 vectors of doubles)
-BLOCK = 8  # lanes stepped together: one AVX-512 vector of doubles (two AVX2 ones)
-assert LANES % BLOCK == 0
 
 # --- fields of a lane ---------------------------------------------------------
 # The state at the step's start: angles, rates, energy, then sin/cos of the angles.
@@ -101,7 +97,7 @@ Z_PSUM = 45  # Σ‖s_k − s_{k−1}‖
 Z_ROW = 46  # trajectory rows written
 Z_LIVE = 47  # 1 while the brachiator runs
 Z_SIZE = 48
-WORK_SIZE = Z_SIZE * LANES  # the work array of one run_lanes
+WORK_SIZE = Z_SIZE * LANES  # the work array of run_brachiator and of one run_lanes
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -198,16 +194,9 @@ def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
 
 @njit(cache=True, error_model="numpy")
 def lanes_step(z, active, c, L, dt, du, spk, steps_max):
-    """`lane_step` for lanes 0 … active−1 of a LANES-wide z, a block of BLOCK lanes at a time: the vectorized loop.
-
-    A block's spare lanes (past `active`) are stepped too. Their fields are
-    free: nothing reads them until a brachiator is placed there and every
-    field is set anew. A loop of whole blocks has no scalar remainder,
-    so the kernel is compiled once, as vectors.
-    """
-    for b in range((active + BLOCK - 1) // BLOCK):
-        for i in range(BLOCK):
-            lane_step(z, b * BLOCK + i, LANES, c, L, dt, du, spk, steps_max)
+    """`lane_step` for lanes 0 … active−1 of a LANES-wide z: the vectorized loop."""
+    for j in range(active):
+        lane_step(z, j, LANES, c, L, dt, du, spk, steps_max)
 
 
 @njit(cache=True, error_model="numpy")
@@ -484,9 +473,8 @@ def _loop_constants(k, s):
 
 
 @njit(cache=True, error_model="numpy")
-def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
-    """Simulate one brachiator from its genome to its stop (SPEC §5-§7), in lane `lane` of a work array
-    of any stride: `lane_step` inlined as scalar code, then `slow_step` where it flags.
+def run_brachiator(genome, k, s, result, grabs, traj, z):
+    """Simulate one brachiator from its genome to its stop (SPEC §5-§7), in lane 0 of z.
 
     genome: 25 numbers (α0, θ0, ω0, A0…A10, B0…B10), used as they are.
     k: dyn.model_constants(body); s: the settings vector.
@@ -494,12 +482,29 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
     grabs: (≥0, G_SIZE), filled with the forward grabs while there is room.
     traj: (≥0, T_SIZE), filled with samples every S_RECORD_EVERY steps and
     at every grab and stop while there is room (shape (0, T_SIZE) records none).
-    z: at least Z_SIZE·stride numbers of work space.
-
-    `run_brachiator` is this on a lane of its own; the CUDA kernel runs it
-    with one thread per lane, the lanes' fields side by side so that a warp's
-    reads coalesce.
+    z: WORK_SIZE numbers of work space. The step is `lanes_step` over one
+    lane, the very code run_lanes runs (its loop's scalar remainder), so one
+    compiled copy serves both.
     """
+    if z.shape[0] < WORK_SIZE:
+        raise ValueError("run_brachiator: the work array z needs WORK_SIZE numbers")
+    c, L, dt, du, spk, steps_max = _loop_constants(k, s)
+    rec_every = np.int64(s[S_RECORD_EVERY])
+    lane = np.int64(0)  # not literals: the callees are compiled once, for run_lanes and for this
+    stride = np.int64(LANES)
+    init_lane(z, lane, stride, genome, k, s, traj, result)
+    while z[Z_LIVE * LANES] != 0.0:
+        lanes_step(z, 1, c, L, dt, du, spk, steps_max)
+        if z[Z_FLAG * LANES] != 0.0:
+            slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
+        elif rec_every > 0 and np.int64(z[Z_N * LANES]) % rec_every == 0:
+            _record_lane(z, lane, stride, traj, dt)
+
+
+@njit(cache=True, error_model="numpy")
+def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
+    """run_brachiator in lane `lane` of a work array of any stride, with `lane_step` inlined: the GPU
+    kernel's body (one thread per lane, the lanes' fields side by side for coalesced reads)."""
     if not (0 <= lane < stride and z.shape[0] >= Z_SIZE * stride):
         raise ValueError("run_lane: lane outside the work array")
     c, L, dt, du, spk, steps_max = _loop_constants(k, s)
@@ -511,11 +516,6 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z_N * stride + lane]) % rec_every == 0:
             _record_lane(z, lane, stride, traj, dt)
-
-
-def run_brachiator(genome, k, s, result, grabs, traj):
-    """`run_lane` for one brachiator in a work array of its own (the arguments as there)."""
-    run_lane(genome, k, s, result, grabs, traj, np.zeros(Z_SIZE), 0, 1)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

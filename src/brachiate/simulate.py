@@ -250,7 +250,7 @@ def simulate(
         traj = np.zeros((settings.max_swings * per_swing + 2, dyn.T_SIZE))
     else:
         traj = np.zeros((0, dyn.T_SIZE))
-    lanes.run_brachiator(g, k, s, result, grabs, traj)
+    lanes.run_brachiator(g, k, s, result, grabs, traj, np.zeros(lanes.WORK_SIZE))
     return _result(g, body, settings, result, grabs, traj if record else None)
 
 
