@@ -274,7 +274,7 @@ def evolved_parallel_efficiency() -> dict:
     m = brachiate.evaluate(pop)
     threads = numba.config.NUMBA_NUM_THREADS
     t_all = t_one = math.inf
-    for _ in range(4):  # interleaved, so a VM's slow spell weighs on both sides alike
+    for _ in range(10):  # interleaved, so a VM's slow spell weighs on both sides alike; the least of each
         t_all = min(t_all, best_of(lambda: brachiate.evaluate(pop), 1)[0])
         numba.set_num_threads(1)
         t_one = min(t_one, best_of(lambda: brachiate.evaluate(pop), 1)[0])
