@@ -439,6 +439,9 @@ def markdown(r: dict) -> str:
             f"| cold (empty `NUMBA_CACHE_DIR`: everything compiled) | {r['end_to_end']['cold_s']:.1f} s |",
             f"| warm | {r['end_to_end']['warm_s']:.1f} s |",
             "",
+            "Cold, a helper process compiles the scalar slow path into numba's cache while the main one",
+            "compiles the vector kernel (`brachiate.jitcache`), so both cores compile.",
+            "",
             f"cProfile of the same run in one process: {r['profile']['wall_s']:.2f} s, of which "
             f"{r['profile']['physics_s']:.2f} s ({r['profile']['physics_share']:.0%}) inside the compiled",
             "physics (`run_population`); the rest is selection, operators, Parquet writes and Python.",

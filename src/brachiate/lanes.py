@@ -574,6 +574,9 @@ def run_population(genomes, k, s, results, groups):
     the compiled `run_lanes` without the GIL: numba's prange would cost a
     second compile of the whole loop at first use (~3 s) for nothing more.
     """
+    from . import jitcache
+
+    jitcache.prepare()  # a cold JIT cache: compile on two cores at once
     groups = max(1, min(int(groups), genomes.shape[0]))
 
     def rows_of(first: int) -> None:

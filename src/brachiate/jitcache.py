@@ -1,0 +1,99 @@
+"""The run loop's first compile, on two cores at once.
+
+numba compiles on one core, under one lock per process. With an empty JIT
+cache the run loop takes ~8 s to compile on this project's 2-core reference
+machine, most of it in two independent parts: the vector kernel with the
+lanes' setup (`lanes.lanes_step`, `lanes.init_lane`) and the scalar slow path
+(`lanes.slow_step` and what it calls). `prepare` compiles the second part in
+a helper process, which writes it to numba's cache, while this process
+compiles the first; the drivers (`lanes.run_lanes`, `lanes.run_brachiator`)
+then find the slow path in the cache. The compiled code is the same either
+way, so results do not depend on whether this ran (tests/test_jitcache.py).
+
+With a warm cache, one CPU, numba's JIT disabled or a helper that fails,
+nothing changes but the time: this process compiles what it lacks itself.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+
+from numba import config, types
+
+_A1 = types.float64[::1]
+_A2 = types.float64[:, ::1]
+_I8 = types.int64
+_F8 = types.float64
+
+# The types the drivers call these with: (z, j, stride, genome, k, s, grabs, traj, result) and so on.
+SLOW_STEP = (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1)
+LANES_STEP = (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8)
+INIT_LANE = (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A1)
+
+HELPER_TIMEOUT_S = 300.0
+_lock = threading.Lock()
+_prepared = False
+
+
+def _slow_step_is_cached() -> bool:
+    from . import lanes
+
+    cache = getattr(lanes.slow_step, "_cache", None)
+    if cache is None or not hasattr(cache, "load_overload"):
+        return True  # no way to tell: assume warm, compile here as numba would
+    try:
+        return cache.load_overload(SLOW_STEP, lanes.slow_step.targetctx) is not None
+    except Exception:  # noqa: BLE001 - an unreadable cache is a cold one; numba will say more if it matters
+        return False
+
+
+def prepare() -> None:
+    """Compile (or load from numba's cache) the parts of the run loop; once per process."""
+    global _prepared
+    with _lock:
+        if not _prepared:
+            _prepare()
+            _prepared = True
+
+
+def _prepare() -> None:
+    if config.DISABLE_JIT:
+        return
+    from . import lanes
+
+    if lanes.slow_step.overloads or _slow_step_is_cached():
+        return
+    helper = None
+    if (os.cpu_count() or 1) > 1 and sys.executable:
+        # The helper must compile these very source files (numba's cache is keyed by them).
+        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH")) if p))
+        try:
+            helper = subprocess.Popen(
+                [sys.executable, "-m", "brachiate.jitcache"], env=env,
+                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            )
+        except (OSError, ValueError):
+            helper = None
+    lanes.lanes_step.compile(LANES_STEP)
+    lanes.init_lane.compile(INIT_LANE)
+    if helper is not None:
+        try:
+            helper.wait(timeout=HELPER_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            helper.kill()
+            helper.wait()
+    lanes.slow_step.compile(SLOW_STEP)  # from the cache the helper wrote, or compiled here if it did not
+
+
+def _helper() -> None:
+    from . import lanes
+
+    lanes.slow_step.compile(SLOW_STEP)
+
+
+if __name__ == "__main__":
+    _helper()
