@@ -580,15 +580,8 @@ def run_population(genomes, k, s, results, groups):
     groups = max(1, min(int(groups), genomes.shape[0]))
 
     def rows_of(first: int) -> None:
-        # Every array the thread touches is its own: the compiled loop takes views of its rows
-        # (genomes[i], results[i]), and each view is an atomic update of the array's reference
-        # count, a cache line that threads sharing the array would pass back and forth. (On this
-        # 2-core VM the effect is below the noise of the efficiency measurement.)
-        mine = np.ascontiguousarray(genomes[first::groups])
-        out = np.zeros((mine.shape[0], results.shape[1]))
         work = np.zeros(WORK_SIZE), np.zeros(LANES, dtype=np.int64), np.zeros((0, G_SIZE)), np.zeros((0, T_SIZE))
-        run_lanes(mine, k.copy(), s.copy(), out, 0, 1, *work)
-        results[first::groups] = out
+        run_lanes(genomes, k, s, results, first, groups, *work)
 
     if groups == 1:
         rows_of(0)
