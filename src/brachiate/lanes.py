@@ -15,11 +15,14 @@ state, its torque line, its counters), kept in a flat float64 array ``z`` at
   loop would do it (event location, energy across kinks, the grab and impact,
   the next swing, the stops).
 
-`run_brachiator` drives one lane (stride 1) and `run_population` drives
+`run_brachiator` drives lane 0 of a work array of its own and `run_population` drives
 ``LANES`` per thread, refilling lanes as brachiators finish. Both call the
 same two functions on each lane, and a lane's arithmetic does not depend on
 its neighbours, so a brachiator's result is the same bit for bit however it
 is run (tests/test_lanes.py).
+
+The first call compiles all of this; with an empty JIT cache
+`brachiate.jitcache` has a helper process compile `slow_step` meanwhile.
 
 Within a swing, the sines and cosines of the angles are carried from step to
 step by the same rotations the RK4 stages use, not recomputed by the library:
