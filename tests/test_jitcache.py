@@ -43,3 +43,38 @@ def test_a_cold_start_compiles_the_slow_path_in_a_helper_and_gives_the_same_resu
     here = brachiate.evaluate(pop)
     assert out["distance"] == here["distance"].tolist()
     assert out["energy_total"] == here["energy_total"].tolist()
+
+
+EDITED_RUN = r"""
+import json, sys
+import numpy as np
+import brachiate
+assert brachiate.__file__.startswith(sys.argv[2]), brachiate.__file__
+g = json.loads(sys.argv[1])
+print(json.dumps([float(brachiate.evaluate(np.array([g]))["distance"][0]), brachiate.simulate(g).distance]))
+"""
+
+
+def test_an_edit_of_the_physics_reaches_the_cached_lanes(tmp_path):
+    """lanes.py inlines dynamics.py; numba alone would keep serving the lanes' kernels cached before the edit."""
+    import shutil
+
+    src = tmp_path / "src"
+    shutil.copytree(ROOT / "src" / "brachiate", src / "brachiate", ignore=shutil.ignore_patterns("__pycache__"))
+    reference = json.loads((ROOT / "examples" / "reference.json").read_text())["genome"]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(src))
+
+    def distances() -> list[float]:
+        r = subprocess.run([sys.executable, "-c", EDITED_RUN, json.dumps(reference), str(src)], capture_output=True,
+                           text=True, env=env, timeout=600, check=False)
+        assert r.returncode == 0, r.stderr[-3000:]
+        return json.loads(r.stdout.strip().splitlines()[-1])
+
+    before = distances()
+    dynamics = src / "brachiate" / "dynamics.py"
+    text = dynamics.read_text()
+    assert text.count("- k_g3 * sf") == 1
+    dynamics.write_text(text.replace("- k_g3 * sf", "- 1.5 * k_g3 * sf"))  # the free arm's gravity, heavier
+    after = distances()
+    assert before[0] == before[1] and after[0] == after[1]
+    assert after[0] != before[0]

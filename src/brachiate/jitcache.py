@@ -1,4 +1,11 @@
-"""The run loop's first compile, on two cores at once.
+"""numba's cache for the run loop: keyed on every source file it inlines, and filled on two cores at once.
+
+numba keys a cached function on its own file (modification time and size)
+and its own bytecode. `brachiate.lanes` inlines and links functions of
+`brachiate.dynamics`, so an edit of the physics there would leave the lanes'
+cached kernels as they were, and results silently stale. `key_on_sources`
+adds the hash of those other files to the key of every cached function of a
+module (tests/test_jitcache.py edits dynamics.py and sees the result change).
 
 numba compiles on one core, under one lock per process. With an empty JIT
 cache the run loop takes ~8 s to compile on this project's 2-core reference
@@ -16,12 +23,16 @@ nothing changes but the time: this process compiles what it lacks itself.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 from numba import config, types
+from numba.core.caching import FunctionCache
+from numba.core.registry import CPUDispatcher
 
 _A1 = types.float64[::1]
 _A2 = types.float64[:, ::1]
@@ -34,6 +45,22 @@ LANES_STEP = (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8)
 INIT_LANE = (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A1)
 
 HELPER_TIMEOUT_S = 300.0
+
+
+def key_on_sources(namespace: dict, sources: list[str]) -> None:
+    """Key numba's cache of every cached function defined in `namespace` (a module's globals) also on
+    the contents of the files `sources`."""
+    digest = hashlib.sha256(b"".join(Path(p).read_bytes() for p in sources)).hexdigest()
+
+    class SourcesCache(FunctionCache):
+        def _index_key(self, sig, codegen):
+            return (*super()._index_key(sig, codegen), digest)
+
+    module = namespace["__name__"]
+    for f in list(namespace.values()):
+        if (isinstance(f, CPUDispatcher) and f.py_func.__module__ == module
+                and isinstance(getattr(f, "_cache", None), FunctionCache)):  # cache=True: numba's enable_caching
+            f._cache = SourcesCache(f.py_func)
 _lock = threading.Lock()
 _prepared = False
 

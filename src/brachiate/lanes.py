@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit
 
 from . import dynamics as dyn
+from . import jitcache
 from .dynamics import (
     EV_CEILING,
     EV_GRAB,
@@ -577,8 +578,6 @@ def run_population(genomes, k, s, results, groups):
     the compiled `run_lanes` without the GIL: numba's prange would cost a
     second compile of the whole loop at first use (~3 s) for nothing more.
     """
-    from . import jitcache
-
     jitcache.prepare()  # a cold JIT cache: compile on two cores at once
     groups = max(1, min(int(groups), genomes.shape[0]))
 
@@ -592,3 +591,6 @@ def run_population(genomes, k, s, results, groups):
     with ThreadPoolExecutor(max_workers=groups) as pool:
         for done in [pool.submit(rows_of, j) for j in range(groups)]:
             done.result()
+
+
+jitcache.key_on_sources(globals(), [dyn.__file__])  # lanes inline dynamics: an edit there must recompile them
