@@ -1,6 +1,6 @@
 """Speed, measured side by side in one process (writes docs/performance.md and .json).
 
-    .venv/bin/python -m benchmarks            # or: make bench   (about 3 minutes on 2 cores)
+    .venv/bin/python -m benchmarks            # or: make bench   (about 1 minute on 2 cores)
 
 - our RK4 steps per second on one thread (one brachiator; a batch in SIMD
   lanes; a random first generation);
@@ -308,6 +308,10 @@ def cpu_model() -> str:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     print("our simulator ...", flush=True)
     o = ours()
     par = parallel_efficiency()

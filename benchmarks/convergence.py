@@ -111,6 +111,10 @@ def markdown(res: dict) -> str:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(prog="python -m benchmarks.convergence", description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     res = study()
     docs = ROOT / "docs"
     docs.mkdir(exist_ok=True)
