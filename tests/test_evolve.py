@@ -113,6 +113,56 @@ def test_resume_after_a_crash_gives_the_same_files(tmp_path, algorithm):
     same_files(tmp_path / "whole", tmp_path / "cut")
 
 
+def test_a_running_run_keeps_one_file_a_generation_and_writes_individuals_once(tmp_path):
+    """individuals.parquet rewritten every generation would cost the square of the run's length."""
+    seen = {}
+
+    def look(row):
+        g = row["generation"]
+        parts = sorted(p.name for p in (tmp_path / "run/checkpoint/individuals").glob("*.parquet"))
+        seen[g] = (parts, (tmp_path / "run/individuals.parquet").exists())
+        assert pq.read_table(tmp_path / f"run/checkpoint/individuals/g{g:06d}.parquet").num_rows == 20
+
+    run = brachiate.evolve(small(), out=tmp_path / "run", on_generation=look)
+    assert seen[2] == (["g000000.parquet", "g000001.parquet", "g000002.parquet"], False)
+    assert not (tmp_path / "run/checkpoint/individuals").exists()
+    assert pq.read_table(tmp_path / "run/individuals.parquet").equals(run.individuals)
+
+
+def test_resume_reads_a_folder_that_holds_the_whole_table_instead_of_parts(tmp_path):
+    """Run folders of earlier versions rewrote individuals.parquet each generation and had no parts."""
+    import pyarrow as pa
+
+    config = small()
+    brachiate.evolve(config, out=tmp_path / "whole")
+
+    def crash_at_2(row):
+        if row["generation"] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        brachiate.evolve(config, out=tmp_path / "old", on_generation=crash_at_2)
+    parts = sorted((tmp_path / "old/checkpoint/individuals").glob("*.parquet"))
+    pq.write_table(pa.concat_tables([pq.read_table(p) for p in parts]), tmp_path / "old/individuals.parquet",
+                   compression="zstd")
+    for p in parts:
+        p.unlink()
+    (tmp_path / "old/checkpoint/individuals").rmdir()
+    brachiate.resume(tmp_path / "old")
+    same_files(tmp_path / "whole", tmp_path / "old")
+
+
+def test_resuming_a_run_stopped_while_clearing_its_parts_clears_them(tmp_path):
+    brachiate.evolve(small(), out=tmp_path / "run")
+    before = (tmp_path / "run/individuals.parquet").read_bytes()
+    leftover = tmp_path / "run/checkpoint/individuals/g000004.parquet"
+    leftover.parent.mkdir()
+    leftover.write_bytes(b"half")
+    brachiate.resume(tmp_path / "run")
+    assert not leftover.parent.exists()
+    assert (tmp_path / "run/individuals.parquet").read_bytes() == before
+
+
 def test_resuming_a_finished_run_changes_nothing(tmp_path):
     brachiate.evolve(small(), out=tmp_path / "run")
     before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}

@@ -33,6 +33,12 @@ BEST = "best.json"
 CHECKPOINT = "checkpoint"
 CHECKPOINT_POPULATION = "checkpoint/population.parquet"
 CHECKPOINT_STATE = "checkpoint/state.json"
+CHECKPOINT_INDIVIDUALS = "checkpoint/individuals"  # while a run is going: one Parquet file a generation
+
+
+def individuals_part(generation: int) -> str:
+    """Where a running run keeps generation g's rows of individuals.parquet."""
+    return f"{CHECKPOINT_INDIVIDUALS}/g{generation:06d}.parquet"
 
 
 class RunFolderError(ValueError):

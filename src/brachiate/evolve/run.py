@@ -243,7 +243,9 @@ class _Writer:
         if self.folder is None:
             return
         f = self.folder
-        runs.write_parquet(f / runs.INDIVIDUALS, _table(history, INDIVIDUAL_SCHEMA))
+        # This generation's rows only: rewriting all of individuals.parquet every generation would cost
+        # the square of the run's length. `finish` writes that file once, from the parts.
+        runs.write_parquet(f / runs.individuals_part(generation), _table([history[-1]], INDIVIDUAL_SCHEMA))
         runs.write_parquet(f / runs.GENERATIONS, _generations_table(rows))
         schema = INDIVIDUAL_SCHEMA
         for name, t in EXTRA_SCHEMA.items():
@@ -251,6 +253,22 @@ class _Writer:
                 schema = schema.append(pa.field(name, t))
         runs.write_parquet(f / runs.CHECKPOINT_POPULATION, _table([_columns(generation, pop, extra=True)], schema))
         self.state(generation, evaluations, config, finished=finished)
+
+    def finish(self, individuals: pa.Table, best: dict, generation, evaluations, config) -> None:
+        """The finished run: individuals.parquet, best.json, the final state, then the parts go."""
+        if self.folder is None:
+            return
+        runs.write_parquet(self.folder / runs.INDIVIDUALS, individuals)
+        runs.write_json(self.folder / runs.BEST, best)
+        self.state(generation, evaluations, config, finished=True)
+        parts = self.folder / runs.CHECKPOINT_INDIVIDUALS
+        if parts.is_dir():
+            for part in parts.glob("g*.parquet"):
+                part.unlink()
+            try:
+                parts.rmdir()
+            except OSError:  # something else was put there: leave it
+                pass
 
     def state(self, generation, evaluations, config, *, finished) -> None:
         runs.write_json(
@@ -282,13 +300,12 @@ def _run(config, folder, history, rows, prev, start, problem, algo, on_generatio
             on_generation(rows[-1])
         prev = pop
     best = _best(prev, config.generations - 1, config)
-    if folder is not None:
-        runs.write_json(folder / runs.BEST, best)
-        writer.state(config.generations - 1, problem.evaluations, config, finished=True)
+    individuals = _table(history, INDIVIDUAL_SCHEMA)
+    writer.finish(individuals, best, config.generations - 1, problem.evaluations, config)
     return EvolveRun(
         config=config,
         folder=folder,
-        individuals=_table(history, INDIVIDUAL_SCHEMA),
+        individuals=individuals,
         generations=_generations_table(rows),
         best=best,
     )
@@ -346,7 +363,11 @@ def resume(
     try:
         state = json.loads(state_path.read_text())
         done = int(state["generation"])
-        table = pq.read_table(folder / runs.INDIVIDUALS)
+        if state.get("finished") or not (folder / runs.CHECKPOINT_INDIVIDUALS).is_dir():
+            # finished (the parts are gone), or written by a version that rewrote the whole file each generation
+            table = pq.read_table(folder / runs.INDIVIDUALS)
+        else:
+            table = pa.concat_tables([pq.read_table(folder / runs.individuals_part(g)) for g in range(done + 1)])
         checkpoint = _numpy_columns(pq.read_table(folder / runs.CHECKPOINT_POPULATION))
     except (OSError, ValueError, KeyError, TypeError, pa.ArrowException) as e:
         raise runs.RunFolderError(f"{folder}: checkpoint unreadable ({e})") from None
