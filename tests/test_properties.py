@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import brachiate
@@ -42,6 +42,7 @@ def check_measures(r: brachiate.Result) -> None:
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(any_genome)
+@example([1.6094661642788898e191] + [0.0] * 24)  # found by hypothesis: its first grab's state step overflowed
 def test_any_finite_genome_gives_a_well_formed_result(genome):
     check_measures(brachiate.simulate(genome))
 

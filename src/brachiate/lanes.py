@@ -443,7 +443,9 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     da = alpha - z[Z_PREV_A * stride + j]
     dth = th - z[Z_PREV_T * stride + j]
     dw = wt - z[Z_PREV_W * stride + j]
-    z[Z_PSUM * stride + j] += math.sqrt(da * da + dth * dth + dw * dw)
+    d2 = da * da + dth * dth + dw * dw
+    # the overflow-safe form only where the squares overflow (a genome's α0 = 1e191): elsewhere bit for bit as ever
+    z[Z_PSUM * stride + j] += math.sqrt(d2) if d2 < math.inf else math.hypot(math.hypot(da, dth), dw)
     z[Z_PREV_A * stride + j] = alpha
     z[Z_PREV_T * stride + j] = th
     z[Z_PREV_W * stride + j] = wt
