@@ -249,3 +249,26 @@ def test_the_same_run_gives_the_same_report_bytes(two_runs, report, tmp_path):
     again = write_report(two_runs[:1], tmp_path / "again", animation_seconds=1.5)
     for f in sorted(report.parent.iterdir()):
         assert f.read_bytes() == (again.parent / f.name).read_bytes(), f.name
+
+
+def test_the_animation_has_a_frame_per_fifteenth_of_a_second_on_white(report):
+    from PIL import Image
+
+    gif = Image.open(report.parent / "best.gif")
+    assert gif.n_frames == 23  # the report fixture's 1.5 s at 15 frames/s, both ends included
+    for i in (0, gif.n_frames - 1):
+        gif.seek(i)
+        assert gif.convert("RGB").getpixel((2, 2)) == (255, 255, 255)
+
+
+def test_the_paletted_frames_keep_the_figures_colours_exactly():
+    from brachiate.analysis.animation import _paletted
+
+    frame = np.full((20, 30, 3), 255, dtype=np.uint8)
+    frame[5:10, 5:25] = (31, 119, 180)  # matplotlib's C0
+    frame[12, :] = (77, 77, 77)
+    later = frame.copy()
+    later[0, 0] = (254, 254, 254)  # a shade the first frame did not have: its nearest colour
+    a, b = (np.asarray(im.convert("RGB")) for im in _paletted([frame, later]))
+    assert np.array_equal(a, frame)
+    assert tuple(b[0, 0]) == (255, 255, 255) and np.array_equal(b[1:], frame[1:])
