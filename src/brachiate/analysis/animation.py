@@ -75,7 +75,7 @@ def animate(run: RunData, out: Path, *, fps: float = 15.0, seconds: float = 10.0
 
     The camera holds still on the current handhold through a swing and moves
     on with each grab, so within a swing only the body and the caption are
-    drawn anew over the frame's saved background (blitting): about 5x faster
+    drawn anew over the frame's saved background (blitting): about 4x faster
     than drawing every frame whole, which the axes' labels made slow.
     """
     res = run.best_result
