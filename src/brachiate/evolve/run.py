@@ -239,7 +239,7 @@ class _Writer:
     def __init__(self, folder: Path | None) -> None:
         self.folder = folder
 
-    def generation(self, history, rows, pop, generation, evaluations, config, *, finished=False) -> None:
+    def generation(self, history, rows, pop, generation, evaluations, config) -> None:
         if self.folder is None:
             return
         f = self.folder
@@ -252,7 +252,7 @@ class _Writer:
             if name in pop.extra:
                 schema = schema.append(pa.field(name, t))
         runs.write_parquet(f / runs.CHECKPOINT_POPULATION, _table([_columns(generation, pop, extra=True)], schema))
-        self.state(generation, evaluations, config, finished=finished)
+        self.state(generation, evaluations, config, finished=False)
 
     def finish(self, individuals: pa.Table, best: dict, generation, evaluations, config) -> None:
         """The finished run: individuals.parquet, best.json, the final state, then the parts go."""
