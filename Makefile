@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test bench clean
+.PHONY: install run test test-standalone bench clean
 
 install: $(STAMP)
 
@@ -26,6 +26,15 @@ CHROMIUM := /usr/bin/chromium
 
 test: $(STAMP) $(CHROMIUM)
 	$(BIN)/python -m pytest -q
+
+# The reference-case and standalone tests in a fresh clone (committed files only) in an empty
+# temporary folder, with this venv's packages: the project must need nothing beside it.
+test-standalone: $(STAMP)
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && git clone -q . "$$tmp/brachiate" && \
+	cd "$$tmp/brachiate" && export PYTHONPATH="$$tmp/brachiate/src" && \
+	"$(CURDIR)/$(BIN)/python" -c 'import sys, brachiate as b; f = b.__file__; \
+	  sys.exit(None if f.startswith(sys.argv[1]) else "test-standalone: brachiate imported from " + f)' "$$PYTHONPATH" && \
+	"$(CURDIR)/$(BIN)/python" -m pytest -q -x -p no:cacheprovider tests/test_standalone.py tests/test_reference_cases.py
 
 $(CHROMIUM):
 	@echo "make test: installing Debian's chromium for the report's browser test"

@@ -28,11 +28,10 @@ CRITERION = {"distance": 1e-8, "energy": 1e-6}
 
 def sixty_swing_genomes(n_random: int = 6, seed: int = 2026) -> list[tuple[str, np.ndarray]]:
     found: list[tuple[str, np.ndarray]] = []
-    shared = ROOT.parent / "shared" / "vectors" / "simulate_cases.json"
-    if shared.is_file():
-        for c in json.loads(shared.read_text())["cases"]:
-            if c["expected"]["stop_reason"] == "complete":
-                found.append((c["name"], np.asarray(c["genome"])))
+    cases = ROOT / "tests" / "data" / "simulate_cases.json"  # the reference cases, in the repository
+    for c in json.loads(cases.read_text())["cases"]:
+        if c["expected"]["stop_reason"] == "complete":
+            found.append((c["name"], np.asarray(c["genome"])))
     rng = np.random.default_rng(seed)
     while sum(1 for name, _ in found if name.startswith("random-search")) < n_random:
         pop = np.concatenate(

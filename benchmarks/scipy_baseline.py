@@ -1,7 +1,7 @@
 """The simulator as one would write it with scipy: `solve_ivp` (RK45, rtol 1e-9) and its events.
 
 A baseline for speed and a cross-check of accuracy, written independently of
-`brachiate.dynamics` from SPEC.md §3-§7 (plain Python, numpy arrays). It is
+`brachiate.dynamics` from docs/model.md (plain Python, numpy arrays). It is
 "straightforward" on purpose: one `solve_ivp` call per phase of a swing, the
 torque a Python function of time, the events as Python functions.
 """

@@ -1,9 +1,8 @@
-"""Shared fixtures: the reference vectors in ../shared and the installed CLI."""
+"""Fixtures: the reference cases in tests/data and the installed CLI."""
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 from pathlib import Path
@@ -11,18 +10,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("BRACHIATE_SHARED", ROOT.parent / "shared"))
+DATA = Path(__file__).resolve().parent / "data"
+# The reference cases, kept in the repository (tests/data/README.md says where they come from).
+VECTORS_PATH = DATA / "simulate_cases.json"
 
 
 def load_vectors() -> dict:
-    path = SHARED / "vectors" / "simulate_cases.json"
-    if not path.is_file():
-        # Needed, not optional: fail loudly rather than skip.
-        raise FileNotFoundError(
-            f"reference cases not found at {path}; check out ../shared beside the project "
-            "or set BRACHIATE_SHARED to its location"
-        )
-    return json.loads(path.read_text())
+    return json.loads(VECTORS_PATH.read_text())
 
 
 @pytest.fixture(scope="session")

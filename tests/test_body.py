@@ -1,4 +1,4 @@
-"""Body presets are frozen, validated and carry their units (SPEC §2)."""
+"""Body presets are frozen, validated and carry their units (docs/model.md, Body)."""
 
 from __future__ import annotations
 

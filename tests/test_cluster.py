@@ -25,7 +25,7 @@ from brachiate.sweep import read_sweep
 
 DASK = str(Path(sys.executable).with_name("dask"))
 RUN_FILES = ("config.toml", "individuals.parquet", "generations.parquet", "best.json",
-             "checkpoint/population.parquet")
+             "checkpoint/state.json")
 
 
 def free_port() -> int:

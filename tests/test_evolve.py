@@ -1,4 +1,4 @@
-"""Evolution runs: the population rules, determinism, checkpoints and resume (SPEC §8, issue 3)."""
+"""Evolution runs: the population rules, determinism, checkpoints and resume (docs/model.md, Evolution; issue 3)."""
 
 from __future__ import annotations
 
@@ -59,8 +59,11 @@ def test_elites_are_copied_not_evaluated_again_and_the_size_is_kept():
 def test_the_run_folder_holds_every_table(tmp_path):
     run = brachiate.evolve(small(), out=tmp_path / "run")
     folder = tmp_path / "run"
-    for name in FILES + ("checkpoint/population.parquet", "checkpoint/state.json"):
+    for name in FILES + ("checkpoint/population/g000004.parquet", "checkpoint/state.json"):
         assert (folder / name).is_file(), name
+    assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*")) == sorted(
+        [*FILES, ".lock", "checkpoint", "checkpoint/population", "checkpoint/population/g000004.parquet",
+         "checkpoint/state.json"]), "a finished folder holds exactly these"
     ind = pq.read_table(folder / "individuals.parquet")
     assert ind.num_rows == 5 * 20
     for col in ("generation", "index", *GENE_NAMES, "distance", "energy", "efficiency", "periodicity",
@@ -129,8 +132,10 @@ def test_a_running_run_keeps_one_file_a_generation_and_writes_individuals_once(t
     assert pq.read_table(tmp_path / "run/individuals.parquet").equals(run.individuals)
 
 
-def test_resume_reads_a_folder_that_holds_the_whole_table_instead_of_parts(tmp_path):
-    """Run folders of earlier versions rewrote individuals.parquet each generation and had no parts."""
+@pytest.mark.parametrize("parts", [False, True])
+def test_resume_reads_a_folder_of_brachiate_0_1(tmp_path, parts):
+    """brachiate 0.1 kept checkpoint/population.parquet and a state.json without a format or hashes; before
+    that, individuals.parquet was rewritten each generation instead of one part a generation."""
     import pyarrow as pa
 
     config = small()
@@ -140,16 +145,31 @@ def test_resume_reads_a_folder_that_holds_the_whole_table_instead_of_parts(tmp_p
         if row["generation"] == 2:
             raise KeyboardInterrupt
 
+    old = tmp_path / "old"
     with pytest.raises(KeyboardInterrupt):
-        brachiate.evolve(config, out=tmp_path / "old", on_generation=crash_at_2)
-    parts = sorted((tmp_path / "old/checkpoint/individuals").glob("*.parquet"))
-    pq.write_table(pa.concat_tables([pq.read_table(p) for p in parts]), tmp_path / "old/individuals.parquet",
-                   compression="zstd")
-    for p in parts:
+        brachiate.evolve(config, out=old, on_generation=crash_at_2)
+    cp = old / "checkpoint"
+    state = json.loads((cp / "state.json").read_text())
+    (cp / "state.json").write_text(json.dumps({k: state[k] for k in
+                                               ("generation", "generations", "evaluations", "finished", "next_rng")}))
+    (cp / "population/g000002.parquet").rename(cp / "population.parquet")
+    (cp / "population").rmdir()
+    gens = sorted((cp / "generations").glob("*.parquet"))
+    pq.write_table(pa.concat_tables([pq.read_table(p) for p in gens]), old / "generations.parquet")
+    for p in gens:
         p.unlink()
-    (tmp_path / "old/checkpoint/individuals").rmdir()
-    brachiate.resume(tmp_path / "old")
-    same_files(tmp_path / "whole", tmp_path / "old")
+    (cp / "generations").rmdir()
+    if not parts:
+        ind = sorted((cp / "individuals").glob("*.parquet"))
+        pq.write_table(pa.concat_tables([pq.read_table(p) for p in ind]), old / "individuals.parquet",
+                       compression="zstd")
+        for p in ind:
+            p.unlink()
+        (cp / "individuals").rmdir()
+    brachiate.resume(old)
+    same_files(tmp_path / "whole", old)
+    assert not (cp / "population.parquet").exists()
+    assert json.loads((cp / "state.json").read_text())["format"] == 2
 
 
 def test_resuming_a_run_stopped_while_clearing_its_parts_clears_them(tmp_path):

@@ -1,4 +1,4 @@
-"""Genome bounds, the smooth random first population, and the variation operators (SPEC §8)."""
+"""Genome bounds, the smooth random first population, and the variation operators (docs/model.md, Evolution)."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def test_torque_curves_are_smooth_random_walks():
 
 
 def test_about_half_of_a_random_first_generation_moves():
-    """The default bounds are chosen so, as in the paper (SPEC §9, docs/evolution.md)."""
+    """The default bounds are chosen so, as in the paper (docs/model.md, What the paper reports; docs/evolution.md)."""
     fractions = []
     for seed in range(5):
         p = random_population(np.random.default_rng(seed), 100, GenomeBounds())

@@ -1,4 +1,4 @@
-"""Any 25 finite numbers give a result with a stop reason and measures as SPEC §7 defines them."""
+"""Any 25 finite numbers give a result with a stop reason and measures as docs/model.md (Measures) defines them."""
 
 from __future__ import annotations
 

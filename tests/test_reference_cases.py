@@ -1,4 +1,4 @@
-"""The reference cases of ../shared/vectors are reproduced to the tolerances they state."""
+"""The reference cases of tests/data/simulate_cases.json are reproduced to the tolerances they state."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ CASES = VECTORS["cases"]
 TOL = VECTORS["tolerance"]
 REF_DT = 2.5e-4  # the step the reference implementation used (the file's "about")
 # The reference ends `inverted` and `ceiling` runs at the end of the step that
-# contains the event, and counts energy_total to there; SPEC §6 locates those
+# contains the event, and counts energy_total to there; docs/model.md (Stops) locates those
 # stops inside the step (as we do), so energy_total differs by part of a step.
 UNLOCATED_IN_REFERENCE = ("inverted", "ceiling")
 

@@ -1,4 +1,4 @@
-"""The paper's selection rules on hand-made populations (SPEC §8)."""
+"""The paper's selection rules on hand-made populations (docs/model.md, Evolution)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Every stop reason of SPEC §6 is reached by a constructed genome, and means what it says."""
+"""Every stop reason of docs/model.md (Stops) is reached by a constructed genome, and means what it says."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """brachiate: simulate and evolve a planar three-link brachiator (Timm & Lipson).
 
-The model and the experiment are specified in SPEC.md; the physics is in
+The model and the experiment are defined in docs/model.md; the physics is in
 `brachiate.dynamics`, one brachiator's run in `brachiate.simulate`.
 """
 

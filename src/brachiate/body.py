@@ -1,4 +1,4 @@
-"""The brachiator's physical parameters (SPEC.md §2): presets, units, validation.
+"""The brachiator's physical parameters (docs/model.md, Body): presets, units, validation.
 
 Three rigid bodies meet at one shoulder pin: two identical arms and a torso.
 Every parameter is a field of a frozen dataclass with its unit beside it, is
@@ -11,7 +11,7 @@ Presets
 - ``gibbon``: Gomes' adult-gibbon arm of 0.92 m.
 
 The paper's "centre of mass location p/L = 0.125" does not say from which end
-it is measured; SPEC.md reads it as 0.125 L from the shoulder, and
+it is measured; docs/model.md reads it as 0.125 L from the shoulder, and
 ``arm_com_fraction`` lets other readings be run (0.875 for 0.125 L from the
 hand, 0.375 for 0.125 L off the arm's middle). The torso is a uniform rod
 (the paper gives no torso inertia).
@@ -68,7 +68,7 @@ class Body:
             if f.metadata["positive"] and not f.metadata["fraction"] and value <= 0.0:
                 raise BodyError(f"body.{f.name} must be positive, got {value} {f.metadata['unit']}")
 
-    # Derived quantities, named as in SPEC.md.
+    # Derived quantities, named as in docs/model.md.
     @property
     def arm_com(self) -> float:
         """Distance of the arm's centre of mass from the shoulder [m]."""

@@ -139,7 +139,7 @@ def evolve(
     chunk_size: int = typer.Option(None, "--chunk-size", help="rows per Dask task (default: 4 tasks a thread)"),
     device: str = typer.Option("cpu", "--device", help="cpu | cuda (one GPU thread per brachiator)"),
 ) -> None:
-    """Evolve brachiators (SPEC §8) into a run folder, with a checkpoint after every generation, then report."""
+    """Evolve brachiators (docs/model.md#evolution) into a run folder, with a checkpoint after every generation, then report."""
     from .evolve import ConfigError, load_config
     from .evolve import evolve as run_evolve
     from .evolve import resolve

@@ -1,4 +1,4 @@
-"""Equations of motion, RK4, in-step event location and energy across kinks (SPEC.md §3-§7), in numba.
+"""Equations of motion, RK4, in-step event location and energy across kinks (docs/model.md), in numba.
 
 Everything here is scalar code over float64 numbers and 1-D arrays: no Python
 objects, no allocation and no I/O inside the loops, so the same functions can
@@ -8,8 +8,8 @@ functions). The state during a swing is seven numbers::
     (phi_s, theta, phi_f, w_s, w_t, w_f, energy)
 
 absolute angles from the downward vertical, counter-clockwise positive
-(SPEC §3), their rates, and the motor energy ∫ Σ|τ (ω_arm − ω_torso)| dt,
-carried by the integrator as a seventh state (SPEC §7).
+(docs/model.md, Coordinates), their rates, and the motor energy ∫ Σ|τ (ω_arm − ω_torso)| dt,
+carried by the integrator as a seventh state (docs/model.md, Measures).
 
 Equations of motion (Lagrange, support hand pinned at the origin). With
 c the arm's centre-of-mass distance from the shoulder and d the torso's:
@@ -26,7 +26,7 @@ divisions that are constants of the body and one that is not.
 Time inside a swing is an integer step count ``n`` (t = n dt): the torque is
 piecewise linear with knots every 0.15 s and zero after 1.5 s, and the step
 is required to divide the knot spacing and the swing limit, so no step
-straddles a kink or the jump (SPEC §4) and the swing limit of 2.0 s falls on a
+straddles a kink or the jump (docs/model.md, Motors) and the swing limit of 2.0 s falls on a
 step boundary.
 
 The run loop that drives these functions (swings, grabs, stops, SIMD lanes)
@@ -66,10 +66,10 @@ S_RECORD_EVERY = 4  # trajectory sample every this many steps (record=True)
 S_BACKWARD_TOL = 5  # a grab must land more than this ahead of the handhold [m]
 S_SIZE = 6
 
-N_KNOTS = 11  # torque values per motor in a genome (SPEC §4)
+N_KNOTS = 11  # torque values per motor in a genome (docs/model.md, Motors)
 GENOME_SIZE = 3 + 2 * N_KNOTS
 
-# --- stop reasons, in SPEC §6 order -------------------------------------------
+# --- stop reasons, in the order of docs/model.md, Stops -----------------------
 STOP_TIMEOUT = 0
 STOP_BACKWARD = 1
 STOP_COMPLETE = 2

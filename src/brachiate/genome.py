@@ -1,11 +1,11 @@
-"""The genome's encoding, its search bounds and the smooth random first curves (SPEC.md §4, §8).
+"""The genome's encoding, its search bounds and the smooth random first curves (docs/model.md, Genome and Evolution).
 
 A genome is 25 numbers: the initial state (α0, θ0, ω0) and 11 torque values
 for each motor (A0…A10, B0…B10) at t = 0, 0.15, …, 1.5 s of every swing.
 
 `GenomeBounds` are the *search* bounds: the first population is drawn inside
 them and the variation operators keep children inside them. Simulating a given
-genome uses its values as they are (SPEC §4).
+genome uses its values as they are (docs/model.md, Motors).
 
 The first population follows the paper's "thrown ball in turbulent wind": each
 torque curve starts at a uniform random value, moves with a random slope, and
@@ -43,7 +43,7 @@ def _f(default, unit: str, doc: str):
 class GenomeBounds:
     """Where the first population is drawn and where variation keeps children.
 
-    Defaults: the initial-state bounds of SPEC §8, and ±1 N·m torques, at
+    Defaults: the initial-state bounds of docs/model.md (Genome), and ±1 N·m torques, at
     which about half of a random first generation reaches a positive distance
     (measured: docs/evolution.md, "The first generation"), as in the paper.
     """

@@ -1,4 +1,4 @@
-"""The run loop (SPEC §5-§7) as a per-lane state machine: one brachiator, or many in SIMD lanes.
+"""The run loop (docs/model.md: swings, stops, measures) as a per-lane state machine: one brachiator, or many in SIMD lanes.
 
 A brachiator between two RK4 steps is a column of numbers (the *lane*: its
 state, its torque line, its counters), kept in a flat float64 array ``z`` at
@@ -249,7 +249,7 @@ def _set_torque_line(z, j, stride, genome, seg):
 
 @njit(cache=True, error_model="numpy")
 def _finish(z, j, stride, result, stop, t_stop):
-    """Write the run's result row from the lane (SPEC §7) and retire the lane."""
+    """Write the run's result row from the lane (docs/model.md, Measures) and retire the lane."""
     swings = z[Z_SWINGS * stride + j]
     psum = z[Z_PSUM * stride + j]
     result[R_DISTANCE] = z[Z_HOLD * stride + j]
@@ -271,7 +271,7 @@ def _finish(z, j, stride, result, stop, t_stop):
 
 @njit(cache=True, error_model="numpy")
 def _start_swing(z, j, stride, genome, k, s, traj, result):
-    """Double support at rest (SPEC §5): the front hand holds (φs = −α), the rear lets go (φf = α)."""
+    """Double support at rest (docs/model.md, A swing): the front hand holds (φs = −α), the rear lets go (φf = α)."""
     dt = s[S_DT]
     steps_max = np.int64(s[S_STEPS_MAX])
     alpha = z[Z_ALPHA * stride + j]
@@ -431,7 +431,7 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
         _finish(z, j, stride, result, np.int64(STOP_CEILING), t_ev)
         return
 
-    # The grab: where the free hand is, and the plastic impact (SPEC §5).
+    # The grab: where the free hand is, and the plastic impact (docs/model.md, A swing and the grab).
     x_new = hold + L * (math.sin(ps) - math.sin(pf))
     if not (x_new > hold + back_tol):
         _finish(z, j, stride, result, np.int64(STOP_BACKWARD), t_ev)
@@ -480,7 +480,7 @@ def _loop_constants(k, s):
 
 @njit(cache=True, error_model="numpy")
 def run_brachiator(genome, k, s, result, grabs, traj, z):
-    """Simulate one brachiator from its genome to its stop (SPEC §5-§7), in lane 0 of z.
+    """Simulate one brachiator from its genome to its stop (docs/model.md), in lane 0 of z.
 
     genome: 25 numbers (α0, θ0, ω0, A0…A10, B0…B10), used as they are.
     k: dyn.model_constants(body); s: the settings vector.

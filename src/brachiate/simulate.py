@@ -1,7 +1,7 @@
-"""One brachiator from genome to result, and whole populations (SPEC.md §5-§7).
+"""One brachiator from genome to result, and whole populations (docs/model.md: a swing and the grab, stops, measures).
 
 `simulate` runs one genome and returns a frozen `Result` with the measures of
-SPEC §7, the stop reason, every grab and, with ``record=True``, a trajectory
+docs/model.md (Measures), the stop reason, every grab and, with ``record=True``, a trajectory
 sampled for drawing. `evaluate` runs an (N, 25) population in parallel and
 returns the same measures as arrays, under the names of the
 ``brachiate simulate --json`` contract.
@@ -43,7 +43,7 @@ class SettingsError(ValueError):
 
 @dataclass(frozen=True)
 class Settings:
-    """How a run is simulated and when it stops (SPEC §4, §6)."""
+    """How a run is simulated and when it stops (docs/model.md, Motors and Stops)."""
 
     dt: float = field(default=DEFAULT_DT, metadata={"unit": "s", "doc": "RK4 step; must divide knot_dt and swing_time_max"})
     swing_time_max: float = field(default=2.0, metadata={"unit": "s", "doc": "a longer swing stops the run (timeout)"})
@@ -68,7 +68,7 @@ class Settings:
             if abs(ratio - round(ratio)) > 1e-9 * ratio:
                 raise SettingsError(
                     f"dt = {self.dt} s must divide {name} = {getattr(self, name)} s, so that no step straddles "
-                    "a torque kink or the swing limit (SPEC §4)"
+                    "a torque kink or the swing limit (docs/model.md, Motors)"
                 )
 
     @property
@@ -106,7 +106,7 @@ class Grab:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """States sampled for drawing; angles and rates as in SPEC §3, ``hold`` the support hand's x.
+    """States sampled for drawing; angles and rates as in docs/model.md (Coordinates), ``hold`` the support hand's x.
 
     ``swing`` is the number of grabs before the sample: the support arm is
     the arm that started as the front arm when it is even.
@@ -129,7 +129,7 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class Result:
-    """What one brachiator did (SPEC §7). Units: m, J, m/J, s."""
+    """What one brachiator did (docs/model.md, Measures). Units: m, J, m/J, s."""
 
     distance: float
     energy: float
@@ -165,7 +165,7 @@ class Result:
 
 
 def efficiency_of(distance, energy):
-    """η = D / E; +inf where D > 0 and E = 0; 0 where D = 0 (SPEC §7). Works on arrays."""
+    """η = D / E; +inf where D > 0 and E = 0; 0 where D = 0 (docs/model.md, Measures). Works on arrays."""
     d = np.asarray(distance, dtype=float)
     e = np.asarray(energy, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -174,7 +174,7 @@ def efficiency_of(distance, energy):
 
 
 def cost_of_transport_of(distance, energy, total_mass, gravity):
-    """E / (M g D); +inf where D = 0 (SPEC §7). Works on arrays."""
+    """E / (M g D); +inf where D = 0 (docs/model.md, Measures). Works on arrays."""
     d = np.asarray(distance, dtype=float)
     e = np.asarray(energy, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -230,7 +230,7 @@ def simulate(
 
     Parameters
     ----------
-    genome: 25 finite numbers (α0, θ0, ω0, A0…A10, B0…B10), SPEC §4-§5.
+    genome: 25 finite numbers (α0, θ0, ω0, A0…A10, B0…B10), docs/model.md, Genome.
     body: a preset name (``"paper"``, ``"gibbon"``) or a `Body`.
     dt: the RK4 step [s], overriding ``settings.dt``.
     record: also return a `Trajectory`, sampled every ``record_every`` steps

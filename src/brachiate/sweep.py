@@ -118,13 +118,11 @@ def read_sweep(path: str | Path) -> list[Point]:
 
 
 def run_status(folder: Path) -> str:
-    """``finished``, ``resumable`` (a checkpoint or a config to start from), or ``new``."""
-    state = folder / runs.CHECKPOINT_STATE
-    try:
-        if json.loads(state.read_text()).get("finished"):
-            return "finished"
-    except (OSError, ValueError, AttributeError):
-        pass
+    """``finished`` (its end committed), ``resumable`` (a config to go on from), or ``new``."""
+    from .evolve.run import is_finished
+
+    if is_finished(folder):
+        return "finished"
     if (folder / runs.CONFIG).is_file():
         return "resumable"
     return "new"
@@ -138,15 +136,93 @@ def run_point(config: EvolveConfig, folder: str) -> dict:
     f = Path(folder)
     status = run_status(f)
     if status == "new":
-        if f.exists() and any(f.iterdir()):
-            raise runs.RunFolderError(f"{f}: not empty and not a run")
-        evolve(config, out=f)
+        evolve(config, out=f)  # refuses a folder that holds anything but an interrupted start
     else:
         if load_config(f) != config:
             raise runs.RunFolderError(f"{f}: holds a run with other settings than this sweep's")
         if status == "resumable":
             resume(f)
-    return pq.read_table(f / runs.GENERATIONS).to_pylist()[-1]
+    return final_row(f)
+
+
+def final_row(folder: Path) -> dict:
+    """The last row of a finished run's generations.parquet."""
+    return pq.read_table(folder / runs.GENERATIONS).to_pylist()[-1]
+
+
+@dataclass
+class Outcome:
+    """What a sweep ended with: each finished run's last generation, each failed run's error."""
+
+    finals: dict[str, dict]
+    errors: dict[str, str]
+
+
+def run(points: list[Point], folder: Path, *, cluster=None, on_progress=None, poll_s: float = 0.2) -> Outcome:
+    """Finish every run of the sweep in `folder`; sweep.parquet rewritten whenever a run ends.
+
+    With `cluster`, a function that returns a context manager of a
+    `distributed.Client` (`brachiate.cluster.client`, say), each unfinished
+    run is one task on that cluster; without, they run one after another in
+    this process. The sweep folder's lock is taken first, so a second writer
+    is refused before any cluster starts (each run's folder is locked by the
+    process that writes it). ``on_progress(done, total, running, failed)`` is called as
+    runs end. An exception (Ctrl-C's `Interrupted` among them) cancels what
+    is still pending; every run folder stays finished or resumable.
+    """
+    runs.make_dirs(folder)
+    with runs.FolderLock(folder):
+        finals = {p.name: final_row(folder / p.name) for p in points if run_status(folder / p.name) == "finished"}
+        errors: dict[str, str] = {}
+        todo = [p for p in points if p.name not in finals]
+
+        def report(running: int) -> None:
+            write_sweep_table(folder, points, finals, errors)
+            if on_progress is not None:
+                on_progress(len(finals) + len(errors), len(points), running, len(errors))
+
+        if cluster is None:
+            for p in todo:
+                if on_progress is not None:
+                    on_progress(len(finals) + len(errors), len(points), 1, len(errors))
+                try:
+                    finals[p.name] = run_point(p.config, str(folder / p.name))
+                except (runs.RunFolderError, ValueError, OSError) as e:
+                    errors[p.name] = f"{type(e).__name__}: {runs.one_line(str(e))}"
+                report(0)
+            if not todo:
+                report(0)
+            return Outcome(finals, errors)
+        if todo:
+            with cluster() as client:
+                _on_cluster(client, todo, folder, finals, errors, report, poll_s)
+        return Outcome(finals, errors)
+
+
+def _on_cluster(client, todo, folder, finals, errors, report, poll_s) -> None:
+    import time
+
+    futures = {client.submit(run_point, p.config, str(folder / p.name), pure=False,
+                             key=f"brachiate-{p.name}-{id(client)}"): p.name for p in todo}
+    pending = set(futures)
+    report(len(pending))
+    try:
+        while pending:
+            time.sleep(poll_s)
+            done = {f for f in pending if f.done()}
+            pending -= done
+            for f in done:
+                name = futures[f]
+                if f.status == "finished":
+                    finals[name] = f.result()
+                else:
+                    e = f.exception()
+                    errors[name] = f"{type(e).__name__}: {runs.one_line(str(e))}"
+            if done:
+                report(sum(len(v) for v in client.processing().values()))
+    except BaseException:
+        client.cancel(list(pending))
+        raise
 
 
 SWEEP_TABLE = "sweep.parquet"

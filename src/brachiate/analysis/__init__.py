@@ -1,11 +1,11 @@
 """What a run shows: its tables read back, statistics, figures, animations, claims and the HTML report.
 
 - `data`: a run folder read back (`load_run`), the best brachiator re-simulated;
-- `geometry`: where the hands, shoulder and hip are (SPEC §3), for drawing;
+- `geometry`: where the hands, shoulder and hip are (docs/model.md, Coordinates), for drawing;
 - `stats`: correlations with p-values and bootstrap intervals;
 - `figures`: the paper's figures 2-6 and the history, drawn from the tables;
 - `animation`: the best brachiator as a GIF (and an MP4 when ffmpeg is there);
-- `claims`: the paper's claims (SPEC §9), measured, with a computed verdict;
+- `claims`: the paper's claims (docs/model.md, What the paper reports), measured, with a computed verdict;
 - `report`: the report folder and its self-contained report.html.
 """
 

@@ -4,7 +4,7 @@ Frames are taken from `simulate(best.json, record=True)` at a fixed frame
 rate (the recorded sample nearest each frame time); the camera is on the
 current handhold and moves with each grab. Each frame shows the time, the
 swings done and the distance so far (x of the current handhold minus the
-first, SPEC §7).
+first, docs/model.md, Measures).
 """
 
 from __future__ import annotations

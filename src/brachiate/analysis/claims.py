@@ -1,4 +1,4 @@
-"""The paper's claims (SPEC.md §9), each measured on one or more runs, with a verdict computed from the data.
+"""The paper's claims (docs/model.md#what-the-paper-reports), each measured on runs, with a computed verdict.
 
 Every claim has a stated, checkable reading (docs/report.md says why each
 threshold):
@@ -14,7 +14,7 @@ threshold):
 - **fig6**: efficiency and periodicity are strongly correlated (last
   generation, finite pairs): Pearson r >= 0.7 with p < 0.01.
 - **fig2**: a brachiator travels 167 m in 60 swings at 0.26 m/J; our model's
-  ceiling is 164.4 m (SPEC §9), so: some brachiator of the last generation
+  ceiling is 164.4 m (docs/model.md, What the paper reports), so: some brachiator of the last generation
   completes 60 swings with D >= 160 m and η >= 0.26 m/J.
 
 Over several runs a claim "holds" if it holds in every run, "partly" if in

@@ -1,4 +1,4 @@
-"""The paper's figures (SPEC §9) and the run's history, drawn from the run's tables.
+"""The paper's figures (docs/model.md, What the paper reports) and the run's history, drawn from the run's tables.
 
 Every figure is a matplotlib `Figure` made without pyplot (no global state,
 no display needed). Each plotted collection carries a ``gid`` naming what it

@@ -1,4 +1,4 @@
-"""Where the bodies are (SPEC §3): support hand, shoulder, free hand and hip from the angles."""
+"""Where the bodies are (docs/model.md, Coordinates): support hand, shoulder, free hand and hip from the angles."""
 
 from __future__ import annotations
 

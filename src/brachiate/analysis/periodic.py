@@ -1,6 +1,6 @@
 """Periodic gaits exactly: the swing return map, its fixed points, their Floquet multipliers and basins.
 
-A swing starts in double support from s = (α, θ, ω) (SPEC §5) and, if it
+A swing starts in double support from s = (α, θ, ω) (docs/model.md, A swing and the grab) and, if it
 ends with a grab, ends in the same kind of state s' at the next handhold:
 with the torque genome fixed, a swing is a map P: s → s', and an exactly
 periodic gait is a fixed point s* = P(s*). Its stability is that of the map:

@@ -1,4 +1,4 @@
-"""Evolution of brachiators (SPEC.md §8): the paper's algorithm, baselines, run folders.
+"""Evolution of brachiators (docs/model.md, Evolution): the paper's algorithm, baselines, run folders.
 
 - `config`: the settings of a run, presets, TOML validation;
 - `selection`: Pareto fronts, the breeding pool, the elites (pymoo sorting);

@@ -1,7 +1,7 @@
 """One generation after another: the paper's algorithm, random search and pymoo's NSGA-II.
 
 All three work on the same `BrachiationProblem`, start from the same first
-population for a given seed (the paper's smooth random walks, SPEC §8) and
+population for a given seed (the paper's smooth random walks, docs/model.md, Evolution) and
 spend the same budget: the first population, then ``population - 2``
 evaluations a generation.
 

@@ -6,7 +6,7 @@ may name a ``preset`` to start from and override any key; unknown keys,
 wrong types and out-of-range values are refused with a message naming the
 key (and a guess at the intended key).
 
-Presets (SPEC.md §8 and docs/evolution.md):
+Presets (docs/model.md, Evolution, and docs/evolution.md):
 
 - ``paper``: the paper's rules, one-point crossover, no mutation.
 - ``default``: the paper's rules with Gaussian mutation.
@@ -37,7 +37,7 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class Selection:
-    """The paper's breeding pool (SPEC §8)."""
+    """The paper's breeding pool (docs/model.md, Evolution)."""
 
     fronts: int = field(default=2, metadata={"unit": "1", "doc": "Pareto fronts in the breeding pool"})
 
@@ -92,7 +92,7 @@ class EvolveConfig:
 
     @property
     def distance_ceiling(self) -> float:
-        """The longest possible run: every swing spans 2 L (SPEC §9) [m]."""
+        """The longest possible run: every swing spans 2 L (docs/model.md, What the paper reports) [m]."""
         return 2.0 * self.body.arm_length * self.simulation.max_swings
 
     def to_dict(self) -> dict:

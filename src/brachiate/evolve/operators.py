@@ -1,6 +1,6 @@
 """Crossover and mutation: pure functions of the parents, the bounds and an explicit generator.
 
-The paper (SPEC.md §8) names neither operator; docs/evolution.md says why
+The paper (docs/model.md, Evolution) names neither operator; docs/evolution.md says why
 these were chosen:
 
 - ``one_point`` crossover (the default): one cut, uniformly between two of

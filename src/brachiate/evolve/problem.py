@@ -4,7 +4,7 @@ Variables: the 25 genes within `GenomeBounds`. Objectives, minimised as pymoo
 wants: ``-distance`` [m] and ``-efficiency`` [m/J]. Evaluation is vectorised:
 one call of `brachiate.evaluate` for the whole population, in parallel.
 
-An efficiency of +inf (positive distance at zero energy, SPEC §7) cannot
+An efficiency of +inf (positive distance at zero energy, docs/model.md, Measures) cannot
 enter pymoo's crowding distance; it is passed as ``efficiency_inf`` (1e6 m/J
 by default), above any efficiency a moving brachiator reaches, which keeps
 every dominance relation. The measures themselves are kept, unchanged, as
@@ -44,7 +44,7 @@ MEASURES = (
 
 
 class BrachiationProblem(Problem):
-    """Maximise distance and efficiency of a brachiator over its 25 genes (SPEC §7-§8)."""
+    """Maximise distance and efficiency of a brachiator over its 25 genes (docs/model.md, Measures and Evolution)."""
 
     def __init__(
         self,

@@ -25,36 +25,14 @@ import pyarrow.parquet as pq
 import tomli_w
 
 from .. import runs
-from ..genome import GENE_NAMES
 from ..runs import json_safe
-from .algorithms import Population, generation_rng, make_algorithm, rng_state
+from . import checkpoint
+from .algorithms import Population, generation_rng, make_algorithm
+from .checkpoint import Committed
 from .config import EvolveConfig, from_dict, read_toml
-from .problem import MEASURES, BrachiationProblem
+from .problem import BrachiationProblem
 from .selection import front_ranks, longest
-
-INDIVIDUAL_SCHEMA = pa.schema(
-    [("generation", pa.int32()), ("index", pa.int32())]
-    + [(g, pa.float64()) for g in GENE_NAMES]
-    + [
-        ("distance", pa.float64()),
-        ("energy", pa.float64()),
-        ("energy_total", pa.float64()),
-        ("efficiency", pa.float64()),
-        ("periodicity", pa.float64()),
-        ("cost_of_transport", pa.float64()),
-        ("swings", pa.int32()),
-        ("stop_reason", pa.string()),
-        ("sim_time", pa.float64()),
-        ("rank", pa.int32()),
-        ("in_pool", pa.bool_()),
-        ("elite", pa.bool_()),
-        ("origin", pa.string()),
-        ("parent_a", pa.int32()),
-        ("parent_b", pa.int32()),
-        ("born", pa.int32()),
-    ]
-)
-EXTRA_SCHEMA = {"nsga2_rank": pa.int64(), "nsga2_crowding": pa.float64()}
+from .tables import INDIVIDUAL_SCHEMA, columns, generations_table, population, table
 
 #: Measures summarised per generation as mean_<name> and max_<name>.
 SUMMARISED = ("distance", "energy", "efficiency", "periodicity", "swings", "cost_of_transport")
@@ -95,70 +73,6 @@ def hypervolume(distance, efficiency, config: EvolveConfig) -> float:
     return float(HV(ref_point=np.zeros(2))(F))
 
 
-def _columns(generation: int, pop: Population, *, extra: bool = False) -> dict[str, np.ndarray]:
-    n = len(pop)
-    cols: dict[str, np.ndarray] = {"generation": np.full(n, generation), "index": np.arange(n)}
-    for j, name in enumerate(GENE_NAMES):
-        cols[name] = pop.X[:, j]
-    for name in MEASURES:
-        cols[name] = pop.measures[name]
-    cols.update(
-        rank=pop.rank,
-        in_pool=pop.in_pool,
-        elite=pop.elite,
-        origin=pop.origin,
-        parent_a=pop.parent_a,
-        parent_b=pop.parent_b,
-        born=pop.born,
-    )
-    if extra:
-        cols.update(pop.extra)
-    return cols
-
-
-def _table(parts: list[dict[str, np.ndarray]], schema: pa.Schema) -> pa.Table:
-    arrays = []
-    for f in schema:
-        values = np.concatenate([p[f.name] for p in parts]) if parts else np.zeros(0)
-        if pa.types.is_string(f.type):
-            arrays.append(pa.array([str(v) for v in values], type=f.type))
-        else:
-            arrays.append(pa.array(values, type=f.type))
-    return pa.Table.from_arrays(arrays, schema=schema)
-
-
-def _population(cols: dict[str, np.ndarray]) -> Population:
-    """The Population that `_columns` wrote (the inverse, for resuming)."""
-    pop = Population(
-        X=np.column_stack([np.asarray(cols[g], dtype=float) for g in GENE_NAMES]),
-        measures={
-            k: (np.asarray(cols[k], dtype=object) if k == "stop_reason" else np.asarray(cols[k]))
-            for k in MEASURES
-        },
-        origin=np.asarray(cols["origin"], dtype=object),
-        parent_a=np.asarray(cols["parent_a"], dtype=np.int64),
-        parent_b=np.asarray(cols["parent_b"], dtype=np.int64),
-        born=np.asarray(cols["born"], dtype=np.int64),
-        rank=np.asarray(cols["rank"], dtype=np.int64),
-        in_pool=np.asarray(cols["in_pool"], dtype=bool),
-        elite=np.asarray(cols["elite"], dtype=bool),
-        extra={k: np.asarray(cols[k]) for k in EXTRA_SCHEMA if k in cols},
-    )
-    pop.measures["swings"] = pop.measures["swings"].astype(np.int64)
-    return pop
-
-
-def _numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
-    out = {}
-    for name in table.column_names:
-        col = table.column(name)
-        if pa.types.is_string(col.type):
-            out[name] = np.array(col.to_pylist(), dtype=object)
-        else:
-            out[name] = col.to_numpy()
-    return out
-
-
 def archive_front(archive: np.ndarray, d: np.ndarray, e: np.ndarray) -> np.ndarray:
     """The non-dominated (distance, efficiency) points of `archive` (rows) and the new points, sorted.
 
@@ -194,14 +108,6 @@ def _summary(generation: int, pop: Population, archive: np.ndarray, evaluations:
     return row
 
 
-def _generations_table(rows: list[dict]) -> pa.Table:
-    if not rows:
-        return pa.table({})
-    names = list(rows[0])
-    types = {k: (pa.int32() if isinstance(rows[0][k], int) else pa.float64()) for k in names}
-    return pa.Table.from_arrays([pa.array([r[k] for r in rows], type=types[k]) for k in names], names=names)
-
-
 def versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for pkg in ("brachiate", "numpy", "numba", "pymoo", "pyarrow"):
@@ -221,7 +127,9 @@ def config_toml(config: EvolveConfig) -> bytes:
 
 def _best(pop: Population, generation: int, config: EvolveConfig) -> dict:
     i = longest(pop.measures["distance"], pop.measures["efficiency"])
-    measures = {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in pop.measures.items()}
+    # Typed as individuals.parquet types them (NSGA-II's pymoo population holds swings as floats).
+    measures = {k: (int(v[i]) if k == "swings" else v[i].item() if hasattr(v[i], "item") else v[i])
+                for k, v in pop.measures.items()}
     return json_safe(
         {
             "genome": [float(x) for x in pop.X[i]],
@@ -233,82 +141,31 @@ def _best(pop: Population, generation: int, config: EvolveConfig) -> dict:
     )
 
 
-class _Writer:
-    """Writes one generation's files, state.json last (the commit point)."""
-
-    def __init__(self, folder: Path | None) -> None:
-        self.folder = folder
-
-    def generation(self, history, rows, pop, generation, evaluations, config) -> None:
-        if self.folder is None:
-            return
-        f = self.folder
-        # This generation's rows only: rewriting all of individuals.parquet every generation would cost
-        # the square of the run's length. `finish` writes that file once, from the parts.
-        runs.write_parquet(f / runs.individuals_part(generation), _table([history[-1]], INDIVIDUAL_SCHEMA))
-        runs.write_parquet(f / runs.GENERATIONS, _generations_table(rows))
-        schema = INDIVIDUAL_SCHEMA
-        for name, t in EXTRA_SCHEMA.items():
-            if name in pop.extra:
-                schema = schema.append(pa.field(name, t))
-        runs.write_parquet(f / runs.CHECKPOINT_POPULATION, _table([_columns(generation, pop, extra=True)], schema))
-        self.state(generation, evaluations, config, finished=False)
-
-    def finish(self, individuals: pa.Table, best: dict, generation, evaluations, config) -> None:
-        """The finished run: individuals.parquet, best.json, the final state, then the parts go."""
-        if self.folder is None:
-            return
-        runs.write_parquet(self.folder / runs.INDIVIDUALS, individuals)
-        runs.write_json(self.folder / runs.BEST, best)
-        self.state(generation, evaluations, config, finished=True)
-        parts = self.folder / runs.CHECKPOINT_INDIVIDUALS
-        if parts.is_dir():
-            for part in parts.glob("g*.parquet"):
-                part.unlink()
-            try:
-                parts.rmdir()
-            except OSError:  # something else was put there: leave it
-                pass
-
-    def state(self, generation, evaluations, config, *, finished) -> None:
-        runs.write_json(
-            self.folder / runs.CHECKPOINT_STATE,
-            {
-                "generation": generation,
-                "generations": config.generations,
-                "evaluations": evaluations,
-                "finished": finished,
-                "next_rng": rng_state(config.seed, generation + 1),
-            },
-        )
-
-
-def _run(config, folder, history, rows, prev, start, problem, algo, on_generation) -> EvolveRun:
-    writer = _Writer(folder)
+def _run(config, writer, start: Committed | None, problem, algo, on_generation) -> EvolveRun:
+    history = [] if start is None else start.history
+    rows = [] if start is None else start.rows
+    prev = None if start is None else population(start.population)
+    first = 0 if start is None else start.done + 1
+    if prev is not None:
+        algo.restore(prev, start.done)
     archive = np.zeros((0, 2))
     for h in history:  # resumed: the front of everything simulated before
         archive = archive_front(archive, h["distance"], h["efficiency"])
-    for g in range(start, config.generations):
+    for g in range(first, config.generations):
         rng = generation_rng(config.seed, g)
         pop = algo.first(rng) if g == 0 else algo.next(prev, g, rng)
-        cols = _columns(g, pop)
-        history.append(cols)
+        history.append(columns(g, pop))
         archive = archive_front(archive, pop.measures["distance"], pop.measures["efficiency"])
         rows.append(_summary(g, pop, archive, problem.evaluations, config))
-        writer.generation(history, rows, pop, g, problem.evaluations, config)
+        writer.generation(g, rows, pop, problem.evaluations)
         if on_generation is not None:
             on_generation(rows[-1])
         prev = pop
     best = _best(prev, config.generations - 1, config)
-    individuals = _table(history, INDIVIDUAL_SCHEMA)
-    writer.finish(individuals, best, config.generations - 1, problem.evaluations, config)
-    return EvolveRun(
-        config=config,
-        folder=folder,
-        individuals=individuals,
-        generations=_generations_table(rows),
-        best=best,
-    )
+    individuals = table(history, INDIVIDUAL_SCHEMA)
+    writer.finish(config.generations - 1, individuals, rows, best, problem.evaluations)
+    return EvolveRun(config=config, folder=writer.folder, individuals=individuals,
+                     generations=generations_table(rows), best=best)
 
 
 def _problem(config: EvolveConfig, evaluator=None) -> BrachiationProblem:
@@ -322,24 +179,31 @@ def evolve(
     on_generation: Callable[[dict], None] | None = None,
     evaluator=None,
 ) -> EvolveRun:
-    """Run an evolution experiment (SPEC §8) from its first generation.
+    """Run an evolution experiment (docs/evolution.md) from its first generation.
 
-    With ``out``, the run folder is written (it must not exist or be empty)
-    and a checkpoint is kept after every generation; without, the run stays
-    in memory. ``on_generation`` is called with each generation's summary row.
-    ``evaluator`` runs the simulations (default: `brachiate.evaluate` on this
-    machine's threads; `brachiate.cluster.DaskEvaluator` spreads them over a
-    cluster); it does not change the results.
+    With ``out``, the run folder is written (it must not exist, or be empty)
+    under an exclusive lock, and committed after every generation; without,
+    the run stays in memory. ``on_generation`` is called with each
+    generation's summary row. ``evaluator`` runs the simulations (default:
+    `brachiate.evaluate` on this machine's threads;
+    `brachiate.cluster.DaskEvaluator` spreads them over a cluster); it does
+    not change the results.
     """
     config = config or EvolveConfig()
-    folder = None
-    if out is not None:
-        folder = Path(out)
-        runs.check_new_folder(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        runs.atomic_write(folder / runs.CONFIG, config_toml(config))
     problem = _problem(config, evaluator)
-    return _run(config, folder, [], [], None, 0, problem, make_algorithm(config, problem), on_generation)
+    algo = make_algorithm(config, problem)
+    if out is None:
+        return _run(config, checkpoint.Writer(None, config, None), None, problem, algo, on_generation)
+    folder = Path(out)
+    runs.check_new_folder(folder)
+    runs.create_folder(folder)
+    with runs.FolderLock(folder):
+        runs.check_new_folder(folder)  # again, under the lock: another writer may have come first
+        checkpoint.tidy(folder, None)
+        data = config_toml(config)
+        runs.atomic_write(folder / runs.CONFIG, data)
+        writer = checkpoint.Writer(folder, config, runs.sha256(data))
+        return _run(config, writer, None, problem, algo, on_generation)
 
 
 def load_config(folder: str | Path) -> EvolveConfig:
@@ -349,42 +213,74 @@ def load_config(folder: str | Path) -> EvolveConfig:
     return from_dict(read_toml(folder / runs.CONFIG), str(folder / runs.CONFIG))
 
 
+def is_finished(folder: str | Path) -> bool:
+    """Whether the run in `folder` has committed its end (False for anything unreadable)."""
+    try:
+        state = checkpoint.read_state(Path(folder))
+    except runs.RunFolderError:
+        return False
+    return bool(state and state["finished"])
+
+
 def resume(
     folder: str | Path, *, on_generation: Callable[[dict], None] | None = None, evaluator=None
 ) -> EvolveRun:
-    """Continue the run in `folder` from its last checkpoint; a finished run is only read back."""
+    """Continue the run in `folder` from its last commit; a finished run is only read back (and tidied).
+
+    Takes the folder's lock; RunFolderError if another process holds it, or
+    if the folder is not a run or its checkpoint is damaged.
+    """
     folder = Path(folder)
     config = load_config(folder)
-    state_path = folder / runs.CHECKPOINT_STATE
-    problem = _problem(config, evaluator)
-    algo = make_algorithm(config, problem)
-    if not state_path.is_file():  # stopped before its first generation was written: start again
-        return _run(config, folder, [], [], None, 0, problem, algo, on_generation)
-    try:
-        state = json.loads(state_path.read_text())
-        done = int(state["generation"])
-        if state.get("finished") or not (folder / runs.CHECKPOINT_INDIVIDUALS).is_dir():
-            # finished (the parts are gone), or written by a version that rewrote the whole file each generation
-            table = pq.read_table(folder / runs.INDIVIDUALS)
+    with runs.FolderLock(folder):
+        config_bytes = (folder / runs.CONFIG).read_bytes()
+        state = checkpoint.read_state(folder)
+        problem = _problem(config, evaluator)
+        algo = make_algorithm(config, problem)
+        writer = checkpoint.Writer(folder, config, runs.sha256(config_bytes))
+        if state is None:  # stopped before its first generation was committed: start again
+            checkpoint.tidy(folder, None)
+            return _run(config, writer, None, problem, algo, on_generation)
+        checkpoint.check_state(folder, state, config, config_bytes)
+        if state["finished"]:
+            return _finished(folder, config, state)
+        if "format" in state:
+            start = checkpoint.read(folder, state, config)
+            checkpoint.tidy(folder, state)
+        else:  # brachiate 0.1's layout: recommit generation `done` in this one, then go on
+            start = checkpoint.read_legacy(folder, state, config)
+            _recommit(writer, start, config)
+            runs.remove(folder / runs.CHECKPOINT / "population.parquet")
+        problem.evaluations = start.evaluations
+        return _run(config, writer, start, problem, algo, on_generation)
+
+
+def _recommit(writer: checkpoint.Writer, start: Committed, config: EvolveConfig) -> None:
+    prev = population(start.population)
+    for g in range(start.done):
+        runs.write_parquet(writer.folder / runs.part("individuals", g), table([start.history[g]], INDIVIDUAL_SCHEMA))
+        runs.write_parquet(writer.folder / runs.part("generations", g), generations_table([start.rows[g]]))
+    writer.generation(start.done, start.rows, prev, start.evaluations)
+
+
+def _finished(folder: Path, config: EvolveConfig, state: dict) -> EvolveRun:
+    """A finished run read back from its final files (hash-checked where the record names them)."""
+    files = state.get("files", {})
+    tables = {}
+    for name in (runs.INDIVIDUALS, runs.GENERATIONS):
+        if name in files:
+            tables[name] = runs.table_of(runs.read_checked(folder, name, files[name]), f"{folder}: {name}")
         else:
-            table = pa.concat_tables([pq.read_table(folder / runs.individuals_part(g)) for g in range(done + 1)])
-        checkpoint = _numpy_columns(pq.read_table(folder / runs.CHECKPOINT_POPULATION))
-    except (OSError, ValueError, KeyError, TypeError, pa.ArrowException) as e:
-        raise runs.RunFolderError(f"{folder}: checkpoint unreadable ({e})") from None
-    if state.get("next_rng") != json.loads(json.dumps(rng_state(config.seed, done + 1))):
-        raise runs.RunFolderError(f"{folder}: checkpoint generator state does not match its seed and generation")
-    cols = _numpy_columns(table)
-    history = []
-    for g in range(done + 1):
-        rows_g = cols["generation"] == g
-        history.append({k: v[rows_g] for k, v in cols.items() if k in INDIVIDUAL_SCHEMA.names})
-    if any(len(h["index"]) != config.population for h in history):
-        raise runs.RunFolderError(f"{folder}: {runs.INDIVIDUALS} does not hold generations 0..{done} in full")
-    problem.evaluations = int(state["evaluations"])
+            try:
+                tables[name] = pq.read_table(folder / name)
+            except (OSError, pa.ArrowException) as e:
+                raise runs.RunFolderError(f"{folder}: {name} unreadable ({runs.one_line(str(e))})") from None
+    best_bytes = (runs.read_checked(folder, runs.BEST, files[runs.BEST]) if runs.BEST in files
+                  else (folder / runs.BEST).read_bytes())
     try:
-        rows = [r for r in pq.read_table(folder / runs.GENERATIONS).to_pylist() if r["generation"] <= done]
-    except (OSError, pa.ArrowException, KeyError) as e:
-        raise runs.RunFolderError(f"{folder}: {runs.GENERATIONS} unreadable ({e})") from None
-    prev = _population(checkpoint)
-    algo.restore(prev, done)
-    return _run(config, folder, history, rows, prev, done + 1, problem, algo, on_generation)
+        best = json.loads(best_bytes)
+    except ValueError as e:
+        raise runs.RunFolderError(f"{folder}: {runs.BEST} unreadable ({e})") from None
+    checkpoint.tidy(folder, state)
+    return EvolveRun(config=config, folder=folder, individuals=tables[runs.INDIVIDUALS],
+                     generations=tables[runs.GENERATIONS], best=best)

@@ -1,7 +1,7 @@
-"""The paper's selection (SPEC.md §8): Pareto fronts, the breeding pool, the two elites.
+"""The paper's selection (docs/model.md, Evolution): Pareto fronts, the breeding pool, the two elites.
 
 Both objectives, distance D and efficiency η, are maximised. η is +inf where
-D > 0 and E = 0 (SPEC §7); such a brachiator is better in efficiency than any
+D > 0 and E = 0 (docs/model.md, Measures); such a brachiator is better in efficiency than any
 finite one, and pymoo's sorting is given each objective's dense rank instead
 of its value, which keeps every dominance relation (ranks are a strictly
 increasing function of the value) and stays finite.
@@ -54,7 +54,7 @@ def elites(distance, efficiency) -> tuple[int, int]:
     """The two brachiators copied unchanged: the longest, and the most efficient other one.
 
     If the longest-distance brachiator is also the most efficient, the second
-    elite is the next best by efficiency (SPEC §8 as the issue reads it).
+    elite is the next best by efficiency (docs/model.md, Evolution, as the issue reads it).
     """
     d = np.asarray(distance, float)
     e = np.asarray(efficiency, float)

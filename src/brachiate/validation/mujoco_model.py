@@ -5,7 +5,7 @@ nothing in the simulator imports this module.
 
 The model lives in MuJoCo's x-z plane (x forward, z up, gravity −z), every
 hinge about −y so that a positive joint angle turns counter-clockwise as in
-SPEC §3. The chain is world → support arm (hinge at the hand) → torso (hinge
+docs/model.md (Coordinates). The chain is world → support arm (hinge at the hand) → torso (hinge
 at the shoulder) → free arm (hinge at the shoulder), so MuJoCo's joint angles
 are relative:
 

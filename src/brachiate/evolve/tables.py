@@ -1,0 +1,111 @@
+"""The run's tables: the schema of individuals.parquet, and Populations to and from its columns.
+
+A generation's individuals are one `Population` (genes, measures, how it was
+made and selected); `columns` turns it into the columns of its rows of
+individuals.parquet, `population` turns such columns back (for resuming).
+The columns are described in docs/evolution.md, "The run folder".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+
+from ..genome import GENE_NAMES
+from .algorithms import Population
+from .problem import MEASURES
+
+INDIVIDUAL_SCHEMA = pa.schema(
+    [("generation", pa.int32()), ("index", pa.int32())]
+    + [(g, pa.float64()) for g in GENE_NAMES]
+    + [
+        ("distance", pa.float64()),
+        ("energy", pa.float64()),
+        ("energy_total", pa.float64()),
+        ("efficiency", pa.float64()),
+        ("periodicity", pa.float64()),
+        ("cost_of_transport", pa.float64()),
+        ("swings", pa.int32()),
+        ("stop_reason", pa.string()),
+        ("sim_time", pa.float64()),
+        ("rank", pa.int32()),
+        ("in_pool", pa.bool_()),
+        ("elite", pa.bool_()),
+        ("origin", pa.string()),
+        ("parent_a", pa.int32()),
+        ("parent_b", pa.int32()),
+        ("born", pa.int32()),
+    ]
+)
+EXTRA_SCHEMA = {"nsga2_rank": pa.int64(), "nsga2_crowding": pa.float64()}
+
+def columns(generation: int, pop: Population, *, extra: bool = False) -> dict[str, np.ndarray]:
+    n = len(pop)
+    cols: dict[str, np.ndarray] = {"generation": np.full(n, generation), "index": np.arange(n)}
+    for j, name in enumerate(GENE_NAMES):
+        cols[name] = pop.X[:, j]
+    for name in MEASURES:
+        cols[name] = pop.measures[name]
+    cols.update(
+        rank=pop.rank,
+        in_pool=pop.in_pool,
+        elite=pop.elite,
+        origin=pop.origin,
+        parent_a=pop.parent_a,
+        parent_b=pop.parent_b,
+        born=pop.born,
+    )
+    if extra:
+        cols.update(pop.extra)
+    return cols
+
+
+def table(parts: list[dict[str, np.ndarray]], schema: pa.Schema) -> pa.Table:
+    arrays = []
+    for f in schema:
+        values = np.concatenate([p[f.name] for p in parts]) if parts else np.zeros(0)
+        if pa.types.is_string(f.type):
+            arrays.append(pa.array([str(v) for v in values], type=f.type))
+        else:
+            arrays.append(pa.array(values, type=f.type))
+    return pa.Table.from_arrays(arrays, schema=schema)
+
+
+def population(cols: dict[str, np.ndarray]) -> Population:
+    """The Population that `columns` wrote (the inverse, for resuming)."""
+    pop = Population(
+        X=np.column_stack([np.asarray(cols[g], dtype=float) for g in GENE_NAMES]),
+        measures={
+            k: (np.asarray(cols[k], dtype=object) if k == "stop_reason" else np.asarray(cols[k]))
+            for k in MEASURES
+        },
+        origin=np.asarray(cols["origin"], dtype=object),
+        parent_a=np.asarray(cols["parent_a"], dtype=np.int64),
+        parent_b=np.asarray(cols["parent_b"], dtype=np.int64),
+        born=np.asarray(cols["born"], dtype=np.int64),
+        rank=np.asarray(cols["rank"], dtype=np.int64),
+        in_pool=np.asarray(cols["in_pool"], dtype=bool),
+        elite=np.asarray(cols["elite"], dtype=bool),
+        extra={k: np.asarray(cols[k]) for k in EXTRA_SCHEMA if k in cols},
+    )
+    pop.measures["swings"] = pop.measures["swings"].astype(np.int64)
+    return pop
+
+
+def numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
+    out = {}
+    for name in table.column_names:
+        col = table.column(name)
+        if pa.types.is_string(col.type):
+            out[name] = np.array(col.to_pylist(), dtype=object)
+        else:
+            out[name] = col.to_numpy()
+    return out
+
+
+def generations_table(rows: list[dict]) -> pa.Table:
+    if not rows:
+        return pa.table({})
+    names = list(rows[0])
+    types = {k: (pa.int32() if isinstance(rows[0][k], int) else pa.float64()) for k in names}
+    return pa.Table.from_arrays([pa.array([r[k] for r in rows], type=types[k]) for k in names], names=names)
