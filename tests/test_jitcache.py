@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -78,3 +79,59 @@ def test_an_edit_of_the_physics_reaches_the_cached_lanes(tmp_path):
     after = distances()
     assert before[0] == before[1] and after[0] == after[1]
     assert after[0] != before[0]
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def test_the_helper_dies_with_its_parent(tmp_path):
+    """A SIGKILL of a process with a cold cache must not leave `python -m brachiate.jitcache` running."""
+    import signal
+    import time
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold"))
+    parent = subprocess.Popen([sys.executable, "-c", "import brachiate; brachiate.simulate([0.5] + [0.0] * 24)"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        helpers = []
+        while not helpers and time.monotonic() < deadline and parent.poll() is None:
+            helpers = [c for c in _children(parent.pid)
+                       if b"brachiate.jitcache" in Path(f"/proc/{c}/cmdline").read_bytes()]
+            time.sleep(0.01)
+        assert helpers, "no helper was started: nothing was tested"
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 5
+        while Path(f"/proc/{helpers[0]}").exists() and time.monotonic() < deadline:
+            try:  # reap it if it became our zombie (it is re-parented to init, normally)
+                if "Z" in Path(f"/proc/{helpers[0]}/stat").read_text().split()[2]:
+                    break
+            except OSError:
+                break
+            time.sleep(0.05)
+        alive = Path(f"/proc/{helpers[0]}").exists() and "Z" not in Path(f"/proc/{helpers[0]}/stat").read_text().split()[2]
+        assert not alive, "the helper outlived its parent"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+
+
+def test_the_helper_can_be_switched_off(tmp_path):
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold"), BRACHIATE_JIT_HELPER="0")
+    code = ("import brachiate, threading, time, pathlib, os\n"
+            "seen = []\n"
+            "def look():\n"
+            "    while True:\n"
+            "        seen.extend(pathlib.Path(f'/proc/{os.getpid()}/task/{os.getpid()}/children').read_text().split())\n"
+            "        time.sleep(0.01)\n"
+            "threading.Thread(target=look, daemon=True).start()\n"
+            "brachiate.simulate([0.5] + [0.0] * 24)\n"
+            "print(len(seen))\n")
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "0", "a child process was started"

@@ -17,8 +17,11 @@ compiles the first; the drivers (`lanes.run_lanes`, `lanes.run_brachiator`)
 then find the slow path in the cache. The compiled code is the same either
 way, so results do not depend on whether this ran (tests/test_jitcache.py).
 
-With a warm cache, one CPU, numba's JIT disabled or a helper that fails,
-nothing changes but the time: this process compiles what it lacks itself.
+With a warm cache, one CPU, numba's JIT disabled, a helper that fails, or
+``BRACHIATE_JIT_HELPER=0`` in the environment (for Dask workers, pytest-xdist
+and anything else that must not get child processes), nothing changes but
+the time: this process compiles what it lacks itself. A helper whose parent
+dies stops within 0.1 s.
 """
 
 from __future__ import annotations
@@ -94,10 +97,11 @@ def _prepare() -> None:
     if lanes.slow_step.overloads or _slow_step_is_cached():
         return
     helper = None
-    if (os.cpu_count() or 1) > 1 and sys.executable:
+    if (os.cpu_count() or 1) > 1 and sys.executable and os.environ.get("BRACHIATE_JIT_HELPER", "1") != "0":
         # The helper must compile these very source files (numba's cache is keyed by them).
         here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH")) if p))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH")) if p),
+                   BRACHIATE_JIT_PARENT=str(os.getpid()))
         try:
             helper = subprocess.Popen(
                 [sys.executable, "-m", "brachiate.jitcache"], env=env,
@@ -117,9 +121,25 @@ def _prepare() -> None:
 
 
 def _helper() -> None:
+    _die_with_parent(int(os.environ.get("BRACHIATE_JIT_PARENT", "0")))
     from . import lanes
 
     lanes.slow_step.compile(SLOW_STEP)
+
+
+def _die_with_parent(parent: int) -> None:
+    """A helper whose parent died (a SIGKILL, say) stops at once instead of compiling on for nobody."""
+    if parent <= 0:
+        return
+
+    def watch() -> None:
+        import time
+
+        while os.getppid() == parent:
+            time.sleep(0.1)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 if __name__ == "__main__":

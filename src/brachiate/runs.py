@@ -258,6 +258,12 @@ def check_new_folder(out: Path) -> None:
     Nothing is created here. A folder that holds only what an interrupted
     start left (a lock file, temporary files) counts as empty.
     """
+    absolute = Path(os.path.abspath(out))
+    for name in absolute.parts[1:]:
+        if len(os.fsencode(name)) > 255:
+            raise RunFolderError(f"{out}: cannot be created (a name in it is longer than 255 bytes)")
+    if len(os.fsencode(str(absolute))) >= 4096:
+        raise RunFolderError(f"{out}: cannot be created (the path is longer than 4095 bytes)")
     if out.is_symlink() and not out.exists():
         raise RunFolderError(f"{out}: a symbolic link to a missing target (choose another --out)")
     if out.exists():
@@ -268,14 +274,11 @@ def check_new_folder(out: Path) -> None:
         except OSError as e:
             raise RunFolderError(f"{out}: cannot be read ({e.strerror})") from None
         if not empty:
+            FolderLock(out).probe()
             raise RunFolderError(f"{out}: not empty (choose another --out, or --resume it if it is a run)")
         if not os.access(out, os.W_OK | os.X_OK):
             raise RunFolderError(f"{out}: not writable")
         return
-    absolute = Path(os.path.abspath(out))
-    for name in absolute.parts[1:]:
-        if len(os.fsencode(name)) > 255:
-            raise RunFolderError(f"{out}: cannot be created (a name in it is longer than 255 bytes)")
     parent = absolute.parent
     while not parent.exists():
         parent = parent.parent
@@ -312,8 +315,9 @@ class FolderLock:
     """An exclusive `flock` on `folder/.lock`: one writer per folder.
 
     The kernel releases it when the process dies, so no stale lock outlives a
-    crash. The holder's pid is written into the file for the message a second
-    writer gets, and the file is emptied again on a clean release.
+    crash. The file stays empty (a crashed run's folder is then the same,
+    byte for byte, as one never stopped); the holder's pid, for the message a
+    second writer gets, comes from the kernel's table of locks.
     """
 
     def __init__(self, folder: Path) -> None:
@@ -333,14 +337,16 @@ class FolderLock:
             if e.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
                 raise RunFolderError(f"{self.folder}: cannot lock ({e.strerror})") from None
             raise RunFolderError(f"{self.folder} is being written by another process (pid {_holder(path)})") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self.fd = fd
+
+    def probe(self) -> None:
+        """RunFolderError if another process holds the lock now; nothing changes on disk."""
+        if (self.folder / LOCK).is_file():
+            self.acquire()
+            self.release()
 
     def release(self) -> None:
         if self.fd is not None:
-            with contextlib.suppress(OSError):
-                os.ftruncate(self.fd, 0)
             os.close(self.fd)
             self.fd = None
 
@@ -353,17 +359,17 @@ class FolderLock:
 
 
 def _holder(path: Path) -> str:
-    # The holder writes its pid right after it locks; a second writer that comes in between waits a little.
-    import time
-
-    for _ in range(20):
-        try:
-            text = path.read_text().strip()
-        except OSError:
-            text = ""
-        if text.isdigit():
-            return text
-        time.sleep(0.01)
+    """The pid holding the flock on `path`, from Linux's /proc/locks ("unknown" elsewhere)."""
+    try:
+        inode = os.stat(path).st_ino
+        with open("/proc/locks", encoding="ascii") as f:
+            for line in f:
+                parts = line.split()
+                if "->" not in parts and len(parts) > 5 and parts[1] == "FLOCK" and \
+                        parts[5].rsplit(":", 1)[-1] == str(inode):
+                    return parts[4]
+    except OSError:
+        pass
     return "unknown"
 
 

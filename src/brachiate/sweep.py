@@ -140,8 +140,7 @@ def run_point(config: EvolveConfig, folder: str) -> dict:
     else:
         if load_config(f) != config:
             raise runs.RunFolderError(f"{f}: holds a run with other settings than this sweep's")
-        if status == "resumable":
-            resume(f)
+        resume(f)  # a finished run is only checked and tidied
     return final_row(f)
 
 
@@ -172,7 +171,10 @@ def run(points: list[Point], folder: Path, *, cluster=None, on_progress=None, po
     """
     runs.make_dirs(folder)
     with runs.FolderLock(folder):
-        finals = {p.name: final_row(folder / p.name) for p in points if run_status(folder / p.name) == "finished"}
+        for p in runs.leftovers(folder):  # of an interrupted sweep.parquet write
+            runs.remove(p)
+        finals = {p.name: run_point(p.config, str(folder / p.name)) for p in points
+                  if run_status(folder / p.name) == "finished"}  # checked, and tidied if a crash left parts
         errors: dict[str, str] = {}
         todo = [p for p in points if p.name not in finals]
 

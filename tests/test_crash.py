@@ -1,0 +1,333 @@
+"""Crash safety of run folders (docs/evolution.md, "Crash safety"; issue 15).
+
+A crash is injected before every file operation of a small run, in turn:
+the run is forked, the child dies with `os._exit` right before its Nth file
+operation (`BRACHIATE_CRASH_AT=N`, the stand-in for a SIGKILL), and the
+folder it leaves is resumed (and, from some crash points, crashed again
+during the resume) and compared, file by file and byte by byte, with the
+folder of a run never stopped. Beside it, real SIGKILLs at random moments,
+real SIGINT and SIGTERM, and two writers on one folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import random
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+import brachiate
+from brachiate import runs, sweep
+from brachiate.evolve import preset
+
+ALGORITHMS = ("paper", "random", "nsga2")
+
+
+def tiny(algorithm: str, seed: int = 4):
+    return dataclasses.replace(preset("default"), algorithm=algorithm, population=8, generations=3, seed=seed)
+
+
+def tree(folder: Path) -> dict[str, bytes | None]:
+    """Every file (its bytes) and folder (None) under `folder`."""
+    return {p.relative_to(folder).as_posix(): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*"))}
+
+
+def same_tree(a: Path, b: Path) -> None:
+    ta, tb = tree(a), tree(b)
+    assert ta.keys() == tb.keys(), f"files differ: {sorted(ta.keys() ^ tb.keys())}"
+    for name in ta:
+        assert ta[name] == tb[name], f"{name} differs"
+
+
+def count_ops(work) -> int:
+    runs.reset_file_ops()
+    work()
+    return runs._ops
+
+
+def crashed(work, at: str) -> int:
+    """Run `work` in a forked child that dies at file operation `at`; the child's exit status."""
+    pid = os.fork()
+    if pid == 0:  # the child: never returns into pytest
+        status = 0
+        try:
+            os.environ["BRACHIATE_CRASH_AT"] = at
+            runs.reset_file_ops()
+            work()
+        except BaseException:  # noqa: BLE001 - any error is a failure, reported by the status
+            status = 3
+        os._exit(status)
+    _, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status)
+
+
+def finish(config, folder: Path) -> None:
+    """What a user does after a crash: resume, or start again if not even config.toml was written."""
+    if (folder / runs.CONFIG).is_file():
+        brachiate.resume(folder)
+    else:
+        brachiate.evolve(config, out=folder)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_a_crash_before_any_file_operation_resumes_to_the_same_bytes(tmp_path, algorithm):
+    config = tiny(algorithm)
+    whole = tmp_path / "whole"
+    total = count_ops(lambda: brachiate.evolve(config, out=whole))
+    assert total > 30, total  # the run's every write, rename and removal is counted
+    rng = random.Random(algorithm)
+    for n in range(1, total + 1):
+        folder = tmp_path / f"c{n}"
+        assert crashed(lambda: brachiate.evolve(config, out=folder), str(n)) == runs.CRASH_EXIT, n
+        if n % 4 == 0 and (folder / runs.CONFIG).is_file():  # and crash the resume too, somewhere
+            resume_ops = count_ops(lambda: None) or 1
+            crashed(lambda: brachiate.resume(folder), str(rng.randint(1, max(resume_ops, 25))))
+        finish(config, folder)
+        same_tree(whole, folder)
+    # a crash right after the last operation leaves a finished run
+    folder = tmp_path / "after"
+    assert crashed(lambda: brachiate.evolve(config, out=folder), f"after:{total}") == runs.CRASH_EXIT
+    assert brachiate.evolve.__module__  # the folder is complete as it is:
+    same_tree(whole, folder)
+    print(f"{algorithm}: {total + 1} crash points tested")
+
+
+def test_a_crash_anywhere_in_a_sweep_resumes_to_the_same_bytes(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('preset = "default"\npopulation = 8\ngenerations = 2\n[grid]\nseed = [1, 2]\n'
+                 'algorithm = ["paper", "nsga2"]\n')
+    points = sweep.read_sweep(f)
+    whole = tmp_path / "whole"
+    total = count_ops(lambda: sweep.run(points, whole))
+    assert (whole / "sweep.parquet").is_file()
+    for n in range(1, total + 1):
+        folder = tmp_path / f"c{n}"
+        assert crashed(lambda: sweep.run(points, folder), str(n)) == runs.CRASH_EXIT, n
+        out = sweep.run(points, folder)
+        assert not out.errors, out.errors
+        same_tree(whole, folder)
+    print(f"sweep: {total} crash points tested")
+
+
+def test_resume_removes_what_the_commit_record_does_not_name(tmp_path):
+    config = tiny("paper")
+    whole = tmp_path / "whole"
+    brachiate.evolve(config, out=whole)
+    folder = tmp_path / "run"
+    # die right before the commit record of generation 1 is renamed into place: its parts are all there
+    ops = tmp_path / "ops.log"
+    os.environ["BRACHIATE_FILE_OPS_LOG"] = str(ops)
+    try:
+        count_ops(lambda: brachiate.evolve(config, out=tmp_path / "probe"))
+    finally:
+        del os.environ["BRACHIATE_FILE_OPS_LOG"]
+    lines = ops.read_text().splitlines()
+    n = next(int(line.split()[0]) for line in lines
+             if line.endswith("checkpoint/state.json") and " rename " in line and "probe" in line
+             and lines.index(line) > 20)
+    assert crashed(lambda: brachiate.evolve(config, out=folder), str(n)) == runs.CRASH_EXIT
+    state = json.loads((folder / "checkpoint/state.json").read_text())
+    g = state["generation"]
+    assert (folder / runs.part("population", g + 1)).is_file(), "the next generation's files were written"
+    assert list(folder.glob("checkpoint/.state.json.*.tmp")), "and its record was not renamed into place"
+    brachiate.resume(folder)
+    same_tree(whole, folder)
+
+
+def _evolve_cmd(cli, *args):
+    return [cli, "evolve", "--quiet", "--no-report", *args]
+
+
+KILL_ARGS = ["--preset", "default", "--population", "30", "--generations", "120", "--seed", "2"]
+
+
+@pytest.mark.slow
+def test_sigkill_at_30_random_moments(cli, tmp_path):
+    """Real SIGKILLs: each at a random moment of a process that starts or resumes the same run."""
+    whole = tmp_path / "whole"
+    subprocess.run(_evolve_cmd(cli, *KILL_ARGS, "--out", str(whole)), check=True, capture_output=True)
+    rng = random.Random(15)
+    kills, folders, landed = 0, [], []
+    while kills < 30:
+        folder = tmp_path / f"k{len(folders)}"
+        folders.append(folder)
+        args = KILL_ARGS + ["--out", str(folder)]
+        while kills < 30:
+            before = _state(folder)
+            if before is not None and before.get("finished"):
+                break
+            proc = subprocess.Popen(_evolve_cmd(cli, *args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            try:
+                if rng.random() < 0.2:
+                    time.sleep(rng.uniform(0, 1.5))  # anywhere, start-up included
+                else:  # somewhere in its work: after its first commit, within the next 0.4 s
+                    deadline = time.monotonic() + 60
+                    while _state(folder) == before and proc.poll() is None and time.monotonic() < deadline:
+                        time.sleep(0.002)
+                    time.sleep(rng.uniform(0, 0.4))
+                proc.send_signal(signal.SIGKILL)
+                proc.wait(timeout=30)
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+            if proc.returncode == -signal.SIGKILL:
+                kills += 1
+                s = _state(folder)
+                landed.append(None if s is None else (s["generation"], s["finished"]))
+            args = ["--resume", str(folder)]
+    for folder in folders:
+        cmd = _evolve_cmd(cli, "--resume", str(folder)) if (folder / "config.toml").is_file() else \
+            _evolve_cmd(cli, *KILL_ARGS, "--out", str(folder))
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        same_tree(whole, folder)
+    # the rest landed in start-up (None) or after the end was committed (finished): crash points too
+    assert sum(1 for s in landed if s is not None and not s[1]) >= 15, landed
+    print(f"{kills} SIGKILLs in {len(folders)} runs, landed at (generation, finished): {landed}")
+
+
+def _state(folder: Path):
+    try:
+        return json.loads((folder / "checkpoint/state.json").read_text())
+    except (FileNotFoundError, NotADirectoryError, json.JSONDecodeError):
+        return None
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sigint_and_sigterm_stop_the_run_resumably(cli, tmp_path, sig, status):
+    whole = tmp_path / "whole"
+    subprocess.run(_evolve_cmd(cli, *KILL_ARGS, "--out", str(whole)), check=True, capture_output=True)
+    folder = tmp_path / "cut"
+    proc = subprocess.Popen(_evolve_cmd(cli, *KILL_ARGS, "--out", str(folder)), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while (_state(folder) or {}).get("generation", -1) < 3 and time.monotonic() < deadline:
+        time.sleep(0.002)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == status, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and f"brachiate evolve --resume {folder}" in lines[0], err
+    assert not _state(folder)["finished"]
+    r = subprocess.run(_evolve_cmd(cli, "--resume", str(folder)), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    same_tree(whole, folder)
+
+
+def test_a_second_writer_is_refused_until_the_first_dies(cli, tmp_path):
+    folder = tmp_path / "run"
+    first = subprocess.Popen(_evolve_cmd(cli, *KILL_ARGS, "--out", str(folder)), stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while _state(folder) is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        for args in (["--resume", str(folder)], [*KILL_ARGS, "--out", str(folder)]):
+            r = subprocess.run(_evolve_cmd(cli, *args), capture_output=True, text=True)
+            assert r.returncode == 2, r.stderr
+            assert r.stderr.strip() == (f"brachiate: error: {folder} is being written by another process "
+                                        f"(pid {first.pid})"), r.stderr
+            assert first.poll() is None, "the first writer ended before the second was tried: nothing was tested"
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    r = subprocess.run(_evolve_cmd(cli, "--resume", str(folder)), capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert _state(folder)["finished"]
+
+
+def test_two_starts_into_one_folder_one_wins(cli, tmp_path):
+    folder = tmp_path / "same"
+    procs = [subprocess.Popen(_evolve_cmd(cli, "--population", "8", "--generations", "2", "--seed", str(s),
+                                          "--out", str(folder)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for s in (1, 2)]
+    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
+    codes = sorted(c for c, _ in results)
+    assert codes == [0, 2], results
+    loser = next(e for c, e in results if c == 2)
+    assert "being written by another process" in loser or "not empty" in loser
+    winner_seed = [s for (c, _), s in zip(results, (1, 2)) if c == 0][0]
+    assert f"seed = {winner_seed}" in (folder / "config.toml").read_text()
+
+
+def test_damaged_folders_are_one_line_errors(cli, tmp_path):
+    config = tiny("paper")
+    base = tmp_path / "base"
+
+    def cut():
+        def stop(row):
+            if row["generation"] == 1:
+                raise KeyboardInterrupt
+        with pytest.raises(KeyboardInterrupt):
+            brachiate.evolve(dataclasses.replace(config, generations=4), out=base, on_generation=stop)
+
+    cut()
+    import shutil
+
+    cases = {
+        "state not a number": (lambda f: (f / "checkpoint/state.json").write_text('{"generation": 1e999}'),
+                               "'generation' must be a whole number"),
+        "state a folder": (lambda f: ((f / "checkpoint/state.json").unlink(), (f / "checkpoint/state.json").mkdir()),
+                           "is not a file"),
+        "state not JSON": (lambda f: (f / "checkpoint/state.json").write_text('{"gen'), "unreadable"),
+        "tables swapped": (lambda f: _swap(f / runs.part("individuals", 1), f / runs.part("generations", 1)),
+                           "is not the file"),
+        "part truncated": (lambda f: (f / runs.part("population", 1)).write_bytes(
+            (f / runs.part("population", 1)).read_bytes()[:100]), "is not the file"),
+        "part missing": (lambda f: (f / runs.part("individuals", 0)).unlink(), "is missing"),
+        "config edited": (lambda f: (f / "config.toml").write_text(
+            (f / "config.toml").read_text().replace('algorithm = "paper"', 'algorithm = "random"')),
+                          "config.toml was changed after the run started"),
+    }
+    for name, (damage, words) in cases.items():
+        folder = tmp_path / name.replace(" ", "_")
+        shutil.copytree(base, folder)
+        damage(folder)
+        before = tree(folder)
+        r = subprocess.run(_evolve_cmd(cli, "--resume", str(folder)), capture_output=True, text=True)
+        assert r.returncode == 2, (name, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], (name, r.stderr)
+        assert tree(folder).keys() - {".lock"} == before.keys() - {".lock"}, name  # nothing written or removed
+    # a start interrupted while writing config.toml: --resume says what it is, --out takes the folder again
+    folder = tmp_path / "interrupted_start"
+    folder.mkdir()
+    (folder / ".config.toml.abcd1234.tmp").write_text("seed = ")
+    r = subprocess.run(_evolve_cmd(cli, "--resume", str(folder)), capture_output=True, text=True)
+    assert r.returncode == 2 and "start it again with --out" in r.stderr and r.stderr.count("\n") == 1
+    r = subprocess.run(_evolve_cmd(cli, "--population", "8", "--generations", "1", "--out", str(folder)),
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert not list(folder.glob("*.tmp"))
+
+
+def _swap(a: Path, b: Path) -> None:
+    da, db = a.read_bytes(), b.read_bytes()
+    a.write_bytes(db)
+    b.write_bytes(da)
+
+
+def test_unwritable_out_paths_are_one_line_errors_and_nothing_is_written(cli, tmp_path):
+    dangling = tmp_path / "link"
+    dangling.symlink_to(tmp_path / "nowhere")
+    cases = [
+        ("/proc/brachiate-run", "cannot be created"),
+        ("/sys/brachiate-run", "cannot be created"),
+        (str(tmp_path / ("x" * 300)), "longer than 255 bytes"),
+        (str(tmp_path / "a" / ("y" * 300) / "b"), "longer than 255 bytes"),
+        (str(dangling), "symbolic link to a missing target"),
+    ]
+    for out, words in cases:
+        r = subprocess.run(_evolve_cmd(cli, "--population", "8", "--generations", "1", "--out", out),
+                           capture_output=True, text=True)
+        assert r.returncode == 2, (out, r.stderr)
+        assert r.stderr.count("\n") == 1 and words in r.stderr, (out, r.stderr)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link"]
+    assert not (tmp_path / "nowhere").exists()
