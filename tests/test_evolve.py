@@ -183,15 +183,15 @@ def test_resuming_a_run_stopped_while_clearing_its_parts_clears_them(tmp_path):
     assert (tmp_path / "run/individuals.parquet").read_bytes() == before
 
 
-def test_resuming_a_finished_run_changes_nothing(tmp_path):
-    brachiate.evolve(small(), out=tmp_path / "run")
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random"])
+def test_resuming_a_finished_run_changes_nothing(tmp_path, algorithm):
+    run = brachiate.evolve(small(algorithm=algorithm), out=tmp_path / "run")
     before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
-    brachiate.resume(tmp_path / "run")
+    again = brachiate.resume(tmp_path / "run")
     after = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
-    assert before.keys() == after.keys()
-    for p in before:
-        if p.name != "state.json":
-            assert before[p] == after[p], p
+    assert before == after  # best.json too: nsga2's swings stay an integer
+    assert again.best == run.best and again.individuals.equals(run.individuals)
+    assert isinstance(run.best["measures"]["swings"], int)
 
 
 def test_algorithms_start_from_the_same_first_generation():
