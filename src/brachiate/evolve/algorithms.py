@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..genome import GenomeBounds, random_population
+from . import pymoo_adapter
 from .config import EvolveConfig
 from .operators import crossover, mutate
 from .problem import MEASURES, BrachiationProblem
@@ -163,7 +164,7 @@ class RandomSearch(PaperAlgorithm):
 
 
 class NSGA2Algorithm(Algorithm):
-    """pymoo's NSGA-II, driven one generation at a time (ask and tell)."""
+    """pymoo's NSGA-II, driven one generation at a time (ask and tell, through `pymoo_adapter`)."""
 
     def _algorithm(self, X0: np.ndarray):
         from pymoo.algorithms.moo.nsga2 import NSGA2
@@ -179,25 +180,15 @@ class NSGA2Algorithm(Algorithm):
             mutation=PM(eta=s.mutation_eta),
             eliminate_duplicates=True,
         )
-        algo.setup(self.problem, termination=("n_gen", 1 << 30), seed=0, verbose=False)
-        return algo
+        return pymoo_adapter.setup(algo, self.problem)
 
     def first(self, rng: np.random.Generator) -> Population:
-        X0 = random_population(rng, self.config.population, self.config.genome)
-        self.algo = self._algorithm(X0)
-        self.algo.random_state = rng
-        off = self.algo.infill()
-        off.set("born", np.zeros(len(off), dtype=np.int64))
-        self.algo.evaluator.eval(self.problem, off, algorithm=self.algo)
-        self.algo.advance(infills=off)
+        self.algo = self._algorithm(random_population(rng, self.config.population, self.config.genome))
+        pymoo_adapter.step(self.algo, self.problem, rng, 0)
         return self._population(0)
 
     def next(self, prev: Population, generation: int, rng: np.random.Generator) -> Population:
-        self.algo.random_state = rng
-        off = self.algo.infill()
-        off.set("born", np.full(len(off), generation, dtype=np.int64))
-        self.algo.evaluator.eval(self.problem, off, algorithm=self.algo)
-        self.algo.advance(infills=off)
+        pymoo_adapter.step(self.algo, self.problem, rng, generation)
         return self._population(generation)
 
     def _population(self, generation: int) -> Population:
@@ -220,21 +211,12 @@ class NSGA2Algorithm(Algorithm):
         return _select(pop, self.config)
 
     def restore(self, pop: Population, generation: int) -> None:
-        from pymoo.core.population import Population as PymooPopulation
-
         self.algo = self._algorithm(pop.X)
-        p = PymooPopulation.new(X=pop.X)
-        p.set("F", self.problem.objectives(pop.measures))
-        for k in MEASURES:
-            p.set(k, pop.measures[k])
-        p.set("born", pop.born)
-        p.set("rank", pop.extra["nsga2_rank"])
-        p.set("crowding", pop.extra["nsga2_crowding"])
-        p.apply(lambda ind: ind.evaluated.update({"F", "G", "H", *MEASURES}))
-        self.algo.pop = p
-        self.algo.is_initialized = True
-        self.algo.n_iter = generation + 1
-        self.algo.evaluator.n_eval = self.problem.evaluations
+        attributes = {**{k: pop.measures[k] for k in MEASURES}, "born": pop.born,
+                      "rank": pop.extra["nsga2_rank"], "crowding": pop.extra["nsga2_crowding"]}
+        pymoo_adapter.restore(self.algo, self.problem, X=pop.X, F=self.problem.objectives(pop.measures),
+                              attributes=attributes, measures=MEASURES, generation=generation,
+                              evaluations=self.problem.evaluations)
 
 
 def make_algorithm(config: EvolveConfig, problem: BrachiationProblem) -> Algorithm:

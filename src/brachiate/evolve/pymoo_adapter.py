@@ -1,0 +1,74 @@
+"""Every contact with pymoo beyond its public `Problem`: driving an algorithm one generation at a time, and
+taking it up again from a checkpoint.
+
+pymoo has no public way to restore an algorithm from its population (its own
+checkpoints are pickles of the whole object, which break across versions and
+machines: docs/evolution.md, "Randomness, determinism, resume"). Restoring
+sets a few attributes of pymoo's `Algorithm` by hand (`pop`, `is_initialized`,
+`n_iter`, `evaluator.n_eval`, each individual's `evaluated`); they are set
+here and nowhere else, for the pymoo versions in `SUPPORTED` (the bound in
+pyproject.toml). Another pymoo is refused with a message, rather than left
+to resume runs silently differently.
+"""
+
+from __future__ import annotations
+
+from importlib import metadata
+
+import numpy as np
+
+#: The pymoo releases whose internals this module was written and tested against: [low, high).
+SUPPORTED = ((0, 6, 2), (0, 7))
+
+
+def _version(text: str) -> tuple[int, ...]:
+    return tuple(int(p) for p in text.split(".")[:3] if p.isdigit())
+
+
+def check_version() -> None:
+    """RuntimeError unless the installed pymoo is within `SUPPORTED`."""
+    v = metadata.version("pymoo")
+    low, high = SUPPORTED
+    if not (low <= _version(v) < high):
+        raise RuntimeError(
+            f"brachiate drives pymoo {'.'.join(map(str, low))} to <{'.'.join(map(str, high))}, found pymoo {v}: "
+            "its resume sets pymoo internals (brachiate/evolve/pymoo_adapter.py); install a supported pymoo"
+        )
+
+
+def setup(algorithm, problem):
+    """`algorithm` set up on `problem` to run generation by generation, with no termination of its own."""
+    check_version()
+    algorithm.setup(problem, termination=("n_gen", 1 << 30), seed=0, verbose=False)
+    return algorithm
+
+
+def step(algorithm, problem, rng: np.random.Generator, generation: int) -> None:
+    """One generation: ask for offspring (drawing from `rng`), evaluate them, tell the algorithm."""
+    algorithm.random_state = rng
+    off = algorithm.infill()
+    off.set("born", np.full(len(off), generation, dtype=np.int64))
+    algorithm.evaluator.eval(problem, off, algorithm=algorithm)
+    algorithm.advance(infills=off)
+
+
+def restore(algorithm, problem, *, X: np.ndarray, F: np.ndarray, attributes: dict[str, np.ndarray],
+            measures: tuple[str, ...], generation: int, evaluations: int) -> None:
+    """Make `algorithm` (set up, not yet run) be as it was after `generation`, with population X, F.
+
+    `attributes` are set on each individual (the measures among them, by name
+    in `measures`, count as evaluated: pymoo will not evaluate them again).
+    """
+    from pymoo.core.population import Population
+
+    check_version()
+    pop = Population.new(X=X)
+    pop.set("F", F)
+    for name, values in attributes.items():
+        pop.set(name, values)
+    evaluated = {"F", "G", "H", *measures}
+    pop.apply(lambda ind: ind.evaluated.update(evaluated))
+    algorithm.pop = pop
+    algorithm.is_initialized = True
+    algorithm.n_iter = generation + 1
+    algorithm.evaluator.n_eval = evaluations
