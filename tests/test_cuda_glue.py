@@ -1,4 +1,13 @@
-"""The CUDA kernel, run in numba's CUDA simulator (CI has no GPU), against the CPU path."""
+"""The CUDA path's glue in numba's CUDA simulator (CI has no GPU), and its errors without a GPU.
+
+Under the simulator the kernel runs as Python and calls the CPU-compiled
+step functions, so this compares the CPU with the CPU: it checks what is
+CUDA-specific around them (the launch over blocks, a partly filled block,
+the arguments and the results copied back), not the device code. The
+device code is checked where it can be: compiled offline to PTX for sm_90
+(`python -m benchmarks.gpu --ptx`, needs libNVVM and NVRTC), and on a real
+GPU against the CPU to 1e-9 relative (`python -m benchmarks.gpu`).
+"""
 
 from __future__ import annotations
 
@@ -33,7 +42,7 @@ print(json.dumps(out))
 """
 
 
-def test_the_cuda_kernel_in_the_simulator_matches_the_cpu():
+def test_the_cuda_launch_glue_in_the_simulator_returns_the_cpu_results():
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
     r = subprocess.run([sys.executable, "-c", SIM_CHECK], capture_output=True, text=True, env=env, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
