@@ -32,9 +32,6 @@ import numpy as np
 from ..body import Body, get_body
 from ..simulate import Settings, as_genome, simulate
 
-STATE_NAMES = ("alpha", "theta", "omega")
-
-
 @dataclass(frozen=True)
 class Swing:
     """One application of the return map."""

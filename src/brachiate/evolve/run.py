@@ -125,7 +125,8 @@ def config_toml(config: EvolveConfig) -> bytes:
     return (header + tomli_w.dumps(doc)).encode()
 
 
-def _best(pop: Population, generation: int, config: EvolveConfig) -> dict:
+def best_record(pop: Population, generation: int, config: EvolveConfig) -> dict:
+    """best.json: the longest-distance brachiator of `pop`, with its body and measures."""
     i = longest(pop.measures["distance"], pop.measures["efficiency"])
     # Typed as individuals.parquet types them (NSGA-II's pymoo population holds swings as floats).
     measures = {k: (int(v[i]) if k == "swings" else v[i].item() if hasattr(v[i], "item") else v[i])
@@ -161,7 +162,7 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
         if on_generation is not None:
             on_generation(rows[-1])
         prev = pop
-    best = _best(prev, config.generations - 1, config)
+    best = best_record(prev, config.generations - 1, config)
     individuals = table(history, INDIVIDUAL_SCHEMA)
     writer.finish(config.generations - 1, individuals, rows, best, problem.evaluations)
     return EvolveRun(config=config, folder=writer.folder, individuals=individuals,

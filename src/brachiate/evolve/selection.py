@@ -36,7 +36,7 @@ def front_ranks(distance, efficiency) -> np.ndarray:
     return rank
 
 
-def _best(primary: np.ndarray, secondary: np.ndarray, exclude: int = -1) -> int:
+def _top(primary: np.ndarray, secondary: np.ndarray, exclude: int = -1) -> int:
     """Index of the highest `primary`, ties to the highest `secondary`, then the lowest index."""
     order = np.lexsort((np.arange(primary.size), -_dense_rank(secondary), -_dense_rank(primary)))
     for i in order:
@@ -47,7 +47,7 @@ def _best(primary: np.ndarray, secondary: np.ndarray, exclude: int = -1) -> int:
 
 def longest(distance, efficiency) -> int:
     """The longest-distance brachiator (ties: higher efficiency, then lower index)."""
-    return _best(np.asarray(distance, float), np.asarray(efficiency, float))
+    return _top(np.asarray(distance, float), np.asarray(efficiency, float))
 
 
 def elites(distance, efficiency) -> tuple[int, int]:
@@ -58,8 +58,8 @@ def elites(distance, efficiency) -> tuple[int, int]:
     """
     d = np.asarray(distance, float)
     e = np.asarray(efficiency, float)
-    first = _best(d, e)
-    second = _best(e, d, exclude=first)
+    first = _top(d, e)
+    second = _top(e, d, exclude=first)
     return first, second
 
 
