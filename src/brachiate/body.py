@@ -28,45 +28,77 @@ class BodyError(ValueError):
     """A body parameter that is not physical, or an unknown preset."""
 
 
-def _param(unit: str, doc: str, *, default: float, positive: bool = True, fraction: bool = False):
-    return field(default=default, metadata={"unit": unit, "doc": doc, "positive": positive, "fraction": fraction})
+#: The largest value of each kind of parameter: far beyond any animal or robot, and small enough that
+#: the equations of motion never overflow a float (docs/evolution.md, "Settings and presets").
+LENGTH_MAX = 100.0  # m
+MASS_MAX = 1e4  # kg
+INERTIA_MAX = 1e7  # kg m^2 (a uniform 1e4 kg rod of 100 m has 8.3e6)
+GRAVITY_MAX = 100.0  # m/s^2
+
+
+def _param(unit: str, doc: str, *, default: float, most: float = 1.0, positive: bool = True, fraction: bool = False):
+    return field(
+        default=default,
+        metadata={"unit": unit, "doc": doc, "positive": positive, "fraction": fraction, "max": most},
+    )
 
 
 @dataclass(frozen=True)
 class Body:
     """Mass and geometry of the brachiator; SI units throughout."""
 
-    arm_length: float = _param("m", "arm length L, shoulder to hand", default=1.37)
-    arm_mass: float = _param("kg", "mass of one arm", default=0.8)
+    arm_length: float = _param("m", "arm length L, shoulder to hand", default=1.37, most=LENGTH_MAX)
+    arm_mass: float = _param("kg", "mass of one arm", default=0.8, most=MASS_MAX)
     arm_com_fraction: float = _param(
         "1", "arm centre of mass, distance from the shoulder as a fraction of L", default=0.125, fraction=True
     )
-    arm_inertia: float = _param("kg m^2", "arm moment of inertia about its centre of mass", default=0.055)
-    torso_length: float = _param("m", "torso length l, shoulder to hip", default=0.50)
-    torso_mass: float = _param("kg", "torso mass", default=6.0)
+    arm_inertia: float = _param(
+        "kg m^2", "arm moment of inertia about its centre of mass", default=0.055, most=INERTIA_MAX
+    )
+    torso_length: float = _param("m", "torso length l, shoulder to hip", default=0.50, most=LENGTH_MAX)
+    torso_mass: float = _param("kg", "torso mass", default=6.0, most=MASS_MAX)
     torso_com_fraction: float = _param(
         "1", "torso centre of mass, distance from the shoulder as a fraction of l", default=0.5, fraction=True
     )
     torso_inertia: float | None = _param(
-        "kg m^2", "torso moment of inertia about its centre of mass (None: uniform rod, m l^2 / 12)", default=None
+        "kg m^2",
+        "torso moment of inertia about its centre of mass (None: uniform rod, m l^2 / 12)",
+        default=None,
+        most=INERTIA_MAX,
     )
-    gravity: float = _param("m/s^2", "gravitational acceleration, along -y", default=9.81)
+    gravity: float = _param("m/s^2", "gravitational acceleration, along -y", default=9.81, most=GRAVITY_MAX)
 
     def __post_init__(self) -> None:
-        if self.torso_inertia is None:
-            object.__setattr__(self, "torso_inertia", self.torso_mass * self.torso_length**2 / 12.0)
+        derive = self.torso_inertia is None
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise BodyError(f"body.{f.name} must be a number, got {value!r}")
+            if not (derive and f.name == "torso_inertia"):
+                self._check(f, getattr(self, f.name))
+        if derive:  # a uniform rod, from a mass and length already checked (so no overflow)
+            f = next(f for f in dataclasses.fields(self) if f.name == "torso_inertia")
+            inertia = self.torso_mass * self.torso_length**2 / 12.0
+            self._check(f, inertia)
+
+    def _check(self, f, value) -> None:
+        """Check field `f`'s value and set it as a float; BodyError naming the field and its range."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise BodyError(f"body.{f.name} must be a number, got {value!r}")
+        try:
             value = float(value)
-            object.__setattr__(self, f.name, value)
-            if not math.isfinite(value):
-                raise BodyError(f"body.{f.name} must be finite, got {value}")
-            if f.metadata["fraction"] and not 0.0 <= value <= 1.0:
-                raise BodyError(f"body.{f.name} must lie in [0, 1], got {value}")
-            if f.metadata["positive"] and not f.metadata["fraction"] and value <= 0.0:
-                raise BodyError(f"body.{f.name} must be positive, got {value} {f.metadata['unit']}")
+        except OverflowError:
+            raise BodyError(f"body.{f.name} is too large for a float") from None
+        object.__setattr__(self, f.name, value)
+        if not math.isfinite(value):
+            raise BodyError(f"body.{f.name} must be finite, got {value}")
+        if f.metadata["fraction"] and not 0.0 <= value <= 1.0:
+            raise BodyError(f"body.{f.name} must lie in [0, 1], got {value}")
+        if f.metadata["positive"] and not f.metadata["fraction"] and value <= 0.0:
+            raise BodyError(f"body.{f.name} must be positive, got {value} {f.metadata['unit']}")
+        if not f.metadata["fraction"] and value > f.metadata["max"]:
+            raise BodyError(self._range_message(f, value))
+
+    @staticmethod
+    def _range_message(f, value: float) -> str:
+        return f"body.{f.name} must lie within (0, {f.metadata['max']:g}] {f.metadata['unit']}, got {value:g}"
 
     # Derived quantities, named as in docs/model.md.
     @property

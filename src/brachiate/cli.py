@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import typer
 
-from .body import PRESETS, BodyError, get_body
+from .body import LENGTH_MAX, PRESETS, BodyError, get_body
 from .runs import json_safe
 from .simulate import GENOME_SIZE, GenomeError, SettingsError
 
@@ -31,6 +31,12 @@ app = typer.Typer(
 @app.callback()
 def _root() -> None:
     """Simulate and evolve a planar three-link brachiator (Timm & Lipson)."""
+
+
+#: The most starts `periodic --basin` samples and the most steps `--steps` takes: each is a run of 60
+#: swings or a Newton solve, so beyond these a command can only run for days.
+BASIN_MAX = 1_000_000
+STEPS_MAX = 10_000
 
 
 class InputError(Exception):
@@ -355,12 +361,12 @@ def periodic(
     try:
         genome = read_genome(genome_file)
         body_obj = get_body(body)
-        if basin_samples < 0:
-            raise InputError(f"--basin must be >= 0, got {basin_samples}")
-        if continue_to is not None and not (math.isfinite(continue_to) and continue_to > 0):
-            raise InputError(f"--continue-arm-length must be a positive length, got {continue_to}")
-        if steps < 1:
-            raise InputError(f"--steps must be >= 1, got {steps}")
+        if not 0 <= basin_samples <= BASIN_MAX:
+            raise InputError(f"--basin must lie within [0, {BASIN_MAX:,}], got {basin_samples:,}")
+        if continue_to is not None and not (math.isfinite(continue_to) and 0 < continue_to <= LENGTH_MAX):
+            raise InputError(f"--continue-arm-length must lie within (0, {LENGTH_MAX:g}] m, got {continue_to:g}")
+        if not 1 <= steps <= STEPS_MAX:
+            raise InputError(f"--steps must lie within [1, {STEPS_MAX:,}], got {steps:,}")
     except (InputError, BodyError) as e:
         fail(str(e))
     search = per.fixed_points_of(genome, body=body_obj)

@@ -32,7 +32,15 @@ GENE_UNITS: tuple[str, ...] = ("rad", "rad", "rad/s") + ("N m",) * (2 * KNOTS)
 
 
 class BoundsError(ValueError):
-    """Genome bounds that are empty, reversed or not finite."""
+    """Genome bounds that are empty, reversed, not finite or out of their range."""
+
+
+#: The ranges the search bounds must lie in (docs/evolution.md, "Settings and presets"): every torso
+#: angle is within one turn either way, and beyond these the bound widths, the mutation steps and the
+#: energies overflow a float.
+STATE_RANGE = {"theta0": 2 * math.pi, "omega0": 100.0}  # |bound| at most: rad, rad/s
+TORQUE_MAX = 1000.0  # N m
+WALK_MAX = 10.0  # walk_slope and walk_turbulence, in torque_max per knot
 
 
 def _f(default, unit: str, doc: str):
@@ -66,15 +74,22 @@ class GenomeBounds:
                 raise BoundsError(f"{name} must be a pair [low, high], got {lo_hi!r}")
             lo, hi = lo_hi
             for v in (lo, hi):
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
                     raise BoundsError(f"{name} bounds must be finite numbers, got {lo_hi!r}")
             if not lo <= hi:
                 raise BoundsError(f"{name} bounds must be [low, high] with low <= high, got {list(lo_hi)}")
+            most = STATE_RANGE.get(name)
+            if most is not None and not -most <= lo <= hi <= most:
+                unit = "rad" if name == "theta0" else "rad/s"
+                raise BoundsError(f"{name} bounds must lie within [{-most:.6g}, {most:.6g}] {unit}, got {list(lo_hi)}")
             object.__setattr__(self, name, (float(lo), float(hi)))
-        for name in ("torque_max", "walk_slope", "walk_turbulence"):
+        for name, most in (("torque_max", TORQUE_MAX), ("walk_slope", WALK_MAX), ("walk_turbulence", WALK_MAX)):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v) or v < 0:
                 raise BoundsError(f"{name} must be a finite number >= 0, got {v!r}")
+            if v > most:
+                unit = "N m" if name == "torque_max" else "(torque_max per knot)"
+                raise BoundsError(f"{name} must lie within [0, {most:g}] {unit}, got {v:g}")
             object.__setattr__(self, name, float(v))
         if self.alpha0[0] <= 0.0 or self.alpha0[1] >= math.pi / 2:
             raise BoundsError(
@@ -100,6 +115,14 @@ class GenomeBounds:
     @staticmethod
     def units() -> dict[str, str]:
         return {f.name: f.metadata["unit"] for f in fields(GenomeBounds)}
+
+
+def _finite(v) -> bool:
+    """A finite float, or an int small enough to be one."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 def random_torque_curves(rng: np.random.Generator, n: int, bounds: GenomeBounds) -> np.ndarray:

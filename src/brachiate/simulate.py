@@ -41,6 +41,14 @@ class SettingsError(ValueError):
     """A simulation setting out of its range."""
 
 
+#: The allowed ranges of the settings (docs/evolution.md, "Settings and presets"). Outside them a run can
+#: only hang, overflow its step counters or allocate without end: dt 1e-6 s keeps a swing under 6e7
+#: steps (far below 2^31), and 10^4 swings of 2 s are a run of 5.6 hours simulated.
+DT_RANGE = (1e-6, 0.05)  # [s]; the default 0.002 s is converged to 1e-8 (docs/convergence.md)
+TIME_MAX = 60.0  # [s], the longest swing_time_max and knot_dt
+MAX_SWINGS_MAX = 10_000
+
+
 @dataclass(frozen=True)
 class Settings:
     """How a run is simulated and when it stops (docs/model.md, Motors and Stops)."""
@@ -61,8 +69,16 @@ class Settings:
             object.__setattr__(self, name, float(v))
         if self.dt <= 0 or self.knot_dt <= 0 or self.swing_time_max <= 0 or self.backward_tol < 0:
             raise SettingsError("dt, knot_dt and swing_time_max must be positive, backward_tol not negative")
+        lo, hi = DT_RANGE
+        if not lo <= self.dt <= hi:
+            raise SettingsError(f"dt must lie within [{lo:g}, {hi:g}] s, got {self.dt:g}")
+        for name in ("swing_time_max", "knot_dt"):
+            if getattr(self, name) > TIME_MAX:
+                raise SettingsError(f"{name} must lie within (0, {TIME_MAX:g}] s, got {getattr(self, name):g}")
         if isinstance(self.max_swings, bool) or not isinstance(self.max_swings, int) or self.max_swings < 1:
             raise SettingsError(f"max_swings must be a positive integer, got {self.max_swings!r}")
+        if self.max_swings > MAX_SWINGS_MAX:
+            raise SettingsError(f"max_swings must lie within [1, {MAX_SWINGS_MAX}], got {self.max_swings}")
         for name in ("knot_dt", "swing_time_max"):
             ratio = getattr(self, name) / self.dt
             if abs(ratio - round(ratio)) > 1e-9 * ratio:

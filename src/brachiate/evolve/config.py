@@ -30,6 +30,12 @@ from .operators import CROSSOVERS, MUTATIONS
 
 ALGORITHMS = ("paper", "nsga2", "random")
 
+#: Sizes beyond any real experiment, refused because they can only exhaust memory or never end
+#: (docs/evolution.md, "Settings and presets"); a generation of 10^7 brachiators is 2 GB of genes.
+POPULATION_MAX = 10_000_000
+GENERATIONS_MAX = 1_000_000
+SEED_MAX = 2**63 - 1
+
 
 class ConfigError(ValueError):
     """A config that cannot be run: the message names the key and the problem."""
@@ -90,6 +96,9 @@ class EvolveConfig:
     nsga2: NSGA2 = field(default_factory=NSGA2)
     hypervolume: Hypervolume = field(default_factory=Hypervolume)
 
+    def __post_init__(self) -> None:
+        validate(self)  # a config out of range is never made, so the API refuses it as the CLI does
+
     @property
     def distance_ceiling(self) -> float:
         """The longest possible run: every swing spans 2 L (docs/model.md, What the paper reports) [m]."""
@@ -147,9 +156,13 @@ def _check_type(where: str, value, default):
         ok = isinstance(value, int) and not isinstance(value, bool)
     elif isinstance(default, float) or default is None:
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if ok and not math.isfinite(value):
-            raise ConfigError(f"{where} must be finite, got {value}")
-        value = float(value) if ok else value
+        if ok:
+            try:
+                value = float(value)
+            except OverflowError:  # an integer beyond the largest float
+                raise ConfigError(f"{where} is too large for a float") from None
+            if not math.isfinite(value):
+                raise ConfigError(f"{where} must be finite, got {value}")
     elif isinstance(default, str):
         ok = isinstance(value, str)
     elif isinstance(default, tuple):
@@ -166,6 +179,11 @@ def _check_type(where: str, value, default):
 
 
 def _apply(base: EvolveConfig, doc: dict, source: str) -> EvolveConfig:
+    return dataclasses.replace(base, **_changes(base, doc, source))
+
+
+def _changes(base: EvolveConfig, doc: dict, source: str) -> dict:
+    """The fields of `base` that `doc` changes, each checked (ConfigError naming the key)."""
     changes: dict = {}
     for key, value in doc.items():
         if key in INFO_SECTIONS:
@@ -190,7 +208,7 @@ def _apply(base: EvolveConfig, doc: dict, source: str) -> EvolveConfig:
             changes[key] = _check_type(f"{source}: {key}", value, getattr(EvolveConfig(), key))
         else:
             raise ConfigError(f"{source}: unknown key {key!r}{_suggest(key, TOP_KEYS + tuple(SECTIONS))}")
-    return dataclasses.replace(base, **changes)
+    return changes
 
 
 def validate(config: EvolveConfig) -> EvolveConfig:
@@ -199,10 +217,16 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {config.algorithm!r}")
     if config.seed < 0:
         raise ConfigError(f"seed must be >= 0, got {config.seed}")
+    if config.seed > SEED_MAX:
+        raise ConfigError(f"seed must lie within [0, 2^63 - 1], got {config.seed}")
     if config.population < 4:
         raise ConfigError(f"population must be >= 4 (2 elites and at least 2 children), got {config.population}")
+    if config.population > POPULATION_MAX:
+        raise ConfigError(f"population must lie within [4, {POPULATION_MAX:,}], got {config.population:,}")
     if config.generations < 1:
         raise ConfigError(f"generations must be >= 1, got {config.generations}")
+    if config.generations > GENERATIONS_MAX:
+        raise ConfigError(f"generations must lie within [1, {GENERATIONS_MAX:,}], got {config.generations:,}")
     if config.selection.fronts < 1:
         raise ConfigError(f"[selection] fronts must be >= 1, got {config.selection.fronts}")
     if config.crossover.kind not in CROSSOVERS:
@@ -212,8 +236,8 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"[mutation] kind must be one of {', '.join(MUTATIONS)}, got {m.kind!r}")
     if not 0.0 <= m.rate <= 1.0:
         raise ConfigError(f"[mutation] rate must be within [0, 1], got {m.rate}")
-    if m.scale < 0.0:
-        raise ConfigError(f"[mutation] scale must be >= 0, got {m.scale}")
+    if not 0.0 <= m.scale <= 1.0:
+        raise ConfigError(f"[mutation] scale must lie within [0, 1] (of the bound width), got {m.scale:g}")
     n = config.nsga2
     if not 0.0 <= n.crossover_prob <= 1.0:
         raise ConfigError(f"[nsga2] crossover_prob must be within [0, 1], got {n.crossover_prob}")
@@ -261,12 +285,11 @@ def resolve_doc(doc: dict, source: str, *, preset_name: str | None = None, overr
     elif "preset" in doc and doc["preset"] != name:
         doc = {k: v for k, v in doc.items() if k != "preset"}
     config = preset(name)
-    if doc:
-        config = _apply(config, {k: v for k, v in doc.items() if k != "preset"}, source)
+    changes = _changes(config, {k: v for k, v in doc.items() if k != "preset"}, source) if doc else {}
     given = {k: v for k, v in (overrides or {}).items() if v is not None}
-    if given:
-        config = _apply(config, given, "command line")
-    return validate(config)
+    if given:  # made in one step with the file's, so only the end result need be in range
+        changes.update(_changes(config, given, "command line"))
+    return dataclasses.replace(config, **changes)
 
 
 def from_dict(doc: dict, source: str) -> EvolveConfig:
