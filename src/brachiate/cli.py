@@ -59,6 +59,12 @@ def read_genome(path: str) -> list[float]:
         raise InputError(f"{path}: not UTF-8 text") from None
     except json.JSONDecodeError as e:
         raise InputError(f"{path}: not JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+    except ValueError:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
+        raise InputError(f"{path}: holds an integer too long to be a number of a genome") from None
+    except RecursionError:
+        raise InputError(f"{path}: nested too deeply to be a genome file") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot be read ({e.strerror})") from None
     if not isinstance(doc, dict) or "genome" not in doc:
         raise InputError(f'{path}: expected an object with key "genome"')
     genome = doc["genome"]
@@ -68,10 +74,20 @@ def read_genome(path: str) -> list[float]:
         raise InputError(f'{path}: "genome" has {len(genome)} numbers, expected {GENOME_SIZE}')
     for i, v in enumerate(genome):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise InputError(f'{path}: "genome"[{i}] is not a number ({json.dumps(v)})')
-        if not math.isfinite(v):
-            raise InputError(f'{path}: "genome"[{i}] is not finite ({v})')
-    return [float(v) for v in genome]
+            raise InputError(f'{path}: "genome"[{i}] is not a number ({_clip(json.dumps(v))})')
+        try:
+            x = float(v)
+        except OverflowError:  # an integer beyond the largest float, 1.8e308
+            raise InputError(f'{path}: "genome"[{i}] is too large for a float ({_clip(str(v))})') from None
+        if not math.isfinite(x):
+            raise InputError(f'{path}: "genome"[{i}] is not finite ({x})')
+        genome[i] = x
+    return genome
+
+
+def _clip(text: str, n: int = 40) -> str:
+    """`text`, cut to `n` characters with an ellipsis: a message stays one short line."""
+    return text if len(text) <= n else text[: n - 1] + "…"
 
 
 @app.command()
