@@ -44,8 +44,25 @@ class InputError(Exception):
 
 
 def fail(message: str) -> None:
-    print(f"brachiate: error: {message}", file=sys.stderr)
+    print(f"brachiate: error: {one_line(message)}", file=sys.stderr)
     raise typer.Exit(2)
+
+
+def one_line(message: str) -> str:
+    """`message` with its line breaks (a pyarrow message's, a nested exception's) folded into spaces."""
+    return " ".join(part.strip() for part in str(message).splitlines() if part.strip())
+
+
+def _check_scheduler(address: str | None) -> None:
+    """A --scheduler address checked, its form and that something listens there, before anything is written."""
+    if address is None:
+        return
+    from .cluster import ClusterError, check_scheduler
+
+    try:
+        check_scheduler(address)
+    except ClusterError as e:
+        raise InputError(str(e)) from None
 
 
 def read_genome(path: str) -> list[float]:
@@ -189,6 +206,7 @@ def evolve(
             )
             folder = Path(out) if out is not None else Path("runs") / f"{cfg.preset}-{cfg.algorithm}-seed{cfg.seed}"
             check_new_folder(folder)
+        _check_scheduler(scheduler)
     except (InputError, ConfigError, RunFolderError) as e:
         fail(str(e))
 
@@ -285,6 +303,7 @@ def sweep(
         folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
         if folder.exists() and not folder.is_dir():
             raise InputError(f"{folder}: exists and is not a folder")
+        _check_scheduler(scheduler)
     except (InputError, ConfigError) as e:
         fail(str(e))
     status = {p.name: run_status(folder / p.name) for p in points}
@@ -538,7 +557,30 @@ def body_name(body) -> str:
 
 
 def main() -> None:
-    app()
+    """The `brachiate` command: click's usage errors too are one line on stderr, exit status 2."""
+    try:  # typer >= 0.2x carries its own click
+        from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+    except ImportError:  # pragma: no cover - older typer, on click itself
+        from click.exceptions import ClickException, UsageError
+
+        NoArgsIsHelpError = ()  # click < 8.2 prints the help and exits itself
+
+    try:
+        code = app(standalone_mode=False)
+    except NoArgsIsHelpError as e:  # plain `brachiate`: the help, on stderr, status 2
+        e.show()
+        sys.exit(2)
+    except UsageError as e:
+        hint = f" (see: {e.ctx.command_path} --help)" if e.ctx is not None else ""
+        print(f"brachiate: error: {one_line(e.format_message())}{hint}", file=sys.stderr)
+        sys.exit(2)
+    except ClickException as e:
+        print(f"brachiate: error: {one_line(e.format_message())}", file=sys.stderr)
+        sys.exit(e.exit_code)
+    except typer.Abort:  # as click reports it
+        print("Aborted!", file=sys.stderr)
+        sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

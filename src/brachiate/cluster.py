@@ -20,25 +20,117 @@ from .simulate import Settings, evaluate
 
 CONNECT_TIMEOUT_S = 10.0
 
+#: The address forms a scheduler may be given in (docs/cluster.md).
+ADDRESS_FORMS = "tcp://HOST:PORT, tls://HOST:PORT, ws://HOST:PORT, wss://HOST:PORT, inproc://IP/PID/N or HOST:PORT"
+_SCHEMES = ("tcp", "tls", "ws", "wss", "inproc")
+
 
 class ClusterError(RuntimeError):
-    """A scheduler that does not answer, or a cluster that cannot start."""
+    """A scheduler that does not answer, a malformed address, or a cluster that cannot start."""
+
+
+def check_address(address: str) -> tuple[str, str, int | None]:
+    """(scheme, host, port) of a scheduler address, or ClusterError naming the allowed forms.
+
+    Checked before anything connects, so a typo is refused at once rather than
+    after a connection attempt; ``HOST:PORT`` is ``tcp://HOST:PORT``.
+    """
+    from distributed.comm.addressing import parse_host_port
+
+    if not isinstance(address, str) or not address or address != address.strip():
+        raise ClusterError(f"scheduler address {address!r} is not an address; give {ADDRESS_FORMS}")
+    scheme, _, loc = address.partition("://") if "://" in address else ("tcp", "", address)
+    if scheme not in _SCHEMES:
+        raise ClusterError(f"scheduler address {address!r}: unknown scheme {scheme!r}; give {ADDRESS_FORMS}")
+    if scheme == "inproc":  # a scheduler in this same process: inproc://IP/PID/N
+        parts = loc.split("/")
+        if len(parts) != 3 or not all(parts) or not parts[1].isdigit() or not parts[2].isdigit():
+            raise ClusterError(f"scheduler address {address!r}: not an inproc://IP/PID/N address")
+        return scheme, loc, None
+    try:
+        host, port = parse_host_port(loc)
+    except ValueError:
+        raise ClusterError(f"scheduler address {address!r} needs a host and a port; give {ADDRESS_FORMS}") from None
+    if not host or "/" in host or not 0 < port < 65536:
+        raise ClusterError(f"scheduler address {address!r}: bad host or port; give {ADDRESS_FORMS}")
+    return scheme, host, port
+
+
+def check_scheduler(address: str) -> None:
+    """ClusterError unless `address` is well formed and something listens there: a check made before
+    anything is written, so that a bad ``--scheduler`` leaves no folder behind."""
+    _, host, port = check_address(address)
+    if port is not None:
+        _reachable(address, host, port)
+
+
+def _reachable(address: str, host: str, port: int) -> None:
+    """ClusterError at once when nothing listens at host:port (distributed would retry for the whole timeout)."""
+    import socket
+
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except socket.gaierror as e:
+        raise ClusterError(f"scheduler {address} does not answer (unknown host {host!r}: {e.strerror})") from None
+    except ConnectionRefusedError:
+        raise ClusterError(f"scheduler {address} does not answer (connection refused)") from None
+    except TimeoutError:
+        raise ClusterError(f"scheduler {address} does not answer (no reply in {CONNECT_TIMEOUT_S:g} s)") from None
+    except OSError as e:
+        raise ClusterError(f"scheduler {address} does not answer ({e.strerror or e})") from None
+
+
+def _connect(address: str):
+    """A `distributed.Client` of the scheduler at `address`, or ClusterError; none is left behind on failure.
+
+    A Client whose constructor fails is otherwise left half-started, and its
+    ``__del__`` later hangs for 20 s and prints a traceback.
+    """
+    from distributed import Client
+    from distributed.utils import sync
+
+    made = []
+
+    class _Client(Client):
+        def start(self, **kwargs):
+            # Client.start, bounded: a server that accepts the connection but never speaks Dask's protocol
+            # (an HTTP server, say) would otherwise hold the handshake for ever.
+            made.append(self)
+            if self.status != "newly-created":
+                return
+            self._loop_runner.start()
+            sync(self.loop, self._start, callback_timeout=CONNECT_TIMEOUT_S + 2, **kwargs)
+
+    try:
+        return _Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+    except Exception as e:  # noqa: BLE001 - any failure to connect is the scheduler's, in one line
+        for c in made:
+            _abandon(c)
+        raise ClusterError(f"scheduler {address} does not answer ({type(e).__name__}: {e})") from None
+
+
+def _abandon(c) -> None:
+    """Stop a Client whose start failed, and mark it closed so that its __del__ does nothing."""
+    with contextlib.suppress(Exception):
+        if c.status not in ("closed", "newly-created"):
+            c.status = "closed"
+        c._loop_runner.stop()
 
 
 @contextlib.contextmanager
 def client(*, scheduler: str | None = None, local: int | None = None, threads_per_worker: int | None = None):
     """A `distributed.Client`: connected to `scheduler`, or to a new local cluster of `local` workers.
 
-    The connection attempt is bounded (10 s); a scheduler that does not
-    answer raises ClusterError instead of hanging.
+    The address is checked first (`check_address`); the connection attempt is
+    bounded (10 s); a scheduler that does not answer raises ClusterError
+    instead of hanging.
     """
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        try:
-            c = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as e:
-            raise ClusterError(f"scheduler {scheduler} does not answer ({type(e).__name__}: {e})") from None
+        check_scheduler(scheduler)
+        c = _connect(scheduler)
         try:
             yield c
         finally:
