@@ -11,12 +11,19 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from .. import runs
-from ..evolve.config import EvolveConfig
+from ..evolve.config import ConfigError, EvolveConfig
 from ..evolve.run import load_config
-from ..simulate import Result, simulate
+from ..evolve.tables import INDIVIDUAL_SCHEMA
+from ..simulate import GenomeError, Result, as_genome, simulate
 
 #: Trajectory sampling for drawing: every 5 RK4 steps (10 ms at the default step).
 RECORD_EVERY = 5
+
+#: The columns of generations.parquet the report reads (individuals.parquet: all of INDIVIDUAL_SCHEMA's).
+GENERATION_COLUMNS = (
+    "generation", "evaluations", "mean_distance", "max_distance", "mean_efficiency", "max_efficiency",
+    "mean_periodicity", "inf_periodicity", "best_complete_efficiency", "hypervolume",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,16 +74,62 @@ def _columns(path: Path) -> dict[str, np.ndarray]:
 
 
 def load_run(folder: str | Path) -> RunData:
-    """Read a run folder; RunFolderError if it is not a run or has no finished generation."""
+    """Read a run folder; RunFolderError if it is not a run, has no finished generation, or is damaged.
+
+    Everything the report reads is checked here, before anything is written:
+    best.json's genome, and that each table has its columns and rows.
+    """
     folder = Path(folder)
-    config = load_config(folder)
+    try:
+        config = load_config(folder)
+    except ConfigError as e:
+        raise runs.RunFolderError(f"{folder}: damaged {runs.CONFIG} ({e})") from None
     for name in (runs.INDIVIDUALS, runs.GENERATIONS, runs.BEST):
         if not (folder / name).is_file():
             raise runs.RunFolderError(f"{folder}: no {name} (run or resume it to the end first)")
-    try:
-        best = json.loads((folder / runs.BEST).read_text())
-        individuals = _columns(folder / runs.INDIVIDUALS)
-        generations = _columns(folder / runs.GENERATIONS)
-    except (OSError, ValueError) as e:
-        raise runs.RunFolderError(f"{folder}: unreadable ({e})") from None
+    best = _best(folder)
+    individuals = _table(folder, runs.INDIVIDUALS, INDIVIDUAL_SCHEMA.names)
+    generations = _table(folder, runs.GENERATIONS, GENERATION_COLUMNS)
+    missing = sorted(set(individuals["generation"].tolist()) - set(generations["generation"].tolist()))
+    if missing:
+        raise runs.RunFolderError(
+            f"{folder}: damaged: {runs.INDIVIDUALS} has generation {missing[0]}, {runs.GENERATIONS} has not"
+        )
     return RunData(folder=folder, config=config, individuals=individuals, generations=generations, best=best)
+
+
+def _best(folder: Path) -> dict:
+    """best.json, checked to be an object with a genome of 25 finite numbers."""
+    path = folder / runs.BEST
+    try:
+        best = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError) as e:  # ValueError: not UTF-8, not JSON
+        raise runs.RunFolderError(f"{path}: unreadable ({type(e).__name__}: {e})") from None
+    if not isinstance(best, dict) or "genome" not in best:
+        raise runs.RunFolderError(f'{path}: damaged (expected an object with key "genome")')
+    try:
+        best["genome"] = [float(x) for x in as_genome(best["genome"])]
+    except GenomeError as e:
+        raise runs.RunFolderError(f"{path}: damaged ({e})") from None
+    if not isinstance(best.get("generation", 0), int) or isinstance(best.get("generation"), bool):
+        raise runs.RunFolderError(f'{path}: damaged ("generation" is not an integer)')
+    return best
+
+
+def _table(folder: Path, name: str, required) -> dict[str, np.ndarray]:
+    """The columns of a table of the run, checked to hold `required` and at least one row."""
+    try:
+        cols = _columns(folder / name)
+    except (OSError, ValueError) as e:  # pyarrow's ArrowInvalid is a ValueError
+        raise runs.RunFolderError(f"{folder / name}: unreadable ({e})") from None
+    missing = [c for c in required if c not in cols]
+    if missing:
+        raise runs.RunFolderError(
+            f"{folder / name}: damaged or not this table (no column {missing[0]!r}"
+            f"{f' and {len(missing) - 1} more' if len(missing) > 1 else ''})"
+        )
+    if not len(cols["generation"]):
+        raise runs.RunFolderError(f"{folder / name}: has no rows")
+    if cols["generation"].dtype.kind not in "iu":
+        raise runs.RunFolderError(f"{folder / name}: damaged (its generation column is not integers)")
+    return cols

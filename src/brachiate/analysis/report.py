@@ -10,10 +10,16 @@ best brachiator on a canvas from trajectory data embedded in the page.
 from __future__ import annotations
 
 import base64
+import contextlib
 import dataclasses
+import glob
 import html
 import io
 import json
+import os
+import shutil
+import socket
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -87,10 +93,16 @@ def _best_measures(run: RunData) -> dict:
     }
 
 
+def _named(folder: Path) -> Path:
+    """`folder`, resolved where its own path gives no name (``.``, ``..``, ``runs/..``), so that a name
+    taken from it is the folder's real name and a path beside it lies beside it."""
+    return folder.resolve() if folder.name in ("", ".", "..") else folder
+
+
 def _unique_names(folders: list[Path]) -> list[str]:
     names, seen = [], {}
     for f in folders:
-        n = f.name or "run"
+        n = _named(f).name or "run"  # a single path component: never "..", never holding "/"
         seen[n] = seen.get(n, 0) + 1
         names.append(n if seen[n] == 1 else f"{n}-{seen[n]}")
     return names
@@ -125,10 +137,85 @@ def write_report(
     names = _unique_names(folders)
     data = [dataclasses.replace(load_run(f), label=n) for f, n in zip(folders, names)]
     if out is None:
-        out = folders[0] / "report" if len(folders) == 1 else folders[0].parent / "report"
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+        out = folders[0] / "report" if len(folders) == 1 else _named(folders[0]).parent / "report"
+    out = _named(Path(out))  # `--out .` is the folder it names, replaced as a whole like any other
+    _check_out(out)
+    with _replacing(out) as tmp:
+        _write(data, names, tmp, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run)
+    return out / "report.html"
 
+
+def _check_out(out: Path) -> None:
+    """Refuse an `out` that is a file, or a folder of other things than a report (it would be replaced)."""
+    if not out.name:
+        raise runs.RunFolderError(f"{out}: cannot hold a report (it is replaced as a whole)")
+    if out.exists() or out.is_symlink():
+        if not out.is_dir():
+            raise runs.RunFolderError(f"{out}: exists and is not a folder")
+        if any(out.iterdir()) and not (out / "report.html").is_file():
+            raise runs.RunFolderError(
+                f"{out}: exists and is not a report folder (no report.html); choose a new or empty --out"
+            )
+
+
+TMP_TAG = ".tmp-"
+OLD_TAG = ".old-"
+
+
+@contextlib.contextmanager
+def _replacing(out: Path):
+    """A new folder beside `out` to write the report into; renamed to `out` at the end, replacing an old report.
+
+    A crash leaves the old report (or none) and a hidden ``.NAME.tmp-HOST-PID-*``
+    folder beside it, which a later report of the same folder removes once its
+    process is gone; nothing is ever half-written at `out`.
+    """
+    parent = out.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    _remove_leftovers(parent, out.name)
+    tag = f"{socket.gethostname()}-{os.getpid()}-"
+    tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{TMP_TAG}{tag}"))
+    try:
+        os.chmod(tmp, 0o777 & ~runs._umask())
+        yield tmp
+        if out.is_dir():
+            old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{OLD_TAG}{tag}"))
+            os.rename(out, old / out.name)
+            try:
+                os.rename(tmp, out)
+            except BaseException:
+                os.rename(old / out.name, out)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _remove_leftovers(parent: Path, name: str) -> None:
+    """Remove the temporary folders of earlier reports of `name` whose process (on this host) is gone."""
+    host = socket.gethostname()
+    for tag in (TMP_TAG, OLD_TAG):
+        for p in parent.glob(f".{glob.escape(name)}{tag}{glob.escape(host)}-*"):
+            pid = p.name[len(f".{name}{tag}{host}-"):].split("-", 1)[0]
+            if pid.isdigit() and not _alive(int(pid)) and p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float, gaits_per_run: int) -> None:
+    """Every file of the report, into the (new, empty) folder `out`."""
     sections = []
     for run, name in zip(data, names):
         where = out if len(data) == 1 else out / name
@@ -161,7 +248,6 @@ def write_report(
     page = _html(sections, measures, table, corr, player, gif64, names, gaits,
                  base64.b64encode(gait_png).decode())
     runs.atomic_write(out / "report.html", page.encode())
-    return out / "report.html"
 
 
 def _corr_rows(corr: dict) -> list[dict]:
