@@ -1,130 +1,167 @@
-"""numba's cache for the run loop: keyed on every source file it inlines, and filled on two cores at once.
+"""numba's cache for a module's kernels: keyed on every source file they inline, and filled on two cores at once.
 
-numba keys a cached function on its own file (modification time and size)
-and its own bytecode. `brachiate.lanes` inlines and links functions of
-`brachiate.dynamics`, so an edit of the physics there would leave the lanes'
-cached kernels as they were, and results silently stale. `key_on_sources`
-adds the hash of those other files to the key of every cached function of a
-module (tests/test_jitcache.py edits dynamics.py and sees the result change).
+This module knows numba, not the simulator: it imports nothing of brachiate.
+The module that owns the kernels (`brachiate.lanes`) names them and their
+argument types in a module-level ``SIGNATURES`` dict, ``{function name:
+tuple of numba types}``, and calls the two functions here:
 
-numba compiles on one core, under one lock per process. With an empty JIT
-cache the run loop takes ~8 s to compile on this project's 2-core reference
-machine, most of it in two independent parts: the vector kernel with the
-lanes' setup (`lanes.lanes_step`, `lanes.init_lane`) and the scalar slow path
-(`lanes.slow_step` and what it calls). `prepare` compiles the second part in
-a helper process, which writes it to numba's cache, while this process
-compiles the first; the drivers (`lanes.run_lanes`, `lanes.run_brachiator`)
-then find the slow path in the cache. The compiled code is the same either
-way, so results do not depend on whether this ran (tests/test_jitcache.py).
+* `key_on_sources(globals(), files)`: numba keys a cached function on its
+  own file (modification time and size) and its own bytecode. A module that
+  inlines and links functions of another (`brachiate.lanes` those of
+  `brachiate.dynamics`) would keep serving kernels compiled before an edit
+  of the other file, and results would be silently stale. This adds the
+  hash of those files to the key of every cached function of the module
+  (tests/test_jitcache.py edits dynamics.py and sees the result change).
+* `prepare(module, here=..., helper=...)`: numba compiles on one core, under
+  one lock per process. With an empty cache, the functions named in
+  ``helper`` are compiled by a helper process
+  (``python -m brachiate.jitcache brachiate.lanes slow_step``), which writes
+  them to numba's cache, while this process compiles those named in
+  ``here``; then this process loads the helper's work from the cache. The
+  compiled code is the same either way, so results do not depend on whether
+  the helper ran (tests/test_jitcache.py). Once per module and process.
 
 With a warm cache, one CPU, numba's JIT disabled, a helper that fails, or
 ``BRACHIATE_JIT_HELPER=0`` in the environment (for Dask workers, pytest-xdist
 and anything else that must not get child processes), nothing changes but
 the time: this process compiles what it lacks itself. A helper whose parent
 dies stops within 0.1 s.
+
+Both rely on numba internals (a dispatcher's ``_cache``, FunctionCache's
+``_index_key``, the cache's ``load_overload``): they are used in the one
+section below, and only with a numba of the versions in NUMBA_KNOWN_TO_WORK;
+any other version is refused at import, loudly, rather than caching wrong.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 import subprocess
 import sys
 import threading
 from pathlib import Path
 
-from numba import config, types
-from numba.core.caching import FunctionCache
-from numba.core.registry import CPUDispatcher
-
-_A1 = types.float64[::1]
-_A2 = types.float64[:, ::1]
-_I8 = types.int64
-_F8 = types.float64
-
-# The types the drivers call these with: (z, j, stride, genome, k, s, grabs, traj, result) and so on.
-SLOW_STEP = (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1)
-LANES_STEP = (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8)
-INIT_LANE = (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A1)
+import numba
+from numba import config
 
 HELPER_TIMEOUT_S = 300.0
 
+# --- numba internals: every use of them is in this section ---------------------------------------
+NUMBA_KNOWN_TO_WORK = ((0, 60), (0, 69))  # [low, high): the versions whose caching internals this was checked on
 
-def key_on_sources(namespace: dict, sources: list[str]) -> None:
-    """Key numba's cache of every cached function defined in `namespace` (a module's globals) also on
-    the contents of the files `sources`."""
-    digest = hashlib.sha256(b"".join(Path(p).read_bytes() for p in sources)).hexdigest()
 
+def check_numba_version(version: str | None = None) -> None:
+    """Refuse a numba whose caching internals this module was not checked against."""
+    version = numba.__version__ if version is None else version
+    low, high = NUMBA_KNOWN_TO_WORK
+    try:
+        found = tuple(int(p) for p in version.split(".")[:2])
+    except ValueError:
+        found = (-1,)
+    if not low <= found < high:
+        raise RuntimeError(
+            f"brachiate.jitcache uses numba's caching internals, known to work for numba "
+            f">={low[0]}.{low[1]},<{high[0]}.{high[1]}; found numba {version}. Install a numba in that range, "
+            f"or check FunctionCache._index_key, Dispatcher._cache and Cache.load_overload in this numba "
+            f"and widen NUMBA_KNOWN_TO_WORK."
+        )
+
+
+check_numba_version()
+
+from numba.core.caching import FunctionCache  # noqa: E402 - only a numba that passed the check
+from numba.core.registry import CPUDispatcher  # noqa: E402
+
+
+def _cached_functions(namespace: dict) -> list:
+    """The dispatchers defined in a module (its globals) with ``cache=True``."""
+    module = namespace["__name__"]
+    return [f for f in list(namespace.values())
+            if isinstance(f, CPUDispatcher) and f.py_func.__module__ == module
+            and isinstance(getattr(f, "_cache", None), FunctionCache)]  # cache=True: numba's enable_caching
+
+
+def _key_also_on(dispatcher, digest: str) -> None:
     class SourcesCache(FunctionCache):
         def _index_key(self, sig, codegen):
             return (*super()._index_key(sig, codegen), digest)
 
-    module = namespace["__name__"]
-    for f in list(namespace.values()):
-        if (isinstance(f, CPUDispatcher) and f.py_func.__module__ == module
-                and isinstance(getattr(f, "_cache", None), FunctionCache)):  # cache=True: numba's enable_caching
-            f._cache = SourcesCache(f.py_func)
-_lock = threading.Lock()
-_prepared = False
+    dispatcher._cache = SourcesCache(dispatcher.py_func)
 
 
-def _slow_step_is_cached() -> bool:
-    from . import lanes
-
-    cache = getattr(lanes.slow_step, "_cache", None)
+def _in_cache(dispatcher, signature: tuple) -> bool:
+    """Whether numba's cache holds `dispatcher` compiled for `signature` (loading nothing into it)."""
+    cache = getattr(dispatcher, "_cache", None)
     if cache is None or not hasattr(cache, "load_overload"):
         return True  # no way to tell: assume warm, compile here as numba would
     try:
-        return cache.load_overload(SLOW_STEP, lanes.slow_step.targetctx) is not None
+        return cache.load_overload(signature, dispatcher.targetctx) is not None
     except Exception:  # noqa: BLE001 - an unreadable cache is a cold one; numba will say more if it matters
         return False
 
 
-def prepare() -> None:
-    """Compile (or load from numba's cache) the parts of the run loop; once per process."""
-    global _prepared
+# --- the two services -----------------------------------------------------------------------------
+def key_on_sources(namespace: dict, sources: list[str]) -> None:
+    """Key numba's cache of every cached function defined in `namespace` (a module's globals) also on
+    the contents of the files `sources`."""
+    digest = hashlib.sha256(b"".join(Path(p).read_bytes() for p in sources)).hexdigest()
+    for f in _cached_functions(namespace):
+        _key_also_on(f, digest)
+
+
+_lock = threading.Lock()
+_prepared: set[str] = set()
+
+
+def prepare(module: str, *, here: tuple[str, ...], helper: tuple[str, ...]) -> None:
+    """Compile (or load from numba's cache) the functions `here` and `helper` of `module` for their types
+    in ``module.SIGNATURES``; with a cold cache, those in `helper` in a helper process meanwhile."""
     with _lock:
-        if not _prepared:
-            _prepare()
-            _prepared = True
+        if module not in _prepared:
+            _prepare(importlib.import_module(module), here, helper)
+            _prepared.add(module)
 
 
-def _prepare() -> None:
+def _prepare(mod, here: tuple[str, ...], helper: tuple[str, ...]) -> None:
     if config.DISABLE_JIT:
         return
-    from . import lanes
-
-    if lanes.slow_step.overloads or _slow_step_is_cached():
+    sigs = mod.SIGNATURES
+    cold = [name for name in helper if not getattr(mod, name).overloads and not _in_cache(getattr(mod, name), sigs[name])]
+    if not cold:
         return
-    helper = None
+    process = None
     if (os.cpu_count() or 1) > 1 and sys.executable and os.environ.get("BRACHIATE_JIT_HELPER", "1") != "0":
-        # The helper must compile these very source files (numba's cache is keyed by them).
-        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (here, os.environ.get("PYTHONPATH")) if p),
+        # The helper must compile these very source files (numba's cache is keyed by them): the same import root.
+        package = sys.modules[mod.__name__.partition(".")[0]]
+        root = Path(package.__file__).resolve().parents[1 if package.__file__.endswith("__init__.py") else 0]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(root), os.environ.get("PYTHONPATH")) if p),
                    BRACHIATE_JIT_PARENT=str(os.getpid()))
         try:
-            helper = subprocess.Popen(
-                [sys.executable, "-m", "brachiate.jitcache"], env=env,
+            process = subprocess.Popen(
+                [sys.executable, "-m", __spec__.name, mod.__name__, *cold], env=env,
                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             )
         except (OSError, ValueError):
-            helper = None
-    lanes.lanes_step.compile(LANES_STEP)
-    lanes.init_lane.compile(INIT_LANE)
-    if helper is not None:
+            process = None
+    for name in here:
+        getattr(mod, name).compile(sigs[name])
+    if process is not None:
         try:
-            helper.wait(timeout=HELPER_TIMEOUT_S)
+            process.wait(timeout=HELPER_TIMEOUT_S)
         except subprocess.TimeoutExpired:
-            helper.kill()
-            helper.wait()
-    lanes.slow_step.compile(SLOW_STEP)  # from the cache the helper wrote, or compiled here if it did not
+            process.kill()
+            process.wait()
+    for name in helper:
+        getattr(mod, name).compile(sigs[name])  # from the cache the helper wrote, or compiled here if it did not
 
 
-def _helper() -> None:
+def _helper(module: str, names: list[str]) -> None:
     _die_with_parent(int(os.environ.get("BRACHIATE_JIT_PARENT", "0")))
-    from . import lanes
-
-    lanes.slow_step.compile(SLOW_STEP)
+    mod = importlib.import_module(module)
+    for name in names:
+        getattr(mod, name).compile(mod.SIGNATURES[name])
 
 
 def _die_with_parent(parent: int) -> None:
@@ -143,4 +180,4 @@ def _die_with_parent(parent: int) -> None:
 
 
 if __name__ == "__main__":
-    _helper()
+    _helper(sys.argv[1], sys.argv[2:])

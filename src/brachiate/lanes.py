@@ -36,7 +36,7 @@ import math
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from . import dynamics as dyn
 from . import jitcache
@@ -71,6 +71,8 @@ from .dynamics import (
     T_SIZE,
     select,
 )
+
+_A1, _A2, _I8, _F8 = types.float64[::1], types.float64[:, ::1], types.int64, types.float64
 
 LANES = 64  # brachiators advanced together per thread (8 AVX-512 vectors of doubles)
 
@@ -479,19 +481,8 @@ def _loop_constants(k, s):
 
 
 @njit(cache=True, error_model="numpy")
-def run_brachiator(genome, k, s, result, grabs, traj, z):
-    """Simulate one brachiator from its genome to its stop (docs/model.md), in lane 0 of z.
-
-    genome: 25 numbers (α0, θ0, ω0, A0…A10, B0…B10), used as they are.
-    k: dyn.model_constants(body); s: the settings vector.
-    result: a row of R_SIZE numbers, written.
-    grabs: (≥0, G_SIZE), filled with the forward grabs while there is room.
-    traj: (≥0, T_SIZE), filled with samples every S_RECORD_EVERY steps and
-    at every grab and stop while there is room (shape (0, T_SIZE) records none).
-    z: WORK_SIZE numbers of work space. The step is `lanes_step` over one
-    lane, the very code run_lanes runs (its loop's scalar remainder), so one
-    compiled copy serves both.
-    """
+def _run_brachiator(genome, k, s, result, grabs, traj, z):
+    """`run_brachiator`, compiled."""
     if z.shape[0] < WORK_SIZE:
         raise ValueError("run_brachiator: the work array z needs WORK_SIZE numbers")
     c, L, dt, du, spk, steps_max = _loop_constants(k, s)
@@ -505,6 +496,23 @@ def run_brachiator(genome, k, s, result, grabs, traj, z):
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z_N * LANES]) % rec_every == 0:
             _record_lane(z, lane, stride, traj, dt)
+
+
+def run_brachiator(genome, k, s, result, grabs, traj, z):
+    """Simulate one brachiator from its genome to its stop (docs/model.md), in lane 0 of z.
+
+    genome: 25 numbers (α0, θ0, ω0, A0…A10, B0…B10), used as they are.
+    k: dyn.model_constants(body); s: the settings vector.
+    result: a row of R_SIZE numbers, written.
+    grabs: (≥0, G_SIZE), filled with the forward grabs while there is room.
+    traj: (≥0, T_SIZE), filled with samples every S_RECORD_EVERY steps and
+    at every grab and stop while there is room (shape (0, T_SIZE) records none).
+    z: WORK_SIZE numbers of work space. The step is `lanes_step` over one
+    lane, the very code run_lanes runs (its loop's scalar remainder), so one
+    compiled copy serves both.
+    """
+    warm_up()
+    _run_brachiator(genome, k, s, result, grabs, traj, z)
 
 
 @njit(cache=True, error_model="numpy")
@@ -580,7 +588,7 @@ def run_population(genomes, k, s, results, groups):
     the compiled `run_lanes` without the GIL: numba's prange would cost a
     second compile of the whole loop at first use (~3 s) for nothing more.
     """
-    jitcache.prepare()  # a cold JIT cache: compile on two cores at once
+    warm_up()
     groups = max(1, min(int(groups), genomes.shape[0]))
 
     def rows_of(first: int) -> None:
@@ -593,6 +601,21 @@ def run_population(genomes, k, s, results, groups):
     with ThreadPoolExecutor(max_workers=groups) as pool:
         for done in [pool.submit(rows_of, j) for j in range(groups)]:
             done.result()
+
+
+#: The kernels the drivers call first, with the argument types they call them with. `warm_up` compiles them
+#: (the slow path in a helper process, with a cold cache); the drivers then find them compiled or cached.
+SIGNATURES = {
+    "lanes_step": (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8),  # (z, active, c, L, dt, du, spk, steps_max)
+    "init_lane": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A1),  # (z, j, stride, genome, k, s, traj, result)
+    "slow_step": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1),  # (z, j, stride, genome, k, s, grabs, traj, result)
+}
+
+
+def warm_up() -> None:
+    """Compile the kernels (or load them from numba's cache) before a first run: the vector kernel and the lane
+    setup here, the slow path meanwhile in a helper process (`brachiate.jitcache`). Once per process."""
+    jitcache.prepare(__name__, here=("lanes_step", "init_lane"), helper=("slow_step",))
 
 
 jitcache.key_on_sources(globals(), [dyn.__file__])  # lanes inline dynamics: an edit there must recompile them

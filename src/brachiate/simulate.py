@@ -20,7 +20,7 @@ import numba
 import numpy as np
 
 from . import dynamics as dyn
-from . import jitcache, lanes
+from . import lanes
 from .body import Body, get_body
 
 GENOME_SIZE = dyn.GENOME_SIZE
@@ -266,7 +266,6 @@ def simulate(
         traj = np.zeros((settings.max_swings * per_swing + 2, dyn.T_SIZE))
     else:
         traj = np.zeros((0, dyn.T_SIZE))
-    jitcache.prepare()
     lanes.run_brachiator(g, k, s, result, grabs, traj, np.zeros(lanes.WORK_SIZE))
     return _result(g, body, settings, result, grabs, traj if record else None)
 
