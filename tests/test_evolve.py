@@ -292,3 +292,51 @@ def test_the_archive_front_keeps_the_hypervolume_of_everything():
     # in any order, the same front in the same order
     again = archive_front(np.zeros((0, 2)), np.concatenate(d_all)[::-1], np.concatenate(e_all)[::-1])
     assert np.array_equal(again, archive)
+
+
+def _digest(table) -> str:
+    """A digest of a table's values (not of its file's bytes, which carry the pyarrow version)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in table.column_names:
+        h.update(name.encode())
+        h.update(repr(table.column(name).to_pylist()).encode())
+    return h.hexdigest()
+
+
+#: individuals.parquet of small("default", algorithm=...) runs as brachiate 0.1 wrote them (before the
+#: selection readings were settings): the defaults must go on giving exactly these.
+GOLDEN = {  # computed with be4e0ba, the last commit before the readings
+    "paper": "5d6ec64e3dae8f5017d6d345492bbe1042a4b45a064fbe021ac2181e7379fae9",
+    "nsga2": "ada9d97b94930de138e30cb8d6db96fe157fb5b456ee3d8f9ce1f3f6788e243f",
+    "random": "adb72d6b9ac984481a138ef6c85a4eb8af02296a07bd6c243f34fca164544688",
+}
+
+
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random"])
+def test_the_default_readings_give_the_runs_of_before(algorithm):
+    run = brachiate.evolve(small(algorithm=algorithm))
+    assert _digest(run.individuals) == GOLDEN[algorithm]
+
+
+@pytest.mark.parametrize("changes", [
+    {"stable_rule": "complete"}, {"stable_rule": "reserve", "reserve_share": 0.5}, {"stable_rule": "none"},
+    {"parents": "tournament", "tournament_size": 3}, {"energy": "total"},
+])
+def test_every_reading_runs_and_is_diagnosed(changes):
+    base = small()
+    config = dataclasses.replace(base, selection=dataclasses.replace(base.selection, **changes))
+    run = brachiate.evolve(config)
+    gen = run.generations.to_pylist()
+    for row in gen:
+        assert 0 <= row["pool_beyond_fronts"] <= row["pool_size"] <= 20
+        assert 1 <= row["distinct_genomes"] <= 20 and row["collapsed"] in (0, 1)
+        assert 0 <= row["children_of_stable"] <= 18
+    assert gen[0]["children_of_stable"] == 0
+    if changes.get("stable_rule") == "none":  # the fronts alone (in this small run the literal rule, too,
+        assert all(r["pool_beyond_fronts"] == 0 for r in gen)  # happens to add nobody)
+    else:
+        assert not run.individuals.equals(brachiate.evolve(base).individuals), "the reading changed nothing"
+    if changes.get("stable_rule") == "reserve":
+        assert all(r["children_of_stable"] >= 9 for r, prev in zip(gen[1:], gen) if prev["complete"] > 0)

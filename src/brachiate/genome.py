@@ -21,14 +21,13 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from .simulate import GENOME_SIZE
+from .dynamics import GENOME_SIZE
 
 KNOTS = 11
 GENE_NAMES: tuple[str, ...] = (
     ("alpha0", "theta0", "omega0") + tuple(f"A{i}" for i in range(KNOTS)) + tuple(f"B{i}" for i in range(KNOTS))
 )
 assert len(GENE_NAMES) == GENOME_SIZE
-GENE_UNITS: tuple[str, ...] = ("rad", "rad", "rad/s") + ("N m",) * (2 * KNOTS)
 
 
 class BoundsError(ValueError):
@@ -111,10 +110,6 @@ class GenomeBounds:
 
     def to_dict(self) -> dict:
         return {f.name: (list(v) if isinstance((v := getattr(self, f.name)), tuple) else v) for f in fields(self)}
-
-    @staticmethod
-    def units() -> dict[str, str]:
-        return {f.name: f.metadata["unit"] for f in fields(GenomeBounds)}
 
 
 def _finite(v) -> bool:

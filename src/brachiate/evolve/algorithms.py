@@ -31,8 +31,8 @@ from ..genome import GenomeBounds, random_population
 from . import pymoo_adapter
 from .config import EvolveConfig
 from .operators import crossover, mutate
-from .problem import MEASURES, BrachiationProblem
-from .selection import breeding_pool, elites
+from .problem import MEASURES, BrachiationProblem, selected_efficiency
+from .selection import breeding_pool, elites, tournament
 
 N_ELITES = 2
 
@@ -71,12 +71,14 @@ class Population:
 def _select(pop: Population, config: EvolveConfig) -> Population:
     m = pop.measures
     complete = m["stop_reason"] == "complete"
-    pop.in_pool, pop.rank = breeding_pool(m["distance"], m["efficiency"], complete, fronts=config.selection.fronts)
+    sel = config.selection
+    e = selected_efficiency(m, sel.energy)
+    pop.in_pool, pop.rank = breeding_pool(m["distance"], e, complete, fronts=sel.fronts, rule=sel.stable_rule)
     pop.elite = np.zeros(len(pop), dtype=bool)
     if config.algorithm == "nsga2":
         pop.in_pool = np.ones(len(pop), dtype=bool)  # every survivor may win a tournament
     else:
-        pop.elite[list(elites(m["distance"], m["efficiency"]))] = True
+        pop.elite[list(elites(m["distance"], e))] = True
     return pop
 
 
@@ -124,15 +126,7 @@ class PaperAlgorithm(Algorithm):
     """Timm & Lipson's selection with crossover (and, optionally, mutation)."""
 
     def children(self, prev: Population, n: int, rng: np.random.Generator):
-        pool = np.flatnonzero(prev.in_pool)
-        a = pool[rng.integers(0, pool.size, size=n)]
-        if pool.size >= 2:
-            # the second parent: uniform over the pool without the first
-            j = rng.integers(0, pool.size - 1, size=n)
-            pos_a = np.searchsorted(pool, a)
-            b = pool[np.where(j >= pos_a, j + 1, j)]
-        else:
-            b = a.copy()
+        a, b = self.parents(prev, n, rng)
         X = crossover(self.config.crossover.kind, prev.X[a], prev.X[b], rng)
         mut = self.config.mutation
         bounds: GenomeBounds = self.config.genome
@@ -153,6 +147,35 @@ class PaperAlgorithm(Algorithm):
             born=np.concatenate([prev.born[keep], np.full(n_new, generation)]),
         )
         return _select(pop, self.config)
+
+
+    def parents(self, prev: Population, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Two distinct parents per child from the pool (one twice only if the pool has one member).
+
+        ``uniform`` draws each uniformly; ``tournament`` takes the best front
+        of `tournament_size` uniform draws. With ``stable_rule = reserve``,
+        the first round(reserve_share × n) children take their first parent
+        from the 60-swing brachiators, whenever there is one.
+        """
+        sel = self.config.selection
+        pool = np.flatnonzero(prev.in_pool)
+        if sel.parents == "tournament":
+            a = tournament(pool, prev.rank, sel.tournament_size, n, rng)
+        else:
+            a = pool[rng.integers(0, pool.size, size=n)]
+        stable = np.flatnonzero(prev.measures["stop_reason"] == "complete")
+        if sel.stable_rule == "reserve" and stable.size:
+            m = int(round(sel.reserve_share * n))
+            a[:m] = stable[rng.integers(0, stable.size, size=m)]
+        if pool.size < 2:
+            return a, a.copy()
+        if sel.parents == "tournament":
+            return a, tournament(pool, prev.rank, sel.tournament_size, n, rng, exclude=a)
+        # the second parent: uniform over the pool without the first (a reserved first parent is in the pool:
+        # every 60-swing brachiator is, under the reserve rule)
+        j = rng.integers(0, pool.size - 1, size=n)
+        pos_a = np.searchsorted(pool, a)
+        return a, pool[np.where(j >= pos_a, j + 1, j)]
 
 
 class RandomSearch(PaperAlgorithm):

@@ -41,11 +41,24 @@ class ConfigError(ValueError):
     """A config that cannot be run: the message names the key and the problem."""
 
 
+#: Readings of the paper's open selection choices (docs/evolution.md, "Readings of the paper").
+STABLE_RULES = ("literal", "complete", "reserve", "none")
+PARENT_RULES = ("uniform", "tournament")
+ENERGIES = ("paper", "total")
+
+
 @dataclass(frozen=True)
 class Selection:
-    """The paper's breeding pool (docs/model.md, Evolution)."""
+    """The paper's breeding pool and parents (docs/model.md, Evolution), and the readings of its open choices."""
 
     fronts: int = field(default=2, metadata={"unit": "1", "doc": "Pareto fronts in the breeding pool"})
+    stable_rule: str = field(default="literal", metadata={"unit": "", "doc": " | ".join(STABLE_RULES)})
+    reserve_share: float = field(default=0.25, metadata={
+        "unit": "1", "doc": "stable_rule reserve: share of the children with a 60-swing parent"})
+    parents: str = field(default="uniform", metadata={"unit": "", "doc": " | ".join(PARENT_RULES)})
+    tournament_size: int = field(default=2, metadata={"unit": "1", "doc": "parents tournament: entrants"})
+    energy: str = field(default="paper", metadata={
+        "unit": "", "doc": "the efficiency selected on: paper (energy to the last grab) | total (whole run)"})
 
 
 @dataclass(frozen=True)
@@ -227,8 +240,16 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"generations must be >= 1, got {config.generations}")
     if config.generations > GENERATIONS_MAX:
         raise ConfigError(f"generations must lie within [1, {GENERATIONS_MAX:,}], got {config.generations:,}")
-    if config.selection.fronts < 1:
-        raise ConfigError(f"[selection] fronts must be >= 1, got {config.selection.fronts}")
+    sel = config.selection
+    if sel.fronts < 1:
+        raise ConfigError(f"[selection] fronts must be >= 1, got {sel.fronts}")
+    for key, allowed in (("stable_rule", STABLE_RULES), ("parents", PARENT_RULES), ("energy", ENERGIES)):
+        if getattr(sel, key) not in allowed:
+            raise ConfigError(f"[selection] {key} must be one of {', '.join(allowed)}, got {getattr(sel, key)!r}")
+    if not 0.0 <= sel.reserve_share <= 1.0:
+        raise ConfigError(f"[selection] reserve_share must lie within [0, 1], got {sel.reserve_share:g}")
+    if not 1 <= sel.tournament_size <= 100:
+        raise ConfigError(f"[selection] tournament_size must lie within [1, 100], got {sel.tournament_size}")
     if config.crossover.kind not in CROSSOVERS:
         raise ConfigError(f"[crossover] kind must be one of {', '.join(CROSSOVERS)}, got {config.crossover.kind!r}")
     m = config.mutation

@@ -26,8 +26,8 @@ import numpy as np
 from pymoo.core.problem import Problem
 
 from ..body import Body, get_body
-from ..genome import GenomeBounds
-from ..simulate import Settings, evaluate
+from ..genome import GENOME_SIZE, GenomeBounds
+from ..simulate import Settings, efficiency_of, evaluate
 
 #: The measures stored on every pymoo individual, by their contract names.
 MEASURES = (
@@ -43,6 +43,14 @@ MEASURES = (
 )
 
 
+def selected_efficiency(m: dict[str, np.ndarray], energy: str = "paper") -> np.ndarray:
+    """The efficiency that selection uses: the measure itself (``paper``: distance over the energy to the
+    last forward grab), or distance over the whole run's energy (``total``), with the same rules for 0 and inf."""
+    if energy == "paper":
+        return np.asarray(m["efficiency"], float)
+    return np.asarray(efficiency_of(m["distance"], m["energy_total"]), float)
+
+
 class BrachiationProblem(Problem):
     """Maximise distance and efficiency of a brachiator over its 25 genes (docs/model.md, Measures and Evolution)."""
 
@@ -53,16 +61,20 @@ class BrachiationProblem(Problem):
         settings: Settings | None = None,
         bounds: GenomeBounds | None = None,
         efficiency_inf: float = 1e6,
+        energy: str = "paper",
         evaluator=None,
     ) -> None:
         self.body = get_body(body)
         self.settings = settings or Settings()
         self.genome_bounds = bounds or GenomeBounds()
         self.efficiency_inf = float(efficiency_inf)
+        if energy not in ("paper", "total"):
+            raise ValueError(f"energy must be 'paper' or 'total', got {energy!r}")
+        self.energy = energy
         self.evaluations = 0
         # where the simulations run: `evaluate` here, or e.g. brachiate.cluster.DaskEvaluator
         self.evaluator = evaluator or evaluate
-        super().__init__(n_var=25, n_obj=2, xl=self.genome_bounds.lower, xu=self.genome_bounds.upper, vtype=float)
+        super().__init__(n_var=GENOME_SIZE, n_obj=2, xl=self.genome_bounds.lower, xu=self.genome_bounds.upper, vtype=float)
 
     def measure(self, X: np.ndarray) -> dict[str, np.ndarray]:
         """The measures of each row of X (the contract names), counted in `evaluations`."""
@@ -70,7 +82,8 @@ class BrachiationProblem(Problem):
         return self.evaluator(X, body=self.body, settings=self.settings)
 
     def objectives(self, m: dict[str, np.ndarray]) -> np.ndarray:
-        eff = np.where(np.isposinf(m["efficiency"]), self.efficiency_inf, m["efficiency"])
+        e = selected_efficiency(m, self.energy)
+        eff = np.where(np.isposinf(e), self.efficiency_inf, e)
         return -np.column_stack([m["distance"], eff])
 
     def _evaluate(self, X, out, *args, **kwargs):

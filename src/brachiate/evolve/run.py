@@ -34,6 +34,8 @@ from .problem import BrachiationProblem
 from .selection import front_ranks, longest
 from .tables import INDIVIDUAL_SCHEMA, columns, generations_table, population, table
 
+#: A population is `collapsed` when at most this many of its brachiators reach half its longest distance.
+COLLAPSED_AT_MOST = 2
 #: Measures summarised per generation as mean_<name> and max_<name>.
 SUMMARISED = ("distance", "energy", "efficiency", "periodicity", "swings", "cost_of_transport")
 
@@ -86,7 +88,8 @@ def archive_front(archive: np.ndarray, d: np.ndarray, e: np.ndarray) -> np.ndarr
     return np.unique(pts, axis=0)
 
 
-def _summary(generation: int, pop: Population, archive: np.ndarray, evaluations: int, config: EvolveConfig) -> dict:
+def _summary(generation: int, pop: Population, prev: Population | None, archive: np.ndarray, evaluations: int,
+             config: EvolveConfig) -> dict:
     m = pop.measures
     d, e = m["distance"], m["efficiency"]
     complete = m["stop_reason"] == "complete"
@@ -105,7 +108,31 @@ def _summary(generation: int, pop: Population, archive: np.ndarray, evaluations:
     row["front_size"] = int((front_ranks(d, e) == 1).sum())
     row["hypervolume"] = hypervolume(d, e, config)
     row["hypervolume_all"] = hypervolume(archive[:, 0], archive[:, 1], config)
+    row.update(diagnosis(pop, prev, config))
     return row
+
+
+def diagnosis(pop: Population, prev: Population | None, config: EvolveConfig) -> dict:
+    """Why a population looks as it does (docs/evolution.md, "Diagnosis"): what the pool took in beyond the
+    fronts, how many children descend from a 60-swing parent, how many genomes are distinct, and whether
+    the population has collapsed (at most 2 brachiators reach half the longest distance)."""
+    d = pop.measures["distance"]
+    out = {
+        "pool_size": int(pop.in_pool.sum()),
+        "pool_beyond_fronts": int((pop.in_pool & (pop.rank > config.selection.fronts)).sum()),
+        "children_of_stable": 0,
+        "distinct_genomes": int(np.unique(pop.X, axis=0).shape[0]),
+        "collapsed": int((d >= 0.5 * d.max()).sum() <= COLLAPSED_AT_MOST) if d.size else 0,
+    }
+    if prev is not None:
+        stable = prev.measures["stop_reason"] == "complete"
+        child = np.isin(pop.origin, ("child", "offspring"))
+        parent_stable = np.zeros(len(pop), dtype=bool)
+        for parents in (pop.parent_a, pop.parent_b):
+            known = child & (parents >= 0)
+            parent_stable[known] |= stable[parents[known]]
+        out["children_of_stable"] = int(parent_stable.sum())
+    return out
 
 
 def versions() -> dict[str, str]:
@@ -157,7 +184,7 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
         pop = algo.first(rng) if g == 0 else algo.next(prev, g, rng)
         history.append(columns(g, pop))
         archive = archive_front(archive, pop.measures["distance"], pop.measures["efficiency"])
-        rows.append(_summary(g, pop, archive, problem.evaluations, config))
+        rows.append(_summary(g, pop, prev if g > 0 else None, archive, problem.evaluations, config))
         writer.generation(g, rows, pop, problem.evaluations)
         if on_generation is not None:
             on_generation(rows[-1])
@@ -170,7 +197,8 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
 
 
 def _problem(config: EvolveConfig, evaluator=None) -> BrachiationProblem:
-    return BrachiationProblem(body=config.body, settings=config.simulation, bounds=config.genome, evaluator=evaluator)
+    return BrachiationProblem(body=config.body, settings=config.simulation, bounds=config.genome,
+                              energy=config.selection.energy, evaluator=evaluator)
 
 
 def evolve(

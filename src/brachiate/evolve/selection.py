@@ -63,12 +63,21 @@ def elites(distance, efficiency) -> tuple[int, int]:
     return first, second
 
 
-def breeding_pool(distance, efficiency, complete, *, fronts: int = 2) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's breeding pool and the front rank of every brachiator.
+def breeding_pool(distance, efficiency, complete, *, fronts: int = 2,
+                  rule: str = "literal") -> tuple[np.ndarray, np.ndarray]:
+    """The breeding pool and the front rank of every brachiator.
 
-    The pool is the first `fronts` Pareto fronts plus every brachiator that
-    completed its run (60 swings, ``complete``) with an efficiency above that
-    of the longest-distance brachiator (the paper's stable-brachiator rule).
+    The pool is the first `fronts` Pareto fronts, plus, by `rule` (the
+    readings of the paper's stable-brachiator rule, docs/evolution.md):
+
+    - ``literal``: every brachiator that completed its run (60 swings,
+      ``complete``) with an efficiency above that of the longest-distance
+      brachiator;
+    - ``complete`` and ``reserve``: every brachiator that completed its run
+      (``reserve`` also reserves a share of the children for them:
+      `reserved_parents`);
+    - ``none``: nobody (the fronts alone, which the paper says collapse).
+
     Returns (in_pool boolean mask, rank).
     """
     d = np.asarray(distance, float)
@@ -76,7 +85,23 @@ def breeding_pool(distance, efficiency, complete, *, fronts: int = 2) -> tuple[n
     c = np.asarray(complete, bool)
     rank = front_ranks(d, e)
     in_pool = rank <= fronts
-    if d.size:
+    if d.size and rule == "literal":
         e_longest = e[longest(d, e)]
         in_pool |= c & (e > e_longest)
+    elif rule in ("complete", "reserve"):
+        in_pool |= c
     return in_pool, rank
+
+
+def tournament(pool: np.ndarray, rank: np.ndarray, size: int, n: int, rng: np.random.Generator,
+               exclude: np.ndarray | None = None) -> np.ndarray:
+    """`n` parents, each the best-ranked (lowest front) of `size` pool members drawn uniformly with
+    replacement (ties: the first drawn); with `exclude`, child i's entrants never include exclude[i]."""
+    if exclude is None or pool.size < 2:
+        entrants = pool[rng.integers(0, pool.size, size=(n, size))]
+    else:
+        j = rng.integers(0, pool.size - 1, size=(n, size))  # uniform over the pool without exclude[i]
+        pos = np.searchsorted(pool, exclude)[:, None]
+        entrants = pool[np.where(j >= pos, j + 1, j)]
+    best = np.argmin(rank[entrants], axis=1)  # argmin takes the first of equal ranks
+    return entrants[np.arange(n), best]

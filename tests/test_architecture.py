@@ -1,0 +1,106 @@
+"""The shape of the code (docs/architecture.md): imports run one way, and the pymoo contact is guarded."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "brachiate"
+
+#: Each module's layer: a module imports only from its own layer or lower ones (docs/architecture.md).
+LAYERS = (
+    ("body", "runs"),
+    ("dynamics", "jitcache"),
+    ("genome",),
+    ("lanes", "gpu"),
+    ("simulate", "validation"),
+    ("evolve", "cluster"),
+    ("sweep",),
+    ("analysis",),
+    ("cli", "__main__", ""),  # "" is the package itself, whose __init__ gathers the API
+)
+
+
+def _name(path: Path) -> str:
+    parts = list(path.relative_to(SRC).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+MODULES = {_name(p): p for p in SRC.rglob("*.py")}
+
+
+def imports(module: str) -> set[str]:
+    """The brachiate modules that `module` imports, anywhere in it (functions included), by name under SRC."""
+    path = MODULES[module]
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".") if package else []
+                base = base[: len(base) - (node.level - 1)] if node.level > 1 else base
+                target = ".".join([*base, *([node.module] if node.module else [])])
+            elif node.module and node.module.split(".")[0] == "brachiate":
+                target = node.module.partition(".")[2]
+            else:
+                continue
+            subs = {f"{target}.{a.name}".lstrip(".") for a in node.names} & MODULES.keys()
+            found |= subs or {target}
+        elif isinstance(node, ast.Import):
+            found |= {a.name.partition(".")[2] for a in node.names if a.name.split(".")[0] == "brachiate"}
+    return {m for m in found if m in MODULES and m != module}
+
+
+def layer(module: str) -> int:
+    top = module.split(".")[0]
+    for i, names in enumerate(LAYERS):
+        if top in names:
+            return i
+    raise AssertionError(f"module {module!r} has no layer in LAYERS (and in docs/architecture.md)")
+
+
+def test_every_module_has_a_layer():
+    for m in MODULES:
+        layer(m)
+
+
+def test_imports_run_one_way():
+    wrong = [f"{m} (layer {layer(m)}) imports {d} (layer {layer(d)})"
+             for m in sorted(MODULES) for d in sorted(imports(m)) if layer(d) > layer(m)]
+    assert not wrong, "\n".join(wrong)
+
+
+def test_no_import_cycle():
+    graph = {m: imports(m) - {""} for m in MODULES}  # the package's __init__ is imported by every submodule
+    state: dict[str, int] = {}
+
+    def visit(m, path):
+        state[m] = 1
+        for d in graph[m]:
+            if state.get(d) == 1:
+                raise AssertionError("import cycle: " + " -> ".join([*path[path.index(d):], d]))
+            if d not in state:
+                visit(d, [*path, d])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+
+
+def test_the_import_reader_sees_relative_and_absolute_imports():
+    assert "runs" in imports("evolve.run") and "evolve.checkpoint" in imports("evolve.run")
+    assert "simulate" in imports("cluster")
+
+
+def test_an_unsupported_pymoo_is_refused_loudly(monkeypatch):
+    from brachiate.evolve import pymoo_adapter
+
+    pymoo_adapter.check_version()  # the installed one is supported
+    monkeypatch.setattr(pymoo_adapter.metadata, "version", lambda name: "0.7.1")
+    with pytest.raises(RuntimeError, match="found pymoo 0.7.1"):
+        pymoo_adapter.check_version()
