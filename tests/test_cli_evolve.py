@@ -123,7 +123,8 @@ def test_evolve_writes_the_run_and_shows_progress(cli, tmp_path):
             "--seed", "1", "--out", str(out), report=True)
     assert r.returncode == 0, r.stderr
     assert (out / "report" / "report.html").is_file() and (out / "report" / "best.gif").is_file()
-    assert "gen" in r.stdout and "3/3" in r.stdout and "60-swing" in r.stdout
+    assert "gen" in r.stderr and "3/3" in r.stderr and "60-swing" in r.stderr  # progress on stderr
+    assert "gen" not in r.stdout.split("\n")[0] and "report:" in r.stdout
     cfg = tomllib.loads((out / "config.toml").read_text())
     assert cfg["algorithm"] == "nsga2" and cfg["body"]["arm_length"] == 0.92 and cfg["seed"] == 1
     assert set(cfg["versions"]) >= {"brachiate", "numpy", "numba", "pymoo", "pyarrow", "python"}

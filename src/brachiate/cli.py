@@ -183,7 +183,8 @@ def evolve(
     from .evolve import evolve as run_evolve
     from .evolve import resolve
     from .evolve import resume as run_resume
-    from .runs import RunFolderError, check_new_folder, check_run_folder
+    from .evolve.run import is_finished
+    from .runs import Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
 
     given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
              "--population": population, "--algorithm": algorithm, "--out": out}
@@ -195,7 +196,7 @@ def evolve(
             folder = Path(resume)
             check_run_folder(folder)
             cfg = load_config(folder)
-            if _finished(folder):
+            if is_finished(folder):
                 print(f"{folder}: the run is already finished; nothing to do")
                 quiet = True
         else:
@@ -238,16 +239,18 @@ def evolve(
             evaluator = functools.partial(evaluate_population, device="cuda")
         bar = stack.enter_context(_GenerationProgress(cfg, quiet=quiet))
         try:
-            if resume is not None:
-                result = run_resume(folder, on_generation=bar.update, evaluator=evaluator)
-            else:
-                result = run_evolve(cfg, out=folder, on_generation=bar.update, evaluator=evaluator)
+            with signals_interrupt():
+                if resume is not None:
+                    result = run_resume(folder, on_generation=bar.update, evaluator=evaluator)
+                else:
+                    result = run_evolve(cfg, out=folder, on_generation=bar.update, evaluator=evaluator)
         except RunFolderError as e:
             fail(str(e))
-        except KeyboardInterrupt:
+        except Interrupted as e:
             bar.stop()
-            print(f"brachiate: interrupted; continue with: brachiate evolve --resume {folder}", file=sys.stderr)
-            raise typer.Exit(130) from None
+            print(f"brachiate: interrupted ({e}); the run folder is resumable: brachiate evolve --resume {folder}",
+                  file=sys.stderr)
+            raise typer.Exit(e.exit_status) from None
     _print_run(result)
     if not no_report:
         from .analysis.report import write_report
@@ -291,8 +294,9 @@ def sweep(
     """Run every point of a grid as an evolve run on a Dask cluster; resumable; one table of results."""
     from .cluster import ClusterError, client
     from .evolve import ConfigError
-    from .runs import RunFolderError
-    from .sweep import read_sweep, run_status, write_sweep_table
+    from . import sweep as sweep_mod
+    from .runs import Interrupted, RunFolderError, signals_interrupt
+    from .sweep import read_sweep, run_status
 
     try:
         if scheduler is not None and local is not None:
@@ -312,20 +316,21 @@ def sweep(
         print(f"{folder}: all {len(points)} runs already finished; nothing to do")
         return
     resumed = sum(status[p.name] == "resumable" for p in todo)
-    finals: dict = {}
-    errors: dict = {}
+    progress = _SweepProgress(len(points), quiet=quiet)
     try:
-        with client(scheduler=scheduler, local=local) as c:
-            folder.mkdir(parents=True, exist_ok=True)
-            print(f"{folder}: {len(points)} runs, {len(points) - len(todo)} finished, {resumed} to resume, "
-                  f"{len(todo) - resumed} to start")
-            _run_sweep(c, points, todo, folder, finals, errors, quiet=quiet)
-    except ClusterError as e:
+        progress.start_line = (f"{folder}: {len(points)} runs, {len(points) - len(todo)} finished, "
+                               f"{resumed} to resume, {len(todo) - resumed} to start")
+        with signals_interrupt(), progress:
+            outcome = sweep_mod.run(points, folder, cluster=lambda: client(scheduler=scheduler, local=local),
+                                    on_progress=progress.update)
+    except (ClusterError, RunFolderError) as e:
         fail(str(e))
-    except KeyboardInterrupt:
-        print(f"brachiate: interrupted; run the same command again to finish the sweep in {folder}", file=sys.stderr)
-        raise typer.Exit(130) from None
-    write_sweep_table(folder, points, finals, errors)
+    except Interrupted as e:
+        progress.stop()
+        print(f"brachiate: interrupted ({e}); run the same command again to finish the sweep in {folder}",
+              file=sys.stderr)
+        raise typer.Exit(e.exit_status) from None
+    finals, errors = outcome.finals, outcome.errors
     for name, err in errors.items():
         print(f"brachiate: run {name} failed: {err}", file=sys.stderr)
     print(f"sweep: {folder / 'sweep.parquet'} ({len(finals)} finished, {len(errors)} failed)")
@@ -341,43 +346,40 @@ def sweep(
         raise typer.Exit(1)
 
 
-def _run_sweep(c, points, todo, folder: Path, finals: dict, errors: dict, *, quiet: bool) -> None:
-    import time
+def _stderr_console():
+    """Progress goes to stderr, so that stdout can be piped."""
+    from rich.console import Console
 
-    import pyarrow.parquet as pq
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    return Console(stderr=True)
 
-    from .sweep import run_point, write_sweep_table
 
-    for p in points:
-        if p not in todo:
-            finals[p.name] = pq.read_table(folder / p.name / "generations.parquet").to_pylist()[-1]
-    futures = {c.submit(run_point, p.config, str(folder / p.name), pure=False, key=f"brachiate-{p.name}-{id(c)}"):
-               p.name for p in todo}
-    progress = Progress(TextColumn("runs"), MofNCompleteColumn(), BarColumn(), TextColumn("{task.fields[status]}"),
-                        TimeElapsedColumn(), disable=quiet)
-    task = progress.add_task("sweep", total=len(points), completed=len(finals), status="")
-    pending = set(futures)
-    try:
-        with progress:
-            while pending:
-                time.sleep(0.2)
-                done = {f for f in pending if f.done()}
-                pending -= done
-                for f in done:
-                    name = futures[f]
-                    if f.status == "finished":
-                        finals[name] = f.result()
-                    else:
-                        errors[name] = f"{type(f.exception()).__name__}: {f.exception()}"
-                if done:
-                    write_sweep_table(folder, points, finals, errors)
-                running = sum(len(v) for v in c.processing().values())
-                progress.update(task, completed=len(finals) + len(errors),
-                                status=f"running {running}, failed {len(errors)}")
-    except BaseException:
-        c.cancel(list(pending))
-        raise
+class _SweepProgress:
+    """A rich progress bar of the sweep's runs: done of total, how many are running and how many failed."""
+
+    def __init__(self, total: int, *, quiet: bool) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.progress = Progress(TextColumn("runs"), MofNCompleteColumn(), BarColumn(),
+                                 TextColumn("{task.fields[status]}"), TimeElapsedColumn(), disable=quiet,
+                                 console=_stderr_console())
+        self.task = self.progress.add_task("sweep", total=total, status="")
+        self.start_line: str | None = None  # printed once the sweep holds its folder
+
+    def __enter__(self):
+        self.progress.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.progress.stop()
+
+    def stop(self) -> None:
+        self.progress.stop()
+
+    def update(self, done: int, total: int, running: int, failed: int) -> None:
+        if self.start_line is not None:
+            print(self.start_line)
+            self.start_line = None
+        self.progress.update(self.task, completed=done, status=f"running {running}, failed {failed}")
 
 
 @app.command()
@@ -488,15 +490,6 @@ def passive(
     _print_table(f"passive gaits, body {body}", rows)
 
 
-def _finished(folder: Path) -> bool:
-    from .runs import CHECKPOINT_STATE
-
-    try:
-        return bool(json.loads((folder / CHECKPOINT_STATE).read_text()).get("finished"))
-    except (OSError, ValueError, AttributeError):
-        return False
-
-
 class _GenerationProgress:
     """A rich progress bar: the generation, the best distance and efficiency, the 60-swing count."""
 
@@ -512,6 +505,7 @@ class _GenerationProgress:
             TimeElapsedColumn(),
             disable=quiet,
             transient=False,
+            console=_stderr_console(),
         )
         self.task = self.progress.add_task("evolve", total=config.generations, status="")
 
