@@ -81,7 +81,7 @@ def test_a_crash_before_any_file_operation_resumes_to_the_same_bytes(tmp_path, a
     config = tiny(algorithm)
     whole = tmp_path / "whole"
     total = count_ops(lambda: brachiate.evolve(config, out=whole))
-    assert total > 30, total  # the run's every write, rename and removal is counted
+    assert total > 20, total  # the run's every write, rename and removal is counted
     rng = random.Random(algorithm)
     for n in range(1, total + 1):
         folder = tmp_path / f"c{n}"
@@ -128,14 +128,13 @@ def test_resume_removes_what_the_commit_record_does_not_name(tmp_path):
         count_ops(lambda: brachiate.evolve(config, out=tmp_path / "probe"))
     finally:
         del os.environ["BRACHIATE_FILE_OPS_LOG"]
-    lines = ops.read_text().splitlines()
-    n = next(int(line.split()[0]) for line in lines
-             if line.endswith("checkpoint/state.json") and " rename " in line and "probe" in line
-             and lines.index(line) > 20)
+    commits = [int(line.split()[0]) for line in ops.read_text().splitlines()
+               if line.split()[1] == "rename" and line.endswith("checkpoint/state.json")]
+    n = commits[1]  # the rename of generation 1's record
     assert crashed(lambda: brachiate.evolve(config, out=folder), str(n)) == runs.CRASH_EXIT
     state = json.loads((folder / "checkpoint/state.json").read_text())
     g = state["generation"]
-    assert (folder / runs.part("population", g + 1)).is_file(), "the next generation's files were written"
+    assert (folder / runs.part("populations", g + 1)).is_file(), "the next generation's files were written"
     assert list(folder.glob("checkpoint/.state.json.*.tmp")), "and its record was not renamed into place"
     brachiate.resume(folder)
     same_tree(whole, folder)
@@ -277,11 +276,13 @@ def test_damaged_folders_are_one_line_errors(cli, tmp_path):
         "state a folder": (lambda f: ((f / "checkpoint/state.json").unlink(), (f / "checkpoint/state.json").mkdir()),
                            "is not a file"),
         "state not JSON": (lambda f: (f / "checkpoint/state.json").write_text('{"gen'), "unreadable"),
-        "tables swapped": (lambda f: _swap(f / runs.part("individuals", 1), f / runs.part("generations", 1)),
-                           "is not the file"),
-        "part truncated": (lambda f: (f / runs.part("population", 1)).write_bytes(
-            (f / runs.part("population", 1)).read_bytes()[:100]), "is not the file"),
-        "part missing": (lambda f: (f / runs.part("individuals", 0)).unlink(), "is missing"),
+        "parts swapped": (lambda f: _swap(f / runs.part("populations", 0), f / runs.part("populations", 1)),
+                          "is not generation 0's population"),
+        "part truncated": (lambda f: (f / runs.part("populations", 1)).write_bytes(
+            (f / runs.part("populations", 1)).read_bytes()[:100]), "is not the file"),
+        "part missing": (lambda f: (f / runs.part("populations", 0)).unlink(), "is missing"),
+        "earlier part damaged": (lambda f: (f / runs.part("populations", 0)).write_bytes(b"PAR1 no"),
+                                 "not a readable Parquet table"),
         "config edited": (lambda f: (f / "config.toml").write_text(
             (f / "config.toml").read_text().replace('algorithm = "paper"', 'algorithm = "random"')),
                           "config.toml was changed after the run started"),

@@ -59,10 +59,10 @@ def test_elites_are_copied_not_evaluated_again_and_the_size_is_kept():
 def test_the_run_folder_holds_every_table(tmp_path):
     run = brachiate.evolve(small(), out=tmp_path / "run")
     folder = tmp_path / "run"
-    for name in FILES + ("checkpoint/population/g000004.parquet", "checkpoint/state.json"):
+    for name in FILES + ("checkpoint/populations/g000004.parquet", "checkpoint/state.json"):
         assert (folder / name).is_file(), name
     assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*")) == sorted(
-        [*FILES, ".lock", "checkpoint", "checkpoint/population", "checkpoint/population/g000004.parquet",
+        [*FILES, ".lock", "checkpoint", "checkpoint/populations", "checkpoint/populations/g000004.parquet",
          "checkpoint/state.json"]), "a finished folder holds exactly these"
     ind = pq.read_table(folder / "individuals.parquet")
     assert ind.num_rows == 5 * 20
@@ -122,18 +122,19 @@ def test_a_running_run_keeps_one_file_a_generation_and_writes_individuals_once(t
 
     def look(row):
         g = row["generation"]
-        parts = sorted(p.name for p in (tmp_path / "run/checkpoint/individuals").glob("*.parquet"))
+        parts = sorted(p.name for p in (tmp_path / "run/checkpoint/populations").glob("*.parquet"))
         seen[g] = (parts, (tmp_path / "run/individuals.parquet").exists())
-        assert pq.read_table(tmp_path / f"run/checkpoint/individuals/g{g:06d}.parquet").num_rows == 20
+        part = pq.read_table(tmp_path / f"run/checkpoint/populations/g{g:06d}.parquet")
+        assert part.num_rows == 20 and json.loads(part.schema.metadata[b"brachiate.summary"]) == row
 
     run = brachiate.evolve(small(), out=tmp_path / "run", on_generation=look)
     assert seen[2] == (["g000000.parquet", "g000001.parquet", "g000002.parquet"], False)
-    assert not (tmp_path / "run/checkpoint/individuals").exists()
+    assert sorted(p.name for p in (tmp_path / "run/checkpoint/populations").iterdir()) == ["g000004.parquet"]
     assert pq.read_table(tmp_path / "run/individuals.parquet").equals(run.individuals)
 
 
-@pytest.mark.parametrize("parts", [False, True])
-def test_resume_reads_a_folder_of_brachiate_0_1(tmp_path, parts):
+@pytest.mark.parametrize("with_parts", [False, True])
+def test_resume_reads_a_folder_of_brachiate_0_1(tmp_path, with_parts):
     """brachiate 0.1 kept checkpoint/population.parquet and a state.json without a format or hashes; before
     that, individuals.parquet was rewritten each generation instead of one part a generation."""
     import pyarrow as pa
@@ -152,34 +153,34 @@ def test_resume_reads_a_folder_of_brachiate_0_1(tmp_path, parts):
     state = json.loads((cp / "state.json").read_text())
     (cp / "state.json").write_text(json.dumps({k: state[k] for k in
                                                ("generation", "generations", "evaluations", "finished", "next_rng")}))
-    (cp / "population/g000002.parquet").rename(cp / "population.parquet")
-    (cp / "population").rmdir()
-    gens = sorted((cp / "generations").glob("*.parquet"))
-    pq.write_table(pa.concat_tables([pq.read_table(p) for p in gens]), old / "generations.parquet")
-    for p in gens:
+    parts = sorted((cp / "populations").glob("*.parquet"))
+    tables = [pq.read_table(p) for p in parts]
+    rows = [json.loads(t.schema.metadata[b"brachiate.summary"]) for t in tables]
+    tables = [t.replace_schema_metadata(None) for t in tables]
+    pq.write_table(tables[-1], cp / "population.parquet")
+    pq.write_table(pa.Table.from_pylist(rows), old / "generations.parquet")
+    if with_parts:
+        (cp / "individuals").mkdir()
+        for p, t in zip(parts, tables):
+            pq.write_table(t, cp / "individuals" / p.name)
+    else:
+        pq.write_table(pa.concat_tables(tables), old / "individuals.parquet", compression="zstd")
+    for p in parts:
         p.unlink()
-    (cp / "generations").rmdir()
-    if not parts:
-        ind = sorted((cp / "individuals").glob("*.parquet"))
-        pq.write_table(pa.concat_tables([pq.read_table(p) for p in ind]), old / "individuals.parquet",
-                       compression="zstd")
-        for p in ind:
-            p.unlink()
-        (cp / "individuals").rmdir()
+    (cp / "populations").rmdir()
     brachiate.resume(old)
     same_files(tmp_path / "whole", old)
-    assert not (cp / "population.parquet").exists()
+    assert not (cp / "population.parquet").exists() and not (cp / "individuals").exists()
     assert json.loads((cp / "state.json").read_text())["format"] == 2
 
 
 def test_resuming_a_run_stopped_while_clearing_its_parts_clears_them(tmp_path):
     brachiate.evolve(small(), out=tmp_path / "run")
     before = (tmp_path / "run/individuals.parquet").read_bytes()
-    leftover = tmp_path / "run/checkpoint/individuals/g000004.parquet"
-    leftover.parent.mkdir()
+    leftover = tmp_path / "run/checkpoint/populations/g000003.parquet"
     leftover.write_bytes(b"half")
     brachiate.resume(tmp_path / "run")
-    assert not leftover.parent.exists()
+    assert not leftover.exists()
     assert (tmp_path / "run/individuals.parquet").read_bytes() == before
 
 

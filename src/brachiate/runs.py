@@ -7,9 +7,8 @@ A run folder holds (docs/evolution.md, "The run folder" and "Crash safety")::
     generations.parquet               one row per generation
     best.json                         the longest-distance brachiator of the last generation
     checkpoint/state.json             the commit record: what is committed, with the files' hashes
-    checkpoint/population/gNNNNNN.parquet      the last committed generation, to resume from
-    checkpoint/individuals/gNNNNNN.parquet     while the run goes: one part a generation
-    checkpoint/generations/gNNNNNN.parquet     while the run goes: one row a generation
+    checkpoint/populations/gNNNNNN.parquet     each committed generation's population and summary row
+                                      (only the last is kept once the run is finished)
     .lock                             held (flock) by the one process writing the folder
 
 Every file is written to a temporary name beside it, flushed to disk and
@@ -54,7 +53,7 @@ LOCK = ".lock"
 #: The commit record's layout; folders without it (brachiate 0.1) are read by `evolve.run` as before.
 FORMAT = 2
 #: The per-generation files of a running run, each in checkpoint/KIND/gNNNNNN.parquet.
-PART_KINDS = ("individuals", "generations", "population")
+PART_KINDS = ("populations",)
 
 #: Exit status of a process that the crash hook stopped (as a SIGKILL would: 128 + 9).
 CRASH_EXIT = 137

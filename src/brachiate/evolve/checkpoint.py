@@ -3,20 +3,19 @@
 docs/evolution.md, "Crash safety", is the protocol in words. In short, for
 each generation g:
 
-1. ``checkpoint/individuals/g.parquet``, ``checkpoint/generations/g.parquet``
-   (its summary row) and ``checkpoint/population/g.parquet`` (what breeding
-   g + 1 needs), each written whole and renamed into place;
+1. ``checkpoint/populations/gNNNNNN.parquet``: generation g's population (its
+   rows of individuals.parquet, with the algorithm's state such as NSGA-II's
+   crowding) and, in the file's metadata, its row of generations.parquet;
+   written whole and renamed into place;
 2. ``checkpoint/state.json``, renamed into place last: the commit. It names
-   generation g's three files with their SHA-256, the hash of config.toml and
-   the generator of generation g + 1;
-3. then only what g commits makes obsolete: ``population/g-1.parquet`` goes,
-   and ``generations.parquet`` (rows 0..g, for readers of a running run) is
-   rewritten.
+   that file with its SHA-256, and holds the hash of config.toml and the
+   generator of generation g + 1.
 
 At the end: ``individuals.parquet``, ``generations.parquet``, ``best.json``,
-then ``state.json`` marked finished and naming those three (the commit of
-the end), then the parts go. A resume trusts only what the record names
-(`read`); `tidy` removes everything else that a crash may have left.
+then ``state.json`` marked finished and naming those three and the last
+population (the commit of the end), then the other populations go. A
+resume trusts only what the record names (`read`); `tidy` removes
+everything else that a crash may have left.
 """
 
 from __future__ import annotations
@@ -45,6 +44,16 @@ def population_schema(pop: Population) -> pa.Schema:
     return schema
 
 
+#: The metadata key of a population part that holds the generation's summary row (JSON).
+SUMMARY_KEY = b"brachiate.summary"
+
+
+def population_part(g: int, pop: Population, row: dict) -> pa.Table:
+    """Generation g's checkpoint: its population's columns, and its summary `row` in the metadata."""
+    t = table([columns(g, pop, extra=True)], population_schema(pop))
+    return t.replace_schema_metadata({SUMMARY_KEY: json.dumps(row).encode()})
+
+
 class Writer:
     """Writes a run folder generation by generation, by the protocol above; does nothing for in-memory runs."""
 
@@ -54,31 +63,23 @@ class Writer:
         self.config_digest = config_digest
 
     def generation(self, g: int, rows: list[dict], pop: Population, evaluations: int) -> None:
-        """Commit generation g: its individuals, its summary row `rows[-1]`, and its population."""
+        """Commit generation g: its population, with its summary row `rows[-1]`."""
         if self.folder is None:
             return
-        files = {
-            runs.part("individuals", g): runs.write_parquet(self.folder / runs.part("individuals", g),
-                                                            table([columns(g, pop)], INDIVIDUAL_SCHEMA)),
-            runs.part("generations", g): runs.write_parquet(self.folder / runs.part("generations", g),
-                                                            generations_table(rows[-1:])),
-            runs.part("population", g): runs.write_parquet(self.folder / runs.part("population", g),
-                                                           table([columns(g, pop, extra=True)], population_schema(pop))),
-        }
-        self._commit(g, evaluations, files, finished=False)
-        runs.remove(self.folder / runs.part("population", g - 1))
-        runs.write_parquet(self.folder / runs.GENERATIONS, generations_table(rows))
+        name = runs.part("populations", g)
+        data = runs.write_parquet(self.folder / name, population_part(g, pop, rows[-1]))
+        self._commit(g, evaluations, {name: data}, finished=False)
 
     def finish(self, g: int, individuals: pa.Table, rows: list[dict], best: dict, evaluations: int) -> None:
-        """Commit the end: the three final files, then the record, then the parts go."""
+        """Commit the end: the three final files, then the record, then the parts but the last go."""
         if self.folder is None:
             return
-        population = runs.part("population", g)
+        last = runs.part("populations", g)
         files = {
             runs.INDIVIDUALS: runs.write_parquet(self.folder / runs.INDIVIDUALS, individuals),
             runs.GENERATIONS: runs.write_parquet(self.folder / runs.GENERATIONS, generations_table(rows)),
             runs.BEST: runs.write_json(self.folder / runs.BEST, best),
-            population: (self.folder / population).read_bytes(),
+            last: (self.folder / last).read_bytes(),
         }
         self._commit(g, evaluations, files, finished=True)
         tidy(self.folder, read_state(self.folder))
@@ -157,29 +158,26 @@ def read(folder: Path, state: dict, config: EvolveConfig) -> Committed:
     """Generations 0..done as the record commits them (format 2), each file checked."""
     done = state["generation"]
     files = state["files"]
-    names = {kind: runs.part(kind, done) for kind in runs.PART_KINDS}
-    missing = [n for n in names.values() if n not in files]
-    if missing:
-        raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} does not name {missing[0]}")
-    population = _parquet(folder, names["population"], files)
-    history, rows = [], []
+    last = runs.part("populations", done)
+    if last not in files:
+        raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} does not name {last}")
+    history, rows, population = [], [], {}
     for g in range(done + 1):
-        ind = _parquet(folder, runs.part("individuals", g), files)
-        gen = _parquet(folder, runs.part("generations", g), files)
-        cols = numpy_columns(ind)
-        if (ind.schema.names != INDIVIDUAL_SCHEMA.names or len(cols["index"]) != config.population
-                or not (cols["generation"] == g).all()):
-            raise runs.RunFolderError(f"{folder}: {runs.part('individuals', g)} does not hold generation {g} "
-                                      f"of {config.population} individuals")
-        row = gen.to_pylist()
-        if len(row) != 1 or row[0].get("generation") != g:
-            raise runs.RunFolderError(f"{folder}: {runs.part('generations', g)} is not generation {g}'s summary")
-        history.append(cols)
-        rows.append(row[0])
-    pop = numpy_columns(population)
-    if len(pop.get("index", ())) != config.population or not (pop["generation"] == done).all():
-        raise runs.RunFolderError(f"{folder}: {names['population']} is not generation {done}'s population")
-    return Committed(done, state["evaluations"], history, rows, pop)
+        name = runs.part("populations", g)
+        part = _parquet(folder, name, files)
+        cols = numpy_columns(part)
+        summary = (part.schema.metadata or {}).get(SUMMARY_KEY)
+        if (part.schema.names[: len(INDIVIDUAL_SCHEMA)] != INDIVIDUAL_SCHEMA.names or summary is None
+                or len(cols["index"]) != config.population or not (cols["generation"] == g).all()):
+            raise runs.RunFolderError(f"{folder}: {name} is not generation {g}'s population of {config.population}")
+        try:
+            row = json.loads(summary)
+        except ValueError:
+            raise runs.RunFolderError(f"{folder}: {name}: its summary row is not JSON") from None
+        history.append({k: cols[k] for k in INDIVIDUAL_SCHEMA.names})
+        rows.append(row)
+        population = cols
+    return Committed(done, state["evaluations"], history, rows, population)
 
 
 def _parquet(folder: Path, name: str, files: dict[str, str]) -> pa.Table:
@@ -225,16 +223,13 @@ def tidy(folder: Path, state: dict | None) -> None:
         return
     done = -1 if state is None else state["generation"]
     finished = state is not None and state["finished"]
-    for kind in runs.PART_KINDS:
-        d = folder / runs.CHECKPOINT / kind
-        if not d.is_dir():
-            continue
+    d = folder / runs.CHECKPOINT / "populations"
+    if d.is_dir():
         for p in sorted(d.iterdir()):
             if not (p.name.startswith("g") and p.name.endswith(".parquet") and p.name[1:-8].isdigit()):
                 continue  # not ours: leave it
             g = int(p.name[1:-8])
-            keep = g == done if kind == "population" else (g <= done and not finished)
-            if not keep:
+            if g > done or (finished and g != done):
                 runs.remove(p)
         if not any(d.iterdir()):
             runs.remove(d)

@@ -279,17 +279,20 @@ def resume(
         else:  # brachiate 0.1's layout: recommit generation `done` in this one, then go on
             start = checkpoint.read_legacy(folder, state, config)
             _recommit(writer, start, config)
-            runs.remove(folder / runs.CHECKPOINT / "population.parquet")
         problem.evaluations = start.evaluations
         return _run(config, writer, start, problem, algo, on_generation)
 
 
 def _recommit(writer: checkpoint.Writer, start: Committed, config: EvolveConfig) -> None:
-    prev = population(start.population)
+    """A brachiate 0.1 checkpoint written again in this layout, and committed; then its old files go."""
     for g in range(start.done):
-        runs.write_parquet(writer.folder / runs.part("individuals", g), table([start.history[g]], INDIVIDUAL_SCHEMA))
-        runs.write_parquet(writer.folder / runs.part("generations", g), generations_table([start.rows[g]]))
-    writer.generation(start.done, start.rows, prev, start.evaluations)
+        t = table([start.history[g]], INDIVIDUAL_SCHEMA)
+        t = t.replace_schema_metadata({checkpoint.SUMMARY_KEY: json.dumps(start.rows[g]).encode()})
+        runs.write_parquet(writer.folder / runs.part("populations", g), t)
+    writer.generation(start.done, start.rows, population(start.population), start.evaluations)
+    runs.remove(writer.folder / runs.CHECKPOINT / "population.parquet")
+    runs.remove_tree(writer.folder / runs.CHECKPOINT / "individuals")
+    runs.remove(writer.folder / runs.GENERATIONS)
 
 
 def _finished(folder: Path, config: EvolveConfig, state: dict) -> EvolveRun:
