@@ -383,6 +383,37 @@ class _SweepProgress:
 
 
 @app.command()
+def study(
+    sweep_dir: str = typer.Argument(..., metavar="SWEEP_DIR", help="a folder written by brachiate sweep"),
+    null_samples: int = typer.Option(20_000, "--null-samples", metavar="N",
+                                     help="random brachiators drawn for the null model (0: skip it)"),
+    quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
+) -> None:
+    """Which readings reproduce which claims: hold rates per cell, factor effects (docs/study.md)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .analysis.study import StudyError, read_sweep_runs, write_study
+    from .runs import RunFolderError
+
+    try:
+        if not 0 <= null_samples <= 1_000_000:
+            raise InputError(f"--null-samples must lie within [0, 1000000], got {null_samples}")
+        try:
+            import statsmodels  # noqa: F401
+        except ImportError:
+            raise InputError("brachiate study needs statsmodels: pip install 'brachiate[study]'") from None
+        n = len(read_sweep_runs(sweep_dir).finished)
+        progress = Progress(TextColumn("study"), MofNCompleteColumn(), BarColumn(), TimeElapsedColumn(),
+                            disable=quiet, console=_stderr_console())
+        task = progress.add_task("study", total=n)
+        with progress:
+            page = write_study(sweep_dir, null_samples=null_samples, on_run=lambda name: progress.advance(task))
+    except (InputError, StudyError, RunFolderError) as e:
+        fail(str(e))
+    print(f"study: {page}")
+
+
+@app.command()
 def periodic(
     genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome"'),
     body: str = typer.Option("paper", "--body", help=f"body preset: {' | '.join(PRESETS)}"),

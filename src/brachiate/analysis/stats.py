@@ -89,3 +89,33 @@ def correlate(x, y, *, bootstrap: int = 0, seed: int = 0) -> Correlation:
         pearson_ci=r_ci,
         spearman_ci=rho_ci,
     )
+
+
+def block_length(n: int) -> int:
+    """The moving-block bootstrap's block length for a series of `n`: n^(1/3), at least 2 (Künsch 1989's
+    rate; for the 53 generations of a run, 4)."""
+    return max(2, int(round(n ** (1 / 3))))
+
+
+def block_bootstrap_ci(x, y, statistic, *, resamples: int = 1000, seed: int = 0,
+                       level: float = 0.95) -> tuple[float, float]:
+    """A percentile interval of ``statistic(x, y)`` for two aligned, autocorrelated series (one point a
+    generation, say), by the moving-block bootstrap: the series are resampled in blocks of consecutive
+    points (`block_length`), which keeps the dependence within a block that an i.i.d. bootstrap of the
+    points would destroy. scipy.stats.bootstrap resamples points independently, so it does not apply;
+    the resampling itself is these few lines. A fixed seed: the same data give the same interval."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = x.size
+    b = block_length(n)
+    if n < 2 * b:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    starts = rng.integers(0, n - b + 1, size=(resamples, -(-n // b)))
+    idx = (starts[:, :, None] + np.arange(b)).reshape(resamples, -1)[:, :n]
+    values = np.array([statistic(x[i], y[i]) for i in idx])
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return float("nan"), float("nan")
+    lo, hi = np.percentile(values, [50 * (1 - level), 50 * (1 + level)])
+    return float(lo), float(hi)

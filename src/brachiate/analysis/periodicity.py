@@ -1,0 +1,63 @@
+"""Periodicity measures beside the paper's, for the analysis (docs/study.md, "Periodicity variants").
+
+The paper's measure (docs/model.md, Measures) is P = N / Σ_{k=1..N} ‖s_k − s_{k−1}‖₂
+over every grab state s_k = (α, θ, ω⁺), from the genome's own start s_0. It
+mixes radians with radians per second, and it counts the first swings, where
+any gait is still settling, as much as the last. Two variants:
+
+- ``steady``: the same formula over the last K steps only (K = `STEADY_K`
+  by default): the gait as it runs, not as it starts;
+- ``scaled``: each coordinate of Δs divided by a scale before the norm: the
+  width of its search bound (α: 1.5 rad, θ: 1 rad, ω: 4 rad/s), so that a
+  step across the whole range counts the same in each coordinate.
+
+The paper's measure stays the default and is the one the claims quote first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..body import Body
+from ..simulate import Settings, simulate
+
+#: The steady variant's window: the last 20 of 60 swings.
+STEADY_K = 20
+#: The scaled variant's scales: the widths of the default search bounds of (α, θ, ω).
+SCALES = (1.5, 1.0, 4.0)
+VARIANTS = ("paper", "steady", "scaled")
+
+
+def from_states(states: np.ndarray, variant: str = "paper", *, k: int = STEADY_K,
+                scales=SCALES) -> float:
+    """The periodicity of a run whose states are `states` (rows s_0, s_1, …, s_N)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    s = np.asarray(states, dtype=float)
+    n = len(s) - 1
+    if n <= 0:
+        return 0.0
+    steps = np.diff(s, axis=0)
+    if variant == "steady":
+        steps = steps[-k:]
+    elif variant == "scaled":
+        steps = steps / np.asarray(scales, dtype=float)
+    total = float(np.sum(np.hypot.reduce(steps, axis=1)))
+    return len(steps) / total if total > 0 else float("inf")
+
+
+def states_of(genome, *, body: Body, settings: Settings) -> np.ndarray:
+    """s_0 (the genome's start) and the state after each grab, one row each."""
+    r = simulate(genome, body=body, settings=settings)
+    rows = [np.asarray(genome[:3], float)] + [np.array([g.alpha, g.theta, g.omega]) for g in r.grabs]
+    return np.vstack(rows)
+
+
+def variants(genomes, *, body: Body, settings: Settings, k: int = STEADY_K) -> dict[str, np.ndarray]:
+    """Each variant's periodicity of each genome (rows of `genomes`), by re-simulating them."""
+    out = {v: [] for v in VARIANTS}
+    for g in np.atleast_2d(np.asarray(genomes, float)):
+        s = states_of(g, body=body, settings=settings)
+        for v in VARIANTS:
+            out[v].append(from_states(s, v, k=k))
+    return {v: np.asarray(x, dtype=float) for v, x in out.items()}
