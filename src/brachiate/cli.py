@@ -12,7 +12,6 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 import typer
 
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body
@@ -67,6 +66,11 @@ def _check_scheduler(address: str | None) -> None:
 
 def read_genome(path: str) -> list[float]:
     """The "genome" list of a GENOME.json file, checked to be 25 finite numbers."""
+    return read_genome_file(path)[0]
+
+
+def read_genome_file(path: str) -> tuple[list[float], dict]:
+    """The genome of a GENOME.json file (checked to be 25 finite numbers) and the whole document."""
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{path}: no such file")
@@ -99,7 +103,7 @@ def read_genome(path: str) -> list[float]:
         if not math.isfinite(x):
             raise InputError(f'{path}: "genome"[{i}] is not finite ({x})')
         genome[i] = x
-    return genome
+    return genome, doc
 
 
 def _clip(text: str, n: int = 40) -> str:
@@ -107,20 +111,60 @@ def _clip(text: str, n: int = 40) -> str:
     return text if len(text) <= n else text[: n - 1] + "…"
 
 
+def file_model(doc: dict, path: str, body: str | None, dt: float | None):
+    """The body and settings a GENOME.json was simulated with (best.json holds them), or the flags'.
+
+    A file that says what it was simulated with is simulated with that; a
+    flag that says otherwise is an error, not silently obeyed or ignored.
+    """
+    from dataclasses import replace
+
+    from .body import Body
+    from .simulate import Settings
+
+    if "body" in doc:
+        try:
+            own = Body.from_dict(doc["body"]) if isinstance(doc["body"], dict) else None
+        except (BodyError, TypeError, ValueError) as e:
+            raise InputError(f'{path}: "body" is not a body ({one_line(str(e))})') from None
+        if own is None:
+            raise InputError(f'{path}: "body" must be an object of body parameters')
+        if body is not None and get_body(body) != own:
+            raise InputError(f"{path} holds the body it was simulated with ({body_name(own)}, arm "
+                             f"{own.arm_length:g} m); --body {body} conflicts with it (leave --body out)")
+        body_obj = own
+    else:
+        body_obj = get_body(body or "paper")
+    if "simulation" in doc:
+        try:
+            settings = Settings(**doc["simulation"]) if isinstance(doc["simulation"], dict) else None
+        except (SettingsError, TypeError, ValueError) as e:
+            raise InputError(f'{path}: "simulation" is not a set of simulation settings ({one_line(str(e))})') from None
+        if settings is None:
+            raise InputError(f'{path}: "simulation" must be an object of simulation settings')
+        if dt is not None and dt != settings.dt:
+            raise InputError(f"{path} holds the step it was simulated with ({settings.dt:g} s); --dt {dt:g} "
+                             "conflicts with it (leave --dt out, or remove \"simulation\" from the file)")
+    else:
+        settings = Settings() if dt is None else replace(Settings(), dt=dt)
+    return body_obj, settings
+
+
 @app.command()
 def simulate(
     genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome": 25 numbers'),
-    body: str = typer.Option("paper", "--body", help=f"body preset: {' | '.join(PRESETS)}"),
+    body: str = typer.Option(None, "--body", help=f"body preset: {' | '.join(PRESETS)} (default: the file's, "
+                             "else paper)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (the simulate contract)"),
-    dt: float = typer.Option(None, "--dt", help="RK4 step [s] (default: the converged default)"),
+    dt: float = typer.Option(None, "--dt", help="RK4 step [s] (default: the file's, else the converged default)"),
 ) -> None:
-    """Simulate one brachiator and print its measures."""
+    """Simulate one brachiator and print its measures (with the body and settings its file holds, if any)."""
     from .simulate import simulate as run_one
 
     try:
-        genome = read_genome(genome_file)
-        body_obj = get_body(body)
-        result = run_one(genome, body=body_obj, dt=dt)
+        genome, doc = read_genome_file(genome_file)
+        body_obj, settings = file_model(doc, genome_file, body, dt)
+        result = run_one(genome, body=body_obj, settings=settings)
     except (InputError, BodyError, GenomeError, SettingsError) as e:
         fail(str(e))
     if as_json:
@@ -416,7 +460,8 @@ def study(
 @app.command()
 def periodic(
     genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome"'),
-    body: str = typer.Option("paper", "--body", help=f"body preset: {' | '.join(PRESETS)}"),
+    body: str = typer.Option(None, "--body", help=f"body preset: {' | '.join(PRESETS)} (default: the file's, "
+                             "else paper)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
     basin_samples: int = typer.Option(0, "--basin", metavar="N", help="also sample N starts around s* (basin)"),
     continue_to: float = typer.Option(None, "--continue-arm-length", metavar="L",
@@ -427,31 +472,19 @@ def periodic(
     from .analysis import periodic as per
 
     try:
-        genome = read_genome(genome_file)
-        body_obj = get_body(body)
+        genome, doc = read_genome_file(genome_file)
+        body_obj, settings = file_model(doc, genome_file, body, None)
         if not 0 <= basin_samples <= BASIN_MAX:
             raise InputError(f"--basin must lie within [0, {BASIN_MAX:,}], got {basin_samples:,}")
         if continue_to is not None and not (math.isfinite(continue_to) and 0 < continue_to <= LENGTH_MAX):
             raise InputError(f"--continue-arm-length must lie within (0, {LENGTH_MAX:g}] m, got {continue_to:g}")
         if not 1 <= steps <= STEPS_MAX:
             raise InputError(f"--steps must lie within [1, {STEPS_MAX:,}], got {steps:,}")
-    except (InputError, BodyError) as e:
+    except (InputError, BodyError, SettingsError) as e:
         fail(str(e))
-    search = per.fixed_points_of(genome, body=body_obj)
-    fp, start, start_swing = search.nearest()
-    doc = fp.to_dict()
-    doc["others"] = [
-        {**f.to_dict(), "start_distance": float(np.linalg.norm(search.start - f.state))}
-        for f, _ in search.found if f is not fp
-    ]
-    doc["run_settles_on_it"] = search.settled() is fp
-    doc["start_distance"] = float(np.linalg.norm(np.asarray(genome[:3]) - fp.state)) if fp.converged else None
-    doc["newton_start"] = [float(x) for x in start]
-    doc["newton_start_swing"] = start_swing
-    if fp.converged and basin_samples:
-        doc["basin"] = per.basin(fp, genome[3:], body=body_obj, samples=basin_samples)
-    if fp.converged and continue_to is not None:
-        doc["continuation"] = per.continuation(genome[3:], fp.state, body=body_obj, to=continue_to, steps=steps)
+    search = per.fixed_points_of(genome, body=body_obj, settings=settings)
+    doc = search.to_dict(genome, body=body_obj, settings=settings, basin_samples=basin_samples,
+                         continue_to=continue_to, steps=steps)
     if as_json:
         print(json.dumps(json_safe(doc), allow_nan=False))
         return

@@ -212,6 +212,26 @@ class GaitSearch:
             return fp, (self.start if k == 0 else self.states[k - 1]), k
         return min(self.failures, key=lambda f: f.residual), self.start, 0
 
+    def to_dict(self, genome, *, body: Body, settings: Settings | None = None, basin_samples: int = 0,
+                continue_to: float | None = None, steps: int = 40) -> dict:
+        """What `brachiate periodic --json` prints: the nearest fixed point, the others, whether the run
+        settles on it, and (if asked and it converged) its basin and its continuation in arm length."""
+        fp, start, start_swing = self.nearest()
+        doc = fp.to_dict()
+        doc["others"] = [{**f.to_dict(), "start_distance": float(np.linalg.norm(self.start - f.state))}
+                         for f, _ in self.found if f is not fp]
+        doc["run_settles_on_it"] = self.settled() is fp
+        doc["start_distance"] = float(np.linalg.norm(self.start - fp.state)) if fp.converged else None
+        doc["newton_start"] = [float(x) for x in start]
+        doc["newton_start_swing"] = start_swing
+        torques = np.asarray(genome, float)[3:]
+        if fp.converged and basin_samples:
+            doc["basin"] = basin(fp, torques, body=body, settings=settings, samples=basin_samples)
+        if fp.converged and continue_to is not None:
+            doc["continuation"] = continuation(torques, fp.state, body=body, settings=settings, to=continue_to,
+                                               steps=steps)
+        return doc
+
     def settled(self, near: float = 1e-2):
         """The fixed point the genome's run settles on (nearest its last grab state, within `near`), or None."""
         if not self.found or len(self.states) == 0:

@@ -164,6 +164,7 @@ def best_record(pop: Population, generation: int, config: EvolveConfig) -> dict:
             "generation": generation,
             "index": int(i),
             "body": config.body.to_dict(),
+            "simulation": config.simulation.to_dict(),
             "measures": measures,
         }
     )
