@@ -79,3 +79,31 @@ def test_unknown_body_is_one_line_and_exit_2(cli, tmp_path):
     out = run(cli, "simulate", write(tmp_path, {"genome": [0.5] + [0.0] * 24}), "--body", "orangutan")
     assert out.returncode == 2 and out.stdout == ""
     assert out.stderr.count("\n") == 1 and "orangutan" in out.stderr
+
+
+def test_cli_habits(cli, tmp_path):
+    """--version, -h, python -m brachiate, --set, --json with a clean stdout."""
+    import json as _json
+    import subprocess
+    import sys
+
+    r = subprocess.run([cli, "--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith("brachiate ")
+    r = subprocess.run([sys.executable, "-m", "brachiate", "-h"], capture_output=True, text=True)
+    assert r.returncode == 0 and "evolve" in r.stdout
+    out = tmp_path / "run"
+    r = subprocess.run([cli, "evolve", "--population", "8", "--generations", "2", "--no-report", "--json",
+                        "--set", "mutation.kind=gaussian", "--set", "mutation.rate=0.3", "--set", "genome.torque_max=2",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    doc = _json.loads(r.stdout)  # stdout is the JSON alone: the progress went to stderr
+    assert doc["config"]["mutation"] == {"kind": "gaussian", "rate": 0.3, "scale": 0.05}
+    assert doc["config"]["genome"]["torque_max"] == 2.0 and doc["folder"] == str(out)
+    assert doc["best"]["measures"]["distance"] == doc["last_generation"]["max_distance"]
+    r = subprocess.run([cli, "evolve", "--set", "mutation.rte=0.3", "--out", str(tmp_path / "x")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "unknown key 'rte' in [mutation]" in r.stderr and r.stderr.count("\n") == 1
+    r = subprocess.run([cli, "evolve", "--set", "mutation", "--out", str(tmp_path / "x")], capture_output=True,
+                       text=True)
+    assert r.returncode == 2 and "expected KEY=VALUE" in r.stderr
+    assert not (tmp_path / "x").exists()

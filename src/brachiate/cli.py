@@ -21,14 +21,26 @@ from .simulate import GENOME_SIZE, GenomeError, SettingsError
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
+    context_settings={"help_option_names": ["-h", "--help"]},
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
     help="Simulate and evolve a planar three-link brachiator (Timm & Lipson).",
 )
 
 
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        print(f"brachiate {version('brachiate')}")
+        raise typer.Exit(0)
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="print the version and exit"),
+) -> None:
     """Simulate and evolve a planar three-link brachiator (Timm & Lipson)."""
 
 
@@ -215,6 +227,9 @@ def evolve(
     algorithm: str = typer.Option(None, "--algorithm", help="paper | nsga2 | random (default paper)"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
     resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"),
+    assignments: list[str] = typer.Option(None, "--set", metavar="KEY=VALUE",
+                                          help="any setting, as in a config file: --set mutation.rate=0.2"),
+    as_json: bool = typer.Option(False, "--json", help="print a JSON summary of the run on stdout"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
     no_report: bool = typer.Option(False, "--no-report", help="do not write the report at the end"),
     scheduler: str = typer.Option(None, "--scheduler", metavar="ADDRESS",
@@ -231,7 +246,7 @@ def evolve(
     from .runs import Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
 
     given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
-             "--population": population, "--algorithm": algorithm, "--out": out}
+             "--population": population, "--algorithm": algorithm, "--out": out, "--set": assignments or None}
     try:
         if resume is not None:
             extra = [k for k, v in given.items() if v is not None]
@@ -241,13 +256,14 @@ def evolve(
             check_run_folder(folder)
             cfg = load_config(folder)
             if is_finished(folder):
-                print(f"{folder}: the run is already finished; nothing to do")
+                print(f"{folder}: the run is already finished; nothing to do", file=sys.stderr if as_json else sys.stdout)
                 quiet = True
         else:
             cfg = resolve(
                 preset_name=preset,
                 config_file=config,
                 overrides={"seed": seed, "generations": generations, "population": population, "algorithm": algorithm},
+                assignments=assignments,
             )
             folder = Path(out) if out is not None else Path("runs") / f"{cfg.preset}-{cfg.algorithm}-seed{cfg.seed}"
             check_new_folder(folder)
@@ -295,11 +311,16 @@ def evolve(
             print(f"brachiate: interrupted ({e}); the run folder is resumable: brachiate evolve --resume {folder}",
                   file=sys.stderr)
             raise typer.Exit(e.exit_status) from None
-    _print_run(result)
+    page = None
     if not no_report:
         from .analysis.report import write_report
 
         page = write_report([folder])
+    if as_json:
+        print(json.dumps(json_safe(run_summary(result, page)), allow_nan=False))
+        return
+    _print_run(result)
+    if page is not None:
         print(f"report: {page}")
 
 
@@ -308,6 +329,7 @@ def report(
     run_dirs: list[str] = typer.Argument(..., metavar="RUN_DIR...", help="one or more run folders"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR/report (one run), else beside them"),
     animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
+    as_json: bool = typer.Option(False, "--json", help="print a JSON summary (the page, the runs) on stdout"),
 ) -> None:
     """Figures, animation, claims table and report.html for one run or across several."""
     from .analysis.report import write_report
@@ -323,6 +345,12 @@ def report(
         page = write_report(run_dirs, out, animation_seconds=animation_seconds)
     except (InputError, RunFolderError) as e:
         fail(str(e))
+    if as_json:
+        claims = Path(page).parent / "claims.json"
+        doc = {"report": str(page), "runs": [str(d) for d in run_dirs],
+               "claims": json.loads(claims.read_text()) if claims.is_file() else None}
+        print(json.dumps(doc, allow_nan=False))
+        return
     print(f"report: {page}")
 
 
@@ -584,10 +612,23 @@ class _GenerationProgress:
         self.progress.stop()
 
     def update(self, row: dict) -> None:
-        status = (
-            f"best {row['max_distance']:5.1f} m, {row['max_efficiency']:.3g} m/J, 60-swing {row['complete']}"
+        status = (  # two different brachiators, each named for what it is best at
+            f"longest {row['max_distance']:5.1f} m (at {row['efficiency_of_longest']:.3g} m/J), "
+            f"most efficient {row['max_efficiency']:.3g} m/J, 60-swing {row['complete']}"
         )
         self.progress.update(self.task, completed=row["generation"] + 1, status=status)
+
+
+def run_summary(result, page=None) -> dict:
+    """What `evolve --json` prints: the folder, the settings, the last generation and the best brachiator."""
+    return {
+        "folder": str(result.folder),
+        "config": result.config.to_dict(),
+        "evaluations": result.evaluations,
+        "last_generation": result.generations.to_pylist()[-1],
+        "best": result.best,
+        "report": None if page is None else str(page),
+    }
 
 
 def _print_run(result) -> None:

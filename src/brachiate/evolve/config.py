@@ -286,14 +286,44 @@ def resolve(
     preset_name: str | None = None,
     config_file: str | Path | None = None,
     overrides: dict | None = None,
+    assignments: list[str] | None = None,
 ) -> EvolveConfig:
     """The config of a run: a preset (the file's ``preset``, else ``paper``), then the file, then overrides.
 
     ``overrides`` holds top-level keys (``seed``, ``generations``, …) given on
-    the command line; None values are ignored.
+    the command line; None values are ignored. ``assignments`` are
+    ``KEY=VALUE`` strings (``mutation.rate=0.2``, ``algorithm=nsga2``), applied
+    over the file as if written in it; VALUE is read as TOML (``[0.1, 1.5]``,
+    ``true``), or else as a string.
     """
     doc = read_toml(config_file) if config_file is not None else {}
-    return resolve_doc(doc, str(config_file), preset_name=preset_name, overrides=overrides)
+    for a in assignments or ():
+        _assign(doc, a)
+    source = str(config_file) if config_file is not None else "--set"
+    return resolve_doc(doc, source, preset_name=preset_name, overrides=overrides)
+
+
+def _assign(doc: dict, assignment: str) -> None:
+    key, eq, text = assignment.partition("=")
+    key = key.strip()
+    if not eq or not key:
+        raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE, e.g. mutation.rate=0.2")
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()  # a bare word: a string (crossover.kind=uniform)
+    section, dot, name = key.partition(".")
+    if not dot:
+        if key in SECTIONS:
+            raise ConfigError(f"--set {assignment!r}: [{key}] is a section; write {key}.FIELD=VALUE")
+        doc[key] = value
+        return
+    if section not in SECTIONS:
+        raise ConfigError(f"--set {assignment!r}: unknown section {section!r}{_suggest(section, SECTIONS)}")
+    table = doc.setdefault(section, {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"--set {assignment!r}: [{section}] of the config file is not a table")
+    table[name] = value
 
 
 def resolve_doc(doc: dict, source: str, *, preset_name: str | None = None, overrides: dict | None = None):

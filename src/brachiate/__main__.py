@@ -1,0 +1,5 @@
+"""`python -m brachiate`: the `brachiate` command."""
+
+from .cli import main
+
+main()
