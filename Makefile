@@ -4,28 +4,41 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+RUN_STAMP := $(VENV)/.installed-run
 
-.PHONY: install run test test-standalone bench clean
+.PHONY: install run test lint test-standalone bench clean
 
 install: $(STAMP)
 
+# What the tests need: the package with its test extras (Dask, the study's statistics, MuJoCo, ruff, …).
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	touch $(STAMP) $(RUN_STAMP)
+
+# What the main job needs, and no more (no Dask, no MuJoCo, no test tools).
+$(RUN_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(RUN_STAMP)
 
 # The paper's experiment (preset paper, 100 x 53, seed 0) into runs/paper; run again, it resumes
 # an interrupted run or says the run is finished.
-run: $(STAMP)
+run: $(RUN_STAMP)
 	@if [ -f runs/paper/config.toml ]; then $(BIN)/brachiate evolve --resume runs/paper; \
 	else $(BIN)/brachiate evolve --preset paper --out runs/paper; fi
 
 # The report's browser test needs Debian's chromium (Playwright drives it; no browser download).
 CHROMIUM := /usr/bin/chromium
 
-test: $(STAMP) $(CHROMIUM)
+test: lint $(CHROMIUM)
 	$(BIN)/python -m pytest -q
+
+# pyflakes, pycodestyle, isort, bugbear, pyupgrade (pyproject.toml, [tool.ruff]); `make test` runs it first.
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
 
 # The reference-case and standalone tests in a fresh clone (committed files only) in an empty
 # temporary folder, with this venv's packages: the project must need nothing beside it.

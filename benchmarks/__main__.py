@@ -258,7 +258,7 @@ def scaling() -> dict:
     for k in (5, 10, 20, 40, 60):
         st = brachiate.Settings(max_swings=k)
         brachiate.evaluate(pop[:1], settings=st)
-        t, m = best_of(lambda: brachiate.evaluate(pop, settings=st), 3)
+        t, m = best_of(lambda st=st: brachiate.evaluate(pop, settings=st), 3)
         swings.append({"swings": k, "wall_s": t, "ms_per_swing": t / k * 1e3})
     return {"population": rows, "swings": swings}
 
@@ -398,7 +398,8 @@ def markdown(r: dict) -> str:
             f"`rollout`) |",
             f"| MuJoCo RK4 steps/s, `mj_step` loop (no events) | {mj['steps_per_s_mj_step']:.3g} |",
             f"| MuJoCo RK4 steps/s, `rollout`, 1 thread (no events) | {mj['steps_per_s_rollout_1thread']:.3g} |",
-            f"| **ratio to MuJoCo per step, batched** (`mj_step` / `rollout`) | **{r['ratio_vs_mujoco_mj_step']:.0f}x / "
+            "| **ratio to MuJoCo per step, batched** (`mj_step` / `rollout`) | "
+            f"**{r['ratio_vs_mujoco_mj_step']:.0f}x / "
             f"{r['ratio_vs_mujoco_rollout']:.0f}x** |",
             f"| one 60-swing brachiator: ours | {o['one_brachiator_s'] * 1e3:.1f} ms ({o['steps']} steps) |",
             f"| one 60-swing brachiator: scipy `solve_ivp` RK45, rtol 1e-9 | {sp['one_brachiator_s']:.2f} s |",
@@ -423,7 +424,8 @@ def markdown(r: dict) -> str:
             "",
             "## Floating-point work and the machine's peak",
             "",
-            f"One RK4 step (optimised LLVM IR: the stages, `rk4_stages` with the lanes' rotations, {r['flops']['stages']}, plus three "
+            "One RK4 step (optimised LLVM IR: the stages, `rk4_stages` with the lanes' rotations, "
+            f"{r['flops']['stages']}, plus three "
             f"rotations carrying the end angles' sines and cosines, {r['flops']['rotation']} each): about "
             f"**{r['flops']['flops']} flops**, no library sin/cos.",
             f"Peak: {r['peak']['mhz']:.0f} MHz × 16 flops/cycle (two 256-bit FMA pipes) = "

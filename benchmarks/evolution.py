@@ -98,13 +98,14 @@ def markdown(rows: list[dict], seeds: int, firsts: list[dict]) -> str:
         "|---:|---:|---:|",
     ]
     for f in firsts:
-        out.append(f"| ±{f['torque_max']:.1f} | {f['positive_mean']:.3f} ± {f['positive_sd']:.3f} | {f['complete_mean']:.1f} |")
+        out.append(f"| ±{f['torque_max']:.1f} | {f['positive_mean']:.3f} ± {f['positive_sd']:.3f} "
+                   f"| {f['complete_mean']:.1f} |")
     out += [
         "",
         "## After 53 generations",
         "",
         f"Written by `.venv/bin/python -m benchmarks.evolution --seeds {seeds}`: population 100, 53 generations",
-        "(5196 evaluations), seeds 0…{}; NSGA-II and random search on the `default` preset's bounds.".format(seeds - 1),
+        f"(5196 evaluations), seeds 0…{seeds - 1}; NSGA-II and random search on the `default` preset's bounds.",
         "Columns: first-generation fraction with distance > 0; in the last generation, the longest",
         "distance D and its efficiency η, the best η among 60-swing brachiators (– : none), their number,",
         "the hypervolume (last generation / everything evaluated; docs/evolution.md); and whether the last",
@@ -132,10 +133,10 @@ def markdown(rows: list[dict], seeds: int, firsts: list[dict]) -> str:
             continue
 
         def m(k):
-            return float(np.mean([r[k] for r in rs]))
+            return float(np.mean([r[k] for r in rs]))  # noqa: B023 - called at once, in this iteration
 
         def sd(k):
-            return float(np.std([r[k] for r in rs]))
+            return float(np.std([r[k] for r in rs]))  # noqa: B023 - called at once, in this iteration
 
         out.append(
             f"| {p} | {a} | {m('first_positive_fraction'):.2f} | {m('best_distance'):.1f} ± {sd('best_distance'):.1f} "
@@ -155,7 +156,8 @@ def main() -> None:
         for seed in range(args.seeds):
             rows.append(one_run(p, a, seed))
             r = rows[-1]
-            print(f"{p:8s} {a:7s} seed {seed}: best {r['best_distance']:6.1f} m at {r['efficiency_of_best_distance']:.3f}"
+            print(f"{p:8s} {a:7s} seed {seed}: best {r['best_distance']:6.1f} m at "
+                  f"{r['efficiency_of_best_distance']:.3f}"
                   f" m/J, 60-swing {r['complete']:3d}, HV {r['hypervolume']:.3f} ({r['wall_s']:.1f} s)", flush=True)
     docs = ROOT / "docs"
     doc = {"first_generation": firsts, "runs": rows}

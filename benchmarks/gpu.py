@@ -40,11 +40,12 @@ def ptx_check() -> dict:
 
 
 def throughput() -> dict:
+    from numba import cuda
+
     import brachiate
     from brachiate import dynamics as dyn
     from brachiate import gpu
     from brachiate.genome import GenomeBounds, random_population
-    from numba import cuda
 
     dev = cuda.get_current_device()
     out = {"device": dev.name.decode() if isinstance(dev.name, bytes) else str(dev.name), "rows": []}

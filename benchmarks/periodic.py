@@ -73,7 +73,8 @@ def markdown(rows: list[dict], passive: list[dict]) -> str:
         c = r.get("continuation") or {}
         if g:
             s = ", ".join(f"{v:.4f}" for v in g["fixed_point"])
-            gait = f"{s} | {g['spectral_radius']:.3f} | {g['stable']} | {g['distance_per_swing']:.3f} | {g['efficiency']:.3f}"
+            gait = (f"{s} | {g['spectral_radius']:.3f} | {g['stable']} | {g['distance_per_swing']:.3f} | "
+                    f"{g['efficiency']:.3f}")
         else:
             gait = "none (no period-1 gait) | – | – | – | –"
         lines.append(

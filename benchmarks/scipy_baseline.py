@@ -35,7 +35,8 @@ def simulate(genome, *, body="paper", rtol=1e-9, atol=1e-12, max_swings=60, swin
         ta, tb = torques(t)
         M = np.array(
             [
-                [ma * (L - c) ** 2 + Ia + (mt + ma) * L**2, mt * L * d * math.cos(ps - th), -ma * L * c * math.cos(ps - pf)],
+                [ma * (L - c) ** 2 + Ia + (mt + ma) * L**2, mt * L * d * math.cos(ps - th),
+                 -ma * L * c * math.cos(ps - pf)],
                 [mt * L * d * math.cos(ps - th), mt * d**2 + It, 0.0],
                 [-ma * L * c * math.cos(ps - pf), 0.0, ma * c**2 + Ia],
             ]

@@ -99,7 +99,8 @@ def numbers(out: Path, times: dict) -> str:
             lines.append("none.")
         lines += ["", "Correlations combined across seeds (Fisher z, t interval over the runs):", "",
                   "| cell | claim | runs | r | 95% interval |", "|---|---|---|---|---|"]
-        lines += [f"| {e['cell']} | {e['claim']} | {e['runs']} | {e['r']:.2f} | [{e['ci_low']:.2f}, {e['ci_high']:.2f}] |"
+        lines += [f"| {e['cell']} | {e['claim']} | {e['runs']} | {e['r']:.2f} | "
+                  f"[{e['ci_low']:.2f}, {e['ci_high']:.2f}] |"
                   for e in emergence]
         lines.append("")
     lines.append(END)

@@ -85,10 +85,9 @@ def test_a_crash_before_any_file_operation_resumes_to_the_same_bytes(tmp_path, a
     rng = random.Random(algorithm)
     for n in range(1, total + 1):
         folder = tmp_path / f"c{n}"
-        assert crashed(lambda: brachiate.evolve(config, out=folder), str(n)) == runs.CRASH_EXIT, n
-        if n % 4 == 0 and (folder / runs.CONFIG).is_file():  # and crash the resume too, somewhere
-            resume_ops = count_ops(lambda: None) or 1
-            crashed(lambda: brachiate.resume(folder), str(rng.randint(1, max(resume_ops, 25))))
+        assert crashed(lambda folder=folder: brachiate.evolve(config, out=folder), str(n)) == runs.CRASH_EXIT, n
+        if n % 4 == 0 and (folder / runs.CONFIG).is_file():  # and crash the resume too, somewhere in it
+            crashed(lambda folder=folder: brachiate.resume(folder), str(rng.randint(1, total)))
         finish(config, folder)
         same_tree(whole, folder)
     # a crash right after the last operation leaves a finished run
@@ -109,7 +108,7 @@ def test_a_crash_anywhere_in_a_sweep_resumes_to_the_same_bytes(tmp_path):
     assert (whole / "sweep.parquet").is_file()
     for n in range(1, total + 1):
         folder = tmp_path / f"c{n}"
-        assert crashed(lambda: sweep.run(points, folder), str(n)) == runs.CRASH_EXIT, n
+        assert crashed(lambda folder=folder: sweep.run(points, folder), str(n)) == runs.CRASH_EXIT, n
         out = sweep.run(points, folder)
         assert not out.errors, out.errors
         same_tree(whole, folder)
@@ -252,7 +251,7 @@ def test_two_starts_into_one_folder_one_wins(cli, tmp_path):
     assert codes == [0, 2], results
     loser = next(e for c, e in results if c == 2)
     assert "being written by another process" in loser or "not empty" in loser
-    winner_seed = [s for (c, _), s in zip(results, (1, 2)) if c == 0][0]
+    winner_seed = [s for (c, _), s in zip(results, (1, 2), strict=True) if c == 0][0]
     assert f"seed = {winner_seed}" in (folder / "config.toml").read_text()
 
 

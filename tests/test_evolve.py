@@ -161,7 +161,7 @@ def test_resume_reads_a_folder_of_brachiate_0_1(tmp_path, with_parts):
     pq.write_table(pa.Table.from_pylist(rows), old / "generations.parquet")
     if with_parts:
         (cp / "individuals").mkdir()
-        for p, t in zip(parts, tables):
+        for p, t in zip(parts, tables, strict=True):
             pq.write_table(t, cp / "individuals" / p.name)
     else:
         pq.write_table(pa.concat_tables(tables), old / "individuals.parquet", compression="zstd")
@@ -200,7 +200,7 @@ def test_algorithms_start_from_the_same_first_generation():
     for algorithm in ("paper", "nsga2", "random"):
         run = brachiate.evolve(dataclasses.replace(small(algorithm=algorithm), generations=1))
         t = run.individuals.to_pydict()
-        firsts.append(sorted(zip(*[t[g] for g in GENE_NAMES])))
+        firsts.append(sorted(zip(*[t[g] for g in GENE_NAMES], strict=True)))
     assert firsts[0] == firsts[1] == firsts[2]
 
 
@@ -340,4 +340,5 @@ def test_every_reading_runs_and_is_diagnosed(changes):
     else:
         assert not run.individuals.equals(brachiate.evolve(base).individuals), "the reading changed nothing"
     if changes.get("stable_rule") == "reserve":
-        assert all(r["children_of_stable"] >= 9 for r, prev in zip(gen[1:], gen) if prev["complete"] > 0)
+        assert all(r["children_of_stable"] >= 9
+                   for r, prev in zip(gen[1:], gen[:-1], strict=True) if prev["complete"] > 0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 from pathlib import Path
@@ -95,7 +96,7 @@ def test_continuation_follows_the_fixed_point(reference_fixed_point):
     assert all(p["converged"] for p in path)
     assert np.allclose(path[0]["fixed_point"], reference_fixed_point.state, atol=1e-9)
     d = [p["distance_per_swing"] for p in path]
-    assert all(a > b for a, b in zip(d, d[1:]))  # shorter arms, shorter swings
+    assert all(a > b for a, b in itertools.pairwise(d))  # shorter arms, shorter swings
 
 
 def test_passive_search_reports_how_hard_it_looked():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -24,7 +25,7 @@ def check_measures(r: brachiate.Result) -> None:
     assert (r.stop_reason == "complete") == (r.swings == r.settings.max_swings)
     assert len(r.grabs) == r.swings == len(r.swing_durations)
     xs = [0.0] + [g.x for g in r.grabs]
-    assert all(b > a for a, b in zip(xs, xs[1:]))  # every counted grab is forward
+    assert all(b > a for a, b in itertools.pairwise(xs))  # every counted grab is forward
     assert r.distance == xs[-1]
     assert r.distance <= 2 * r.body.arm_length * r.swings + 1e-12  # a swing spans at most 2 L
     assert all(0.0 < d <= r.settings.swing_time_max for d in r.swing_durations)

@@ -1,4 +1,5 @@
-"""The report: figures drawn from the run's tables, the best brachiator re-simulated, claims computed, HTML in a browser."""
+"""The report: figures drawn from the run's tables, the best brachiator re-simulated, claims computed, the
+HTML in a browser."""
 
 from __future__ import annotations
 
@@ -61,7 +62,7 @@ def test_fig3_fronts_are_the_ranks_of_the_first_generation(two_runs):
     for r in (1, 2):
         (pts,) = _offsets(fig, f"front{r}")
         sel = (g0["rank"] == r) & np.isfinite(g0["efficiency"])
-        assert sorted(map(tuple, pts)) == sorted(zip(g0["distance"][sel], g0["efficiency"][sel]))
+        assert sorted(map(tuple, pts)) == sorted(zip(g0["distance"][sel], g0["efficiency"][sel], strict=True))
     (everyone,) = _offsets(fig, "points")
     assert len(everyone) == np.isfinite(g0["efficiency"]).sum()  # the rest are at the edge, counted
 

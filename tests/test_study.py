@@ -82,7 +82,7 @@ def test_the_paper_variant_of_periodicity_is_the_measure():
     pop = random_population(np.random.default_rng(5), 40, GenomeBounds())
     m = brachiate.evaluate(pop)
     body, settings = brachiate.get_body("paper"), brachiate.Settings()
-    for g, p in zip(pop, m["periodicity"]):
+    for g, p in zip(pop, m["periodicity"], strict=True):
         s = states_of(g, body=body, settings=settings)
         assert from_states(s, "paper") == pytest.approx(p, rel=1e-12)
         if len(s) > 21:

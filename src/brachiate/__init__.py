@@ -5,6 +5,8 @@ The model and the experiment are defined in docs/model.md; the physics is in
 """
 
 from .body import PRESETS, Body, BodyError, get_body
+from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, evolve, resume
+from .genome import GENE_NAMES, GenomeBounds
 from .simulate import (
     GENOME_SIZE,
     STOP_REASONS,
@@ -17,9 +19,6 @@ from .simulate import (
     evaluate,
     simulate,
 )
-
-from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, evolve, resume
-from .genome import GENE_NAMES, GenomeBounds
 
 __version__ = "0.1.0"
 

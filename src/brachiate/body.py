@@ -120,7 +120,7 @@ class Body:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, values: dict) -> "Body":
+    def from_dict(cls, values: dict) -> Body:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
@@ -138,7 +138,7 @@ PRESETS: dict[str, Body] = {
 }
 
 
-def get_body(body: "str | Body") -> Body:
+def get_body(body: str | Body) -> Body:
     """A preset by name, or the Body itself."""
     if isinstance(body, Body):
         return body

@@ -237,10 +237,9 @@ def evolve(
     chunk_size: int = typer.Option(None, "--chunk-size", help="rows per Dask task (default: 4 tasks a thread)"),
     device: str = typer.Option("cpu", "--device", help="cpu | cuda (one GPU thread per brachiator)"),
 ) -> None:
-    """Evolve brachiators (docs/model.md#evolution) into a run folder, with a checkpoint after every generation, then report."""
-    from .evolve import ConfigError, load_config
+    """Evolve brachiators (docs/model.md#evolution) into a run folder, committed every generation, then report."""
+    from .evolve import ConfigError, load_config, resolve
     from .evolve import evolve as run_evolve
-    from .evolve import resolve
     from .evolve import resume as run_resume
     from .evolve.run import is_finished
     from .runs import Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
@@ -256,7 +255,8 @@ def evolve(
             check_run_folder(folder)
             cfg = load_config(folder)
             if is_finished(folder):
-                print(f"{folder}: the run is already finished; nothing to do", file=sys.stderr if as_json else sys.stdout)
+                print(f"{folder}: the run is already finished; nothing to do",
+                      file=sys.stderr if as_json else sys.stdout)
                 quiet = True
         else:
             cfg = resolve(
@@ -364,9 +364,9 @@ def sweep(
     quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
 ) -> None:
     """Run every point of a grid as an evolve run on a Dask cluster; resumable; one table of results."""
+    from . import sweep as sweep_mod
     from .cluster import ClusterError, client
     from .evolve import ConfigError
-    from . import sweep as sweep_mod
     from .runs import Interrupted, RunFolderError, signals_interrupt
     from .sweep import read_sweep, run_status
 

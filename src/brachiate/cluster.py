@@ -126,7 +126,10 @@ def client(*, scheduler: str | None = None, local: int | None = None, threads_pe
     bounded (10 s); a scheduler that does not answer raises ClusterError
     instead of hanging.
     """
-    from distributed import Client, LocalCluster
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ClusterError("Dask is not installed: pip install 'brachiate[cluster]'") from None
 
     if scheduler is not None:
         check_scheduler(scheduler)

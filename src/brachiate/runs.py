@@ -284,7 +284,8 @@ def check_new_folder(out: Path) -> None:
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
         raise RunFolderError(f"{out}: cannot be created ({parent} is not a writable folder)")
     if parent.resolve().parts[1:2] in (("proc",), ("sys",), ("dev",)):
-        raise RunFolderError(f"{out}: cannot be created (under /{parent.resolve().parts[1]}, not a file system for data)")
+        raise RunFolderError(f"{out}: cannot be created (under /{parent.resolve().parts[1]}, "
+                             "not a file system for data)")
 
 
 def create_folder(out: Path) -> None:

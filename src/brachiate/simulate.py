@@ -13,6 +13,7 @@ lays out the numbers the kernel needs and names what comes back.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -53,7 +54,8 @@ MAX_SWINGS_MAX = 10_000
 class Settings:
     """How a run is simulated and when it stops (docs/model.md, Motors and Stops)."""
 
-    dt: float = field(default=DEFAULT_DT, metadata={"unit": "s", "doc": "RK4 step; must divide knot_dt and swing_time_max"})
+    dt: float = field(default=DEFAULT_DT,
+                      metadata={"unit": "s", "doc": "RK4 step; must divide knot_dt and swing_time_max"})
     swing_time_max: float = field(default=2.0, metadata={"unit": "s", "doc": "a longer swing stops the run (timeout)"})
     max_swings: int = field(default=60, metadata={"unit": "1", "doc": "swings after which the run is complete"})
     knot_dt: float = field(default=0.15, metadata={"unit": "s", "doc": "spacing of the 11 torque knots"})
@@ -302,7 +304,7 @@ def _result(g, body, settings, r, grabs, traj) -> Result:
         stop_reason=STOP_REASONS[int(r[dyn.R_STOP])],
         sim_time=float(r[dyn.R_SIM_TIME]),
         grabs=grab_list,
-        swing_durations=tuple(b - a for a, b in zip(times[:-1], times[1:])),
+        swing_durations=tuple(b - a for a, b in itertools.pairwise(times)),
         steps=int(r[dyn.R_STEPS]),
         genome=tuple(map(float, g)),
         body=body,

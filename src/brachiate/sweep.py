@@ -62,7 +62,8 @@ def _grid_target(key: str, source: str) -> tuple[str | None, str]:
     if not owners:
         raise ConfigError(f"{source}: [grid] {key!r} is not a setting")
     if len(owners) > 1:
-        raise ConfigError(f"{source}: [grid] {key!r} is ambiguous; write one of {', '.join(o + '.' + key for o in owners)}")
+        raise ConfigError(f"{source}: [grid] {key!r} is ambiguous; "
+                          f"write one of {', '.join(o + '.' + key for o in owners)}")
     return owners[0], key
 
 
@@ -102,7 +103,7 @@ def read_sweep(path: str | Path) -> list[Point]:
     points = []
     for i, combo in enumerate(itertools.product(*(grid[k] for k in keys))):
         point_doc = {k: (dict(v) if isinstance(v, dict) else v) for k, v in doc.items()}
-        values = dict(zip(keys, combo))
+        values = dict(zip(keys, combo, strict=True))
         for key, value in values.items():
             section, name = targets[key]
             if section is None:

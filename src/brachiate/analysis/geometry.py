@@ -11,7 +11,7 @@ def stick_points(hold, phi_s, theta, phi_f, arm_length: float, torso_length: flo
     Arrays broadcast: pass scalars for one frame or trajectory columns for all.
     """
     hold, phi_s, theta, phi_f = (np.asarray(v, dtype=float) for v in (hold, phi_s, theta, phi_f))
-    L, l = arm_length, torso_length
+    L, l = arm_length, torso_length  # noqa: E741 - the paper's L and l
     sx = hold + L * np.sin(phi_s)
     sy = -L * np.cos(phi_s)
     return {

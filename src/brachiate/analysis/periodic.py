@@ -32,6 +32,7 @@ import numpy as np
 from ..body import Body, get_body
 from ..simulate import Settings, as_genome, simulate
 
+
 @dataclass(frozen=True)
 class Swing:
     """One application of the return map."""
@@ -356,13 +357,19 @@ def continuation(
     return out
 
 
+#: The grid of starts that `passive_search` tries by default (α, θ, ω).
+PASSIVE_ALPHAS = np.linspace(0.1, 1.5, 8)
+PASSIVE_THETAS = np.linspace(-0.5, 0.5, 5)
+PASSIVE_OMEGAS = np.linspace(-2.0, 2.0, 9)
+
+
 def passive_search(
     *,
     body: str | Body = "paper",
     settings: Settings | None = None,
-    alphas=np.linspace(0.1, 1.5, 8),
-    thetas=np.linspace(-0.5, 0.5, 5),
-    omegas=np.linspace(-2.0, 2.0, 9),
+    alphas=PASSIVE_ALPHAS,
+    thetas=PASSIVE_THETAS,
+    omegas=PASSIVE_OMEGAS,
     tol: float = 1e-10,
 ) -> dict:
     """Fixed points of the zero-torque return map, by Newton from every start of a grid.

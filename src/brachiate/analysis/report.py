@@ -135,7 +135,7 @@ def write_report(
     if not folders:
         raise ValueError("no run folder given")
     names = _unique_names(folders)
-    data = [dataclasses.replace(load_run(f), label=n) for f, n in zip(folders, names)]
+    data = [dataclasses.replace(load_run(f), label=n) for f, n in zip(folders, names, strict=True)]
     if out is None:
         out = folders[0] / "report" if len(folders) == 1 else _named(folders[0]).parent / "report"
     out = _named(Path(out))  # `--out .` is the folder it names, replaced as a whole like any other
@@ -217,7 +217,7 @@ def _alive(pid: int) -> bool:
 def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float, gaits_per_run: int) -> None:
     """Every file of the report, into the (new, empty) folder `out`."""
     sections = []
-    for run, name in zip(data, names):
+    for run, name in zip(data, names, strict=True):
         where = out if len(data) == 1 else out / name
         imgs = []
         for key, draw in figures.FIGURES.items():

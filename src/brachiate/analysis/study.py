@@ -265,7 +265,7 @@ def effects(by_run: list[dict], values: dict[str, dict], factors: list[str]) -> 
     holm = np.full(ps.size, np.nan)
     if ok.any():
         holm[ok] = multipletests(ps[ok], method="holm")[1]
-    for r, h in zip(rows, holm):
+    for r, h in zip(rows, holm, strict=True):
         r["p_holm"] = float(h)
     return rows
 
@@ -368,7 +368,8 @@ def markdown(s: dict) -> str:
     if not sig:
         lines.append("No factor changes any claim's hold rate at Holm-corrected p < 0.05.")
     else:
-        lines += ["| factor | claim | level a | holds a | level b | holds b | p (Holm) |", "|---|---|---|---|---|---|---|"]
+        lines += ["| factor | claim | level a | holds a | level b | holds b | p (Holm) |",
+                  "|---|---|---|---|---|---|---|"]
         for e in sig:
             lines.append(f"| {e['factor']} | {e['claim']} | {e['level_a']} | {e['holds_a']}/{e['runs_a']} | "
                          f"{e['level_b']} | {e['holds_b']}/{e['runs_b']} | {e['p_holm']:.2g} |")

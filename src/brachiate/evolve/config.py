@@ -185,7 +185,8 @@ def _check_type(where: str, value, default):
     else:  # pragma: no cover - every field has one of the kinds above
         ok = True
     if not ok:
-        kind = {bool: "true or false", int: "an integer", float: "a number", str: "a string", tuple: "a pair [low, high]"}
+        kind = {bool: "true or false", int: "an integer", float: "a number", str: "a string",
+                tuple: "a pair [low, high]"}
         want = next((w for t, w in kind.items() if isinstance(default, t)), "a number")
         raise ConfigError(f"{where} must be {want}, got {value!r}")
     return value

@@ -74,7 +74,8 @@ class BrachiationProblem(Problem):
         self.evaluations = 0
         # where the simulations run: `evaluate` here, or e.g. brachiate.cluster.DaskEvaluator
         self.evaluator = evaluator or evaluate
-        super().__init__(n_var=GENOME_SIZE, n_obj=2, xl=self.genome_bounds.lower, xu=self.genome_bounds.upper, vtype=float)
+        super().__init__(n_var=GENOME_SIZE, n_obj=2, xl=self.genome_bounds.lower, xu=self.genome_bounds.upper,
+                         vtype=float)
 
     def measure(self, X: np.ndarray) -> dict[str, np.ndarray]:
         """The measures of each row of X (the contract names), counted in `evaluations`."""

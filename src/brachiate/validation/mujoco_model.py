@@ -73,7 +73,7 @@ def mjcf(body: Body) -> str:
 """
 
 
-def build(body: "str | Body" = "paper", dt: float = 5e-4):
+def build(body: str | Body = "paper", dt: float = 5e-4):
     """(MjModel, MjData) of the brachiator, RK4 at step dt."""
     import mujoco
 
@@ -92,7 +92,7 @@ class MujocoRun:
     steps: int
 
 
-def run(genome, *, body: "str | Body" = "paper", dt: float = 5e-4, swings: int = 3, knot_dt: float = 0.15,
+def run(genome, *, body: str | Body = "paper", dt: float = 5e-4, swings: int = 3, knot_dt: float = 0.15,
         swing_time_max: float = 2.0) -> MujocoRun:
     """Drive the MuJoCo model through up to `swings` forward swings of `genome`.
 
@@ -156,7 +156,7 @@ def run(genome, *, body: "str | Body" = "paper", dt: float = 5e-4, swings: int =
                 continue
 
             def restep(h):
-                data.qpos[:], data.qvel[:], data.act[:], data.ctrl[:] = (x.copy() for x in start)
+                data.qpos[:], data.qvel[:], data.act[:], data.ctrl[:] = (x.copy() for x in start)  # noqa: B023 - used in this iteration
                 model.opt.timestep = h
                 mujoco.mj_step(model, data)
                 model.opt.timestep = dt
