@@ -114,7 +114,8 @@ def test_the_helper_dies_with_its_parent(tmp_path):
             except OSError:
                 break
             time.sleep(0.05)
-        alive = Path(f"/proc/{helpers[0]}").exists() and "Z" not in Path(f"/proc/{helpers[0]}/stat").read_text().split()[2]
+        proc = Path(f"/proc/{helpers[0]}")
+        alive = proc.exists() and "Z" not in (proc / "stat").read_text().split()[2]
         assert not alive, "the helper outlived its parent"
     finally:
         if parent.poll() is None:
@@ -127,7 +128,8 @@ def test_the_helper_can_be_switched_off(tmp_path):
             "seen = []\n"
             "def look():\n"
             "    while True:\n"
-            "        seen.extend(pathlib.Path(f'/proc/{os.getpid()}/task/{os.getpid()}/children').read_text().split())\n"
+            "        me = os.getpid()\n"
+            "        seen.extend(pathlib.Path(f'/proc/{me}/task/{me}/children').read_text().split())\n"
             "        time.sleep(0.01)\n"
             "threading.Thread(target=look, daemon=True).start()\n"
             "brachiate.simulate([0.5] + [0.0] * 24)\n"
