@@ -133,3 +133,27 @@ def test_periodic_cli_bad_input(cli, tmp_path):
     r = subprocess.run([cli, "periodic", str(ROOT / "examples" / "reference.json"), "--basin", "-1"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--basin" in r.stderr
+
+
+def test_rotation_and_best_period_of_a_slowly_decaying_spiral():
+    """A spiral that turns ~107° a swing looks period-3; the paper's measure calls it aperiodic."""
+    from brachiate.analysis.periodic import best_period, lagged_periodicity, rotation_per_swing
+
+    assert rotation_per_swing([-0.28 + 0.89j, -0.28 - 0.89j, 0.1]) == pytest.approx(107.46, abs=0.01)
+    assert rotation_per_swing([0.9, 0.5, 0.1]) == 0.0
+    base = np.array([[0.40, 0.0, 1.5], [0.43, -0.3, 1.2], [0.45, -0.08, 2.4]])
+    states = np.array([base[j % 3] + 1e-3 * 0.9**j for j in range(61)])
+    k, pk = best_period(states)
+    assert k == 3 and pk > 1000 * lagged_periodicity(states, 1)
+    assert lagged_periodicity(states, 1) == pytest.approx(60 / np.linalg.norm(np.diff(states, axis=0), axis=1).sum())
+
+
+def test_a_fixed_point_is_a_periodic_orbit_of_every_period(reference_fixed_point):
+    from brachiate.analysis.periodic import periodic_orbit
+
+    fp = reference_fixed_point
+    orbit = periodic_orbit(np.asarray(GENOME[3:]), fp.state + 1e-4, 2)
+    assert orbit.converged and np.allclose(orbit.state, fp.state, atol=1e-8)
+    # the multipliers of P² are the squares of P's
+    assert np.allclose(sorted(np.abs(orbit.multipliers)), sorted(np.abs(fp.multipliers) ** 2), rtol=1e-4, atol=1e-7)
+    assert orbit.distance_per_swing == pytest.approx(2 * fp.distance_per_swing, rel=1e-9)

@@ -273,3 +273,22 @@ def test_the_paletted_frames_keep_the_figures_colours_exactly():
     a, b = (np.asarray(im.convert("RGB")) for im in _paletted([frame, later]))
     assert np.array_equal(a, frame)
     assert tuple(b[0, 0]) == (255, 255, 255) and np.array_equal(b[1:], frame[1:])
+
+
+def test_the_main_jobs_periodic_section_shows_the_gait_it_is_near():
+    """`make run` (paper preset, seed 0): its best brachiator has not settled on its fixed point, which used
+    to leave the section empty; its run spirals in, turning ~107° a swing, and looks period-3 or 6."""
+    import tempfile
+    from pathlib import Path
+
+    from brachiate.analysis.data import load_run
+    from brachiate.analysis.periodic import evolved_gaits
+    from brachiate.evolve import preset
+
+    with tempfile.TemporaryDirectory() as d:
+        brachiate.evolve(preset("paper"), out=Path(d) / "paper")
+        gaits = evolved_gaits(load_run(Path(d) / "paper"), top=1)
+    best = gaits[0]
+    assert best["converged"] and not best["settled"] and best["last_state_distance"] > 1e-2
+    assert best["spectral_radius"] < 1 and 100 < best["rotation_deg"] < 115
+    assert best["best_period"] in (3, 6) and best["periodicity_best_period"] > 2 * best["periodicity"]

@@ -118,12 +118,81 @@ class FixedPoint:
             "iterations": self.iterations,
             "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
             "spectral_radius": self.spectral_radius,
+            "rotation_deg": rotation_per_swing(self.multipliers),
             "stable": self.stable,
             "distance_per_swing": self.distance_per_swing,
             "energy_per_swing": self.energy_per_swing,
             "efficiency": self.efficiency,
             "swing_duration": self.swing_duration,
         }
+
+
+def rotation_per_swing(multipliers) -> float:
+    """How far a perturbation turns about s* each swing [degrees]: the argument of the complex multiplier
+    of largest modulus (0 when the leading multipliers are real: it decays or grows without turning)."""
+    m = np.asarray(multipliers, dtype=complex)
+    complex_ = m[np.abs(m.imag) > 1e-12]
+    if complex_.size == 0:
+        return 0.0
+    return float(abs(np.degrees(np.angle(complex_[np.argmax(np.abs(complex_))]))))
+
+
+def lagged_periodicity(states, k: int) -> float:
+    """The paper's periodicity with the state compared k swings back: (N − k + 1) / Σ_{j≥k} ‖s_j − s_{j−k}‖,
+    over states s_0 … s_N. k = 1 is the paper's measure; a gait of period k scores high at k only."""
+    s = np.asarray(states, dtype=float)
+    if len(s) <= k:
+        return float("nan")
+    d = np.hypot.reduce(s[k:] - s[:-k], axis=1)
+    total = float(d.sum())
+    return len(d) / total if total > 0 else float("inf")
+
+
+def best_period(states, *, kmax: int = 6) -> tuple[int, float]:
+    """The period k ≤ kmax at which the run is most periodic, and its `lagged_periodicity` (the smallest
+    such k on ties): the periodicity of a period-3 gait is its k = 3 value, not the paper's k = 1."""
+    best = (1, lagged_periodicity(states, 1))
+    for k in range(2, kmax + 1):
+        p = lagged_periodicity(states, k)
+        if p > best[1] or (math.isnan(best[1]) and not math.isnan(p)):  # nan compares False: skipped
+            best = (k, p)
+    return best
+
+
+def periodic_orbit(torques, start, k: int, *, body: str | Body = "paper", settings: Settings | None = None,
+                   tol: float = 1e-10, max_iter: int = 30) -> FixedPoint:
+    """A periodic orbit of period k: a fixed point of P^k (k swings) by Newton from `start`. Its
+    multipliers are those of D(P^k), its distance, energy and duration those of the k swings together."""
+    body = get_body(body)
+    torques = np.asarray(torques, dtype=float)
+
+    def Pk(x):
+        for _ in range(k):
+            x = _map(x, torques, body, settings)
+        return x
+
+    def J(x, h=1e-6):
+        out = np.empty((3, 3))
+        for j in range(3):
+            e = np.zeros(3)
+            e[j] = h * max(1.0, abs(x[j]))
+            out[:, j] = (Pk(x + e) - Pk(x - e)) / (2 * e[j])
+        return out
+
+    x, norm, it, status = newton(lambda y: Pk(y) - y, lambda y: J(y) - np.eye(3), start, tol=tol, max_iter=max_iter)
+    if status != "converged":
+        nan3 = np.full(3, np.nan)
+        return FixedPoint(False, x, norm, it, status, np.full((3, 3), np.nan), nan3.astype(complex), math.nan,
+                          math.nan, math.nan)
+    Jm = J(x)
+    mult = np.linalg.eigvals(Jm)
+    mult = mult[np.argsort(-np.abs(mult), kind="stable")]
+    dist = energy = duration = 0.0
+    y = x
+    for _ in range(k):
+        sw = swing(y, torques, body=body, settings=settings)
+        dist, energy, duration, y = dist + sw.distance, energy + sw.energy, duration + sw.duration, sw.state
+    return FixedPoint(True, x, norm, it, status, Jm, mult, dist, energy, duration)
 
 
 def newton(F, J, x0, *, tol: float = 1e-11, max_iter: int = 40):
@@ -416,29 +485,34 @@ def passive_search(
             "smallest_residual_at": None if closest[1] is None else [float(x) for x in closest[1]]}
 
 
-def evolved_gaits(run, *, top: int = 10) -> list[dict]:
-    """For the `top` longest distinct brachiators of a run's last generation: the nearest fixed point.
+def evolved_gaits(run, *, top: int = 10, kmax: int = 6) -> list[dict]:
+    """For the `top` longest distinct brachiators of a run's last generation: the gait each is near.
 
-    Each row: the brachiator's distance, swings and the paper's periodicity,
-    and its gait's fixed point, residual, multipliers, largest |multiplier|,
-    stability and the distance from its start to s*.
+    Each row: the brachiator's distance, swings and the paper's periodicity;
+    the fixed point nearest its start, whether or not its run has reached it
+    (its residual, multipliers, rotation per swing, stability) and how far
+    the run's last grab state is from it; the period k ≤ `kmax` at which the
+    run is most periodic, with that periodicity; and, for k > 1, the periodic
+    orbit of that period found from the run's last state.
     """
     from ..genome import GENE_NAMES
 
     g = run.generation(-1)
     order = np.argsort(-g["distance"], kind="stable")
     rows, seen = [], set()
+    body, settings = run.config.body, run.config.simulation
     for i in order:
         genome = np.array([g[n][i] for n in GENE_NAMES], dtype=float)
         key = genome.tobytes()
         if key in seen or g["distance"][i] <= 0:
             continue
         seen.add(key)
-        fp = gait_fixed_point(genome, body=run.config.body, settings=run.config.simulation)
-        d = fp.to_dict() if fp is not None else {
-            "converged": False, "fixed_point": [math.nan] * 3, "residual": math.nan, "multipliers": [],
-            "spectral_radius": math.nan, "stable": False, "distance_per_swing": math.nan, "efficiency": math.nan}
-        rows.append({
+        search = fixed_points_of(genome, body=body, settings=settings)
+        fp = search.nearest()[0]
+        d = fp.to_dict()
+        states = np.vstack([genome[:3], search.states]) if len(search.states) else genome[None, :3]
+        k, pk = best_period(states, kmax=kmax)
+        row = {
             "run": run.name,
             "index": int(g["index"][i]),
             "distance": float(g["distance"][i]),
@@ -449,11 +523,26 @@ def evolved_gaits(run, *, top: int = 10) -> list[dict]:
             "residual": d["residual"],
             "multipliers": d["multipliers"],
             "spectral_radius": d["spectral_radius"],
+            "rotation_deg": d["rotation_deg"],
             "stable": d["stable"],
             "gait_distance_per_swing": d["distance_per_swing"],
             "gait_efficiency": d["efficiency"],
-            "start_distance": float(np.linalg.norm(genome[:3] - fp.state)) if fp is not None else float("nan"),
-        })
+            "start_distance": float(np.linalg.norm(genome[:3] - fp.state)) if fp.converged else float("nan"),
+            "last_state_distance": (float(np.linalg.norm(states[-1] - fp.state)) if fp.converged and len(states) > 1
+                                    else float("nan")),
+            "settled": search.settled() is fp if fp.converged else False,
+            "best_period": k,
+            "periodicity_best_period": pk,
+            "orbit_period": None,
+            "orbit_state": None,
+            "orbit_spectral_radius": float("nan"),
+        }
+        if k > 1 and len(states) > 1:
+            orbit = periodic_orbit(genome[3:], states[-1], k, body=body, settings=settings)
+            if orbit.converged:
+                row.update(orbit_period=k, orbit_state=[float(x) for x in orbit.state],
+                           orbit_spectral_radius=orbit.spectral_radius)
+        rows.append(row)
         if len(rows) == top:
             break
     return rows

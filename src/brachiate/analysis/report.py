@@ -108,9 +108,15 @@ def _unique_names(folders: list[Path]) -> list[str]:
     return names
 
 
+#: How every table of the report writes a value that is not there (not computed, or does not exist).
+MISSING = "—"
+
+
 def _fmt(v) -> str:
+    if v is None:
+        return MISSING
     if isinstance(v, float):
-        return "+∞" if v == float("inf") else ("NaN" if v != v else f"{v:.4g}")
+        return "+∞" if v == float("inf") else (MISSING if v != v else f"{v:.4g}")
     return html.escape(str(v))
 
 
@@ -274,12 +280,18 @@ def _corr_rows(corr: dict) -> list[dict]:
 def _gait_rows(gaits: list[dict]) -> list[dict]:
     out = []
     for g in gaits:
+        ok = g["converged"]
         mults = ", ".join(f"{re:.3f}{im:+.3f}i" if abs(im) > 0 else f"{re:.3f}" for re, im in g["multipliers"])
         out.append({
             "run": g["run"], "index": g["index"], "distance": g["distance"], "periodicity": g["periodicity"],
-            "fixed point (α, θ, ω)": ", ".join(f"{v:.5f}" for v in g["fixed_point"]) if g["converged"] else "—",
-            "residual": g["residual"], "multipliers": mults if g["converged"] else "—",
-            "max |μ|": g["spectral_radius"], "stable": g["stable"], "start → s*": g["start_distance"],
+            "nearest fixed point s* (α, θ, ω)": ", ".join(f"{v:.5f}" for v in g["fixed_point"]) if ok else None,
+            "residual": g["residual"] if ok else None, "multipliers": mults if ok else None,
+            "max |μ|": g["spectral_radius"] if ok else None, "turn per swing [°]": g["rotation_deg"] if ok else None,
+            "stable": g["stable"] if ok else None, "start → s*": g["start_distance"],
+            "last state → s*": g["last_state_distance"], "settled on s*": g["settled"] if ok else None,
+            "most periodic at period k": g["best_period"], "periodicity at k": g["periodicity_best_period"],
+            "period-k orbit (α, θ, ω)": (", ".join(f"{v:.5f}" for v in g["orbit_state"])
+                                         if g["orbit_state"] is not None else None),
         })
     return out
 
