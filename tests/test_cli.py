@@ -107,3 +107,12 @@ def test_cli_habits(cli, tmp_path):
                        text=True)
     assert r.returncode == 2 and "expected KEY=VALUE" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_evolve_help_lists_every_algorithm(cli):
+    import subprocess
+
+    from brachiate.evolve import ALGORITHMS
+
+    out = " ".join(subprocess.run([cli, "evolve", "--help"], capture_output=True, text=True).stdout.split())
+    assert " | ".join(ALGORITHMS) in out

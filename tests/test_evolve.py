@@ -96,7 +96,7 @@ def test_hypervolume_of_a_known_front():
     assert hypervolume([ceiling], [float("inf")], config) == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random"])
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random", "smsemoa", "agemoea2"])
 def test_resume_after_a_crash_gives_the_same_files(tmp_path, algorithm):
     config = small(algorithm=algorithm)
     brachiate.evolve(config, out=tmp_path / "whole")
@@ -184,7 +184,7 @@ def test_resuming_a_run_stopped_while_clearing_its_parts_clears_them(tmp_path):
     assert (tmp_path / "run/individuals.parquet").read_bytes() == before
 
 
-@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random"])
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random", "smsemoa", "agemoea2"])
 def test_resuming_a_finished_run_changes_nothing(tmp_path, algorithm):
     run = brachiate.evolve(small(algorithm=algorithm), out=tmp_path / "run")
     before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}
@@ -197,7 +197,7 @@ def test_resuming_a_finished_run_changes_nothing(tmp_path, algorithm):
 
 def test_algorithms_start_from_the_same_first_generation():
     firsts = []
-    for algorithm in ("paper", "nsga2", "random"):
+    for algorithm in ("paper", "nsga2", "random", "smsemoa", "agemoea2"):
         run = brachiate.evolve(dataclasses.replace(small(algorithm=algorithm), generations=1))
         t = run.individuals.to_pydict()
         firsts.append(sorted(zip(*[t[g] for g in GENE_NAMES], strict=True)))
@@ -342,3 +342,20 @@ def test_every_reading_runs_and_is_diagnosed(changes):
     if changes.get("stable_rule") == "reserve":
         assert all(r["children_of_stable"] >= 9
                    for r, prev in zip(gen[1:], gen[:-1], strict=True) if prev["complete"] > 0)
+
+
+@pytest.mark.parametrize("algorithm", ["smsemoa", "agemoea2"])
+def test_the_hypervolume_methods_see_bounded_objectives(algorithm):
+    """SMS-EMOA's contributions and AGE-MOEA-II's normalisation must not see 1e6 m/J for +inf."""
+    from brachiate.evolve.run import _problem
+
+    config = small(algorithm=algorithm)
+    p = _problem(config)
+    F = p.objectives({"distance": np.array([0.0, 80.0, 1.0]), "efficiency": np.array([0.0, 1.0, np.inf]),
+                      "energy_total": np.ones(3)})
+    assert np.all((-F >= 0) & (-F <= 1))
+    assert -F[2, 1] == 1.0 and -F[1, 1] == 0.5 and -F[1, 0] == pytest.approx(80.0 / config.distance_ceiling)
+    run = brachiate.evolve(config)
+    assert run.evaluations == 20 + 4 * 18 and run.best["measures"]["distance"] > 0
+    again = brachiate.evolve(config)
+    assert again.individuals.equals(run.individuals)  # deterministic

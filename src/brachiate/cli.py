@@ -224,7 +224,8 @@ def evolve(
     seed: int = typer.Option(None, "--seed", help="random seed (default 0)"),
     generations: int = typer.Option(None, "--generations", help="generations, the first included (default 53)"),
     population: int = typer.Option(None, "--population", help="population size (default 100)"),
-    algorithm: str = typer.Option(None, "--algorithm", help="paper | nsga2 | random (default paper)"),
+    algorithm: str = typer.Option(None, "--algorithm", help="paper | nsga2 | random | smsemoa | agemoea2 "
+                                  "(default paper)"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
     resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"),
     assignments: list[str] = typer.Option(None, "--set", metavar="KEY=VALUE",

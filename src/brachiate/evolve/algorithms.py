@@ -35,6 +35,8 @@ from .problem import MEASURES, BrachiationProblem, selected_efficiency
 from .selection import breeding_pool, elites, tournament
 
 N_ELITES = 2
+#: The algorithms that pymoo runs (no elites of the paper's kind; every survivor may mate).
+PYMOO = ("nsga2", "smsemoa", "agemoea2")
 
 
 def generation_rng(seed: int, generation: int) -> np.random.Generator:
@@ -75,7 +77,7 @@ def _select(pop: Population, config: EvolveConfig) -> Population:
     e = selected_efficiency(m, sel.energy)
     pop.in_pool, pop.rank = breeding_pool(m["distance"], e, complete, fronts=sel.fronts, rule=sel.stable_rule)
     pop.elite = np.zeros(len(pop), dtype=bool)
-    if config.algorithm == "nsga2":
+    if config.algorithm in PYMOO:
         pop.in_pool = np.ones(len(pop), dtype=bool)  # every survivor may win a tournament
     else:
         pop.elite[list(elites(m["distance"], e))] = True
@@ -186,23 +188,26 @@ class RandomSearch(PaperAlgorithm):
         return X, np.full(n, -1), np.full(n, -1), "random"
 
 
-class NSGA2Algorithm(Algorithm):
-    """pymoo's NSGA-II, driven one generation at a time (ask and tell, through `pymoo_adapter`)."""
+class PymooAlgorithm(Algorithm):
+    """A pymoo algorithm driven one generation at a time (ask and tell, through `pymoo_adapter`).
+
+    Subclasses name the algorithm (`NAME`, the prefix of its checkpoint
+    columns), build it (`_make`), and list the individual attributes its
+    mating or survival reads (`STATE`), which the checkpoint keeps.
+    """
+
+    NAME = ""
+    STATE: tuple[str, ...] = ("rank", "crowding")
+
+    def _make(self, X0: np.ndarray, crossover, mutation):
+        raise NotImplementedError
 
     def _algorithm(self, X0: np.ndarray):
-        from pymoo.algorithms.moo.nsga2 import NSGA2
         from pymoo.operators.crossover.sbx import SBX
         from pymoo.operators.mutation.pm import PM
 
         s = self.config.nsga2
-        algo = NSGA2(
-            pop_size=self.config.population,
-            n_offsprings=self.config.population - N_ELITES,
-            sampling=X0,
-            crossover=SBX(prob=s.crossover_prob, eta=s.crossover_eta),
-            mutation=PM(eta=s.mutation_eta),
-            eliminate_duplicates=True,
-        )
+        algo = self._make(X0, SBX(prob=s.crossover_prob, eta=s.crossover_eta), PM(eta=s.mutation_eta))
         return pymoo_adapter.setup(algo, self.problem)
 
     def first(self, rng: np.random.Generator) -> Population:
@@ -218,6 +223,11 @@ class NSGA2Algorithm(Algorithm):
         p = self.algo.pop
         born = np.asarray(p.get("born"), dtype=np.int64)
         n = len(p)
+        extra = {}
+        for attr in self.STATE:
+            v = p.get(attr)
+            if v is not None and all(x is not None for x in v):
+                extra[f"{self.NAME}_{attr}"] = np.asarray(v, dtype=np.int64 if attr == "rank" else float)
         pop = Population(
             X=np.asarray(p.get("X"), dtype=float),
             measures={k: np.asarray(p.get(k)) for k in MEASURES},
@@ -225,24 +235,66 @@ class NSGA2Algorithm(Algorithm):
             parent_a=np.full(n, -1),
             parent_b=np.full(n, -1),
             born=born,
-            extra={
-                "nsga2_rank": np.asarray(p.get("rank"), dtype=np.int64),
-                "nsga2_crowding": np.asarray(p.get("crowding"), dtype=float),
-            },
+            extra=extra,
         )
         pop.measures["stop_reason"] = pop.measures["stop_reason"].astype(object)
         return _select(pop, self.config)
 
     def restore(self, pop: Population, generation: int) -> None:
         self.algo = self._algorithm(pop.X)
-        attributes = {**{k: pop.measures[k] for k in MEASURES}, "born": pop.born,
-                      "rank": pop.extra["nsga2_rank"], "crowding": pop.extra["nsga2_crowding"]}
+        attributes = {**{k: pop.measures[k] for k in MEASURES}, "born": pop.born}
+        for attr in self.STATE:
+            if f"{self.NAME}_{attr}" in pop.extra:
+                attributes[attr] = pop.extra[f"{self.NAME}_{attr}"]
         pymoo_adapter.restore(self.algo, self.problem, X=pop.X, F=self.problem.objectives(pop.measures),
                               attributes=attributes, measures=MEASURES, generation=generation,
                               evaluations=self.problem.evaluations)
 
 
+class NSGA2Algorithm(PymooAlgorithm):
+    """pymoo's NSGA-II: rank and crowding survival, binary tournaments, SBX, polynomial mutation."""
+
+    NAME = "nsga2"
+
+    def _make(self, X0, crossover, mutation):
+        from pymoo.algorithms.moo.nsga2 import NSGA2
+
+        return NSGA2(pop_size=self.config.population, n_offsprings=self.config.population - N_ELITES,
+                     sampling=X0, crossover=crossover, mutation=mutation, eliminate_duplicates=True)
+
+
+class SMSEMOAAlgorithm(PymooAlgorithm):
+    """pymoo's SMS-EMOA: survival by least hypervolume contribution, on the normalised objectives."""
+
+    NAME = "smsemoa"
+    STATE = ("rank",)
+
+    def _make(self, X0, crossover, mutation):
+        from pymoo.algorithms.moo.sms import SMSEMOA
+
+        return SMSEMOA(pop_size=self.config.population, n_offsprings=self.config.population - N_ELITES,
+                       sampling=X0, crossover=crossover, mutation=mutation, eliminate_duplicates=True)
+
+
+class AGEMOEA2Algorithm(PymooAlgorithm):
+    """pymoo's AGE-MOEA-II: survival by the front's estimated geometry, on the normalised objectives."""
+
+    NAME = "agemoea2"
+
+    def _make(self, X0, crossover, mutation):
+        from pymoo.algorithms.moo.age2 import AGEMOEA2
+
+        return AGEMOEA2(pop_size=self.config.population, n_offsprings=self.config.population - N_ELITES,
+                        sampling=X0, crossover=crossover, mutation=mutation, eliminate_duplicates=True)
+
+
 def make_algorithm(config: EvolveConfig, problem: BrachiationProblem) -> Algorithm:
-    return {"paper": PaperAlgorithm, "random": RandomSearch, "nsga2": NSGA2Algorithm}[config.algorithm](
-        config, problem
-    )
+    return ALGORITHM_CLASSES[config.algorithm](config, problem)
+
+
+#: Every algorithm by its config name.
+ALGORITHM_CLASSES = {"paper": PaperAlgorithm, "random": RandomSearch, "nsga2": NSGA2Algorithm,
+                     "smsemoa": SMSEMOAAlgorithm, "agemoea2": AGEMOEA2Algorithm}
+#: The algorithms that see the normalised objectives (distance / ceiling, η / (η + 1 m/J)): their
+#: hypervolume contributions or normalisation must not see the 1e6 m/J that stands in for +inf.
+NORMALISED = ("smsemoa", "agemoea2")

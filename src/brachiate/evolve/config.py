@@ -28,7 +28,7 @@ from ..genome import BoundsError, GenomeBounds
 from ..simulate import Settings, SettingsError
 from .operators import CROSSOVERS, MUTATIONS
 
-ALGORITHMS = ("paper", "nsga2", "random")
+ALGORITHMS = ("paper", "nsga2", "random", "smsemoa", "agemoea2")
 
 #: Sizes beyond any real experiment, refused because they can only exhaust memory or never end
 #: (docs/evolution.md, "Settings and presets"); a generation of 10^7 brachiators is 2 GB of genes.
@@ -75,7 +75,8 @@ class Mutation:
 
 @dataclass(frozen=True)
 class NSGA2:
-    """pymoo's NSGA-II operators (its defaults): SBX crossover, polynomial mutation."""
+    """The operators of every pymoo algorithm here (nsga2, smsemoa, agemoea2; pymoo's defaults): SBX
+    crossover, polynomial mutation. The section is named for the first of them."""
 
     crossover_prob: float = field(default=0.9, metadata={"unit": "1", "doc": "SBX probability per pair"})
     crossover_eta: float = field(default=15.0, metadata={"unit": "1", "doc": "SBX distribution index"})

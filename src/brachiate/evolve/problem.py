@@ -51,6 +51,10 @@ def selected_efficiency(m: dict[str, np.ndarray], energy: str = "paper") -> np.n
     return np.asarray(efficiency_of(m["distance"], m["energy_total"]), float)
 
 
+#: The efficiency at which the normalised objective is 1/2 [m/J] (as `brachiate.analysis.indicators`).
+ETA0 = 1.0
+
+
 class BrachiationProblem(Problem):
     """Maximise distance and efficiency of a brachiator over its 25 genes (docs/model.md, Measures and Evolution)."""
 
@@ -62,6 +66,7 @@ class BrachiationProblem(Problem):
         bounds: GenomeBounds | None = None,
         efficiency_inf: float = 1e6,
         energy: str = "paper",
+        normalised: bool = False,
         evaluator=None,
     ) -> None:
         self.body = get_body(body)
@@ -71,6 +76,7 @@ class BrachiationProblem(Problem):
         if energy not in ("paper", "total"):
             raise ValueError(f"energy must be 'paper' or 'total', got {energy!r}")
         self.energy = energy
+        self.normalised = bool(normalised)
         self.evaluations = 0
         # where the simulations run: `evaluate` here, or e.g. brachiate.cluster.DaskEvaluator
         self.evaluator = evaluator or evaluate
@@ -83,9 +89,17 @@ class BrachiationProblem(Problem):
         return self.evaluator(X, body=self.body, settings=self.settings)
 
     def objectives(self, m: dict[str, np.ndarray]) -> np.ndarray:
+        """-(distance, efficiency), or, `normalised`, -(distance / ceiling, η / (η + 1 m/J)) with +inf -> 1:
+        both within [0, 1], for the algorithms that measure hypervolume contributions or normalise."""
         e = selected_efficiency(m, self.energy)
+        d = np.asarray(m["distance"], float)
+        if self.normalised:
+            ceiling = 2.0 * self.body.arm_length * self.settings.max_swings
+            with np.errstate(invalid="ignore"):
+                u = np.where(np.isposinf(e), 1.0, e / (e + ETA0))
+            return -np.column_stack([d / ceiling, u])
         eff = np.where(np.isposinf(e), self.efficiency_inf, e)
-        return -np.column_stack([m["distance"], eff])
+        return -np.column_stack([d, eff])
 
     def _evaluate(self, X, out, *args, **kwargs):
         m = self.measure(np.asarray(X, dtype=float))

@@ -198,8 +198,11 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
 
 
 def _problem(config: EvolveConfig, evaluator=None) -> BrachiationProblem:
+    from .algorithms import NORMALISED
+
     return BrachiationProblem(body=config.body, settings=config.simulation, bounds=config.genome,
-                              energy=config.selection.energy, evaluator=evaluator)
+                              energy=config.selection.energy, normalised=config.algorithm in NORMALISED,
+                              evaluator=evaluator)
 
 
 def evolve(

@@ -37,7 +37,9 @@ INDIVIDUAL_SCHEMA = pa.schema(
         ("born", pa.int32()),
     ]
 )
-EXTRA_SCHEMA = {"nsga2_rank": pa.int64(), "nsga2_crowding": pa.float64()}
+#: The checkpoint's columns of algorithm state: what each pymoo algorithm's mating or survival reads back.
+EXTRA_SCHEMA = {f"{name}_{attr}": t for name in ("nsga2", "smsemoa", "agemoea2")
+                for attr, t in (("rank", pa.int64()), ("crowding", pa.float64()))}
 
 def columns(generation: int, pop: Population, *, extra: bool = False) -> dict[str, np.ndarray]:
     n = len(pop)
