@@ -359,3 +359,15 @@ def test_the_hypervolume_methods_see_bounded_objectives(algorithm):
     assert run.evaluations == 20 + 4 * 18 and run.best["measures"]["distance"] > 0
     again = brachiate.evolve(config)
     assert again.individuals.equals(run.individuals)  # deterministic
+
+
+def test_hypervolume_u_does_not_saturate_where_the_known_front_lies():
+    from brachiate.evolve.run import hypervolume_u
+
+    config = small()
+    c = config.distance_ceiling
+    assert hypervolume_u([c / 2], [1.0], config) == pytest.approx(0.25)
+    assert hypervolume_u([c], [float("inf")], config) == pytest.approx(1.0)
+    # 1 and 5 m/J count the same under the old cap; here 5 m/J is worth more
+    assert hypervolume([c], [1.0], config) == hypervolume([c], [5.0], config)
+    assert hypervolume_u([c], [5.0], config) == pytest.approx(5 / 6) > hypervolume_u([c], [1.0], config)

@@ -55,6 +55,16 @@ def selected_efficiency(m: dict[str, np.ndarray], energy: str = "paper") -> np.n
 ETA0 = 1.0
 
 
+def normalise(distance, efficiency, ceiling: float) -> np.ndarray:
+    """(D / ceiling, η / (η + 1 m/J)) as rows, +inf efficiency -> 1: the unit square that no front
+    saturates (docs/optimisers.md, the normalisation of the indicators)."""
+    d = np.asarray(distance, float)
+    e = np.asarray(efficiency, float)
+    with np.errstate(invalid="ignore"):
+        u = np.where(np.isposinf(e), 1.0, e / (e + ETA0))
+    return np.column_stack([d / ceiling, u])
+
+
 class BrachiationProblem(Problem):
     """Maximise distance and efficiency of a brachiator over its 25 genes (docs/model.md, Measures and Evolution)."""
 
@@ -94,10 +104,7 @@ class BrachiationProblem(Problem):
         e = selected_efficiency(m, self.energy)
         d = np.asarray(m["distance"], float)
         if self.normalised:
-            ceiling = 2.0 * self.body.arm_length * self.settings.max_swings
-            with np.errstate(invalid="ignore"):
-                u = np.where(np.isposinf(e), 1.0, e / (e + ETA0))
-            return -np.column_stack([d / ceiling, u])
+            return -normalise(d, e, 2.0 * self.body.arm_length * self.settings.max_swings)
         eff = np.where(np.isposinf(e), self.efficiency_inf, e)
         return -np.column_stack([d, eff])
 

@@ -30,7 +30,7 @@ from . import checkpoint
 from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
 from .config import EvolveConfig, from_dict, read_toml
-from .problem import BrachiationProblem
+from .problem import BrachiationProblem, normalise
 from .selection import front_ranks, longest
 from .tables import INDIVIDUAL_SCHEMA, columns, generations_table, population, table
 
@@ -75,6 +75,16 @@ def hypervolume(distance, efficiency, config: EvolveConfig) -> float:
     return float(HV(ref_point=np.zeros(2))(F))
 
 
+def hypervolume_u(distance, efficiency, config: EvolveConfig) -> float:
+    """The hypervolume on the normalisation no front saturates: D / ceiling and η / (η + 1 m/J), +inf -> 1,
+    reference point (0, 0) (docs/optimisers.md). `hypervolume` (capped at 1 m/J) stays beside it."""
+    from pymoo.indicators.hv import HV
+
+    P = normalise(distance, efficiency, config.distance_ceiling)
+    P = P[(P[:, 0] > 0) & (P[:, 1] > 0)]
+    return float(HV(ref_point=np.zeros(2))(-P)) if len(P) else 0.0
+
+
 def archive_front(archive: np.ndarray, d: np.ndarray, e: np.ndarray) -> np.ndarray:
     """The non-dominated (distance, efficiency) points of `archive` (rows) and the new points, sorted.
 
@@ -108,6 +118,8 @@ def _summary(generation: int, pop: Population, prev: Population | None, archive:
     row["front_size"] = int((front_ranks(d, e) == 1).sum())
     row["hypervolume"] = hypervolume(d, e, config)
     row["hypervolume_all"] = hypervolume(archive[:, 0], archive[:, 1], config)
+    row["hypervolume_u"] = hypervolume_u(d, e, config)
+    row["hypervolume_u_all"] = hypervolume_u(archive[:, 0], archive[:, 1], config)
     row.update(diagnosis(pop, prev, config))
     return row
 
