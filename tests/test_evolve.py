@@ -370,4 +370,5 @@ def test_hypervolume_u_does_not_saturate_where_the_known_front_lies():
     assert hypervolume_u([c], [float("inf")], config) == pytest.approx(1.0)
     # 1 and 5 m/J count the same under the old cap; here 5 m/J is worth more
     assert hypervolume([c], [1.0], config) == hypervolume([c], [5.0], config)
-    assert hypervolume_u([c], [5.0], config) == pytest.approx(5 / 6) > hypervolume_u([c], [1.0], config)
+    assert hypervolume_u([c], [5.0], config) == pytest.approx(5 / 6)
+    assert hypervolume_u([c], [5.0], config) > hypervolume_u([c], [1.0], config)
