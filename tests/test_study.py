@@ -147,3 +147,19 @@ def test_study_of_what_is_not_a_sweep_is_one_line(cli, tmp_path, swept):
         assert r.returncode == 2 and r.stdout == "", r.stderr
         assert r.stderr.count("\n") == 1 and words in r.stderr, r.stderr
     assert not (empty / "study").exists()
+
+
+def test_a_finished_sweep_gets_its_report_on_request(cli, swept, tmp_path):
+    """`brachiate report SWEEP_DIR` after `sweep --no-report`: the report of its finished runs."""
+    import shutil
+
+    copy = tmp_path / "s"
+    shutil.copytree(swept, copy, ignore=shutil.ignore_patterns("report", "study"))
+    r = subprocess.run([cli, "report", str(copy), "--animation-seconds", "1", "--json"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stderr
+    import json
+
+    doc = json.loads(r.stdout)
+    assert doc["report"] == str(copy / "report" / "report.html") and len(doc["runs"]) == 4
+    assert (copy / "report" / "report.html").is_file()

@@ -327,7 +327,8 @@ def evolve(
 
 @app.command()
 def report(
-    run_dirs: list[str] = typer.Argument(..., metavar="RUN_DIR...", help="one or more run folders"),
+    run_dirs: list[str] = typer.Argument(..., metavar="RUN_DIR...",
+                                         help="one or more run folders, or one sweep folder (its finished runs)"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR/report (one run), else beside them"),
     animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON summary (the page, the runs) on stdout"),
@@ -341,6 +342,15 @@ def report(
             raise InputError(f"--animation-seconds must be > 0, got {animation_seconds}")
         from .analysis.data import load_run
 
+        if len(run_dirs) == 1 and (Path(run_dirs[0]) / "sweep.parquet").is_file():  # a sweep: its finished runs
+            from .analysis.study import StudyError, read_sweep_runs
+
+            try:
+                swept = read_sweep_runs(run_dirs[0])
+            except StudyError as e:
+                raise InputError(str(e)) from None
+            out = out if out is not None else str(Path(run_dirs[0]) / "report")
+            run_dirs = [str(Path(run_dirs[0]) / name) for name in swept.finished]
         for d in run_dirs:
             load_run(d)  # every folder checked before anything is written
         page = write_report(run_dirs, out, animation_seconds=animation_seconds)
