@@ -97,6 +97,7 @@ ARGS = {
     "--dt 1e-20": (["simulate", "g.json", "--dt", "1e-20"], "dt must lie within [1e-06, 0.05] s"),
     "--dt 1e-9": (["simulate", "g.json", "--dt", "1e-9"], "dt must lie within [1e-06, 0.05] s"),
     "--dt nan": (["simulate", "g.json", "--dt", "nan"], "dt must be a finite number"),
+    "--local": (["sweep", "s.toml", "--local", "1000000000", "--out", "X"], "--local must lie within [1, 256]"),
 }
 
 
@@ -104,6 +105,7 @@ ARGS = {
 def test_option_out_of_range(cli, tmp_path, name):
     args, words = ARGS[name]
     (tmp_path / "g.json").write_text(json.dumps(GENOME))
+    (tmp_path / "s.toml").write_text("[grid]\nseed = [0]\n")
     line = refused(cli, tmp_path, *args)
     assert words in line, line
 

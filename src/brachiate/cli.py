@@ -47,6 +47,8 @@ def _root(
 #: The most starts `periodic --basin` samples and the most steps `--steps` takes: each is a run of 60
 #: swings or a Newton solve, so beyond these a command can only run for days.
 BASIN_MAX = 1_000_000
+#: The most local Dask workers `sweep --local` starts: each is a process of a few hundred MB.
+LOCAL_MAX = 256
 STEPS_MAX = 10_000
 
 
@@ -384,8 +386,9 @@ def sweep(
     try:
         if scheduler is not None and local is not None:
             raise InputError("give --scheduler or --local, not both")
-        if local is not None and local < 1:
-            raise InputError(f"--local must be >= 1, got {local}")
+        if local is not None and not 1 <= local <= LOCAL_MAX:
+            raise InputError(f"--local must lie within [1, {LOCAL_MAX}] (worker processes on this machine), "
+                             f"got {local:,}")
         points = read_sweep(sweep_file)
         folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
         if folder.exists() and not folder.is_dir():
