@@ -67,3 +67,21 @@ def test_evaluate_empty_population():
 def test_evaluate_rejects_a_malformed_population(bad):
     with pytest.raises(brachiate.GenomeError):
         brachiate.evaluate(bad)
+
+
+def test_the_api_takes_numbers_of_numpy_and_refuses_what_is_not_a_real_number():
+    import numpy as np
+    import pytest
+
+    s = brachiate.Settings(max_swings=np.int64(60), dt=np.float32(0.002))
+    assert s.max_swings == 60 and type(s.max_swings) is int and s.dt == 0.002
+    g = [0.5, 0.0, 0.0] + [0.0] * 22
+    for bad in (["1.0"] + g[1:], [True] + g[1:], [1 + 2j] + g[1:], np.array(g, dtype=bool)):
+        with pytest.raises(brachiate.GenomeError, match="real numbers"):
+            brachiate.simulate(bad)
+    ro = np.array(g)
+    ro.setflags(write=False)
+    assert brachiate.simulate(ro).distance == brachiate.simulate(g).distance
+    from brachiate.simulate import as_genome, as_population
+
+    assert as_genome(ro).flags.writeable and as_population(np.atleast_2d(ro)).flags.writeable

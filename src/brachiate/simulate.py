@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import numbers
 from dataclasses import dataclass, field
 
 import numba
@@ -65,10 +66,13 @@ class Settings:
 
     def __post_init__(self) -> None:
         for name in ("dt", "swing_time_max", "knot_dt", "backward_tol"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            v = getattr(self, name)  # NumPy's numbers too (np.float32(0.002)), booleans not
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise SettingsError(f"{name} must be a finite number, got {v!r}")
-            object.__setattr__(self, name, float(v))
+            # a float32 is taken as the decimal it prints as: np.float32(0.002) is 0.002, not 0.00200000009
+            object.__setattr__(self, name, float(str(v)) if isinstance(v, np.floating) and v.itemsize < 8 else float(v))
+        if isinstance(self.max_swings, numbers.Integral) and not isinstance(self.max_swings, (bool, np.bool_)):
+            object.__setattr__(self, "max_swings", int(self.max_swings))  # np.int64(60) too
         if self.dt <= 0 or self.knot_dt <= 0 or self.swing_time_max <= 0 or self.backward_tol < 0:
             raise SettingsError("dt, knot_dt and swing_time_max must be positive, backward_tol not negative")
         lo, hi = DT_RANGE
@@ -200,11 +204,43 @@ def cost_of_transport_of(distance, energy, total_mass, gravity):
     return cot if cot.ndim else float(cot)
 
 
+def _real_array(values, what: str) -> np.ndarray:
+    """`values` as a float64 array if they are all real numbers (no strings, booleans or complex numbers,
+    which a float conversion would accept or drop silently), writable and contiguous (a read-only array
+    would cost numba a compile of its own)."""
+    if not isinstance(values, np.ndarray) and not _all_real(values):  # a list: [True, 0.5, …] would become 1.0
+        raise GenomeError(f"{what} must hold real numbers only (no strings, booleans or complex numbers)")
+    raw = np.asarray(values)
+    if raw.dtype.kind == "O":
+        flat = raw.ravel()
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in flat):
+            raise GenomeError(f"{what} must hold real numbers only (no strings, booleans or complex numbers)")
+    elif raw.dtype.kind not in "iuf":
+        kind = {"U": "strings", "S": "strings", "b": "booleans", "c": "complex numbers"}.get(raw.dtype.kind,
+                                                                                           str(raw.dtype))
+        raise GenomeError(f"{what} must hold real numbers, got {kind}")
+    try:
+        out = np.array(raw, dtype=np.float64, order="C", copy=None)
+    except (TypeError, ValueError, OverflowError):
+        raise GenomeError(f"{what} must hold real numbers that fit a float") from None
+    return out if out.flags.writeable else out.copy()
+
+
+def _all_real(values) -> bool:
+    if isinstance(values, (list, tuple)):
+        return all(_all_real(v) for v in values)
+    if isinstance(values, np.ndarray):
+        return values.dtype.kind in "iuf"
+    return isinstance(values, numbers.Real) and not isinstance(values, (bool, np.bool_))
+
+
 def as_genome(genome) -> np.ndarray:
     """A genome as a float64 array of 25 finite numbers, or GenomeError saying what is wrong."""
     try:
-        g = np.asarray(genome, dtype=np.float64)
-    except (TypeError, ValueError):
+        g = _real_array(genome, "genome")
+    except (TypeError, ValueError) as e:
+        if isinstance(e, GenomeError):
+            raise
         raise GenomeError("genome must be a list of 25 numbers") from None
     if g.ndim != 1 or g.shape[0] != GENOME_SIZE:
         raise GenomeError(f"genome must have {GENOME_SIZE} numbers (α0, θ0, ω0, A0…A10, B0…B10), got shape {g.shape}")
@@ -216,8 +252,10 @@ def as_genome(genome) -> np.ndarray:
 
 def as_population(population) -> np.ndarray:
     try:
-        p = np.asarray(population, dtype=np.float64)
-    except (TypeError, ValueError):
+        p = _real_array(population, "population")
+    except (TypeError, ValueError) as e:
+        if isinstance(e, GenomeError):
+            raise
         raise GenomeError("population must be an (N, 25) array of numbers") from None
     if p.ndim != 2 or p.shape[1] != GENOME_SIZE:
         raise GenomeError(f"population must have shape (N, {GENOME_SIZE}), got {p.shape}")
