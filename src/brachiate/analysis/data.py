@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 from .. import runs
 from ..evolve.config import ConfigError, EvolveConfig
 from ..evolve.run import load_config
-from ..evolve.tables import INDIVIDUAL_SCHEMA
+from ..evolve.tables import INDIVIDUAL_SCHEMA, numpy_columns
 from ..simulate import GenomeError, Result, as_genome, simulate
 
 #: Trajectory sampling for drawing: every 5 RK4 steps (10 ms at the default step).
@@ -65,12 +65,7 @@ class RunData:
 
 
 def _columns(path: Path) -> dict[str, np.ndarray]:
-    table = pq.read_table(path)
-    out = {}
-    for name in table.column_names:
-        col = table.column(name)
-        out[name] = np.array(col.to_pylist(), dtype=object) if col.type == "string" else col.to_numpy()
-    return out
+    return numpy_columns(pq.read_table(path))
 
 
 def load_run(folder: str | Path) -> RunData:
