@@ -112,7 +112,8 @@ def test_a_rotation_beyond_the_series_is_flagged_and_taken_again_exactly():
     # The flagged lane kept its state; slow_step takes the step with the library's sin and cos.
     g = np.zeros(dyn.GENOME_SIZE)
     start = [fast[f * w] for f in range(13)]
-    exact = dyn.rk4_piece_call(K, g, np.int64(0), np.int64(brachiate.Settings().steps_per_knot), brachiate.Settings().dt,
+    settings = brachiate.Settings()
+    exact = dyn.rk4_piece_call(K, g, np.int64(0), np.int64(settings.steps_per_knot), settings.dt,
                                0.0, brachiate.Settings().dt, *start)
     lanes.slow_step(fast, np.int64(0), np.int64(w), g, K, S, np.zeros((0, 5)), np.zeros((0, 10)), np.zeros(dyn.R_SIZE))
     assert [fast[f * w] for f in range(6)] == list(exact[:6])

@@ -114,7 +114,11 @@ def test_grab_keeps_torso_momentum_about_shoulder_and_never_adds_kinetic_energy(
         h_after = (It + mt * d * d) * tr.omega_t[after]
         assert abs(h_after - h_before) <= 1e-12 * max(1.0, abs(h_before))
         assert tr.omega_s[after] == tr.omega_f[after] == 0.0
-        ke = lambda j: dyn.mechanical_energy(PAPER, tr.phi_s[j], tr.theta[j], tr.phi_f[j], tr.omega_s[j], tr.omega_t[j], tr.omega_f[j]) - dyn.mechanical_energy(PAPER, tr.phi_s[j], tr.theta[j], tr.phi_f[j], 0, 0, 0)
+        def ke(j):
+            at = (tr.phi_s[j], tr.theta[j], tr.phi_f[j])
+            return (dyn.mechanical_energy(PAPER, *at, tr.omega_s[j], tr.omega_t[j], tr.omega_f[j])
+                    - dyn.mechanical_energy(PAPER, *at, 0, 0, 0))
+
         assert ke(after) <= ke(before) + 1e-12
         checked += 1
     assert checked == 60
@@ -129,7 +133,8 @@ def test_mirrored_genome_gives_the_mirrored_motion():
     first = a.trajectory.swing == 0
     n = int(first.sum())
     for name in ("phi_s", "theta", "phi_f", "omega_s", "omega_t", "omega_f"):
-        np.testing.assert_allclose(getattr(b.trajectory, name)[:n], -getattr(a.trajectory, name)[:n], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(getattr(b.trajectory, name)[:n], -getattr(a.trajectory, name)[:n], rtol=0,
+                                   atol=1e-12)
     np.testing.assert_allclose(b.trajectory.energy[:n], a.trajectory.energy[:n], rtol=1e-13, atol=0)
     # The mirror image travels backwards: its first grab lands behind, at the same instant.
     assert b.stop_reason == "backward"

@@ -50,7 +50,7 @@ def test_case_measures(case, results):
     if e["stop_reason"] not in UNLOCATED_IN_REFERENCE:
         assert rel(r.energy_total, number(e["energy_total"])) <= TOL["energy_rel"]
     assert len(r.grabs) == len(e["grabs"])
-    for got, want in zip(r.grabs, e["grabs"]):
+    for got, want in zip(r.grabs, e["grabs"], strict=False):
         assert abs(got.t - want["t"]) <= TOL["grab_t_abs"]
         assert abs(got.x - want["x"]) <= TOL["grab_x_abs"]
         assert abs(got.alpha - want["alpha"]) <= TOL["grab_angle_abs"]

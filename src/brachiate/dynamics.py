@@ -351,7 +351,8 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, 
     ta1, tb1 = ta + u1 * dta, tb + u1 * dtb
     ta2, tb2 = ta + u2 * dta, tb + u2 * dtb
     c = body_terms(k)
-    y = rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, rotated_exact)
+    y = rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2,
+                   rotated_exact)
     return y[0], y[1], y[2], y[3], y[4], y[5], y[6]
 
 
@@ -488,7 +489,8 @@ def _energy_across_kinks(
     c2 = h
     # np.int64(...): a plain integer, not a literal, so locate_crossing is compiled once for all events
     if kink_a:
-        c1, e = locate_crossing(np.int64(KINK_A), k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pa0, pa1)
+        c1, e = locate_crossing(np.int64(KINK_A), k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp,
+                                st, ct, sf, cf, pa0, pa1)
         evals += e
     if kink_b:
         c2, e = locate_crossing(

@@ -128,7 +128,8 @@ def _prepare(mod, here: tuple[str, ...], helper: tuple[str, ...]) -> None:
     if config.DISABLE_JIT:
         return
     sigs = mod.SIGNATURES
-    cold = [name for name in helper if not getattr(mod, name).overloads and not _in_cache(getattr(mod, name), sigs[name])]
+    cold = [name for name in helper
+            if not getattr(mod, name).overloads and not _in_cache(getattr(mod, name), sigs[name])]
     if not cold:
         return
     process = None

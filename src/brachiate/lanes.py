@@ -1,4 +1,5 @@
-"""The run loop (docs/model.md: swings, stops, measures) as a per-lane state machine: one brachiator, or many in SIMD lanes.
+"""The run loop (docs/model.md: swings, stops, measures) as a per-lane state machine: one brachiator, or many
+in SIMD lanes.
 
 A brachiator between two RK4 steps is a column of numbers (the *lane*: its
 state, its torque line, its counters), kept in a flat float64 array ``z`` at
@@ -606,7 +607,8 @@ def run_population(genomes, k, s, results, groups):
 #: The kernels the drivers call first, with the argument types they call them with. `warm_up` compiles them
 #: (the slow path in a helper process, with a cold cache); the drivers then find them compiled or cached.
 SIGNATURES = {
-    "lanes_step": (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8),  # (z, active, c, L, dt, du, spk, steps_max)
+    # (z, active, c, L, dt, du, spk, steps_max)
+    "lanes_step": (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8),
     "init_lane": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A1),  # (z, j, stride, genome, k, s, traj, result)
     "slow_step": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1),  # (z, j, stride, genome, k, s, grabs, traj, result)
 }
