@@ -433,10 +433,11 @@ def sweep(
 
 
 def _stderr_console():
-    """Progress goes to stderr, so that stdout can be piped."""
+    """Progress goes to stderr, so that stdout can be piped; into a file or a pipe, lines of 120 columns
+    (rich would cut them at 80, and the status at its end with them)."""
     from rich.console import Console
 
-    return Console(stderr=True)
+    return Console(stderr=True, width=None if sys.stderr.isatty() else 120)
 
 
 class _SweepProgress:
