@@ -156,7 +156,7 @@ def flops_per_step() -> dict:
     """Floating-point instructions of one RK4 step, counted in optimised LLVM IR.
 
     The step's four stages are `dyn.rk4_stages` with the lanes' series
-    rotations, compiled here as scalar code (the arithmetic `lanes.lane_step`
+    rotations, compiled here as scalar code (the arithmetic `lanes.candidate_step`
     runs in SIMD lanes); to it come the three rotations that carry the end
     angles' sines and cosines, counted in `rotated_series`. The code is
     straight-line, so this is an estimate of the work, not of the time.
@@ -169,13 +169,13 @@ def flops_per_step() -> dict:
         return {op: len(re.findall(rf"= {op} (?:double|<)", ir)) for op in ("fadd", "fsub", "fmul", "fdiv")}
 
     @numba.njit(error_model="numpy")  # compiled here, so its IR can be read (not from the cache)
-    def lane_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2):
-        return dyn.rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2,
-                              dyn.rotated)
+    def lane_stages(c, h, y, trig, torques):
+        return dyn.rk4_stages(c, h, y, trig, torques, dyn.rotated)
 
     c = dyn.body_terms(dyn.model_constants(brachiate.get_body("paper")))
-    lane_stages(c, DEFAULT_DT, -0.5, 0.1, 0.4, 0.0, 0.5, 0.0, 0.0, math.sin(-0.5), math.cos(-0.5), math.sin(0.1),
-                math.cos(0.1), math.sin(0.4), math.cos(0.4), 1.0, 2.0, 1.5, 2.5, 2.0, 3.0)
+    y = (-0.5, 0.1, 0.4, 0.0, 0.5, 0.0, 0.0)
+    trig = (math.sin(-0.5), math.cos(-0.5), math.sin(0.1), math.cos(0.1), math.sin(0.4), math.cos(0.4))
+    lane_stages(c, DEFAULT_DT, y, trig, (1.0, 2.0, 1.5, 2.5, 2.0, 3.0))
     stages = count(next(iter(lane_stages.inspect_llvm().values())))
     rot = numba.njit(dyn.rotated_series.py_func)
     rot(0.1, 0.9, 0.01)

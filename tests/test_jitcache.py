@@ -137,3 +137,30 @@ def test_the_helper_can_be_switched_off(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "0", "a child process was started"
+
+
+def test_jitcache_knows_numba_not_the_simulator():
+    """The kernels' module declares them (lanes.SIGNATURES); jitcache imports nothing of brachiate."""
+    import ast
+
+    from brachiate import jitcache, lanes
+
+    tree = ast.parse(Path(jitcache.__file__).read_text())
+    imported = {n.module or "" for n in ast.walk(tree)
+                if isinstance(n, ast.ImportFrom) and (n.level or "brachiate" in (n.module or ""))}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import)
+                 for a in n.names if a.name.startswith("brachiate")}
+    assert not imported, imported
+    for name, signature in lanes.SIGNATURES.items():
+        assert getattr(lanes, name).py_func.__name__ == name and isinstance(signature, tuple)
+
+
+def test_a_numba_whose_internals_were_not_checked_is_refused_loudly():
+    import pytest
+
+    from brachiate import jitcache
+
+    jitcache.check_numba_version()  # the installed one is known to work
+    for version in ("0.59.1", "0.69.0", "1.0.0", "dev"):
+        with pytest.raises(RuntimeError, match=f"found numba {version}"):
+            jitcache.check_numba_version(version)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -60,7 +61,7 @@ def test_lanes_equal_one_brachiator_at_a_time_bit_for_bit():
 
 
 def test_the_gpu_kernels_body_equals_the_cpu_lanes():
-    """run_lane (lane_step inlined, any stride: what each CUDA thread runs) against run_brachiator."""
+    """run_lane (candidate_step inlined, any stride: what each CUDA thread runs) against run_brachiator."""
     pop = mixed_population()[::7].copy()
     scalar = one_at_a_time(pop)
     n = pop.shape[0]
@@ -99,7 +100,7 @@ def _lane_with(ws: float) -> np.ndarray:
 def _step(z: np.ndarray) -> None:
     spk = brachiate.Settings().steps_per_knot
     dt = brachiate.Settings().dt
-    lanes.lanes_step(z, 1, dyn.body_terms(K), K[dyn.K_L], dt, (dt / dt) / spk, float(spk), 1e18)
+    lanes.vector_step(z, 1, dyn.body_terms(K), K[dyn.K_L], dt, (dt / dt) / spk, float(spk), 1e18)
 
 
 def test_a_rotation_beyond_the_series_is_flagged_and_taken_again_exactly():
@@ -113,8 +114,8 @@ def test_a_rotation_beyond_the_series_is_flagged_and_taken_again_exactly():
     g = np.zeros(dyn.GENOME_SIZE)
     start = [fast[f * w] for f in range(13)]
     settings = brachiate.Settings()
-    exact = dyn.rk4_piece_call(K, g, np.int64(0), np.int64(settings.steps_per_knot), settings.dt,
-                               0.0, brachiate.Settings().dt, *start)
+    exact = dyn.rk4_piece(K, g, np.int64(0), np.int64(settings.steps_per_knot), settings.dt, 0.0, settings.dt,
+                          tuple(start[:7]), tuple(start[7:]))
     lanes.slow_step(fast, np.int64(0), np.int64(w), g, K, S, np.zeros((0, 5)), np.zeros((0, 10)), np.zeros(dyn.R_SIZE))
     assert [fast[f * w] for f in range(6)] == list(exact[:6])
     assert fast[lanes.Z_N * w] == 1.0
@@ -124,7 +125,7 @@ def test_carried_sines_and_cosines_stay_those_of_the_angles():
     z = _lane_with(1.0)
     w = lanes.LANES
     for _ in range(700):  # most of a swing, no knots or events looked at (steps_max, spk huge)
-        lanes.lanes_step(z, 1, dyn.body_terms(K), K[dyn.K_L], 0.002, 0.0, 1e18, 1e18)
+        lanes.vector_step(z, 1, dyn.body_terms(K), K[dyn.K_L], 0.002, 0.0, 1e18, 1e18)
         z[lanes.Z_FLAG * w] = 0.0
     for s_f, a_f in ((lanes.Z_SP, lanes.Z_PS), (lanes.Z_ST, lanes.Z_TH), (lanes.Z_SF, lanes.Z_PF)):
         a = z[a_f * w]
@@ -133,11 +134,11 @@ def test_carried_sines_and_cosines_stay_those_of_the_angles():
 
 
 def test_the_lanes_loop_is_vectorized():
-    """A branch or a call in lane_step would silently cost the SIMD speed-up: the loop must use vectors."""
-    fresh = numba.njit(error_model="numpy")(lanes.lanes_step.py_func)  # compiled here, so its IR can be read
+    """A branch or a call in candidate_step would silently cost the SIMD speed-up: the loop must use vectors."""
+    fresh = numba.njit(error_model="numpy")(lanes.vector_step.py_func)  # compiled here, so its IR can be read
     _ = fresh(np.zeros(lanes.WORK_SIZE), 1, dyn.body_terms(K), 1.0, 0.002, 0.01, 75.0, 1e18)
     ir = "".join(fresh.inspect_llvm().values())
-    assert any(f"<{n} x double>" in ir for n in (2, 4, 8)), "lanes_step did not vectorize"
+    assert any(f"<{n} x double>" in ir for n in (2, 4, 8)), "vector_step did not vectorize"
     assert "fdiv <" in ir  # the accelerations' division itself runs in vector registers
 
 
@@ -174,8 +175,9 @@ def test_the_kernels_inlined_functions_are_one_block_each():
     `dyn.select` and `|`, or move the branch into a called function as `dyn.rotated_exact` does."""
     from numba.core.compiler import run_frontend
 
-    kernel = (lanes.lane_step, lanes._state, lanes._put_state, dyn.rk4_piece, dyn.rk4_stages, dyn.accelerations,
-              dyn.rotated, dyn.rotated_series, dyn.body_terms, dyn.torque_line)
+    kernel = (lanes.candidate_step, lanes._state, lanes._put_state, lanes._select_state, lanes._select_trig,
+              lanes._turned, lanes._reaches_event, lanes._stop_of, dyn.rk4_stages, dyn.accelerations, dyn.rotated,
+              dyn.rotated_series, dyn.body_terms, dyn.torque_line, dyn.trig_of)
     for f in kernel:
         assert f.targetoptions.get("inline") == "always", f.py_func.__name__
         assert len(run_frontend(f.py_func).blocks) == 1, f"{f.py_func.__name__} has a branch"
@@ -189,3 +191,27 @@ def test_the_torque_line_is_the_torque_on_every_interval_and_zero_after_the_last
             assert a + u * da == dyn.torque(g, 3, seg, u)
             assert b + u * db == dyn.torque(g, 3 + dyn.N_KNOTS, seg, u)
         assert (seg < dyn.N_KNOTS - 1) or (a, da, b, db) == (0.0, 0.0, 0.0, 0.0)
+
+
+def _offsets_agree_with_names(module, prefix: str, names: tuple[str, ...], size: int) -> None:
+    assert size == len(names) and len(set(names)) == len(names), prefix
+    for i, name in enumerate(names):
+        if prefix == "Z_" and name.startswith("y_"):  # the candidate block: Z_Y + the state field's offset
+            assert lanes.Z_Y + getattr(lanes, "Z_" + name[2:].upper()) == i, name
+        else:
+            assert getattr(module, prefix + name.upper()) == i, name
+    stray = [n for n in vars(module) if n.startswith(prefix) and n not in (prefix + "SIZE", prefix + "NAMES", "Z_Y")
+             and n[len(prefix):].lower() not in names]
+    assert not stray, f"offsets without a name in {prefix}NAMES: {stray}"
+
+
+def test_every_flat_array_offset_has_its_name_in_order():
+    """K_*, S_*, R_* (dynamics) and Z_* (lanes) are positions in flat vectors; X_NAMES lists them in order."""
+    _offsets_agree_with_names(dyn, "K_", dyn.K_NAMES, dyn.K_SIZE)
+    _offsets_agree_with_names(dyn, "S_", dyn.S_NAMES, dyn.S_SIZE)
+    _offsets_agree_with_names(dyn, "R_", dyn.R_NAMES, dyn.R_SIZE)
+    _offsets_agree_with_names(lanes, "Z_", lanes.Z_NAMES, lanes.Z_SIZE)
+    assert lanes.Z_NAMES[lanes.Z_Y:lanes.Z_Y + 13] == tuple("y_" + n for n in lanes.Z_NAMES[:13])
+    assert (dyn.G_SIZE, dyn.T_SIZE) == (len(dyn.G_NAMES), len(dyn.T_NAMES))
+    assert dyn.G_NAMES == tuple(f.name for f in dataclasses.fields(brachiate.Grab))
+    assert dyn.T_NAMES[2:9] == dyn.Y_NAMES and len(dyn.Y_NAMES) == 7 and len(dyn.TRIG_NAMES) == 6

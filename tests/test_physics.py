@@ -25,7 +25,7 @@ SPK = round(0.15 / DEFAULT_DT)
 def _free_swing(k, genome, y, dt, spk, n_steps, out):
     """Integrate the swing equations with no events (the hand passes through the ceiling)."""
     for n in range(n_steps):
-        y = dyn.rk4_step(k, genome, n, spk, dt, dt, y[0], y[1], y[2], y[3], y[4], y[5], y[6])
+        y = dyn.rk4_step(k, genome, n, spk, dt, dt, y)
         for j in range(7):
             out[n, j] = y[j]
 

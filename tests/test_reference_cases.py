@@ -76,8 +76,8 @@ def test_reference_energy_total_is_the_step_end_of_our_located_stop(case):
     swing_start = r.grabs[-1].t if r.grabs else 0.0
     n = round((tr.t[i] - swing_start) / REF_DT)
     k = dyn.model_constants(r.body)
-    end = dyn.rk4_step(k, np.asarray(case["genome"]), n, round(0.15 / REF_DT), REF_DT, REF_DT,
-                       tr.phi_s[i], tr.theta[i], tr.phi_f[i], tr.omega_s[i], tr.omega_t[i], tr.omega_f[i], tr.energy[i])
+    y = (tr.phi_s[i], tr.theta[i], tr.phi_f[i], tr.omega_s[i], tr.omega_t[i], tr.omega_f[i], tr.energy[i])
+    end = dyn.rk4_step(k, np.asarray(case["genome"]), n, round(0.15 / REF_DT), REF_DT, REF_DT, y)
     # (to 1e-6, not to rounding: the reference integrates the energy across power kinks as plain RK4 does)
     assert rel(end[6], case["expected"]["energy_total"]) < 1e-6
     assert r.energy_total < end[6]

@@ -9,7 +9,11 @@ functions). The state during a swing is seven numbers::
 
 absolute angles from the downward vertical, counter-clockwise positive
 (docs/model.md, Coordinates), their rates, and the motor energy ∫ Σ|τ (ω_arm − ω_torso)| dt,
-carried by the integrator as a seventh state (docs/model.md, Measures).
+carried by the integrator as a seventh state (docs/model.md, Measures). The
+functions pass it as one tuple ``y`` (Y_NAMES), with the sines and cosines of
+its angles as another, ``trig`` (TRIG_NAMES). The flat vectors (constants K,
+settings S, a result row R) have an offset per field and the tuple of their
+names beside them.
 
 Equations of motion (Lagrange, support hand pinned at the origin). With
 c the arm's centre-of-mass distance from the shoulder and d the torso's:
@@ -29,6 +33,17 @@ is required to divide the knot spacing and the swing limit, so no step
 straddles a kink or the jump (docs/model.md, Motors) and the swing limit of 2.0 s falls on a
 step boundary.
 
+Three RK4 entry points, each for a reason:
+
+* `rk4_stages`: the arithmetic of one step, torques and rotation given,
+  inlined and branch-free: the lanes' vector loop runs it with the series
+  rotation (`rotated`), and `rk4_piece` with the exact one.
+* `rk4_piece`: a step or part of one (event location, the pieces between
+  kinks), the torques from the genome: a call, so the scalar path shares one
+  compiled copy.
+* `rk4_step`: a step from the state alone (its sines and cosines from the
+  library): for tests and studies of the integrator.
+
 The run loop that drives these functions (swings, grabs, stops, SIMD lanes)
 is `brachiate.lanes`.
 """
@@ -41,30 +56,38 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
+# Flat float64 vectors, for the kernels: each offset X_NAME beside the tuple X_NAMES of all of them, in order
+# (tests/test_lanes.py checks that the two agree).
+
+# --- the state during a swing (a tuple `y`), and the sines and cosines carried with it (`trig`) --------------
+Y_NAMES = ("phi_s", "theta", "phi_f", "w_s", "w_t", "w_f", "energy")  # [rad] ×3, [rad/s] ×3, [J]
+TRIG_NAMES = ("sin_phi_s", "cos_phi_s", "sin_theta", "cos_theta", "sin_phi_f", "cos_phi_f")
+
 # --- layout of the constants vector K (model_constants) ----------------------
-K_M11 = 0
-K_A = 1  # m_t L d: M12 = A cos(φs − θ)
-K_B = 2  # m_a L c: M13 = −B cos(φs − φf)
-K_M22 = 3
-K_M33 = 4
-K_G1 = 5  # ∂V/∂φs = G1 sin φs
-K_G2 = 6  # ∂V/∂θ  = G2 sin θ
-K_G3 = 7  # ∂V/∂φf = G3 sin φf
-K_L = 8
-K_D = 9  # torso centre of mass from the shoulder
-K_IMPACT = 10  # m_t d / (I_t + m_t d²): the grab's ω jump per unit L ω_s cos(φs − θ)
-K_INV22 = 11  # 1 / M22
-K_INV33 = 12  # 1 / M33
-K_SIZE = 13
+K_M11 = 0  # [kg m²]
+K_A = 1  # m_t L d: M12 = A cos(φs − θ) [kg m²]
+K_B = 2  # m_a L c: M13 = −B cos(φs − φf) [kg m²]
+K_M22 = 3  # [kg m²]
+K_M33 = 4  # [kg m²]
+K_G1 = 5  # ∂V/∂φs = G1 sin φs [N m]
+K_G2 = 6  # ∂V/∂θ  = G2 sin θ [N m]
+K_G3 = 7  # ∂V/∂φf = G3 sin φf [N m]
+K_L = 8  # arm length [m]
+K_IMPACT = 9  # m_t d / (I_t + m_t d²): the grab's ω jump per unit L ω_s cos(φs − θ) [1/m]
+K_INV22 = 10  # 1 / M22 [1/(kg m²)]
+K_INV33 = 11  # 1 / M33 [1/(kg m²)]
+K_NAMES = ("m11", "a", "b", "m22", "m33", "g1", "g2", "g3", "l", "impact", "inv22", "inv33")
+K_SIZE = len(K_NAMES)
 
 # --- layout of the settings vector S (see simulate.Settings) ------------------
-S_DT = 0
+S_DT = 0  # the RK4 step [s]
 S_STEPS_PER_KNOT = 1
 S_STEPS_MAX = 2  # steps in the longest allowed swing (2.0 s / dt)
 S_MAX_SWINGS = 3
 S_RECORD_EVERY = 4  # trajectory sample every this many steps (record=True)
 S_BACKWARD_TOL = 5  # a grab must land more than this ahead of the handhold [m]
-S_SIZE = 6
+S_NAMES = ("dt", "steps_per_knot", "steps_max", "max_swings", "record_every", "backward_tol")
+S_SIZE = len(S_NAMES)
 
 N_KNOTS = 11  # torque values per motor in a genome (docs/model.md, Motors)
 GENOME_SIZE = 3 + 2 * N_KNOTS
@@ -88,33 +111,38 @@ R_STOP = 5
 R_SIM_TIME = 6
 R_STEPS = 7  # RK4 steps taken, root-finding steps included
 R_TRAJ_ROWS = 8
-R_SIZE = 9
+R_NAMES = ("distance", "energy", "energy_total", "periodicity", "swings", "stop", "sim_time", "steps", "traj_rows")
+R_SIZE = len(R_NAMES)
 
-# --- one grab record: (t, x, alpha, theta, omega) ------------------------------
-G_SIZE = 5
-# --- one trajectory sample: (t, h, phi_s, theta, phi_f, w_s, w_t, w_f, energy, swing)
-T_SIZE = 10
+# --- one grab record (a row of `grabs`) and one trajectory sample (a row of `traj`) ---------------------------
+G_NAMES = ("t", "x", "alpha", "theta", "omega")  # simulate.Grab's fields
+G_SIZE = len(G_NAMES)
+T_NAMES = ("t", "hold") + Y_NAMES + ("swing",)  # the handhold's x, then the state y
+T_SIZE = len(T_NAMES)
 
 _ROOT_ITERS = 80
 _PI = math.pi
 
 
-def model_constants(body) -> np.ndarray:
-    """The constants of the equations of motion for a `brachiate.body.Body`."""
+def mass_matrix_terms(body) -> tuple[float, float, float, float, float]:
+    """(M11, A, B, M22, M33) of the module docstring [kg m²], for a `brachiate.body.Body`: M12 = A cos(φs − θ),
+    M13 = −B cos(φs − φf). The equations of motion and the kinetic energy both read them from here."""
     L, ma, c, Ia = body.arm_length, body.arm_mass, body.arm_com, body.arm_inertia
-    mt, d, It, g = body.torso_mass, body.torso_com, body.torso_inertia, body.gravity
+    mt, d, It = body.torso_mass, body.torso_com, body.torso_inertia
+    return ma * (L - c) ** 2 + Ia + (mt + ma) * L**2, mt * L * d, ma * L * c, mt * d**2 + It, ma * c**2 + Ia
+
+
+def model_constants(body) -> np.ndarray:
+    """The constants of the equations of motion for a `brachiate.body.Body` (the K_NAMES vector)."""
+    L, ma, c = body.arm_length, body.arm_mass, body.arm_com
+    mt, d, g = body.torso_mass, body.torso_com, body.gravity
     k = np.zeros(K_SIZE)
-    k[K_M11] = ma * (L - c) ** 2 + Ia + (mt + ma) * L**2
-    k[K_A] = mt * L * d
-    k[K_B] = ma * L * c
-    k[K_M22] = mt * d**2 + It
-    k[K_M33] = ma * c**2 + Ia
+    k[K_M11], k[K_A], k[K_B], k[K_M22], k[K_M33] = mass_matrix_terms(body)
     k[K_G1] = g * (ma * (L - c) + (mt + ma) * L)
     k[K_G2] = g * mt * d
     k[K_G3] = -g * ma * c
     k[K_L] = L
-    k[K_D] = d
-    k[K_IMPACT] = mt * d / (It + mt * d**2)
+    k[K_IMPACT] = mt * d / k[K_M22]
     k[K_INV22] = 1.0 / k[K_M22]
     k[K_INV33] = 1.0 / k[K_M33]
     return k
@@ -264,33 +292,29 @@ def torque(genome, offset, segment, u):
     return a + u * (genome[offset + segment + 1] - a)
 
 
-@njit(cache=True, error_model="numpy")
-def rk4_step(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en):
-    """One classical RK4 step of length h ≤ dt from swing step n (time n·dt).
-
-    The torque is linear over the knot interval holding step n, so stages are
-    evaluated on that interval's line: h < dt is a partial step used to locate
-    events, and it uses the same torques as the full step would at those times.
-    """
-    return rk4_piece_call(
-        k, genome, n, spk, dt, 0.0, h, ps, th, pf, ws, wt, wf, en,
-        math.sin(ps), math.cos(ps), math.sin(th), math.cos(th), math.sin(pf), math.cos(pf),
-    )
+@njit(cache=True, inline="always", error_model="numpy")
+def trig_of(y):
+    """The sines and cosines of the state's angles from the library (TRIG_NAMES), for a state with none carried."""
+    return math.sin(y[0]), math.cos(y[0]), math.sin(y[1]), math.cos(y[1]), math.sin(y[2]), math.cos(y[2])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, rotate):
-    """The four stages of one classical RK4 step of length h, torques given at its start, middle and end.
+def rk4_stages(c, h, y, trig, torques, rotate):
+    """The four stages of one classical RK4 step of length h from state y (Y_NAMES) and its sines and cosines
+    trig (TRIG_NAMES); torques = (τA, τB) at the step's start, middle and end, six numbers.
 
     `rotate` is how the angles move inside the step: `rotated` (the series,
     inlined and branch-free: the lanes) or `rotated_exact` (a call: the
     scalar path). numba inlines a call through the argument like a direct one.
 
-    Returns the new state (7 numbers), the angles' increments over the step
-    (dφs, dθ, dφf) and whether any rotation was by more than SMALL_ROTATION
-    (a step taken with `rotated` is then not exact, and must be taken again
-    with `rotated_exact`).
+    Returns the new state, the angles' increments over the step (dφs, dθ,
+    dφf) and whether any rotation was by more than SMALL_ROTATION (a step
+    taken with `rotated` is then not exact, and must be taken again with
+    `rotated_exact`).
     """
+    ps, th, pf, ws, wt, wf, en = y
+    sp, cp, st, ct, sf, cf = trig
+    ta0, tb0, ta1, tb1, ta2, tb2 = torques
     hh = 0.5 * h
     a1s, a1t, a1f, p1 = accelerations(c, sp, cp, st, ct, sf, cf, ws, wt, wf, ta0, tb0)
     v2s, v2t, v2f = ws + hh * a1s, wt + hh * a1t, wf + hh * a1f
@@ -323,7 +347,7 @@ def rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb
         | (abs(d4s) > SMALL_ROTATION) | (abs(d4t) > SMALL_ROTATION) | (abs(d4f) > SMALL_ROTATION)
         | (abs(dps) > SMALL_ROTATION) | (abs(dth) > SMALL_ROTATION) | (abs(dpf) > SMALL_ROTATION)
     )
-    return (
+    y1 = (
         ps + dps,
         th + dth,
         pf + dpf,
@@ -331,36 +355,38 @@ def rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb
         wt + h6 * (a1t + 2.0 * a2t + 2.0 * a3t + a4t),
         wf + h6 * (a1f + 2.0 * a2f + 2.0 * a3f + a4f),
         en + h6 * (p1 + 2.0 * p2 + 2.0 * p3 + p4),
-        dps,
-        dth,
-        dpf,
-        big,
     )
+    return y1, (dps, dth, dpf), big
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
-    """An RK4 step of length h that starts h0 into swing step n (h0 + h ≤ dt)."""
+@njit(cache=True, error_model="numpy")
+def rk4_piece(k, genome, n, spk, dt, h0, h, y, trig):
+    """The state after an RK4 step of length h that starts h0 into swing step n (h0 + h ≤ dt), torques
+    from the genome, exact rotations.
+
+    The torque is linear over the knot interval holding step n, so stages are
+    evaluated on that interval's line: h < dt is a partial step used to locate
+    events, and it uses the same torques as the full step would at those times.
+    A call, not inlined: the slow path, event location and kink integration
+    share this one compiled copy (inlining it at each call site was no faster,
+    measured, and tripled the first compile).
+    """
     seg = n // spk
     u0 = (n - seg * spk) / spk + (h0 / dt) / spk
     du = (h / dt) / spk
     ta, dta, tb, dtb = torque_line(genome, seg)  # what `torque` gives at the three stage times
     u1 = u0 + 0.5 * du
     u2 = u0 + du
-    ta0, tb0 = ta + u0 * dta, tb + u0 * dtb
-    ta1, tb1 = ta + u1 * dta, tb + u1 * dtb
-    ta2, tb2 = ta + u2 * dta, tb + u2 * dtb
-    c = body_terms(k)
-    y = rk4_stages(c, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2,
-                   rotated_exact)
-    return y[0], y[1], y[2], y[3], y[4], y[5], y[6]
+    torques = (ta + u0 * dta, tb + u0 * dtb, ta + u1 * dta, tb + u1 * dtb, ta + u2 * dta, tb + u2 * dtb)
+    y1, _, _ = rk4_stages(body_terms(k), h, y, trig, torques, rotated_exact)
+    return y1
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_piece_call(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
-    """`rk4_piece` as a call: the run loop, event location and kink integration share this one compiled
-    copy. Inlining it at each call site was no faster (measured) and tripled the first compile."""
-    return rk4_piece(k, genome, n, spk, dt, h0, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
+def rk4_step(k, genome, n, spk, dt, h, y):
+    """`rk4_piece` from swing step n's start, from the state y alone (its sines and cosines from the
+    library): the entry for tests and studies of the integrator."""
+    return rk4_piece(k, genome, n, spk, dt, 0.0, h, y, trig_of(y))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -406,8 +432,9 @@ def _crossing_value(which, k, genome, n, spk, dt, h, y):
 
 
 @njit(cache=True, error_model="numpy")
-def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, g0, g1):
-    """Step length h* ∈ (0, h] at which crossing `which` happens inside a step of length h.
+def locate_crossing(which, k, genome, n, spk, dt, h, y, trig, g0, g1):
+    """Step length h* ∈ (0, h] at which crossing `which` happens inside a step of length h from state y
+    (and its sines and cosines trig), where the crossing's function goes from g0 to g1.
 
     Illinois (modified regula falsi) on g(RK4(y0, h*)): the crossing is found
     to the integrator's own accuracy, not at the step's end. Returns h* and
@@ -430,9 +457,9 @@ def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
         c = b - fb * (b - a) / (fb - fa)
         if not (a < c < b):
             c = 0.5 * (a + b)
-        y = rk4_piece_call(k, genome, n, spk, dt, 0.0, c, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
+        yc = rk4_piece(k, genome, n, spk, dt, 0.0, c, y, trig)
         evals += 1
-        fc = _crossing_value(which, k, genome, n, spk, dt, c, y)
+        fc = _crossing_value(which, k, genome, n, spk, dt, c, yc)
         far = ((fc > 0.0) == (g1 > 0.0)) if kink else event_reached(which, fc)
         if far:
             b = c
@@ -450,8 +477,8 @@ def locate_crossing(which, k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en,
 
 
 @njit(cache=True, error_model="numpy")
-def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1):
-    """Motor energy at the end of a step of length h whose RK4 result is y1.
+def step_energy(k, genome, n, spk, dt, h, y, trig, y1):
+    """Motor energy at the end of a step of length h from state y (sines and cosines trig) whose RK4 result is y1.
 
     The integrand |τ (ω_arm − ω_torso)| has a kink where a motor's power
     changes sign; RK4's quadrature across a kink is only first-order
@@ -465,52 +492,49 @@ def step_energy(k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st
     seg = n // spk
     u0 = (n - seg * spk) / spk
     u1 = u0 + (h / dt) / spk
-    pa0 = motor_power(genome, 3, seg, u0, ws, wt)
+    pa0 = motor_power(genome, 3, seg, u0, y[3], y[4])
     pa1 = motor_power(genome, 3, seg, u1, y1[3], y1[4])
-    pb0 = motor_power(genome, 3 + N_KNOTS, seg, u0, wf, wt)
+    pb0 = motor_power(genome, 3 + N_KNOTS, seg, u0, y[5], y[4])
     pb1 = motor_power(genome, 3 + N_KNOTS, seg, u1, y1[5], y1[4])
     kink_a = pa0 * pa1 < 0.0
     kink_b = pb0 * pb1 < 0.0
     if not (kink_a or kink_b):
         return y1[6], 0  # the common case: no kink in this step
-    return _energy_across_kinks(
-        k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1,
-        kink_a, kink_b, pa0, pa1, pb0, pb1,
-    )
+    return _energy_across_kinks(k, genome, n, spk, dt, h, y, trig, y1, (kink_a, kink_b), (pa0, pa1, pb0, pb1))
 
 
 @njit(cache=True, error_model="numpy")
-def _energy_across_kinks(
-    k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y1, kink_a, kink_b, pa0, pa1, pb0, pb1
-):
-    """step_energy's slow path: locate the kinks, integrate the energy piece by piece."""
+def _energy_across_kinks(k, genome, n, spk, dt, h, y, trig, y1, kinks, powers):
+    """step_energy's slow path: locate the kinks, integrate the energy piece by piece.
+
+    kinks: whether motor A's and motor B's power changed sign; powers: (A's at the step's start, at its end,
+    B's at its start, at its end).
+    """
+    kink_a, kink_b = kinks
+    pa0, pa1, pb0, pb1 = powers
     evals = 0
     c1 = h
     c2 = h
     # np.int64(...): a plain integer, not a literal, so locate_crossing is compiled once for all events
     if kink_a:
-        c1, e = locate_crossing(np.int64(KINK_A), k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp,
-                                st, ct, sf, cf, pa0, pa1)
+        c1, e = locate_crossing(np.int64(KINK_A), k, genome, n, spk, dt, h, y, trig, pa0, pa1)
         evals += e
     if kink_b:
-        c2, e = locate_crossing(
-            np.int64(KINK_B), k, genome, n, spk, dt, h, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, pb0, pb1
-        )
+        c2, e = locate_crossing(np.int64(KINK_B), k, genome, n, spk, dt, h, y, trig, pb0, pb1)
         evals += e
     if c2 < c1:
         c1, c2 = c2, c1
-    # Pieces [0, c1], [c1, c2], [c2, h]; empty ones are skipped.
-    energy = en
-    y = (ps, th, pf, ws, wt, wf, en)
+    # Pieces [0, c1], [c1, c2], [c2, h]; empty ones are skipped. Each starts from the library's sin and cos.
+    energy = y[6]
+    piece = y
     off = 0.0
     for cut in (c1, c2, h):
         if cut <= off:
             continue
-        z = rk4_piece_call(k, genome, n, spk, dt, off, cut - off, y[0], y[1], y[2], y[3], y[4], y[5], y[6],
-                      math.sin(y[0]), math.cos(y[0]), math.sin(y[1]), math.cos(y[1]), math.sin(y[2]), math.cos(y[2]))
+        end = rk4_piece(k, genome, n, spk, dt, off, cut - off, piece, trig_of(piece))
         evals += 1
-        energy += z[6] - y[6]
-        y = z
+        energy += end[6] - piece[6]
+        piece = end
         off = cut
     if math.isnan(energy) or math.isinf(energy):
         # A state so wild that the pieces overflow where the whole step did not: keep RK4's own sum.
@@ -524,14 +548,13 @@ def mechanical_energy(body, ps, th, pf, ws, wt, wf):
     Potential energy is zero with every centre of mass at the ceiling's
     height. Accepts scalars or arrays.
     """
-    L, c, ma, Ia = body.arm_length, body.arm_com, body.arm_mass, body.arm_inertia
-    d, mt, It, g = body.torso_com, body.torso_mass, body.torso_inertia, body.gravity
+    L, c, ma = body.arm_length, body.arm_com, body.arm_mass
+    d, mt, g = body.torso_com, body.torso_mass, body.gravity
+    m11, a, b, m22, m33 = mass_matrix_terms(body)
     kinetic = 0.5 * (
-        (ma * (L - c) ** 2 + Ia + (mt + ma) * L**2) * ws**2
-        + (mt * d**2 + It) * wt**2
-        + (ma * c**2 + Ia) * wf**2
-        + 2.0 * mt * L * d * np.cos(ps - th) * ws * wt
-        - 2.0 * ma * L * c * np.cos(ps - pf) * ws * wf
+        m11 * ws**2 + m22 * wt**2 + m33 * wf**2
+        + 2.0 * a * np.cos(ps - th) * ws * wt
+        - 2.0 * b * np.cos(ps - pf) * ws * wf
     )
     potential = -g * ((ma * (L - c) + (mt + ma) * L) * np.cos(ps) + mt * d * np.cos(th) - ma * c * np.cos(pf))
     return kinetic + potential

@@ -3,27 +3,44 @@ in SIMD lanes.
 
 A brachiator between two RK4 steps is a column of numbers (the *lane*: its
 state, its torque line, its counters), kept in a flat float64 array ``z`` at
-``z[field * stride + lane]``. A step is taken in two parts:
+``z[field * stride + lane]``; the fields are the Z_* offsets, named in order
+in Z_NAMES. A step is taken in two parts:
 
-* `lane_step`, branch-free: the full RK4 step with series rotations, the end
-  pose's sines and cosines, and a flag saying whether anything needs the
+* `candidate_step`, branch-free: the full RK4 step with series rotations, the
+  end pose's sines and cosines, and a flag saying whether anything needs the
   general logic: an event reached (grab, inverted, ceiling), a kink in the
   motor power, a knot or the swing limit ahead, a rotation too large for the
   series, a state no longer finite. Unflagged lanes commit the step there and
-  then. A loop of it over ``LANES`` lanes with a constant stride vectorizes
-  (AVX2/AVX-512), and that is where the time goes.
+  then. `vector_step` is the loop of it over ``LANES`` lanes with a constant
+  stride: it vectorizes (AVX2/AVX-512), and that is where the time goes.
 * `slow_step`, for flagged lanes: the general logic, exactly as a scalar run
-  loop would do it (event location, energy across kinks, the grab and impact,
-  the next swing, the stops).
+  loop would do it. Its parts: the plain step (`_plain_step`: energy split at
+  kinks, the next knot's torque line, the trajectory sample, the time limit)
+  or the event path (`_event_step`: the first event, `_first_event`, located
+  inside the step, the short step to it, then the stop it is, `_stop_of`, or
+  the grab, `_grab`: the impact, the periodicity sum, the next swing).
+  `init_lane` puts a genome into a lane and `_finish` writes its result row.
 
-`run_brachiator` drives lane 0 of a work array of its own and `run_population` drives
-``LANES`` per thread, refilling lanes as brachiators finish. Both call the
-same two functions on each lane, and a lane's arithmetic does not depend on
-its neighbours, so a brachiator's result is the same bit for bit however it
-is run (tests/test_lanes.py).
+Four drivers, each for a reason:
 
-The first call compiles all of this; with an empty JIT cache
-`brachiate.jitcache` has a helper process compile `slow_step` meanwhile.
+* `run_population`: `evaluate`'s: Python threads, each running `run_lanes`
+  without the GIL (numba's prange would cost a second compile of the loop).
+* `run_lanes`: one thread's rows, ``LANES`` at a time, refilling lanes as
+  brachiators finish.
+* `run_brachiator`: `simulate`'s: one brachiator with its grabs and its
+  trajectory, in lane 0, through `vector_step` over one lane: the code
+  `run_lanes` runs, so one compiled copy serves both.
+* `run_lane`: the GPU kernel's body (brachiate.gpu): any stride, so a warp's
+  reads coalesce, with `candidate_step` inlined (one thread is one lane).
+
+All of them call the same functions on each lane, and a lane's arithmetic
+does not depend on its neighbours, so a brachiator's result is the same bit
+for bit however it is run (tests/test_lanes.py).
+
+The first run compiles all of this; `warm_up` (called by `run_population`
+and `run_brachiator`) has `brachiate.jitcache` compile `slow_step` in a
+helper process meanwhile when numba's cache is cold. The kernels it compiles
+and their argument types are declared once, in SIGNATURES.
 
 Within a swing, the sines and cosines of the angles are carried from step to
 step by the same rotations the RK4 stages use, not recomputed by the library:
@@ -77,8 +94,8 @@ _A1, _A2, _I8, _F8 = types.float64[::1], types.float64[:, ::1], types.int64, typ
 
 LANES = 64  # brachiators advanced together per thread (8 AVX-512 vectors of doubles)
 
-# --- fields of a lane ---------------------------------------------------------
-# The state at the step's start: angles, rates, energy, then sin/cos of the angles.
+# --- fields of a lane: lane j's field f is z[f * stride + j] -------------------------------------
+# The state at the step's start: dyn.Y_NAMES, then dyn.TRIG_NAMES (the angles' carried sines and cosines).
 Z_PS, Z_TH, Z_PF, Z_WS, Z_WT, Z_WF, Z_EN, Z_SP, Z_CP, Z_ST, Z_CT, Z_SF, Z_CF = range(13)
 Z_Y = 13  # the step's candidate result, 13 fields in the same order
 Z_TA = 26  # motor A's torque at the start of the current knot interval [N·m]
@@ -88,7 +105,7 @@ Z_DTB = 29
 Z_M = 30  # steps taken in the current knot interval
 Z_N = 31  # steps taken in the current swing
 Z_BELOW = 32  # 1 once the free hand has been below the ceiling this swing
-Z_YBELOW = 33  # the same after the candidate step
+Z_YBELOW = 33  # the same after the candidate step: never read (slow_step recomputes it), see candidate_step
 Z_FLAG = 34  # 1: the candidate needs slow_step
 Z_BIG = 35  # 1: a rotation exceeded dyn.SMALL_ROTATION (the candidate is not exact)
 Z_STEPS = 36  # RK4 steps taken in the run, root-finding included
@@ -103,25 +120,37 @@ Z_SWINGS = 44
 Z_PSUM = 45  # Σ‖s_k − s_{k−1}‖
 Z_ROW = 46  # trajectory rows written
 Z_LIVE = 47  # 1 while the brachiator runs
-Z_SIZE = 48
+_STATE_NAMES = ("ps", "th", "pf", "ws", "wt", "wf", "en", "sp", "cp", "st", "ct", "sf", "cf")
+Z_NAMES = (
+    _STATE_NAMES + tuple("y_" + name for name in _STATE_NAMES)  # y_ps is field Z_Y + Z_PS, and so on
+    + ("ta", "dta", "tb", "dtb", "m", "n", "below", "ybelow", "flag", "big", "steps", "alpha", "prev_a", "prev_t",
+       "prev_w", "hold", "t_start", "e_grab", "swings", "psum", "row", "live")
+)
+Z_SIZE = len(Z_NAMES)
 WORK_SIZE = Z_SIZE * LANES  # the work array of run_brachiator and of one run_lanes
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _state(z, j, stride, base):
-    """The 13 fields (φs, θ, φf, ωs, ωt, ωf, energy, sin/cos of the angles) from field `base` on."""
+    """The state y (dyn.Y_NAMES) and its sines and cosines trig (dyn.TRIG_NAMES) from field `base` on."""
     return (
-        z[(base + Z_PS) * stride + j], z[(base + Z_TH) * stride + j], z[(base + Z_PF) * stride + j],
-        z[(base + Z_WS) * stride + j], z[(base + Z_WT) * stride + j], z[(base + Z_WF) * stride + j],
-        z[(base + Z_EN) * stride + j],
-        z[(base + Z_SP) * stride + j], z[(base + Z_CP) * stride + j], z[(base + Z_ST) * stride + j],
-        z[(base + Z_CT) * stride + j], z[(base + Z_SF) * stride + j], z[(base + Z_CF) * stride + j],
+        (
+            z[(base + Z_PS) * stride + j], z[(base + Z_TH) * stride + j], z[(base + Z_PF) * stride + j],
+            z[(base + Z_WS) * stride + j], z[(base + Z_WT) * stride + j], z[(base + Z_WF) * stride + j],
+            z[(base + Z_EN) * stride + j],
+        ),
+        (
+            z[(base + Z_SP) * stride + j], z[(base + Z_CP) * stride + j], z[(base + Z_ST) * stride + j],
+            z[(base + Z_CT) * stride + j], z[(base + Z_SF) * stride + j], z[(base + Z_CF) * stride + j],
+        ),
     )
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _put_state(z, j, stride, base, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf):
-    """Write the 13 fields of `_state` from field `base` on."""
+def _put_state(z, j, stride, base, y, trig):
+    """Write y and trig as `_state` reads them, from field `base` on."""
+    ps, th, pf, ws, wt, wf, en = y
+    sp, cp, st, ct, sf, cf = trig
     z[(base + Z_PS) * stride + j] = ps
     z[(base + Z_TH) * stride + j] = th
     z[(base + Z_PF) * stride + j] = pf
@@ -138,14 +167,44 @@ def _put_state(z, j, stride, base, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, s
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
+def _select_state(keep, y, y1):
+    """y where `keep`, else y1, number by number as selects (no branch)."""
+    return (
+        select(keep, y[0], y1[0]), select(keep, y[1], y1[1]), select(keep, y[2], y1[2]),
+        select(keep, y[3], y1[3]), select(keep, y[4], y1[4]), select(keep, y[5], y1[5]),
+        select(keep, y[6], y1[6]),
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _select_trig(keep, trig, trig1):
+    """`_select_state` for the six sines and cosines."""
+    return (
+        select(keep, trig[0], trig1[0]), select(keep, trig[1], trig1[1]), select(keep, trig[2], trig1[2]),
+        select(keep, trig[3], trig1[3]), select(keep, trig[4], trig1[4]), select(keep, trig[5], trig1[5]),
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _turned(trig, turn):
+    """The sines and cosines after the angles turned by turn = (dφs, dθ, dφf), by the series rotation."""
+    sp, cp, st, ct, sf, cf = trig
+    dps, dth, dpf = turn
+    sp1, cp1 = dyn.rotated_series(sp, cp, dps)
+    st1, ct1 = dyn.rotated_series(st, ct, dth)
+    sf1, cf1 = dyn.rotated_series(sf, cf, dpf)
+    return sp1, cp1, st1, ct1, sf1, cf1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
     """The candidate RK4 step of lane j, and its commit where nothing needs `slow_step` (branch-free).
 
     c: dyn.body_terms(k); du = (dt/dt)/spk, the knot-interval fraction of a
     step; spk and steps_max as floats. The torques at the stages are read off
     the lane's torque line exactly as `dyn.torque` computes them.
     """
-    ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf = _state(z, j, stride, 0)
+    y, trig = _state(z, j, stride, 0)
     m = z[Z_M * stride + j]
     n = z[Z_N * stride + j]
     steps = z[Z_STEPS * stride + j]
@@ -164,35 +223,28 @@ def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
     tb1 = tb + u1 * dtb
     ta2 = ta + u2 * dta
     tb2 = tb + u2 * dtb
-    y0, y1, y2, y3, y4, y5, y6, dps, dth, dpf, big = dyn.rk4_stages(
-        c, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, ta0, tb0, ta1, tb1, ta2, tb2, dyn.rotated
-    )
-    sp1, cp1 = dyn.rotated_series(sp, cp, dps)
-    st1, ct1 = dyn.rotated_series(st, ct, dth)
-    sf1, cf1 = dyn.rotated_series(sf, cf, dpf)
+    y1, turn, big = dyn.rk4_stages(c, dt, y, trig, (ta0, tb0, ta1, tb1, ta2, tb2), dyn.rotated)
+    trig1 = _turned(trig, turn)
 
     below = below_f != 0.0
+    _, cp1, _, ct1, _, cf1 = trig1
     g1 = L * (cf1 - cp1)  # dyn.event_value(EV_GRAB, …)
     event = (below & (g1 >= 0.0)) | (ct1 < 0.0) | (cp1 < 0.0)
-    # dyn.step_energy's test: a motor's power changed sign over the step
-    kink = ((ta0 * (ws - wt)) * (ta2 * (y3 - y4)) < 0.0) | ((tb0 * (wf - wt)) * (tb2 * (y5 - y4)) < 0.0)
-    total = y0 + y1 + y2 + y3 + y4 + y5 + y6
+    # dyn.step_energy's test: a motor's power changed sign over the step (rates: y[3] ωs, y[4] ωt, y[5] ωf)
+    kink = (((ta0 * (y[3] - y[4])) * (ta2 * (y1[3] - y1[4])) < 0.0)
+            | ((tb0 * (y[5] - y[4])) * (tb2 * (y1[5] - y1[4])) < 0.0))
+    total = y1[0] + y1[1] + y1[2] + y1[3] + y1[4] + y1[5] + y1[6]
     not_finite = (total - total) != 0.0
     flag = big | not_finite | event | kink | (m + 1.0 >= spk) | (n + 1.0 >= steps_max)
     ybelow = select(below | (g1 < 0.0), 1.0, 0.0)
 
-    _put_state(z, j, stride, Z_Y, y0, y1, y2, y3, y4, y5, y6, sp1, cp1, st1, ct1, sf1, cf1)
+    _put_state(z, j, stride, Z_Y, y1, trig1)
+    # Never read, but written: without this store the loop's registers are allocated otherwise, ~0.7% slower.
     z[Z_YBELOW * stride + j] = ybelow
     z[Z_FLAG * stride + j] = select(flag, 1.0, 0.0)
     z[Z_BIG * stride + j] = select(big, 1.0, 0.0)
     # The commit, as selects: a flagged lane keeps its state for slow_step.
-    _put_state(
-        z, j, stride, 0,
-        select(flag, ps, y0), select(flag, th, y1), select(flag, pf, y2),
-        select(flag, ws, y3), select(flag, wt, y4), select(flag, wf, y5), select(flag, en, y6),
-        select(flag, sp, sp1), select(flag, cp, cp1), select(flag, st, st1),
-        select(flag, ct, ct1), select(flag, sf, sf1), select(flag, cf, cf1),
-    )
+    _put_state(z, j, stride, 0, _select_state(flag, y, y1), _select_trig(flag, trig, trig1))
     z[Z_BELOW * stride + j] = select(flag, below_f, ybelow)
     z[Z_M * stride + j] = select(flag, m, m + 1.0)
     z[Z_N * stride + j] = select(flag, n, n + 1.0)
@@ -200,24 +252,26 @@ def lane_step(z, j, stride, c, L, dt, du, spk, steps_max):
 
 
 @njit(cache=True, error_model="numpy")
-def lanes_step(z, active, c, L, dt, du, spk, steps_max):
-    """`lane_step` for lanes 0 … active−1 of a LANES-wide z: the vectorized loop."""
+def vector_step(z, active, c, L, dt, du, spk, steps_max):
+    """`candidate_step` for lanes 0 … active−1 of a LANES-wide z: the loop that vectorizes."""
     for j in range(active):
-        lane_step(z, j, LANES, c, L, dt, du, spk, steps_max)
+        candidate_step(z, j, LANES, c, L, dt, du, spk, steps_max)
 
 
 @njit(cache=True, error_model="numpy")
-def _record(traj, row, t, h, ps, th, pf, ws, wt, wf, en, swing):
+def _record(traj, row, t, hold, y, swing):
+    """Row `row` of the trajectory (dyn.T_NAMES) from time t, the handhold's x and state y, if there is room;
+    returns the next row."""
     if row < traj.shape[0]:
         traj[row, 0] = t
-        traj[row, 1] = h
-        traj[row, 2] = ps
-        traj[row, 3] = th
-        traj[row, 4] = pf
-        traj[row, 5] = ws
-        traj[row, 6] = wt
-        traj[row, 7] = wf
-        traj[row, 8] = en
+        traj[row, 1] = hold
+        traj[row, 2] = y[0]
+        traj[row, 3] = y[1]
+        traj[row, 4] = y[2]
+        traj[row, 5] = y[3]
+        traj[row, 6] = y[4]
+        traj[row, 7] = y[5]
+        traj[row, 8] = y[6]
         traj[row, 9] = swing
         return row + 1
     return row
@@ -226,12 +280,11 @@ def _record(traj, row, t, h, ps, th, pf, ws, wt, wf, en, swing):
 @njit(cache=True, error_model="numpy")
 def _record_lane(z, j, stride, traj, dt):
     """A trajectory sample of lane j's state as it stands, at step Z_N of its swing."""
-    z[Z_ROW * stride + j] = _record(
-        traj, np.int64(z[Z_ROW * stride + j]), z[Z_T_START * stride + j] + z[Z_N * stride + j] * dt,
-        z[Z_HOLD * stride + j], z[Z_PS * stride + j], z[Z_TH * stride + j], z[Z_PF * stride + j],
-        z[Z_WS * stride + j], z[Z_WT * stride + j], z[Z_WF * stride + j], z[Z_EN * stride + j],
-        z[Z_SWINGS * stride + j],
-    )
+    y = (z[Z_PS * stride + j], z[Z_TH * stride + j], z[Z_PF * stride + j], z[Z_WS * stride + j],
+         z[Z_WT * stride + j], z[Z_WF * stride + j], z[Z_EN * stride + j])
+    t = z[Z_T_START * stride + j] + z[Z_N * stride + j] * dt
+    z[Z_ROW * stride + j] = _record(traj, np.int64(z[Z_ROW * stride + j]), t, z[Z_HOLD * stride + j], y,
+                                    z[Z_SWINGS * stride + j])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -335,44 +388,109 @@ def init_lane(z, j, stride, genome, k, s, traj, result):
     _start_swing(z, j, stride, genome, k, s, traj, result)
 
 
+# --- slow_step and its parts -------------------------------------------------------------------------
+# Inlined but for the grab, as measured: each compiled function costs ~0.2 s of first compile and one more
+# optimization of its whole call tree (each part a call: +2 s, ~20% of the cold start), and an array passed
+# into a call or an inlined loop costs an atomic reference count per step (k, s and the genome rows are
+# shared by the threads: the plain step as a call cost 2.5% of the warm speed). So the plain step, taken
+# at every knot, passes no part that takes arrays but its inlined commit; the event path, taken about
+# once a swing, holds the rest; the grab, once a swing and with a small call tree, is a call.
 @njit(cache=True, error_model="numpy")
 def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
-    """Lane j's step where `lane_step` flagged it: events, kinks, knots, the grab, the stops.
+    """Lane j's step where `candidate_step` flagged it: the full step's end, then the event path
+    (`_event_step`) if it reached an event, else the plain step with its energy split at kinks
+    (`_plain_step`).
 
     The step's start is the lane's state, its candidate end is in the Z_Y
-    fields (recomputed here with exact rotations if Z_BIG).
+    fields (taken again here with exact rotations if Z_BIG).
     """
     dt = s[S_DT]
     spk = np.int64(s[S_STEPS_PER_KNOT])
-    steps_max = np.int64(s[S_STEPS_MAX])
-    max_swings = np.int64(s[S_MAX_SWINGS])
-    rec_every = np.int64(s[S_RECORD_EVERY])
-    back_tol = s[S_BACKWARD_TOL]
-    L = k[K_L]
-
-    ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf = _state(z, j, stride, 0)
     n = np.int64(z[Z_N * stride + j])
-    below = z[Z_BELOW * stride + j] != 0.0
-    hold = z[Z_HOLD * stride + j]
-    t_start = z[Z_T_START * stride + j]
-    swings = np.int64(z[Z_SWINGS * stride + j])
-    row = np.int64(z[Z_ROW * stride + j])
-    steps = z[Z_STEPS * stride + j] + 1.0  # the full step
-
-    if z[Z_BIG * stride + j] != 0.0:
-        y = dyn.rk4_piece_call(k, genome, n, spk, dt, 0.0, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
-        sp1, cp1 = math.sin(y[0]), math.cos(y[0])
-        st1, ct1 = math.sin(y[1]), math.cos(y[1])
-        sf1, cf1 = math.sin(y[2]), math.cos(y[2])
+    y, trig = _state(z, j, stride, 0)
+    if z[Z_BIG * stride + j] != 0.0:  # a rotation too large for the series: the step again, exactly
+        y1 = dyn.rk4_piece(k, genome, n, spk, dt, 0.0, dt, y, trig)
+        trig1 = dyn.trig_of(y1)
     else:
-        y0, y1, y2, y3, y4, y5, y6, sp1, cp1, st1, ct1, sf1, cf1 = _state(z, j, stride, Z_Y)
-        y = (y0, y1, y2, y3, y4, y5, y6)
-    z[Z_STEPS * stride + j] = steps
-    if not _finite7(y):
-        _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), t_start + n * dt)
+        y1, trig1 = _state(z, j, stride, Z_Y)
+    z[Z_STEPS * stride + j] += 1.0  # the full step
+    if not _finite7(y1):
+        _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), z[Z_T_START * stride + j] + n * dt)
         return
+    if _reaches_event(z[Z_BELOW * stride + j] != 0.0, k[K_L], trig1):
+        _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
+        return
+    e1, ev = dyn.step_energy(k, genome, n, spk, dt, dt, y, trig, y1)
+    _plain_step(z, j, stride, genome, s, traj, result, k[K_L], y1[:6] + (e1,), trig1, ev)
 
-    # Which events happened in this step; the earliest wins.
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _reaches_event(below, L, trig1):
+    """Whether a step ending with sines and cosines trig1 reached an event (dyn.event_reached of each; the
+    grab only once the free hand has been below the ceiling). Branch-free, as it is inlined."""
+    _, cp1, _, ct1, _, cf1 = trig1
+    return (below & (L * (cf1 - cp1) >= 0.0)) | (ct1 < 0.0) | (cp1 < 0.0)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _plain_step(z, j, stride, genome, s, traj, result, L, y1, trig1, evals):
+    """Commit a full step that reached no event, to state y1 (its energy split at kinks in `evals` RK4
+    steps): the free hand below the ceiling, the next knot's torque line, the trajectory sample, the
+    swing's time limit."""
+    dt = s[S_DT]
+    spk = np.int64(s[S_STEPS_PER_KNOT])
+    steps_max = np.int64(s[S_STEPS_MAX])
+    rec_every = np.int64(s[S_RECORD_EVERY])
+    n = np.int64(z[Z_N * stride + j]) + 1
+    _, cp1, _, _, _, cf1 = trig1
+    below = (z[Z_BELOW * stride + j] != 0.0) | (L * (cf1 - cp1) < 0.0)  # dyn.event_value(EV_GRAB, …) < 0
+    z[Z_STEPS * stride + j] += evals
+    _put_state(z, j, stride, 0, y1, trig1)
+    z[Z_BELOW * stride + j] = select(below, 1.0, 0.0)
+    z[Z_N * stride + j] = n
+    seg = n // spk
+    if n - seg * spk == 0:
+        _set_torque_line(z, j, stride, genome, seg)
+    z[Z_M * stride + j] = n - seg * spk
+    if rec_every > 0 and n % rec_every == 0:
+        _record_lane(z, j, stride, traj, dt)
+    if n >= steps_max:
+        _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), z[Z_T_START * stride + j] + steps_max * dt)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1):
+    """The step from y reached an event: the first of them, the short step to it (its energy, its
+    trajectory sample), then the stop or the grab it is."""
+    dt = s[S_DT]
+    spk = np.int64(s[S_STEPS_PER_KNOT])
+    n = np.int64(z[Z_N * stride + j])
+    which, h = _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1)
+    # The short step to the event, from the same start (and its carried sines and cosines).
+    y_ev = dyn.rk4_piece(k, genome, n, spk, dt, 0.0, h, y, trig)
+    e1, ev = dyn.step_energy(k, genome, n, spk, dt, h, y, trig, y_ev)
+    y_ev = y_ev[:6] + (e1,)
+    z[Z_STEPS * stride + j] += 1 + ev
+    t_ev = z[Z_T_START * stride + j] + n * dt + h
+    if np.int64(s[S_RECORD_EVERY]) > 0:
+        z[Z_ROW * stride + j] = _record(traj, np.int64(z[Z_ROW * stride + j]), t_ev, z[Z_HOLD * stride + j], y_ev,
+                                        float(np.int64(z[Z_SWINGS * stride + j])))
+    z[Z_EN * stride + j] = e1
+    stop = _stop_of(which, y_ev)
+    if stop >= 0:
+        _finish(z, j, stride, result, stop, t_ev)
+        return
+    _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
+    """Which event (dyn.EV_*) the step from y to the end with sines and cosines trig1 reaches first, and the
+    step length to it. Counts the root finder's RK4 steps in Z_STEPS."""
+    below = z[Z_BELOW * stride + j] != 0.0
+    L = k[K_L]
+    _, cp, _, ct, _, cf = trig
+    _, cp1, _, ct1, _, cf1 = trig1
     best = -1
     h_best = 2.0 * dt
     for which in range(3):
@@ -382,76 +500,42 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
         if which == EV_GRAB and not below:
             continue
         g0 = dyn.event_value(which, L, cp, ct, cf)
-        h_ev, ev = dyn.locate_crossing(
-            which, k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, g0, g1
-        )
-        steps += ev
+        h_ev, ev = dyn.locate_crossing(which, k, genome, n, spk, dt, dt, y, trig, g0, g1)
+        z[Z_STEPS * stride + j] += ev
         # Ties go to the stops, which come after the grab in this order.
         if h_ev < h_best or (h_ev == h_best and which != EV_GRAB):
             h_best = h_ev
             best = which
+    return best, h_best
 
-    if best < 0:  # a plain step, with the energy split at kinks and the next knot's torque line
-        if not below and dyn.event_value(EV_GRAB, L, cp1, ct1, cf1) < 0.0:
-            below = True
-        e1, ev = dyn.step_energy(k, genome, n, spk, dt, dt, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y)
-        steps += ev
-        n += 1
-        _put_state(z, j, stride, 0, y[0], y[1], y[2], y[3], y[4], y[5], e1, sp1, cp1, st1, ct1, sf1, cf1)
-        z[Z_BELOW * stride + j] = 1.0 if below else 0.0
-        z[Z_N * stride + j] = n
-        seg = n // spk
-        if n - seg * spk == 0:
-            _set_torque_line(z, j, stride, genome, seg)
-        z[Z_M * stride + j] = n - seg * spk
-        z[Z_STEPS * stride + j] = steps
-        if rec_every > 0 and n % rec_every == 0:
-            _record_lane(z, j, stride, traj, dt)
-        if n >= steps_max:
-            _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), t_start + steps_max * dt)
-        return
 
-    # The short step to the event, from the same start (and its carried sines and cosines).
-    y = dyn.rk4_piece_call(k, genome, n, spk, dt, 0.0, h_best, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf)
-    e1, ev = dyn.step_energy(k, genome, n, spk, dt, h_best, ps, th, pf, ws, wt, wf, en, sp, cp, st, ct, sf, cf, y)
-    steps += 1 + ev
-    ps, th, pf, ws, wt, wf, _ = y
-    en = e1
-    t_ev = t_start + n * dt + h_best
-    if rec_every > 0:
-        row = _record(traj, row, t_ev, hold, ps, th, pf, ws, wt, wf, en, float(swings))
-    z[Z_EN * stride + j] = en
-    z[Z_STEPS * stride + j] = steps
-    z[Z_ROW * stride + j] = row
-    if best == EV_GRAB and math.cos(th) < 0.0:
-        best = EV_INVERTED
-    if best == EV_GRAB and math.cos(ps) < 0.0:
-        best = EV_CEILING
-    if best == EV_INVERTED:
-        _finish(z, j, stride, result, np.int64(STOP_INVERTED), t_ev)
-        return
-    if best == EV_CEILING:
-        _finish(z, j, stride, result, np.int64(STOP_CEILING), t_ev)
-        return
+@njit(cache=True, inline="always", error_model="numpy")
+def _stop_of(which, y_ev):
+    """The stop (dyn.STOP_*) that event `which` at state y_ev is, or -1 for a grab: a grab whose pose is
+    inverted or over the ceiling is that stop instead. Branch-free (selects), as it is inlined."""
+    grab = which == EV_GRAB
+    inverted = (which == EV_INVERTED) | (grab & (math.cos(y_ev[1]) < 0.0))
+    ceiling = (which == EV_CEILING) | (grab & (not (math.cos(y_ev[1]) < 0.0)) & (math.cos(y_ev[0]) < 0.0))
+    return select(inverted, np.int64(STOP_INVERTED), select(ceiling, np.int64(STOP_CEILING), np.int64(-1)))
 
-    # The grab: where the free hand is, and the plastic impact (docs/model.md, A swing and the grab).
+
+@njit(cache=True, error_model="numpy")
+def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
+    """The grab at state y_ev, time t_ev (docs/model.md, A swing and the grab): the new handhold (or the
+    backward stop), the plastic impact, the periodicity sum, the grab's record; then the next swing, or
+    the run's end after the last."""
+    ps, th, pf, ws, wt, _, en = y_ev
+    L = k[K_L]
+    hold = z[Z_HOLD * stride + j]
     x_new = hold + L * (math.sin(ps) - math.sin(pf))
-    if not (x_new > hold + back_tol):
+    if not (x_new > hold + s[S_BACKWARD_TOL]):
         _finish(z, j, stride, result, np.int64(STOP_BACKWARD), t_ev)
         return
     alpha = dyn.wrap_angle(ps)
     th = dyn.wrap_angle(th)
     wt = wt + k[K_IMPACT] * L * ws * math.cos(ps - th)
-    swings += 1
-    da = alpha - z[Z_PREV_A * stride + j]
-    dth = th - z[Z_PREV_T * stride + j]
-    dw = wt - z[Z_PREV_W * stride + j]
-    d2 = da * da + dth * dth + dw * dw
-    # the overflow-safe form only where the squares overflow (a genome's α0 = 1e191): elsewhere bit for bit as ever
-    z[Z_PSUM * stride + j] += math.sqrt(d2) if d2 < math.inf else math.hypot(math.hypot(da, dth), dw)
-    z[Z_PREV_A * stride + j] = alpha
-    z[Z_PREV_T * stride + j] = th
-    z[Z_PREV_W * stride + j] = wt
+    swings = np.int64(z[Z_SWINGS * stride + j]) + 1
+    _add_to_periodicity(z, j, stride, alpha, th, wt)
     if swings - 1 < grabs.shape[0]:
         grabs[swings - 1, 0] = t_ev
         grabs[swings - 1, 1] = x_new
@@ -465,12 +549,27 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     z[Z_TH * stride + j] = th
     z[Z_WT * stride + j] = wt
     z[Z_T_START * stride + j] = t_ev
-    if swings >= max_swings:
-        if rec_every > 0:
-            z[Z_ROW * stride + j] = _record(traj, row, t_ev, x_new, -alpha, th, alpha, 0.0, wt, 0.0, en, float(swings))
+    if swings >= np.int64(s[S_MAX_SWINGS]):
+        if np.int64(s[S_RECORD_EVERY]) > 0:
+            z[Z_ROW * stride + j] = _record(traj, np.int64(z[Z_ROW * stride + j]), t_ev, x_new,
+                                            (-alpha, th, alpha, 0.0, wt, 0.0, en), float(swings))
         _finish(z, j, stride, result, np.int64(STOP_COMPLETE), t_ev)
         return
     _start_swing(z, j, stride, genome, k, s, traj, result)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _add_to_periodicity(z, j, stride, alpha, th, wt):
+    """Add ‖s_k − s_{k−1}‖ of the grab states s = (α, θ, ω⁺) to the lane's Z_PSUM, and keep s_k."""
+    da = alpha - z[Z_PREV_A * stride + j]
+    dth = th - z[Z_PREV_T * stride + j]
+    dw = wt - z[Z_PREV_W * stride + j]
+    d2 = da * da + dth * dth + dw * dw
+    # the overflow-safe form only where the squares overflow (a genome's α0 = 1e191): elsewhere bit for bit as ever
+    z[Z_PSUM * stride + j] += math.sqrt(d2) if d2 < math.inf else math.hypot(math.hypot(da, dth), dw)
+    z[Z_PREV_A * stride + j] = alpha
+    z[Z_PREV_T * stride + j] = th
+    z[Z_PREV_W * stride + j] = wt
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -492,7 +591,7 @@ def _run_brachiator(genome, k, s, result, grabs, traj, z):
     stride = np.int64(LANES)
     init_lane(z, lane, stride, genome, k, s, traj, result)
     while z[Z_LIVE * LANES] != 0.0:
-        lanes_step(z, 1, c, L, dt, du, spk, steps_max)
+        vector_step(z, 1, c, L, dt, du, spk, steps_max)
         if z[Z_FLAG * LANES] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z_N * LANES]) % rec_every == 0:
@@ -508,7 +607,7 @@ def run_brachiator(genome, k, s, result, grabs, traj, z):
     grabs: (≥0, G_SIZE), filled with the forward grabs while there is room.
     traj: (≥0, T_SIZE), filled with samples every S_RECORD_EVERY steps and
     at every grab and stop while there is room (shape (0, T_SIZE) records none).
-    z: WORK_SIZE numbers of work space. The step is `lanes_step` over one
+    z: WORK_SIZE numbers of work space. The step is `vector_step` over one
     lane, the very code run_lanes runs (its loop's scalar remainder), so one
     compiled copy serves both.
     """
@@ -518,7 +617,7 @@ def run_brachiator(genome, k, s, result, grabs, traj, z):
 
 @njit(cache=True, error_model="numpy")
 def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
-    """run_brachiator in lane `lane` of a work array of any stride, with `lane_step` inlined: the GPU
+    """run_brachiator in lane `lane` of a work array of any stride, with `candidate_step` inlined: the GPU
     kernel's body (one thread per lane, the lanes' fields side by side for coalesced reads)."""
     if not (0 <= lane < stride and z.shape[0] >= Z_SIZE * stride):
         raise ValueError("run_lane: lane outside the work array")
@@ -526,7 +625,7 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
     rec_every = np.int64(s[S_RECORD_EVERY])
     init_lane(z, lane, stride, genome, k, s, traj, result)
     while z[Z_LIVE * stride + lane] != 0.0:
-        lane_step(z, lane, stride, c, L, dt, du, spk, steps_max)
+        candidate_step(z, lane, stride, c, L, dt, du, spk, steps_max)
         if z[Z_FLAG * stride + lane] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z_N * stride + lane]) % rec_every == 0:
@@ -561,7 +660,7 @@ def run_lanes(genomes, k, s, results, first, every, z, rows, no_grabs, no_traj):
                 active += 1
         if active == 0:
             return
-        lanes_step(z, active, c, L, dt, du, spk, steps_max)
+        vector_step(z, active, c, L, dt, du, spk, steps_max)
         for j in range(active):
             if z[Z_FLAG * LANES + j] != 0.0:
                 i = rows[j]
@@ -604,20 +703,25 @@ def run_population(genomes, k, s, results, groups):
             done.result()
 
 
-#: The kernels the drivers call first, with the argument types they call them with. `warm_up` compiles them
-#: (the slow path in a helper process, with a cold cache); the drivers then find them compiled or cached.
+#: The kernels `warm_up` compiles before a first run, with the argument types the drivers call them with.
 SIGNATURES = {
-    # (z, active, c, L, dt, du, spk, steps_max)
-    "lanes_step": (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8),
+    "vector_step": (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8),  # (z, active, c, L, dt, du, spk, …)
     "init_lane": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A1),  # (z, j, stride, genome, k, s, traj, result)
     "slow_step": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1),  # (z, j, stride, genome, k, s, grabs, traj, result)
+    "_grab": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1, types.UniTuple(_F8, 7), _F8),  # (…, result, y_ev, t_ev)
 }
 
 
 def warm_up() -> None:
-    """Compile the kernels (or load them from numba's cache) before a first run: the vector kernel and the lane
-    setup here, the slow path meanwhile in a helper process (`brachiate.jitcache`). Once per process."""
-    jitcache.prepare(__name__, here=("lanes_step", "init_lane"), helper=("slow_step",))
+    """Compile the kernels (or load them from numba's cache) before a first run; once per process.
+
+    With a cold cache the two cores share the work: this process compiles
+    the lane setup and the grab (which the slow path calls too: the helper
+    then finds them in the cache), then the vector kernel; a helper process
+    (`brachiate.jitcache`) compiles the slow path meanwhile. The drivers then
+    find everything compiled or cached.
+    """
+    jitcache.prepare(__name__, here=("init_lane", "_grab", "vector_step"), helper=("slow_step",))
 
 
 jitcache.key_on_sources(globals(), [dyn.__file__])  # lanes inline dynamics: an edit there must recompile them
