@@ -22,8 +22,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .dynamics import GENOME_SIZE
+from .dynamics import N_KNOTS as KNOTS  # torque values per motor, defined once: in the dynamics
 
-KNOTS = 11
 GENE_NAMES: tuple[str, ...] = (
     ("alpha0", "theta0", "omega0") + tuple(f"A{i}" for i in range(KNOTS)) + tuple(f"B{i}" for i in range(KNOTS))
 )

@@ -35,8 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..body import Body, get_body
-
-N_KNOTS = 11
+from ..dynamics import N_KNOTS  # torque values per motor, defined once: in the dynamics
 
 
 def mjcf(body: Body) -> str:
