@@ -1,0 +1,676 @@
+"""Reference fronts of (distance, efficiency) inside the search bounds (writes docs/fronts/).
+
+    .venv/bin/python -m benchmarks.fronts                      # the three fronts below, one after the other
+    .venv/bin/python -m benchmarks.fronts --torque-max 2       # the paper body at ±2 N·m only
+    .venv/bin/python -m benchmarks.fronts --body gibbon --budget 50000
+    .venv/bin/python -m benchmarks.fronts --figure             # docs/images/front_periodicity.* from the stored fronts
+
+Without --torque-max and --body it computes the paper body at ±1 and ±2 N·m
+and the gibbon arm at ±1 N·m. Each front is the non-dominated set of
+everything one search simulated, every member confirmed at dt/4:
+
+1. a random first population (brachiate.genome.random_population) starts
+   the archive;
+2. ε-constraint CMA-ES (`cma`), in the unit cube mapped onto the search
+   bounds: for each level D_k of a ladder (fractions of the distance
+   ceiling 2 L × 60), maximise the efficiency subject to D >= D_k; an
+   infeasible genome ranks below every feasible one by its shortfall; +inf
+   efficiency is the top of the map η/(η+1) (brachiate.analysis.indicators);
+   beside the ladder, a run maximising distance alone (efficiency breaks ties);
+3. waves: every wave restarts every objective's CMA-ES from the archive's
+   best confirmed genome for that objective (so an efficient gait found at one
+   level seeds the others), with a smaller step size each wave; a run that
+   converges before its share is spent restarts likewise;
+4. at the end of each wave, the archive's non-dominated members are
+   re-simulated at dt/4 (brachiate.analysis.fronts.confirm); a member whose
+   swings, stop reason or distance (1e-6 relative) change is removed and
+   counted, and the next ones are confirmed in turn, until the whole front is
+   confirmed. Searches thus never restart from a genome that exploits the step.
+
+Every member of the front is kept, 60-swing or not, and marked `complete`:
+the reference front is the front of (D, η) inside the bounds. Deterministic
+given --seed: CMA-ES draws from its own generator, and a simulation's result
+does not depend on threads. Writes docs/fronts/<name>.parquet (the genes,
+every measure, torque_max, complete, the confirm columns and the objective
+that found it), docs/fronts/<name>.json (the provenance, wall time, rejects
+and a summary) and docs/fronts/README.md from every .json there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cma
+import moocore
+import numba
+import numpy as np
+
+import brachiate
+from brachiate.analysis import indicators
+from brachiate.analysis.fronts import confirm, load_front, nondominated, write_front
+from brachiate.body import get_body
+from brachiate.evolve.problem import MEASURES
+from brachiate.genome import GenomeBounds, random_population
+from brachiate.simulate import Settings
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "docs" / "fronts"
+IMAGES = ROOT / "docs" / "images"
+
+#: The ε ladder of the refinement, as fractions of the distance ceiling C (164.4 m for the paper body):
+#: dense near the top, where the goals lie (163-164 m is 0.991-0.998 C), spread below for the breadth.
+LEVELS = (0.15, 0.3, 0.45, 0.6, 0.75, 0.85, 0.9, 0.95, 0.975, 0.99, 0.995, 0.9975)
+
+
+def _climb(first: float, last: float, steps: int) -> tuple[float, ...]:
+    return tuple(round(first + (last - first) * i / steps, 6) for i in range(steps + 1))
+
+
+#: The waves, each a step size (in the unit cube) and its chains: a chain is a sequence of ε levels
+#: (None: distance alone) run one after the other, each CMA-ES run starting from the archive's best for
+#: the level before it (the first from its own level's best), with a share of the budget split evenly
+#: over its levels. Measured on ±2 N·m (docs/fronts/README.md): one run needs 10-20 thousand simulations
+#: to converge from the large step, and the efficient gaits are narrow optima, so that a step of 0.05
+#: around one loses it at once while 0.005 carries it a little further each time.
+#: - wave 0 explores: long runs from the random start at a large step, a few rungs;
+#: - wave 1 climbs: from an efficient gait at one rung, small rises of the level at a small step, so the
+#:   gait is carried up the front (in four chains that together span 0.3 C … 0.9985 C);
+#: - wave 2 refines every rung of LEVELS from its own best.
+WAVES = (
+    (0.3, {(None,): 0.04, (0.3,): 0.05, (0.6,): 0.05, (0.85,): 0.05, (0.95,): 0.06, (0.97,): 0.06,
+           (0.98,): 0.06, (0.99,): 0.06}),
+    (0.005, {_climb(0.3, 0.6, 10): 0.08, _climb(0.6, 0.85, 10): 0.08, _climb(0.85, 0.95, 10): 0.08,
+             _climb(0.95, 0.9985, 20): 0.17}),
+    (0.005, {(k,): 0.16 / (len(LEVELS) + 1) for k in (None,) + LEVELS}),
+)
+POPSIZE = 24
+RANDOM_START = 2000  # genomes of the random first population
+DEFAULT_BUDGET = 250_000
+FRONTS = (("paper", 1.0), ("paper", 2.0), ("gibbon", 1.0))
+#: Efficiency of the paper's showcase brachiator (figure 2: 160 m at 0.26 m/J), to compare the fronts with.
+SHOWCASE = (160.0, 0.26)
+
+
+def name_of(body: str, torque_max: float) -> str:
+    t = f"{torque_max:g}"
+    return f"torque_max_{t}" if body == "paper" else f"{body}_torque_max_{t}"
+
+
+def utility(e: np.ndarray) -> np.ndarray:
+    """η/(η+1) in [0, 1], +inf -> 1 (the indicators' map, indicators.ETA0 = 1 m/J)."""
+    e = np.asarray(e, float)
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isposinf(e), 1.0, e / (e + indicators.ETA0))
+
+
+@dataclass(frozen=True)
+class Objective:
+    """Minimised by CMA-ES: ``distance`` (−D/ceiling, efficiency breaking ties) or ε-constraint at `level`."""
+
+    level: float | None  # fraction of the ceiling; None: distance alone
+
+    @property
+    def tag(self) -> str:
+        return "distance" if self.level is None else f"eps>={self.level:g}"
+
+    def __call__(self, d: np.ndarray, e: np.ndarray, ceiling: float) -> np.ndarray:
+        u = utility(e)
+        if self.level is None:
+            return -np.asarray(d, float) / ceiling - 1e-3 * u
+        short = self.level * ceiling - np.asarray(d, float)
+        return np.where(short <= 0, -u, 1.0 + short / ceiling)
+
+
+@dataclass
+class Archive:
+    """Everything worth keeping of what was simulated: the first few Pareto layers, in insertion order."""
+
+    X: np.ndarray = field(default_factory=lambda: np.zeros((0, 25)))
+    m: dict = field(default_factory=lambda: {k: np.zeros(0, dtype=object if k == "stop_reason" else float)
+                                             for k in MEASURES})
+    method: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=object))
+    confirmed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    fine: dict = field(default_factory=dict)  # row's genome bytes -> its confirm columns
+    keep_layers: int = 4
+
+    def add(self, X, m, tag: str) -> None:
+        keep = m["distance"] > 0  # a brachiator that goes nowhere is on no front worth keeping
+        if not keep.any():
+            return
+        self.X = np.vstack([self.X, X[keep]])
+        for k in MEASURES:
+            self.m[k] = np.concatenate([self.m[k], np.asarray(m[k])[keep]])
+        self.method = np.concatenate([self.method, np.full(int(keep.sum()), tag, dtype=object)])
+        self.confirmed = np.concatenate([self.confirmed, np.zeros(int(keep.sum()), dtype=bool)])
+
+    def _take(self, rows: np.ndarray) -> None:
+        self.X = self.X[rows]
+        self.m = {k: v[rows] for k, v in self.m.items()}
+        self.method = self.method[rows]
+        self.confirmed = self.confirmed[rows]
+
+    def prune(self) -> None:
+        """Keep the first `keep_layers` Pareto layers (a dominated row can only matter if a better one is rejected)."""
+        if len(self.X) < 4000:
+            return
+        e_rank = np.unique(self.m["efficiency"], return_inverse=True)[1].astype(float)
+        layer = moocore.pareto_rank(np.column_stack([self.m["distance"], e_rank]), maximise=[True, True])
+        self._take(np.flatnonzero(layer < self.keep_layers))
+
+    def front(self) -> np.ndarray:
+        return np.flatnonzero(nondominated(self.m["distance"], self.m["efficiency"]))
+
+    def confirm_front(self, body, settings) -> int:
+        """Confirm the front at dt/4 until every member holds; remove the rejects; return how many."""
+        rejected = 0
+        while True:
+            f = self.front()
+            todo = f[~self.confirmed[f]]
+            if not todo.size:
+                return rejected
+            sub = {k: v[todo] for k, v in self.m.items()}
+            c = confirm(self.X[todo], body, settings, measures=sub)
+            for j, i in enumerate(todo):
+                self.fine[self.X[i].tobytes()] = {k: v[j] for k, v in c.items()}
+            ok = c["confirmed"]
+            self.confirmed[todo[ok]] = True
+            bad = todo[~ok]
+            rejected += bad.size
+            self._take(np.setdiff1d(np.arange(len(self.X)), bad))
+
+
+def _cma(x0, sigma0, seed: int) -> cma.CMAEvolutionStrategy:
+    rng = np.random.default_rng(seed)
+    opts = {
+        "bounds": [0.0, 1.0],
+        "popsize": POPSIZE,
+        "seed": np.nan,  # the draws come from `randn` below, this run's own generator
+        "randn": lambda n, d: rng.standard_normal((n, d)),
+        "verbose": -9,
+        "tolfun": 1e-11,
+        "tolx": 1e-9,
+        "tolflatfitness": 20,
+    }
+    return cma.CMAEvolutionStrategy(np.clip(x0, 0.0, 1.0), sigma0, opts)
+
+
+def search(body_name: str, torque_max: float, budget: int, seed: int, log=print) -> dict:
+    """One front: the search above; returns what write_front and the summary need."""
+    body = get_body(body_name)
+    settings = Settings()
+    bounds = GenomeBounds(torque_max=torque_max)
+    lo, hi = bounds.lower, bounds.upper
+    ceiling = indicators.distance_ceiling(body, settings)
+    archive = Archive()
+    evaluations = 0
+    rejected = 0
+    t0 = time.perf_counter()
+    root = np.random.SeedSequence(seed)
+    np.random.seed(seed % 2**32)  # anything in cma still drawing from numpy's global generator
+
+    def to_genome(U) -> np.ndarray:
+        return np.clip(lo + np.asarray(U, float) * (hi - lo), lo, hi)
+
+    X = random_population(np.random.default_rng(root.spawn(1)[0]), RANDOM_START, bounds)
+    m = brachiate.evaluate(X, body=body, settings=settings)
+    evaluations += len(X)
+    archive.add(X, m, "random")
+    rejected += archive.confirm_front(body, settings)
+    log(f"  random start: {len(X)} simulated, front {archive.front().size}")
+    left = budget - evaluations
+    for w, (sigma0, chains) in enumerate(WAVES):
+        runs = []
+        for k, (levels, share) in enumerate(chains.items()):
+            per = int(left * share) // len(levels)
+            runs.append({"levels": levels, "at": 0, "k": k, "per": per, "spent": 0, "restarts": 0, "es": None})
+        while True:
+            for r in runs:  # a chain whose level is spent moves on to its next level
+                if r["spent"] >= r["per"] and r["at"] + 1 < len(r["levels"]):
+                    r.update(at=r["at"] + 1, spent=0, es=None)
+            active = [r for r in runs if r["spent"] < r["per"]]
+            if not active:
+                break
+            batch, owners = [], []
+            for r in active:
+                r["obj"] = Objective(r["levels"][r["at"]])
+                if r["es"] is None or r["es"].stop():
+                    f = archive.front()
+                    # a chain's next level starts from the best for the level before it; a restart, and the
+                    # chain's first level, from this level's own best
+                    first = r["es"] is None and r["at"] > 0
+                    goal = Objective(r["levels"][r["at"] - 1]) if first else r["obj"]
+                    score = goal(archive.m["distance"][f], archive.m["efficiency"][f], ceiling)
+                    i = f[np.lexsort((f, score))[0]]
+                    x0 = (archive.X[i] - lo) / np.where(hi > lo, hi - lo, 1.0)
+                    key = (w, r["k"], r["at"], r["restarts"])
+                    s = int(np.random.SeedSequence(seed, spawn_key=key).generate_state(1)[0])
+                    r["es"] = _cma(x0, sigma0, s)
+                    r["restarts"] += 1
+                U = np.asarray(r["es"].ask())
+                r["U"] = U
+                batch.append(to_genome(U))
+                owners.append(r)
+            Xb = np.vstack(batch)
+            mb = brachiate.evaluate(Xb, body=body, settings=settings)
+            evaluations += len(Xb)
+            at = 0
+            for r, Xr in zip(owners, batch, strict=True):
+                n = len(Xr)
+                d, e = mb["distance"][at:at + n], mb["efficiency"][at:at + n]
+                f = r["obj"](d, e, ceiling)
+                r["es"].tell(list(r["U"]), list(f))
+                archive.add(Xr, {k: v[at:at + n] for k, v in mb.items()}, f"{r['obj'].tag} w{w}")
+                r["spent"] += n
+                at += n
+            archive.prune()
+        rejected += archive.confirm_front(body, settings)
+        archive.prune()
+        f = archive.front()
+        fd, fe = archive.m["distance"][f], archive.m["efficiency"][f]
+        best = ", ".join(f"η {fe[fd >= q * ceiling].max():.3f} at D >= {q:g} C" for q in (0.6, 0.95, 0.99, 0.9975)
+                         if (fd >= q * ceiling).any())
+        log(f"  wave {w}: {evaluations} simulated, {time.perf_counter() - t0:.0f} s, front {f.size}, "
+            f"longest {fd.max():.3f} m, {best}, rejected so far {rejected}; "
+            + ", ".join(f"{r['obj'].tag} x{r['restarts']}" for r in runs))  # the restarts of each chain
+    f = archive.front()
+    f = f[np.lexsort((f, archive.m["distance"][f]))]
+    fine = [archive.fine[archive.X[i].tobytes()] for i in f]
+    conf = {k: np.array([c[k] for c in fine]) for k in fine[0]}
+    return {
+        "X": archive.X[f],
+        "measures": {k: v[f] for k, v in archive.m.items()},
+        "confirmed": conf,
+        "method": archive.method[f],
+        "evaluations": evaluations,
+        "rejected": rejected,
+        "wall_s": time.perf_counter() - t0,
+        "body": body,
+        "settings": settings,
+        "bounds": bounds,
+        "ceiling": ceiling,
+    }
+
+
+def summary(d, e, complete, ceiling) -> dict:
+    d, e, complete = np.asarray(d, float), np.asarray(e, float), np.asarray(complete, bool)
+
+    def best_eff(at_least):
+        s = d >= at_least
+        return float(e[s].max()) if s.any() else None
+
+    def longest(min_eff):
+        s = complete & (e >= min_eff)
+        return float(d[s].max()) if s.any() else None
+
+    showcase = bool(np.any((d >= SHOWCASE[0]) & (e >= SHOWCASE[1]) & ((d > SHOWCASE[0]) | (e > SHOWCASE[1]))))
+    return {
+        "size": int(d.size),
+        "complete": int(complete.sum()),
+        "longest_complete": longest(0.0),
+        "longest_complete_eff_0.5": longest(0.5),
+        "efficiency_of_longest_complete": float(e[complete][np.argmax(d[complete])]) if complete.any() else None,
+        "best_efficiency_d100": best_eff(100.0),
+        "best_efficiency_d160": best_eff(160.0),
+        "best_efficiency_d163": best_eff(163.0),
+        "best_efficiency_d164": best_eff(164.0),
+        "best_efficiency_d_0.99_ceiling": best_eff(0.99 * ceiling),
+        "dominates_showcase": showcase,
+        "hypervolume": indicators.hypervolume(d, e, ceiling),
+    }
+
+
+def _git() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return "unknown"
+
+
+def _schedule() -> dict:
+    """What, besides the seed and budget, decides a search's result: stored with every part to check reuse."""
+    return {
+        "levels": list(LEVELS),
+        "waves": [{"sigma0": sg, "chains": [{"levels": ["distance" if x is None else x for x in lv], "share": v}
+                                            for lv, v in ch.items()]} for sg, ch in WAVES],
+        "popsize": POPSIZE,
+        "random_start": RANDOM_START,
+    }
+
+
+def _versions() -> dict:
+    return {"brachiate": brachiate.__version__, "cma": cma.__version__, "moocore": moocore.__version__,
+            "numpy": np.__version__}
+
+
+def search_part(body: str, torque_max: float, budget: int, seed: int, out: Path, reuse: bool) -> dict:
+    """One seed's confirmed front, as docs/fronts/seeds/<name>_seed<seed>.parquet (+ .json: wall time, rejects).
+
+    With `reuse`, a part already there is read instead of searched again, if it was made with this budget
+    and schedule (else it is an error: remove it or leave out --reuse).
+    """
+    name = name_of(body, torque_max)
+    path = out / "seeds" / f"{name}_seed{seed}.parquet"
+    side = path.with_suffix(".json")
+    want = {"seed": seed, "budget": budget, **_schedule()}
+    if reuse and path.exists():
+        f = load_front(path)
+        got = {k: f.metadata.get(k) for k in want}
+        if json.loads(json.dumps(got)) != json.loads(json.dumps(want)):
+            raise SystemExit(f"{path}: made with another budget or schedule; remove it or leave out --reuse")
+        info = json.loads(side.read_text())
+        print(f"  seed {seed}: reused {path.name} ({len(f)} members)", flush=True)
+        conf = {k: f.columns[k] for k in ("confirm_dt", "confirm_distance", "confirm_swings", "confirm_stop_reason",
+                                          "confirm_distance_rel", "confirmed")}
+        return {"X": f.X, "measures": f.measures, "confirmed": conf, "method": f.columns["method"],
+                "evaluations": info["evaluations"], "rejected": info["rejected_at_dt_over_4"],
+                "wall_s": info["wall_s"], "body": f.body, "settings": f.settings, "bounds": f.bounds,
+                "ceiling": indicators.distance_ceiling(f.body, f.settings)}
+    print(f"  seed {seed}:", flush=True)
+    r = search(body, torque_max, budget, seed, log=lambda s: print(s, flush=True))
+    r["method"] = np.array([f"{m} s{seed}" for m in r["method"]], dtype=object)
+    provenance = {**want, "evaluations": r["evaluations"], "rejected_at_dt_over_4": r["rejected"],
+                  "versions": _versions()}
+    write_front(path, r["X"], r["measures"], r["confirmed"], r["method"], torque_max=torque_max, body=r["body"],
+                settings=r["settings"], bounds=r["bounds"], provenance=provenance)
+    side.write_text(json.dumps({"evaluations": r["evaluations"], "rejected_at_dt_over_4": r["rejected"],
+                                "wall_s": round(r["wall_s"], 1), "date": time.strftime("%Y-%m-%d"),
+                                "commit": _git()}, indent=1) + "\n")
+    return r
+
+
+def run_front(body: str, torque_max: float, budget: int, seeds: list[int], out: Path, reuse: bool = False) -> dict:
+    """The front of every seed's search merged: the non-dominated members of their union (all confirmed)."""
+    name = name_of(body, torque_max)
+    print(f"{name}: body {body}, torques within ±{torque_max:g} N m, budget {budget} a seed, seeds {seeds}",
+          flush=True)
+    parts = [search_part(body, torque_max, budget, seed, out, reuse) for seed in seeds]
+    X = np.vstack([p["X"] for p in parts])
+    measures = {k: np.concatenate([np.asarray(p["measures"][k]) for p in parts]) for k in MEASURES}
+    conf = {k: np.concatenate([np.asarray(p["confirmed"][k]) for p in parts]) for k in parts[0]["confirmed"]}
+    method = np.concatenate([np.asarray(p["method"], dtype=object) for p in parts])
+    keep = nondominated(measures["distance"], measures["efficiency"])
+    seeds_arg = ",".join(str(s) for s in seeds)
+    command = (f"python -m benchmarks.fronts --body {body} --torque-max {torque_max:g} --budget {budget} "
+               f"--seeds {seeds_arg}")
+    provenance = {
+        "command": command,
+        "seeds": list(seeds),
+        "budget": budget,
+        "evaluations": int(sum(p["evaluations"] for p in parts)),
+        "rejected_at_dt_over_4": int(sum(p["rejected"] for p in parts)),
+        **_schedule(),
+        "versions": _versions(),
+    }
+    r = parts[0]
+    path = write_front(out / f"{name}.parquet", X[keep], {k: v[keep] for k, v in measures.items()},
+                       {k: v[keep] for k, v in conf.items()}, method[keep], torque_max=torque_max, body=r["body"],
+                       settings=r["settings"], bounds=r["bounds"], provenance=provenance)
+    front = load_front(path)  # what was written reads back and validates
+    c = front.columns
+    info = {
+        **provenance,
+        "name": name,
+        "body": body,
+        "torque_max": torque_max,
+        "ceiling": r["ceiling"],
+        "wall_s": round(sum(p["wall_s"] for p in parts), 1),
+        "wall_s_by_seed": [round(p["wall_s"], 1) for p in parts],
+        "evaluations_by_seed": [int(p["evaluations"]) for p in parts],
+        "machine": f"{platform.machine()}, {platform.system()}, Python {platform.python_version()}, "
+                   f"{numba.get_num_threads()} threads",
+        "commit": _git(),
+        "date": time.strftime("%Y-%m-%d"),
+        "summary": summary(c["distance"], c["efficiency"], c["complete"], r["ceiling"]),
+        "summary_by_seed": [summary(p["measures"]["distance"], p["measures"]["efficiency"],
+                                    np.asarray(p["measures"]["stop_reason"]) == "complete", r["ceiling"])
+                            for p in parts],
+    }
+    (out / f"{name}.json").write_text(json.dumps(info, indent=1) + "\n")
+    print(json.dumps(info["summary"], indent=1), flush=True)
+    write_readme(out)
+    return info
+
+
+def _fmt(v, digits=3):
+    return "–" if v is None else f"{v:.{digits}f}"
+
+
+def write_readme(out: Path) -> None:
+    infos = [json.loads(p.read_text()) for p in sorted(out.glob("*.json")) if p.with_suffix(".parquet").exists()]
+    lines = [
+        "# Reference fronts",
+        "",
+        "Written by `benchmarks/fronts.py` (what it does: its docstring and",
+        "[docs/optimisers.md](../optimisers.md#reference-fronts)); read them with",
+        "`brachiate.analysis.fronts.load_front`. Each `<name>.parquet` holds the confirmed non-dominated",
+        "(distance, efficiency) members of one search: the 25 genes, every measure as in",
+        "individuals.parquet, `torque_max`, `complete`, the dt/4 re-simulation (`confirm_*`, `confirmed`)",
+        "and `method`, the objective and wave that found it; its metadata (`brachiate.front`) holds the",
+        "body, settings, bounds and provenance. `<name>.json` holds the same provenance with the wall",
+        "time and a summary. This page is rewritten from the .json files by every run.",
+        "",
+        "| front | command | budget | simulated | wall time | rejected at dt/4 | members (60-swing) |"
+        " longest 60-swing [m] | its η [m/J] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for i in infos:
+        s = i["summary"]
+        lines.append(
+            f"| `{i['name']}.parquet` | `{i['command']}` | {i['budget']} | {i['evaluations']} | {i['wall_s']:.0f} s |"
+            f" {i['rejected_at_dt_over_4']} | {s['size']} ({s['complete']}) | {_fmt(s['longest_complete'])} |"
+            f" {_fmt(s['efficiency_of_longest_complete'])} |"
+        )
+    lines += [
+        "",
+        "The budget is per seed; each seed is one search (benchmarks/fronts.py, `search`), whose confirmed",
+        "front is `seeds/<name>_seed<N>.parquet` (+ `.json`: its simulations, rejects and wall time); the",
+        "reference front is the non-dominated set of the seeds' union. `--reuse` reads a seed's part",
+        "instead of searching again when it was made with the same budget and schedule.",
+        "",
+        "Provenance:",
+        "",
+    ]
+    for i in infos:
+        lines.append(f"- `{i['name']}`: commit {i['commit']}, {i['date']}, {i['machine']}; {json.dumps(i['versions'])}; "
+                     f"wall time by seed {i.get('wall_s_by_seed')} s, simulations by seed {i.get('evaluations_by_seed')}")
+    notes = []
+    for part in sorted((out / "seeds").glob("*.json")):
+        note = json.loads(part.read_text()).get("note")
+        if note:
+            notes.append(f"- `seeds/{part.stem}`: {note}")
+    if notes:
+        lines += ["", "Notes on the parts:", ""] + notes
+    lines += [
+        "",
+        "The wall times are of a 2-core machine shared with other work; the fronts themselves do not",
+        "depend on it (the same seed gives the same file).",
+        "",
+    ]
+    (out / "README.md").write_text("\n".join(lines))
+
+
+RANDOM_SEED = 2026  # the random first-generation population of the periodicity study
+RANDOM_SIZE = 1000
+
+
+def _corr(x, y) -> dict:
+    from brachiate.analysis.stats import correlate
+
+    c = correlate(x, y)
+    return {"n": c.n, "excluded": c.excluded, "spearman": c.spearman, "spearman_p": c.spearman_p}
+
+
+def _periodicity(p) -> dict:
+    p = np.asarray(p, float)
+    f = p[np.isfinite(p)]
+    return {
+        "n": int(p.size),
+        "inf": int(np.isposinf(p).sum()),
+        "median": float(np.median(f)) if f.size else None,
+        "quartiles": [float(q) for q in np.percentile(f, [25, 75])] if f.size else None,
+        "max": float(f.max()) if f.size else None,
+    }
+
+
+def _front_rows(c: dict, ceiling: float, random_p: np.ndarray) -> dict:
+    """Periodicity along one front: overall, of its 60-swing members, at its three ends, and against D and η."""
+    d, e, p, comp = c["distance"], c["efficiency"], c["periodicity"], c["complete"]
+    knee_score = (d / ceiling) * utility(e)  # the member dominating the largest rectangle from (0, 0)
+    points = {}
+    for label, i in (
+        ("longest", int(np.lexsort((-e, -d))[0])),
+        ("most_efficient_complete", int(np.flatnonzero(comp)[np.argmax(e[comp])]) if comp.any() else None),
+        ("knee", int(np.argmax(knee_score))),
+    ):
+        if i is not None:
+            points[label] = {"distance": float(d[i]), "efficiency": float(e[i]), "periodicity": float(p[i]),
+                             "complete": bool(comp[i]),
+                             "periodicity_rank": int((p > p[i]).sum()) + 1}
+    med = _periodicity(p[comp])["median"]
+    return {
+        "members": int(d.size),
+        "complete": int(comp.sum()),
+        "periodicity_all": _periodicity(p),
+        "periodicity_complete": _periodicity(p[comp]),
+        "periodicity_not_complete": _periodicity(p[~comp]),
+        "points": points,
+        # along a front D and η are in opposite order, so these two are each other's negatives
+        "spearman_complete_periodicity_distance": _corr(p[comp], d[comp]),
+        "spearman_complete_periodicity_efficiency": _corr(p[comp], e[comp]),
+        "spearman_complete_periodicity_knee_score": _corr(p[comp], knee_score[comp]),
+        "random_movers_above_complete_median": float(np.mean(random_p > med)) if med is not None else None,
+    }
+
+
+def periodicity_study(out: Path, images: Path) -> dict:
+    """The paper's claim at the front: periodicity of the stored fronts' members against a random population.
+
+    Writes docs/images/front_periodicity.png (200 dpi) and .svg, and
+    docs/fronts/periodicity.json with the numbers quoted in docs/optimisers.md.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    bounds = GenomeBounds()
+    Xr = random_population(np.random.default_rng(RANDOM_SEED), RANDOM_SIZE, bounds)
+    mr = brachiate.evaluate(Xr)
+    paper_ceiling = indicators.distance_ceiling("paper")
+    pos = mr["distance"] > 0
+    comp_r = mr["stop_reason"] == "complete"
+    rows: dict = {
+        "random": {
+            "population": f"random_population(default_rng({RANDOM_SEED}), {RANDOM_SIZE}, GenomeBounds()), paper body",
+            "movers": int(pos.sum()),
+            "complete": int(comp_r.sum()),
+            "periodicity_movers": _periodicity(mr["periodicity"][pos]),
+            "periodicity_complete": _periodicity(mr["periodicity"][comp_r]),
+            "spearman_movers_periodicity_distance": _corr(mr["periodicity"][pos], mr["distance"][pos]),
+            "spearman_movers_periodicity_efficiency": _corr(mr["periodicity"][pos], mr["efficiency"][pos]),
+            "longest": float(mr["distance"].max()),
+            "most_efficient": float(mr["efficiency"][pos].max()),
+        }
+    }
+    fronts = []
+    for body, t in FRONTS:
+        name = name_of(body, t)
+        f = load_front(out / f"{name}.parquet")
+        ceiling = indicators.distance_ceiling(f.body, f.settings)
+        fronts.append((name, body, t, f.columns, ceiling))
+        rows[name] = _front_rows(f.columns, ceiling, mr["periodicity"][pos])
+
+    fig = Figure(figsize=(11, 4.8), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    style = {"torque_max_1": ("C0", "o"), "torque_max_2": ("C1", "s"), "gibbon_torque_max_1": ("C2", "^")}
+    finite_p = np.concatenate([c["periodicity"] for *_, c, _ in fronts] + [mr["periodicity"][pos]])
+    finite_p = finite_p[np.isfinite(finite_p)]
+    ptop = finite_p.max() * 2.0
+    finite_e = np.concatenate([c["efficiency"] for *_, c, _ in fronts] + [mr["efficiency"][pos]])
+    etop = finite_e[np.isfinite(finite_e)].max() * 2.0
+
+    def edge(v, top):
+        v = np.asarray(v, float)
+        return np.where(np.isposinf(v), top, v)
+
+    label_r = f"random first generation (paper body, ±1 N·m): the {int(pos.sum())} of {RANDOM_SIZE} with D > 0"
+    kw_r = {"s": 6, "color": "0.6", "zorder": 1}
+    axes[0].scatter(mr["distance"][pos] / paper_ceiling, edge(mr["periodicity"][pos], ptop), label=label_r, **kw_r)
+    axes[1].scatter(edge(mr["efficiency"][pos], etop), edge(mr["periodicity"][pos], ptop), **kw_r)
+    for name, body, t, c, ceiling in fronts:
+        color, marker = style[name]
+        comp = c["complete"]
+        label = f"front, {body} body, ±{t:g} N·m: {len(comp)} members, {int(comp.sum())} of 60 swings (filled)"
+        for sel, fc in ((comp, color), (~comp, "none")):
+            kw = {"s": 16, "marker": marker, "edgecolors": color, "facecolors": fc, "linewidths": 0.8, "zorder": 3}
+            axes[0].scatter(c["distance"][sel] / ceiling, edge(c["periodicity"][sel], ptop),
+                            label=label if fc != "none" else None, **kw)
+            axes[1].scatter(edge(c["efficiency"][sel], etop), edge(c["periodicity"][sel], ptop), **kw)
+    axes[0].set_xlabel("distance D / ceiling 2 L × 60 (164.4 m paper body, 110.4 m gibbon)")
+    axes[1].set_xlabel("efficiency η [m/J] (log)")
+    axes[1].set_xscale("log")
+    axes[0].set_ylabel("periodicity P (log)")
+    for ax in axes:
+        ax.set_yscale("log")
+        ax.grid(True, which="major", alpha=0.3)
+    n_inf = int(sum(np.isposinf(c["periodicity"]).sum() for *_, c, _ in fronts) + np.isposinf(mr["periodicity"]).sum())
+    e_inf = int(sum(np.isposinf(c["efficiency"]).sum() for *_, c, _ in fronts)
+                + np.isposinf(mr["efficiency"][pos]).sum())
+    axes[1].set_title(f"+∞ drawn at the edge: {n_inf} periodicities, {e_inf} efficiencies", fontsize=8)
+    axes[0].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Periodicity at the reference fronts and in a random first generation", fontsize=11)
+    images.mkdir(parents=True, exist_ok=True)
+    fig.savefig(images / "front_periodicity.png", dpi=200)
+    fig.savefig(images / "front_periodicity.svg", metadata={"Date": None})
+    (out / "periodicity.json").write_text(json.dumps(rows, indent=1) + "\n")
+    print(json.dumps(rows, indent=1))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.fronts",
+        description="Compute reference fronts of (distance, efficiency) inside the search bounds "
+                    "(ε-constraint CMA-ES restarts, every member confirmed at dt/4) into docs/fronts/, "
+                    "or with --figure draw docs/images/front_periodicity.* from the stored fronts.",
+    )
+    p.add_argument("--torque-max", type=float, choices=(1.0, 2.0), help="torque bound [N m] (default: all fronts)")
+    p.add_argument("--body", choices=("paper", "gibbon"), help="body preset (default: all fronts)")
+    p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
+                   help=f"simulations per front (default {DEFAULT_BUDGET})")
+    p.add_argument("--seeds", default="2026",
+                   help="comma-separated seeds, one search each, their fronts merged (default 2026)")
+    p.add_argument("--reuse", action="store_true",
+                   help="read a seed's front from docs/fronts/seeds/ when it is there (same budget and schedule)")
+    p.add_argument("--out", type=Path, default=OUT, help="folder of the fronts (default docs/fronts)")
+    p.add_argument("--figure", action="store_true", help="draw the periodicity figure from the stored fronts and stop")
+    a = p.parse_args(argv)
+    if a.figure:
+        periodicity_study(a.out, IMAGES)
+        return 0
+    least = RANDOM_START + 40 * POPSIZE * sum(len(lv) for _, ch in WAVES for lv in ch)
+    if a.budget < least:
+        p.error(f"--budget must be at least {least}")
+    todo = [(b, t) for b, t in FRONTS if (a.body in (None, b)) and (a.torque_max in (None, t))]
+    if not todo:
+        todo = [(a.body or "paper", a.torque_max or 1.0)]
+    try:
+        seeds = [int(x) for x in a.seeds.split(",")]
+    except ValueError:
+        p.error(f"--seeds must be comma-separated integers, got {a.seeds!r}")
+    if len(set(seeds)) != len(seeds) or any(x < 0 for x in seeds):
+        p.error("--seeds must be distinct integers >= 0")
+    for body, t in todo:
+        run_front(body, t, a.budget, seeds, a.out, a.reuse)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
