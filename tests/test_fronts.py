@@ -1,0 +1,253 @@
+"""The reference fronts of docs/fronts/ and their tools (brachiate.analysis.fronts).
+
+Every stored member lies within its search bounds, reproduces its stored
+measures exactly and holds at dt/4; `load_front` refuses what is missing or
+malformed; `confirm` rejects a genome whose result is the step's, not the
+model's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+import brachiate
+from brachiate import GENE_NAMES, GenomeBounds, Settings
+from brachiate.analysis.fronts import (
+    FRONT_SCHEMA,
+    METADATA_KEY,
+    FrontError,
+    confirm,
+    finer,
+    load_front,
+    nondominated,
+    write_front,
+)
+from brachiate.evolve.problem import MEASURES
+
+FRONTS = Path(__file__).resolve().parents[1] / "docs" / "fronts"
+NAMES = ("torque_max_1", "torque_max_2", "gibbon_torque_max_1")
+
+#: Torques within ±2 N·m: 60 swings (23.0 m) at dt = 2 ms, but inverted in the first swing at 1 ms and at
+#: 0.5 ms. Found by simulating 20 000 genomes of random_population(default_rng(5), 20000,
+#: GenomeBounds(torque_max=2)) at both steps (row 16561).
+STEP_ARTEFACT = [
+    1.2626307278786353, 0.03711569576223983, -1.4629084283597642, -1.7654576561037976, -2.0,
+    -1.5858651320909911, -1.096730785847172, -0.7684832349270414, -0.31833854575022796, 0.11600546235187342,
+    0.3821449423384226, 0.6117814386379818, 0.7112227663482982, 0.9992154143608961, 1.1918566848208427,
+    1.5916351472989878, 2.0, 1.706739123581765, 1.4567272952469927, 1.2510769334336522, 1.0880601356858453,
+    0.8066359061381234, 0.4498387994189635, -0.08185442958252459, -0.42495104318358834,
+]
+
+
+@pytest.fixture(scope="module", params=NAMES)
+def front(request):
+    return load_front(FRONTS / f"{request.param}.parquet")
+
+
+def test_the_three_fronts_are_stored():
+    for name in NAMES:
+        assert (FRONTS / f"{name}.parquet").is_file(), name
+        assert (FRONTS / f"{name}.json").is_file(), name
+    assert (FRONTS / "README.md").is_file()
+
+
+def test_members_lie_within_the_search_bounds(front):
+    b = GenomeBounds(torque_max=front.torque_max)
+    assert front.bounds == b  # the default state bounds, the front's torque bound
+    assert np.all(front.X >= b.lower) and np.all(front.X <= b.upper)
+    assert front.X.shape == (len(front), 25)
+    assert front.settings == Settings()  # the default step and limits
+
+
+def test_members_reproduce_their_measures_exactly(front):
+    m = brachiate.evaluate(front.X, body=front.body, settings=front.settings)
+    for name in MEASURES:
+        stored = front.columns[name]
+        if name == "stop_reason":
+            assert list(m[name]) == list(stored)
+        else:
+            np.testing.assert_array_equal(m[name], stored, err_msg=name)
+    assert list(front.columns["complete"]) == list(m["stop_reason"] == "complete")
+
+
+def test_members_are_non_dominated_and_confirmed(front):
+    c = front.columns
+    assert nondominated(c["distance"], c["efficiency"]).all()
+    assert c["confirmed"].all()
+    assert np.all(c["confirm_dt"] == front.settings.dt / 4)
+    fine = confirm(front.X, front.body, front.settings)
+    assert fine["confirmed"].all()
+    for k in ("confirm_distance", "confirm_swings", "confirm_distance_rel"):
+        np.testing.assert_array_equal(fine[k], c[k], err_msg=k)
+
+
+def test_confirm_rejects_a_step_artefact():
+    X = np.array([STEP_ARTEFACT])
+    assert np.all(np.abs(X[0, 3:]) <= 2.0)  # inside the ±2 N·m bounds
+    coarse = brachiate.evaluate(X)
+    assert coarse["stop_reason"][0] == "complete" and coarse["swings"][0] == 60
+    c = confirm(X, "paper", Settings())
+    assert not c["confirmed"][0]
+    assert c["confirm_stop_reason"][0] == "inverted" and c["confirm_swings"][0] == 1
+    assert c["confirm_dt"][0] == 0.0005
+    # and at 1 ms already (factor 2)
+    assert not confirm(X, "paper", Settings(), factor=2)["confirmed"][0]
+
+
+def test_confirm_accepts_a_converged_genome_and_compares_distance():
+    X = np.array([_reference_in_bounds(), [0.5, 0.0, 0.0] + [0.0] * 22])
+    c = confirm(X, "paper")
+    assert c["confirmed"].all()
+    assert c["confirm_distance_rel"][0] < 1e-6
+    # a coarse result with its distance moved by 1e-5 relative is no longer confirmed
+    m = brachiate.evaluate(X)
+    m["distance"] = m["distance"] * np.array([1 + 1e-5, 1.0])
+    assert list(confirm(X, "paper", measures=m)["confirmed"]) == [False, True]
+    with pytest.raises(ValueError, match="factor"):
+        finer(Settings(), 1)
+
+
+def test_nondominated_with_infinite_efficiency():
+    d = np.array([10.0, 20.0, 5.0, 20.0, 30.0, 1.0])
+    e = np.array([1.0, math.inf, math.inf, math.inf, 0.1, 0.1])
+    # (20, inf) twice: the first kept; (10, 1) and (5, inf) and (1, 0.1) dominated
+    assert list(nondominated(d, e)) == [False, True, False, False, True, False]
+    assert nondominated([], []).size == 0
+
+
+# --- load_front on what is missing or malformed -------------------------------------------------------------
+
+
+def _reference_in_bounds() -> list[float]:
+    """examples/reference.json with ω0 brought inside its ±2 rad/s bound: 60 swings, 160.6 m."""
+    g = json.loads((Path(__file__).resolve().parents[1] / "examples" / "reference.json").read_text())["genome"]
+    g[2] = 2.0
+    return g
+
+
+def _small_front(tmp_path: Path) -> Path:
+    X = np.array([[0.5, 0.0, 0.0] + [0.0] * 22, _reference_in_bounds()])
+    m = brachiate.evaluate(X)
+    c = confirm(X, "paper", measures=m)
+    return write_front(tmp_path / "front.parquet", X, m, c, ["test", "test"], torque_max=2.5,
+                       body=brachiate.get_body("paper"), settings=Settings(),
+                       bounds=GenomeBounds(torque_max=2.5), provenance={"command": "test"})
+
+
+def test_write_and_load_round_trip(tmp_path):
+    f = load_front(_small_front(tmp_path))
+    assert len(f) == 2 and f.torque_max == 2.5 and f.metadata["command"] == "test"
+    assert list(f.columns["method"]) == ["test", "test"]
+    assert f.columns["distance"][0] <= f.columns["distance"][1]  # sorted by distance
+
+
+def _rewrite(path: Path, table: pa.Table) -> Path:
+    pq.write_table(table, path)
+    return path
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("missing", "no such file"),
+        ("not_parquet", "not a readable parquet file"),
+        ("drop_gene", "missing column.*A3"),
+        ("drop_measure", "missing column.*periodicity"),
+        ("drop_torque_max", "missing column.*torque_max"),
+        ("wrong_type", "column swings has type int64, expected int32"),
+        ("null", "column distance has 1 null"),
+        ("empty", "no rows"),
+        ("no_metadata", "no brachiate.front metadata"),
+        ("bad_metadata", "metadata does not give a valid body"),
+        ("out_of_bounds", "outside the search bounds"),
+        ("not_finite", "not finite"),
+        ("unknown_stop", "unknown stop reason"),
+        ("unconfirmed", "not confirmed"),
+        ("torque_mismatch", "torque_max must be one positive value"),
+    ],
+)
+def test_load_front_refuses_a_malformed_file(tmp_path, damage, message):
+    path = _small_front(tmp_path)
+    t = pq.read_table(path)
+    meta = t.schema.metadata
+
+    def col(name, values, type_=None):
+        i = t.schema.get_field_index(name)
+        return t.set_column(i, pa.field(name, type_ or t.schema.field(name).type), pa.array(values, type_ or
+                                                                                         t.schema.field(name).type))
+
+    if damage == "missing":
+        path = tmp_path / "nowhere.parquet"
+    elif damage == "not_parquet":
+        path.write_bytes(b"PAR1 this is not a parquet file")
+    elif damage == "drop_gene":
+        _rewrite(path, t.drop(["A3"]).replace_schema_metadata(meta))
+    elif damage == "drop_measure":
+        _rewrite(path, t.drop(["periodicity"]).replace_schema_metadata(meta))
+    elif damage == "drop_torque_max":
+        _rewrite(path, t.drop(["torque_max"]).replace_schema_metadata(meta))
+    elif damage == "wrong_type":
+        _rewrite(path, col("swings", t.column("swings").to_pylist(), pa.int64()).replace_schema_metadata(meta))
+    elif damage == "null":
+        _rewrite(path, col("distance", [None] + t.column("distance").to_pylist()[1:]).replace_schema_metadata(meta))
+    elif damage == "empty":
+        _rewrite(path, t.slice(0, 0).replace_schema_metadata(meta))
+    elif damage == "no_metadata":
+        _rewrite(path, t.replace_schema_metadata({}))
+    elif damage == "bad_metadata":
+        bad = json.loads(meta[METADATA_KEY])
+        bad["body"]["arm_length"] = -1.0
+        _rewrite(path, t.replace_schema_metadata({METADATA_KEY: json.dumps(bad).encode()}))
+    elif damage == "out_of_bounds":
+        _rewrite(path, col("B10", [3.0, 0.0]).replace_schema_metadata(meta))
+    elif damage == "not_finite":
+        _rewrite(path, col("alpha0", [math.nan, 0.5]).replace_schema_metadata(meta))
+    elif damage == "unknown_stop":
+        _rewrite(path, col("stop_reason", ["flew away", "complete"]).replace_schema_metadata(meta))
+    elif damage == "unconfirmed":
+        _rewrite(path, col("confirmed", [True, False]).replace_schema_metadata(meta))
+    elif damage == "torque_mismatch":
+        _rewrite(path, col("torque_max", [2.5, 1.0]).replace_schema_metadata(meta))
+    with pytest.raises(FrontError, match=message) as info:
+        load_front(path)
+    assert str(path) in str(info.value)  # the message names the file
+
+
+def test_the_schema_names_every_gene_and_measure():
+    names = FRONT_SCHEMA.names
+    assert names[:25] == list(GENE_NAMES)
+    for m in MEASURES:
+        assert m in names
+    assert "torque_max" in names and "confirmed" in names
+
+
+def test_each_front_is_the_non_dominated_union_of_its_seeds(front):
+    seeds = front.metadata["seeds"]
+    name = front.path.stem
+    parts = [load_front(FRONTS / "seeds" / f"{name}_seed{s}.parquet") for s in seeds]
+    X = np.vstack([p.X for p in parts])
+    d = np.concatenate([p.columns["distance"] for p in parts])
+    e = np.concatenate([p.columns["efficiency"] for p in parts])
+    keep = nondominated(d, e)
+    assert sorted(x.tobytes() for x in X[keep]) == sorted(x.tobytes() for x in front.X)
+    assert front.metadata["evaluations"] == sum(p.metadata["evaluations"] for p in parts)
+    assert front.metadata["rejected_at_dt_over_4"] == sum(p.metadata["rejected_at_dt_over_4"] for p in parts)
+
+
+def test_the_benchmark_prints_its_help_without_running(capsys):
+    from benchmarks import fronts
+
+    with pytest.raises(SystemExit) as info:
+        fronts.main(["--help"])
+    assert info.value.code == 0
+    assert "--torque-max" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as info:
+        fronts.main(["--budget", "10"])
+    assert info.value.code == 2
