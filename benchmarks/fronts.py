@@ -1,26 +1,30 @@
 """Reference fronts of (distance, efficiency) inside the search bounds (writes docs/fronts/).
 
     .venv/bin/python -m benchmarks.fronts                      # the three fronts below, one after the other
-    .venv/bin/python -m benchmarks.fronts --torque-max 2       # the paper body at ±2 N·m only
-    .venv/bin/python -m benchmarks.fronts --body gibbon --budget 50000
+    .venv/bin/python -m benchmarks.fronts --torque-max 2 --seeds 2026,2027   # the paper body at ±2 N·m only
+    .venv/bin/python -m benchmarks.fronts --body gibbon --budget 150000
     .venv/bin/python -m benchmarks.fronts --figure             # docs/images/front_periodicity.* from the stored fronts
 
 Without --torque-max and --body it computes the paper body at ±1 and ±2 N·m
-and the gibbon arm at ±1 N·m. Each front is the non-dominated set of
-everything one search simulated, every member confirmed at dt/4:
+and the gibbon arm at ±1 N·m (docs/fronts/README.md has the commands that
+made the stored fronts). For each seed one search; its front is
+docs/fronts/seeds/<name>_seed<N>.parquet, and the reference front is the
+non-dominated set of the seeds' union. One search, on one archive:
 
 1. a random first population (brachiate.genome.random_population) starts
    the archive;
 2. ε-constraint CMA-ES (`cma`), in the unit cube mapped onto the search
-   bounds: for each level D_k of a ladder (fractions of the distance
-   ceiling 2 L × 60), maximise the efficiency subject to D >= D_k; an
-   infeasible genome ranks below every feasible one by its shortfall; +inf
-   efficiency is the top of the map η/(η+1) (brachiate.analysis.indicators);
-   beside the ladder, a run maximising distance alone (efficiency breaks ties);
-3. waves: every wave restarts every objective's CMA-ES from the archive's
-   best confirmed genome for that objective (so an efficient gait found at one
-   level seeds the others), with a smaller step size each wave; a run that
-   converges before its share is spent restarts likewise;
+   bounds: for a level D_k (a fraction of the distance ceiling C = 2 L × 60),
+   maximise the efficiency subject to D >= D_k; an infeasible genome ranks
+   below every feasible one by its shortfall; +inf efficiency is the top of
+   the map η/(η+1) (brachiate.analysis.indicators); beside the levels, a run
+   maximising distance alone (efficiency breaks ties);
+3. three waves (WAVES): explore (long runs from the random start at a large
+   step, a few levels), climb (chains of small rises of the level at a small
+   step, each run starting from the archive's best for the level below, so an
+   efficient gait is carried up the front), refine (every level of LEVELS from
+   its own best); all runs of a wave go in lockstep, their genomes simulated
+   in one batch, and a run that converges early restarts from its level's best;
 4. at the end of each wave, the archive's non-dominated members are
    re-simulated at dt/4 (brachiate.analysis.fronts.confirm); a member whose
    swings, stop reason or distance (1e-6 relative) change is removed and
@@ -29,11 +33,14 @@ everything one search simulated, every member confirmed at dt/4:
 
 Every member of the front is kept, 60-swing or not, and marked `complete`:
 the reference front is the front of (D, η) inside the bounds. Deterministic
-given --seed: CMA-ES draws from its own generator, and a simulation's result
-does not depend on threads. Writes docs/fronts/<name>.parquet (the genes,
-every measure, torque_max, complete, the confirm columns and the objective
-that found it), docs/fronts/<name>.json (the provenance, wall time, rejects
-and a summary) and docs/fronts/README.md from every .json there.
+given its seeds: CMA-ES draws from its own generator, and a simulation's
+result does not depend on threads. Writes docs/fronts/<name>.parquet (the
+genes, every measure, torque_max, complete, the confirm columns and the
+objective, wave and seed that found it), docs/fronts/<name>.json (the
+provenance, wall time, rejects and a summary) and docs/fronts/README.md from
+every .json there. --reuse reads a seed's part instead of searching again
+(when made with the same budget and schedule). The budget is per seed and
+approximate (a run stops at the end of the generation that spends its share).
 """
 
 from __future__ import annotations
@@ -644,7 +651,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--torque-max", type=float, choices=(1.0, 2.0), help="torque bound [N m] (default: all fronts)")
     p.add_argument("--body", choices=("paper", "gibbon"), help="body preset (default: all fronts)")
     p.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
-                   help=f"simulations per front (default {DEFAULT_BUDGET})")
+                   help=f"simulations per seed (default {DEFAULT_BUDGET})")
     p.add_argument("--seeds", default="2026",
                    help="comma-separated seeds, one search each, their fronts merged (default 2026)")
     p.add_argument("--reuse", action="store_true",
