@@ -485,8 +485,9 @@ def write_readme(out: Path) -> None:
         "",
     ]
     for i in infos:
-        lines.append(f"- `{i['name']}`: commit {i['commit']}, {i['date']}, {i['machine']}; {json.dumps(i['versions'])}; "
-                     f"wall time by seed {i.get('wall_s_by_seed')} s, simulations by seed {i.get('evaluations_by_seed')}")
+        lines.append(f"- `{i['name']}`: commit {i['commit']}, {i['date']}, {i['machine']}; "
+                     f"{json.dumps(i['versions'])}; wall time by seed {i.get('wall_s_by_seed')} s, "
+                     f"simulations by seed {i.get('evaluations_by_seed')}")
     notes = []
     for part in sorted((out / "seeds").glob("*.json")):
         note = json.loads(part.read_text()).get("note")
