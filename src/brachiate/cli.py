@@ -440,17 +440,16 @@ def _stderr_console():
     return Console(stderr=True, width=None if sys.stderr.isatty() else 120)
 
 
-class _SweepProgress:
-    """A rich progress bar of the sweep's runs: done of total, how many are running and how many failed."""
+class _Progress:
+    """A rich progress bar on stderr: LABEL done/total, a bar, a status text, the time taken."""
 
-    def __init__(self, total: int, *, quiet: bool) -> None:
+    def __init__(self, label: str, total: int, *, quiet: bool) -> None:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self.progress = Progress(TextColumn("runs"), MofNCompleteColumn(), BarColumn(),
+        self.progress = Progress(TextColumn(label), MofNCompleteColumn(), BarColumn(),
                                  TextColumn("{task.fields[status]}"), TimeElapsedColumn(), disable=quiet,
                                  console=_stderr_console())
-        self.task = self.progress.add_task("sweep", total=total, status="")
-        self.start_line: str | None = None  # printed once the sweep holds its folder
+        self.task = self.progress.add_task(label, total=total, status="")
 
     def __enter__(self):
         self.progress.start()
@@ -462,11 +461,22 @@ class _SweepProgress:
     def stop(self) -> None:
         self.progress.stop()
 
+    def set(self, completed: int, status: str = "") -> None:
+        self.progress.update(self.task, completed=completed, status=status)
+
+
+class _SweepProgress(_Progress):
+    """The sweep's runs: done of total, how many are running and how many failed."""
+
+    def __init__(self, total: int, *, quiet: bool) -> None:
+        super().__init__("runs", total, quiet=quiet)
+        self.start_line: str | None = None  # printed once the sweep holds its folder
+
     def update(self, done: int, total: int, running: int, failed: int) -> None:
         if self.start_line is not None:
             print(self.start_line)
             self.start_line = None
-        self.progress.update(self.task, completed=done, status=f"running {running}, failed {failed}")
+        self.set(done, f"running {running}, failed {failed}")
 
 
 @app.command()
@@ -477,8 +487,6 @@ def study(
     quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
 ) -> None:
     """Which readings reproduce which claims: hold rates per cell, factor effects (docs/study.md)."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .analysis.study import StudyError, read_sweep_runs, write_study
     from .runs import RunFolderError
 
@@ -490,11 +498,10 @@ def study(
         except ImportError:
             raise InputError("brachiate study needs statsmodels: pip install 'brachiate[study]'") from None
         n = len(read_sweep_runs(sweep_dir).finished)
-        progress = Progress(TextColumn("study"), MofNCompleteColumn(), BarColumn(), TimeElapsedColumn(),
-                            disable=quiet, console=_stderr_console())
-        task = progress.add_task("study", total=n)
-        with progress:
-            page = write_study(sweep_dir, null_samples=null_samples, on_run=lambda name: progress.advance(task))
+        done = []
+        with _Progress("study", n, quiet=quiet) as progress:
+            page = write_study(sweep_dir, null_samples=null_samples,
+                               on_run=lambda name: (done.append(name), progress.set(len(done), name)))
     except (InputError, StudyError, RunFolderError) as e:
         fail(str(e))
     print(f"study: {page}")
@@ -597,41 +604,18 @@ def passive(
     _print_table(f"passive gaits, body {body}", rows)
 
 
-class _GenerationProgress:
-    """A rich progress bar: the generation, the best distance and efficiency, the 60-swing count."""
+class _GenerationProgress(_Progress):
+    """The generations: the longest brachiator (at its efficiency), the most efficient, the 60-swing count."""
 
     def __init__(self, config, *, quiet: bool) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        self.quiet = quiet
-        self.progress = Progress(
-            TextColumn("gen"),
-            MofNCompleteColumn(),
-            BarColumn(),
-            TextColumn("{task.fields[status]}"),
-            TimeElapsedColumn(),
-            disable=quiet,
-            transient=False,
-            console=_stderr_console(),
-        )
-        self.task = self.progress.add_task("evolve", total=config.generations, status="")
-
-    def __enter__(self):
-        self.progress.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.progress.stop()
-
-    def stop(self) -> None:
-        self.progress.stop()
+        super().__init__("gen", config.generations, quiet=quiet)
 
     def update(self, row: dict) -> None:
         status = (  # two different brachiators, each named for what it is best at
             f"longest {row['max_distance']:5.1f} m (at {row['efficiency_of_longest']:.3g} m/J), "
             f"most efficient {row['max_efficiency']:.3g} m/J, 60-swing {row['complete']}"
         )
-        self.progress.update(self.task, completed=row["generation"] + 1, status=status)
+        self.set(row["generation"] + 1, status)
 
 
 def run_summary(result, page=None) -> dict:

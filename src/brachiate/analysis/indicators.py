@@ -46,10 +46,10 @@ import moocore
 import numpy as np
 
 from ..body import Body, get_body
+from ..evolve.problem import ETA0  # η0 [m/J]: the efficiency mapped to 1/2 (the module's docstring says why 1 m/J)
+from ..evolve.problem import normalise as _unit_square
 from ..simulate import Settings
 
-#: η0 [m/J]: the efficiency mapped to 1/2 (see the module's docstring for why 1 m/J).
-ETA0 = 1.0
 #: A distance may exceed the ceiling by this much relative (rounding of the sum of 60 spans), no more.
 CEILING_SLACK = 1e-9
 
@@ -88,9 +88,9 @@ def normalise(distance, efficiency, ceiling: float, *, eta0: float = ETA0) -> np
     if not (np.isfinite(eta0) and eta0 > 0):
         raise ValueError(f"eta0 must be a positive finite efficiency [m/J], got {eta0!r}")
     d, e = _measures(distance, efficiency, ceiling)
-    with np.errstate(invalid="ignore"):  # inf / inf, replaced by 1
-        u = np.where(np.isposinf(e), 1.0, e / (e + eta0))
-    return np.column_stack([np.minimum(d / ceiling, 1.0), u])
+    p = _unit_square(d, e, ceiling, eta0=eta0)  # the one map, which the hypervolume algorithms' objectives use
+    p[:, 0] = np.minimum(p[:, 0], 1.0)  # within CEILING_SLACK of the ceiling: on it
+    return p
 
 
 def denormalise(points, ceiling: float, *, eta0: float = ETA0) -> tuple[np.ndarray, np.ndarray]:

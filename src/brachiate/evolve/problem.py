@@ -51,17 +51,17 @@ def selected_efficiency(m: dict[str, np.ndarray], energy: str = "paper") -> np.n
     return np.asarray(efficiency_of(m["distance"], m["energy_total"]), float)
 
 
-#: The efficiency at which the normalised objective is 1/2 [m/J] (as `brachiate.analysis.indicators`).
+#: The efficiency at which the normalised objective is 1/2 [m/J] (docs/optimisers.md).
 ETA0 = 1.0
 
 
-def normalise(distance, efficiency, ceiling: float) -> np.ndarray:
-    """(D / ceiling, η / (η + 1 m/J)) as rows, +inf efficiency -> 1: the unit square that no front
-    saturates (docs/optimisers.md, the normalisation of the indicators)."""
+def normalise(distance, efficiency, ceiling: float, *, eta0: float = ETA0) -> np.ndarray:
+    """(D / ceiling, η / (η + η0)) as rows, +inf efficiency -> 1: the unit square that no front saturates
+    (docs/optimisers.md; `brachiate.analysis.indicators` measures fronts on it, with its input checks)."""
     d = np.asarray(distance, float)
     e = np.asarray(efficiency, float)
-    with np.errstate(invalid="ignore"):
-        u = np.where(np.isposinf(e), 1.0, e / (e + ETA0))
+    with np.errstate(invalid="ignore"):  # inf / inf, replaced by 1
+        u = np.where(np.isposinf(e), 1.0, e / (e + eta0))
     return np.column_stack([d / ceiling, u])
 
 
