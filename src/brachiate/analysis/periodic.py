@@ -31,6 +31,7 @@ import numpy as np
 
 from ..body import Body, get_body
 from ..simulate import Settings, as_genome, simulate
+from .periodicity import lagged_periodicity
 
 
 @dataclass(frozen=True)
@@ -135,17 +136,6 @@ def rotation_per_swing(multipliers) -> float:
     if complex_.size == 0:
         return 0.0
     return float(abs(np.degrees(np.angle(complex_[np.argmax(np.abs(complex_))]))))
-
-
-def lagged_periodicity(states, k: int) -> float:
-    """The paper's periodicity with the state compared k swings back: (N − k + 1) / Σ_{j≥k} ‖s_j − s_{j−k}‖,
-    over states s_0 … s_N. k = 1 is the paper's measure; a gait of period k scores high at k only."""
-    s = np.asarray(states, dtype=float)
-    if len(s) <= k:
-        return float("nan")
-    d = np.hypot.reduce(s[k:] - s[:-k], axis=1)
-    total = float(d.sum())
-    return len(d) / total if total > 0 else float("inf")
 
 
 def best_period(states, *, kmax: int = 6) -> tuple[int, float]:

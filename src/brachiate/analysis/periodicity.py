@@ -42,6 +42,20 @@ def from_states(states: np.ndarray, variant: str = "paper", *, k: int = STEADY_K
         steps = steps[-k:]
     elif variant == "scaled":
         steps = steps / np.asarray(scales, dtype=float)
+    return _over(steps)
+
+
+def lagged_periodicity(states, k: int) -> float:
+    """The paper's periodicity with the state compared k swings back: (N − k + 1) / Σ_{j≥k} ‖s_j − s_{j−k}‖,
+    over states s_0 … s_N. k = 1 is the paper's measure; a gait of period k scores high at k only."""
+    s = np.asarray(states, dtype=float)
+    if len(s) <= k:
+        return float("nan")
+    return _over(s[k:] - s[:-k])
+
+
+def _over(steps: np.ndarray) -> float:
+    """Steps per unit of state distance travelled: the paper's formula on any set of steps (+inf at 0)."""
     total = float(np.sum(np.hypot.reduce(steps, axis=1)))
     return len(steps) / total if total > 0 else float("inf")
 

@@ -296,9 +296,8 @@ def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None) 
     by_run, pools = [], {}
     for name, values in sweep.finished.items():
         run = load_run(sweep.folder / name)
-        key = json.dumps([run.config.body.to_dict(), run.config.genome.to_dict(),
-                          run.config.simulation.to_dict() if hasattr(run.config.simulation, "to_dict") else
-                          repr(run.config.simulation)], sort_keys=True, default=str)
+        key = json.dumps([run.config.body.to_dict(), run.config.genome.to_dict(), run.config.simulation.to_dict()],
+                         sort_keys=True)  # one null pool per model and search box
         if null_samples and key not in pools:
             pools[key] = null_pool(run.config, samples=null_samples)
         cell = cell_of(values, sweep.factors)

@@ -63,25 +63,24 @@ def hypervolume(distance, efficiency, config: EvolveConfig) -> float:
     (1 m/J; +inf counts as the cap) and divided by it. The reference point is
     (0 m, 0 m/J): a brachiator that goes nowhere adds nothing.
     """
-    from pymoo.indicators.hv import HV
-
     d = np.asarray(distance, float) / config.distance_ceiling
     cap = config.hypervolume.efficiency_cap
     e = np.minimum(np.asarray(efficiency, float), cap) / cap
-    keep = (d > 0) & (e > 0)
-    if not keep.any():
-        return 0.0
-    F = -np.column_stack([d[keep], e[keep]])
-    return float(HV(ref_point=np.zeros(2))(F))
+    return _area(np.column_stack([d, e]))
 
 
 def hypervolume_u(distance, efficiency, config: EvolveConfig) -> float:
     """The hypervolume on the normalisation no front saturates: D / ceiling and η / (η + 1 m/J), +inf -> 1,
     reference point (0, 0) (docs/optimisers.md). `hypervolume` (capped at 1 m/J) stays beside it."""
+    return _area(normalise(distance, efficiency, config.distance_ceiling))
+
+
+def _area(points: np.ndarray) -> float:
+    """pymoo's hypervolume of points in the unit square (both maximised) from (0, 0); those on an axis add
+    nothing and are left out."""
     from pymoo.indicators.hv import HV
 
-    P = normalise(distance, efficiency, config.distance_ceiling)
-    P = P[(P[:, 0] > 0) & (P[:, 1] > 0)]
+    P = points[(points[:, 0] > 0) & (points[:, 1] > 0)]
     return float(HV(ref_point=np.zeros(2))(-P)) if len(P) else 0.0
 
 
