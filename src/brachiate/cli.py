@@ -15,7 +15,7 @@ from pathlib import Path
 import typer
 
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body
-from .runs import json_safe
+from .runs import json_safe, one_line
 from .simulate import GENOME_SIZE, GenomeError, SettingsError
 
 app = typer.Typer(
@@ -61,11 +61,6 @@ def fail(message: str) -> None:
     raise typer.Exit(2)
 
 
-def one_line(message: str) -> str:
-    """`message` with its line breaks (a pyarrow message's, a nested exception's) folded into spaces."""
-    return " ".join(part.strip() for part in str(message).splitlines() if part.strip())
-
-
 def _check_scheduler(address: str | None) -> None:
     """A --scheduler address checked, its form and that something listens there, before anything is written."""
     if address is None:
@@ -76,11 +71,6 @@ def _check_scheduler(address: str | None) -> None:
         check_scheduler(address)
     except ClusterError as e:
         raise InputError(str(e)) from None
-
-
-def read_genome(path: str) -> list[float]:
-    """The "genome" list of a GENOME.json file, checked to be 25 finite numbers."""
-    return read_genome_file(path)[0]
 
 
 def read_genome_file(path: str) -> tuple[list[float], dict]:

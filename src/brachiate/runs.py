@@ -231,7 +231,9 @@ def table_of(data: bytes, where: str) -> pa.Table:
 
 
 def one_line(text: str) -> str:
-    return " ".join(text.split())
+    """`text` with its line breaks (a pyarrow message's, a nested exception's) folded into spaces: error
+    messages are one line."""
+    return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
 
 
 # --- the folder -----------------------------------------------------------------------------------------
