@@ -164,7 +164,7 @@ def read(folder: Path, state: dict, config: EvolveConfig) -> Committed:
     history, rows, population = [], [], {}
     for g in range(done + 1):
         name = runs.part("populations", g)
-        part = _parquet(folder, name, files)
+        part = committed_table(folder, name, files)
         cols = numpy_columns(part)
         summary = (part.schema.metadata or {}).get(SUMMARY_KEY)
         if (part.schema.names[: len(INDIVIDUAL_SCHEMA)] != INDIVIDUAL_SCHEMA.names or summary is None
@@ -180,17 +180,22 @@ def read(folder: Path, state: dict, config: EvolveConfig) -> Committed:
     return Committed(done, state["evaluations"], history, rows, population)
 
 
-def _parquet(folder: Path, name: str, files: dict[str, str]) -> pa.Table:
-    path = folder / name
+def committed_bytes(folder: Path, name: str, files: dict[str, str]) -> bytes:
+    """The bytes of `folder/name`: hash-checked if the record names it in `files`, else as they are
+    (an earlier generation's part, or a file of brachiate 0.1); RunFolderError if missing or unreadable."""
     if name in files:
-        return runs.table_of(runs.read_checked(folder, name, files[name]), f"{folder}: {name}")
-    if not path.is_file():
-        raise runs.RunFolderError(f"{folder}: {name} is missing (the run cannot go on from its checkpoint)")
+        return runs.read_checked(folder, name, files[name])
     try:
-        return pq.read_table(path)
-    except (pa.ArrowException, OSError, ValueError) as e:
-        raise runs.RunFolderError(f"{folder}: {name}: not a readable Parquet table "
-                                  f"({runs.one_line(str(e))})") from None
+        return (folder / name).read_bytes()
+    except FileNotFoundError:
+        raise runs.RunFolderError(f"{folder}: {name} is missing (the run cannot go on from its checkpoint)") from None
+    except OSError as e:
+        raise runs.RunFolderError(f"{folder}: {name} unreadable ({e.strerror})") from None
+
+
+def committed_table(folder: Path, name: str, files: dict[str, str]) -> pa.Table:
+    """`committed_bytes` read as a Parquet table."""
+    return runs.table_of(committed_bytes(folder, name, files), f"{folder}: {name}")
 
 
 def read_legacy(folder: Path, state: dict, config: EvolveConfig) -> Committed:

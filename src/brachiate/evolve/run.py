@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 import tomli_w
 
 from .. import runs
@@ -313,19 +312,9 @@ def _recommit(writer: checkpoint.Writer, start: Committed, config: EvolveConfig)
 def _finished(folder: Path, config: EvolveConfig, state: dict) -> EvolveRun:
     """A finished run read back from its final files (hash-checked where the record names them)."""
     files = state.get("files", {})
-    tables = {}
-    for name in (runs.INDIVIDUALS, runs.GENERATIONS):
-        if name in files:
-            tables[name] = runs.table_of(runs.read_checked(folder, name, files[name]), f"{folder}: {name}")
-        else:
-            try:
-                tables[name] = pq.read_table(folder / name)
-            except (OSError, pa.ArrowException) as e:
-                raise runs.RunFolderError(f"{folder}: {name} unreadable ({runs.one_line(str(e))})") from None
-    best_bytes = (runs.read_checked(folder, runs.BEST, files[runs.BEST]) if runs.BEST in files
-                  else (folder / runs.BEST).read_bytes())
+    tables = {name: checkpoint.committed_table(folder, name, files) for name in (runs.INDIVIDUALS, runs.GENERATIONS)}
     try:
-        best = json.loads(best_bytes)
+        best = json.loads(checkpoint.committed_bytes(folder, runs.BEST, files))
     except ValueError as e:
         raise runs.RunFolderError(f"{folder}: {runs.BEST} unreadable ({e})") from None
     checkpoint.tidy(folder, state)
