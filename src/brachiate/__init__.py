@@ -2,10 +2,15 @@
 
 The model and the experiment are defined in docs/model.md; the physics is in
 `brachiate.dynamics`, one brachiator's run in `brachiate.simulate`.
+
+``brachiate.evolve`` is the subpackage of evolution (``brachiate.evolve.preset``,
+``brachiate.evolve.EvolveConfig``, …) and, called, runs an experiment:
+``brachiate.evolve(config, out=...)`` is ``brachiate.evolve.run.evolve``.
 """
 
+from . import evolve
 from .body import PRESETS, Body, BodyError, get_body
-from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, evolve, resume
+from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume
 from .genome import GENE_NAMES, GenomeBounds
 from .simulate import (
     GENOME_SIZE,
