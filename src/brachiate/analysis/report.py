@@ -12,10 +12,9 @@ from __future__ import annotations
 import base64
 import contextlib
 import dataclasses
+import functools
 import glob
-import html
 import io
-import json
 import os
 import shutil
 import socket
@@ -32,7 +31,6 @@ from .claims import claims, correlations
 from .data import RunData, load_run
 
 PLAYER_FPS = 25.0
-TEMPLATE = Path(__file__).with_name("report_template.html")
 
 
 def _png_svg(fig, base: Path) -> bytes:
@@ -110,20 +108,33 @@ def _unique_names(folders: list[Path]) -> list[str]:
 
 #: How every table of the report writes a value that is not there (not computed, or does not exist).
 MISSING = "—"
+TEMPLATES = Path(__file__).with_name("templates")
 
 
-def _fmt(v) -> str:
+def value(v) -> str:
+    """A table cell: floats to 4 significant digits, +∞ as such, NaN and None as `MISSING` (escaped by Jinja)."""
     if v is None:
         return MISSING
     if isinstance(v, float):
         return "+∞" if v == float("inf") else (MISSING if v != v else f"{v:.4g}")
-    return html.escape(str(v))
+    return str(v)
 
 
-def _table(rows: list[dict], cols: list[str]) -> str:
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    body = "".join("<tr>" + "".join(f"<td>{_fmt(r[c])}</td>" for c in cols) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+@functools.cache
+def environment():
+    """The Jinja2 environment of the report pages: templates/ of this package, autoescaped, strict."""
+    import jinja2
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=True,
+                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
+    env.filters["value"] = value
+    env.policies["json.dumps_kwargs"] = {"sort_keys": False, "allow_nan": False}
+    return env
+
+
+def render(template: str, **context) -> str:
+    """templates/`template` rendered with `context`."""
+    return environment().get_template(template).render(**context)
 
 
 def claims_markdown(table) -> str:
@@ -267,10 +278,10 @@ def _corr_rows(corr: dict) -> list[dict]:
                     "run": name,
                     "n": c["n"],
                     "Pearson r": c["pearson"],
-                    "r 95% CI": f"[{_fmt(c['pearson_ci'][0])}, {_fmt(c['pearson_ci'][1])}]",
+                    "r 95% CI": f"[{value(c['pearson_ci'][0])}, {value(c['pearson_ci'][1])}]",
                     "p": c["pearson_p"],
                     "Spearman ρ": c["spearman"],
-                    "ρ 95% CI": f"[{_fmt(c['spearman_ci'][0])}, {_fmt(c['spearman_ci'][1])}]",
+                    "ρ 95% CI": f"[{value(c['spearman_ci'][0])}, {value(c['spearman_ci'][1])}]",
                     "p (ρ)": c["spearman_p"],
                 }
             )
@@ -297,34 +308,16 @@ def _gait_rows(gaits: list[dict]) -> list[dict]:
 
 
 def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_png) -> str:
-    figs_html = []
-    for name, run, imgs in sections:
-        cfg = run.config
-        figs_html.append(
-            f"<h3>{html.escape(name)} — {html.escape(cfg.algorithm)}, preset {html.escape(cfg.preset)}, "
-            f"seed {cfg.seed}, {cfg.population} × {cfg.generations}</h3>"
-        )
-        for key, b64 in imgs:
-            figs_html.append(f'<figure><img alt="{key}" src="data:image/png;base64,{b64}"><figcaption>{key}'
-                             "</figcaption></figure>")
-    claims_rows = [
-        {"claim": c.key, "the paper": c.paper, "read as": c.reading, "measured": c.measured, "holds": c.verdict}
-        for c in table
-    ]
-    measure_cols = list(measures[0])
-    corr_rows = _corr_rows(corr)
-    gait_rows = _gait_rows(gaits)
-    options = "".join(f'<option value="{i}">{html.escape(n)}</option>' for i, n in enumerate(names))
-    page = TEMPLATE.read_text(encoding="utf-8")
-    return (
-        page.replace("{{TITLE}}", html.escape(f"brachiate report: {', '.join(names)}"))
-        .replace("{{RUN_OPTIONS}}", options)
-        .replace("{{CLAIMS}}", _table(claims_rows, ["claim", "the paper", "read as", "measured", "holds"]))
-        .replace("{{MEASURES}}", _table(measures, measure_cols))
-        .replace("{{CORRELATIONS}}", _table(corr_rows, list(corr_rows[0])))
-        .replace("{{FIGURES}}", "\n".join(figs_html))
-        .replace("{{GIF}}", gif64)
-        .replace("{{GAITS}}", _table(gait_rows, list(gait_rows[0])) if gait_rows else "<p>none</p>")
-        .replace("{{GAIT_FIGURE}}", gait_png)
-        .replace("{{PLAYER_DATA}}", json.dumps(json_safe(player)).replace("</", "<\\/"))
+    claims_cols = ["claim", "the paper", "read as", "measured", "holds"]
+    claims_rows = [dict(zip(claims_cols, (c.key, c.paper, c.reading, c.measured, c.verdict), strict=True))
+                   for c in table]
+    return render(
+        "run.html",
+        title=f"brachiate report: {', '.join(names)}", refresh=None, progress=None, names=names,
+        claims_rows=claims_rows, claims_cols=claims_cols, measures=measures, measure_cols=list(measures[0]),
+        corr_rows=_corr_rows(corr), gait_rows=_gait_rows(gaits), gait_png=gait_png, gif=gif64,
+        sections=[{"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,
+                   "seed": run.config.seed, "population": run.config.population,
+                   "generations": run.config.generations, "images": imgs} for name, run, imgs in sections],
+        player=json_safe(player),
     )
