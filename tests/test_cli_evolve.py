@@ -78,8 +78,8 @@ def test_bad_config_is_one_line_exit_2_and_nothing_written(cli, tmp_path, text, 
 def test_bad_command_line_is_one_line_exit_2_and_nothing_written(cli, tmp_path):
     out = tmp_path / "out"
     cases = [
-        (["--preset", "fast"], "unknown preset"),
-        (["--algorithm", "cmaes"], "algorithm must be one of"),
+        (["--preset", "fast"], "'fast' is not one of 'paper', 'default', 'gibbon'"),  # a typer choice
+        (["--algorithm", "simplex"], "'simplex' is not one of 'paper'"),
         (["--population", "1"], "population must be >= 4"),
         (["--generations", "0"], "generations must be >= 1"),
         (["--seed", "-1"], "seed must be >= 0"),

@@ -11,12 +11,21 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Literal
 
 import typer
 
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body
+from .evolve.algorithms import ALGORITHM_CLASSES
+from .evolve.config import PRESET_NAMES
 from .runs import json_safe, one_line
 from .simulate import GENOME_SIZE, GenomeError, SettingsError
+
+#: The names an option takes, as typer choices: `--help` lists them, and any other value is one line,
+#: exit status 2, naming them. Algorithms come from the registry, so a new one is a choice at once.
+BodyName = Literal[tuple(PRESETS)]
+PresetName = Literal[PRESET_NAMES]
+AlgorithmName = Literal[tuple(ALGORITHM_CLASSES)]
 
 app = typer.Typer(
     add_completion=False,
@@ -157,8 +166,7 @@ def file_model(doc: dict, path: str, body: str | None, dt: float | None):
 @app.command()
 def simulate(
     genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome": 25 numbers'),
-    body: str = typer.Option(None, "--body", help=f"body preset: {' | '.join(PRESETS)} (default: the file's, "
-                             "else paper)"),
+    body: BodyName = typer.Option(None, "--body", help="body preset (default: the file's, else paper)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (the simulate contract)"),
     dt: float = typer.Option(None, "--dt", help="RK4 step [s] (default: the file's, else the converged default)"),
 ) -> None:
@@ -211,13 +219,13 @@ def _print_table(title: str, rows) -> None:
 
 @app.command()
 def evolve(
-    preset: str = typer.Option(None, "--preset", help="paper | default | gibbon (default: the config's, else paper)"),
+    preset: PresetName = typer.Option(None, "--preset", help="settings preset (default: the config's, else paper)"),
     config: str = typer.Option(None, "--config", metavar="FILE.toml", help="settings overriding the preset"),
     seed: int = typer.Option(None, "--seed", help="random seed (default 0)"),
     generations: int = typer.Option(None, "--generations", help="generations, the first included (default 53)"),
     population: int = typer.Option(None, "--population", help="population size (default 100)"),
-    algorithm: str = typer.Option(None, "--algorithm", help="paper | nsga2 | random | smsemoa | agemoea2 "
-                                  "(default paper)"),
+    algorithm: AlgorithmName = typer.Option(None, "--algorithm", help="the optimiser (default: the config's, "
+                                            "else paper)"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
     resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"),
     assignments: list[str] = typer.Option(None, "--set", metavar="KEY=VALUE",
@@ -500,8 +508,7 @@ def study(
 @app.command()
 def periodic(
     genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome"'),
-    body: str = typer.Option(None, "--body", help=f"body preset: {' | '.join(PRESETS)} (default: the file's, "
-                             "else paper)"),
+    body: BodyName = typer.Option(None, "--body", help="body preset (default: the file's, else paper)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
     basin_samples: int = typer.Option(0, "--basin", metavar="N", help="also sample N starts around s* (basin)"),
     continue_to: float = typer.Option(None, "--continue-arm-length", metavar="L",
@@ -571,7 +578,7 @@ def _print_periodic(doc: dict, title: str) -> None:
 
 @app.command()
 def passive(
-    body: str = typer.Option("paper", "--body", help=f"body preset: {' | '.join(PRESETS)}"),
+    body: BodyName = typer.Option("paper", "--body", help="body preset"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
     """Search fixed points of the zero-torque swing map (perfectly efficient gaits) from a grid of starts."""
@@ -660,7 +667,8 @@ def main() -> None:
         sys.exit(2)
     except UsageError as e:
         hint = f" (see: {e.ctx.command_path} --help)" if e.ctx is not None else ""
-        print(f"brachiate: error: {one_line(e.format_message())}{hint}", file=sys.stderr)
+        message = one_line(e.format_message()).replace("Value error, ", "")  # typer's choice check says so
+        print(f"brachiate: error: {message}{hint}", file=sys.stderr)
         sys.exit(2)
     except ClickException as e:
         print(f"brachiate: error: {one_line(e.format_message())}", file=sys.stderr)
