@@ -20,12 +20,14 @@ from .evolve.algorithms import ALGORITHM_CLASSES
 from .evolve.config import PRESET_NAMES
 from .runs import json_safe, one_line
 from .simulate import GENOME_SIZE, GenomeError, SettingsError
+from .validation.export import FORMATS as EXPORT_FORMATS
 
 #: The names an option takes, as typer choices: `--help` lists them, and any other value is one line,
 #: exit status 2, naming them. Algorithms come from the registry, so a new one is a choice at once.
 BodyName = Literal[tuple(PRESETS)]
 PresetName = Literal[PRESET_NAMES]
 AlgorithmName = Literal[tuple(ALGORITHM_CLASSES)]
+ExportFormat = Literal[EXPORT_FORMATS]
 
 app = typer.Typer(
     add_completion=False,
@@ -599,6 +601,34 @@ def passive(
     if res["smallest_residual_at"]:
         rows.append(("  at (α, θ, ω)", ", ".join(f"{x:.6g}" for x in res["smallest_residual_at"]), ""))
     _print_table(f"passive gaits, body {body}", rows)
+
+
+@app.command()
+def export(
+    genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome"'),
+    format: ExportFormat = typer.Option("mjcf", "--format", help="mjcf: a MuJoCo model of the body, with the "
+                                        "genome's torque schedule (docs/export.md)"),
+    out: str = typer.Option(None, "--out", metavar="FILE", help="default: GENOME.xml beside GENOME.json"),
+    body: BodyName = typer.Option(None, "--body", help="body preset (default: the file's, else paper)"),
+) -> None:
+    """Write the brachiator in another tool's format, so that another simulator can replay its gait."""
+    from .runs import atomic_write
+    from .validation.export import mjcf_of
+
+    try:
+        genome, doc = read_genome_file(genome_file)
+        body_obj, settings = file_model(doc, genome_file, body, None)
+        text = mjcf_of(genome, body=body_obj, settings=settings)
+        path = Path(out) if out is not None else Path(genome_file).with_suffix(".xml")
+        if path.is_dir():
+            raise InputError(f"{path}: is a folder (give --out a file name)")
+        try:
+            atomic_write(path, text.encode())
+        except OSError as e:
+            raise InputError(f"{path}: cannot be written ({e.strerror or e})") from None
+    except (InputError, BodyError, GenomeError, SettingsError) as e:
+        fail(str(e))
+    print(f"export: {path}")
 
 
 class _GenerationProgress(_Progress):

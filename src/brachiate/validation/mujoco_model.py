@@ -37,28 +37,56 @@ import numpy as np
 from ..body import Body, get_body
 from ..dynamics import N_KNOTS  # torque values per motor, defined once: in the dynamics
 
+#: Radii of the drawn capsules and the ceiling's half-thickness [m]: what MuJoCo's viewer shows. Drawing only:
+#: the inertias are the body's own (``inertiafromgeom="false"``) and contacts are off, so no geom touches the
+#: dynamics.
+ARM_RADIUS = 0.03
+TORSO_RADIUS = 0.07
+CEILING_HALF_THICKNESS = 0.02
 
-def mjcf(body: Body) -> str:
-    """The MJCF text of the brachiator with the support hand at the origin."""
+
+def mjcf(body: Body, *, timestep: float = 5e-4, ceiling: float | None = None, extra: str = "") -> str:
+    """The MJCF text of the brachiator with the support hand at the origin: the one definition of the model,
+    which the tests drive (`run`) and `brachiate export` writes (`brachiate.validation.export`).
+
+    ``ceiling`` is how far forward the drawn ceiling reaches [m] (default: 60 swings of 2 L); ``extra`` is
+    MJCF inserted at the end (the export's ``<custom>`` data and ``<keyframe>``).
+    """
     L, c, ma, Ia = body.arm_length, body.arm_com, body.arm_mass, body.arm_inertia
-    d, mt, It = body.torso_com, body.torso_mass, body.torso_inertia
+    d, mt, It, lt = body.torso_com, body.torso_mass, body.torso_inertia, body.torso_length
     g = body.gravity
+    reach = 120 * L if ceiling is None else ceiling
+    half = 0.5 * (reach + 2 * L)  # from one arm span behind the first handhold to `reach` ahead of it
+    drawn = 'contype="0" conaffinity="0" group="1"'
     return f"""
 <mujoco model="brachiator">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="0.0005" integrator="RK4" gravity="0 0 {-g!r}">
+  <option timestep="{timestep!r}" integrator="RK4" gravity="0 0 {-g!r}">
     <flag contact="disable" constraint="disable" energy="enable"/>
   </option>
+  <visual>
+    <global azimuth="90" elevation="-5"/>
+  </visual>
   <worldbody>
+    <light name="sun" pos="0 -10 10" dir="0 1 -1" directional="true"/>
+    <geom name="ceiling" type="box" pos="{half - 2 * L!r} 0 {CEILING_HALF_THICKNESS!r}"
+          size="{half!r} 0.1 {CEILING_HALF_THICKNESS!r}" rgba="0.45 0.35 0.25 1" {drawn}/>
     <body name="support_arm" pos="0 0 0">
       <joint name="q_s" type="hinge" axis="0 -1 0" pos="0 0 0"/>
       <inertial pos="0 0 {-(L - c)!r}" mass="{ma!r}" diaginertia="{Ia!r} {Ia!r} {Ia!r}"/>
+      <geom name="support_arm" type="capsule" fromto="0 0 0 0 0 {-L!r}" size="{ARM_RADIUS!r}"
+            rgba="0.8 0.5 0.3 1" {drawn}/>
+      <site name="support_hand" pos="0 0 0"/>
       <body name="torso" pos="0 0 {-L!r}">
         <joint name="q_t" type="hinge" axis="0 -1 0" pos="0 0 0"/>
         <inertial pos="0 0 {-d!r}" mass="{mt!r}" diaginertia="{It!r} {It!r} {It!r}"/>
+        <geom name="torso" type="capsule" fromto="0 0 0 0 0 {-lt!r}" size="{TORSO_RADIUS!r}"
+              rgba="0.55 0.4 0.3 1" {drawn}/>
         <body name="free_arm" pos="0 0 0">
           <joint name="q_f" type="hinge" axis="0 -1 0" pos="0 0 0"/>
           <inertial pos="0 0 {c!r}" mass="{ma!r}" diaginertia="{Ia!r} {Ia!r} {Ia!r}"/>
+          <geom name="free_arm" type="capsule" fromto="0 0 0 0 0 {L!r}" size="{ARM_RADIUS!r}"
+                rgba="0.9 0.6 0.35 1" {drawn}/>
           <site name="free_hand" pos="0 0 {L!r}"/>
         </body>
       </body>
@@ -67,7 +95,7 @@ def mjcf(body: Body) -> str:
   <actuator>
     <general name="motor_a" joint="q_t" gear="-1" dyntype="integrator" gainprm="1" biastype="none"/>
     <general name="motor_b" joint="q_f" gear="1" dyntype="integrator" gainprm="1" biastype="none"/>
-  </actuator>
+  </actuator>{extra}
 </mujoco>
 """
 
@@ -76,8 +104,7 @@ def build(body: str | Body = "paper", dt: float = 5e-4):
     """(MjModel, MjData) of the brachiator, RK4 at step dt."""
     import mujoco
 
-    model = mujoco.MjModel.from_xml_string(mjcf(get_body(body)))
-    model.opt.timestep = dt
+    model = mujoco.MjModel.from_xml_string(mjcf(get_body(body), timestep=dt))
     return model, mujoco.MjData(model)
 
 
