@@ -1,0 +1,148 @@
+"""benchmarks.optimisers, the fair comparison of the optimisers (issue 14.3), on a tiny budget.
+
+Its statistics are recomputed here from the table it writes, with scipy and
+statsmodels called directly; a rerun reads its cache instead of running
+again; its documents are rewritten between their markers only.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from benchmarks import optimisers as bench
+from scipy.stats import bootstrap, mannwhitneyu
+from statsmodels.stats.multitest import multipletests
+
+ARMS = ("paper", "nsga2", "random")
+SEEDS = 2
+BUDGET = "6x3"  # population 6, 3 generations: 6 + 2 × 4 = 14 simulations a run
+
+
+def _main(tmp, workers=1):
+    return bench.main(["--seeds", str(SEEDS), "--budgets", BUDGET, "--algorithms", ",".join(ARMS),
+                       "--workers", str(workers), "--cache", str(tmp / "cache"), "--docs", str(tmp / "docs"),
+                       "--readme", str(tmp / "README.md")])
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("optimisers")
+    (tmp / "docs").mkdir()
+    (tmp / "docs" / "optimisers.md").write_text(
+        f"# Optimisers\n\nbefore\n\n{bench.DOC_BEGIN}\nOLD SECTION\n{bench.DOC_END}\n\nafter\n")
+    (tmp / "README.md").write_text(f"intro\n{bench.README_BEGIN}\nOLD TABLE\n{bench.README_END}\noutro\n")
+    assert _main(tmp, workers=2) == 0  # the process pool, as the real run uses it
+    return tmp, json.loads((tmp / "docs" / "optimisers_comparison.json").read_text())
+
+
+def test_every_arm_and_seed_ran_on_the_same_budget(done):
+    _, result = done
+    runs = result["runs"]
+    assert sorted((r["arm"], r["seed"]) for r in runs) == sorted((a, s) for a in ARMS for s in range(SEEDS))
+    assert {r["evaluations"] for r in runs} == {bench.evaluations(6, 3)} == {14}
+    for r in runs:  # the archive holds every simulation the run loop counted
+        assert r["recorded"] == r["evaluations"]
+        assert 0.0 <= r["hv_fraction"] < 1.0 and r["igd_plus"] > 0.0
+
+
+def test_medians_and_bootstrap_intervals_are_scipys(done):
+    _, result = done
+    for metric in bench.METRICS:
+        for arm in ARMS:
+            x = np.array([float(r[metric]) for r in sorted(result["runs"], key=lambda r: r["seed"])
+                          if r["arm"] == arm])
+            s = result["stats"][BUDGET][metric]["medians"][arm]
+            assert s["n"] == SEEDS
+            assert s["median"] == pytest.approx(np.median(x), rel=1e-12)
+            if np.all(x == x[0]):
+                assert s["ci_low"] == s["ci_high"] == x[0]
+                continue
+            ci = bootstrap((x,), np.median, n_resamples=bench.N_RESAMPLES, confidence_level=0.95,
+                           method="percentile", random_state=np.random.default_rng(bench.BOOT_SEED)).confidence_interval
+            assert (s["ci_low"], s["ci_high"]) == pytest.approx((ci.low, ci.high), rel=1e-12)
+            assert s["ci_low"] <= s["median"] <= s["ci_high"]
+
+
+def test_pairwise_tests_are_mann_whitney_with_holm(done):
+    _, result = done
+    for metric in bench.METRICS:
+        pairs = result["stats"][BUDGET][metric]["pairs"]
+        assert [(p["a"], p["b"]) for p in pairs] == [("paper", "nsga2"), ("paper", "random"), ("nsga2", "random")]
+        raw = []
+        for p in pairs:
+            x = [float(r[metric]) for r in result["runs"] if r["arm"] == p["a"]]
+            y = [float(r[metric]) for r in result["runs"] if r["arm"] == p["b"]]
+            ref = mannwhitneyu(x, y, alternative="two-sided")
+            assert p["u"] == ref.statistic and p["p"] == pytest.approx(ref.pvalue, rel=1e-12)
+            assert p["a12"] == pytest.approx(ref.statistic / (len(x) * len(y)))
+            raw.append(ref.pvalue)
+        holm = multipletests(raw, alpha=0.05, method="holm")[1]
+        assert [p["p_holm"] for p in pairs] == pytest.approx(list(holm), rel=1e-12)
+        assert all(p["p_holm"] >= p["p"] for p in pairs)
+
+
+def test_documents_are_rewritten_between_their_markers_only(done):
+    tmp, result = done
+    doc = (tmp / "docs" / "optimisers.md").read_text()
+    assert doc.startswith("# Optimisers\n\nbefore\n\n") and doc.endswith("\n\nafter\n")
+    assert "OLD SECTION" not in doc and f"### Budget {BUDGET}" in doc
+    for arm in ARMS:  # every arm's row carries its median HV fraction as the JSON has it
+        s = result["stats"][BUDGET]["hv_fraction"]["medians"][arm]
+        assert f"| {arm} | {SEEDS} | {s['median']:.3f} [" in doc
+    readme = (tmp / "README.md").read_text()
+    assert readme.startswith("intro\n") and readme.endswith("\noutro\n") and "OLD TABLE" not in readme
+    assert readme.count(f"| {BUDGET} |") == len(ARMS)
+    for ext in ("png", "svg"):
+        assert (tmp / "docs" / "images" / f"optimisers_attainment.{ext}").stat().st_size > 1000
+    from PIL import Image
+
+    with Image.open(tmp / "docs" / "images" / "optimisers_attainment.png") as im:
+        assert round(im.info["dpi"][0]) == 200
+
+
+def test_a_rerun_reads_the_cache_and_runs_nothing(done, monkeypatch):
+    tmp, result = done
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a cached run was run again")
+
+    monkeypatch.setattr(bench, "one_run", refuse)
+    assert _main(tmp) == 0
+    again = json.loads((tmp / "docs" / "optimisers_comparison.json").read_text())
+    assert again["timing"]["computed"] == 0 and again["timing"]["cached"] == len(ARMS) * SEEDS
+    assert again["stats"] == result["stats"]
+
+
+def test_a_cached_run_of_another_config_or_reference_is_not_trusted(done):
+    tmp, _ = done
+    sha = bench.sha256(bench.FRONT)
+    assert bench.cached(tmp / "cache", "nsga2", BUDGET, 0, sha) is not None
+    assert bench.cached(tmp / "cache", "nsga2", BUDGET, 0, "0" * 64) is None  # another reference front
+    p = bench.cache_path(tmp / "cache", BUDGET, "nsga2", 0)
+    r = json.loads(p.read_text())
+    r["config"]["nsga2"]["mutation_eta"] = 5.0
+    p.write_text(json.dumps(r))
+    assert bench.cached(tmp / "cache", "nsga2", BUDGET, 0, sha) is None
+    assert bench.cached(tmp / "cache", "nsga2", "6x4", 0, sha) is None  # never run
+
+
+def test_bad_arguments_exit_2(tmp_path, capsys):
+    assert bench.main(["--algorithms", "nsga3", "--cache", str(tmp_path)]) == 2
+    assert "nsga3" in capsys.readouterr().err
+    assert bench.main(["--budgets", "lots", "--cache", str(tmp_path)]) == 2
+    assert bench.main(["--budgets", "3x5", "--cache", str(tmp_path)]) == 2  # population 3 is refused
+    assert not any(tmp_path.iterdir())
+
+
+def test_the_registry_gives_the_arms():
+    from brachiate.evolve.config import ALGORITHMS
+
+    arms = bench.arms()
+    assert arms["paper"] == ("paper", "paper") and arms["default"] == ("default", "paper")
+    assert {a for _, a in arms.values()} >= set(ALGORITHMS)
+    assert bench.parse_budget("paper") == (100, 53) and bench.evaluations(100, 53) == 5196
+    assert bench.evaluations(*bench.parse_budget("10x")) == 51942
+    assert math.isclose(bench.evaluations(100, 530) / 5196, 10, rel_tol=1e-3)
