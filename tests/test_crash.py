@@ -26,7 +26,7 @@ import brachiate
 from brachiate import runs, sweep
 from brachiate.evolve import preset
 
-ALGORITHMS = ("paper", "random", "nsga2", "smsemoa", "agemoea2")
+ALGORITHMS = ("paper", "random", "nsga2", "smsemoa", "agemoea2", "moead", "epscma")
 
 
 def tiny(algorithm: str, seed: int = 4):

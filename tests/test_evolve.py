@@ -96,7 +96,7 @@ def test_hypervolume_of_a_known_front():
     assert hypervolume([ceiling], [float("inf")], config) == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random", "smsemoa", "agemoea2"])
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma"])
 def test_resume_after_a_crash_gives_the_same_files(tmp_path, algorithm):
     config = small(algorithm=algorithm)
     brachiate.evolve(config, out=tmp_path / "whole")
@@ -184,7 +184,7 @@ def test_resuming_a_run_stopped_while_clearing_its_parts_clears_them(tmp_path):
     assert (tmp_path / "run/individuals.parquet").read_bytes() == before
 
 
-@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random", "smsemoa", "agemoea2"])
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma"])
 def test_resuming_a_finished_run_changes_nothing(tmp_path, algorithm):
     run = brachiate.evolve(small(algorithm=algorithm), out=tmp_path / "run")
     before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}

@@ -239,6 +239,8 @@ def evolve(
                                   help="evaluate each generation on this Dask cluster, in chunks"),
     chunk_size: int = typer.Option(None, "--chunk-size", help="rows per Dask task (default: 4 tasks a thread)"),
     device: str = typer.Option("cpu", "--device", help="cpu | cuda (one GPU thread per brachiator)"),
+    confirm_dt: bool = typer.Option(False, "--confirm-dt", help="re-simulate the final population at dt/4: "
+                                    "front.parquet marks each front member confirmed or not; best.json is confirmed"),
 ) -> None:
     """Evolve brachiators (docs/model.md#evolution) into a run folder, committed every generation, then report."""
     from .evolve import ConfigError, load_config, resolve
@@ -248,7 +250,8 @@ def evolve(
     from .runs import Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
 
     given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
-             "--population": population, "--algorithm": algorithm, "--out": out, "--set": assignments or None}
+             "--population": population, "--algorithm": algorithm, "--out": out, "--set": assignments or None,
+             "--confirm-dt": confirm_dt or None}
     try:
         if resume is not None:
             extra = [k for k, v in given.items() if v is not None]
@@ -265,7 +268,8 @@ def evolve(
             cfg = resolve(
                 preset_name=preset,
                 config_file=config,
-                overrides={"seed": seed, "generations": generations, "population": population, "algorithm": algorithm},
+                overrides={"seed": seed, "generations": generations, "population": population, "algorithm": algorithm,
+                           "confirm_dt": confirm_dt or None},
                 assignments=assignments,
             )
             folder = Path(out) if out is not None else Path("runs") / f"{cfg.preset}-{cfg.algorithm}-seed{cfg.seed}"

@@ -1,6 +1,7 @@
 """Reference fronts of (distance, efficiency): the step-robustness check, and the stored fronts read back.
 
-- `confirm`: re-simulate genomes at a finer step and say which keep their
+- `confirm` (from `brachiate.evolve.confirm`, where `evolve --confirm-dt`
+  uses it too): re-simulate genomes at a finer step and say which keep their
   result. A strong optimiser exploits the integrator: a genome can complete
   60 swings at dt = 2 ms only because the step happens to carry it past an
   inversion that a finer step resolves. Such a genome is not a brachiator of
@@ -15,7 +16,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -27,28 +27,15 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ..body import Body
+from ..evolve.confirm import CONFIRM_FACTOR, CONFIRM_RTOL, confirm, finer  # noqa: F401 - read from here too
 from ..evolve.problem import MEASURES
-from ..evolve.tables import INDIVIDUAL_SCHEMA
+from ..evolve.tables import CONFIRM_SCHEMA, INDIVIDUAL_SCHEMA
 from ..genome import GENE_NAMES, GenomeBounds
-from ..simulate import STOP_REASONS, Settings, evaluate
+from ..simulate import STOP_REASONS, Settings
 
-#: Relative agreement of the distance at dt and at dt / factor that `confirm` asks for.
-CONFIRM_RTOL = 1e-6
-#: The step divisor of `confirm`: dt / 4 = 0.5 ms divides the knot spacing 0.15 s and the swing limit 2 s.
-CONFIRM_FACTOR = 4
 #: The key of the reference front's JSON metadata (body, settings, bounds, provenance) in the parquet schema.
 METADATA_KEY = b"brachiate.front"
 
-CONFIRM_SCHEMA = pa.schema(
-    [
-        ("confirm_dt", pa.float64()),
-        ("confirm_distance", pa.float64()),
-        ("confirm_swings", pa.int32()),
-        ("confirm_stop_reason", pa.string()),
-        ("confirm_distance_rel", pa.float64()),
-        ("confirmed", pa.bool_()),
-    ]
-)
 #: Every column of a reference front, in order: the genes, the measures (as in individuals.parquet),
 #: torque_max, complete (stop reason "complete"), the confirm columns, and the search that found it.
 FRONT_SCHEMA = pa.schema(
@@ -98,55 +85,6 @@ def nondominated(distance, efficiency) -> np.ndarray:
         return np.zeros(0, dtype=bool)
     rank = np.unique(e, return_inverse=True)[1].astype(float)
     return np.asarray(moocore.is_nondominated(np.column_stack([d, rank]), maximise=[True, True]), dtype=bool)
-
-
-def finer(settings: Settings | None, factor: int = CONFIRM_FACTOR) -> Settings:
-    """The same settings at dt / factor."""
-    s = settings or Settings()
-    if isinstance(factor, bool) or not isinstance(factor, int) or factor < 2:
-        raise ValueError(f"factor must be an integer >= 2, got {factor!r}")
-    return dataclasses.replace(s, dt=s.dt / factor)
-
-
-def confirm(
-    X,
-    body: str | Body = "paper",
-    settings: Settings | None = None,
-    factor: int = CONFIRM_FACTOR,
-    *,
-    measures: dict[str, np.ndarray] | None = None,
-    rtol: float = CONFIRM_RTOL,
-) -> dict[str, np.ndarray]:
-    """Re-simulate every row of X at dt / factor: does it keep its swings, its stop reason and its distance?
-
-    `measures` are the rows' results at `settings` (simulated here when not
-    given). Returns arrays of length N: ``confirmed`` (the same number of
-    swings, the same stop reason and |D_fine − D| <= rtol · max(D, D_fine);
-    two zero distances agree), and the fine run's ``confirm_dt``,
-    ``confirm_distance``, ``confirm_swings``, ``confirm_stop_reason`` and
-    ``confirm_distance_rel`` (the relative difference, 0 where both are 0).
-    """
-    s = settings or Settings()
-    fine = finer(s, factor)
-    X = np.asarray(X, dtype=float)
-    coarse = measures if measures is not None else evaluate(X, body=body, settings=s)
-    m = evaluate(X, body=body, settings=fine)
-    d0 = np.asarray(coarse["distance"], float)
-    d1 = m["distance"]
-    scale = np.maximum(np.abs(d0), np.abs(d1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.where(scale > 0, np.abs(d1 - d0) / scale, 0.0)
-    same = (np.asarray(coarse["swings"]) == m["swings"]) & (
-        np.asarray(coarse["stop_reason"], dtype=object) == m["stop_reason"]
-    )
-    return {
-        "confirm_dt": np.full(len(X), fine.dt),
-        "confirm_distance": d1,
-        "confirm_swings": m["swings"],
-        "confirm_stop_reason": m["stop_reason"],
-        "confirm_distance_rel": rel,
-        "confirmed": same & (rel <= rtol),
-    }
 
 
 def _tag(v) -> float:

@@ -34,6 +34,8 @@ from .config import EvolveConfig
 from .tables import EXTRA_SCHEMA, INDIVIDUAL_SCHEMA, columns, generations_table, numpy_columns, table
 
 FINAL_FILES = (runs.INDIVIDUALS, runs.GENERATIONS, runs.BEST)
+#: The final population's front with its check at dt/4, written only by a run with confirm_dt (--confirm-dt).
+FRONT = "front.parquet"
 
 
 def population_schema(pop: Population) -> pa.Schema:
@@ -46,12 +48,18 @@ def population_schema(pop: Population) -> pa.Schema:
 
 #: The metadata key of a population part that holds the generation's summary row (JSON).
 SUMMARY_KEY = b"brachiate.summary"
+#: The metadata key of a population part that holds the algorithm's state beyond its columns (JSON), if any.
+STATE_KEY = b"brachiate.algorithm_state"
 
 
 def population_part(g: int, pop: Population, row: dict) -> pa.Table:
-    """Generation g's checkpoint: its population's columns, and its summary `row` in the metadata."""
+    """Generation g's checkpoint: its population's columns, and its summary `row` (and the algorithm's
+    `Population.state`, when it has one) in the metadata."""
     t = table([columns(g, pop, extra=True)], population_schema(pop))
-    return t.replace_schema_metadata({SUMMARY_KEY: json.dumps(row).encode()})
+    meta = {SUMMARY_KEY: json.dumps(row).encode()}
+    if pop.state is not None:
+        meta[STATE_KEY] = json.dumps(pop.state, allow_nan=False).encode()
+    return t.replace_schema_metadata(meta)
 
 
 class Writer:
@@ -70,17 +78,21 @@ class Writer:
         data = runs.write_parquet(self.folder / name, population_part(g, pop, rows[-1]))
         self._commit(g, evaluations, {name: data}, finished=False)
 
-    def finish(self, g: int, individuals: pa.Table, rows: list[dict], best: dict, evaluations: int) -> None:
-        """Commit the end: the three final files, then the record, then the parts but the last go."""
+    def finish(self, g: int, individuals: pa.Table, rows: list[dict], best: dict, evaluations: int,
+               front: pa.Table | None = None) -> None:
+        """Commit the end: the three final files (and front.parquet, with --confirm-dt), then the record, then
+        the parts but the last go."""
         if self.folder is None:
             return
         last = runs.part("populations", g)
         files = {
             runs.INDIVIDUALS: runs.write_parquet(self.folder / runs.INDIVIDUALS, individuals),
             runs.GENERATIONS: runs.write_parquet(self.folder / runs.GENERATIONS, generations_table(rows)),
-            runs.BEST: runs.write_json(self.folder / runs.BEST, best),
-            last: (self.folder / last).read_bytes(),
         }
+        if front is not None:
+            files[FRONT] = runs.write_parquet(self.folder / FRONT, front)
+        files[runs.BEST] = runs.write_json(self.folder / runs.BEST, best)
+        files[last] = (self.folder / last).read_bytes()
         self._commit(g, evaluations, files, finished=True)
         tidy(self.folder, read_state(self.folder))
 
@@ -152,6 +164,8 @@ class Committed:
     history: list[dict[str, np.ndarray]]
     rows: list[dict]
     population: dict[str, np.ndarray]
+    #: each generation's algorithm state (`Population.state`; None where it has none)
+    states: list[dict | None] | None = None
 
 
 def read(folder: Path, state: dict, config: EvolveConfig) -> Committed:
@@ -161,7 +175,7 @@ def read(folder: Path, state: dict, config: EvolveConfig) -> Committed:
     last = runs.part("populations", done)
     if last not in files:
         raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} does not name {last}")
-    history, rows, population = [], [], {}
+    history, rows, population, states = [], [], {}, []
     for g in range(done + 1):
         name = runs.part("populations", g)
         part = committed_table(folder, name, files)
@@ -177,7 +191,12 @@ def read(folder: Path, state: dict, config: EvolveConfig) -> Committed:
         history.append({k: cols[k] for k in INDIVIDUAL_SCHEMA.names})
         rows.append(row)
         population = cols
-    return Committed(done, state["evaluations"], history, rows, population)
+        algo_state = (part.schema.metadata or {}).get(STATE_KEY)
+        try:
+            states.append(None if algo_state is None else json.loads(algo_state))
+        except ValueError:
+            raise runs.RunFolderError(f"{folder}: {name}: its algorithm state is not JSON") from None
+    return Committed(done, state["evaluations"], history, rows, population, states)
 
 
 def committed_bytes(folder: Path, name: str, files: dict[str, str]) -> bytes:

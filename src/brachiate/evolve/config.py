@@ -28,7 +28,17 @@ from ..genome import BoundsError, GenomeBounds
 from ..simulate import Settings, SettingsError
 from .operators import CROSSOVERS, MUTATIONS
 
-ALGORITHMS = ("paper", "nsga2", "random", "smsemoa", "agemoea2")
+ALGORITHMS = ("paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma")
+#: The sections (and keys) of settings that only some algorithms read; a config that sets one for another
+#: algorithm is refused (`resolve`). [selection] energy is read by every algorithm (what "efficiency" is).
+ALGORITHM_SETTINGS = {
+    "selection": ("paper", "random"),
+    "crossover": ("paper",),
+    "mutation": ("paper",),
+    "nsga2": ("nsga2", "smsemoa", "agemoea2", "moead"),
+    "epscma": ("epscma",),
+}
+SHARED_SETTINGS = {("selection", "energy")}
 
 #: Sizes beyond any real experiment, refused because they can only exhaust memory or never end
 #: (docs/evolution.md, "Settings and presets"); a generation of 10^7 brachiators is 2 GB of genes.
@@ -83,6 +93,27 @@ class NSGA2:
     mutation_eta: float = field(default=20.0, metadata={"unit": "1", "doc": "polynomial mutation index"})
 
 
+CONSTRAINTS = ("none", "complete")
+
+
+@dataclass(frozen=True)
+class EpsCMA:
+    """ε-constraint CMA-ES restarts (algorithm epscma; evolve/algorithms.py, docs/optimisers.md)."""
+
+    popsize: int = field(default=14, metadata={"unit": "1", "doc": "genomes per CMA-ES iteration (λ)"})
+    sigma0: float = field(default=0.3, metadata={"unit": "1", "doc": "first step, as a fraction of each bound"})
+    sigma_restart: float = field(default=0.05, metadata={"unit": "1", "doc": "step of each restart"})
+    distance_share: float = field(default=0.5, metadata={
+        "unit": "1", "doc": "share of the generations that maximise distance alone, first"})
+    product_share: float = field(default=0.0, metadata={
+        "unit": "1", "doc": "share of the generations that maximise D/C x eta/(eta + 1 m/J), next"})
+    levels: int = field(default=4, metadata={"unit": "1", "doc": "distance levels of the ε ladder"})
+    bottom: float = field(default=0.9, metadata={"unit": "1", "doc": "lowest level, a fraction of 2 L x swings"})
+    top: float = field(default=0.985, metadata={"unit": "1", "doc": "highest level, a fraction of 2 L x swings"})
+    constraint: str = field(default="none", metadata={
+        "unit": "", "doc": "none | complete (a genome short of its swings is infeasible)"})
+
+
 @dataclass(frozen=True)
 class Hypervolume:
     """How the (distance, efficiency) front is measured (docs/evolution.md)."""
@@ -108,7 +139,10 @@ class EvolveConfig:
     crossover: Crossover = field(default_factory=Crossover)
     mutation: Mutation = field(default_factory=Mutation)
     nsga2: NSGA2 = field(default_factory=NSGA2)
+    epscma: EpsCMA = field(default_factory=EpsCMA)
     hypervolume: Hypervolume = field(default_factory=Hypervolume)
+    #: re-simulate the final population at dt/4 and take best.json from the confirmed (evolve --confirm-dt)
+    confirm_dt: bool = False
 
     def __post_init__(self) -> None:
         validate(self)  # a config out of range is never made, so the API refuses it as the CLI does
@@ -122,6 +156,8 @@ class EvolveConfig:
         out: dict = {}
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "confirm_dt" and not v:
+                continue  # left out when off, so that config.toml stays as it was before the setting
             if dataclasses.is_dataclass(v):
                 out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
             else:
@@ -137,17 +173,22 @@ SECTIONS = {
     "crossover": Crossover,
     "mutation": Mutation,
     "nsga2": NSGA2,
+    "epscma": EpsCMA,
     "hypervolume": Hypervolume,
 }
-TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations")
+TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations", "confirm_dt")
 #: Keys a config.toml written by a run may hold beyond the settings.
 INFO_SECTIONS = ("versions",)
 
-PRESET_NAMES = ("paper", "default", "gibbon")
+PRESET_NAMES = ("paper", "default", "gibbon", "best")
+#: The preset ``best``'s algorithm settings: the strongest found at the paper's budget (docs/best_preset.md).
+BEST = EpsCMA()
 
 
 def preset(name: str) -> EvolveConfig:
     """The named preset's config."""
+    if name == "best":
+        return EvolveConfig(preset="best", algorithm="epscma", epscma=BEST)
     if name == "paper":
         return EvolveConfig(preset="paper")
     if name == "default":
@@ -266,6 +307,23 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"[nsga2] crossover_prob must be within [0, 1], got {n.crossover_prob}")
     if n.crossover_eta <= 0 or n.mutation_eta <= 0:
         raise ConfigError("[nsga2] crossover_eta and mutation_eta must be > 0")
+    c = config.epscma
+    if not 2 <= c.popsize <= 10_000:
+        raise ConfigError(f"[epscma] popsize must lie within [2, 10000], got {c.popsize}")
+    for key in ("sigma0", "sigma_restart"):
+        if not 0.0 < getattr(c, key) <= 1.0:
+            raise ConfigError(f"[epscma] {key} must lie within (0, 1], got {getattr(c, key):g}")
+    for key in ("distance_share", "product_share"):
+        if not 0.0 <= getattr(c, key) <= 1.0:
+            raise ConfigError(f"[epscma] {key} must lie within [0, 1], got {getattr(c, key):g}")
+    if not 1 <= c.levels <= 1000:
+        raise ConfigError(f"[epscma] levels must lie within [1, 1000], got {c.levels}")
+    if not 0.0 < c.bottom <= c.top <= 1.0:
+        raise ConfigError(f"[epscma] bottom and top must satisfy 0 < bottom <= top <= 1, got {c.bottom:g}, {c.top:g}")
+    if c.constraint not in CONSTRAINTS:
+        raise ConfigError(f"[epscma] constraint must be one of {', '.join(CONSTRAINTS)}, got {c.constraint!r}")
+    if config.algorithm == "epscma" and config.population - 2 < 2:
+        raise ConfigError("algorithm epscma needs population >= 4")
     if config.hypervolume.efficiency_cap <= 0:
         raise ConfigError(f"[hypervolume] efficiency_cap must be > 0, got {config.hypervolume.efficiency_cap}")
     return config
@@ -302,7 +360,21 @@ def resolve(
     for a in assignments or ():
         _assign(doc, a)
     source = str(config_file) if config_file is not None else "--set"
-    return resolve_doc(doc, source, preset_name=preset_name, overrides=overrides)
+    config = resolve_doc(doc, source, preset_name=preset_name, overrides=overrides)
+    check_settings_belong(doc, config.algorithm, source)
+    return config
+
+
+def check_settings_belong(doc: dict, algorithm: str, source: str) -> None:
+    """ConfigError naming the first setting of `doc` that `algorithm` does not read, and the algorithms that do."""
+    for section, allowed in ALGORITHM_SETTINGS.items():
+        table = doc.get(section)
+        if not isinstance(table, dict) or algorithm in allowed:
+            continue
+        for key in table:
+            if (section, key) not in SHARED_SETTINGS:
+                raise ConfigError(f"{source}: [{section}] {key} does not belong to algorithm {algorithm!r}; "
+                                  f"[{section}] is for {', '.join(allowed)}")
 
 
 def _assign(doc: dict, assignment: str) -> None:

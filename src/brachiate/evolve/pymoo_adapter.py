@@ -5,10 +5,11 @@ pymoo has no public way to restore an algorithm from its population (its own
 checkpoints are pickles of the whole object, which break across versions and
 machines: docs/evolution.md, "Randomness, determinism, resume"). Restoring
 sets a few attributes of pymoo's `Algorithm` by hand (`pop`, `is_initialized`,
-`n_iter`, `evaluator.n_eval`, each individual's `evaluated`); they are set
-here and nowhere else, for the pymoo versions in `SUPPORTED` (the bound in
-pyproject.toml). Another pymoo is refused with a message, rather than left
-to resume runs silently differently.
+`n_iter`, `evaluator.n_eval`, each individual's `evaluated`, and those the
+caller names, such as MOEA/D's `ideal`); they are set here and nowhere else,
+for the pymoo versions in `SUPPORTED` (the bound in pyproject.toml). Another
+pymoo is refused with a message, rather than left to resume runs silently
+differently.
 """
 
 from __future__ import annotations
@@ -53,11 +54,13 @@ def step(algorithm, problem, rng: np.random.Generator, generation: int) -> None:
 
 
 def restore(algorithm, problem, *, X: np.ndarray, F: np.ndarray, attributes: dict[str, np.ndarray],
-            measures: tuple[str, ...], generation: int, evaluations: int) -> None:
+            measures: tuple[str, ...], generation: int, evaluations: int,
+            algorithm_attributes: dict | None = None) -> None:
     """Make `algorithm` (set up, not yet run) be as it was after `generation`, with population X, F.
 
     `attributes` are set on each individual (the measures among them, by name
-    in `measures`, count as evaluated: pymoo will not evaluate them again).
+    in `measures`, count as evaluated: pymoo will not evaluate them again);
+    `algorithm_attributes` on the algorithm itself (MOEA/D's ``ideal``).
     """
     from pymoo.core.population import Population
 
@@ -72,3 +75,5 @@ def restore(algorithm, problem, *, X: np.ndarray, F: np.ndarray, attributes: dic
     algorithm.is_initialized = True
     algorithm.n_iter = generation + 1
     algorithm.evaluator.n_eval = evaluations
+    for name, value in (algorithm_attributes or {}).items():
+        setattr(algorithm, name, value)

@@ -29,9 +29,10 @@ from . import checkpoint
 from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
 from .config import EvolveConfig, from_dict, read_toml
+from .confirm import confirm
 from .problem import BrachiationProblem, normalise
 from .selection import front_ranks, longest
-from .tables import INDIVIDUAL_SCHEMA, columns, generations_table, population, table
+from .tables import FRONT_SCHEMA, INDIVIDUAL_SCHEMA, columns, generations_table, population, table
 
 #: A population is `collapsed` when at most this many of its brachiators reach half its longest distance.
 COLLAPSED_AT_MOST = 2
@@ -162,22 +163,41 @@ def config_toml(config: EvolveConfig) -> bytes:
     return (header + tomli_w.dumps(doc)).encode()
 
 
-def best_record(pop: Population, generation: int, config: EvolveConfig) -> dict:
-    """best.json: the longest-distance brachiator of `pop`, with its body and measures."""
-    i = longest(pop.measures["distance"], pop.measures["efficiency"])
+def best_record(pop: Population, generation: int, config: EvolveConfig, confirmed: dict | None = None) -> dict:
+    """best.json: the longest-distance brachiator of `pop`, with its body and measures; with `confirmed`
+    (`confirm` of every member, for --confirm-dt), the longest of those confirmed at dt/4, and its check."""
+    d, e = pop.measures["distance"], pop.measures["efficiency"]
+    ok = None if confirmed is None else np.asarray(confirmed["confirmed"], dtype=bool)
+    if ok is not None and ok.any():
+        rows = np.flatnonzero(ok)
+        i = int(rows[longest(d[rows], e[rows])])
+    else:
+        i = longest(d, e)
     # Typed as individuals.parquet types them (NSGA-II's pymoo population holds swings as floats).
     measures = {k: (int(v[i]) if k == "swings" else v[i].item() if hasattr(v[i], "item") else v[i])
                 for k, v in pop.measures.items()}
-    return json_safe(
-        {
-            "genome": [float(x) for x in pop.X[i]],
-            "generation": generation,
-            "index": int(i),
-            "body": config.body.to_dict(),
-            "simulation": config.simulation.to_dict(),
-            "measures": measures,
-        }
-    )
+    record = {
+        "genome": [float(x) for x in pop.X[i]],
+        "generation": generation,
+        "index": int(i),
+        "body": config.body.to_dict(),
+        "simulation": config.simulation.to_dict(),
+        "measures": measures,
+    }
+    if confirmed is not None:  # only then: the record of a run without --confirm-dt is as it was
+        record["confirm"] = {k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in confirmed.items()}
+    return json_safe(record)
+
+
+def confirm_front(pop: Population, generation: int, config: EvolveConfig) -> tuple[dict, pa.Table]:
+    """--confirm-dt: every member of the final population re-simulated at dt/4 (`confirm.confirm`), and the
+    table of its front (rank 1 in distance and efficiency): its rows of individuals.parquet with the
+    confirm columns (front.parquet)."""
+    c = confirm(pop.X, body=config.body, settings=config.simulation, measures=pop.measures)
+    front = front_ranks(pop.measures["distance"], pop.measures["efficiency"]) == 1
+    cols = {k: v[front] for k, v in columns(generation, pop).items()}
+    cols.update({k: np.asarray(v)[front] for k, v in c.items()})
+    return c, table([cols], FRONT_SCHEMA)
 
 
 def _run(config, writer, start: Committed | None, problem, algo, on_generation) -> EvolveRun:
@@ -186,7 +206,15 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
     prev = None if start is None else population(start.population)
     first = 0 if start is None else start.done + 1
     if prev is not None:
-        algo.restore(prev, start.done)
+        states = start.states or [None] * (start.done + 1)
+        prev.state = states[-1]
+        past = [population(h) for h in start.history]
+        for p, s in zip(past, states, strict=True):
+            p.state = s
+        try:
+            algo.restore(prev, start.done, history=past)
+        except ValueError as e:
+            raise runs.RunFolderError(f"{writer.folder}: the checkpoint cannot be taken up ({e})") from None
     archive = np.zeros((0, 2))
     for h in history:  # resumed: the front of everything simulated before
         archive = archive_front(archive, h["distance"], h["efficiency"])
@@ -200,9 +228,12 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
         if on_generation is not None:
             on_generation(rows[-1])
         prev = pop
-    best = best_record(prev, config.generations - 1, config)
+    confirmed, front = (None, None)
+    if config.confirm_dt:
+        confirmed, front = confirm_front(prev, config.generations - 1, config)
+    best = best_record(prev, config.generations - 1, config, confirmed)
     individuals = table(history, INDIVIDUAL_SCHEMA)
-    writer.finish(config.generations - 1, individuals, rows, best, problem.evaluations)
+    writer.finish(config.generations - 1, individuals, rows, best, problem.evaluations, front=front)
     return EvolveRun(config=config, folder=writer.folder, individuals=individuals,
                      generations=generations_table(rows), best=best)
 

@@ -41,6 +41,21 @@ INDIVIDUAL_SCHEMA = pa.schema(
 EXTRA_SCHEMA = {f"{name}_{attr}": t for name in ("nsga2", "smsemoa", "agemoea2")
                 for attr, t in (("rank", pa.int64()), ("crowding", pa.float64()))}
 
+#: The columns of a check at dt/4 (`brachiate.evolve.confirm.confirm`; `confirmed`: the same swings, stop
+#: reason and distance), in front.parquet and in the reference fronts (`brachiate.analysis.fronts`).
+CONFIRM_SCHEMA = pa.schema([
+    ("confirm_dt", pa.float64()),
+    ("confirm_distance", pa.float64()),
+    ("confirm_swings", pa.int32()),
+    ("confirm_stop_reason", pa.string()),
+    ("confirm_distance_rel", pa.float64()),
+    ("confirmed", pa.bool_()),
+])
+#: front.parquet (evolve --confirm-dt): the final population's front, its rows of individuals.parquet and
+#: their check at dt/4.
+FRONT_SCHEMA = pa.schema(list(INDIVIDUAL_SCHEMA) + list(CONFIRM_SCHEMA))
+
+
 def columns(generation: int, pop: Population, *, extra: bool = False) -> dict[str, np.ndarray]:
     n = len(pop)
     cols: dict[str, np.ndarray] = {"generation": np.full(n, generation), "index": np.arange(n)}
