@@ -104,9 +104,29 @@ def arms() -> dict[str, tuple[str, str]]:
     for a in cfg.ALGORITHMS:
         if a != "paper":
             out[a] = ("default", a)
-    if "best" in cfg.PRESET_NAMES:
+    if "best" in cfg.PRESET_NAMES and "best" not in aliases():
         out["best"] = ("best", cfg.preset("best").algorithm)
     return out
+
+
+#: Settings that only the paper's algorithm and random search read (the pymoo and CMA-ES ones ignore them).
+PAPER_ONLY = ("preset", "mutation", "crossover")
+
+
+def aliases() -> dict[str, str]:
+    """Presets left out as arms because they run an arm's algorithm with its settings (the same runs)."""
+    from brachiate.evolve import config as cfg
+
+    if "best" not in cfg.PRESET_NAMES:
+        return {}
+    best = cfg.preset("best")
+    if best.algorithm in ("paper", "random"):
+        return {}
+    same = dataclasses.replace(cfg.preset("default"), algorithm=best.algorithm).to_dict()
+    mine = best.to_dict()
+    if all(mine[k] == same[k] for k in mine if k not in PAPER_ONLY):
+        return {"best": best.algorithm}
+    return {}
 
 
 def parse_budget(spec: str) -> tuple[int, int]:
@@ -256,6 +276,15 @@ def _jsonable(config) -> dict:
     return json.loads(json.dumps(config.to_dict()))
 
 
+def _key(config: dict) -> dict:
+    """What of a run's config decides it: all but the sections of other algorithms (``epscma`` for an NSGA-II
+    run), so that a setting added to one algorithm does not send every other arm's runs round again. The
+    ``nsga2`` section stays: every pymoo algorithm reads its operators."""
+    from brachiate.evolve.config import ALGORITHMS
+
+    return {k: v for k, v in config.items() if not (k in ALGORITHMS and k not in (config.get("algorithm"), "nsga2"))}
+
+
 def cached(cache: Path, arm: str, budget: str, seed: int, front_sha: str) -> dict | None:
     """The cached result of the run, or None if missing, unreadable, or of another config or reference."""
     p = cache_path(cache, budget, arm, seed)
@@ -264,7 +293,7 @@ def cached(cache: Path, arm: str, budget: str, seed: int, front_sha: str) -> dic
     except (OSError, ValueError):
         return None
     want = _jsonable(run_config(arm, seed, *parse_budget(budget)))
-    if (r.get("harness") != HARNESS_VERSION or r.get("config") != want
+    if (r.get("harness") != HARNESS_VERSION or _key(r.get("config") or {}) != _key(want)
             or r.get("reference_front_sha256") != front_sha):
         return None
     return r
@@ -456,6 +485,9 @@ def markdown(result: dict) -> str:
         evals = sorted({r["evaluations"] for r in result["runs"] if r["budget"] == b})
         lines.append(f"| {b} | {pop} × {gen} | {', '.join(f'{e:,}' for e in evals) or '–'} | {ran or 'none'} |")
     t = result["timing"]
+    for preset_name, arm in result.get("aliases", {}).items():
+        lines += ["", f"The `{preset_name}` preset is not run apart: it runs `{arm}` with the settings that "
+                  f"algorithm reads, so its runs are the `{arm}` arm's."]
     lines += ["", f"Compute: {t['run_s']:.0f} s of process time summed over the {t['runs']} runs "
               f"({t['workers']} worker processes, one thread each, on a {t['cores']}-core machine shared with other "
               f"work; the last invocation computed {t['computed']} and read {t['cached']} from the cache in "
@@ -568,7 +600,7 @@ def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, r
               "metrics": {m: {"label": LABELS[m], "larger_is_better": METRICS[m]} for m in METRICS},
               "bootstrap": {"method": "percentile", "n_resamples": N_RESAMPLES, "confidence": CONFIDENCE,
                             "seed": BOOT_SEED},
-              "timing": timing,
+              "timing": timing, "aliases": aliases(),
               "runs": [{k: v for k, v in r.items() if k not in ("front", "config")} for r in rows]}
     result["stats"] = statistics(rows, budgets, arm_names)
     result["attainment_levels"] = attainment_figure(rows, budgets, arm_names, ref, ceiling, docs / "images")

@@ -123,6 +123,10 @@ def test_a_cached_run_of_another_config_or_reference_is_not_trusted(done):
     assert bench.cached(tmp / "cache", "nsga2", BUDGET, 0, "0" * 64) is None  # another reference front
     p = bench.cache_path(tmp / "cache", BUDGET, "nsga2", 0)
     r = json.loads(p.read_text())
+    for other in ("epscma", "paper"):  # a section of another algorithm (if it has one) does not decide the run
+        r["config"][other] = {"a setting added later": 1}
+    p.write_text(json.dumps(r))
+    assert bench.cached(tmp / "cache", "nsga2", BUDGET, 0, sha) is not None
     r["config"]["nsga2"]["mutation_eta"] = 5.0
     p.write_text(json.dumps(r))
     assert bench.cached(tmp / "cache", "nsga2", BUDGET, 0, sha) is None
