@@ -334,33 +334,38 @@ def evolve(
 @app.command()
 def report(
     run_dirs: list[str] = typer.Argument(..., metavar="RUN_DIR...",
-                                         help="one or more run folders, or one sweep folder (its finished runs)"),
-    out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR/report (one run), else beside them"),
+                                         help="one or more run folders (finished or not), or one sweep folder"),
+    out: str = typer.Option(None, "--out", metavar="DIR",
+                            help="default: RUN_DIR/report (a finished run), RUN_DIR-report beside an unfinished "
+                                 "one, SWEEP_DIR/report, else beside the runs"),
     animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
+    video: bool = typer.Option(False, "--video", help="also best.mp4: the whole run (needs brachiate[video])"),
+    video_fps: float = typer.Option(25.0, "--video-fps", help="frames per second of best.mp4"),
+    video_width: int = typer.Option(960, "--video-width", help="width of best.mp4 [px], a multiple of 4"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON summary (the page, the runs) on stdout"),
 ) -> None:
-    """Figures, animation, claims table and report.html for one run or across several."""
+    """Figures, animation, claims table and report.html for one run or across several; a sweep's comparison."""
+    from .analysis.animation import AnimationError
     from .analysis.report import write_report
     from .runs import RunFolderError
 
     try:
         if not animation_seconds > 0:
             raise InputError(f"--animation-seconds must be > 0, got {animation_seconds}")
-        from .analysis.data import load_run
-
-        if len(run_dirs) == 1 and (Path(run_dirs[0]) / "sweep.parquet").is_file():  # a sweep: its finished runs
+        if len(run_dirs) == 1 and (Path(run_dirs[0]) / "sweep.parquet").is_file():  # a sweep: its comparison
             from .analysis.study import StudyError, read_sweep_runs
+            from .analysis.sweep_report import write_sweep_report
 
             try:
                 swept = read_sweep_runs(run_dirs[0])
+                run_dirs = [str(Path(run_dirs[0]) / name) for name in swept.finished]
+                page = write_sweep_report(swept.folder, out)
             except StudyError as e:
                 raise InputError(str(e)) from None
-            out = out if out is not None else str(Path(run_dirs[0]) / "report")
-            run_dirs = [str(Path(run_dirs[0]) / name) for name in swept.finished]
-        for d in run_dirs:
-            load_run(d)  # every folder checked before anything is written
-        page = write_report(run_dirs, out, animation_seconds=animation_seconds)
-    except (InputError, RunFolderError) as e:
+        else:
+            page = write_report(run_dirs, out, animation_seconds=animation_seconds, video=video,  # every folder
+                                video_fps=video_fps, video_width=video_width)  # read first
+    except (InputError, RunFolderError, AnimationError) as e:
         fail(str(e))
     if as_json:
         claims = Path(page).parent / "claims.json"
@@ -369,6 +374,64 @@ def report(
         print(json.dumps(doc, allow_nan=False))
         return
     print(f"report: {page}")
+
+
+@app.command()
+def animate(
+    run_dir: str = typer.Argument(..., metavar="RUN_DIR", help="a finished run folder"),
+    out: str = typer.Option(None, "--out", metavar="FILE.mp4|FILE.gif", help="default: RUN_DIR/best.mp4"),
+    fps: float = typer.Option(25.0, "--fps", help="frames per second"),
+    width: int = typer.Option(960, "--width", help="frame width [px], a multiple of 4; the height is half"),
+    seconds: float = typer.Option(None, "--seconds", help="only the first seconds of the run (default: all of it)"),
+) -> None:
+    """The best brachiator of a run in motion, its whole run: MP4 (imageio-ffmpeg's ffmpeg) or GIF."""
+    from .analysis.animation import AnimationError
+    from .analysis.animation import animate as draw
+    from .analysis.data import load_run
+    from .runs import RunFolderError
+
+    path = Path(out) if out is not None else Path(run_dir) / "best.mp4"
+    try:
+        fmt = path.suffix.lower().lstrip(".")
+        if fmt not in ("mp4", "gif"):
+            raise InputError(f"--out {path}: the file name must end in .mp4 or .gif")
+        from .analysis.animation import check_options
+
+        check_options(fps=fps, width=width, seconds=seconds, fmt=fmt)  # before the run is read
+        (written,) = draw(load_run(run_dir), path.parent / path.stem, fps=fps, seconds=seconds, width=width,
+                          formats=(fmt,))
+    except (InputError, RunFolderError, AnimationError) as e:
+        fail(str(e))
+    print(f"animation: {written}")
+
+
+@app.command()
+def watch(
+    run_dir: str = typer.Argument(..., metavar="RUN_DIR", help="a run folder, running or not"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR-report beside the run folder"),
+    interval: float = typer.Option(2.0, "--interval", help="seconds between looks at the run's commit record"),
+    animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
+) -> None:
+    """Rewrite the report of a run as its generations commit, until it finishes (Ctrl-C: exit status 130).
+
+    Reads only what the run commits and writes beside its folder, never into it (docs/report.md)."""
+    from .analysis.report import watch as run_watch
+    from .runs import Interrupted, RunFolderError, signals_interrupt
+
+    if not (interval > 0 and math.isfinite(interval)):
+        fail(f"--interval must be a number of seconds > 0, got {interval}")
+    if not animation_seconds > 0:
+        fail(f"--animation-seconds must be > 0, got {animation_seconds}")
+    try:
+        with signals_interrupt():
+            for event, detail in run_watch(Path(run_dir), out, interval=interval,
+                                           animation_seconds=animation_seconds):
+                print(f"{event}: {detail}", flush=True)
+    except RunFolderError as e:
+        fail(str(e))
+    except Interrupted as e:
+        print(f"brachiate: watch stopped ({e})", file=sys.stderr)
+        raise typer.Exit(e.exit_status) from None
 
 
 @app.command()
@@ -425,12 +488,13 @@ def sweep(
         print(f"brachiate: run {name} failed: {err}", file=sys.stderr)
     print(f"sweep: {folder / 'sweep.parquet'} ({len(finals)} finished, {len(errors)} failed)")
     if not no_report and finals:
-        from .analysis.report import write_report
+        from .analysis.study import StudyError
+        from .analysis.sweep_report import write_sweep_report
 
         try:
-            page = write_report([folder / p.name for p in points if p.name in finals], folder / "report")
+            page = write_sweep_report(folder, folder / "report")
             print(f"report: {page}")
-        except RunFolderError as e:
+        except (RunFolderError, StudyError) as e:
             fail(str(e))
     if errors:
         raise typer.Exit(1)

@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 from .. import runs
 from ..evolve.config import ConfigError, EvolveConfig
 from ..evolve.run import load_config
-from ..evolve.tables import INDIVIDUAL_SCHEMA, numpy_columns
+from ..evolve.tables import INDIVIDUAL_SCHEMA, generations_table, numpy_columns
 from ..simulate import GenomeError, Result, as_genome, simulate
 
 #: Trajectory sampling for drawing: every 5 RK4 steps (10 ms at the default step).
@@ -36,6 +36,8 @@ class RunData:
     generations: dict[str, np.ndarray]
     best: dict = field(repr=False)
     label: str | None = None  # the name shown in reports (default: the folder's name)
+    #: An unfinished run (`load_committed`): (generations committed, generations of the run); None once finished.
+    progress: tuple[int, int] | None = None
 
     @property
     def name(self) -> str:
@@ -75,10 +77,7 @@ def load_run(folder: str | Path) -> RunData:
     best.json's genome, and that each table has its columns and rows.
     """
     folder = Path(folder)
-    try:
-        config = load_config(folder)
-    except ConfigError as e:
-        raise runs.RunFolderError(f"{folder}: damaged {runs.CONFIG} ({e})") from None
+    config = _config(folder)
     for name in (runs.INDIVIDUALS, runs.GENERATIONS, runs.BEST):
         if not (folder / name).is_file():
             raise runs.RunFolderError(f"{folder}: no {name} (run or resume it to the end first)")
@@ -91,6 +90,71 @@ def load_run(folder: str | Path) -> RunData:
             f"{folder}: damaged: {runs.INDIVIDUALS} has generation {missing[0]}, {runs.GENERATIONS} has not"
         )
     return RunData(folder=folder, config=config, individuals=individuals, generations=generations, best=best)
+
+
+def load(folder: str | Path) -> RunData:
+    """A run folder as the report reads it: a finished run by `load_run`, an unfinished one (running, or
+    stopped) by `load_committed` from its committed generations."""
+    from ..evolve import checkpoint
+    from ..evolve.run import is_finished
+
+    folder = Path(folder)
+    if not is_finished(folder) and (folder / runs.CONFIG).is_file():
+        state = checkpoint.read_state(folder)
+        if state is not None and "format" in state:
+            return load_committed(folder)
+    return load_run(folder)
+
+
+def load_committed(folder: str | Path, *, tries: int = 3) -> RunData:
+    """An unfinished run read from the generations its commit record names (docs/evolution.md, "Crash
+    safety"), writing and locking nothing, so a running run is not disturbed.
+
+    The best brachiator is the longest of the last committed generation (what best.json holds at the end).
+    A run that finishes while it is read (its parts but the last are removed) is read again, finished.
+    """
+    from ..evolve import checkpoint
+    from ..evolve.selection import longest
+    from ..genome import GENE_NAMES
+
+    folder = Path(folder)
+    config = _config(folder)
+    for attempt in range(tries):
+        state = checkpoint.read_state(folder)
+        if state is None:
+            raise runs.RunFolderError(f"{folder}: no generation committed yet (report it once one is)")
+        if state["finished"]:
+            return load_run(folder)
+        if "format" not in state:
+            raise runs.RunFolderError(f"{folder}: an unfinished run of brachiate 0.1; resume it to report it")
+        done, files = state["generation"], state["files"]
+        try:
+            parts = [checkpoint.committed_table(folder, runs.part("populations", g), files) for g in range(done + 1)]
+            break
+        except runs.RunFolderError:
+            if attempt == tries - 1 or checkpoint.read_state(folder) == state:
+                raise  # not a race with the run moving on: a damaged folder
+    rows = []
+    for g, t in enumerate(parts):
+        summary = (t.schema.metadata or {}).get(checkpoint.SUMMARY_KEY)
+        if summary is None or t.schema.names[: len(INDIVIDUAL_SCHEMA)] != INDIVIDUAL_SCHEMA.names:
+            raise runs.RunFolderError(f"{folder}: {runs.part('populations', g)} is not a generation's population")
+        rows.append(json.loads(summary))
+    cols = [numpy_columns(t.select(INDIVIDUAL_SCHEMA.names)) for t in parts]
+    individuals = {k: np.concatenate([c[k] for c in cols]) for k in INDIVIDUAL_SCHEMA.names}
+    generations = numpy_columns(generations_table(rows))
+    last = cols[-1]
+    i = longest(last["distance"], last["efficiency"])
+    best = {"genome": [float(last[g][i]) for g in GENE_NAMES], "generation": done, "index": int(i)}
+    return RunData(folder=folder, config=config, individuals=individuals, generations=generations, best=best,
+                   progress=(done + 1, config.generations))
+
+
+def _config(folder: Path) -> EvolveConfig:
+    try:
+        return load_config(folder)
+    except ConfigError as e:
+        raise runs.RunFolderError(f"{folder}: damaged {runs.CONFIG} ({e})") from None
 
 
 def _best(folder: Path) -> dict:

@@ -19,18 +19,22 @@ import os
 import shutil
 import socket
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from .. import runs
+from ..evolve.run import is_finished
 from ..runs import json_safe
 from . import figures
 from .animation import animate, frame_rows
 from .claims import claims, correlations
-from .data import RunData, load_run
+from .data import RunData, load
 
 PLAYER_FPS = 25.0
+#: How often the page of an unfinished run reloads itself [s] (a meta refresh; `brachiate watch` rewrites it).
+REFRESH_S = 10
 
 
 def _png_svg(fig, base: Path) -> bytes:
@@ -152,14 +156,69 @@ def write_report(
     if not folders:
         raise ValueError("no run folder given")
     names = _unique_names(folders)
-    data = [dataclasses.replace(load_run(f), label=n) for f, n in zip(folders, names, strict=True)]
+    data = [dataclasses.replace(load(f), label=n) for f, n in zip(folders, names, strict=True)]
     if out is None:
-        out = folders[0] / "report" if len(folders) == 1 else _named(folders[0]).parent / "report"
+        out = default_out(folders)
     out = _named(Path(out))  # `--out .` is the folder it names, replaced as a whole like any other
     _check_out(out)
+    for f, run in zip(folders, data, strict=True):
+        if run.progress is not None and _inside(out, f):
+            raise runs.RunFolderError(f"{f}: the run is not finished, and its folder is its run's alone while it "
+                                      f"may be running; write its report outside it (--out)")
     with _replacing(out) as tmp:
         _write(data, names, tmp, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run)
     return out / "report.html"
+
+
+def watch(folder: str | Path, out: str | Path | None = None, *, interval: float = 2.0,
+          animation_seconds: float = 10.0, sleep=time.sleep):
+    """Write the report of the run in `folder` each time it commits a generation, until it finishes.
+
+    Yields ``(event, detail)``: ``("report", ...)`` after each report, ``("finished", ...)`` at the end.
+    A run already finished yields "finished" at once and writes nothing (`write_report` does). The
+    report goes to `out`, default RUN_DIR-report beside the folder, also for the last one: the run's
+    folder, and RUN_DIR/report that `brachiate evolve` writes at its end, are never touched. Nothing
+    is locked; the run's commit record (checkpoint/state.json) is only read, every `interval` seconds.
+    """
+    from ..evolve.checkpoint import read_state
+    from ..evolve.run import load_config
+
+    folder = Path(folder)
+    total = load_config(folder).generations  # a run folder, or RunFolderError
+    if is_finished(folder):
+        yield "finished", f"{folder}: the run is finished; `brachiate report {folder}` writes its report"
+        return
+    f = _named(folder)
+    out = Path(out) if out is not None else f.parent / f"{f.name}-report"
+    last = None
+    while True:
+        state = read_state(folder)
+        key = None if state is None else (state["generation"], state["finished"])
+        if key is not None and key != last:
+            page = write_report([folder], out, animation_seconds=animation_seconds)
+            last = key
+            yield "report", f"{page} ({'finished' if key[1] else 'in progress'}: generation {key[0] + 1} of {total})"
+            if key[1]:
+                yield "finished", f"{folder}: the run is finished"
+                return
+        sleep(interval)
+
+
+def default_out(folders: list[Path]) -> Path:
+    """Where a report goes without `--out`: RUN_DIR/report for one finished run, RUN_DIR-report beside an
+    unfinished one (its folder is written by its run alone: docs/report.md, "A run in progress"), and
+    report beside the folders of several runs."""
+    if len(folders) > 1:
+        return _named(folders[0]).parent / "report"
+    if is_finished(folders[0]):
+        return folders[0] / "report"
+    f = _named(folders[0])
+    return f.parent / f"{f.name}-report"
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    path, folder = Path(os.path.abspath(path)), Path(os.path.abspath(folder))
+    return path == folder or folder in path.parents
 
 
 def _check_out(out: Path) -> None:
@@ -311,9 +370,14 @@ def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_png
     claims_cols = ["claim", "the paper", "read as", "measured", "holds"]
     claims_rows = [dict(zip(claims_cols, (c.key, c.paper, c.reading, c.measured, c.verdict), strict=True))
                    for c in table]
+    unfinished = [(name, run.progress) for name, run, _ in sections if run.progress is not None]
+    progress = "; ".join(f"{name + ': ' if len(sections) > 1 else ''}in progress: generation {g} of {n}"
+                         for name, (g, n) in unfinished)
     return render(
         "run.html",
-        title=f"brachiate report: {', '.join(names)}", refresh=None, progress=None, names=names,
+        title=f"brachiate report: {', '.join(names)}", refresh=REFRESH_S if unfinished else None,
+        progress=progress + (" (committed generations; this page reloads itself every "
+                             f"{REFRESH_S} s, `brachiate watch` rewrites it)" if unfinished else ""), names=names,
         claims_rows=claims_rows, claims_cols=claims_cols, measures=measures, measure_cols=list(measures[0]),
         corr_rows=_corr_rows(corr), gait_rows=_gait_rows(gaits), gait_png=gait_png, gif=gif64,
         sections=[{"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,

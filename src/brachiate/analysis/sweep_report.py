@@ -1,0 +1,220 @@
+"""The report of a sweep: its runs grouped by the values of each grid factor, and compared.
+
+`write_sweep_report(sweep_dir, out)` reads the sweep's finished runs (its
+``sweep.parquet`` names them, with their grid values) and writes into `out`
+(default ``SWEEP_DIR/report``):
+
+- ``report.html``: for each grid factor but the seed (the seeds are the
+  replicates), a table of each of its values' runs: the median of each
+  run-level measure (`MEASURES`) with a 95% percentile-bootstrap interval of
+  that median over the runs (`scipy.stats.bootstrap`, a fixed seed), and the
+  median hypervolume per generation with the band between the runs'
+  quartiles; the same by cell (every combination of the factors) when there
+  are several; then every run's measures, with links to its figures;
+- ``groups.json``: those tables; ``runs.json``: each run's measures;
+- ``runs/NAME/``: each run's figures (PNG and SVG), linked from the page
+  rather than stacked in it.
+
+Each run is one independent sample; nothing here pools the generations of
+one run. The claims by cell, with their tests, are `brachiate study`'s
+(docs/study.md).
+"""
+
+from __future__ import annotations
+
+import base64
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from .. import runs
+from ..runs import json_safe
+from . import figures
+from .data import RunData, load_run
+
+#: The run-level measures compared across groups: key -> label (docs/report.md, "A sweep's report").
+MEASURES = {
+    "longest_complete": "longest 60-swing distance [m]",
+    "max_distance": "longest distance [m]",
+    "best_complete_efficiency": "best 60-swing efficiency [m/J]",
+    "hypervolume_u": "hypervolume_u",
+    "hypervolume_u_all": "hypervolume_u of all simulated",
+    "fig5_r": "fig. 5 r",
+    "mean_periodicity": "mean periodicity",
+    "complete": "60-swing brachiators",
+}
+#: Bootstrap resamples of a group's median (percentile interval, seed BOOTSTRAP_SEED: the same runs, the same
+#: interval).
+BOOTSTRAP = 2000
+BOOTSTRAP_SEED = 0
+SEED_KEY = "seed"
+
+
+def run_measures(run: RunData, generations: dict[str, np.ndarray]) -> dict[str, float]:
+    """A run's measures (`MEASURES`), of its last generation but fig. 5's r (over its generations)."""
+    last = run.generation(-1)
+    complete = last["stop_reason"] == "complete"
+    g = {k: v[-1] for k, v in generations.items()}
+
+    def col(name):
+        return float(g[name]) if name in g and g[name] is not None else float("nan")
+
+    md, mp = generations["mean_distance"], generations["mean_periodicity"]
+    ok = np.isfinite(md) & np.isfinite(mp)
+    r = float("nan")
+    if ok.sum() >= 3 and np.ptp(md[ok]) > 0 and np.ptp(mp[ok]) > 0:
+        r = float(np.corrcoef(md[ok], mp[ok])[0, 1])
+    return {
+        "longest_complete": float(last["distance"][complete].max()) if complete.any() else float("nan"),
+        "max_distance": col("max_distance"),
+        "best_complete_efficiency": col("best_complete_efficiency"),
+        "hypervolume_u": col("hypervolume_u"),
+        "hypervolume_u_all": col("hypervolume_u_all"),
+        "fig5_r": r,
+        "mean_periodicity": col("mean_periodicity"),
+        "complete": float(complete.sum()),
+    }
+
+
+def median_interval(values) -> dict:
+    """The median of the finite `values`, and a 95% percentile-bootstrap interval of it (None for fewer than 2)."""
+    from scipy import stats
+
+    x = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
+    out = {"n": int(x.size), "median": float(np.median(x)) if x.size else None, "low": None, "high": None}
+    if x.size >= 2:
+        if np.ptp(x) == 0:
+            out["low"] = out["high"] = float(x[0])
+        else:
+            ci = stats.bootstrap((x,), np.median, confidence_level=0.95, n_resamples=BOOTSTRAP, method="percentile",
+                                 rng=np.random.default_rng(BOOTSTRAP_SEED)).confidence_interval
+            out["low"], out["high"] = float(ci.low), float(ci.high)
+    return out
+
+
+def group_rows(names: list[str], measures: dict[str, dict], key_of) -> list[dict]:
+    """One row per group (runs with the same `key_of(name)`, in order of first appearance): runs and each
+    measure's median with its interval."""
+    groups: dict[str, list[str]] = {}
+    for n in names:
+        groups.setdefault(key_of(n), []).append(n)
+    return [{"group": k, "runs": len(members),
+             **{m: median_interval([measures[n][m] for n in members]) for m in MEASURES}}
+            for k, members in groups.items()]
+
+
+def hypervolume_curves(names: list[str], curves: dict[str, np.ndarray], key_of) -> dict[str, dict]:
+    """Per group: generation, the median of the runs' hypervolume per generation, and its quartiles (runs
+    of different lengths: over those that reached that generation)."""
+    groups: dict[str, list[np.ndarray]] = {}
+    for n in names:
+        groups.setdefault(key_of(n), []).append(curves[n])
+    out = {}
+    for k, cs in groups.items():
+        length = max(len(c) for c in cs)
+        m = np.full((len(cs), length), np.nan)
+        for i, c in enumerate(cs):
+            m[i, : len(c)] = c
+        with np.errstate(all="ignore"):
+            q = np.nanpercentile(m, [25, 50, 75], axis=0)
+        out[k] = {"generation": np.arange(length), "q25": q[0], "median": q[1], "q75": q[2], "runs": len(cs)}
+    return out
+
+
+def hypervolume_figure(curves: dict[str, dict], *, factor: str, column: str):
+    """The median hypervolume per generation of each group, with the band between the runs' quartiles."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    for i, (k, c) in enumerate(curves.items()):
+        (line,) = ax.plot(c["generation"], c["median"], color=f"C{i % 10}", lw=1.8,
+                          label=f"{factor} = {k} ({c['runs']} runs)")
+        line.set_gid(f"median:{k}")
+        band = ax.fill_between(c["generation"], c["q25"], c["q75"], color=f"C{i % 10}", alpha=0.2, lw=0)
+        band.set_gid(f"band:{k}")
+    ax.set_xlabel("generation")
+    ax.set_ylabel(column)
+    ax.set_title(f"{column} per generation by {factor}: median, band between the quartiles", fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def _generations(folder: Path) -> dict[str, np.ndarray]:
+    try:
+        t = pq.read_table(folder / runs.GENERATIONS)
+    except (OSError, ValueError) as e:
+        raise runs.RunFolderError(f"{folder / runs.GENERATIONS}: unreadable ({runs.one_line(str(e))})") from None
+    return {c: t.column(c).to_numpy(zero_copy_only=False) for c in t.column_names}
+
+
+def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run_figures: bool = True) -> Path:
+    """Write the report of the sweep in `folder` into `out` (default SWEEP_DIR/report); return its report.html.
+
+    StudyError if `folder` is not a sweep or has no finished run; RunFolderError if a run folder is damaged
+    (every run is read before anything is written).
+    """
+    from .report import _check_out, _named, _replacing
+    from .study import read_sweep_runs
+
+    folder = Path(folder)
+    swept = read_sweep_runs(folder)
+    names = list(swept.finished)
+    data = {n: load_run(folder / n) for n in names}
+    gens = {n: _generations(folder / n) for n in names}
+    out = _named(Path(out) if out is not None else folder / "report")
+    _check_out(out)
+    with _replacing(out) as tmp:
+        _write(swept, data, gens, tmp, run_figures=run_figures)
+    return out / "report.html"
+
+
+def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *, run_figures: bool) -> None:
+    from .report import _named, _png_svg, render
+
+    names = list(data)
+    values = swept.finished  # name -> grid values (strings)
+    factors = swept.factors
+    measures = {n: run_measures(data[n], gens[n]) for n in names}
+    column = "hypervolume_u" if all("hypervolume_u" in g for g in gens.values()) else "hypervolume"
+    curves = {n: np.asarray(gens[n][column], dtype=float) for n in names}
+
+    by = [(f, lambda n, f=f: str(values[n][f])) for f in factors] or [("all", lambda n: "all runs")]
+    if len(factors) > 1:
+        by.append((", ".join(factors), lambda n: ", ".join(str(values[n][f]) for f in factors)))
+    sections, doc = [], []
+    for i, (factor, key_of) in enumerate(by):
+        rows = group_rows(names, measures, key_of)
+        hv = hypervolume_curves(names, curves, key_of)
+        png = _png_svg(hypervolume_figure(hv, factor=factor, column=column), out / f"hypervolume_by_{i}")
+        sections.append({"factor": factor, "rows": rows, "figure": base64.b64encode(png).decode(),
+                         "figure_file": f"hypervolume_by_{i}"})
+        doc.append({"factor": factor, "groups": rows,
+                    "hypervolume": {k: {"column": column, **{q: c[q].tolist() for q in ("median", "q25", "q75")}}
+                                    for k, c in hv.items()}})
+    runs.write_json(out / "groups.json", json_safe(doc))
+    run_rows = [{"run": n, **{f: values[n][f] for f in values[n]}, **measures[n]} for n in names]
+    runs.write_json(out / "runs.json", json_safe(run_rows))
+
+    links = {}
+    for n in names:
+        links[n] = []
+        if run_figures:
+            for key, draw in figures.FIGURES.items():
+                fig = draw(data[n])
+                if fig is not None:  # nothing to draw: no file, no link
+                    _png_svg(fig, out / "runs" / n / key)
+                    links[n].append((key, f"runs/{n}/{key}.png", f"runs/{n}/{key}.svg"))
+
+    grid = {k: sorted({str(v[k]) for v in values.values()}) for k in next(iter(values.values()))}
+    page = render(
+        "sweep.html",
+        title=f"Sweep {_named(swept.folder).name}: {len(names)} runs",
+        refresh=None, progress=None,
+        grid=", ".join(f"{k} × {len(v)}" for k, v in grid.items()),
+        factors=factors, sections=sections, measures=MEASURES, column=column,
+        run_cols=["run", *[k for k in grid], *MEASURES], run_rows=run_rows, links=links,
+        failed=swept.failed, bootstrap=BOOTSTRAP,
+    )
+    runs.atomic_write(out / "report.html", page.encode())
