@@ -424,7 +424,7 @@ class EpsCMAAlgorithm(Algorithm):
         best = int(np.argmin(self.fitness(objective, prev.measures)))
         x0 = (prev.X[best] - self.lower) / (self.upper - self.lower)
         opts = {"seed": np.nan, "randn": self.normal, "verbose": -9, "verb_log": 0, "verb_disp": 0,
-                "bounds": [0.0, 1.0], "popsize": s.popsize}
+                "bounds": [0.0, 1.0], "popsize": min(s.popsize, self.config.population - N_ELITES)}
         self.es = cma.CMAEvolutionStrategy(np.clip(x0, 0.0, 1.0), sigma, opts)
         self.objective = objective
 
