@@ -1,22 +1,323 @@
-"""The paper's figures (docs/model.md, What the paper reports) and the run's history, drawn from the run's tables.
+"""The paper's figures (docs/model.md, What the paper reports), the run's history and the figures a paper or a
+talk needs (torque curves, the return map, hypervolume per generation), drawn from the run's tables.
 
 Every figure is a matplotlib `Figure` made without pyplot (no global state,
-no display needed). Each plotted collection carries a ``gid`` naming what it
-is ("points", "front1", "inf", "handholds", …) so tests can check the drawn
-data against the tables. A non-finite value is never dropped: it is drawn at
-the axis edge with a triangle, and the figure says how many there were.
+no display needed), on the Agg canvas at `DPI`. Each plotted collection
+carries a ``gid`` naming what it is ("points", "front1", "inf", "handholds",
+…) so tests can check the drawn data against the tables. A non-finite value
+is never dropped: it is drawn at the axis edge with a triangle, and the
+figure says how many there were.
+
+No annotation hides data. Notes and legends are placed by `finish`, after
+the layout, where they cover no data point, line or other annotation (the
+first free spot of nine inside the axes, else outside it), and
+`annotation_overlaps` checks a finished figure with the renderer's extents:
+every text box and legend against the data artists' points in display
+coordinates. A figure with nothing to draw is not drawn: its builder
+returns None, and `RUN_FIGURES` says why in one line.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from matplotlib.figure import Figure
+import io
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 
+import numpy as np
+from matplotlib import rc_context
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import Collection
+from matplotlib.figure import Figure
+from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
+from matplotlib.transforms import Bbox, ScaledTranslation
+
+from .. import runs
 from .data import RunData
 from .geometry import stick_points
 from .stats import correlate
 
 INF_NOTE = "▲ at the edge: +∞"
+
+#: Every figure's resolution: its PNG is written at it, and its extents are measured at it.
+DPI = 200
+
+
+def new_figure(figsize: tuple[float, float]) -> Figure:
+    """A figure on the Agg canvas at `DPI`, laid out by constrained layout (once, in `finish`)."""
+    fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save(fig: Figure, base: Path) -> bytes:
+    """Write `fig` as base.png (at `DPI`) and base.svg, atomically; return the PNG bytes.
+
+    The same figure gives the same bytes: the SVG has no date and a fixed hash salt.
+    """
+    out = {}
+    for ext in ("png", "svg"):
+        buf = io.BytesIO()
+        with rc_context({"svg.hashsalt": "brachiate"}):
+            fig.savefig(buf, format=ext, dpi=DPI, metadata={"Date": None} if ext == "svg" else None)
+        out[ext] = buf.getvalue()
+        runs.atomic_write(base.with_suffix(f".{ext}"), out[ext])
+    return out["png"]
+
+
+# -- annotations where the data is not ------------------------------------------------------------
+
+#: The spots tried for a note or legend, in order: (x, y) in axes fraction, the box's alignment there, and
+#: the legend location of the same spot.
+_SPOTS = (
+    (1.0, 1.0, "right", "top", "upper right"), (0.0, 1.0, "left", "top", "upper left"),
+    (1.0, 0.0, "right", "bottom", "lower right"), (0.0, 0.0, "left", "bottom", "lower left"),
+    (1.0, 0.5, "right", "center", "center right"), (0.0, 0.5, "left", "center", "center left"),
+    (0.5, 1.0, "center", "top", "upper center"), (0.5, 0.0, "center", "bottom", "lower center"),
+    (0.5, 0.5, "center", "center", "center"),
+)
+_PAD_IN = 5 / 72  # a note's distance from the axes' edge [inch]
+_MARGIN_PX = 2.0  # kept free around a placed box, for the text's metrics at other resolutions
+_STEP_PX = 1.5  # a line's sampling along its length, for the hit test
+
+
+def _placeable(ax, artist) -> None:
+    """Let `finish` place `artist` (a note's Text or a Legend of `ax`)."""
+    fig = ax.get_figure(root=True)
+    if not hasattr(fig, "_brachiate_placed"):
+        fig._brachiate_placed = []
+    fig._brachiate_placed.append((ax, artist))
+
+
+def _note(ax, text: str) -> Text:
+    """A boxed note in `ax`, placed by `finish` where it covers no data."""
+    t = ax.text(1.0, 1.0, text, transform=ax.transAxes, fontsize=8, multialignment="left",
+                bbox={"boxstyle": "round", "fc": "white", "ec": "0.8", "alpha": 0.9})
+    t.set_gid("note")
+    _put(ax, t, 0)  # inside from the start, so the first layout makes no room for it outside
+    _placeable(ax, t)
+    return t
+
+
+def _legend(ax, **kw) -> Legend:
+    """`ax.legend(**kw)`, placed by `finish` where it covers no data."""
+    leg = ax.legend(**kw)
+    _placeable(ax, leg)
+    return leg
+
+
+def _put(ax, artist, spot: int | None, outside: int = 0) -> None:
+    """Move a placeable to spot `spot` of `_SPOTS`, or (None) outside the axes, right of it (the `outside`-th
+    box there: 0 at the top, 1 at the bottom)."""
+    fig = ax.get_figure(root=True)
+    if spot is None:
+        y, va, loc = (1.0, "top", "upper left") if outside == 0 else (0.0, "bottom", "lower left")
+        if isinstance(artist, Legend):
+            artist.set_loc(loc)
+            artist.set_bbox_to_anchor((1.0, y), transform=ax.transAxes)
+        else:
+            artist.set_position((1.0, y))
+            artist.set_horizontalalignment("left")
+            artist.set_verticalalignment(va)
+            artist.set_transform(ax.transAxes + ScaledTranslation(_PAD_IN, 0, fig.dpi_scale_trans))
+        return
+    x, y, ha, va, loc = _SPOTS[spot]
+    if isinstance(artist, Legend):
+        artist.set_loc(loc)
+        artist.set_bbox_to_anchor(None)
+        return
+    dx = {"left": _PAD_IN, "right": -_PAD_IN, "center": 0.0}[ha]
+    dy = {"bottom": _PAD_IN, "top": -_PAD_IN, "center": 0.0}[va]
+    artist.set_position((x, y))
+    artist.set_horizontalalignment(ha)
+    artist.set_verticalalignment(va)
+    artist.set_transform(ax.transAxes + ScaledTranslation(dx, dy, fig.dpi_scale_trans))
+
+
+def _extent(artist, renderer) -> Bbox:
+    """The display box an annotation covers: a text with its box patch, a legend with its frame."""
+    bb = artist.get_window_extent(renderer)
+    if isinstance(artist, Text) and artist.get_bbox_patch() is not None:
+        artist.update_bbox_position_size(renderer)
+        bb = Bbox.union([bb, artist.get_bbox_patch().get_window_extent(renderer)])
+    return bb
+
+
+def _clip_segments(p0: np.ndarray, p1: np.ndarray, box: Bbox) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of segments p0→p1 inside `box` (Liang–Barsky); segments wholly outside are dropped."""
+    d = p1 - p0
+    t0 = np.zeros(len(p0))
+    t1 = np.ones(len(p0))
+    keep = np.ones(len(p0), dtype=bool)
+    for k, (lo, hi) in enumerate(((box.x0, box.x1), (box.y0, box.y1))):
+        for q, r in ((p0[:, k] - lo, -d[:, k]), (hi - p0[:, k], d[:, k])):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = q / r
+            parallel = r == 0
+            keep &= ~(parallel & (q < 0))
+            entering = ~parallel & (r < 0)
+            leaving = ~parallel & (r > 0)
+            t0 = np.where(entering, np.maximum(t0, t), t0)
+            t1 = np.where(leaving, np.minimum(t1, t), t1)
+    keep &= t0 <= t1
+    return (p0 + t0[:, None] * d)[keep], (p0 + t1[:, None] * d)[keep]
+
+
+def _data_boxes(fig: Figure, renderer) -> list[tuple[str, np.ndarray]]:
+    """Every data artist's points in display coordinates, as boxes (x0, y0, x1, y1): a scatter's markers
+    with their size, a line sampled along its length with its width and its markers. What an artist's
+    clipping hides is left out; reference lines (gid "guide…") and colour bars are not data."""
+    px = fig.dpi / 72.0
+    out = []
+    for ax in fig.axes:
+        if getattr(ax, "_colorbar", None) is not None or not ax.get_visible():
+            continue
+        for artist in list(ax.lines) + list(ax.collections):
+            gid = artist.get_gid() or ""
+            if not artist.get_visible() or gid.startswith("guide"):
+                continue
+            clip = ax.bbox if artist.get_clip_on() else fig.bbox
+            name = gid or artist.get_label() or type(artist).__name__
+            if isinstance(artist, Line2D):
+                xy = artist.get_transform().transform(np.asarray(artist.get_xydata(), float))
+                half = max(0.5, artist.get_linewidth() * px / 2)
+                parts = []
+                if artist.get_linestyle() not in ("None", "", " ", "none") and len(xy) > 1:
+                    p0, p1 = _clip_segments(xy[:-1], xy[1:], clip)
+                    ok = np.isfinite(p0).all(axis=1) & np.isfinite(p1).all(axis=1)
+                    p0, p1 = p0[ok], p1[ok]
+                    n = np.maximum(1, np.ceil(np.hypot(*(p1 - p0).T) / _STEP_PX)).astype(int)
+                    seg = np.repeat(np.arange(len(n)), n + 1)
+                    frac = np.concatenate([np.linspace(0, 1, k + 1) for k in n]) if len(n) else np.zeros(0)
+                    pts = p0[seg] + frac[:, None] * (p1 - p0)[seg]
+                    parts.append(np.column_stack([pts - half, pts + half]))
+                if artist.get_marker() not in (None, "None", "", " ", "none"):
+                    r = max(half, artist.get_markersize() * px / 2)
+                    parts.append(np.column_stack([xy - r, xy + r]))
+                boxes = np.vstack(parts) if parts else np.zeros((0, 4))
+            elif isinstance(artist, Collection):
+                offsets = np.asarray(artist.get_offsets(), float)
+                if len(offsets) and artist.get_offset_transform() is not None and len(artist.get_sizes()):
+                    xy = artist.get_offset_transform().transform(offsets)
+                    sizes = np.broadcast_to(np.asarray(artist.get_sizes(), float), (len(xy),))
+                    lw = np.asarray(artist.get_linewidths(), float)
+                    r = np.sqrt(sizes) * px / 2 + (lw.max() if lw.size else 0.0) * px / 2
+                    boxes = np.column_stack([xy - r[:, None], xy + r[:, None]])
+                else:
+                    tr = artist.get_transform()
+                    pts = [tr.transform(p.vertices) for p in artist.get_paths() if len(p.vertices)]
+                    xy = np.vstack(pts) if pts else np.zeros((0, 2))
+                    boxes = np.column_stack([xy - 0.5, xy + 0.5])
+            else:
+                continue
+            boxes = boxes[np.isfinite(boxes).all(axis=1)]
+            cx, cy = (boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2
+            inside = (cx >= clip.x0 - 0.5) & (cx <= clip.x1 + 0.5) & (cy >= clip.y0 - 0.5) & (cy <= clip.y1 + 0.5)
+            if inside.any():
+                out.append((f"{name} ({ax.get_title() or 'axes'})", boxes[inside]))
+    return out
+
+
+def _annotations(fig: Figure) -> list[tuple[str, object]]:
+    """The figure's annotations: notes and other texts, legends, titles, axis labels, figure texts."""
+    found = []
+    for ax in fig.axes:
+        where = ax.get_title() or "axes"
+        for t in ax.texts:
+            found.append((f"text {t.get_text()[:30]!r} ({where})", t))
+        legends = [a for a in ax.artists if isinstance(a, Legend)] + ([ax.get_legend()] if ax.get_legend() else [])
+        found += [(f"legend ({where})", leg) for leg in legends]
+        for t in (ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label):
+            found.append((f"label {t.get_text()[:30]!r} ({where})", t))
+    found += [(f"figure text {t.get_text()[:30]!r}", t) for t in fig.texts]  # the suptitle is one of them
+    found += [("figure legend", leg) for leg in fig.legends]
+    return [(n, a) for n, a in found if a.get_visible() and not (isinstance(a, Text) and not a.get_text())]
+
+
+def _hits(box: Bbox, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    return ((boxes[:, 2] > box.x0 - margin) & (boxes[:, 0] < box.x1 + margin)
+            & (boxes[:, 3] > box.y0 - margin) & (boxes[:, 1] < box.y1 + margin))
+
+
+def _layout(fig: Figure) -> None:
+    engine = fig.get_layout_engine()
+    if engine is not None and type(engine).__name__ != "PlaceHolderLayoutEngine":
+        engine.execute(fig)
+    for ax in fig.axes:
+        ax.apply_aspect()
+
+
+def finish(fig: Figure) -> Figure:
+    """Lay `fig` out once and place its notes and legends where they cover no data and no other annotation:
+    the first free spot of `_SPOTS`, else outside the axes (then lay out again). The layout is then fixed,
+    so saving it as PNG and SVG does not lay it out twice more. Warns if an overlap is left."""
+    renderer = fig.canvas.get_renderer()
+    placed = getattr(fig, "_brachiate_placed", [])
+    outside: dict[int, int] = {}  # placeable -> its slot outside, once it has gone there
+    spots: list = []
+    for _ in range(4):  # a box moved outside changes the layout, which may move the others
+        _layout(fig)
+        data = _data_boxes(fig, renderer)
+        obstacles = np.vstack([b for _, b in data]) if data else np.zeros((0, 4))
+        mine = {id(a) for _, a in placed}
+        fixed = [_extent(a, renderer) for _, a in _annotations(fig) if id(a) not in mine]
+        taken = [[b.x0, b.y0, b.x1, b.y1] for b in fixed]
+        chosen = []
+        for k, (ax, artist) in enumerate(placed):
+            blocked = np.vstack([obstacles, np.array(taken).reshape(-1, 4)])
+            spot = None
+            if k not in outside:
+                for s in range(len(_SPOTS)):
+                    _put(ax, artist, s)
+                    if not _hits(_extent(artist, renderer), blocked, _MARGIN_PX).any():
+                        spot = s
+                        break
+            if spot is None:
+                if k not in outside:
+                    outside[k] = sum(1 for j in outside if placed[j][0] is ax)
+                _put(ax, artist, None, outside[k])
+            chosen.append(spot if spot is not None else -1 - outside[k])
+            b = _extent(artist, renderer)
+            taken.append([b.x0, b.y0, b.x1, b.y1])
+        if chosen == spots or not any(s < 0 for s in chosen):  # inside boxes do not change the layout
+            break
+        spots = chosen
+    fig.set_layout_engine("none")
+    left = annotation_overlaps(fig)
+    if left:
+        warnings.warn(f"a figure's annotations cover its data: {'; '.join(left)}", stacklevel=2)
+    return fig
+
+
+def annotation_overlaps(fig: Figure) -> list[str]:
+    """Every annotation of `fig` that covers a data point or another annotation, one line each ([]: none).
+
+    Measured with the renderer: each text's box (with its frame) and legend's window extent against the
+    data artists' points in display coordinates (`_data_boxes`), after the figure's layout.
+    """
+    renderer = fig.canvas.get_renderer()
+    _layout(fig)
+    data = _data_boxes(fig, renderer)
+    notes = [(n, _extent(a, renderer)) for n, a in _annotations(fig)]
+    found = []
+    for n, box in notes:
+        for d, boxes in data:
+            hit = _hits(box, boxes)
+            if hit.any():
+                found.append(f"{n} covers {int(hit.sum())} point(s) of {d}")
+    for i, (n, a) in enumerate(notes):
+        for m, b in notes[i + 1:]:
+            w = min(a.x1, b.x1) - max(a.x0, b.x0)
+            h = min(a.y1, b.y1) - max(a.y0, b.y0)
+            if w > 0.5 and h > 0.5:
+                found.append(f"{n} overlaps {m}")
+    return found
+
+
+# -- drawing helpers ------------------------------------------------------------------------------
 
 
 def _finite_limits(v: np.ndarray, pad: float = 0.06) -> tuple[float, float]:
@@ -54,9 +355,16 @@ def scatter_with_inf(ax, x, y, *, gid: str, **kw) -> int:
     return int(bad.sum())
 
 
-def _note(ax, text: str) -> None:
-    ax.text(0.99, 0.98, text, transform=ax.transAxes, ha="right", va="top", fontsize=8,
-            bbox={"boxstyle": "round", "fc": "white", "ec": "0.8", "alpha": 0.9})
+def _title(ax, text: str) -> None:
+    """The axes' title, raised clear of the triangles `scatter_with_inf` draws on the top edge."""
+    edge = any((c.get_gid() or "").endswith("_inf") for c in ax.collections)
+    ax.set_title(text, pad=12 if edge else None)
+
+
+def _drawable(x, y) -> bool:
+    """Whether any (x, y) pair can be drawn: finite, or infinite (at the edge), not NaN."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    return bool((~np.isnan(x) & ~np.isnan(y)).any())
 
 
 def _corr_text(c) -> str:
@@ -80,7 +388,8 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
     """Fig. 2: evenly spaced frames of one swing of the best brachiator, side by side like film.
 
     Every panel shows the same stretch of ceiling at the same scale, with the
-    run's handholds (the grabs of `simulate(best.json)`) marked on it.
+    run's handholds (the grabs of `simulate(best.json)`) marked on it; the
+    legend sits below the strip.
     """
     res = run.best_result
     tr = res.trajectory
@@ -96,9 +405,9 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
     xs = np.concatenate([pts[n][:, 0] for n in pts])
     x0, x1 = float(xs.min()) - 0.25, float(xs.max()) + 0.25
     holds = np.array([float(tr.hold[0])] + [g.x for g in res.grabs])
-    fig = Figure(figsize=(1.7 * frames, 2.8), layout="constrained")
-    axes = fig.subplots(1, frames, sharey=True)
-    for j, ax in enumerate(np.atleast_1d(axes)):
+    fig = new_figure((1.7 * frames, 3.1))
+    axes = np.atleast_1d(fig.subplots(1, frames, sharey=True))
+    for j, ax in enumerate(axes):
         h, s, f, p = (pts[n][j] for n in ("hand", "shoulder", "free_hand", "hip"))
         ax.axhline(0.0, color="0.3", lw=3)
         hh = ax.scatter(holds, np.zeros_like(holds), marker="v", s=50, color="k", zorder=4)
@@ -112,23 +421,26 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
         ax.set_aspect("equal")
         ax.set_title(f"t = {times[j] - times[0]:.2f} s", fontsize=9)
         ax.set_xlabel("x [m]")
-    np.atleast_1d(axes)[0].set_ylabel("height [m] (ceiling at 0)")
-    np.atleast_1d(axes)[-1].legend(loc="lower right", fontsize=6)
+    axes[0].set_ylabel("height [m] (ceiling at 0)")
+    handles = axes[-1].get_lines()[1:4]
+    fig.legend(handles, [h.get_label() for h in handles], loc="outside lower center", ncols=3, fontsize=8)
     fig.suptitle(
         f"Fig. 2 — swing {k + 1} of {res.swings} of the best brachiator ({res.distance:.1f} m, "
         f"{res.efficiency:.3g} m/J); ▼ handholds"
     )
-    return fig
+    return finish(fig)
 
 
 # -- fig. 3-6 -------------------------------------------------------------------------------------
 
 
-def pareto_chart(run: RunData, generation: int = 0) -> Figure:
+def pareto_chart(run: RunData, generation: int = 0) -> Figure | None:
     """Fig. 3: distance against efficiency in one generation (the first), fronts 1 and 2 marked."""
     g = run.generation(generation)
     d, e, rank = g["distance"], g["efficiency"], g["rank"]
-    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
+    if not _drawable(d, e):
+        return None
+    fig = new_figure((6.4, 4.6))
     ax = fig.add_subplot()
     other = rank > 2
     n_inf = scatter_with_inf(ax, d, e, gid="points", color="0.6", s=14, label="other")
@@ -142,32 +454,34 @@ def pareto_chart(run: RunData, generation: int = 0) -> Figure:
     failures = int((d == 0).sum())
     ax.set_xlabel("distance D [m]")
     ax.set_ylabel("efficiency η [m/J]")
-    label = "first generation" if generation == 0 else f"generation {run.generation(generation)['generation'][0]}"
-    ax.set_title(f"Fig. 3 — Pareto chart of the {label}")
+    label = "first generation" if generation == 0 else f"generation {g['generation'][0]}"
+    _title(ax, f"Fig. 3 — Pareto chart of the {label}")
     note = f"{failures} of {d.size} failed (D = 0)\n{int(other.sum())} behind front 2"
     if n_inf:
         note += f"\n{n_inf} with η = +∞ ({INF_NOTE})"
     _note(ax, note)
-    ax.legend(loc="center right", fontsize=8)
-    return fig
+    _legend(ax, fontsize=8)
+    return finish(fig)
 
 
 def _last_generation_scatter(run: RunData, x: str, y: str, *, xlabel: str, ylabel: str, title: str,
-                             color: str) -> Figure:
+                             color: str) -> Figure | None:
     """One measure against another over the last generation, with both correlations; edges for ±∞."""
     g = run.generation(-1)
-    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
+    if not _drawable(g[x], g[y]):
+        return None
+    fig = new_figure((6.4, 4.6))
     ax = fig.add_subplot()
     n_inf = scatter_with_inf(ax, g[x], g[y], gid="points", color=color, s=18)
     c = correlate(g[x], g[y])
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.set_title(f"{title}, generation {run.last_generation}")
+    _title(ax, f"{title}, generation {run.last_generation}")
     _note(ax, _corr_text(c) + (f"\n{n_inf} non-finite ({INF_NOTE})" if n_inf else ""))
-    return fig
+    return finish(fig)
 
 
-def periodicity_vs_distance(run: RunData) -> Figure:
+def periodicity_vs_distance(run: RunData) -> Figure | None:
     """Fig. 4: periodicity against distance in the last generation."""
     return _last_generation_scatter(run, "distance", "periodicity", xlabel="distance D [m]",
                                     ylabel="periodicity P [1/‖Δs‖]", title="Fig. 4 — periodicity against distance",
@@ -184,10 +498,12 @@ def fig5_data(run: RunData) -> dict[str, np.ndarray]:
     }
 
 
-def mean_periodicity_vs_mean_distance(run: RunData) -> Figure:
+def mean_periodicity_vs_mean_distance(run: RunData) -> Figure | None:
     """Fig. 5: the population's mean periodicity against its mean distance, one point a generation."""
     data = fig5_data(run)
-    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
+    if not _drawable(data["mean_distance"], data["mean_periodicity"]):
+        return None
+    fig = new_figure((6.4, 4.6))
     ax = fig.add_subplot()
     col = ax.scatter(data["mean_distance"], data["mean_periodicity"], c=data["generation"], cmap="viridis", s=24)
     col.set_gid("points")
@@ -198,27 +514,29 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure:
     ax.set_title("Fig. 5 — mean periodicity against mean distance, per generation")
     inf_p = int(run.generations["inf_periodicity"].sum())
     _note(ax, _corr_text(c) + (f"\nmeans over finite P; {inf_p} individuals with P = +∞" if inf_p else ""))
-    return fig
+    return finish(fig)
 
 
-def efficiency_vs_periodicity(run: RunData) -> Figure:
+def efficiency_vs_periodicity(run: RunData) -> Figure | None:
     """Fig. 6: efficiency against periodicity in the last generation."""
     return _last_generation_scatter(run, "periodicity", "efficiency", xlabel="periodicity P [1/‖Δs‖]",
                                     ylabel="efficiency η [m/J]", title="Fig. 6 — efficiency against periodicity",
                                     color="C2")
 
 
-def history(run: RunData) -> Figure:
+def history(run: RunData) -> Figure | None:
     """Best and mean distance and efficiency per generation, and the first front every ten generations."""
     gen = run.generations
     g = gen["generation"]
-    fig = Figure(figsize=(12, 4), layout="constrained")
+    if not len(g):
+        return None
+    fig = new_figure((12, 4))
     ax1, ax2, ax3 = fig.subplots(1, 3)
     ax1.plot(g, gen["max_distance"], label="best", color="C3")
     ax1.plot(g, gen["mean_distance"], label="mean", color="C0")
     ax1.set_xlabel("generation")
     ax1.set_ylabel("distance [m]")
-    ax1.legend(fontsize=8)
+    _legend(ax1, fontsize=8)
     ax1.set_title("distance")
     best_e = gen["max_efficiency"].astype(float)
     fin = np.isfinite(best_e)
@@ -227,12 +545,12 @@ def history(run: RunData) -> Figure:
     ax2.plot(g, gen["best_complete_efficiency"], label="best 60-swing", color="C2", ls="--")
     if (~fin).any():
         top = ax2.get_ylim()[1]
-        ax2.scatter(g[~fin], np.full((~fin).sum(), top), marker="^", color="C3", clip_on=False)
+        ax2.scatter(g[~fin], np.full((~fin).sum(), top), marker="^", color="C3", clip_on=False).set_gid("best_inf")
         _note(ax2, f"{int((~fin).sum())} generations with best η = +∞ ({INF_NOTE})")
     ax2.set_xlabel("generation")
     ax2.set_ylabel("efficiency [m/J]")
-    ax2.legend(fontsize=8, loc="lower right")
-    ax2.set_title("efficiency")
+    _legend(ax2, fontsize=8)
+    _title(ax2, "efficiency")
     shown = list(range(0, run.last_generation + 1, 10))
     if shown[-1] != run.last_generation:
         shown.append(run.last_generation)
@@ -246,46 +564,220 @@ def history(run: RunData) -> Figure:
     ax3.set_yscale("log")
     ax3.set_xlabel("distance D [m]")
     ax3.set_ylabel("efficiency η [m/J] (log)")
-    ax3.legend(fontsize=7)
+    _legend(ax3, fontsize=7)
     ax3.set_title("first front every ten generations")
     fig.suptitle(f"History of {run.name}: {run.config.algorithm}, preset {run.config.preset}, seed {run.config.seed}")
-    return fig
+    return finish(fig)
 
 
-FIGURES = {
-    "fig2_filmstrip": filmstrip,
-    "fig3_pareto_first_generation": pareto_chart,
-    "fig4_periodicity_vs_distance": periodicity_vs_distance,
-    "fig5_mean_periodicity_vs_mean_distance": mean_periodicity_vs_mean_distance,
-    "fig6_efficiency_vs_periodicity": efficiency_vs_periodicity,
-    "history": history,
-}
+# -- for a paper or a talk ------------------------------------------------------------------------
 
 
-def periodicity_vs_multiplier(rows: list[dict]) -> Figure:
-    """The paper's periodicity against the largest Floquet multiplier of the gait each brachiator is near."""
-    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
+def best_brachiators(run: RunData, *, most: int = 4) -> list[dict]:
+    """Up to `most` distinct brachiators of the last generation's first front, spread along it from the
+    longest to the most efficient: each its index, genome, distance, efficiency and swings."""
+    from ..genome import GENE_NAMES
+
+    g = run.generation(-1)
+    front = np.flatnonzero((g["rank"] == 1) & (g["distance"] > 0))
+    if front.size == 0:
+        front = np.flatnonzero(g["distance"] == g["distance"].max())
+    front = front[np.lexsort((g["index"][front], -g["distance"][front]))]  # longest first
+    genomes = np.column_stack([g[n] for n in GENE_NAMES])
+    distinct, seen = [], set()
+    for i in front:
+        key = genomes[i].tobytes()
+        if key not in seen:
+            seen.add(key)
+            distinct.append(i)
+    pick = np.unique(np.round(np.linspace(0, len(distinct) - 1, min(most, len(distinct)))).astype(int))
+    return [{"index": int(g["index"][distinct[j]]), "genome": genomes[distinct[j]],
+             "distance": float(g["distance"][distinct[j]]), "efficiency": float(g["efficiency"][distinct[j]]),
+             "swings": int(g["swings"][distinct[j]])} for j in pick]
+
+
+def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
+    """Torques A (support arm) and B (free arm) over swing time of the best brachiators (the last
+    generation's first front, from the longest to the most efficient), knots marked.
+
+    Each curve is the motor's torque as the model applies it (docs/model.md, Motors): linear between the
+    11 knots, the last knot's value at 1.5 s, zero after it until the swing ends.
+    """
+    from ..dynamics import N_KNOTS
+
+    best = best_brachiators(run, most=most)
+    if not best:
+        return None
+    settings = run.config.simulation
+    knots = settings.knot_dt * np.arange(N_KNOTS)
+    t_end = max(settings.swing_time_max, knots[-1])
+    fig = new_figure((11, 4))
+    axes = fig.subplots(1, 2, sharey=True)
+    for j, b in enumerate(best):
+        label = f"#{b['index']}: {b['distance']:.1f} m, {b['efficiency']:.3g} m/J, {b['swings']} swings"
+        for ax, motor in zip(axes, ("A", "B"), strict=True):
+            tau = b["genome"][3:3 + N_KNOTS] if motor == "A" else b["genome"][3 + N_KNOTS:3 + 2 * N_KNOTS]
+            t = np.r_[knots, knots[-1], t_end]
+            v = np.r_[tau, 0.0, 0.0]
+            (line,) = ax.plot(t, v, color=f"C{j}", lw=1.5, label=label)
+            line.set_gid(f"torque_{motor}_{b['index']}")
+            k = ax.scatter(knots, tau, color=f"C{j}", s=16, zorder=3)
+            k.set_gid(f"knots_{motor}_{b['index']}")
+    for ax, motor, what in zip(axes, ("A", "B"), ("support arm", "free arm"), strict=True):
+        ax.axhline(0.0, color="0.6", lw=0.8, gid="guide_zero")
+        ax.set_xlabel("swing time t [s] (knots ●)")
+        ax.set_title(f"motor {motor} ({what} against the torso)")
+    axes[0].set_ylabel("torque τ [N·m]")
+    _legend(axes[0], fontsize=7)
+    fig.suptitle(f"Torque curves of the best brachiators of {run.name}, generation {run.last_generation}")
+    return finish(fig)
+
+
+def return_map(run: RunData) -> Figure | None:
+    """The return map of the best brachiator: its grab states s = (α, θ, ω) swing after swing, joined in
+    order, and the fixed point s* of the swing map its run is nearest (analysis.periodic), with the
+    distance ‖s_k − s*‖ per swing: a stable gait's run spirals in to s*."""
+    from .periodic import fixed_points_of
+
+    res = run.best_result
+    states = np.array([[g.alpha, g.theta, g.omega] for g in res.grabs]).reshape(-1, 3)
+    if len(states) < 2:
+        return None
+    search = fixed_points_of(run.best["genome"], body=run.config.body, settings=run.config.simulation)
+    fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
+    fig = new_figure((13, 4))
+    axes = fig.subplots(1, 3)
+    k = np.arange(1, len(states) + 1)
+    names = ("α [rad]", "θ [rad]", "ω [rad/s]")
+    for ax, (a, b) in zip(axes[1:], ((0, 1), (1, 2)), strict=True):
+        ax.plot(states[:, a], states[:, b], color="0.8", lw=0.6, zorder=1)
+        sc = ax.scatter(states[:, a], states[:, b], c=k, cmap="viridis", s=14, zorder=2)
+        sc.set_gid("grab_states")
+        if fp is not None:
+            star = ax.scatter([fp.state[a]], [fp.state[b]], marker="*", s=160, color="C3", zorder=3,
+                              edgecolors="k", linewidths=0.5, label="fixed point s*")
+            star.set_gid("fixed_point")
+            _legend(ax, fontsize=8)
+        ax.set_xlabel(names[a])
+        ax.set_ylabel(names[b])
+        ax.set_title(f"{names[b].split()[0]} against {names[a].split()[0]} at each grab")
+    fig.colorbar(sc, ax=axes[1:], label="swing")
+    ax = axes[0]
+    if fp is not None:
+        dist = np.linalg.norm(states - fp.state, axis=1)
+        (line,) = ax.semilogy(k, np.maximum(dist, 1e-16), "o-", ms=3, lw=1, color="C0")
+        line.set_gid("distance_to_fixed_point")
+        ax.set_ylabel("‖s_k − s*‖ (log)")
+        ax.set_title("distance to the fixed point")
+        mu = fp.multipliers[np.argmax(np.abs(fp.multipliers))] if fp.multipliers.size else complex("nan")
+        turn = abs(float(np.degrees(np.angle(mu))))
+        _note(ax, f"s* = ({fp.state[0]:.4f}, {fp.state[1]:.4f}, {fp.state[2]:.4f})\n"
+                  f"max |μ| = {fp.spectral_radius:.3f} ({'stable' if fp.stable else 'unstable'}), "
+                  f"{turn:.0f}° a swing\nlast state {dist[-1]:.3g} from s*")
+    else:
+        step = np.linalg.norm(np.diff(states, axis=0), axis=1)
+        (line,) = ax.semilogy(k[1:], np.maximum(step, 1e-16), "o-", ms=3, lw=1, color="C0")
+        line.set_gid("step")
+        ax.set_ylabel("‖s_k − s_(k−1)‖ (log)")
+        ax.set_title("no fixed point found: step per swing")
+    ax.set_xlabel("swing k")
+    fig.suptitle(f"Return map of the best brachiator of {run.name}: {res.distance:.1f} m in {res.swings} swings")
+    return finish(fig)
+
+
+def hypervolume_per_generation(run_list: list[RunData], *, groups: dict[str, str] | None = None) -> Figure | None:
+    """Hypervolume (generations.parquet's ``hypervolume_u``: D / ceiling and η / (η + 1 m/J), docs/optimisers.md)
+    per generation, one curve a run; runs of one group (`groups`: run name → group) share a colour and a
+    legend entry. None if no run has the column."""
+    curves = [(r, r.generations["generation"], np.asarray(r.generations["hypervolume_u"], float))
+              for r in run_list if "hypervolume_u" in r.generations]
+    curves = [(r, g, h) for r, g, h in curves if np.isfinite(h).any()]
+    if not curves:
+        return None
+    fig = new_figure((7.5, 4.6))
     ax = fig.add_subplot()
+    keys = [groups.get(r.name, r.name) if groups else r.name for r, _, _ in curves]
+    order = list(dict.fromkeys(keys))
+    labelled = set()
+    for (r, g, h), key in zip(curves, keys, strict=True):
+        colour = f"C{order.index(key) % 10}" if (groups or len(curves) <= 10) else None
+        show = key not in labelled and (groups is not None or len(curves) <= 10)
+        (line,) = ax.plot(g, h, lw=1.2, color=colour, alpha=0.9 if len(curves) <= 10 else 0.6,
+                          label=key if show else "_nolegend_")
+        line.set_gid(f"hv_{r.name}")
+        labelled.add(key)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("hypervolume (hypervolume_u)")
+    ax.set_ylim(0.0, max(float(np.nanmax(h)) for _, _, h in curves) * 1.08 or 1.0)
+    ax.set_title(f"Hypervolume per generation, {len(curves)} run{'s' if len(curves) > 1 else ''}")
+    if groups is not None or len(curves) <= 10:
+        _legend(ax, fontsize=7, title="group" if groups else None)
+    return finish(fig)
+
+
+def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
+    """The paper's periodicity against the largest Floquet multiplier of the gait each brachiator is near.
+    None if no brachiator's fixed point was found (nothing to draw)."""
     ok = [r for r in rows if r["converged"]]
+    if not ok:
+        return None
+    fig = new_figure((6.4, 4.6))
+    ax = fig.add_subplot()
     x = np.array([r["spectral_radius"] for r in ok])
     y = np.array([r["periodicity"] for r in ok])
     stable = np.array([r["stable"] for r in ok], dtype=bool)
-    if ok:
-        a = ax.scatter(x[stable], y[stable], color="C0", s=24, label="stable gait")
-        a.set_gid("stable")
-        b = ax.scatter(x[~stable], y[~stable], color="C3", marker="x", s=30, label="unstable gait")
-        b.set_gid("unstable")
-        ax.axvline(1.0, color="0.5", ls="--", lw=1)
-        ax.legend(fontsize=8, loc="upper right")
+    a = ax.scatter(x[stable], y[stable], color="C0", s=24, label="stable gait")
+    a.set_gid("stable")
+    b = ax.scatter(x[~stable], y[~stable], color="C3", marker="x", s=30, label="unstable gait")
+    b.set_gid("unstable")
+    ax.axvline(1.0, color="0.5", ls="--", lw=1, gid="guide_unit_circle")
+    _legend(ax, fontsize=8)
     c = correlate(x, y)
     note = f"Spearman ρ = {c.spearman:.3f} (p = {c.spearman_p:.2g}), n = {c.n}"
     failed = len(rows) - len(ok)
     if failed:
-        note += f"\n{failed} without a fixed point (not drawn)"
-    ax.text(0.02, 0.97, note, transform=ax.transAxes, fontsize=8, va="top")
-    if ok and np.all(x > 0):
+        note += f"\n{failed} of {len(rows)} without a fixed point (not drawn)"
+    _note(ax, note)
+    if np.all(x > 0):
         ax.set_xscale("log")
     ax.set_xlabel("largest |Floquet multiplier| of the nearest periodic gait (log)")
     ax.set_ylabel("periodicity P [1/‖Δs‖] (the paper's measure)")
     ax.set_title("Periodicity against the stability of the gait")
-    return fig
+    return finish(fig)
+
+
+# -- what the report draws ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure the report draws for each run: its file name, its builder, and the one line the report
+    shows instead when the builder returns None (nothing to draw)."""
+
+    key: str
+    draw: Callable[[RunData], Figure | None]
+    empty: str
+
+
+RUN_FIGURES: tuple[FigureSpec, ...] = (
+    FigureSpec("fig2_filmstrip", filmstrip, "the best brachiator has no trajectory"),
+    FigureSpec("fig3_pareto_first_generation", pareto_chart, "the first generation has no measured brachiator"),
+    FigureSpec("fig4_periodicity_vs_distance", periodicity_vs_distance,
+               "no brachiator of the last generation has both a distance and a periodicity"),
+    FigureSpec("fig5_mean_periodicity_vs_mean_distance", mean_periodicity_vs_mean_distance,
+               "no generation has a finite mean distance and mean periodicity"),
+    FigureSpec("fig6_efficiency_vs_periodicity", efficiency_vs_periodicity,
+               "no brachiator of the last generation has both a periodicity and an efficiency"),
+    FigureSpec("history", history, "the run has no generation"),
+    FigureSpec("torque_curves", torque_curves, "the last generation has no brachiator"),
+    FigureSpec("return_map", return_map, "the best brachiator makes fewer than 2 grabs: no return map"),
+)
+
+#: The builders by key (what `RUN_FIGURES` holds, as a mapping).
+FIGURES: dict[str, Callable[[RunData], Figure | None]] = {s.key: s.draw for s in RUN_FIGURES}
+
+#: The figures across the report's runs: key, and the line shown when there is nothing to draw.
+HYPERVOLUME = FigureSpec("hypervolume_per_generation", hypervolume_per_generation,
+                         "no run's generations.parquet has hypervolume_u")
+PERIODICITY_VS_MULTIPLIER = FigureSpec("periodicity_vs_multiplier", periodicity_vs_multiplier,
+                                       "no brachiator's fixed point was found: nothing to draw")

@@ -14,7 +14,6 @@ import contextlib
 import dataclasses
 import functools
 import glob
-import io
 import os
 import shutil
 import socket
@@ -28,7 +27,7 @@ from .. import runs
 from ..evolve.run import is_finished
 from ..runs import json_safe
 from . import figures
-from .animation import animate, frame_rows
+from .animation import animate, check_options, frame_rows
 from .claims import claims, correlations
 from .data import RunData, load
 
@@ -38,17 +37,16 @@ REFRESH_S = 10
 
 
 def _png_svg(fig, base: Path) -> bytes:
-    """Save `fig` as base.png and base.svg; return the PNG bytes."""
-    import matplotlib
+    """Save `fig` as base.png (at figures.DPI) and base.svg; return the PNG bytes."""
+    return figures.save(fig, base)
 
-    out = {}
-    for ext in ("png", "svg"):
-        buf = io.BytesIO()
-        with matplotlib.rc_context({"svg.hashsalt": "brachiate"}):  # the same figure, the same SVG bytes
-            fig.savefig(buf, format=ext, dpi=110, metadata={"Date": None} if ext == "svg" else None)
-        out[ext] = buf.getvalue()
-        runs.atomic_write(base.with_suffix(f".{ext}"), out[ext])
-    return out["png"]
+
+def _image(spec: figures.FigureSpec, fig, base: Path) -> tuple[str, str | None, str | None]:
+    """(key, the PNG in base64, None) for a drawn figure, saved beside the report; (key, None, why) for one
+    with nothing to draw, which is not written."""
+    if fig is None:
+        return spec.key, None, spec.empty
+    return spec.key, base64.b64encode(_png_svg(fig, base)).decode(), None
 
 
 def player_data(run: RunData, *, fps: float = PLAYER_FPS) -> dict:
@@ -149,9 +147,16 @@ def claims_markdown(table) -> str:
 
 
 def write_report(
-    run_dirs, out: str | Path | None = None, *, animation_seconds: float = 10.0, gaits_per_run: int = 10
+    run_dirs, out: str | Path | None = None, *, animation_seconds: float = 10.0, gaits_per_run: int = 10,
+    video: bool = False, video_fps: float = 25.0, video_width: int = 960,
 ) -> Path:
-    """Write the report of one or more runs into `out` (default: RUN_DIR/report for one run); return report.html."""
+    """Write the report of one or more runs into `out` (default: RUN_DIR/report for one run); return report.html.
+
+    `video`: also best.mp4, the best brachiator's whole run at `video_width` px and `video_fps` (imageio-ffmpeg's
+    ffmpeg; AnimationError without it, before anything is written).
+    """
+    if video:
+        check_options(fps=video_fps, width=video_width, seconds=None, fmt="mp4")
     folders = [Path(d) for d in run_dirs]
     if not folders:
         raise ValueError("no run folder given")
@@ -166,7 +171,8 @@ def write_report(
             raise runs.RunFolderError(f"{f}: the run is not finished, and its folder is its run's alone while it "
                                       f"may be running; write its report outside it (--out)")
     with _replacing(out) as tmp:
-        _write(data, names, tmp, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run)
+        _write(data, names, tmp, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
+               video=(video_fps, video_width) if video else None)
     return out / "report.html"
 
 
@@ -290,21 +296,22 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float, gaits_per_run: int) -> None:
+def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float, gaits_per_run: int,
+           video: tuple[float, int] | None = None) -> None:
     """Every file of the report, into the (new, empty) folder `out`."""
     sections = []
     for run, name in zip(data, names, strict=True):
         where = out if len(data) == 1 else out / name
-        imgs = []
-        for key, draw in figures.FIGURES.items():
-            fig = draw(run)
-            png = _png_svg(fig, where / key)
-            imgs.append((key, base64.b64encode(png).decode()))
+        imgs = [_image(spec, spec.draw(run), where / spec.key) for spec in figures.RUN_FIGURES]
         sections.append((name, run, imgs))
+    hv = figures.HYPERVOLUME
+    overview = [_image(hv, hv.draw(data), out / hv.key)]
 
     best_run = max(data, key=lambda r: r.best_result.distance)
     anim_files = animate(best_run, out / "best", seconds=animation_seconds)
     gif64 = base64.b64encode(anim_files[0].read_bytes()).decode()
+    if video is not None:
+        animate(best_run, out / "best", seconds=None, fps=video[0], width=video[1], formats=("mp4",))
 
     corr = correlations(data)
     table = claims(data, corr)
@@ -318,11 +325,11 @@ def _write(data: list[RunData], names: list[str], out: Path, *, animation_second
 
     gaits = [row for r in data for row in evolved_gaits(r, top=gaits_per_run)]
     runs.write_json(out / "periodic.json", json_safe(gaits))
-    gait_png = _png_svg(figures.periodicity_vs_multiplier(gaits), out / "periodicity_vs_multiplier")
+    pm = figures.PERIODICITY_VS_MULTIPLIER
+    gait_image = _image(pm, pm.draw(gaits), out / pm.key)
 
     player = [player_data(r) for r in data]
-    page = _html(sections, measures, table, corr, player, gif64, names, gaits,
-                 base64.b64encode(gait_png).decode())
+    page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview)
     runs.atomic_write(out / "report.html", page.encode())
 
 
@@ -366,7 +373,7 @@ def _gait_rows(gaits: list[dict]) -> list[dict]:
     return out
 
 
-def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_png) -> str:
+def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview) -> str:
     claims_cols = ["claim", "the paper", "read as", "measured", "holds"]
     claims_rows = [dict(zip(claims_cols, (c.key, c.paper, c.reading, c.measured, c.verdict), strict=True))
                    for c in table]
@@ -379,7 +386,7 @@ def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_png
         progress=progress + (" (committed generations; this page reloads itself every "
                              f"{REFRESH_S} s, `brachiate watch` rewrites it)" if unfinished else ""), names=names,
         claims_rows=claims_rows, claims_cols=claims_cols, measures=measures, measure_cols=list(measures[0]),
-        corr_rows=_corr_rows(corr), gait_rows=_gait_rows(gaits), gait_png=gait_png, gif=gif64,
+        corr_rows=_corr_rows(corr), gait_rows=_gait_rows(gaits), gait_image=gait_image, overview=overview, gif=gif64,
         sections=[{"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,
                    "seed": run.config.seed, "population": run.config.population,
                    "generations": run.config.generations, "images": imgs} for name, run, imgs in sections],
