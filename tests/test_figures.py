@@ -249,3 +249,33 @@ def test_animate_cli(cli, main_job, tmp_path):
                            capture_output=True, text=True)
         assert r.returncode == 2 and r.stderr.count("\n") == 1 and "error" in r.stderr, (bad, r.stderr)
     assert not (tmp_path / "y.gif").exists()
+
+
+def test_the_main_jobs_report_draws_every_figure_and_the_whole_run_as_mp4(main_job, run, tmp_path):
+    import imageio_ffmpeg
+
+    from brachiate.analysis.report import write_report
+
+    page = write_report([main_job], tmp_path / "report", animation_seconds=1.0, video=True, video_fps=2,
+                        video_width=160)
+    out = page.parent
+    keys = [s.key for s in figures.RUN_FIGURES] + [figures.HYPERVOLUME.key, figures.PERIODICITY_VS_MULTIPLIER.key]
+    for key in keys:
+        png = Image.open(out / f"{key}.png")
+        assert png.width >= 1000 and round(png.info["dpi"][0]) >= 200, key
+        assert (out / f"{key}.svg").stat().st_size > 1000, key
+    html = page.read_text()
+    assert "not drawn" not in html and html.count('<img alt="') >= len(keys)
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "best.mp4"))
+    duration = float(run.best_result.trajectory.t[-1])
+    assert duration > 60 and frames == int(np.floor(duration * 2 + 1e-9)) + 1  # the whole run, not 10 s
+    assert Image.open(out / "best.gif").n_frames == 16  # the preview: 1 s at 15 frames/s
+
+
+def test_report_video_without_imageio_ffmpeg_fails_before_writing(main_job, tmp_path, monkeypatch):
+    from brachiate.analysis.report import write_report
+
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    with pytest.raises(AnimationError, match="imageio-ffmpeg"):
+        write_report([main_job], tmp_path / "r", video=True)
+    assert not (tmp_path / "r").exists()

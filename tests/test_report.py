@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -112,8 +111,7 @@ def test_report_files(report):
         assert (out / f"{name}.png").stat().st_size > 1000
         assert (out / f"{name}.svg").read_text().lstrip().startswith("<?xml")
     assert (out / "best.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
-    if shutil.which("ffmpeg"):
-        assert (out / "best.mp4").is_file()
+    assert not (out / "best.mp4").exists()  # only with --video (tests/test_figures.py)
     gaits = json.loads((out / "periodic.json").read_text())
     assert gaits and all(set(g) >= {"fixed_point", "multipliers", "spectral_radius", "stable", "periodicity"}
                          for g in gaits)
