@@ -79,7 +79,7 @@ def test_watch_writes_the_report_as_generations_commit_until_the_run_ends(half_r
 
     out = tmp_path / "live"
     events = []
-    for event, detail in watch(half_run, out, animation_seconds=0.5, sleep=go_on):
+    for event, _detail in watch(half_run, out, animation_seconds=0.5, sleep=go_on):
         events.append(event)
         if len(events) == 1:
             assert "in progress: generation 3 of 6" in (out / "report.html").read_text()

@@ -1,0 +1,108 @@
+"""A sweep's report (issue 17.7): its runs grouped by each grid factor's values, each group's medians with
+bootstrap intervals and its hypervolume per generation, per-run figures behind links; on request after
+`sweep --no-report`."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from scipy import stats
+
+from brachiate import sweep
+from brachiate.analysis import sweep_report
+from brachiate.analysis.data import load_run
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("sweep") / "grid"
+    f = folder.parent / "grid.toml"
+    f.write_text('preset = "default"\npopulation = 12\ngenerations = 5\n[grid]\nseed = [0, 1, 2]\n'
+                 'arm_length = [0.92, 1.37]\n')
+    sweep.run(sweep.read_sweep(f), folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def report(swept, tmp_path_factory) -> Path:
+    return sweep_report.write_sweep_report(swept, tmp_path_factory.mktemp("rep") / "report")
+
+
+def test_groups_hold_each_values_runs_medians_and_intervals(swept, report):
+    groups = json.loads((report.parent / "groups.json").read_text())
+    assert [g["factor"] for g in groups] == ["arm_length"]  # the seeds are replicates, not a factor
+    rows = {r["group"]: r for r in groups[0]["groups"]}
+    assert set(rows) == {"0.92", "1.37"} and all(r["runs"] == 3 for r in rows.values())
+    for level, row in rows.items():
+        folders = sorted(p for p in swept.iterdir() if p.is_dir() and p.name.endswith(f"arm_length{level}"))
+        assert len(folders) == 3
+        last = [pq.read_table(p / "generations.parquet").to_pylist()[-1] for p in folders]
+        for key in ("max_distance", "hypervolume_u"):
+            values = [r[key] for r in last]
+            m = row[key]
+            assert m["n"] == 3 and m["median"] == pytest.approx(np.median(values), rel=1e-12)
+            ci = stats.bootstrap((np.array(values),), np.median, n_resamples=sweep_report.BOOTSTRAP,
+                                 method="percentile", rng=np.random.default_rng(sweep_report.BOOTSTRAP_SEED))
+            assert (m["low"], m["high"]) == pytest.approx(tuple(ci.confidence_interval), rel=1e-12)
+            assert min(values) <= m["low"] <= m["median"] <= m["high"] <= max(values)
+        # the longest 60-swing distance comes from the last generation's individuals
+        longest = []
+        for p in folders:
+            run = load_run(p)
+            g = run.generation(-1)
+            done = g["stop_reason"] == "complete"
+            longest.append(g["distance"][done].max() if done.any() else np.nan)
+        finite = [v for v in longest if np.isfinite(v)]
+        assert row["longest_complete"]["n"] == len(finite)
+        if finite:
+            assert row["longest_complete"]["median"] == pytest.approx(np.median(finite), rel=1e-12)
+        # the hypervolume curve: the median of the runs' hypervolume_u at each generation
+        hv = np.array([pq.read_table(p / "generations.parquet").column("hypervolume_u").to_numpy() for p in folders])
+        curve = groups[0]["hypervolume"][level]
+        assert np.allclose(curve["median"], np.median(hv, axis=0), rtol=1e-12)
+        assert np.allclose(curve["q25"], np.percentile(hv, 25, axis=0), rtol=1e-12)
+
+
+def test_the_page_is_short_and_links_its_per_run_figures(report):
+    html = report.read_text()
+    title = re.search(r"<title>(.*)</title>", html).group(1)
+    assert title == "Sweep grid: 6 runs"
+    assert html.count("<img") == 1  # the hypervolume figure; the runs' figures are linked, not embedded
+    assert html.count("<details>") == 6
+    links = re.findall(r'href="([^"]+)"', html)
+    assert len(links) >= 6 * 2 * 5
+    assert all((report.parent / link).is_file() for link in links)
+    assert "http://" not in html and "https://" not in html
+
+
+def test_two_factors_give_a_table_by_cell_too(tmp_path):
+    folder = tmp_path / "two"
+    f = tmp_path / "two.toml"
+    f.write_text('preset = "default"\npopulation = 8\ngenerations = 2\n[grid]\nseed = [0]\n'
+                 'arm_length = [0.92, 1.37]\nalgorithm = ["paper", "random"]\n')
+    sweep.run(sweep.read_sweep(f), folder)
+    page = sweep_report.write_sweep_report(folder, run_figures=False)
+    assert page == folder / "report" / "report.html"
+    groups = json.loads((page.parent / "groups.json").read_text())
+    assert [g["factor"] for g in groups] == ["arm_length", "algorithm", "arm_length, algorithm"]
+    assert [r["runs"] for r in groups[2]["groups"]] == [1, 1, 1, 1]
+    assert all(r["max_distance"]["low"] is None for r in groups[2]["groups"])  # one run: no interval
+    assert "<details>" not in page.read_text()
+
+
+def test_a_finished_sweep_gets_its_report_on_request_after_no_report(cli, swept, tmp_path):
+    import shutil
+
+    copy = tmp_path / "grid"
+    shutil.copytree(swept, copy, ignore=shutil.ignore_patterns("report"))
+    r = subprocess.run([cli, "report", str(copy), "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["report"] == str(copy / "report" / "report.html") and len(doc["runs"]) == 6
+    assert "By arm_length" in (copy / "report" / "report.html").read_text()
