@@ -229,7 +229,8 @@ def evolve(
     algorithm: AlgorithmName = typer.Option(None, "--algorithm", help="the optimiser (default: the config's, "
                                             "else paper)"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
-    resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"),
+    resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint "
+                               "(with --generations N: extend it, a finished run too, to N generations)"),
     assignments: list[str] = typer.Option(None, "--set", metavar="KEY=VALUE",
                                           help="any setting, as in a config file: --set mutation.rate=0.2"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON summary of the run on stdout"),
@@ -243,10 +244,12 @@ def evolve(
                                     "front.parquet marks each front member confirmed or not; best.json is confirmed"),
 ) -> None:
     """Evolve brachiators (docs/model.md#evolution) into a run folder, committed every generation, then report."""
+    from dataclasses import replace
+
     from .evolve import ConfigError, load_config, resolve
     from .evolve import evolve as run_evolve
     from .evolve import resume as run_resume
-    from .evolve.run import is_finished
+    from .evolve.run import is_finished, target_generations
     from .runs import Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
 
     given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
@@ -254,16 +257,19 @@ def evolve(
              "--confirm-dt": confirm_dt or None}
     try:
         if resume is not None:
-            extra = [k for k, v in given.items() if v is not None]
+            extra = [k for k, v in given.items() if v is not None and k != "--generations"]
             if extra:
-                raise InputError(f"--resume takes no other settings (the run's config.toml holds them), got {extra[0]}")
+                raise InputError(f"--resume takes no other settings but --generations (the run's config.toml "
+                                 f"holds them), got {extra[0]}")
             folder = Path(resume)
             check_run_folder(folder)
             cfg = load_config(folder)
-            if is_finished(folder):
+            target = target_generations(folder, generations)  # an extension checked before anything is written
+            if is_finished(folder) and target == cfg.generations:
                 print(f"{folder}: the run is already finished; nothing to do",
                       file=sys.stderr if as_json else sys.stdout)
                 quiet = True
+            cfg = replace(cfg, generations=target)
         else:
             cfg = resolve(
                 preset_name=preset,
@@ -308,7 +314,8 @@ def evolve(
         try:
             with signals_interrupt():
                 if resume is not None:
-                    result = run_resume(folder, on_generation=bar.update, evaluator=evaluator)
+                    result = run_resume(folder, generations=generations, on_generation=bar.update,
+                                        evaluator=evaluator)
                 else:
                     result = run_evolve(cfg, out=folder, on_generation=bar.update, evaluator=evaluator)
         except RunFolderError as e:

@@ -139,13 +139,22 @@ def read_state(folder: Path) -> dict | None:
         files = state.get("files")
         if not isinstance(files, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
             raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE}: 'files' must map names to hashes")
+    if "extension" in state:
+        ext = state["extension"]
+        if (not isinstance(ext, dict) or not isinstance(ext.get("generations"), int)
+                or isinstance(ext.get("generations"), bool) or not isinstance(ext.get("config"), str)
+                or ext.get("config_sha256") != runs.sha256(ext["config"].encode())):
+            raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE}: 'extension' must hold the generations, "
+                                      "config.toml and its hash")
     return state
 
 
 def check_state(folder: Path, state: dict, config: EvolveConfig, config_bytes: bytes) -> None:
     """The record against the run's config: the same config.toml, a generation inside the run, its generator."""
     done = state["generation"]
-    if "format" in state and state.get("config_sha256") != runs.sha256(config_bytes):
+    ext = state.get("extension")
+    committed = {state.get("config_sha256")} | ({ext["config_sha256"]} if ext else set())  # mid-extension: both
+    if "format" in state and runs.sha256(config_bytes) not in committed:
         raise runs.RunFolderError(f"{folder}: {runs.CONFIG} was changed after the run started (it is not the one "
                                   f"{runs.CHECKPOINT_STATE} committed); restore it, or start a new run with --out")
     if done >= config.generations:
@@ -246,7 +255,7 @@ def tidy(folder: Path, state: dict | None) -> None:
             runs.remove_tree(folder / runs.CHECKPOINT / "individuals")
         return
     done = -1 if state is None else state["generation"]
-    finished = state is not None and state["finished"]
+    finished = state is not None and state["finished"] and "extension" not in state  # extended: keeps its parts
     d = folder / runs.CHECKPOINT / "populations"
     if d.is_dir():
         for p in sorted(d.iterdir()):
@@ -260,3 +269,63 @@ def tidy(folder: Path, state: dict | None) -> None:
     d = folder / runs.CHECKPOINT
     if state is None and d.is_dir() and not any(d.iterdir()):
         runs.remove(d)
+
+
+# --- extending a run (docs/evolution.md, "Extending a run") ---------------------------------------------
+
+
+def history_of_finished(folder: Path, state: dict, config: EvolveConfig) -> Committed:
+    """A finished run's generations as a resume takes them up: the history and summary rows from its final
+    tables (hash-checked), the last population (with the algorithm's columns) from its part."""
+    files = state["files"]
+    done = state["generation"]
+    whole = numpy_columns(committed_table(folder, runs.INDIVIDUALS, files))
+    rows = committed_table(folder, runs.GENERATIONS, files).to_pylist()
+    history = [{k: v[whole["generation"] == g] for k, v in whole.items() if k in INDIVIDUAL_SCHEMA.names}
+               for g in range(done + 1)]
+    if (len(rows) != done + 1 or any(r.get("generation") != g for g, r in enumerate(rows))
+            or any(len(h["index"]) != config.population for h in history)):
+        raise runs.RunFolderError(f"{folder}: its final tables do not hold generations 0..{done} in full")
+    part = committed_table(folder, runs.part("populations", done), files)
+    algo_state = (part.schema.metadata or {}).get(STATE_KEY)  # the earlier generations' went with their parts
+    states = [None] * done + [None if algo_state is None else json.loads(algo_state)]
+    return Committed(done, state["evaluations"], history, rows, numpy_columns(part), states)
+
+
+def begin_extension(folder: Path, state: dict, config_bytes: bytes, generations: int,
+                    finished: Committed | None) -> dict:
+    """Steps 1 and 2 of an extension: a finished run's earlier generations written back as parts (from
+    `finished`, its `history_of_finished`), then the record committed again with ``extension`` naming the
+    new config.toml (its text and hash) and generation count. Until config.toml is replaced the run is what
+    it was (finished, or resumable to its old count), and the record says how to go on."""
+    if finished is not None:
+        for g in range(finished.done):
+            t = table([finished.history[g]], INDIVIDUAL_SCHEMA)
+            t = t.replace_schema_metadata({SUMMARY_KEY: json.dumps(finished.rows[g]).encode()})
+            runs.write_parquet(folder / runs.part("populations", g), t)
+    record = {k: v for k, v in state.items() if k != "extension"}
+    record["extension"] = {"generations": generations, "config": config_bytes.decode(),
+                           "config_sha256": runs.sha256(config_bytes)}
+    runs.write_json(folder / runs.CHECKPOINT_STATE, record)
+    return record
+
+
+def complete_extension(folder: Path, state: dict, config: EvolveConfig) -> dict:
+    """Steps 3 to 5: config.toml replaced by the record's new one (unless a crash left it replaced already),
+    the record of a run that has committed generation `done` of `config` (the new count), as `Writer`
+    commits it, and a finished run's final files removed. The folder is then a resumable run like any other;
+    `config` is the new config.toml's."""
+    ext = state["extension"]
+    data = ext["config"].encode()
+    path = folder / runs.CONFIG
+    if runs.sha256(path.read_bytes()) != ext["config_sha256"]:
+        runs.atomic_write(path, data)
+    done = state["generation"]
+    last = runs.part("populations", done)
+    part = runs.read_checked(folder, last, state["files"][last])
+    Writer(folder, config, ext["config_sha256"])._commit(done, state["evaluations"], {last: part}, finished=False)
+    if state["finished"]:
+        for name in sorted(state["files"]):
+            if name != last:
+                runs.remove(folder / name)
+    return read_state(folder)

@@ -12,8 +12,10 @@ The tables are described in docs/evolution.md.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import platform
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
@@ -200,21 +202,28 @@ def confirm_front(pop: Population, generation: int, config: EvolveConfig) -> tup
     return c, table([cols], FRONT_SCHEMA)
 
 
+def _take_up(algo, start: Committed, folder: Path | None,
+             what: str = "the checkpoint cannot be taken up") -> Population:
+    """`algo` restored to where `start` (a resume's committed generations) left off; its last population.
+    RunFolderError ("FOLDER: `what` (why)") if the algorithm cannot take them up."""
+    prev = population(start.population)
+    states = start.states or [None] * (start.done + 1)
+    prev.state = states[-1]
+    past = [population(h) for h in start.history]
+    for p, s in zip(past, states, strict=True):
+        p.state = s
+    try:
+        algo.restore(prev, start.done, history=past)
+    except ValueError as e:
+        raise runs.RunFolderError(f"{folder}: {what} ({e})") from None
+    return prev
+
+
 def _run(config, writer, start: Committed | None, problem, algo, on_generation) -> EvolveRun:
     history = [] if start is None else start.history
     rows = [] if start is None else start.rows
-    prev = None if start is None else population(start.population)
+    prev = None if start is None else _take_up(algo, start, writer.folder)
     first = 0 if start is None else start.done + 1
-    if prev is not None:
-        states = start.states or [None] * (start.done + 1)
-        prev.state = states[-1]
-        past = [population(h) for h in start.history]
-        for p, s in zip(past, states, strict=True):
-            p.state = s
-        try:
-            algo.restore(prev, start.done, history=past)
-        except ValueError as e:
-            raise runs.RunFolderError(f"{writer.folder}: the checkpoint cannot be taken up ({e})") from None
     archive = np.zeros((0, 2))
     for h in history:  # resumed: the front of everything simulated before
         archive = archive_front(archive, h["distance"], h["efficiency"])
@@ -293,22 +302,37 @@ def is_finished(folder: str | Path) -> bool:
         state = checkpoint.read_state(Path(folder))
     except runs.RunFolderError:
         return False
-    return bool(state and state["finished"])
+    return bool(state and state["finished"] and "extension" not in state)  # an extension begun: not finished
 
 
 def resume(
-    folder: str | Path, *, on_generation: Callable[[dict], None] | None = None, evaluator=None
+    folder: str | Path, *, generations: int | None = None, on_generation: Callable[[dict], None] | None = None,
+    evaluator=None,
 ) -> EvolveRun:
     """Continue the run in `folder` from its last commit; a finished run is only read back (and tidied).
 
-    Takes the folder's lock; RunFolderError if another process holds it, or
-    if the folder is not a run or its checkpoint is damaged.
+    With ``generations``, the run is first set to that many generations, a finished run reopened: it
+    ends with the same files, byte for byte, as a run asked for that many from the start (docs/evolution.md,
+    "Extending a run"). An extension a crash interrupted is completed by any resume of the folder.
+
+    Takes the folder's lock; RunFolderError if another process holds it, if
+    the folder is not a run or its checkpoint is damaged, or if ``generations``
+    is fewer than the run has committed or its algorithm cannot be extended;
+    ConfigError if it is out of range.
     """
     folder = Path(folder)
     config = load_config(folder)
     with runs.FolderLock(folder):
         config_bytes = (folder / runs.CONFIG).read_bytes()
         state = checkpoint.read_state(folder)
+        target = target_generations(folder, generations, config=config, state=state)
+        if state is None and target != config.generations:  # nothing committed names config.toml: replace it
+            config = dataclasses.replace(config, generations=target)
+            config_bytes = config_toml(config)
+            runs.atomic_write(folder / runs.CONFIG, config_bytes)
+        elif state is not None and (target != config.generations or "extension" in state):
+            config, state = _extend(folder, state, config, config_bytes, target, evaluator)
+            config_bytes = (folder / runs.CONFIG).read_bytes()
         problem = _problem(config, evaluator)
         algo = make_algorithm(config, problem)
         writer = checkpoint.Writer(folder, config, runs.sha256(config_bytes))
@@ -326,6 +350,52 @@ def resume(
             _recommit(writer, start, config)
         problem.evaluations = start.evaluations
         return _run(config, writer, start, problem, algo, on_generation)
+
+
+def target_generations(folder: str | Path, generations: int | None = None, *, config: EvolveConfig | None = None,
+                       state: dict | None = None) -> int:
+    """How many generations `resume(folder, generations=...)` runs to (reads only): ``generations``, or the
+    count of an extension begun, or the run's own. RunFolderError for fewer than the run has committed, or
+    a count other than that of an extension begun; ConfigError for a count out of range."""
+    folder = Path(folder)
+    config = config or load_config(folder)
+    state = checkpoint.read_state(folder) if state is None else state
+    pending = None if state is None else state.get("extension")
+    if pending is not None:
+        if generations is not None and generations != pending["generations"]:
+            raise runs.RunFolderError(f"{folder}: an extension to {pending['generations']} generations was begun; "
+                                      f"finish it first (resume it with {pending['generations']} generations)")
+        return pending["generations"]
+    if generations is None or generations == config.generations:
+        return config.generations
+    dataclasses.replace(config, generations=generations)  # ConfigError if out of range
+    committed = 0 if state is None else state["generation"] + 1
+    if generations < committed:
+        raise runs.RunFolderError(f"{folder}: the run has committed {committed} generations; it cannot be cut to "
+                                  f"{generations} (give {committed} or more)")
+    if state is not None and "format" not in state:
+        raise runs.RunFolderError(f"{folder}: a run folder of brachiate 0.1 cannot be extended"
+                                  + ("" if state["finished"] else "; resume it once first, then extend it"))
+    return generations
+
+
+def _extend(folder: Path, state: dict, config: EvolveConfig, config_bytes: bytes, target: int, evaluator):
+    """Reopen the run in `folder` with `target` generations, by the protocol of `checkpoint.begin_extension`
+    and `checkpoint.complete_extension`; (the new config, the new record). Before anything is written, the
+    algorithm is shown to take the run up (epscma, whose schedule depends on the generation count and which
+    needs every generation's state, cannot)."""
+    checkpoint.check_state(folder, state, config, config_bytes)
+    pending = state.get("extension")
+    if pending is None:
+        new = dataclasses.replace(config, generations=target)
+        finished = checkpoint.history_of_finished(folder, state, config) if state["finished"] else None
+        start = finished if finished is not None else checkpoint.read(folder, state, config)
+        _take_up(make_algorithm(new, _problem(new, evaluator)), start, folder,
+                 what=f"this {config.algorithm} run cannot be extended to {target} generations")
+        state = checkpoint.begin_extension(folder, state, config_toml(new), target, finished)
+    else:
+        new = from_dict(tomllib.loads(pending["config"]), f"{folder}: {runs.CHECKPOINT_STATE} extension")
+    return new, checkpoint.complete_extension(folder, state, new)
 
 
 def _recommit(writer: checkpoint.Writer, start: Committed, config: EvolveConfig) -> None:
