@@ -76,6 +76,14 @@ CONFIGS = {
     "dt too small to finish": ("[simulation]\ndt = 1e-9\n", "dt must lie within"),
     "dt huge": ("[simulation]\ndt = 1.0\n", "dt must lie within"),
     "swing_time_max": ("[simulation]\nswing_time_max = 1e300\n", "swing_time_max must lie within (0, 60] s"),
+    "another algorithm's setting": ('algorithm = "nsga2"\n[mutation]\nrate = 0.2\n',
+                                    "[mutation] rate does not belong to algorithm 'nsga2'; [mutation] is for paper"),
+    "the pymoo operators for epscma": ('algorithm = "epscma"\n[nsga2]\ncrossover_eta = 5\n',
+                                       "[nsga2] crossover_eta does not belong to algorithm 'epscma'; [nsga2] is for "
+                                       "nsga2, smsemoa, agemoea2, moead"),
+    "epscma step": ('algorithm = "epscma"\n[epscma]\nsigma0 = 2.0\n', "[epscma] sigma0 must lie within (0, 1]"),
+    "an unknown algorithm": ('algorithm = "cmaes"\n', "algorithm must be one of paper, nsga2, random, smsemoa, "
+                             "agemoea2, moead, epscma, got 'cmaes'"),
 }
 
 
