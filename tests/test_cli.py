@@ -113,6 +113,8 @@ def test_evolve_help_lists_every_algorithm(cli):
     import subprocess
 
     from brachiate.evolve import ALGORITHMS
+    from brachiate.evolve.algorithms import ALGORITHM_CLASSES
 
     out = " ".join(subprocess.run([cli, "evolve", "--help"], capture_output=True, text=True).stdout.split())
-    assert " | ".join(ALGORITHMS) in out
+    assert f"--algorithm <{'|'.join(ALGORITHM_CLASSES)}>" in out  # the typer choice, from the registry
+    assert set(ALGORITHMS) == set(ALGORITHM_CLASSES)
