@@ -20,7 +20,6 @@ returns None, and `RUN_FIGURES` says why in one line.
 from __future__ import annotations
 
 import io
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,11 +45,20 @@ INF_NOTE = "▲ at the edge: +∞"
 DPI = 200
 
 
-def new_figure(figsize: tuple[float, float]) -> Figure:
-    """A figure on the Agg canvas at `DPI`, laid out by constrained layout (once, in `finish`)."""
-    fig = Figure(figsize=figsize, dpi=DPI, layout="constrained")
+def new_figure(figsize: tuple[float, float], *, margins: tuple[float, float, float, float] | None = None) -> Figure:
+    """A figure on the Agg canvas at `DPI`, laid out by constrained layout (once, in `finish`), or with fixed
+    `margins` (left, bottom, right, top) [inch] around its axes: no layout to compute, which costs about as
+    much as drawing the figure (constrained layout is taken up if a box must go outside the axes)."""
+    fig = Figure(figsize=figsize, dpi=DPI, layout=None if margins else "constrained")
+    if margins:
+        (w, h), (left, bottom, right, top) = figsize, margins
+        fig.subplots_adjust(left=left / w, bottom=bottom / h, right=1 - right / w, top=1 - top / h)
     FigureCanvasAgg(fig)
     return fig
+
+
+#: The fixed margins of a one-axes figure [inch]: tick labels and an axis label left and below, a title above.
+ONE_AXES = (0.85, 0.6, 0.2, 0.45)
 
 
 def save(fig: Figure, base: Path) -> bytes:
@@ -247,13 +255,14 @@ def _layout(fig: Figure) -> None:
     if engine is not None and type(engine).__name__ != "PlaceHolderLayoutEngine":
         engine.execute(fig)
     for ax in fig.axes:
+        ax.get_xlim()  # the view limits autoscaled now, as a draw would (they are computed lazily)
         ax.apply_aspect()
 
 
 def finish(fig: Figure) -> Figure:
     """Lay `fig` out once and place its notes and legends where they cover no data and no other annotation:
     the first free spot of `_SPOTS`, else outside the axes (then lay out again). The layout is then fixed,
-    so saving it as PNG and SVG does not lay it out twice more. Warns if an overlap is left."""
+    so saving it as PNG and SVG does not lay it out twice more (`annotation_overlaps` checks the result)."""
     renderer = fig.canvas.get_renderer()
     placed = getattr(fig, "_brachiate_placed", [])
     outside: dict[int, int] = {}  # placeable -> its slot outside, once it has gone there
@@ -285,21 +294,21 @@ def finish(fig: Figure) -> Figure:
         if chosen == spots or not any(s < 0 for s in chosen):  # inside boxes do not change the layout
             break
         spots = chosen
+        if fig.get_layout_engine() is None:  # fixed margins have no room outside the axes
+            fig.set_layout_engine("constrained")
     fig.set_layout_engine("none")
-    left = annotation_overlaps(fig)
-    if left:
-        warnings.warn(f"a figure's annotations cover its data: {'; '.join(left)}", stacklevel=2)
     return fig
 
 
 def annotation_overlaps(fig: Figure) -> list[str]:
-    """Every annotation of `fig` that covers a data point or another annotation, one line each ([]: none).
+    """Every annotation of `fig` that covers a data point or another annotation or is cut off by the
+    figure's edge, one line each ([]: none).
 
     Measured with the renderer: each text's box (with its frame) and legend's window extent against the
     data artists' points in display coordinates (`_data_boxes`), after the figure's layout.
     """
     renderer = fig.canvas.get_renderer()
-    _layout(fig)
+    fig.draw_without_rendering()  # every artist where a draw puts it (axis labels move at draw time)
     data = _data_boxes(fig, renderer)
     notes = [(n, _extent(a, renderer)) for n, a in _annotations(fig)]
     found = []
@@ -314,6 +323,11 @@ def annotation_overlaps(fig: Figure) -> list[str]:
             h = min(a.y1, b.y1) - max(a.y0, b.y0)
             if w > 0.5 and h > 0.5:
                 found.append(f"{n} overlaps {m}")
+    page = fig.bbox
+    for n, box in notes + [(f"axes {ax.get_title()!r} with its ticks", ax.get_tightbbox(renderer))
+                           for ax in fig.axes]:
+        if box.x0 < page.x0 - 1 or box.y0 < page.y0 - 1 or box.x1 > page.x1 + 1 or box.y1 > page.y1 + 1:
+            found.append(f"{n} is cut off by the figure's edge")
     return found
 
 
@@ -440,7 +454,7 @@ def pareto_chart(run: RunData, generation: int = 0) -> Figure | None:
     d, e, rank = g["distance"], g["efficiency"], g["rank"]
     if not _drawable(d, e):
         return None
-    fig = new_figure((6.4, 4.6))
+    fig = new_figure((6.4, 4.6), margins=ONE_AXES)
     ax = fig.add_subplot()
     other = rank > 2
     n_inf = scatter_with_inf(ax, d, e, gid="points", color="0.6", s=14, label="other")
@@ -470,7 +484,7 @@ def _last_generation_scatter(run: RunData, x: str, y: str, *, xlabel: str, ylabe
     g = run.generation(-1)
     if not _drawable(g[x], g[y]):
         return None
-    fig = new_figure((6.4, 4.6))
+    fig = new_figure((6.4, 4.6), margins=ONE_AXES)
     ax = fig.add_subplot()
     n_inf = scatter_with_inf(ax, g[x], g[y], gid="points", color=color, s=18)
     c = correlate(g[x], g[y])
@@ -503,7 +517,7 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure | None:
     data = fig5_data(run)
     if not _drawable(data["mean_distance"], data["mean_periodicity"]):
         return None
-    fig = new_figure((6.4, 4.6))
+    fig = new_figure((6.4, 4.6), margins=(ONE_AXES[0], ONE_AXES[1], 0.75, ONE_AXES[3]))  # and a colour bar
     ax = fig.add_subplot()
     col = ax.scatter(data["mean_distance"], data["mean_periodicity"], c=data["generation"], cmap="viridis", s=24)
     col.set_gid("points")
@@ -530,7 +544,8 @@ def history(run: RunData) -> Figure | None:
     g = gen["generation"]
     if not len(g):
         return None
-    fig = new_figure((12, 4))
+    fig = new_figure((12, 4), margins=(0.7, 0.55, 0.15, 0.6))
+    fig.subplots_adjust(wspace=0.28)  # room for the tick labels and label of the next panel's y axis
     ax1, ax2, ax3 = fig.subplots(1, 3)
     ax1.plot(g, gen["max_distance"], label="best", color="C3")
     ax1.plot(g, gen["mean_distance"], label="mean", color="C0")
@@ -611,7 +626,8 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     settings = run.config.simulation
     knots = settings.knot_dt * np.arange(N_KNOTS)
     t_end = max(settings.swing_time_max, knots[-1])
-    fig = new_figure((11, 4))
+    fig = new_figure((11, 4), margins=(0.75, 0.55, 0.15, 0.6))
+    fig.subplots_adjust(wspace=0.06)
     axes = fig.subplots(1, 2, sharey=True)
     for j, b in enumerate(best):
         label = f"#{b['index']}: {b['distance']:.1f} m, {b['efficiency']:.3g} m/J, {b['swings']} swings"
@@ -637,14 +653,17 @@ def return_map(run: RunData) -> Figure | None:
     """The return map of the best brachiator: its grab states s = (α, θ, ω) swing after swing, joined in
     order, and the fixed point s* of the swing map its run is nearest (analysis.periodic), with the
     distance ‖s_k − s*‖ per swing: a stable gait's run spirals in to s*."""
-    from .periodic import fixed_points_of
+    from .periodic import fixed_point, fixed_points_of
 
     res = run.best_result
     states = np.array([[g.alpha, g.theta, g.omega] for g in res.grabs]).reshape(-1, 3)
     if len(states) < 2:
         return None
-    search = fixed_points_of(run.best["genome"], body=run.config.body, settings=run.config.simulation)
-    fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
+    body, settings = run.config.body, run.config.simulation
+    fp = fixed_point(np.asarray(run.best["genome"][3:]), states[-1], body=body, settings=settings)
+    if not fp.converged:  # the run is far from any: search from its start and its grab states
+        search = fixed_points_of(run.best["genome"], body=body, settings=settings)
+        fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
     fig = new_figure((13, 4))
     axes = fig.subplots(1, 3)
     k = np.arange(1, len(states) + 1)
@@ -694,7 +713,7 @@ def hypervolume_per_generation(run_list: list[RunData], *, groups: dict[str, str
     curves = [(r, g, h) for r, g, h in curves if np.isfinite(h).any()]
     if not curves:
         return None
-    fig = new_figure((7.5, 4.6))
+    fig = new_figure((7.5, 4.6), margins=ONE_AXES)
     ax = fig.add_subplot()
     keys = [groups.get(r.name, r.name) if groups else r.name for r, _, _ in curves]
     order = list(dict.fromkeys(keys))
@@ -721,7 +740,7 @@ def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
     ok = [r for r in rows if r["converged"]]
     if not ok:
         return None
-    fig = new_figure((6.4, 4.6))
+    fig = new_figure((6.4, 4.6), margins=ONE_AXES)
     ax = fig.add_subplot()
     x = np.array([r["spectral_radius"] for r in ok])
     y = np.array([r["periodicity"] for r in ok])
