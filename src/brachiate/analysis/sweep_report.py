@@ -35,13 +35,13 @@ from .data import RunData, load_run
 
 #: The run-level measures compared across groups: key -> label (docs/report.md, "A sweep's report").
 MEASURES = {
-    "longest_complete": "longest 60-swing distance [m]",
-    "max_distance": "longest distance [m]",
-    "best_complete_efficiency": "best 60-swing efficiency [m/J]",
-    "hypervolume_u": "hypervolume_u",
-    "hypervolume_u_all": "hypervolume_u of all simulated",
+    "longest_complete": "longest 60-swing D [m]",
+    "max_distance": "longest D [m]",
+    "best_complete_efficiency": "best 60-swing η [m/J]",
+    "hypervolume_u": "HV_u",
+    "hypervolume_u_all": "HV_u of all simulated",
     "fig5_r": "fig. 5 r",
-    "mean_periodicity": "mean periodicity",
+    "mean_periodicity": "mean P",
     "complete": "60-swing brachiators",
 }
 #: Bootstrap resamples of a group's median (percentile interval, seed BOOTSTRAP_SEED: the same runs, the same

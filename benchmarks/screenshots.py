@@ -1,0 +1,83 @@
+"""The screenshots of docs/report.md: the main job's report and a small sweep's, in headless chromium.
+
+    .venv/bin/python -m benchmarks.screenshots [--out docs/images]
+
+Runs the main job (`brachiate evolve --preset paper`, its report included) and a small sweep (the example
+sweep's factors, docs/examples/sweep.toml, at 2 seeds and 30 x 12), reports it (`brachiate report SWEEP_DIR`),
+opens both pages in Debian's chromium (/usr/bin/chromium, driven by Playwright) at 1280 px wide, and writes
+the top of each page as a 256-colour PNG: report_main_job.png and report_sweep.png. Takes a few minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = Path("/usr/bin/chromium")
+WIDTH = 1280
+#: The most of each page shown [px]: its top, where the player or the groups' tables are.
+HEIGHT = 1500
+SWEEP = """preset = "default"
+population = 30
+generations = 12
+[grid]
+seed = [0, 1]
+arm_length = [0.92, 1.37]
+algorithm = ["paper", "nsga2"]
+"""
+
+
+def _cli() -> str:
+    here = Path(sys.executable).with_name("brachiate")
+    return str(here) if here.is_file() else "brachiate"
+
+
+def shoot(page_file: Path, png: Path, *, play: bool = False) -> None:
+    """The top `HEIGHT` px of `page_file` at `WIDTH` px, as a 256-colour PNG."""
+    from PIL import Image
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox", "--disable-gpu"])
+        try:
+            page = browser.new_context(viewport={"width": WIDTH, "height": HEIGHT}, bypass_csp=True).new_page()
+            page.goto(page_file.resolve().as_uri())
+            if play:  # a frame of the player mid-swing, not its first
+                page.wait_for_function("window.brachiatePlayer !== undefined")
+                page.eval_on_selector("#scrub", "e => { e.value = '60'; e.dispatchEvent(new Event('input')); }")
+            page.screenshot(path=str(png), clip={"x": 0, "y": 0, "width": WIDTH, "height": HEIGHT})
+        finally:
+            browser.close()
+    Image.open(png).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(png, optimize=True)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "images")
+    args = ap.parse_args(argv)
+    if not CHROMIUM.is_file():
+        sys.exit(f"{CHROMIUM} is needed (apt-get install chromium)")
+    from brachiate import sweep
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    cli = _cli()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        subprocess.run([cli, "evolve", "--preset", "paper", "--out", str(tmp / "paper"), "--quiet"], check=True,
+                       stdout=subprocess.DEVNULL)
+        shoot(tmp / "paper" / "report" / "report.html", args.out / "report_main_job.png", play=True)
+        (tmp / "sweep.toml").write_text(SWEEP)
+        sweep.run(sweep.read_sweep(tmp / "sweep.toml"), tmp / "example")
+        subprocess.run([cli, "report", str(tmp / "example")], check=True, stdout=subprocess.DEVNULL)
+        shoot(tmp / "example" / "report" / "report.html", args.out / "report_sweep.png")
+    for name in ("report_main_job.png", "report_sweep.png"):
+        f = args.out / name
+        print(f"{f}: {f.stat().st_size / 1024:.0f} KiB")
+
+
+if __name__ == "__main__":
+    main()
