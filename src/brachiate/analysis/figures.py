@@ -419,7 +419,11 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
     xs = np.concatenate([pts[n][:, 0] for n in pts])
     x0, x1 = float(xs.min()) - 0.25, float(xs.max()) + 0.25
     holds = np.array([float(tr.hold[0])] + [g.x for g in res.grabs])
-    fig = new_figure((1.7 * frames, 3.1))
+    y0, y1 = -2.0 * body.arm_length - 0.15, 0.3
+    margins = (0.75, 0.85, 0.1, 0.6)  # the legend in the bottom margin
+    panel = (1.7 * frames - margins[0] - margins[2]) / (frames + 0.08 * (frames - 1))  # each panel's width
+    fig = new_figure((1.7 * frames, margins[1] + margins[3] + panel * (y1 - y0) / (x1 - x0)), margins=margins)
+    fig.subplots_adjust(wspace=0.08)
     axes = np.atleast_1d(fig.subplots(1, frames, sharey=True))
     for j, ax in enumerate(axes):
         h, s, f, p = (pts[n][j] for n in ("hand", "shoulder", "free_hand", "hip"))
@@ -431,13 +435,14 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
         ax.plot([s[0], p[0]], [s[1], p[1]], color="C1", lw=5, label="torso")
         ax.plot([s[0]], [s[1]], "o", color="k", ms=3)
         ax.set_xlim(x0, x1)
-        ax.set_ylim(-2.0 * body.arm_length - 0.15, 0.3)
+        ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
         ax.set_title(f"t = {times[j] - times[0]:.2f} s", fontsize=9)
         ax.set_xlabel("x [m]")
     axes[0].set_ylabel("height [m] (ceiling at 0)")
     handles = axes[-1].get_lines()[1:4]
-    fig.legend(handles, [h.get_label() for h in handles], loc="outside lower center", ncols=3, fontsize=8)
+    fig.legend(handles, [h.get_label() for h in handles], loc="lower center", ncols=3, fontsize=8,
+               bbox_to_anchor=(0.5, 0.0))
     fig.suptitle(
         f"Fig. 2 — swing {k + 1} of {res.swings} of the best brachiator ({res.distance:.1f} m, "
         f"{res.efficiency:.3g} m/J); ▼ handholds"
@@ -664,7 +669,8 @@ def return_map(run: RunData) -> Figure | None:
     if not fp.converged:  # the run is far from any: search from its start and its grab states
         search = fixed_points_of(run.best["genome"], body=body, settings=settings)
         fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
-    fig = new_figure((13, 4))
+    fig = new_figure((13, 4), margins=(0.75, 0.55, 0.7, 0.6))  # the colour bar right of the last panel
+    fig.subplots_adjust(wspace=0.32)
     axes = fig.subplots(1, 3)
     k = np.arange(1, len(states) + 1)
     names = ("α [rad]", "θ [rad]", "ω [rad/s]")
@@ -680,7 +686,7 @@ def return_map(run: RunData) -> Figure | None:
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])
         ax.set_title(f"{names[b].split()[0]} against {names[a].split()[0]} at each grab")
-    fig.colorbar(sc, ax=axes[1:], label="swing")
+    fig.colorbar(sc, ax=axes[1:], label="swing", fraction=0.05, pad=0.02)
     ax = axes[0]
     if fp is not None:
         dist = np.linalg.norm(states - fp.state, axis=1)
