@@ -183,6 +183,7 @@ def test_the_preset_best_is_epscma_at_the_papers_budget():
     assert best.body == preset("default").body and best.simulation == preset("default").simulation
     assert best.population + (best.generations - 1) * (best.population - 2) == 5196
     assert resolve(preset_name="best").epscma == best.epscma
+    assert best.epscma.constraint == "complete"  # measured better than without (docs/optimisers.md, Algorithms)
 
 
 # --- --confirm-dt -----------------------------------------------------------------------------------------

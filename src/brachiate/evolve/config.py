@@ -181,8 +181,9 @@ TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations", "confirm
 INFO_SECTIONS = ("versions",)
 
 PRESET_NAMES = ("paper", "default", "gibbon", "best")
-#: The preset ``best``'s algorithm settings: the strongest found at the paper's budget (docs/best_preset.md).
-BEST = EpsCMA()
+#: The preset ``best``'s algorithm settings: the strongest measured at the paper's budget (docs/optimisers.md,
+#: Algorithms; docs/best_preset.md): epscma's defaults with "completes its swings" as a constraint.
+BEST = EpsCMA(constraint="complete")
 
 
 def preset(name: str) -> EvolveConfig:
