@@ -33,6 +33,16 @@ def _cli() -> str:
     return str(here) if here.is_file() else "brachiate"
 
 
+def _commit() -> str:
+    """HEAD's short hash, with "+uncommitted" when the working tree differs from it (what was timed is not
+    HEAD then)."""
+    def git(*a):
+        return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+
+    dirty = git("status", "--porcelain", "--untracked-files=no")
+    return git("rev-parse", "--short", "HEAD") + ("+uncommitted" if dirty else "")
+
+
 def _timed(cmd: list[str]) -> dict:
     load = os.getloadavg()[0]
     t = time.perf_counter()
@@ -56,8 +66,7 @@ def measure(repeats: int) -> dict:
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
         "python": platform.python_version(),
-        "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                                 text=True).stdout.strip(),
+        "commit": _commit(),
         "repeats": repeats,
         "main_job": job,
         "report_alone": report,
