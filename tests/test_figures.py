@@ -249,6 +249,9 @@ def test_animate_cli(cli, main_job, tmp_path):
                            capture_output=True, text=True)
         assert r.returncode == 2 and r.stderr.count("\n") == 1 and "error" in r.stderr, (bad, r.stderr)
     assert not (tmp_path / "y.gif").exists()
+    r = subprocess.run([cli, "report", str(main_job), "--out", str(tmp_path / "r"), "--video", "--video-width", "161"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "width" in r.stderr and not (tmp_path / "r").exists()
 
 
 def test_the_main_jobs_report_draws_every_figure_and_the_whole_run_as_mp4(main_job, run, tmp_path):
