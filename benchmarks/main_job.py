@@ -88,7 +88,9 @@ def line(doc: dict) -> str:
 def write(doc: dict) -> None:
     JSON.write_text(json.dumps(doc, indent=2) + "\n")
     text = PERFORMANCE.read_text()
-    lines = [ln for ln in text.splitlines() if not ln.startswith(MARK)]
+    lines = text.splitlines()
+    for i in [i for i, ln in enumerate(lines) if ln.startswith(MARK)][::-1]:  # the last run's line goes
+        del lines[i: i + 2 if i + 1 < len(lines) and not lines[i + 1] else i + 1]
     at = next((i for i, ln in enumerate(lines) if ln.startswith("## Scaling")), len(lines))
     lines[at:at] = [line(doc), ""]
     PERFORMANCE.write_text("\n".join(lines) + "\n")
