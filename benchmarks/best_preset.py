@@ -1,0 +1,140 @@
+"""The preset `best` against the goals of issue 14 (writes docs/best_preset.md and docs/best_preset.json).
+
+    nice -n 10 .venv/bin/python -m benchmarks.best_preset                 # seeds 1..10
+    nice -n 10 .venv/bin/python -m benchmarks.best_preset --seeds 1,2,3 --set epscma.constraint=complete
+
+For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the paper's budget
+(100 × 53: 5196 simulations). Measured on everything the run simulated (its archive):
+
+- the non-dominated front's hypervolume as a fraction of the reference front's
+  (docs/fronts/torque_max_1.parquet; `brachiate.analysis.indicators.hypervolume`, on the normalised square
+  of docs/optimisers.md), its members confirmed at dt/4 first (`brachiate.evolve.confirm.confirm`), the
+  unconfirmed left out;
+- the longest confirmed 60-swing brachiator, and the longest confirmed 60-swing one at η >= 2 m/J;
+- the goal: on every seed a confirmed 60-swing brachiator of >= 160 m at >= 2 m/J, and a median
+  hypervolume fraction >= 0.9.
+
+`--set KEY=VALUE` changes the preset as `brachiate evolve --set` does (e.g. to measure a variant).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+import brachiate
+from brachiate.analysis import indicators
+from brachiate.analysis.fronts import load_front, nondominated
+from brachiate.evolve import resolve
+from brachiate.evolve.confirm import confirm
+from brachiate.genome import GENE_NAMES
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = ROOT / "docs" / "fronts" / "torque_max_1.parquet"
+GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 2.0, 0.9
+
+
+def measure(seed: int, assignments: list[str], ref_hv: float) -> dict:
+    config = resolve(preset_name="best", overrides={"seed": seed}, assignments=assignments)
+    t0 = time.time()
+    run = brachiate.evolve(config)
+    wall = time.time() - t0
+    ind = run.individuals.to_pydict()
+    X = np.column_stack([ind[g] for g in GENE_NAMES])
+    d, e = np.asarray(ind["distance"], float), np.asarray(ind["efficiency"], float)
+    X, idx = np.unique(X, axis=0, return_index=True)  # survivors repeat across generations
+    d, e = d[idx], e[idx]
+    stop = np.asarray(ind["stop_reason"], dtype=object)[idx]
+    swings = np.asarray(ind["swings"])[idx]
+    # confirm the archive's front and every 60-swing candidate for the goals (the rest cannot matter)
+    front = nondominated(d, e)
+    want = front | ((stop == "complete") & ((d >= GOAL_D) | (e >= GOAL_ETA)))
+    rows = np.flatnonzero(want)
+    m = {"distance": d[rows], "swings": swings[rows], "stop_reason": stop[rows]}
+    ok = np.zeros(len(d), dtype=bool)
+    ok[rows] = confirm(X[rows], body=config.body, settings=config.simulation, measures=m)["confirmed"]
+    ceiling = config.distance_ceiling
+    cf = front & ok
+    hv = indicators.hypervolume(d[cf], e[cf], ceiling)
+    complete = (stop == "complete") & ok
+    at_goal = complete & (e >= GOAL_ETA)
+    return {
+        "seed": seed,
+        "evaluations": run.evaluations,
+        "wall_s": round(wall, 1),
+        "front": int(front.sum()),
+        "front_unconfirmed": int((front & ~ok).sum()),
+        "hypervolume": hv,
+        "hypervolume_fraction": hv / ref_hv,
+        "longest_60": float(d[complete].max()) if complete.any() else 0.0,
+        "longest_60_eta": float(e[complete][np.argmax(d[complete])]) if complete.any() else 0.0,
+        "longest_60_at_2": float(d[at_goal].max()) if at_goal.any() else 0.0,
+        "best_eta_at_160": float(e[complete & (d >= GOAL_D)].max()) if (complete & (d >= GOAL_D)).any() else 0.0,
+        "goal": bool((at_goal & (d >= GOAL_D)).any()),
+    }
+
+
+def write(out: Path, results: list[dict], assignments: list[str], ref_hv: float, command: str) -> None:
+    fractions = [r["hypervolume_fraction"] for r in results]
+    summary = {
+        "command": command,
+        "settings": assignments,
+        "reference_hypervolume": ref_hv,
+        "median_hypervolume_fraction": statistics.median(fractions),
+        "seeds_at_goal": sum(r["goal"] for r in results),
+        "seeds": len(results),
+        "goal_reached": all(r["goal"] for r in results) and statistics.median(fractions) >= GOAL_HV,
+        "runs": results,
+    }
+    (out.with_suffix(".json")).write_text(json.dumps(summary, indent=1) + "\n")
+    lines = [
+        "# The preset `best` against the goals",
+        "",
+        f"`{command}` (benchmarks/best_preset.py): one `--preset best` run a seed at the paper's budget,",
+        "measured on everything it simulated, each front member confirmed at dt/4 first. Goal (issue 14): on",
+        f"every seed a confirmed 60-swing brachiator of >= {GOAL_D:g} m at >= {GOAL_ETA:g} m/J, and a median",
+        f"hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, docs/fronts/torque_max_1.parquet).",
+        "",
+        f"Settings beyond the preset: {', '.join(assignments) or 'none'}. Median hypervolume fraction "
+        f"{summary['median_hypervolume_fraction']:.3f}; seeds with a confirmed 60-swing brachiator of >= 160 m at "
+        f">= 2 m/J: {summary['seeds_at_goal']} of {len(results)}. Goal reached: "
+        f"{'yes' if summary['goal_reached'] else 'no'}.",
+        "",
+        "| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | longest 60-swing at η >= 2 [m] | "
+        "best η at D >= 160 m [m/J] | front (unconfirmed) | wall [s] |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in results:
+        lines.append(f"| {r['seed']} | {r['hypervolume_fraction']:.3f} | {r['longest_60']:.2f} "
+                     f"({r['longest_60_eta']:.2f}) | {r['longest_60_at_2']:.2f} | {r['best_eta_at_160']:.2f} | "
+                     f"{r['front']} ({r['front_unconfirmed']}) | {r['wall_s']:.0f} |")
+    lines += ["", "Wall times are on a shared, loaded machine: not timings.", ""]
+    out.with_suffix(".md").write_text("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", default=",".join(str(s) for s in range(1, 11)), help="comma-separated seeds")
+    p.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--out", type=Path, default=ROOT / "docs" / "best_preset", help="OUT.md and OUT.json")
+    a = p.parse_args(argv)
+    seeds = [int(s) for s in a.seeds.split(",")]
+    ref = load_front(REFERENCE)
+    ref_hv = indicators.hypervolume(ref.columns["distance"], ref.columns["efficiency"],
+                                    indicators.distance_ceiling(ref.body, ref.settings))
+    results = []
+    for seed in seeds:
+        results.append(measure(seed, a.assignments, ref_hv))
+        print(json.dumps(results[-1]), flush=True)
+    command = f"python -m benchmarks.best_preset --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.assignments)
+    write(a.out, results, a.assignments, ref_hv, command)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
