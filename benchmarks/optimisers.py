@@ -45,7 +45,7 @@ seeded), and every pair of arms by a two-sided Mann–Whitney U test
 (U / (n1 n2), the chance that the first arm's run beats the second's).
 
 **Resumable**: each run's result is a JSON file in the cache folder
-(``--cache``, default docs/optimisers/runs/<budget>/<arm>/seed<N>.json),
+(``--cache``, default docs/optimisers/results/<budget>/<arm>/seed<N>.json),
 written atomically; a rerun reads it back instead of running again, unless
 the run's config or the reference front changed. Runs go to ``--workers``
 processes (2), one numba thread each, with a progress bar on stderr.
@@ -444,7 +444,7 @@ def attainment_figure(rows: list[dict], budgets: list[str], arm_names: list[str]
         pop, gen = parse_budget(budget)
         ax.set_title(f"budget {budget}: {pop} × {gen} ({evaluations(pop, gen):,} simulations)")
         ax.set_xlabel(f"distance D [m] (axis: D / {ceiling:.1f} m)")
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 0.74), framealpha=0.9)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.55, 0.77), framealpha=0.9)  # clear of the curves
     axes[0][0].set_ylabel("efficiency η [m/J] (axis: η / (η + 1 m/J))")
     fig.suptitle("Median attainment surfaces of the runs' archives (confirmed at dt/4)\n"
                  "against the reference front (paper body, ±1 N·m)", fontsize=10)
@@ -488,10 +488,11 @@ def markdown(result: dict) -> str:
     for preset_name, arm in result.get("aliases", {}).items():
         lines += ["", f"The `{preset_name}` preset is not run apart: it runs `{arm}` with the settings that "
                   f"algorithm reads, so its runs are the `{arm}` arm's."]
-    lines += ["", f"Compute: {t['run_s']:.0f} s of process time summed over the {t['runs']} runs "
-              f"({t['workers']} worker processes, one thread each, on a {t['cores']}-core machine shared with other "
-              f"work; the last invocation computed {t['computed']} and read {t['cached']} from the cache in "
-              f"{t['wall_s']:.0f} s). Not timed under controlled load: these times are not speed figures.", ""]
+    how = ("this report was made from the cache alone (`--no-run`)" if t.get("no_run") else
+           f"the last invocation computed {t['computed']} and read {t['cached']} from the cache in {t['wall_s']:.0f} s")
+    lines += ["", f"Compute: {t['run_s']:.0f} s of wall time summed over the {t['runs']} runs (each run in a worker "
+              f"process of one thread, {t['workers']} at a time, on a {t['cores']}-core machine shared with other "
+              f"work; {how}). Not timed under controlled load: these times are not speed figures.", ""]
     lines += ["Every measure is of the run's archive (every genome it simulated): its non-dominated front, each "
               "member confirmed at dt/4 (a member that fails is dropped and the front taken again), against the "
               "reference front docs/fronts/torque_max_1.parquet. Median [95 % bootstrap interval] over the seeds; "
@@ -500,16 +501,19 @@ def markdown(result: dict) -> str:
     for b in budgets:
         pop, gen = parse_budget(b)
         lines += [f"### Budget {b} ({pop} × {gen})", "",
-                  "| arm | seeds | " + " | ".join(LABELS[m] for m in METRICS) + " |",
-                  "| --- | ---: | " + " | ".join("---:" for _ in METRICS) + " |"]
+                  "| arm | seeds | " + " | ".join(LABELS[m] for m in METRICS) + " | rejected at dt/4 |",
+                  "| --- | ---: | " + " | ".join("---:" for _ in METRICS) + " | ---: |"]
         for a in arm_names:
             if a not in st[b]["hv_fraction"]["medians"]:
                 continue
             n = st[b]["hv_fraction"]["medians"][a]["n"]
-            lines.append(f"| {a} | {n} | " + " | ".join(_cell(m, st[b][m]["medians"][a]) for m in METRICS) + " |")
+            rejected = sum(r["rejected_at_dt4"] for r in result["runs"] if r["budget"] == b and r["arm"] == a)
+            lines.append(f"| {a} | {n} | " + " | ".join(_cell(m, st[b][m]["medians"][a]) for m in METRICS)
+                         + f" | {rejected} |")
         rej = [r["rejected_at_dt4"] for r in result["runs"] if r["budget"] == b]
-        lines += ["", f"Front members rejected at dt/4: {sum(rej)} in all ({max(rej) if rej else 0} at most in one "
-                  "run).", ""]
+        lines += ["", f"Rejected at dt/4: archive-front members that do not hold at the finer step, summed over the "
+                  f"arm's runs ({sum(rej)} in all, {max(rej) if rej else 0} at most in one run); the front is taken "
+                  "again without them.", ""]
         lines += ["Pairwise, two-sided Mann–Whitney U with Holm's correction over the pairs of one measure: each "
                   "cell is A (the chance that the row's run beats the column's, in the measure's better direction) "
                   f"and, bold, where the Holm-adjusted p < {ALPHA}.", ""]
@@ -622,7 +626,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--algorithms", default=None,
                         help=f"comma-separated arms (default all: {', '.join(arms())})")
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2; 1 runs in this process)")
-    parser.add_argument("--cache", type=Path, default=DOCS / "optimisers" / "runs", help="the runs' results")
+    parser.add_argument("--cache", type=Path, default=DOCS / "optimisers" / "results", help="the runs' results")
     parser.add_argument("--docs", type=Path, default=DOCS, help="where the JSON, figure and optimisers.md go")
     parser.add_argument("--readme", type=Path, default=ROOT / "README.md", help="whose marked table is rewritten")
     parser.add_argument("--front", type=Path, default=FRONT, help="the reference front")
@@ -652,7 +656,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_run:
         counts = run_all(tasks, args.cache, args.front, args.workers)
     timing = {"wall_s": time.perf_counter() - t0, "workers": args.workers, "cores": os.cpu_count(),
-              "computed": counts["computed"], "cached": counts["cached"]}
+              "no_run": args.no_run, "computed": counts["computed"], "cached": counts["cached"]}
     command = "python -m benchmarks.optimisers" + ("" if argv is None else " " + " ".join(argv))
     if argv is None:
         command = "python -m benchmarks.optimisers " + " ".join(sys.argv[1:])

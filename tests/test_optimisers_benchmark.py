@@ -43,8 +43,8 @@ def test_every_arm_and_seed_ran_on_the_same_budget(done):
     runs = result["runs"]
     assert sorted((r["arm"], r["seed"]) for r in runs) == sorted((a, s) for a in ARMS for s in range(SEEDS))
     assert {r["evaluations"] for r in runs} == {bench.evaluations(6, 3)} == {14}
-    for r in runs:  # the archive holds every simulation the run loop counted
-        assert r["recorded"] == r["evaluations"]
+    for r in runs:  # the archive holds every distinct genome the run loop counted (a repeat may be looked up)
+        assert 0 < r["distinct"] <= r["recorded"] <= r["evaluations"]
         assert 0.0 <= r["hv_fraction"] < 1.0 and r["igd_plus"] > 0.0
 
 
