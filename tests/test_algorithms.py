@@ -227,3 +227,14 @@ def test_confirm_dt_writes_front_parquet_and_leaves_the_default_run_as_it_was(tm
     assert plain.individuals.equals(checked.individuals)
     state = json.loads((tmp_path / "checked/checkpoint/state.json").read_text())
     assert "front.parquet" in state["files"]  # committed with the end, hash-named
+
+
+def test_epscma_without_cma_installed_is_a_config_error_naming_the_package(monkeypatch):
+    """cma is an optional dependency: a missing one is refused when the config is made, not mid-run."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "cma" else real(name, *a))
+    with pytest.raises(ConfigError, match="algorithm epscma needs the cma package"):
+        preset("best")
+    assert preset("default").algorithm == "paper"  # the others need no cma

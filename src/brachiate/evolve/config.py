@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib.util
 import math
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -323,8 +324,9 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"[epscma] bottom and top must satisfy 0 < bottom <= top <= 1, got {c.bottom:g}, {c.top:g}")
     if c.constraint not in CONSTRAINTS:
         raise ConfigError(f"[epscma] constraint must be one of {', '.join(CONSTRAINTS)}, got {c.constraint!r}")
-    if config.algorithm == "epscma" and config.population - 2 < 2:
-        raise ConfigError("algorithm epscma needs population >= 4")
+    if config.algorithm == "epscma" and importlib.util.find_spec("cma") is None:
+        # an optional dependency (the study extra), as `make run` needs none of it
+        raise ConfigError("algorithm epscma needs the cma package: pip install 'cma>=4,<5' (or brachiate[study])")
     if config.hypervolume.efficiency_cap <= 0:
         raise ConfigError(f"[hypervolume] efficiency_cap must be > 0, got {config.hypervolume.efficiency_cap}")
     return config
