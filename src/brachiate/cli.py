@@ -108,22 +108,13 @@ def read_genome_file(path: str) -> tuple[list[float], dict]:
         raise InputError(f'{path}: "genome" must be a list of {GENOME_SIZE} numbers')
     if len(genome) != GENOME_SIZE:
         raise InputError(f'{path}: "genome" has {len(genome)} numbers, expected {GENOME_SIZE}')
-    for i, v in enumerate(genome):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise InputError(f'{path}: "genome"[{i}] is not a number ({_clip(json.dumps(v))})')
-        try:
-            x = float(v)
-        except OverflowError:  # an integer beyond the largest float, 1.8e308
-            raise InputError(f'{path}: "genome"[{i}] is too large for a float ({_clip(str(v))})') from None
-        if not math.isfinite(x):
-            raise InputError(f'{path}: "genome"[{i}] is not finite ({x})')
-        genome[i] = x
-    return genome, doc
+    from .simulate import GenomeError, as_genome
 
-
-def _clip(text: str, n: int = 40) -> str:
-    """`text`, cut to `n` characters with an ellipsis: a message stays one short line."""
-    return text if len(text) <= n else text[: n - 1] + "…"
+    try:
+        checked = as_genome(genome)  # the API's own check: real, finite numbers
+    except GenomeError as e:
+        raise InputError(f"{path}: {e}") from None
+    return checked.tolist(), doc
 
 
 def file_model(doc: dict, path: str, body: str | None, dt: float | None):
@@ -286,15 +277,14 @@ def evolve(
 
     if chunk_size is not None and chunk_size < 1:
         fail(f"--chunk-size must be >= 1, got {chunk_size}")
-    if device not in ("cpu", "cuda"):
-        fail(f"--device must be cpu or cuda, got {device!r}")
+    from .simulate import SettingsError, check_device
+
+    try:
+        check_device(device)
+    except SettingsError as e:
+        fail(f"--{e}")
     if device == "cuda" and scheduler is not None:
         fail("--device cuda and --scheduler cannot be combined")
-    if device == "cuda":
-        from . import gpu
-
-        if not gpu.available():
-            fail("--device cuda: no CUDA GPU found (numba-cuda sees none)")
     with contextlib.ExitStack() as stack:
         evaluator = None
         if scheduler is not None:

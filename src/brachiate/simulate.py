@@ -209,7 +209,17 @@ def _real_array(values, what: str) -> np.ndarray:
     which a float conversion would accept or drop silently), writable and contiguous (a read-only array
     would cost numba a compile of its own)."""
     if not isinstance(values, np.ndarray) and not _all_real(values):  # a list: [True, 0.5, …] would become 1.0
+        if isinstance(values, (list, tuple)):
+            i = next(i for i, v in enumerate(values) if not _all_real(v))
+            raise GenomeError(f"{what}[{i}] is not a number ({_clip(repr(values[i]))})")
         raise GenomeError(f"{what} must hold real numbers only (no strings, booleans or complex numbers)")
+    if isinstance(values, (list, tuple)):
+        for i, v in enumerate(values):
+            if isinstance(v, int) and not isinstance(v, float):
+                try:
+                    float(v)
+                except OverflowError:  # an integer beyond the largest float, 1.8e308
+                    raise GenomeError(f"{what}[{i}] is too large for a float ({_clip(str(v))})") from None
     raw = np.asarray(values)
     if raw.dtype.kind == "O":
         flat = raw.ravel()
@@ -224,6 +234,11 @@ def _real_array(values, what: str) -> np.ndarray:
     except (TypeError, ValueError, OverflowError):
         raise GenomeError(f"{what} must hold real numbers that fit a float") from None
     return out if out.flags.writeable else out.copy()
+
+
+def _clip(text: str, n: int = 40) -> str:
+    """`text`, cut to `n` characters with an ellipsis: a message stays one short line."""
+    return text if len(text) <= n else text[: n - 1] + "…"
 
 
 def _all_real(values) -> bool:
@@ -248,6 +263,20 @@ def as_genome(genome) -> np.ndarray:
     if bad.size:
         raise GenomeError(f"genome[{bad[0]}] is not finite ({g[bad[0]]})")
     return np.ascontiguousarray(g)
+
+
+DEVICES = ("cpu", "cuda")
+
+
+def check_device(device: str, *, needs_gpu: bool = True) -> None:
+    """SettingsError unless `device` is one of DEVICES and, for "cuda" (when `needs_gpu`), a GPU is there."""
+    if device not in DEVICES:
+        raise SettingsError(f"device must be one of {', '.join(DEVICES)}, got {device!r}")
+    if device == "cuda" and needs_gpu:
+        from . import gpu
+
+        if not gpu.available():
+            raise SettingsError("device cuda: no CUDA GPU found (numba-cuda sees none)")
 
 
 def as_population(population) -> np.ndarray:
@@ -374,14 +403,11 @@ def evaluate(
     settings = _settings(settings, dt)
     k = dyn.model_constants(body)
     s = settings.vector(0)
-    if device not in ("cpu", "cuda"):
-        raise SettingsError(f"device must be 'cpu' or 'cuda', got {device!r}")
+    check_device(device, needs_gpu=p.shape[0] > 0)
     r = np.zeros((p.shape[0], dyn.R_SIZE))
     if p.shape[0] and device == "cuda":
         from . import gpu
 
-        if not gpu.available():
-            raise SettingsError("device 'cuda': no CUDA GPU found (numba-cuda sees none)")
         r = gpu.run_population(p, k, s)
     elif p.shape[0]:
         lanes.run_population(p, k, s, r, numba.get_num_threads())
