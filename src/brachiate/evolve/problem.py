@@ -29,6 +29,10 @@ from ..body import Body, get_body
 from ..genome import GENOME_SIZE, GenomeBounds
 from ..simulate import Settings, efficiency_of, evaluate
 
+#: How many simulated genomes `BrachiationProblem.measure` remembers before it starts over (a few hundred
+#: bytes each).
+MEMO_ROWS = 200_000
+
 #: The measures stored on every pymoo individual, by their contract names.
 MEASURES = (
     "distance",
@@ -88,15 +92,45 @@ class BrachiationProblem(Problem):
         self.energy = energy
         self.normalised = bool(normalised)
         self.evaluations = 0
+        self._memo: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}  # genome bytes -> (measures, row)
         # where the simulations run: `evaluate` here, or e.g. brachiate.cluster.DaskEvaluator
         self.evaluator = evaluator or evaluate
         super().__init__(n_var=GENOME_SIZE, n_obj=2, xl=self.genome_bounds.lower, xu=self.genome_bounds.upper,
                          vtype=float)
 
     def measure(self, X: np.ndarray) -> dict[str, np.ndarray]:
-        """The measures of each row of X (the contract names), counted in `evaluations`."""
+        """The measures of each row of X (the contract names), counted in `evaluations`.
+
+        A genome this problem has simulated before (a child equal to its
+        parent: most children of a collapsed population without mutation) is
+        looked up rather than simulated again. A simulation depends on its
+        genome alone, so the measures are the same bit for bit; `evaluations`
+        counts every row asked for, looked up or not (the budget is of
+        evaluations asked for, as the paper counts them).
+        """
+        X = np.asarray(X, dtype=float)
         self.evaluations += len(X)
-        return self.evaluator(X, body=self.body, settings=self.settings)
+        keys = [row.tobytes() for row in X]
+        new: dict[bytes, int] = {}
+        for i, key in enumerate(keys):
+            if key not in self._memo and key not in new:
+                new[key] = i
+        if len(new) == len(keys):  # nothing to look up: the evaluator's own arrays
+            m = self.evaluator(X, body=self.body, settings=self.settings)
+            self._remember(keys, m)
+            return m
+        if new:
+            rows = np.fromiter(new.values(), dtype=np.int64, count=len(new))
+            self._remember(list(new), self.evaluator(X[rows], body=self.body, settings=self.settings))
+        refs = [self._memo[key] for key in keys]
+        first = refs[0][0]
+        return {name: np.array([m[name][j] for m, j in refs], dtype=first[name].dtype) for name in first}
+
+    def _remember(self, keys: list[bytes], m: dict[str, np.ndarray]) -> None:
+        if len(self._memo) + len(keys) > MEMO_ROWS:
+            self._memo.clear()
+        for j, key in enumerate(keys):
+            self._memo[key] = (m, j)
 
     def objectives(self, m: dict[str, np.ndarray]) -> np.ndarray:
         """-(distance, efficiency), or, `normalised`, -(distance / ceiling, η / (η + 1 m/J)) with +inf -> 1:
