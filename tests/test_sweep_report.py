@@ -106,3 +106,27 @@ def test_a_finished_sweep_gets_its_report_on_request_after_no_report(cli, swept,
     doc = json.loads(r.stdout)
     assert doc["report"] == str(copy / "report" / "report.html") and len(doc["runs"]) == 6
     assert "By arm_length" in (copy / "report" / "report.html").read_text()
+
+
+def test_a_report_of_a_sweep_still_running_goes_beside_it_not_into_it(cli, swept, tmp_path):
+    """While a live process holds the sweep folder's lock (the sweep is running), `brachiate report SWEEP_DIR`
+    writes SWEEP_DIR-report beside it (SWEEP_DIR/report is the sweep's own, written when it ends), and an
+    --out inside the folder is refused in one line; once the lock is free, the default is SWEEP_DIR/report."""
+    import shutil
+
+    from brachiate import runs
+
+    copy = tmp_path / "grid"
+    shutil.copytree(swept, copy, ignore=shutil.ignore_patterns("report"))
+    with runs.FolderLock(copy):
+        assert sweep_report.sweep_running(copy)
+        r = subprocess.run([cli, "report", str(copy), "--json"], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)["report"] == str(tmp_path / "grid-report" / "report.html")
+        assert not (copy / "report").exists()
+        r = subprocess.run([cli, "report", str(copy), "--out", str(copy / "report")], capture_output=True, text=True)
+        assert r.returncode == 2 and "still running" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert not (copy / "report").exists()
+    assert not sweep_report.sweep_running(copy)
+    r = subprocess.run([cli, "report", str(copy), "--json"], capture_output=True, text=True)
+    assert r.returncode == 0 and json.loads(r.stdout)["report"] == str(copy / "report" / "report.html")

@@ -334,7 +334,7 @@ def report(
                                          help="one or more run folders (finished or not), or one sweep folder"),
     out: str = typer.Option(None, "--out", metavar="DIR",
                             help="default: RUN_DIR/report (a finished run), RUN_DIR-report beside an unfinished "
-                                 "one, SWEEP_DIR/report, else beside the runs"),
+                                 "one, SWEEP_DIR/report (SWEEP_DIR-report while the sweep runs), else beside the runs"),
     animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
     video: bool = typer.Option(False, "--video", help="also best.mp4: the whole run (needs brachiate[video])"),
     video_fps: float = typer.Option(25.0, "--video-fps", help="frames per second of best.mp4"),

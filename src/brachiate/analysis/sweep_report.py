@@ -2,7 +2,9 @@
 
 `write_sweep_report(sweep_dir, out)` reads the sweep's finished runs (its
 ``sweep.parquet`` names them, with their grid values) and writes into `out`
-(default ``SWEEP_DIR/report``):
+(default ``SWEEP_DIR/report``, or ``SWEEP_DIR-report`` beside it while the sweep is still running:
+its lock, `runs.FolderLock`, is held by a live process, and the sweep writes ``SWEEP_DIR/report`` itself
+when it ends):
 
 - ``report.html``: for each grid factor but the seed (the seeds are the
   replicates), a table of each of its values' runs: the median of each
@@ -149,21 +151,39 @@ def _generations(folder: Path) -> dict[str, np.ndarray]:
     return {c: t.column(c).to_numpy(zero_copy_only=False) for c in t.column_names}
 
 
+def sweep_running(folder: Path) -> bool:
+    """Whether a live process (`brachiate sweep`) holds the sweep folder's lock (`runs.FolderLock`) now."""
+    try:
+        runs.FolderLock(Path(folder)).probe()
+    except runs.RunFolderError:
+        return True
+    return False
+
+
 def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run_figures: bool = True) -> Path:
-    """Write the report of the sweep in `folder` into `out` (default SWEEP_DIR/report); return its report.html.
+    """Write the report of the sweep in `folder` into `out` (default SWEEP_DIR/report; SWEEP_DIR-report beside
+    it while the sweep still runs, as SWEEP_DIR/report is the sweep's own at its end); return its report.html.
+    An `out` inside a sweep still running is refused (RunFolderError).
 
     StudyError if `folder` is not a sweep or has no finished run; RunFolderError if a run folder is damaged
     (every run is read before anything is written).
     """
-    from .report import _check_out, _named, _replacing
+    from .report import _check_out, _inside, _named, _replacing
     from .study import read_sweep_runs
 
     folder = Path(folder)
     swept = read_sweep_runs(folder)
+    live = sweep_running(folder)
+    if out is None:
+        out = _named(folder).parent / f"{_named(folder).name}-report" if live else folder / "report"
+    out = _named(Path(out))
+    if live and _inside(out, folder):
+        raise runs.RunFolderError(f"{out}: inside the sweep {folder}, which is still running (the sweep writes "
+                                  f"{folder / 'report'} when it ends); leave out --out (the report then goes "
+                                  "beside the sweep's folder) or choose a folder outside it")
     names = list(swept.finished)
     data = {n: load_run(folder / n) for n in names}
     gens = {n: _generations(folder / n) for n in names}
-    out = _named(Path(out) if out is not None else folder / "report")
     _check_out(out)
     with _replacing(out) as tmp:
         _write(swept, data, gens, tmp, run_figures=run_figures)
