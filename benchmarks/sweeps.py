@@ -1,14 +1,22 @@
-"""How fast a sweep of paper-sized runs goes, against the compute of one run in this process.
+"""How fast a sweep of paper-sized runs goes, against the compute of the same runs in this process.
 
     .venv/bin/python -m benchmarks.sweeps                # 12 runs (100 x 53), --local 2 and in-process
     .venv/bin/python -m benchmarks.sweeps --runs 24
 
-Measures, in one session: one paper-sized run in this process (warm JIT), in
-memory and into a run folder; then the same grid of runs as a sweep on a
-local Dask cluster of 2 workers and as a sweep in this process
-(`brachiate.sweep.run` without a cluster). Reports runs a minute and the
-efficiency: (runs × one run's in-process compute) / (wall × cores). Writes
-docs/sweeps.json and prints a table for docs/performance.md.
+Measures, in one session:
+
+- the compute of each run of the grid (seeds 0..N-1 of the paper preset), in
+  memory in this process on one thread (warm JIT), as CPU time: what the
+  runs cost with no sweep around them. Runs differ by an order of magnitude:
+  a run whose population collapses simulates few 60-swing brachiators;
+- one run into a run folder against the same run in memory (the folder's
+  cost: Parquet, fsync, the commit record);
+- the grid as a sweep on a local Dask cluster of `--local` workers, and as a
+  sweep in this process (`brachiate.sweep.run` without a cluster, all threads).
+
+Reports runs a minute and the efficiency: (the runs' summed one-thread
+compute) / (wall × cores), 100% being a sweep with no overhead and perfect
+balance. Writes docs/sweeps.json and prints a table for docs/performance.md.
 """
 
 from __future__ import annotations
@@ -30,21 +38,30 @@ def main() -> None:
     parser.add_argument("--local", type=int, default=2, help="local Dask workers")
     args = parser.parse_args()
 
-    import brachiate
+    import numba
+
     from brachiate import sweep
     from brachiate.cluster import client
     from brachiate.evolve import preset
+    from brachiate.evolve.run import evolve as run_evolve
 
     cores = os.cpu_count() or 1
     config = preset("paper")
-    brachiate.evolve(config)  # the JIT, warm
-    t = time.perf_counter()
-    brachiate.evolve(dataclasses.replace(config, seed=1))
-    in_memory = time.perf_counter() - t
+    run_evolve(config)  # the JIT, warm
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    compute = []
+    for seed in range(args.runs):
+        t = time.process_time()
+        run_evolve(dataclasses.replace(config, seed=seed))
+        compute.append(time.process_time() - t)
+        print(f"seed {seed}: {compute[-1]:.2f} s of compute", flush=True)
+    in_memory = compute[0]
     with tempfile.TemporaryDirectory() as d:
-        t = time.perf_counter()
-        brachiate.evolve(dataclasses.replace(config, seed=1), out=Path(d) / "one")
-        folder = time.perf_counter() - t
+        t = time.process_time()
+        run_evolve(config, out=Path(d) / "one")
+        folder = time.process_time() - t
+        numba.set_num_threads(threads)
         f = Path(d) / "s.toml"
         f.write_text(f'preset = "paper"\n[grid]\nseed = {list(range(args.runs))}\n')
         points = sweep.read_sweep(f)
@@ -54,16 +71,22 @@ def main() -> None:
         t = time.perf_counter()
         sweep.run(points, Path(d) / "here")
         here_s = time.perf_counter() - t
+    total = sum(compute)
     res = {
         "date": time.strftime("%Y-%m-%d"), "cores": cores, "runs": args.runs,
-        "one_run_in_memory_s": in_memory, "one_run_into_a_folder_s": folder,
+        "load_average_1min_at_end": os.getloadavg()[0],
+        "compute_s": {"per_run": compute, "mean": total / args.runs, "min": min(compute), "max": max(compute)},
+        "seed0_in_memory_cpu_s": in_memory, "seed0_into_a_folder_cpu_s": folder,
         "dask_local": {"workers": args.local, "wall_s": dask_s, "runs_per_minute": 60 * args.runs / dask_s,
-                       "efficiency": args.runs * in_memory / (dask_s * cores)},
+                       "efficiency": total / (dask_s * cores)},
         "in_process": {"wall_s": here_s, "runs_per_minute": 60 * args.runs / here_s,
-                       "efficiency": args.runs * in_memory / (here_s * cores)},
+                       "efficiency": total / (here_s * cores)},
+        "ideal_wall_s_for_600_runs": 600 * total / args.runs / cores,
     }
     (ROOT / "docs" / "sweeps.json").write_text(json.dumps(res, indent=1) + "\n")
     print(json.dumps(res, indent=1))
+    print(f"compute per run: mean {total / args.runs:.2f} s, {min(compute):.2f} to {max(compute):.2f} s (one thread); "
+          f"600 such runs need {res['ideal_wall_s_for_600_runs'] / 60:.1f} min on {cores} cores with no overhead")
     print(f"| sweep of {args.runs} paper-sized runs | wall | runs a minute | efficiency |\n|---|---|---|---|")
     for name in ("dask_local", "in_process"):
         r = res[name]
