@@ -296,17 +296,57 @@ def _alive(pid: int) -> bool:
     return True
 
 
+#: The figures' work handed to a forked process (`_forked`): set just before the fork, which inherits it.
+_PENDING = None
+
+
+def _draw_figures(data: list[RunData], names: list[str], out: Path) -> tuple[list, list]:
+    """The run figures of each run and the hypervolume overview, drawn and saved: (per run, its images), the
+    overview's images."""
+    per_run = []
+    for run, name in zip(data, names, strict=True):
+        where = out if len(data) == 1 else out / name
+        per_run.append([_image(spec, spec.draw(run), where / spec.key) for spec in figures.RUN_FIGURES])
+    hv = figures.HYPERVOLUME
+    return per_run, [_image(hv, hv.draw(data), out / hv.key)]
+
+
+def _forked():
+    return _draw_figures(*_PENDING)
+
+
+@contextlib.contextmanager
+def _figures_beside(data: list[RunData], names: list[str], out: Path):
+    """Yield a function that returns `_draw_figures(data, names, out)`; on a machine of 2 cores or more with
+    fork, the figures are drawn meanwhile in a forked process (the same code on the same state: the same
+    bytes), while this one makes the animation, the claims and the gaits; else drawn when asked, here."""
+    global _PENDING
+    import multiprocessing
+
+    if (os.cpu_count() or 1) < 2 or "fork" not in multiprocessing.get_all_start_methods() or \
+            os.environ.get("BRACHIATE_REPORT_SERIAL"):
+        yield lambda: _draw_figures(data, names, out)
+        return
+    from concurrent.futures import ProcessPoolExecutor
+
+    _PENDING = (data, names, out)
+    try:
+        with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork")) as pool:
+            future = pool.submit(_forked)
+            yield future.result
+    finally:
+        _PENDING = None
+
+
 def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float, gaits_per_run: int,
            video: tuple[float, int] | None = None) -> None:
     """Every file of the report, into the (new, empty) folder `out`."""
-    sections = []
-    for run, name in zip(data, names, strict=True):
-        where = out if len(data) == 1 else out / name
-        imgs = [_image(spec, spec.draw(run), where / spec.key) for spec in figures.RUN_FIGURES]
-        sections.append((name, run, imgs))
-    hv = figures.HYPERVOLUME
-    overview = [_image(hv, hv.draw(data), out / hv.key)]
+    with _figures_beside(data, names, out) as drawn:
+        _write_rest(data, names, out, drawn, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
+                    video=video)
 
+
+def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, video) -> None:
     best_run = max(data, key=lambda r: r.best_result.distance)
     anim_files = animate(best_run, out / "best", seconds=animation_seconds)
     gif64 = base64.b64encode(anim_files[0].read_bytes()).decode()
@@ -329,6 +369,8 @@ def _write(data: list[RunData], names: list[str], out: Path, *, animation_second
     gait_image = _image(pm, pm.draw(gaits), out / pm.key)
 
     player = [player_data(r) for r in data]
+    per_run, overview = drawn()
+    sections = [(name, run, imgs) for name, run, imgs in zip(names, data, per_run, strict=True)]
     page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview)
     runs.atomic_write(out / "report.html", page.encode())
 

@@ -1,0 +1,58 @@
+"""The report's figures drawn in a forked process while the animation, claims and gaits are made (issue 17,
+Speed): the same files, byte for byte, as drawn one after another in one process."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import resource
+from pathlib import Path
+
+import pytest
+
+import brachiate
+from brachiate.analysis import report as report_mod
+from brachiate.evolve.config import preset
+
+
+def _digests(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: the report is drawn in one process")
+def test_figures_drawn_in_a_forked_process_give_the_same_bytes_as_serial(tmp_path, monkeypatch):
+    runs = []
+    for seed in (1, 2):  # two runs: per-run subfolders as well as the overview
+        cfg = dataclasses.replace(preset("default"), population=16, generations=4, seed=seed)
+        brachiate.evolve(cfg, out=tmp_path / f"seed{seed}")
+        runs.append(tmp_path / f"seed{seed}")
+    before = _children_cpu()
+    report_mod.write_report(runs, tmp_path / "forked", animation_seconds=1.0)
+    assert _children_cpu() > before  # the figures were drawn by a child process
+    monkeypatch.setenv("BRACHIATE_REPORT_SERIAL", "1")
+    before = _children_cpu()
+    report_mod.write_report(runs, tmp_path / "serial", animation_seconds=1.0)
+    assert _children_cpu() == before
+    forked, serial = _digests(tmp_path / "forked"), _digests(tmp_path / "serial")
+    assert any(k.endswith(".svg") for k in serial) and any("/" in k and k.endswith(".png") for k in serial)
+    assert forked == serial
+
+
+def test_an_error_while_drawing_in_the_child_reaches_the_caller(tmp_path, monkeypatch):
+    cfg = dataclasses.replace(preset("default"), population=12, generations=3, seed=0)
+    brachiate.evolve(cfg, out=tmp_path / "run")
+
+    def broken(*_):
+        raise RuntimeError("figure broke")
+
+    monkeypatch.setattr(report_mod, "_draw_figures", broken)
+    with pytest.raises(RuntimeError, match="figure broke"):
+        report_mod.write_report([tmp_path / "run"], tmp_path / "rep", animation_seconds=1.0)
+    assert not (tmp_path / "rep").exists()  # nothing half-written left
