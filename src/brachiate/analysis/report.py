@@ -300,15 +300,13 @@ def _alive(pid: int) -> bool:
 _PENDING = None
 
 
-def _draw_figures(data: list[RunData], names: list[str], out: Path) -> tuple[list, list]:
-    """The run figures of each run and the hypervolume overview, drawn and saved: (per run, its images), the
-    overview's images."""
+def _draw_figures(data: list[RunData], names: list[str], out: Path) -> list:
+    """The run figures of each run, drawn and saved: per run, its images."""
     per_run = []
     for run, name in zip(data, names, strict=True):
         where = out if len(data) == 1 else out / name
         per_run.append([_image(spec, spec.draw(run), where / spec.key) for spec in figures.RUN_FIGURES])
-    hv = figures.HYPERVOLUME
-    return per_run, [_image(hv, hv.draw(data), out / hv.key)]
+    return per_run
 
 
 def _forked():
@@ -318,8 +316,9 @@ def _forked():
 @contextlib.contextmanager
 def _figures_beside(data: list[RunData], names: list[str], out: Path):
     """Yield a function that returns `_draw_figures(data, names, out)`; on a machine of 2 cores or more with
-    fork, the figures are drawn meanwhile in a forked process (the same code on the same state: the same
-    bytes), while this one makes the animation, the claims and the gaits; else drawn when asked, here."""
+    fork, the run figures are drawn meanwhile in a forked process (the same code on the same state: the same
+    bytes), while this one makes the animation, the claims, the gaits and the overview; else drawn when asked,
+    here."""
     global _PENDING
     import multiprocessing
 
@@ -369,7 +368,9 @@ def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, vi
     gait_image = _image(pm, pm.draw(gaits), out / pm.key)
 
     player = [player_data(r) for r in data]
-    per_run, overview = drawn()
+    hv = figures.HYPERVOLUME  # here, not with the run figures: the two processes' shares are then about even
+    overview = [_image(hv, hv.draw(data), out / hv.key)]
+    per_run = drawn()
     sections = [(name, run, imgs) for name, run, imgs in zip(names, data, per_run, strict=True)]
     page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview)
     runs.atomic_write(out / "report.html", page.encode())
