@@ -70,12 +70,12 @@ class Writer:
         self.config = config
         self.config_digest = config_digest
 
-    def generation(self, g: int, rows: list[dict], pop: Population, evaluations: int) -> None:
-        """Commit generation g: its population, with its summary row `rows[-1]`."""
+    def generation(self, g: int, row: dict, pop: Population, evaluations: int) -> None:
+        """Commit generation g: its population, with its summary row."""
         if self.folder is None:
             return
         name = runs.part("populations", g)
-        data = runs.write_parquet(self.folder / name, population_part(g, pop, rows[-1]))
+        data = runs.write_parquet(self.folder / name, population_part(g, pop, row))
         self._commit(g, evaluations, {name: data}, finished=False)
 
     def finish(self, g: int, individuals: pa.Table, rows: list[dict], best: dict, evaluations: int,
