@@ -14,7 +14,12 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
 - the goal: on every seed a confirmed 60-swing brachiator of >= 160 m at >= 2 m/J, and a median
   hypervolume fraction >= 0.9.
 
-`--set KEY=VALUE` changes the preset as `brachiate evolve --set` does (e.g. to measure a variant).
+`--set KEY=VALUE` changes the preset as `brachiate evolve --set` does (e.g. to measure a variant). The gibbon
+arm (issue 14.5), against its own reference front and 99% of its 110.4 m ceiling:
+
+    nice -n 10 .venv/bin/python -m benchmarks.best_preset --set body.arm_length=0.92 \
+        --reference docs/fronts/gibbon_torque_max_1.parquet --goal-distance 109.3 --goal-eta 0 \
+        --out docs/best_preset_gibbon
 """
 
 from __future__ import annotations
@@ -39,7 +44,8 @@ REFERENCE = ROOT / "docs" / "fronts" / "torque_max_1.parquet"
 GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 2.0, 0.9
 
 
-def measure(seed: int, assignments: list[str], ref_hv: float) -> dict:
+def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GOAL_D,
+            goal_eta: float = GOAL_ETA) -> dict:
     config = resolve(preset_name="best", overrides={"seed": seed}, assignments=assignments)
     t0 = time.time()
     run = brachiate.evolve(config)
@@ -53,7 +59,7 @@ def measure(seed: int, assignments: list[str], ref_hv: float) -> dict:
     swings = np.asarray(ind["swings"])[idx]
     # confirm the archive's front and every 60-swing candidate for the goals (the rest cannot matter)
     front = nondominated(d, e)
-    want = front | ((stop == "complete") & ((d >= GOAL_D) | (e >= GOAL_ETA)))
+    want = front | ((stop == "complete") & ((d >= goal_d) | (e >= goal_eta)))
     rows = np.flatnonzero(want)
     m = {"distance": d[rows], "swings": swings[rows], "stop_reason": stop[rows]}
     ok = np.zeros(len(d), dtype=bool)
@@ -62,7 +68,7 @@ def measure(seed: int, assignments: list[str], ref_hv: float) -> dict:
     cf = front & ok
     hv = indicators.hypervolume(d[cf], e[cf], ceiling)
     complete = (stop == "complete") & ok
-    at_goal = complete & (e >= GOAL_ETA)
+    at_goal = complete & (e >= goal_eta)
     return {
         "seed": seed,
         "evaluations": run.evaluations,
@@ -74,12 +80,13 @@ def measure(seed: int, assignments: list[str], ref_hv: float) -> dict:
         "longest_60": float(d[complete].max()) if complete.any() else 0.0,
         "longest_60_eta": float(e[complete][np.argmax(d[complete])]) if complete.any() else 0.0,
         "longest_60_at_2": float(d[at_goal].max()) if at_goal.any() else 0.0,
-        "best_eta_at_160": float(e[complete & (d >= GOAL_D)].max()) if (complete & (d >= GOAL_D)).any() else 0.0,
-        "goal": bool((at_goal & (d >= GOAL_D)).any()),
+        "best_eta_at_160": float(e[complete & (d >= goal_d)].max()) if (complete & (d >= goal_d)).any() else 0.0,
+        "goal": bool((at_goal & (d >= goal_d)).any()),
     }
 
 
-def write(out: Path, results: list[dict], assignments: list[str], ref_hv: float, command: str) -> None:
+def write(out: Path, results: list[dict], assignments: list[str], ref_hv: float, command: str,
+          reference: Path = REFERENCE, goal_d: float = GOAL_D, goal_eta: float = GOAL_ETA) -> None:
     fractions = [r["hypervolume_fraction"] for r in results]
     summary = {
         "command": command,
@@ -97,16 +104,16 @@ def write(out: Path, results: list[dict], assignments: list[str], ref_hv: float,
         "",
         f"`{command}` (benchmarks/best_preset.py): one `--preset best` run a seed at the paper's budget,",
         "measured on everything it simulated, each front member confirmed at dt/4 first. Goal (issue 14): on",
-        f"every seed a confirmed 60-swing brachiator of >= {GOAL_D:g} m at >= {GOAL_ETA:g} m/J, and a median",
-        f"hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, docs/fronts/torque_max_1.parquet).",
+        f"every seed a confirmed 60-swing brachiator of >= {goal_d:g} m at >= {goal_eta:g} m/J, and a median",
+        f"hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {_name(reference)}).",
         "",
         f"Settings beyond the preset: {', '.join(assignments) or 'none'}. Median hypervolume fraction "
-        f"{summary['median_hypervolume_fraction']:.3f}; seeds with a confirmed 60-swing brachiator of >= 160 m at "
-        f">= 2 m/J: {summary['seeds_at_goal']} of {len(results)}. Goal reached: "
+        f"{summary['median_hypervolume_fraction']:.3f}; seeds with a confirmed 60-swing brachiator of >= {goal_d:g} m "
+        f"at >= {goal_eta:g} m/J: {summary['seeds_at_goal']} of {len(results)}. Goal reached: "
         f"{'yes' if summary['goal_reached'] else 'no'}.",
         "",
-        "| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | longest 60-swing at η >= 2 [m] | "
-        "best η at D >= 160 m [m/J] | front (unconfirmed) | wall [s] |",
+        f"| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | longest 60-swing at η >= {goal_eta:g} [m] | "
+        f"best η at D >= {goal_d:g} m [m/J] | front (unconfirmed) | wall [s] |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in results:
@@ -117,22 +124,32 @@ def write(out: Path, results: list[dict], assignments: list[str], ref_hv: float,
     out.with_suffix(".md").write_text("\n".join(lines))
 
 
+def _name(path: Path) -> str:
+    path = Path(path).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default=",".join(str(s) for s in range(1, 11)), help="comma-separated seeds")
     p.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "best_preset", help="OUT.md and OUT.json")
+    p.add_argument("--reference", type=Path, default=REFERENCE, help="the reference front to measure against")
+    p.add_argument("--goal-distance", type=float, default=GOAL_D, help="the goal's 60-swing distance [m]")
+    p.add_argument("--goal-eta", type=float, default=GOAL_ETA, help="the goal's efficiency [m/J]")
     a = p.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
-    ref = load_front(REFERENCE)
+    ref = load_front(a.reference)
     ref_hv = indicators.hypervolume(ref.columns["distance"], ref.columns["efficiency"],
                                     indicators.distance_ceiling(ref.body, ref.settings))
     results = []
     for seed in seeds:
-        results.append(measure(seed, a.assignments, ref_hv))
+        results.append(measure(seed, a.assignments, ref_hv, a.goal_distance, a.goal_eta))
         print(json.dumps(results[-1]), flush=True)
     command = f"python -m benchmarks.best_preset --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.assignments)
-    write(a.out, results, a.assignments, ref_hv, command)
+    if a.reference != REFERENCE:
+        command += f" --reference {_name(a.reference)} --goal-distance {a.goal_distance:g} --goal-eta {a.goal_eta:g}"
+    write(a.out, results, a.assignments, ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
     return 0
 
 
