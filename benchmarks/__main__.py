@@ -39,7 +39,7 @@ import numpy as np
 import brachiate
 from brachiate.simulate import DEFAULT_DT
 
-from . import scipy_baseline
+from . import kept_sections, scipy_baseline
 
 ROOT = Path(__file__).resolve().parents[1]
 GENOME = json.loads((ROOT / "examples" / "reference.json").read_text())["genome"]
@@ -374,7 +374,8 @@ def main() -> None:
     docs.mkdir(exist_ok=True)
     (docs / "performance.json").write_text(json.dumps(res, indent=1))
     md = markdown(res)
-    (docs / "performance.md").write_text(md)
+    page = docs / "performance.md"
+    (page).write_text(kept_sections(page.read_text() if page.is_file() else "", md))
     print(md)
 
 

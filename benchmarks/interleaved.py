@@ -37,6 +37,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from . import write_section
+
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BASELINE = "be4e0ba"  # before issue 16's restructuring of the kernels (jitcache, lanes, named state)
 
@@ -124,11 +126,24 @@ def main() -> None:
                               "ratio": med["working tree"] / med["baseline"],
                               "spread_baseline": spread["baseline"], "spread_working_tree": spread["working tree"]}
     (ROOT / "docs" / "interleaved.json").write_text(json.dumps(res, indent=1) + "\n")
-    print(f"| measure (baseline {rev}, working tree {res['working_tree']}) | baseline | working tree | ratio "
-          "| spread (max/min) |\n|---|---|---|---|---|")
+    lines = [
+        "## Against a baseline commit, interleaved",
+        "",
+        f"`python -m benchmarks.interleaved --baseline {rev} --rounds {args.rounds}` on {res['date']} "
+        f"({res['machine']}; load average {min(load):.1f}–{max(load):.1f}): {args.rounds} fresh processes "
+        "of each tree, alternating, best of 3 inside each, medians over the rounds; ratio below 1 is faster. "
+        f"Both trees gave the same distances: {'yes' if res['same_results'] else 'NO'}.",
+        "",
+        f"| measure | baseline {rev} | working tree {res['working_tree']} | ratio | spread (max/min) |",
+        "|---|---|---|---|---|",
+    ]
+    what = {"lanes": "400 random genomes, SIMD lanes, 1 thread", "scalar": "one 60-swing brachiator",
+            "paper": "the paper's experiment in memory"}
     for m, r in res["measures"].items():
-        print(f"| {m} | {r['baseline_s']:.3f} s | {r['working_tree_s']:.3f} s | {r['ratio']:.3f} "
-              f"| {r['spread_baseline']:.2f} / {r['spread_working_tree']:.2f} |")
+        lines.append(f"| {what[m]} | {r['baseline_s']:.3f} s | {r['working_tree_s']:.3f} s | {r['ratio']:.3f} "
+                     f"| {r['spread_baseline']:.2f} / {r['spread_working_tree']:.2f} |")
+    print("\n".join(lines))
+    write_section(ROOT / "docs" / "performance.md", "benchmarks.interleaved", "\n".join(lines))
     if not res["same_results"]:
         print("WARNING: the two trees gave different distances; the times are not of the same work", file=sys.stderr)
 

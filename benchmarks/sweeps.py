@@ -29,6 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from . import write_section
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -85,12 +87,25 @@ def main() -> None:
     }
     (ROOT / "docs" / "sweeps.json").write_text(json.dumps(res, indent=1) + "\n")
     print(json.dumps(res, indent=1))
-    print(f"compute per run: mean {total / args.runs:.2f} s, {min(compute):.2f} to {max(compute):.2f} s (one thread); "
-          f"600 such runs need {res['ideal_wall_s_for_600_runs'] / 60:.1f} min on {cores} cores with no overhead")
-    print(f"| sweep of {args.runs} paper-sized runs | wall | runs a minute | efficiency |\n|---|---|---|---|")
-    for name in ("dask_local", "in_process"):
+    lines = [
+        "## Sweeps of paper-sized runs",
+        "",
+        f"`python -m benchmarks.sweeps --runs {args.runs} --local {args.local}` on {res['date']} ({cores} cores; "
+        f"load average {res['load_average_1min_at_end']:.1f} at the end): seeds 0–{args.runs - 1} of the paper "
+        "preset (100 × 53). Their compute, one thread, in memory in this process: "
+        f"mean {total / args.runs:.2f} s a run, {min(compute):.2f} to {max(compute):.2f} s; "
+        f"600 such runs need {res['ideal_wall_s_for_600_runs'] / 60:.1f} min on {cores} cores with no overhead. "
+        f"Seed 0 into a run folder: {folder:.2f} s of CPU against {in_memory:.2f} s in memory.",
+        "",
+        f"| sweep of {args.runs} runs | wall | runs a minute | efficiency |",
+        "|---|---|---|---|",
+    ]
+    for name, label in (("dask_local", f"`--local {args.local}` (Dask)"), ("in_process", "in this process")):
         r = res[name]
-        print(f"| {name} | {r['wall_s']:.1f} s | {r['runs_per_minute']:.1f} | {r['efficiency']:.0%} |")
+        lines.append(f"| {label} | {r['wall_s']:.1f} s | {r['runs_per_minute']:.1f} | {r['efficiency']:.0%} |")
+    lines += ["", "Efficiency: the runs' summed one-thread compute / (wall × cores)."]
+    print("\n".join(lines))
+    write_section(ROOT / "docs" / "performance.md", "benchmarks.sweeps", "\n".join(lines))
 
 
 if __name__ == "__main__":
