@@ -18,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import time
 from pathlib import Path
 
@@ -35,10 +36,11 @@ def run_sweeps(out: Path, local: int) -> dict:
     times = {}
     for name in SWEEPS:
         points = sweep.read_sweep(ROOT / "benchmarks" / "study" / f"{name}.toml")
+        before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
         t = time.perf_counter()
         outcome = sweep.run(points, out / name, cluster=lambda: client(local=local))
         times[name] = {"runs": len(points), "finished": len(outcome.finals), "failed": len(outcome.errors),
-                       "wall_s": time.perf_counter() - t}
+                       "wall_s": time.perf_counter() - t, "ran": len(outcome.finals) - before}
         print(name, times[name], flush=True)
     return times
 
@@ -69,6 +71,11 @@ def numbers(out: Path, times: dict) -> str:
         t0 = time.perf_counter()
         study.write_study(folder)
         study_s = time.perf_counter() - t0
+        kept = ROOT / "docs" / "study" / name  # the tables, committed beside this page
+        kept.mkdir(parents=True, exist_ok=True)
+        for f in ("claims_by_run.parquet", "claims_by_cell.parquet", "effects.parquet", "emergence.parquet",
+                  "study.html"):
+            shutil.copyfile(folder / "study" / f, kept / f)
         by_cell = pq.read_table(folder / "study" / "claims_by_cell.parquet").to_pylist()
         effects = pq.read_table(folder / "study" / "effects.parquet").to_pylist()
         emergence = pq.read_table(folder / "study" / "emergence.parquet").to_pylist()
@@ -76,9 +83,10 @@ def numbers(out: Path, times: dict) -> str:
         done = sum(r["status"] == "finished" for r in sweep_rows)
         t = times.get(name)
         lines += [f"### {name}", ""]
+        ran = t.get("ran", t["finished"]) if t else 0
         lines.append(f"{done} of {len(sweep_rows)} runs finished"
-                     + (f"; sweep wall time {t['wall_s']:.0f} s ({60 * t['finished'] / t['wall_s']:.1f} runs a minute)"
-                        if t and t["wall_s"] > 0 else "")
+                     + (f"; the last invocation ran {ran} of them in {t['wall_s']:.0f} s of wall time "
+                        f"({60 * ran / t['wall_s']:.1f} runs a minute)" if t and t["wall_s"] > 0 else "")
                      + f"; study {study_s:.0f} s.")
         unfinished = [r["run"] for r in sweep_rows if r["status"] != "finished"]
         if unfinished:
