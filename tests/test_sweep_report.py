@@ -130,3 +130,16 @@ def test_a_report_of_a_sweep_still_running_goes_beside_it_not_into_it(cli, swept
     assert not sweep_report.sweep_running(copy)
     r = subprocess.run([cli, "report", str(copy), "--json"], capture_output=True, text=True)
     assert r.returncode == 0 and json.loads(r.stdout)["report"] == str(copy / "report" / "report.html")
+
+
+def test_the_hypervolume_figure_keeps_its_legend_off_the_data():
+    """Eight groups whose curves cross the axes at every height: no spot inside is free (matplotlib's
+    loc="best" legend covers four curves here), so the legend goes where it covers nothing."""
+    from brachiate.analysis import figures
+
+    g = np.arange(53)
+    curves = {f"v{i}": {"generation": g, "median": y + 0.02 * np.sin(g / 3 + i), "q25": y - 0.01 + 0 * g,
+                        "q75": y + 0.01 + 0 * g, "runs": 4} for i, y in enumerate(np.linspace(0.05, 0.95, 8))}
+    fig = sweep_report.hypervolume_figure(curves, factor="x", column="hypervolume_u")
+    assert figures.annotation_overlaps(fig) == []
+    assert len(fig.axes[0].get_legend().get_texts()) == 8

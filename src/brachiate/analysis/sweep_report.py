@@ -125,10 +125,9 @@ def hypervolume_curves(names: list[str], curves: dict[str, np.ndarray], key_of) 
 
 
 def hypervolume_figure(curves: dict[str, dict], *, factor: str, column: str):
-    """The median hypervolume per generation of each group, with the band between the runs' quartiles."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    """The median hypervolume per generation of each group, with the band between the runs' quartiles; its
+    legend placed where it covers no data (figures.finish), as every figure's is."""
+    fig = figures.new_figure((6.4, 3.6), margins=figures.ONE_AXES)
     ax = fig.add_subplot()
     for i, (k, c) in enumerate(curves.items()):
         (line,) = ax.plot(c["generation"], c["median"], color=f"C{i % 10}", lw=1.8,
@@ -139,8 +138,8 @@ def hypervolume_figure(curves: dict[str, dict], *, factor: str, column: str):
     ax.set_xlabel("generation")
     ax.set_ylabel(column)
     ax.set_title(f"{column} per generation by {factor}: median, band between the quartiles", fontsize=9)
-    ax.legend(fontsize=8, loc="best")
-    return fig
+    figures._legend(ax, fontsize=8)
+    return figures.finish(fig)
 
 
 def _generations(folder: Path) -> dict[str, np.ndarray]:
