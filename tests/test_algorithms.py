@@ -168,6 +168,19 @@ def test_a_setting_of_another_algorithm_is_one_line_and_exit_2(cli, tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+def test_a_sweep_refuses_a_setting_of_another_algorithm_in_the_run_it_reaches(tmp_path):
+    """The grid may change the algorithm per run: each run's settings are checked against its own."""
+    from brachiate import sweep
+
+    f = tmp_path / "s.toml"
+    f.write_text('preset = "paper"\n[mutation]\nrate = 0.2\n[grid]\nalgorithm = ["paper", "nsga2"]\n')
+    with pytest.raises(ConfigError, match=r"run algorithm = nsga2\): \[mutation\] rate does not belong to "
+                                          r"algorithm 'nsga2'"):
+        sweep.read_sweep(f)
+    f.write_text('preset = "paper"\n[mutation]\nrate = 0.2\n[grid]\nseed = [0, 1]\n')
+    assert [p.config.mutation.rate for p in sweep.read_sweep(f)] == [0.2, 0.2]
+
+
 def test_an_unknown_algorithm_is_refused_with_the_allowed_ones():
     with pytest.raises(ConfigError, match="algorithm must be one of paper, .*moead, epscma, got 'cmaes'"):
         resolve(overrides={"algorithm": "cmaes"})
