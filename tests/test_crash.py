@@ -76,12 +76,14 @@ def finish(config, folder: Path) -> None:
         brachiate.evolve(config, out=folder)
 
 
-@pytest.mark.parametrize("algorithm", ALGORITHMS)
+@pytest.mark.parametrize("algorithm", ALGORITHMS + ("paper --confirm-dt",))
 def test_a_crash_before_any_file_operation_resumes_to_the_same_bytes(tmp_path, algorithm):
-    config = tiny(algorithm)
+    name, _, flag = algorithm.partition(" ")
+    config = dataclasses.replace(tiny(name), confirm_dt=flag == "--confirm-dt")  # with it: front.parquet too
     whole = tmp_path / "whole"
     total = count_ops(lambda: brachiate.evolve(config, out=whole))
     assert total > 20, total  # the run's every write, rename and removal is counted
+    assert (whole / "front.parquet").is_file() == config.confirm_dt
     rng = random.Random(algorithm)
     for n in range(1, total + 1):
         folder = tmp_path / f"c{n}"
