@@ -181,6 +181,17 @@ def test_a_sweep_refuses_a_setting_of_another_algorithm_in_the_run_it_reaches(tm
     assert [p.config.mutation.rate for p in sweep.read_sweep(f)] == [0.2, 0.2]
 
 
+@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "epscma"])
+def test_a_runs_own_config_toml_can_be_given_again(tmp_path, algorithm):
+    """config.toml holds every section, other algorithms' included, at the preset's values: not a setting of
+    another algorithm, so `evolve --config RUN/config.toml` starts the same run again."""
+    from brachiate.evolve.run import load_config
+
+    config = dataclasses.replace(preset("default"), algorithm=algorithm, population=8, generations=2)
+    brachiate.evolve(config, out=tmp_path / "run")
+    assert resolve(config_file=tmp_path / "run" / "config.toml") == load_config(tmp_path / "run") == config
+
+
 def test_an_unknown_algorithm_is_refused_with_the_allowed_ones():
     with pytest.raises(ConfigError, match="algorithm must be one of paper, .*moead, epscma, got 'cmaes'"):
         resolve(overrides={"algorithm": "cmaes"})

@@ -211,7 +211,8 @@ def _real_array(values, what: str) -> np.ndarray:
     if not isinstance(values, np.ndarray) and not _all_real(values):  # a list: [True, 0.5, …] would become 1.0
         if isinstance(values, (list, tuple)):
             i = next(i for i, v in enumerate(values) if not _all_real(v))
-            raise GenomeError(f"{what}[{i}] is not a number ({_clip(repr(values[i]))})")
+            raise GenomeError(f"{what}[{i}] is not a number ({_clip(repr(values[i]))}): {what} holds real numbers "
+                              "only (no strings, booleans or complex numbers)")
         raise GenomeError(f"{what} must hold real numbers only (no strings, booleans or complex numbers)")
     if isinstance(values, (list, tuple)):
         for i, v in enumerate(values):

@@ -121,7 +121,7 @@ def read_sweep(path: str | Path) -> list[Point]:
                 point_doc[section][name] = value
         where = f"{source} (run {', '.join(f'{k} = {v}' for k, v in values.items())})"
         config = resolve_doc(point_doc, where)
-        check_settings_belong(point_doc, config.algorithm, where)  # a grid may change the algorithm per run
+        check_settings_belong(point_doc, config, where)  # a grid may change the algorithm per run
         name = f"{i:03d}-" + "-".join(f"{k.split('.')[-1]}{_slug(v)}" for k, v in values.items())
         points.append(Point(name=name, values=values, config=config))
     return points

@@ -364,20 +364,25 @@ def resolve(
         _assign(doc, a)
     source = str(config_file) if config_file is not None else "--set"
     config = resolve_doc(doc, source, preset_name=preset_name, overrides=overrides)
-    check_settings_belong(doc, config.algorithm, source)
+    check_settings_belong(doc, config, source)
     return config
 
 
-def check_settings_belong(doc: dict, algorithm: str, source: str) -> None:
-    """ConfigError naming the first setting of `doc` that `algorithm` does not read, and the algorithms that do."""
+def check_settings_belong(doc: dict, config: EvolveConfig, source: str) -> None:
+    """ConfigError naming the first setting of `doc` that `config.algorithm` does not read and that differs
+    from its preset's value, and the algorithms that do read it. A value equal to the preset's changes
+    nothing, whoever reads it: a run's own config.toml, which holds every section, can be given again."""
+    base = preset(config.preset)
     for section, allowed in ALGORITHM_SETTINGS.items():
         table = doc.get(section)
-        if not isinstance(table, dict) or algorithm in allowed:
+        if not isinstance(table, dict) or config.algorithm in allowed:
             continue
         for key in table:
-            if (section, key) not in SHARED_SETTINGS:
-                raise ConfigError(f"{source}: [{section}] {key} does not belong to algorithm {algorithm!r}; "
-                                  f"[{section}] is for {', '.join(allowed)}")
+            if (section, key) in SHARED_SETTINGS or not hasattr(getattr(base, section), key):
+                continue  # a shared setting, or an unknown key (which resolve_doc has refused already)
+            if getattr(getattr(config, section), key) != getattr(getattr(base, section), key):
+                raise ConfigError(f"{source}: [{section}] {key} does not belong to algorithm "
+                                  f"{config.algorithm!r}; [{section}] is for {', '.join(allowed)}")
 
 
 def _assign(doc: dict, assignment: str) -> None:
