@@ -22,7 +22,7 @@ import shutil
 import time
 from pathlib import Path
 
-import pyarrow.parquet as pq
+from brachiate import runs
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEPS = ("readings", "long")
@@ -76,10 +76,10 @@ def numbers(out: Path, times: dict) -> str:
         for f in ("claims_by_run.parquet", "claims_by_cell.parquet", "effects.parquet", "emergence.parquet",
                   "study.html"):
             shutil.copyfile(folder / "study" / f, kept / f)
-        by_cell = pq.read_table(folder / "study" / "claims_by_cell.parquet").to_pylist()
-        effects = pq.read_table(folder / "study" / "effects.parquet").to_pylist()
-        emergence = pq.read_table(folder / "study" / "emergence.parquet").to_pylist()
-        sweep_rows = pq.read_table(folder / "sweep.parquet").to_pylist()
+        by_cell = runs.read_table(folder / "study" / "claims_by_cell.parquet").to_pylist()
+        effects = runs.read_table(folder / "study" / "effects.parquet").to_pylist()
+        emergence = runs.read_table(folder / "study" / "emergence.parquet").to_pylist()
+        sweep_rows = runs.read_table(folder / "sweep.parquet").to_pylist()
         done = sum(r["status"] == "finished" for r in sweep_rows)
         t = times.get(name)
         lines += [f"### {name}", ""]

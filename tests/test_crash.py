@@ -17,6 +17,7 @@ import os
 import random
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -333,3 +334,29 @@ def test_unwritable_out_paths_are_one_line_errors_and_nothing_is_written(cli, tm
         assert r.stderr.count("\n") == 1 and words in r.stderr, (out, r.stderr)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link"]
     assert not (tmp_path / "nowhere").exists()
+
+
+THREADS = """
+import os, sys
+import numpy as np, pyarrow as pa, pyarrow.parquet as pq
+from brachiate import runs
+def threads(): return len(os.listdir("/proc/self/task"))
+data = runs.parquet_bytes(pa.table({"x": np.arange(1000.0)}))
+path = os.path.join(sys.argv[1], "t.parquet")
+open(path, "wb").write(data)
+before = threads()
+assert runs.read_table(data).equals(runs.read_table(path)) and runs.read_table(path).num_rows == 1000
+ours = threads()
+pq.read_table(path)
+print(before, ours, threads())
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in /proc")
+def test_reading_a_table_starts_no_thread(tmp_path):
+    """A process that exits right after reading a table must not abort: pyarrow's thread pools, started by its
+    default read, could make an error's exit status 2 a SIGABRT (runs.read_table)."""
+    r = subprocess.run([sys.executable, "-c", THREADS, str(tmp_path)], capture_output=True, text=True, check=True)
+    before, ours, theirs = map(int, r.stdout.split())
+    assert ours == before, r.stdout  # a run folder's tables are read on the calling thread
+    assert theirs > ours, r.stdout  # where pyarrow's default read starts threads (else this test checks nothing)

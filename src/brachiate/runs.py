@@ -223,9 +223,21 @@ def read_checked(folder: Path, name: str, digest: str) -> bytes:
     return data
 
 
+def read_table(source: Path | bytes) -> pa.Table:
+    """The Parquet table in the file `source` (or in these bytes), read on this thread alone.
+
+    pyarrow's default read starts its thread pools, and a process that exits while their threads are still
+    starting can abort in their teardown ("terminate called without an active exception", apache/arrow#34314):
+    under load, an error's exit status 2 became a SIGABRT. Every table of a run is small; one thread reads it.
+    """
+    data = source if isinstance(source, bytes) else Path(source).read_bytes()
+    with pq.ParquetFile(pa.BufferReader(data)) as f:
+        return f.read(use_threads=False)
+
+
 def table_of(data: bytes, where: str) -> pa.Table:
     try:
-        return pq.read_table(pa.BufferReader(data))
+        return read_table(data)
     except (pa.ArrowException, OSError, ValueError) as e:
         raise RunFolderError(f"{where}: not a readable Parquet table ({one_line(str(e))})") from None
 

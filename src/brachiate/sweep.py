@@ -34,7 +34,6 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from . import runs
 from .evolve.config import (
@@ -156,7 +155,7 @@ def run_point(config: EvolveConfig, folder: str) -> dict:
 
 def final_row(folder: Path) -> dict:
     """The last row of a finished run's generations.parquet."""
-    return pq.read_table(folder / runs.GENERATIONS).to_pylist()[-1]
+    return runs.read_table(folder / runs.GENERATIONS).to_pylist()[-1]
 
 
 @dataclass

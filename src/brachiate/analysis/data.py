@@ -8,7 +8,6 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 
 from .. import runs
 from ..evolve.config import ConfigError, EvolveConfig
@@ -67,7 +66,7 @@ class RunData:
 
 
 def _columns(path: Path) -> dict[str, np.ndarray]:
-    return numpy_columns(pq.read_table(path))
+    return numpy_columns(runs.read_table(path))
 
 
 def load_run(folder: str | Path) -> RunData:

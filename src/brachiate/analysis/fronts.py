@@ -26,6 +26,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .. import runs
 from ..body import Body
 from ..evolve.confirm import CONFIRM_FACTOR, CONFIRM_RTOL, confirm, finer  # noqa: F401 - read from here too
 from ..evolve.problem import MEASURES
@@ -153,7 +154,7 @@ def load_front(path: str | Path) -> Front:
     if not path.is_file():
         raise bad("no such file" if not path.exists() else "not a file")
     try:
-        table = pq.read_table(path)
+        table = runs.read_table(path)
     except Exception as exc:  # pyarrow raises several kinds for a damaged file
         raise bad(f"not a readable parquet file ({type(exc).__name__}: {exc})") from exc
     missing = [f.name for f in FRONT_SCHEMA if f.name not in table.column_names]

@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from .. import runs
 from ..genome import GENE_NAMES, random_population
@@ -84,7 +83,7 @@ def read_sweep_runs(folder: str | Path) -> SweepRuns:
     if not table_path.is_file():
         raise StudyError(f"{folder}: not a sweep folder (no sweep.parquet; run `brachiate sweep` into it)")
     try:
-        rows = pq.read_table(table_path).to_pylist()
+        rows = runs.read_table(table_path).to_pylist()
     except (OSError, pa.ArrowException) as e:
         raise StudyError(f"{table_path}: unreadable ({runs.one_line(str(e))})") from None
     if not rows or "run" not in rows[0] or "status" not in rows[0]:

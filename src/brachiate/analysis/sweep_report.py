@@ -28,7 +28,6 @@ import base64
 from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 
 from .. import runs
 from ..runs import json_safe
@@ -144,7 +143,7 @@ def hypervolume_figure(curves: dict[str, dict], *, factor: str, column: str):
 
 def _generations(folder: Path) -> dict[str, np.ndarray]:
     try:
-        t = pq.read_table(folder / runs.GENERATIONS)
+        t = runs.read_table(folder / runs.GENERATIONS)
     except (OSError, ValueError) as e:
         raise runs.RunFolderError(f"{folder / runs.GENERATIONS}: unreadable ({runs.one_line(str(e))})") from None
     return {c: t.column(c).to_numpy(zero_copy_only=False) for c in t.column_names}

@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from .. import runs
 from .algorithms import Population, rng_state
@@ -231,11 +230,11 @@ def read_legacy(folder: Path, state: dict, config: EvolveConfig) -> Committed:
     done = state["generation"]
     try:
         if state.get("finished") or not (folder / runs.CHECKPOINT / "individuals").is_dir():
-            whole = pq.read_table(folder / runs.INDIVIDUALS)
+            whole = runs.read_table(folder / runs.INDIVIDUALS)
         else:
-            whole = pa.concat_tables([pq.read_table(folder / runs.part("individuals", g)) for g in range(done + 1)])
-        population = numpy_columns(pq.read_table(folder / runs.CHECKPOINT / "population.parquet"))
-        rows = [r for r in pq.read_table(folder / runs.GENERATIONS).to_pylist() if r["generation"] <= done]
+            whole = pa.concat_tables([runs.read_table(folder / runs.part("individuals", g)) for g in range(done + 1)])
+        population = numpy_columns(runs.read_table(folder / runs.CHECKPOINT / "population.parquet"))
+        rows = [r for r in runs.read_table(folder / runs.GENERATIONS).to_pylist() if r["generation"] <= done]
     except (OSError, ValueError, KeyError, TypeError, pa.ArrowException) as e:
         raise runs.RunFolderError(f"{folder}: checkpoint unreadable ({runs.one_line(str(e))})") from None
     cols = numpy_columns(whole)
