@@ -47,7 +47,10 @@ seeded), and every pair of arms by a two-sided Mann–Whitney U test
 **Resumable**: each run's result is a JSON file in the cache folder
 (``--cache``, default docs/optimisers/results/<budget>/<arm>/seed<N>.json),
 written atomically; a rerun reads it back instead of running again, unless
-the run's config or the reference front changed. Runs go to ``--workers``
+the run's config changed. A run measured against another reference front is
+rescored (`rescored`: its indicators computed again from its stored confirmed
+front and the new reference, ``rescored_from`` naming the old one), not run
+again. Runs go to ``--workers``
 processes (2), one numba thread each, with a progress bar on stderr.
 
 **Writes**: docs/optimisers_comparison.json (every run's row and every
@@ -285,8 +288,9 @@ def _key(config: dict) -> dict:
     return {k: v for k, v in config.items() if not (k in ALGORITHMS and k not in (config.get("algorithm"), "nsga2"))}
 
 
-def cached(cache: Path, arm: str, budget: str, seed: int, front_sha: str) -> dict | None:
-    """The cached result of the run, or None if missing, unreadable, or of another config or reference."""
+def cached(cache: Path, arm: str, budget: str, seed: int, front_sha: str | None) -> dict | None:
+    """The cached result of the run, or None if missing, unreadable, or of another config or reference
+    (`front_sha` None: against any reference)."""
     p = cache_path(cache, budget, arm, seed)
     try:
         r = json.loads(p.read_text())
@@ -294,8 +298,45 @@ def cached(cache: Path, arm: str, budget: str, seed: int, front_sha: str) -> dic
         return None
     want = _jsonable(run_config(arm, seed, *parse_budget(budget)))
     if (r.get("harness") != HARNESS_VERSION or _key(r.get("config") or {}) != _key(want)
-            or r.get("reference_front_sha256") != front_sha):
+            or front_sha is not None and r.get("reference_front_sha256") != front_sha):
         return None
+    return r
+
+
+def rescored(r: dict, front: Path, front_sha: str) -> dict:
+    """`r` measured against the reference front `front` instead of the one it was run against.
+
+    The indicators are a function of the run's own confirmed front (kept in `r`) and the reference alone, so
+    they are computed again from them: what a run again would give, without its hours of simulation. What
+    does not depend on the reference (the run, its archive, its longest and most efficient brachiators) is kept.
+    """
+    from brachiate.analysis import indicators
+    from brachiate.analysis.fronts import load_front
+
+    ref = load_front(front)
+    ceiling = indicators.distance_ceiling(ref.body, ref.settings)
+    d = np.array([_num(v) for v in r["front"]["distance"]], dtype=float)
+    e = np.array([_num(v) for v in r["front"]["efficiency"]], dtype=float)
+    rd, re_ = ref.columns["distance"], ref.columns["efficiency"]
+    hv = indicators.hypervolume(d, e, ceiling)
+    return {**r, "hypervolume_u": hv, "hv_fraction": hv / indicators.hypervolume(rd, re_, ceiling),
+            "igd_plus": indicators.igd_plus(d, e, rd, re_, ceiling),
+            "epsilon": indicators.epsilon(d, e, rd, re_, ceiling),
+            "reference_front_sha256": front_sha,
+            "rescored_from": r.get("rescored_from") or r.get("reference_front_sha256")}
+
+
+def measured(cache: Path, arm: str, budget: str, seed: int, front: Path, front_sha: str) -> dict | None:
+    """The cached run (None if there is none of this config), measured against `front`: a run measured
+    against another reference front is rescored and written back (`rescored`), not run again."""
+    r = cached(cache, arm, budget, seed, front_sha)
+    if r is not None:
+        return r
+    r = cached(cache, arm, budget, seed, None)
+    if r is None:
+        return None
+    r = rescored(r, front, front_sha)
+    write_cached(cache, r)
     return r
 
 
@@ -319,7 +360,7 @@ def run_all(tasks: list[tuple[str, str, int]], cache: Path, front: Path, workers
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     sha = sha256(front)
-    todo = [t for t in tasks if cached(cache, t[0], t[1], t[2], sha) is None]
+    todo = [t for t in tasks if measured(cache, *t, front, sha) is None]
     counts = {"runs": len(tasks), "cached": len(tasks) - len(todo), "computed": 0}
     if not todo:
         return counts
@@ -591,7 +632,7 @@ def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, r
     from brachiate.analysis.indicators import distance_ceiling
 
     sha = sha256(front)
-    rows = [r for r in (cached(cache, *t, sha) for t in tasks) if r is not None]
+    rows = [r for r in (measured(cache, *t, front, sha) for t in tasks) if r is not None]
     ref = load_front(front)
     ceiling = distance_ceiling(ref.body, ref.settings)
     budgets = [b for b in budgets if any(r["budget"] == b for r in rows)]

@@ -150,3 +150,32 @@ def test_the_registry_gives_the_arms():
     assert bench.parse_budget("paper") == (100, 53) and bench.evaluations(100, 53) == 5196
     assert bench.evaluations(*bench.parse_budget("10x")) == 51942
     assert math.isclose(bench.evaluations(100, 530) / 5196, 10, rel_tol=1e-3)
+
+
+def test_a_run_against_another_reference_front_is_rescored_not_run_again(done, tmp_path, monkeypatch):
+    """A new reference front changes the indicators only: they are computed again from the run's stored front."""
+    import shutil
+
+    from brachiate.analysis import indicators
+    from brachiate.analysis.fronts import load_front
+
+    tmp, _ = done
+    cache = tmp_path / "cache"
+    shutil.copytree(tmp / "cache", cache)
+    other = bench.FRONT.with_name("torque_max_2.parquet")  # another reference (the same body and ceiling)
+    sha = bench.sha256(other)
+    monkeypatch.setattr(bench, "one_run", lambda *a, **k: (_ for _ in ()).throw(AssertionError("run again")))
+    old = bench.cached(cache, "random", BUDGET, 1, None)
+    r = bench.measured(cache, "random", BUDGET, 1, other, sha)
+    ref = load_front(other)
+    ceiling = indicators.distance_ceiling(ref.body, ref.settings)
+    d, e = np.array(old["front"]["distance"], float), np.array(old["front"]["efficiency"], float)
+    rd, re_ = ref.columns["distance"], ref.columns["efficiency"]
+    assert r["hv_fraction"] == indicators.hypervolume(d, e, ceiling) / indicators.hypervolume(rd, re_, ceiling)
+    assert r["igd_plus"] == indicators.igd_plus(d, e, rd, re_, ceiling)
+    assert r["epsilon"] == indicators.epsilon(d, e, rd, re_, ceiling)
+    assert r["hv_fraction"] != old["hv_fraction"]  # (else this checks nothing)
+    assert r["rescored_from"] == old["reference_front_sha256"] and r["reference_front_sha256"] == sha
+    keep = ("longest_complete", "best_efficiency_100", "front", "evaluations", "wall_s")
+    assert {k: r[k] for k in keep} == {k: old[k] for k in keep}
+    assert bench.cached(cache, "random", BUDGET, 1, sha) == json.loads(json.dumps(r))  # written back
