@@ -6,7 +6,8 @@ operation (`BRACHIATE_CRASH_AT=N`, the stand-in for a SIGKILL), and the
 folder it leaves is resumed (and, from some crash points, crashed again
 during the resume) and compared, file by file and byte by byte, with the
 folder of a run never stopped. Beside it, real SIGKILLs at random moments,
-real SIGINT and SIGTERM, and two writers on one folder.
+for the default algorithm and for each algorithm added later, real SIGINT and
+SIGTERM, and two writers on one folder.
 """
 
 from __future__ import annotations
@@ -149,24 +150,26 @@ def _evolve_cmd(cli, *args):
 KILL_ARGS = ["--preset", "default", "--population", "30", "--generations", "120", "--seed", "2"]
 
 
-@pytest.mark.slow
-def test_sigkill_at_30_random_moments(cli, tmp_path):
-    """Real SIGKILLs: each at a random moment of a process that starts or resumes the same run."""
+def _kill_and_resume(cli, tmp_path: Path, run_args: list[str], kills_wanted: int, rng: random.Random,
+                     anywhere: float) -> list:
+    """SIGKILL processes that start or resume runs of `run_args`, each at a random moment, `kills_wanted` times;
+    resume every folder to its end and compare it, byte for byte, with a run never stopped. A kill lands
+    anywhere (start-up included) with chance `anywhere`, else in the process's work: after its first commit,
+    within the next 0.4 s. Returns where each kill landed: None (start-up) or (generation, finished)."""
     whole = tmp_path / "whole"
-    subprocess.run(_evolve_cmd(cli, *KILL_ARGS, "--out", str(whole)), check=True, capture_output=True)
-    rng = random.Random(15)
+    subprocess.run(_evolve_cmd(cli, *run_args, "--out", str(whole)), check=True, capture_output=True)
     kills, folders, landed = 0, [], []
-    while kills < 30:
+    while kills < kills_wanted:
         folder = tmp_path / f"k{len(folders)}"
         folders.append(folder)
-        args = KILL_ARGS + ["--out", str(folder)]
-        while kills < 30:
+        args = run_args + ["--out", str(folder)]
+        while kills < kills_wanted:
             before = _state(folder)
             if before is not None and before.get("finished"):
                 break
             proc = subprocess.Popen(_evolve_cmd(cli, *args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             try:
-                if rng.random() < 0.2:
+                if rng.random() < anywhere:
                     time.sleep(rng.uniform(0, 1.5))  # anywhere, start-up included
                 else:  # somewhere in its work: after its first commit, within the next 0.4 s
                     deadline = time.monotonic() + 60
@@ -185,13 +188,32 @@ def test_sigkill_at_30_random_moments(cli, tmp_path):
             args = ["--resume", str(folder)]
     for folder in folders:
         cmd = _evolve_cmd(cli, "--resume", str(folder)) if (folder / "config.toml").is_file() else \
-            _evolve_cmd(cli, *KILL_ARGS, "--out", str(folder))
+            _evolve_cmd(cli, *run_args, "--out", str(folder))
         r = subprocess.run(cmd, capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         same_tree(whole, folder)
+    return landed
+
+
+@pytest.mark.slow
+def test_sigkill_at_30_random_moments(cli, tmp_path):
+    """Real SIGKILLs: each at a random moment of a process that starts or resumes the same run."""
+    landed = _kill_and_resume(cli, tmp_path, KILL_ARGS, 30, random.Random(15), anywhere=0.2)
     # the rest landed in start-up (None) or after the end was committed (finished): crash points too
     assert sum(1 for s in landed if s is not None and not s[1]) >= 15, landed
-    print(f"{kills} SIGKILLs in {len(folders)} runs, landed at (generation, finished): {landed}")
+    print(f"30 SIGKILLs, landed at (generation, finished): {landed}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algorithm", ("smsemoa", "agemoea2", "moead", "epscma"))
+def test_sigkill_in_the_middle_of_each_new_algorithms_run(cli, tmp_path, algorithm):
+    """Real SIGKILLs of runs of each algorithm added after the first three, in their work: resumed, the run is
+    the same bytes as one never stopped (the injected crash points above cover every file operation)."""
+    args = ["--preset", "default", "--algorithm", algorithm, "--population", "20", "--generations", "30",
+            "--seed", "3"]
+    landed = _kill_and_resume(cli, tmp_path, args, 5, random.Random(algorithm), anywhere=0.0)
+    assert sum(1 for s in landed if s is not None and not s[1]) >= 3, landed  # most in the middle of the run
+    print(f"{algorithm}: 5 SIGKILLs, landed at (generation, finished): {landed}")
 
 
 def _state(folder: Path):
