@@ -97,6 +97,11 @@ WAVES = (
              _climb(0.95, 0.9985, 20): 0.17}),
     (0.005, {(k,): 0.16 / (len(LEVELS) + 1) for k in (None,) + LEVELS}),
 )
+#: The polish of a front already found (`polish_part`): from the merged parts' members, carry the
+#: efficient gaits up the last percent below the ceiling, and refine the upper rungs, at the small step.
+POLISH_WAVES = (
+    (0.005, {_climb(0.95, 0.9999, 25): 0.4, **{(k,): 0.6 / 6 for k in (0.9, 0.95, 0.98, 0.99, 0.995, 0.9985)}}),
+)
 POPSIZE = 24
 RANDOM_START = 2000  # genomes of the random first population
 DEFAULT_BUDGET = 250_000
@@ -208,8 +213,12 @@ def _cma(x0, sigma0, seed: int) -> cma.CMAEvolutionStrategy:
     return cma.CMAEvolutionStrategy(np.clip(x0, 0.0, 1.0), sigma0, opts)
 
 
-def search(body_name: str, torque_max: float, budget: int, seed: int, log=print) -> dict:
-    """One front: the search above; returns what write_front and the summary need."""
+def search(body_name: str, torque_max: float, budget: int, seed: int, log=print, *, start=None,
+           waves=WAVES) -> dict:
+    """One front: the search above; returns what write_front and the summary need.
+
+    With `start` (genomes, their measures and methods: members of other parts, inside these bounds) the
+    archive starts from them instead of a random population: a polish (`polish_part`, POLISH_WAVES)."""
     body = get_body(body_name)
     settings = Settings()
     bounds = GenomeBounds(torque_max=torque_max)
@@ -225,14 +234,21 @@ def search(body_name: str, torque_max: float, budget: int, seed: int, log=print)
     def to_genome(U) -> np.ndarray:
         return np.clip(lo + np.asarray(U, float) * (hi - lo), lo, hi)
 
-    X = random_population(np.random.default_rng(root.spawn(1)[0]), RANDOM_START, bounds)
-    m = brachiate.evaluate(X, body=body, settings=settings)
-    evaluations += len(X)
-    archive.add(X, m, "random")
+    if start is None:
+        X = random_population(np.random.default_rng(root.spawn(1)[0]), RANDOM_START, bounds)
+        m = brachiate.evaluate(X, body=body, settings=settings)
+        evaluations += len(X)
+        archive.add(X, m, "random")
+    else:
+        X, m, method = start
+        if not ((X >= lo) & (X <= hi)).all():
+            raise ValueError("a start genome lies outside the search bounds")
+        archive.add(X, m, "start")
+        archive.method[-len(archive.method):] = np.asarray(method, dtype=object)[np.asarray(m["distance"]) > 0]
     rejected += archive.confirm_front(body, settings)
-    log(f"  random start: {len(X)} simulated, front {archive.front().size}")
+    log(f"  {'random start' if start is None else 'start'}: {len(X)} genomes, front {archive.front().size}")
     left = budget - evaluations
-    for w, (sigma0, chains) in enumerate(WAVES):
+    for w, (sigma0, chains) in enumerate(waves):
         runs = []
         for k, (levels, share) in enumerate(chains.items()):
             per = int(left * share) // len(levels)
@@ -340,12 +356,12 @@ def _git() -> str:
         return "unknown"
 
 
-def _schedule() -> dict:
+def _schedule(waves=WAVES) -> dict:
     """What, besides the seed and budget, decides a search's result: stored with every part to check reuse."""
     return {
         "levels": list(LEVELS),
         "waves": [{"sigma0": sg, "chains": [{"levels": ["distance" if x is None else x for x in lv], "share": v}
-                                            for lv, v in ch.items()]} for sg, ch in WAVES],
+                                            for lv, v in ch.items()]} for sg, ch in waves],
         "popsize": POPSIZE,
         "random_start": RANDOM_START,
     }
@@ -392,12 +408,125 @@ def search_part(body: str, torque_max: float, budget: int, seed: int, out: Path,
     return r
 
 
+def _write_part(path: Path, r: dict, torque_max: float, provenance: dict, note: str) -> dict:
+    provenance = {**provenance, "evaluations": int(r["evaluations"]), "rejected_at_dt_over_4": int(r["rejected"])}
+    write_front(path, r["X"], r["measures"], r["confirmed"], r["method"], torque_max=torque_max, body=r["body"],
+                settings=r["settings"], bounds=r["bounds"], provenance=provenance)
+    path.with_suffix(".json").write_text(json.dumps(
+        {"evaluations": r["evaluations"], "rejected_at_dt_over_4": r["rejected"], "wall_s": round(r["wall_s"], 1),
+         "date": time.strftime("%Y-%m-%d"), "commit": _git(), "note": note}, indent=1) + "\n")
+    r["part"] = path.name
+    return r
+
+
+def optimiser_part(arm: str, budget: str, seed: int, out: Path) -> dict:
+    """The confirmed archive front of one run of benchmarks.optimisers (`--from-run ARM:BUDGET:SEED`), as the
+    part seeds/<name>_<arm>_<budget>_seed<seed>.parquet: a run that found what the searches missed (NSGA-II at
+    10x, seed 1, beat the first reference front) is part of the reference from then on."""
+    from benchmarks import optimisers
+
+    population, generations = optimisers.parse_budget(budget)
+    config = optimisers.run_config(arm, seed, population, generations)
+    from brachiate.body import PRESETS
+
+    body = next(k for k, b in PRESETS.items() if b == config.body)
+    name = name_of(body, config.genome.torque_max)
+    path = out / "seeds" / f"{name}_{arm}_{budget}_seed{seed}.parquet"
+    print(f"{path.name}: {arm} at {budget} ({population} x {generations}), seed {seed}", flush=True)
+    rec = optimisers.Recorder()
+    t0 = time.perf_counter()
+    brachiate.evolve(config, evaluator=rec)
+    X, m = rec.archive()
+    archive = Archive(keep_layers=4)
+    archive.add(X, {k: m[k] for k in MEASURES}, f"{arm} {budget} s{seed}")
+    archive.prune()
+    rejected = archive.confirm_front(config.body, config.simulation)
+    f = archive.front()
+    fine = [archive.fine[archive.X[i].tobytes()] for i in f]
+    r = {"X": archive.X[f], "measures": {k: v[f] for k, v in archive.m.items()},
+         "confirmed": {k: np.array([c[k] for c in fine]) for k in fine[0]}, "method": archive.method[f],
+         "evaluations": int(sum(len(x) for x in rec.X)), "rejected": rejected, "wall_s": time.perf_counter() - t0,
+         "body": config.body, "settings": config.simulation, "bounds": config.genome}
+    command = f"python -m benchmarks.fronts --from-run {arm}:{budget}:{seed}"
+    note = (f"the confirmed front of every genome one benchmarks.optimisers run simulated ({arm}, {budget}, "
+            f"seed {seed}), made by `{command}`")
+    _write_part(path, r, config.genome.torque_max, {"command": command, "arm": arm, "budget_name": budget,
+                                                    "seed": seed, "versions": _versions()}, note)
+    print(f"  {len(f)} members, {rejected} rejected at dt/4, {r['wall_s']:.0f} s", flush=True)
+    return r
+
+
+def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path) -> dict:
+    """A polish (`--polish SEED`): POLISH_WAVES from the non-dominated members of every stored part of this
+    front (searches, optimiser runs, parts of a smaller bound), as seeds/<name>_polish_seed<seed>.parquet."""
+    name = name_of(body, torque_max)
+    path = out / "seeds" / f"{name}_polish_seed{seed}.parquet"
+    parts = other_parts(body, torque_max, out, [path.name])
+    if not parts:
+        raise SystemExit(f"{name}: no stored part to polish (compute the front first)")
+    X = np.vstack([p["X"] for p in parts])
+    m = {k: np.concatenate([np.asarray(p["measures"][k]) for p in parts]) for k in MEASURES}
+    method = np.concatenate([np.asarray(p["method"], dtype=object) for p in parts])
+    keep = nondominated(m["distance"], m["efficiency"])
+    print(f"{path.name}: from {int(keep.sum())} members of {len(parts)} parts, budget {budget}", flush=True)
+    r = search(body, torque_max, budget, seed, log=lambda t: print(t, flush=True),
+               start=(X[keep], {k: v[keep] for k, v in m.items()}, method[keep]), waves=POLISH_WAVES)
+    r["method"] = np.array([x if x.startswith(("random", "start")) or " s" in x else f"{x} polish s{seed}"
+                            for x in r["method"]], dtype=object)
+    command = f"python -m benchmarks.fronts --body {body} --torque-max {torque_max:g} --polish {seed} --budget {budget}"
+    note = (f"a polish (POLISH_WAVES) from the {int(keep.sum())} non-dominated members of the parts "
+            f"{', '.join(p['part'] for p in parts)}, made by `{command}`")
+    return _write_part(path, r, torque_max, {"command": command, "seed": seed, "budget": budget,
+                                             "from_parts": [p["part"] for p in parts],
+                                             "polish_waves": _schedule(POLISH_WAVES)["waves"],
+                                             "versions": _versions()}, note)
+
+
+def _part_of(path: Path, info: dict) -> dict:
+    """A stored part (another search's confirmed front) as `run_front` merges it."""
+    f = load_front(path)
+    conf = {k: f.columns[k] for k in ("confirm_dt", "confirm_distance", "confirm_swings", "confirm_stop_reason",
+                                      "confirm_distance_rel", "confirmed")}
+    return {"X": f.X, "measures": f.measures, "confirmed": conf, "method": f.columns["method"],
+            "evaluations": info["evaluations"], "rejected": info["rejected_at_dt_over_4"], "wall_s": info["wall_s"],
+            "body": f.body, "settings": f.settings, "bounds": f.bounds, "part": path.name,
+            "ceiling": indicators.distance_ceiling(f.body, f.settings)}
+
+
+def other_parts(body: str, torque_max: float, out: Path, searched: list[str]) -> list[dict]:
+    """Every stored part of `body` inside these bounds that is not one of the seeds' searches (`searched`):
+    an optimiser run's front (`optimiser_part`), a polish (`polish_part`), and the parts of a smaller torque
+    bound (a genome within ±1 N·m lies within ±2 N·m: it is a member of that front's search space too)."""
+    parts = []
+    for t in sorted({1.0, 2.0, torque_max}):
+        if t > torque_max:
+            continue
+        for path in sorted((out / "seeds").glob(f"{name_of(body, t)}_*.parquet")):
+            if path.name in searched:
+                continue
+            f = load_front(path)
+            if f.body != get_body(body) or f.settings != Settings():
+                raise SystemExit(f"{path}: another body or settings than the front {name_of(body, torque_max)}")
+            parts.append(_part_of(path, json.loads(path.with_suffix(".json").read_text())))
+    return parts
+
+
 def run_front(body: str, torque_max: float, budget: int, seeds: list[int], out: Path, reuse: bool = False) -> dict:
-    """The front of every seed's search merged: the non-dominated members of their union (all confirmed)."""
+    """The front of every part merged: the non-dominated members of their union (all confirmed).
+
+    The parts: each seed's search (`search_part`), and every other part stored for this body inside these
+    bounds (`other_parts`)."""
     name = name_of(body, torque_max)
     print(f"{name}: body {body}, torques within ±{torque_max:g} N m, budget {budget} a seed, seeds {seeds}",
           flush=True)
     parts = [search_part(body, torque_max, budget, seed, out, reuse) for seed in seeds]
+    searched = [f"{name}_seed{seed}.parquet" for seed in seeds]
+    for p in parts:
+        p.setdefault("part", searched[parts.index(p)])
+    extra = other_parts(body, torque_max, out, searched)
+    for p in extra:
+        print(f"  part {p['part']}: {len(p['X'])} members", flush=True)
+    parts += extra
     X = np.vstack([p["X"] for p in parts])
     measures = {k: np.concatenate([np.asarray(p["measures"][k]) for p in parts]) for k in MEASURES}
     conf = {k: np.concatenate([np.asarray(p["confirmed"][k]) for p in parts]) for k in parts[0]["confirmed"]}
@@ -409,6 +538,7 @@ def run_front(body: str, torque_max: float, budget: int, seeds: list[int], out: 
     provenance = {
         "command": command,
         "seeds": list(seeds),
+        "parts": [p["part"] for p in parts],
         "budget": budget,
         "evaluations": int(sum(p["evaluations"] for p in parts)),
         "rejected_at_dt_over_4": int(sum(p["rejected"] for p in parts)),
@@ -428,16 +558,16 @@ def run_front(body: str, torque_max: float, budget: int, seeds: list[int], out: 
         "torque_max": torque_max,
         "ceiling": r["ceiling"],
         "wall_s": round(sum(p["wall_s"] for p in parts), 1),
-        "wall_s_by_seed": [round(p["wall_s"], 1) for p in parts],
-        "evaluations_by_seed": [int(p["evaluations"]) for p in parts],
+        "wall_s_by_part": {p["part"]: round(p["wall_s"], 1) for p in parts},
+        "evaluations_by_part": {p["part"]: int(p["evaluations"]) for p in parts},
         "machine": f"{platform.machine()}, {platform.system()}, Python {platform.python_version()}, "
                    f"{numba.get_num_threads()} threads",
         "commit": _git(),
         "date": time.strftime("%Y-%m-%d"),
         "summary": summary(c["distance"], c["efficiency"], c["complete"], r["ceiling"]),
-        "summary_by_seed": [summary(p["measures"]["distance"], p["measures"]["efficiency"],
-                                    np.asarray(p["measures"]["stop_reason"]) == "complete", r["ceiling"])
-                            for p in parts],
+        "summary_by_part": {p["part"]: summary(p["measures"]["distance"], p["measures"]["efficiency"],
+                                               np.asarray(p["measures"]["stop_reason"]) == "complete", r["ceiling"])
+                            for p in parts},
     }
     (out / f"{name}.json").write_text(json.dumps(info, indent=1) + "\n")
     print(json.dumps(info["summary"], indent=1), flush=True)
@@ -486,8 +616,8 @@ def write_readme(out: Path) -> None:
     ]
     for i in infos:
         lines.append(f"- `{i['name']}`: commit {i['commit']}, {i['date']}, {i['machine']}; "
-                     f"{json.dumps(i['versions'])}; wall time by seed {i.get('wall_s_by_seed')} s, "
-                     f"simulations by seed {i.get('evaluations_by_seed')}")
+                     f"{json.dumps(i['versions'])}; wall time by part {i.get('wall_s_by_part')} s, "
+                     f"simulations by part {i.get('evaluations_by_part')}")
     notes = []
     for part in sorted((out / "seeds").glob("*.json")):
         note = json.loads(part.read_text()).get("note")
@@ -659,6 +789,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="read a seed's front from docs/fronts/seeds/ when it is there (same budget and schedule)")
     p.add_argument("--out", type=Path, default=OUT, help="folder of the fronts (default docs/fronts)")
     p.add_argument("--figure", action="store_true", help="draw the periodicity figure from the stored fronts and stop")
+    p.add_argument("--from-run", action="append", default=[], metavar="ARM:BUDGET:SEED",
+                   help="first store the confirmed front of this benchmarks.optimisers run as a part (repeatable)")
+    p.add_argument("--polish", type=int, metavar="SEED",
+                   help="before merging, polish each front from its stored parts (POLISH_WAVES) with this seed")
+    p.add_argument("--polish-budget", type=int, default=60_000, help="simulations of a polish (default 60000)")
     a = p.parse_args(argv)
     if a.figure:
         periodicity_study(a.out, IMAGES)
@@ -675,7 +810,20 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--seeds must be comma-separated integers, got {a.seeds!r}")
     if len(set(seeds)) != len(seeds) or any(x < 0 for x in seeds):
         p.error("--seeds must be distinct integers >= 0")
+    runs_ = []
+    for spec in a.from_run:
+        arm, _, rest = spec.partition(":")
+        budget, _, seed = rest.partition(":")
+        if not (arm and budget and seed.isdigit()):
+            p.error(f"--from-run must be ARM:BUDGET:SEED (nsga2:10x:1, say), got {spec!r}")
+        runs_.append((arm, budget, int(seed)))
+    if a.polish is not None and a.polish_budget < 2000:
+        p.error("--polish-budget must be at least 2000")
+    for arm, budget, seed in runs_:
+        optimiser_part(arm, budget, seed, a.out)
     for body, t in todo:
+        if a.polish is not None:
+            polish_part(body, t, a.polish_budget, a.polish, a.out)
         run_front(body, t, a.budget, seeds, a.out, a.reuse)
     return 0
 

@@ -170,7 +170,7 @@ class Recorder:
 
         m = brachiate.evaluate(X, body=body, settings=settings)
         self.X.append(np.array(X, dtype=float))
-        self.m.append({k: np.asarray(m[k]) for k in ("distance", "efficiency", "swings", "stop_reason")})
+        self.m.append({k: np.asarray(v) for k, v in m.items()})  # every measure (a front part keeps them all)
         return m
 
     def archive(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -228,10 +228,18 @@ def test_the_schema_names_every_gene_and_measure():
     assert "torque_max" in names and "confirmed" in names
 
 
-def test_each_front_is_the_non_dominated_union_of_its_seeds(front):
-    seeds = front.metadata["seeds"]
+def test_each_front_is_the_non_dominated_union_of_its_parts(front):
+    """The seeds' searches and every other part stored for the body within the bounds (benchmarks.fronts,
+    other_parts): an optimiser run's front, a polish, the parts of a smaller torque bound."""
     name = front.path.stem
-    parts = [load_front(FRONTS / "seeds" / f"{name}_seed{s}.parquet") for s in seeds]
+    names = front.metadata.get("parts") or [f"{name}_seed{s}.parquet" for s in front.metadata["seeds"]]
+    assert {f"{name}_seed{s}.parquet" for s in front.metadata["seeds"]} <= set(names)
+    stored = {p.name for t in ("1", "2") for p in (FRONTS / "seeds").glob(f"{name.rsplit('_', 1)[0]}_{t}_*.parquet")
+              if float(t) <= front.torque_max}
+    assert set(names) == stored  # no stored part is left out
+    parts = [load_front(FRONTS / "seeds" / n) for n in names]
+    for p in parts:
+        assert p.body == front.body and p.settings == front.settings and p.torque_max <= front.torque_max
     X = np.vstack([p.X for p in parts])
     d = np.concatenate([p.columns["distance"] for p in parts])
     e = np.concatenate([p.columns["efficiency"] for p in parts])
