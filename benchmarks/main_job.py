@@ -5,8 +5,10 @@ and its line in docs/performance.md).
 
 One untimed run first (the JIT cache and the page cache warm), then `--repeats` fresh processes of the whole
 job (`make run`'s command: evolve, then the report, into a new folder each) and of `brachiate report` alone on
-the finished run. The load average is recorded beside every time: a time taken while other processes share
-the cores is not this job's, and the JSON says so rather than hiding it.
+the finished run. Beside every time, the CPU the machine's other processes used meanwhile (from /proc/stat,
+less the command's own): a time taken while other processes share the cores is not this job's, and the JSON
+says so rather than hiding it. Then, in one process, every stage one after the other (`stages_s`), and from
+them the least the job can take on this machine's cores (`floor_s`).
 """
 
 from __future__ import annotations
@@ -43,12 +45,75 @@ def _commit() -> str:
     return git("rev-parse", "--short", "HEAD") + ("+uncommitted" if dirty else "")
 
 
+def _busy_s() -> float | None:
+    """CPU seconds every process of the machine has used since boot (/proc/stat; None where there is none)."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    except OSError:
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[:8])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
 def _timed(cmd: list[str]) -> dict:
+    """The command's wall time, and how much CPU the machine's other processes used meanwhile (`others_cpu_s`:
+    the machine's busy time less the command's own; near 0 when the cores were the command's alone)."""
+    import resource
+
     load = os.getloadavg()[0]
+    busy, own = _busy_s(), resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return {"wall_s": round(time.perf_counter() - t, 3), "load_before": round(load, 2),
+    wall = time.perf_counter() - t
+    after, own_after = _busy_s(), resource.getrusage(resource.RUSAGE_CHILDREN)
+    mine = (own_after.ru_utime - own.ru_utime) + (own_after.ru_stime - own.ru_stime)
+    others = None if busy is None else round(max(0.0, after - busy - mine), 2)
+    return {"wall_s": round(wall, 3), "cpu_s": round(mine, 3), "others_cpu_s": others, "load_before": round(load, 2),
             "load_after": round(os.getloadavg()[0], 2)}
+
+
+def stages(folder: Path) -> dict:
+    """Where the job's time goes, one stage after the other in this one process (`--stages DIR`): imports, the
+    evolution, and every part of the report, each figure's drawing and its PNG and SVG apart."""
+    import io
+    import shutil
+
+    t = [time.perf_counter()]
+    out: dict[str, float] = {}
+
+    def lap(name: str) -> None:
+        t.append(time.perf_counter())
+        out[name] = round(t[-1] - t[-2], 3)
+
+    import brachiate.cli  # noqa: F401 - what the command imports first
+    from brachiate import evolve
+    from brachiate.evolve import preset
+    lap("import brachiate.cli")
+    shutil.rmtree(folder, ignore_errors=True)
+    evolve(preset("paper"), out=folder)
+    lap("evolve (paper, seed 0)")
+    from brachiate.analysis import animation, data, figures
+    from brachiate.analysis.claims import claims, correlations
+    from brachiate.analysis.periodic import evolved_gaits
+    lap("import the report (matplotlib, scipy.stats, jinja2)")
+    run = data.load_run(folder)
+    _ = run.best_result
+    lap("read the run, simulate its best")
+    animation.animate(run, folder / "preview", seconds=10.0)
+    lap("preview animation (10 s GIF)")
+    claims([run], correlations([run]))
+    lap("claims and correlations")
+    gaits = evolved_gaits(run, top=10)
+    lap("periodic gaits (fixed points, orbits)")
+    specs = [(s, run) for s in figures.RUN_FIGURES] + [(figures.PERIODICITY_VS_MULTIPLIER, gaits),
+                                                       (figures.HYPERVOLUME, [run])]
+    for spec, arg in specs:
+        fig = spec.draw(arg)
+        lap(f"figure {spec.key}: draw")
+        for ext in ("png", "svg"):
+            fig.savefig(io.BytesIO(), format=ext, dpi=figures.DPI)
+            lap(f"figure {spec.key}: {ext}")
+    return out
 
 
 def measure(repeats: int) -> dict:
@@ -61,6 +126,11 @@ def measure(repeats: int) -> dict:
         for i in range(repeats):
             job.append(_timed([cli, "evolve", "--preset", "paper", "--out", str(tmp / f"run{i}"), "--quiet"]))
             report.append(_timed([cli, "report", str(tmp / "warm"), "--out", str(tmp / f"report{i}")]))
+        r = subprocess.run([sys.executable, "-m", "benchmarks.main_job", "--stages", str(tmp / "stages")],
+                           cwd=ROOT, check=True, capture_output=True, text=True)
+        stage = json.loads(r.stdout)
+    report_cpu = sum(v for k, v in stage.items() if not k.startswith(("import brachiate", "evolve")))
+    cores = os.cpu_count() or 1
     return {
         "command": "brachiate evolve --preset paper --out DIR --quiet (report included); brachiate report DIR",
         "date": time.strftime("%Y-%m-%d"),
@@ -73,16 +143,25 @@ def measure(repeats: int) -> dict:
         "main_job_median_s": statistics.median(r["wall_s"] for r in job),
         "report_alone_median_s": statistics.median(r["wall_s"] for r in report),
         "load_average_max": max(max(r["load_before"], r["load_after"]) for r in job + report),
+        # what other processes took of the cores while the commands ran (CPU seconds a second of wall time)
+        "others_share_max": max((r["others_cpu_s"] or 0.0) / r["wall_s"] for r in job + report),
+        "stages_s": stage,
+        # the report's stages, summed: one core's work; spread over every core without loss, the least it can take
+        "report_one_core_s": round(report_cpu, 3),
+        "floor_s": round(stage["import brachiate.cli"] + stage["evolve (paper, seed 0)"] + report_cpu / cores, 3),
     }
 
 
 def line(doc: dict) -> str:
-    loaded = doc["load_average_max"] > 0.5 * (os.cpu_count() or 1)
+    loaded = doc["others_share_max"] > 0.1  # other processes took more than a tenth of a core meanwhile
     return (f"{MARK} Main job warm (`python -m benchmarks.main_job`, {doc['date']}, {doc['machine']}, commit "
             f"{doc['commit']}): evolve and report {doc['main_job_median_s']:.1f} s, the report alone "
-            f"{doc['report_alone_median_s']:.1f} s (medians of {doc['repeats']}); load average up to "
-            f"{doc['load_average_max']:.1f}" + (" — the cores were shared, so these are not the job's own times"
-                                                 if loaded else "") + ".")
+            f"{doc['report_alone_median_s']:.1f} s (medians of {doc['repeats']}); other processes used up to "
+            f"{doc['others_share_max']:.2f} of a core meanwhile" + (
+                " — the cores were shared, so these are not the job's own times" if loaded else "") + ". "
+            f"Its stages one after the other (docs/main_job.json, `stages_s`): the report's sum to "
+            f"{doc['report_one_core_s']:.1f} s of one core, so even spread over all {os.cpu_count()} without loss "
+            f"the job (imports, evolution, report) cannot take less than {doc['floor_s']:.1f} s.")
 
 
 def write(doc: dict) -> None:
@@ -100,7 +179,11 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-write", action="store_true", help="print the JSON, write nothing")
+    ap.add_argument("--stages", type=Path, metavar="DIR", help=argparse.SUPPRESS)  # the stage timing's process
     args = ap.parse_args(argv)
+    if args.stages is not None:
+        print(json.dumps(stages(args.stages)))
+        return
     doc = measure(args.repeats)
     print(json.dumps(doc, indent=2))
     print(line(doc))
