@@ -101,7 +101,8 @@ def test_a_finished_sweep_gets_its_report_on_request_after_no_report(cli, swept,
 
     copy = tmp_path / "grid"
     shutil.copytree(swept, copy, ignore=shutil.ignore_patterns("report"))
-    r = subprocess.run([cli, "report", str(copy), "--json"], capture_output=True, text=True)
+    # (the runs' figures through the command: tests/test_study.py; here the comparison alone, quicker)
+    r = subprocess.run([cli, "report", str(copy), "--no-run-figures", "--json"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["report"] == str(copy / "report" / "report.html") and len(doc["runs"]) == 6
@@ -118,9 +119,10 @@ def test_a_report_of_a_sweep_still_running_goes_beside_it_not_into_it(cli, swept
 
     copy = tmp_path / "grid"
     shutil.copytree(swept, copy, ignore=shutil.ignore_patterns("report"))
+    quick = ["--no-run-figures", "--json"]  # where the report goes is the point here, not the runs' figures
     with runs.FolderLock(copy):
         assert sweep_report.sweep_running(copy)
-        r = subprocess.run([cli, "report", str(copy), "--json"], capture_output=True, text=True)
+        r = subprocess.run([cli, "report", str(copy), *quick], capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         assert json.loads(r.stdout)["report"] == str(tmp_path / "grid-report" / "report.html")
         assert not (copy / "report").exists()
@@ -128,8 +130,16 @@ def test_a_report_of_a_sweep_still_running_goes_beside_it_not_into_it(cli, swept
         assert r.returncode == 2 and "still running" in r.stderr and len(r.stderr.strip().splitlines()) == 1
         assert not (copy / "report").exists()
     assert not sweep_report.sweep_running(copy)
-    r = subprocess.run([cli, "report", str(copy), "--json"], capture_output=True, text=True)
+    r = subprocess.run([cli, "report", str(copy), *quick], capture_output=True, text=True)
     assert r.returncode == 0 and json.loads(r.stdout)["report"] == str(copy / "report" / "report.html")
+    assert "<details>" not in (copy / "report" / "report.html").read_text()  # no run's figures: none to fold
+
+
+def test_no_run_figures_is_for_a_sweep_alone(cli, swept):
+    r = subprocess.run([cli, "report", str(next(p for p in swept.iterdir() if p.is_dir() and p.name != "report")),
+                        "--no-run-figures"], capture_output=True, text=True)
+    assert r.returncode == 2 and "is for a sweep folder's report" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_the_hypervolume_figure_keeps_its_legend_off_the_data():

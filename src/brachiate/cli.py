@@ -340,6 +340,8 @@ def report(
     video_fps: float = typer.Option(25.0, "--video-fps", help="frames per second of best.mp4"),
     video_width: int = typer.Option(960, "--video-width", help="width of best.mp4 [px], a multiple of 4"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON summary (the page, the runs) on stdout"),
+    run_figures: bool = typer.Option(True, "--run-figures/--no-run-figures",
+                                     help="a sweep's report: each run's own figures too (about 4 s a run)"),
 ) -> None:
     """Figures, animation, claims table and report.html for one run or across several; a sweep's comparison."""
     from .analysis.animation import AnimationError
@@ -356,9 +358,11 @@ def report(
             try:
                 swept = read_sweep_runs(run_dirs[0])
                 run_dirs = [str(Path(run_dirs[0]) / name) for name in swept.finished]
-                page = write_sweep_report(swept.folder, out)
+                page = write_sweep_report(swept.folder, out, run_figures=run_figures)
             except StudyError as e:
                 raise InputError(str(e)) from None
+        elif not run_figures:
+            raise InputError("--no-run-figures is for a sweep folder's report (a run's report is its figures)")
         else:
             page = write_report(run_dirs, out, animation_seconds=animation_seconds, video=video,  # every folder
                                 video_fps=video_fps, video_width=video_width)  # read first
