@@ -47,3 +47,14 @@ def test_a_listed_choice_is_taken(cli, tmp_path):
     r = subprocess.run([cli, "simulate", "g.json", "--body", "gibbon", "--json"], capture_output=True, text=True,
                        cwd=tmp_path, timeout=120)
     assert r.returncode == 0, r.stderr
+
+
+def test_the_readmes_command_list_names_every_algorithm():
+    import re
+    from pathlib import Path
+
+    from brachiate.evolve.config import ALGORITHMS
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    listed = re.search(r"--algorithm ([a-z0-9|]+)\]", readme)
+    assert listed is not None and listed.group(1).split("|") == list(ALGORITHMS)
