@@ -156,6 +156,12 @@ def file_model(doc: dict, path: str, body: str | None, dt: float | None):
     return body_obj, settings
 
 
+def read_brachiator(path: str, body: str | None, dt: float | None = None):
+    """A GENOME.json read whole: its genome, and the body and settings to simulate it with (`file_model`)."""
+    genome, doc = read_genome_file(path)
+    return (genome, *file_model(doc, path, body, dt))
+
+
 @app.command()
 def simulate(
     genome_file: str = typer.Argument(..., metavar="GENOME.json", help='a JSON object with key "genome": 25 numbers'),
@@ -167,8 +173,7 @@ def simulate(
     from .simulate import simulate as run_one
 
     try:
-        genome, doc = read_genome_file(genome_file)
-        body_obj, settings = file_model(doc, genome_file, body, dt)
+        genome, body_obj, settings = read_brachiator(genome_file, body, dt)
         result = run_one(genome, body=body_obj, settings=settings)
     except (InputError, BodyError, GenomeError, SettingsError) as e:
         fail(str(e))
@@ -590,8 +595,7 @@ def periodic(
     from .analysis import periodic as per
 
     try:
-        genome, doc = read_genome_file(genome_file)
-        body_obj, settings = file_model(doc, genome_file, body, None)
+        genome, body_obj, settings = read_brachiator(genome_file, body)
         if not 0 <= basin_samples <= BASIN_MAX:
             raise InputError(f"--basin must lie within [0, {BASIN_MAX:,}], got {basin_samples:,}")
         if continue_to is not None and not (math.isfinite(continue_to) and 0 < continue_to <= LENGTH_MAX):
@@ -685,8 +689,7 @@ def export(
     from .validation.export import mjcf_of
 
     try:
-        genome, doc = read_genome_file(genome_file)
-        body_obj, settings = file_model(doc, genome_file, body, None)
+        genome, body_obj, settings = read_brachiator(genome_file, body)
         text = mjcf_of(genome, body=body_obj, settings=settings)
         path = Path(out) if out is not None else Path(genome_file).with_suffix(".xml")
         if path.is_dir():
