@@ -437,9 +437,11 @@ def optimiser_part(arm: str, budget: str, seed: int, out: Path) -> dict:
     t0 = time.perf_counter()
     brachiate.evolve(config, evaluator=rec)
     X, m = rec.archive()
-    archive = Archive(keep_layers=4)
+    archive = Archive()
     archive.add(X, {k: m[k] for k in MEASURES}, f"{arm} {budget} s{seed}")
-    archive.prune()
+    # not pruned to a few layers first: where more layers than that fail at dt/4 (a run's archive can hold
+    # hundreds of step artefacts), a member the run's own front holds would be lost (benchmarks.optimisers
+    # confirms the whole archive the same way)
     rejected = archive.confirm_front(config.body, config.simulation)
     f = archive.front()
     fine = [archive.fine[archive.X[i].tobytes()] for i in f]

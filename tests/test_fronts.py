@@ -259,3 +259,21 @@ def test_the_benchmark_prints_its_help_without_running(capsys):
     with pytest.raises(SystemExit) as info:
         fronts.main(["--budget", "10"])
     assert info.value.code == 2
+
+
+def test_a_part_from_an_optimiser_run_is_that_runs_confirmed_front(tmp_path):
+    """benchmarks.fronts --from-run stores exactly the front benchmarks.optimisers measures the run by."""
+    from benchmarks import fronts as bench
+    from benchmarks import optimisers
+
+    (tmp_path / "seeds").mkdir()
+    r = bench.optimiser_part("nsga2", "12x4", 3, tmp_path)
+    config = optimisers.run_config("nsga2", 3, 12, 4)
+    rec = optimisers.Recorder()
+    brachiate.evolve(config, evaluator=rec)
+    X, m = rec.archive()
+    front, rejected = optimisers.confirmed_front(X, m, config.body, config.simulation)
+    keep = m["distance"][front] > 0  # a part keeps only brachiators that move
+    assert sorted(x.tobytes() for x in X[front][keep]) == sorted(x.tobytes() for x in r["X"])
+    part = load_front(tmp_path / "seeds" / "torque_max_1_nsga2_12x4_seed3.parquet")
+    assert part.metadata["evaluations"] == sum(len(x) for x in rec.X) and len(part) == len(r["X"])
