@@ -137,11 +137,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reference", type=Path, default=REFERENCE, help="the reference front to measure against")
     p.add_argument("--goal-distance", type=float, default=GOAL_D, help="the goal's 60-swing distance [m]")
     p.add_argument("--goal-eta", type=float, default=GOAL_ETA, help="the goal's efficiency [m/J]")
+    p.add_argument("--rescore", action="store_true",
+                   help="run nothing: measure OUT.json's runs against the reference front again (a run's own "
+                        "hypervolume does not depend on it) and rewrite OUT.md and OUT.json")
     a = p.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
     ref = load_front(a.reference)
     ref_hv = indicators.hypervolume(ref.columns["distance"], ref.columns["efficiency"],
                                     indicators.distance_ceiling(ref.body, ref.settings))
+    if a.rescore:
+        old = json.loads(a.out.with_suffix(".json").read_text())
+        results = [{**r, "hypervolume_fraction": r["hypervolume"] / ref_hv} for r in old["runs"]]
+        command = old["command"].split(" (rescored")[0] + f" (rescored against {_name(a.reference)} by --rescore)"
+        write(a.out, results, old["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
+        return 0
     results = []
     for seed in seeds:
         results.append(measure(seed, a.assignments, ref_hv, a.goal_distance, a.goal_eta))

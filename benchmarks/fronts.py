@@ -414,7 +414,8 @@ def _write_part(path: Path, r: dict, torque_max: float, provenance: dict, note: 
                 settings=r["settings"], bounds=r["bounds"], provenance=provenance)
     path.with_suffix(".json").write_text(json.dumps(
         {"evaluations": r["evaluations"], "rejected_at_dt_over_4": r["rejected"], "wall_s": round(r["wall_s"], 1),
-         "date": time.strftime("%Y-%m-%d"), "commit": _git(), "note": note}, indent=1) + "\n")
+         "date": time.strftime("%Y-%m-%d"), "commit": _git(), "command": provenance["command"], "note": note},
+        indent=1) + "\n")
     r["part"] = path.name
     return r
 
@@ -620,6 +621,31 @@ def write_readme(out: Path) -> None:
         lines.append(f"- `{i['name']}`: commit {i['commit']}, {i['date']}, {i['machine']}; "
                      f"{json.dumps(i['versions'])}; wall time by part {i.get('wall_s_by_part')} s, "
                      f"simulations by part {i.get('evaluations_by_part')}")
+    lines += [
+        "",
+        "The parts, in the order to make them (the fronts above are then each one's last command with",
+        "`--reuse`; every part is read back and merged, none searched again):",
+        "",
+        "| part | made by | simulations | wall time | members |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    seed_cmd = {}
+    for i in infos:
+        for part in i.get("parts", []):
+            seed_cmd.setdefault(part, i["command"])
+    def order(q: Path):  # the searches, then the optimiser runs, then the polishes round by round
+        command = json.loads(q.read_text()).get("command") or ""
+        kind = 2 if "--polish" in command else 1 if "--from-run" in command else 0
+        return kind, int(q.stem.rsplit("seed", 1)[1]) if kind == 2 else 0, q.stem
+
+    parts = sorted((out / "seeds").glob("*.json"), key=order)
+    for part in parts:
+        info = json.loads(part.read_text())
+        if not part.with_suffix(".parquet").exists():
+            continue
+        n = len(load_front(part.with_suffix(".parquet")))
+        lines.append(f"| `{part.stem}` | `{info.get('command') or seed_cmd.get(part.stem + '.parquet', '–')}` |"
+                     f" {info['evaluations']} | {info['wall_s']:.0f} s | {n} |")
     notes = []
     for part in sorted((out / "seeds").glob("*.json")):
         note = json.loads(part.read_text()).get("note")
@@ -771,7 +797,66 @@ def periodicity_study(out: Path, images: Path) -> dict:
     fig.savefig(images / "front_periodicity.svg", metadata={"Date": None})
     (out / "periodicity.json").write_text(json.dumps(rows, indent=1) + "\n")
     print(json.dumps(rows, indent=1))
+    doc = out.parent / "optimisers.md"
+    if doc.is_file():
+        text = doc.read_text()
+        if PERIODICITY_BEGIN in text and PERIODICITY_END in text:
+            head, rest = text.split(PERIODICITY_BEGIN, 1)
+            doc.write_text(head + PERIODICITY_BEGIN + "\n\n" + periodicity_table(rows) + "\n"
+                           + PERIODICITY_END + rest.split(PERIODICITY_END, 1)[1])
     return rows
+
+
+PERIODICITY_BEGIN, PERIODICITY_END = "<!-- front-periodicity:begin -->", "<!-- front-periodicity:end -->"
+
+
+def _p(s: dict | None) -> str:
+    """A periodicity summary: median (quartiles), min–max."""
+    if not s or not s.get("n"):
+        return "–"
+    q = s["quartiles"]
+    return f"{s['median']:.3g} ({q[0]:.3g}–{q[1]:.3g}), max {s['max']:.4g}"
+
+
+def _rho(c: dict) -> str:
+    return "–" if c.get("spearman") is None else f"{c['spearman']:+.2f} (p = {c['spearman_p']:.1g}, n = {c['n']})"
+
+
+def periodicity_table(rows: dict) -> str:
+    """The table of docs/optimisers.md's "Periodicity at the front", from periodicity.json's rows."""
+    names = [n for n in ("torque_max_1", "torque_max_2", "gibbon_torque_max_1") if n in rows]
+    r = rows["random"]
+    head = ["", "random first generation"] + [{"torque_max_1": "front ±1 N·m", "torque_max_2": "front ±2 N·m",
+                                                "gibbon_torque_max_1": "gibbon front ±1 N·m"}[n] for n in names]
+
+    def point(n, key):
+        pt = rows[n]["points"].get(key)
+        if pt is None:
+            return "–"
+        return (f"{pt['periodicity']:.3g} at {pt['distance']:.1f} m, {pt['efficiency']:.2f} m/J "
+                f"({pt['periodicity_rank']} of {rows[n]['members']})")
+
+    body = [
+        ["brachiators (60-swing)", f"{r['movers']} with D > 0 ({r['complete']})"]
+        + [f"{rows[n]['members']} ({rows[n]['complete']})" for n in names],
+        ["P of the 60-swing ones: median (quartiles), max", _p(r["periodicity_complete"])]
+        + [_p(rows[n]["periodicity_complete"]) for n in names],
+        ["P of the others", _p(r["periodicity_movers"]) + " (all movers)"]
+        + [_p(rows[n]["periodicity_not_complete"]) for n in names],
+        ["Spearman ρ of P with D, 60-swing ones", _rho(r["spearman_movers_periodicity_distance"]) + " (all movers)"]
+        + [_rho(rows[n]["spearman_complete_periodicity_distance"]) for n in names],
+        ["P of the longest member (its rank)", f"longest {r['longest']:.1f} m"]
+        + [point(n, "longest") for n in names],
+        ["P of the most efficient 60-swing member (its rank)", f"most efficient {r['most_efficient']:.2f} m/J"]
+        + [point(n, "most_efficient_complete") for n in names],
+        ["random movers above the 60-swing members' median P", ""]
+        + [f"{rows[n]['random_movers_above_complete_median']:.1%}" for n in names],
+    ]
+    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join("---" for _ in head) + " |"]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return ("Written by `python -m benchmarks.fronts --figure` from docs/fronts/periodicity.json. Along a front "
+            "D and η are in opposite order, so the ρ of P with η is the negative of the ρ with D.\n\n"
+            + "\n".join(lines) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -277,3 +277,24 @@ def test_a_part_from_an_optimiser_run_is_that_runs_confirmed_front(tmp_path):
     assert sorted(x.tobytes() for x in X[front][keep]) == sorted(x.tobytes() for x in r["X"])
     part = load_front(tmp_path / "seeds" / "torque_max_1_nsga2_12x4_seed3.parquet")
     assert part.metadata["evaluations"] == sum(len(x) for x in rec.X) and len(part) == len(r["X"])
+
+
+def test_a_polish_starts_from_the_stored_parts_and_loses_none_of_their_front(tmp_path):
+    """benchmarks.fronts --polish: CMA-ES from the merged parts' members; its part weakly dominates every
+    member of the parts it started from (they are in the archive it searches), all confirmed, within bounds."""
+    import shutil
+
+    from benchmarks import fronts as bench
+
+    (tmp_path / "seeds").mkdir()
+    name = "torque_max_1_nsga2_10x_seed1"
+    for ext in ("parquet", "json"):
+        shutil.copy(FRONTS / "seeds" / f"{name}.{ext}", tmp_path / "seeds" / f"{name}.{ext}")
+    bench.polish_part("paper", 1.0, 500, 5, tmp_path)
+    part = load_front(tmp_path / "seeds" / "torque_max_1_polish_seed5.parquet")
+    start = load_front(tmp_path / "seeds" / f"{name}.parquet")
+    assert part.metadata["from_parts"] == [f"{name}.parquet"]
+    pd, pe = part.columns["distance"], part.columns["efficiency"]
+    for d, e in zip(start.columns["distance"], start.columns["efficiency"], strict=True):
+        assert ((pd >= d) & (pe >= e)).any(), (d, e)
+    assert part.columns["confirmed"].all() and part.metadata["evaluations"] >= 500
