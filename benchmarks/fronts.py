@@ -459,7 +459,7 @@ def optimiser_part(arm: str, budget: str, seed: int, out: Path) -> dict:
     return r
 
 
-def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path) -> dict:
+def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path, front_args: str = "") -> dict:
     """A polish (`--polish SEED`): POLISH_WAVES from the non-dominated members of every stored part of this
     front (searches, optimiser runs, parts of a smaller bound), as seeds/<name>_polish_seed<seed>.parquet."""
     name = name_of(body, torque_max)
@@ -476,7 +476,8 @@ def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path)
                start=(X[keep], {k: v[keep] for k, v in m.items()}, method[keep]), waves=POLISH_WAVES)
     r["method"] = np.array([x if x.startswith(("random", "start")) or " s" in x else f"{x} polish s{seed}"
                             for x in r["method"]], dtype=object)
-    command = f"python -m benchmarks.fronts --body {body} --torque-max {torque_max:g} --polish {seed} --budget {budget}"
+    command = (f"python -m benchmarks.fronts --body {body} --torque-max {torque_max:g}{front_args} --reuse "
+               f"--polish {seed} --polish-budget {budget}")
     note = (f"a polish (POLISH_WAVES) from the {int(keep.sum())} non-dominated members of the parts "
             f"{', '.join(p['part'] for p in parts)}, made by `{command}`")
     return _write_part(path, r, torque_max, {"command": command, "seed": seed, "budget": budget,
@@ -910,7 +911,8 @@ def main(argv: list[str] | None = None) -> int:
         optimiser_part(arm, budget, seed, a.out)
     for body, t in todo:
         if a.polish is not None:
-            polish_part(body, t, a.polish_budget, a.polish, a.out)
+            front_args = (f" --budget {a.budget}" if a.budget != DEFAULT_BUDGET else "") + f" --seeds {a.seeds}"
+            polish_part(body, t, a.polish_budget, a.polish, a.out, front_args)
         run_front(body, t, a.budget, seeds, a.out, a.reuse)
     return 0
 
