@@ -262,3 +262,25 @@ def test_epscma_without_cma_installed_is_a_config_error_naming_the_package(monke
     with pytest.raises(ConfigError, match="algorithm epscma needs the cma package"):
         preset("best")
     assert preset("default").algorithm == "paper"  # the others need no cma
+
+
+AGE2_CACHE = """
+from brachiate.evolve.pymoo_adapter import agemoea2
+agemoea2()
+from pymoo.algorithms.moo import age2
+import numpy as np
+f = age2.AGEMOEA2Survival.pairwise_distances
+f(np.random.default_rng(0).random((6, 2)), 1.5)
+print(len(f.stats.cache_hits), len(f.stats.cache_misses))
+"""
+
+
+def test_agemoea2s_compiled_functions_come_from_numbas_cache():
+    """pymoo compiles AGE-MOEA-II's numba functions without a cache, 5-9 s in every process that runs it (each
+    run, each resume); brachiate turns numba's cache on for them, so a second process loads them."""
+    import sys
+
+    for _ in range(2):
+        r = subprocess.run([sys.executable, "-c", AGE2_CACHE], capture_output=True, text=True, check=True)
+    hits, misses = map(int, r.stdout.split())
+    assert hits >= 1 and misses == 0, r.stdout

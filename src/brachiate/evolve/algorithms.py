@@ -302,9 +302,9 @@ class AGEMOEA2Algorithm(PymooAlgorithm):
     NAME = "agemoea2"
 
     def _make(self, X0, crossover, mutation):
-        from pymoo.algorithms.moo.age2 import AGEMOEA2
+        from .pymoo_adapter import agemoea2
 
-        return AGEMOEA2(pop_size=self.config.population, n_offsprings=self.config.population - N_ELITES,
+        return agemoea2()(pop_size=self.config.population, n_offsprings=self.config.population - N_ELITES,
                         sampling=X0, crossover=crossover, mutation=mutation, eliminate_duplicates=True)
 
 

@@ -77,3 +77,28 @@ def restore(algorithm, problem, *, X: np.ndarray, F: np.ndarray, attributes: dic
     algorithm.evaluator.n_eval = evaluations
     for name, value in (algorithm_attributes or {}).items():
         setattr(algorithm, name, value)
+
+
+_AGE2_CACHED = False
+
+
+def agemoea2():
+    """pymoo's `AGEMOEA2` class, its numba functions (and those of AGE-MOEA, which it calls) cached on disk.
+
+    pymoo compiles them with numba's default, no cache, so every process that ran AGE-MOEA-II (every run, and
+    every resume of one) spent 5-9 s compiling them again; cached, about 0.3 s. Where no cache folder is
+    writable they are compiled as before.
+    """
+    global _AGE2_CACHED
+    from pymoo.algorithms.moo import age, age2
+
+    if not _AGE2_CACHED:
+        jitted = [getattr(m, name) for m in (age, age2, age.AGEMOEASurvival, age2.AGEMOEA2Survival)
+                  for name in dir(m) if hasattr(getattr(m, name, None), "enable_caching")]
+        for f in {id(f): f for f in jitted}.values():  # AGE-MOEA-II's survival calls AGE-MOEA's too
+            try:
+                f.enable_caching()
+            except RuntimeError:  # numba finds no writable cache folder
+                pass
+        _AGE2_CACHED = True
+    return age2.AGEMOEA2
