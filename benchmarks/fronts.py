@@ -64,6 +64,7 @@ from brachiate.analysis import indicators
 from brachiate.analysis.fronts import confirm, load_front, nondominated, write_front
 from brachiate.body import get_body
 from brachiate.evolve.problem import MEASURES
+from brachiate.evolve.tables import CONFIRM_SCHEMA
 from brachiate.genome import GenomeBounds, random_population
 from brachiate.simulate import Settings
 
@@ -387,14 +388,8 @@ def search_part(body: str, torque_max: float, budget: int, seed: int, out: Path,
         got = {k: f.metadata.get(k) for k in want}
         if json.loads(json.dumps(got)) != json.loads(json.dumps(want)):
             raise SystemExit(f"{path}: made with another budget or schedule; remove it or leave out --reuse")
-        info = json.loads(side.read_text())
         print(f"  seed {seed}: reused {path.name} ({len(f)} members)", flush=True)
-        conf = {k: f.columns[k] for k in ("confirm_dt", "confirm_distance", "confirm_swings", "confirm_stop_reason",
-                                          "confirm_distance_rel", "confirmed")}
-        return {"X": f.X, "measures": f.measures, "confirmed": conf, "method": f.columns["method"],
-                "evaluations": info["evaluations"], "rejected": info["rejected_at_dt_over_4"],
-                "wall_s": info["wall_s"], "body": f.body, "settings": f.settings, "bounds": f.bounds,
-                "ceiling": indicators.distance_ceiling(f.body, f.settings)}
+        return _part_of(path, json.loads(side.read_text()))
     print(f"  seed {seed}:", flush=True)
     r = search(body, torque_max, budget, seed, log=lambda s: print(s, flush=True))
     r["method"] = np.array([f"{m} s{seed}" for m in r["method"]], dtype=object)
@@ -489,8 +484,7 @@ def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path,
 def _part_of(path: Path, info: dict) -> dict:
     """A stored part (another search's confirmed front) as `run_front` merges it."""
     f = load_front(path)
-    conf = {k: f.columns[k] for k in ("confirm_dt", "confirm_distance", "confirm_swings", "confirm_stop_reason",
-                                      "confirm_distance_rel", "confirmed")}
+    conf = {k: f.columns[k] for k in CONFIRM_SCHEMA.names}
     return {"X": f.X, "measures": f.measures, "confirmed": conf, "method": f.columns["method"],
             "evaluations": info["evaluations"], "rejected": info["rejected_at_dt_over_4"], "wall_s": info["wall_s"],
             "body": f.body, "settings": f.settings, "bounds": f.bounds, "part": path.name,
