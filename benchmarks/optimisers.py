@@ -329,12 +329,9 @@ def rescored(r: dict, front: Path, front_sha: str) -> dict:
 def measured(cache: Path, arm: str, budget: str, seed: int, front: Path, front_sha: str) -> dict | None:
     """The cached run (None if there is none of this config), measured against `front`: a run measured
     against another reference front is rescored and written back (`rescored`), not run again."""
-    r = cached(cache, arm, budget, seed, front_sha)
-    if r is not None:
-        return r
     r = cached(cache, arm, budget, seed, None)
-    if r is None:
-        return None
+    if r is None or r.get("reference_front_sha256") == front_sha:
+        return r
     r = rescored(r, front, front_sha)
     write_cached(cache, r)
     return r
