@@ -8,6 +8,8 @@ The model and the experiment are defined in docs/model.md; the physics is in
 ``brachiate.evolve(config, out=...)`` is ``brachiate.evolve.run.evolve``.
 """
 
+from importlib import metadata as _metadata
+
 from . import evolve
 from .body import PRESETS, Body, BodyError, get_body
 from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume
@@ -25,7 +27,10 @@ from .simulate import (
     simulate,
 )
 
-__version__ = "0.1.0"
+try:  # one source for the version: pyproject.toml, as installed
+    __version__ = _metadata.version("brachiate")
+except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed
+    __version__ = "unknown"
 
 __all__ = [
     "Body",

@@ -1,0 +1,62 @@
+"""The repository's top level holds only what is declared here, and its metadata agrees with itself.
+
+A blanket ``git add`` once committed forty stray stderr files at the root; a
+new top-level entry has to be added to TOP_LEVEL on purpose.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import tomllib
+from pathlib import Path
+
+import brachiate
+from brachiate import runs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Every entry git may track at the repository's root, and what it is for.
+TOP_LEVEL = {
+    ".ci": "the CI script, which runs the README's test command",
+    ".gitignore": "what a run of the tool leaves that git must not take",
+    "CHANGELOG.md": "changes for users, and the run-folder formats",
+    "LICENSE": "the licence that pyproject.toml names",
+    "Makefile": "the README's two commands and the quick tier",
+    "README.md": "the first page",
+    "benchmarks": "speed measurements, run on demand",
+    "docs": "prose and the figures it shows",
+    "examples": "small input files the docs use",
+    "pyproject.toml": "the package, its dependencies and tools' settings",
+    "src": "the package",
+    "tests": "the test suite",
+}
+
+
+def tracked_top_level() -> set[str]:
+    out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=False)
+    assert out.returncode == 0, f"the tests need the repository's git checkout: {out.stderr.decode().strip()}"
+    return {name.split("/", 1)[0] for name in out.stdout.decode().split("\0") if name}
+
+
+def test_the_top_level_holds_only_declared_entries():
+    stray = tracked_top_level() - set(TOP_LEVEL)
+    assert not stray, f"tracked at the root but not declared in tests/test_tree.py: {sorted(stray)}"
+
+
+def test_the_licence_file_is_the_one_pyproject_names():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["license"] == "MIT"
+    assert "LICENSE" in project["license-files"]
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License")
+
+
+def test_the_version_has_one_source():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert brachiate.__version__ == project["version"]
+    assert not re.search(r"__version__\s*=\s*['\"]\d", (ROOT / "src/brachiate/__init__.py").read_text())
+
+
+def test_the_changelog_names_the_current_run_folder_format():
+    text = (ROOT / "CHANGELOG.md").read_text()
+    assert f"**Format {runs.FORMAT}** (current" in text
