@@ -38,7 +38,7 @@ test: lint $(CHROMIUM)
 
 # pyflakes, pycodestyle, isort, bugbear, pyupgrade (pyproject.toml, [tool.ruff]); `make test` runs it first.
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks studies tools
 
 # The reference-case and standalone tests in a fresh clone (committed files only) in an empty
 # temporary folder, with this venv's packages: the project must need nothing beside it.

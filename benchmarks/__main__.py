@@ -37,11 +37,13 @@ import numba
 import numpy as np
 
 import brachiate
+from brachiate.docsection import kept_sections
 from brachiate.simulate import DEFAULT_DT
 
-from . import kept_sections, scipy_baseline
+from . import scipy_baseline
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "performance"  # the numbers; the tables go in docs/performance.md
 GENOME = json.loads((ROOT / "examples" / "reference.json").read_text())["genome"]
 
 
@@ -372,7 +374,8 @@ def main() -> None:
     )
     docs = ROOT / "docs"
     docs.mkdir(exist_ok=True)
-    (docs / "performance.json").write_text(json.dumps(res, indent=1))
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "performance.json").write_text(json.dumps(res, indent=1))
     md = markdown(res)
     page = docs / "performance.md"
     (page).write_text(kept_sections(page.read_text() if page.is_file() else "", md))

@@ -1,6 +1,6 @@
 """The CUDA kernel on a real GPU: throughput for 10^4, 10^5, 10^6 brachiators, and the CPU in the same call.
 
-    .venv/bin/python -m benchmarks.gpu            # on a machine with an NVIDIA GPU (writes docs/gpu.json)
+    .venv/bin/python -m benchmarks.gpu            # with an NVIDIA GPU (writes results/performance/gpu.json)
     .venv/bin/python -m benchmarks.gpu --ptx      # anywhere with libNVVM: compile the kernel for sm_90 offline
 
 The populations are random first generations (the paper's smooth random
@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "performance"  # the numbers; the tables go in docs/performance.md
 
 
 def ptx_check() -> dict:
@@ -83,7 +84,8 @@ def main() -> None:
     else:
         res["throughput"] = throughput()
     print(json.dumps(res, indent=1))
-    (ROOT / "docs" / ("gpu_ptx.json" if args.ptx else "gpu.json")).write_text(json.dumps(res, indent=1) + "\n")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / ("gpu_ptx.json" if args.ptx else "gpu.json")).write_text(json.dumps(res, indent=1) + "\n")
 
 
 if __name__ == "__main__":

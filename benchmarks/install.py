@@ -1,4 +1,5 @@
-"""What each of the README's two commands installs: the venv's size and the install's wall time (docs/install.json).
+"""What each of the README's two commands installs: the venv's size and the install's wall time
+(results/performance/install.json).
 
     .venv/bin/python -m benchmarks.install
 
@@ -21,6 +22,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "performance"  # the numbers; the tables go in docs/performance.md
 TARGETS = {"make run": ".", "make test": ".[test]"}
 
 
@@ -43,7 +45,8 @@ def main() -> None:
             res["targets"][name] = {"install": f"pip install -e '{spec}'", "wall_s": round(wall, 1),
                                     "size_mb": round(_size(venv) / 1e6, 1)}
             print(name, res["targets"][name], flush=True)
-    (ROOT / "docs" / "install.json").write_text(json.dumps(res, indent=1) + "\n")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "install.json").write_text(json.dumps(res, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Is the code as fast as a baseline commit? Both timed in turn, in one session (docs/interleaved.json).
+"""Is the code as fast as a baseline commit? Both timed in turn, in one session (results/performance/interleaved.json).
 
     .venv/bin/python -m benchmarks.interleaved                   # against be4e0ba, 5 rounds
     .venv/bin/python -m benchmarks.interleaved --baseline REV --rounds 9
@@ -37,9 +37,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import write_section
+from brachiate.docsection import write_section
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "performance"  # the numbers; the tables go in docs/performance.md
 DEFAULT_BASELINE = "be4e0ba"  # before issue 16's restructuring of the kernels (jitcache, lanes, named state)
 
 CHILD = r"""
@@ -125,7 +126,8 @@ def main() -> None:
         res["measures"][m] = {"baseline_s": med["baseline"], "working_tree_s": med["working tree"],
                               "ratio": med["working tree"] / med["baseline"],
                               "spread_baseline": spread["baseline"], "spread_working_tree": spread["working tree"]}
-    (ROOT / "docs" / "interleaved.json").write_text(json.dumps(res, indent=1) + "\n")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "interleaved.json").write_text(json.dumps(res, indent=1) + "\n")
     lines = [
         "## Against a baseline commit, interleaved",
         "",
@@ -142,8 +144,8 @@ def main() -> None:
     for m, r in res["measures"].items():
         lines.append(f"| {what[m]} | {r['baseline_s']:.3f} s | {r['working_tree_s']:.3f} s | {r['ratio']:.3f} "
                      f"| {r['spread_baseline']:.2f} / {r['spread_working_tree']:.2f} |")
-    print("\n".join(lines))
-    write_section(ROOT / "docs" / "performance.md", "benchmarks.interleaved", "\n".join(lines))
+    print("\n".join(lines).rstrip())
+    write_section(ROOT / "docs" / "performance.md", "benchmarks.interleaved", "\n".join(lines).rstrip())
     if not res["same_results"]:
         print("WARNING: the two trees gave different distances; the times are not of the same work", file=sys.stderr)
 

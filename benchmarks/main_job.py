@@ -1,4 +1,5 @@
-"""The main job's wall time: `brachiate evolve --preset paper` with its report, warm (writes docs/main_job.json
+"""The main job's wall time: `brachiate evolve --preset paper` with its report, warm
+(writes results/performance/main_job.json
 and its line in docs/performance.md).
 
     .venv/bin/python -m benchmarks.main_job [--repeats 5] [--no-write]
@@ -25,7 +26,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-JSON = ROOT / "docs" / "main_job.json"
+RESULTS = ROOT / "results" / "performance"  # the numbers; the tables go in docs/performance.md
+JSON = RESULTS / "main_job.json"
 PERFORMANCE = ROOT / "docs" / "performance.md"
 MARK = "<!-- benchmarks.main_job -->"
 
@@ -159,12 +161,13 @@ def line(doc: dict) -> str:
             f"{doc['report_alone_median_s']:.1f} s (medians of {doc['repeats']}); other processes used up to "
             f"{doc['others_share_max']:.2f} of a core meanwhile" + (
                 " — the cores were shared, so these are not the job's own times" if loaded else "") + ". "
-            f"Its stages one after the other (docs/main_job.json, `stages_s`): the report's sum to "
+            f"Its stages one after the other (results/performance/main_job.json, `stages_s`): the report's sum to "
             f"{doc['report_one_core_s']:.1f} s of one core, so even spread over all {os.cpu_count()} without loss "
             f"the job (imports, evolution, report) cannot take less than {doc['floor_s']:.1f} s.")
 
 
 def write(doc: dict) -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
     JSON.write_text(json.dumps(doc, indent=2) + "\n")
     text = PERFORMANCE.read_text()
     lines = text.splitlines()

@@ -16,7 +16,7 @@ Measures, in one session:
 
 Reports runs a minute and the efficiency: (the runs' summed one-thread
 compute) / (wall × cores), 100% being a sweep with no overhead and perfect
-balance. Writes docs/sweeps.json and prints a table for docs/performance.md.
+balance. Writes results/performance/sweeps.json and prints a table for docs/performance.md.
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import write_section
+from brachiate.docsection import write_section
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "performance"  # the numbers; the tables go in docs/performance.md
 
 
 def main() -> None:
@@ -85,7 +86,8 @@ def main() -> None:
                        "efficiency": total / (here_s * cores)},
         "ideal_wall_s_for_600_runs": 600 * total / args.runs / cores,
     }
-    (ROOT / "docs" / "sweeps.json").write_text(json.dumps(res, indent=1) + "\n")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "sweeps.json").write_text(json.dumps(res, indent=1) + "\n")
     print(json.dumps(res, indent=1))
     lines = [
         "## Sweeps of paper-sized runs",
@@ -104,8 +106,8 @@ def main() -> None:
         r = res[name]
         lines.append(f"| {label} | {r['wall_s']:.1f} s | {r['runs_per_minute']:.1f} | {r['efficiency']:.0%} |")
     lines += ["", "Efficiency: the runs' summed one-thread compute / (wall × cores)."]
-    print("\n".join(lines))
-    write_section(ROOT / "docs" / "performance.md", "benchmarks.sweeps", "\n".join(lines))
+    print("\n".join(lines).rstrip())
+    write_section(ROOT / "docs" / "performance.md", "benchmarks.sweeps", "\n".join(lines).rstrip())
 
 
 if __name__ == "__main__":

@@ -1,4 +1,7 @@
-"""The shape of the code (docs/architecture.md): imports run one way, and the pymoo contact is guarded."""
+"""The shape of the code (docs/architecture.md): imports run one way, and the pymoo contact is guarded.
+
+The laboratory stands on the library: studies/ and benchmarks/ import the package, never the reverse, and
+no test but the studies' own imports them."""
 
 from __future__ import annotations
 
@@ -7,11 +10,16 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "brachiate"
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src" / "brachiate"
+#: The folders of the laboratory: run on demand, on top of the package.
+LABORATORY = ("studies", "benchmarks", "tools")
+#: The tests that may import the laboratory: the tests of the studies' own science.
+STUDY_TESTS = ("test_fronts.py", "test_front_gaits.py", "test_optimisers_benchmark.py")
 
 #: Each module's layer: a module imports only from its own layer or lower ones (docs/architecture.md).
 LAYERS = (
-    ("body", "runs"),
+    ("body", "runs", "docsection"),
     ("dynamics", "jitcache"),
     ("genome",),
     ("lanes", "gpu"),
@@ -104,3 +112,45 @@ def test_an_unsupported_pymoo_is_refused_loudly(monkeypatch):
     monkeypatch.setattr(pymoo_adapter.metadata, "version", lambda name: "0.7.1")
     with pytest.raises(RuntimeError, match="found pymoo 0.7.1"):
         pymoo_adapter.check_version()
+
+
+def top_imports(path: Path) -> set[str]:
+    """The top-level names of every absolute import in the file `path`, anywhere in it (functions included)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            found.add(node.module.split(".")[0])
+        elif isinstance(node, ast.Import):
+            found |= {a.name.split(".")[0] for a in node.names}
+    return found
+
+
+def test_the_package_never_imports_the_laboratory():
+    wrong = [f"{p.relative_to(ROOT)} imports {sorted(top_imports(p) & set(LABORATORY))}"
+             for p in sorted(SRC.rglob("*.py")) if top_imports(p) & set(LABORATORY)]
+    assert not wrong, "\n".join(wrong)
+
+
+def test_only_the_studies_tests_import_the_laboratory():
+    wrong = [f"{p.name} imports {sorted(top_imports(p) & set(LABORATORY))}"
+             for p in sorted((ROOT / "tests").rglob("*.py"))
+             if p.name not in STUDY_TESTS and top_imports(p) & set(LABORATORY)]
+    assert not wrong, "\n".join(wrong) + f" (only {', '.join(STUDY_TESTS)} may)"
+
+
+def test_the_laboratory_stands_on_the_package():
+    """Every study and the benchmarks import brachiate (not a copy of it); the speed measurements never
+    import the studies, and nothing of the laboratory is a second package beside src/."""
+    units = [p for p in sorted((ROOT / "studies").iterdir()) if (p / "__init__.py").is_file()]
+    assert {u.name for u in units} >= {"fronts", "optimisers", "study", "front_gaits", "best_preset"}
+    for unit in [*units, ROOT / "benchmarks"]:
+        names = set().union(*(top_imports(p) for p in unit.rglob("*.py")))
+        assert "brachiate" in names, f"{unit.relative_to(ROOT)} does not import brachiate"
+    for p in (ROOT / "benchmarks").rglob("*.py"):
+        assert "studies" not in top_imports(p), f"{p.relative_to(ROOT)} imports studies"
+    assert not (ROOT / "studies" / "brachiate").exists() and not (ROOT / "benchmarks" / "brachiate").exists()
+
+
+def test_the_laboratory_import_reader_sees_what_it_must():
+    assert "studies" in top_imports(ROOT / "tests" / "test_fronts.py")  # inside a function
+    assert "brachiate" in top_imports(ROOT / "studies" / "fronts" / "__init__.py")

@@ -1,12 +1,12 @@
-"""benchmarks.front_gaits (issue 14.6): the fixed points it reports are fixed points of the swing map, its
+"""studies.front_gaits (issue 14.6): the fixed points it reports are fixed points of the swing map, its
 periodicity variants are the analysis module's, and its comparisons are scipy's Mann–Whitney."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from benchmarks import front_gaits as fg
 from scipy.stats import mannwhitneyu
+from studies import front_gaits as fg
 
 from brachiate.analysis.periodic import swing
 from brachiate.analysis.periodicity import from_states, states_of

@@ -1,4 +1,4 @@
-"""The reference fronts of docs/fronts/ and their tools (brachiate.analysis.fronts).
+"""The reference fronts of results/fronts/ and their tools (brachiate.analysis.fronts).
 
 Every stored member lies within its search bounds, reproduces its stored
 measures exactly and holds at dt/4; `load_front` refuses what is missing or
@@ -19,6 +19,7 @@ import pytest
 
 import brachiate
 from brachiate import GENE_NAMES, GenomeBounds, Settings
+from brachiate.analysis.archive import Recorder
 from brachiate.analysis.fronts import (
     FRONT_SCHEMA,
     METADATA_KEY,
@@ -31,7 +32,7 @@ from brachiate.analysis.fronts import (
 )
 from brachiate.evolve.problem import MEASURES
 
-FRONTS = Path(__file__).resolve().parents[1] / "docs" / "fronts"
+FRONTS = Path(__file__).resolve().parents[1] / "results" / "fronts"
 NAMES = ("torque_max_1", "torque_max_2", "gibbon_torque_max_1")
 
 #: Torques within ±2 N·m: 60 swings (23.0 m) at dt = 2 ms, but inverted in the first swing at 1 ms and at
@@ -229,7 +230,7 @@ def test_the_schema_names_every_gene_and_measure():
 
 
 def test_each_front_is_the_non_dominated_union_of_its_parts(front):
-    """The seeds' searches and every other part stored for the body within the bounds (benchmarks.fronts,
+    """The seeds' searches and every other part stored for the body within the bounds (studies.fronts,
     other_parts): an optimiser run's front, a polish, the parts of a smaller torque bound."""
     name = front.path.stem
     names = front.metadata.get("parts") or [f"{name}_seed{s}.parquet" for s in front.metadata["seeds"]]
@@ -250,7 +251,7 @@ def test_each_front_is_the_non_dominated_union_of_its_parts(front):
 
 
 def test_the_benchmark_prints_its_help_without_running(capsys):
-    from benchmarks import fronts
+    from studies import fronts
 
     with pytest.raises(SystemExit) as info:
         fronts.main(["--help"])
@@ -262,14 +263,14 @@ def test_the_benchmark_prints_its_help_without_running(capsys):
 
 
 def test_a_part_from_an_optimiser_run_is_that_runs_confirmed_front(tmp_path):
-    """benchmarks.fronts --from-run stores exactly the front benchmarks.optimisers measures the run by."""
-    from benchmarks import fronts as bench
-    from benchmarks import optimisers
+    """studies.fronts --from-run stores exactly the front studies.optimisers measures the run by."""
+    from studies import fronts as bench
+    from studies import optimisers
 
     (tmp_path / "seeds").mkdir()
     r = bench.optimiser_part("nsga2", "12x4", 3, tmp_path)
     config = optimisers.run_config("nsga2", 3, 12, 4)
-    rec = optimisers.Recorder()
+    rec = Recorder()
     brachiate.evolve(config, evaluator=rec)
     X, m = rec.archive()
     front, rejected = optimisers.confirmed_front(X, m, config.body, config.simulation)
@@ -280,11 +281,11 @@ def test_a_part_from_an_optimiser_run_is_that_runs_confirmed_front(tmp_path):
 
 
 def test_a_polish_starts_from_the_stored_parts_and_loses_none_of_their_front(tmp_path):
-    """benchmarks.fronts --polish: CMA-ES from the merged parts' members; its part weakly dominates every
+    """studies.fronts --polish: CMA-ES from the merged parts' members; its part weakly dominates every
     member of the parts it started from (they are in the archive it searches), all confirmed, within bounds."""
     import shutil
 
-    from benchmarks import fronts as bench
+    from studies import fronts as bench
 
     (tmp_path / "seeds").mkdir()
     name = "torque_max_1_nsga2_10x_seed1"

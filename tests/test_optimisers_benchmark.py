@@ -1,4 +1,4 @@
-"""benchmarks.optimisers, the fair comparison of the optimisers (issue 14.3), on a tiny budget.
+"""studies.optimisers, the fair comparison of the optimisers (issue 14.3), on a tiny budget.
 
 Its statistics are recomputed here from the table it writes, with scipy and
 statsmodels called directly; a rerun reads its cache instead of running
@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 import pytest
-from benchmarks import optimisers as bench
 from scipy.stats import bootstrap, mannwhitneyu
 from statsmodels.stats.multitest import multipletests
+from studies import optimisers as bench
 
 ARMS = ("paper", "nsga2", "random")
 SEEDS = 2
@@ -24,7 +24,7 @@ BUDGET = "6x3"  # population 6, 3 generations: 6 + 2 × 4 = 14 simulations a run
 def _main(tmp, workers=1):
     return bench.main(["--seeds", str(SEEDS), "--budgets", BUDGET, "--algorithms", ",".join(ARMS),
                        "--workers", str(workers), "--cache", str(tmp / "cache"), "--docs", str(tmp / "docs"),
-                       "--readme", str(tmp / "README.md")])
+                       "--results", str(tmp / "results"), "--readme", str(tmp / "README.md")])
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +35,7 @@ def done(tmp_path_factory):
         f"# Optimisers\n\nbefore\n\n{bench.DOC_BEGIN}\nOLD SECTION\n{bench.DOC_END}\n\nafter\n")
     (tmp / "README.md").write_text(f"intro\n{bench.README_BEGIN}\nOLD TABLE\n{bench.README_END}\noutro\n")
     assert _main(tmp, workers=2) == 0  # the process pool, as the real run uses it
-    return tmp, json.loads((tmp / "docs" / "optimisers_comparison.json").read_text())
+    return tmp, json.loads((tmp / "results" / "comparison.json").read_text())
 
 
 def test_every_arm_and_seed_ran_on_the_same_budget(done):
@@ -111,7 +111,7 @@ def test_a_rerun_reads_the_cache_and_runs_nothing(done, monkeypatch):
 
     monkeypatch.setattr(bench, "one_run", refuse)
     assert _main(tmp) == 0
-    again = json.loads((tmp / "docs" / "optimisers_comparison.json").read_text())
+    again = json.loads((tmp / "results" / "comparison.json").read_text())
     assert again["timing"]["computed"] == 0 and again["timing"]["cached"] == len(ARMS) * SEEDS
     assert again["stats"] == result["stats"]
 

@@ -19,7 +19,8 @@ DATA = ROOT / "tests" / "data"
 # What may not be cited or read: the bundle beside the project, its spec's sections, its env variable.
 FORBIDDEN = ("../shared", "SPEC §", "SPEC.md", "BRACHIATE_SHARED")
 TEXT_SUFFIXES = {".py", ".md", ".html", ".toml", ".json", ".txt", ".css", ".js", ".cfg", ".ini", ".yml", ".yaml", ""}
-SCANNED = ("src", "tests", "docs", "benchmarks", "examples", ".ci", "README.md", "Makefile", "pyproject.toml")
+SCANNED = ("src", "tests", "docs", "benchmarks", "studies", "results", "tools", "examples", ".ci", "README.md",
+           "Makefile", "pyproject.toml")
 # Carried over verbatim (its "about" names the bundle's SPEC.md), and its provenance note.
 EXEMPT = {DATA / "simulate_cases.json", DATA / "README.md", Path(__file__).resolve()}
 

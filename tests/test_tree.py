@@ -28,8 +28,11 @@ TOP_LEVEL = {
     "docs": "prose and the figures it shows",
     "examples": "small input files the docs use",
     "pyproject.toml": "the package, its dependencies and tools' settings",
+    "results": "what the studies and benchmarks computed, with its provenance (results/README.md)",
     "src": "the package",
+    "studies": "the science behind the docs, run on demand: one package a study",
     "tests": "the test suite",
+    "tools": "doc tooling: the report screenshots of docs/report.md",
 }
 
 

@@ -29,7 +29,7 @@ GENOME_SIZE = dyn.GENOME_SIZE
 STOP_REASONS = dyn.STOP_NAMES
 
 #: The default integration step [s]. Chosen by the convergence study in
-#: ``benchmarks/convergence.py`` (docs/convergence.md): at this step the
+#: ``studies/convergence`` (docs/convergence.md): at this step the
 #: distance of 60-swing brachiators agrees with a 16x finer step to 1e-8
 #: relative and the energy to 1e-6 (worst seen: 3.6e-9 and 2.7e-9).
 DEFAULT_DT = 2e-3

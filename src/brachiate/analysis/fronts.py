@@ -7,7 +7,7 @@
   inversion that a finer step resolves. Such a genome is not a brachiator of
   the model, only of its discretisation, and a reference front must not
   hold it (docs/optimisers.md, Reference fronts).
-- `load_front`: a reference front's parquet file (docs/fronts/), validated:
+- `load_front`: a reference front's parquet file (results/fronts/), validated:
   a missing or malformed file is an error naming the file and the problem.
 - `write_front`: the writer, so that what is written is what is read.
 - `nondominated`: the non-dominated rows of (D, η), both maximised, +inf

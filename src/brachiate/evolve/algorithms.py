@@ -347,6 +347,34 @@ class _Normal:
         return self.rng.standard_normal(shape)
 
 
+def eps_constraint_fitness(objective: tuple[str, float | None], distance, efficiency, ceiling: float, *,
+                           penalty: np.ndarray | None = None) -> np.ndarray:
+    """The ε-constraint objective CMA-ES minimises, for `objective` = (kind, level); u = the normalised
+    efficiency η/(η+1) of `normalise`:
+
+    - ``("distance", _)``: −D/ceiling − 10⁻³ u (efficiency breaks ties);
+    - ``("product", _)``: −max(D, 0)/ceiling × u;
+    - ``("level", q)``: maximise u subject to D >= q × ceiling: −u where it holds, else
+      1 + (q × ceiling − D)/ceiling, below every feasible genome by its shortfall.
+
+    `penalty` (per genome, >= 0) is added to every kind, and a penalised genome is never feasible (the
+    60-swing constraint of ``epscma.constraint = "complete"``). `EpsCMAAlgorithm.fitness` and the searches of
+    the reference fronts (studies/fronts) both call this function.
+    """
+    kind, level = objective
+    c = ceiling
+    d = np.nan_to_num(np.asarray(distance, float))
+    u = np.nan_to_num(normalise(d, efficiency, c)[:, 1])
+    penalty = np.zeros(len(d)) if penalty is None else np.asarray(penalty, float)
+    if kind == "distance":
+        return -d / c - 1e-3 * u + penalty
+    if kind == "product":
+        return -np.maximum(d, 0.0) / c * u + penalty
+    short = np.maximum(0.0, level * c - d) / c
+    feasible = (short == 0.0) & (penalty == 0.0)
+    return np.where(feasible, -u, 1.0 + short + penalty)
+
+
 class EpsCMAAlgorithm(Algorithm):
     """ε-constraint CMA-ES restarts (`cma`, Hansen's CMA-ES), on the unit cube mapped onto the genome bounds.
 
@@ -401,19 +429,11 @@ class EpsCMAAlgorithm(Algorithm):
 
     def fitness(self, objective: tuple[str, float], m: dict[str, np.ndarray]) -> np.ndarray:
         """What CMA-ES minimises for `objective` (docstring of the class)."""
-        kind, level = objective
         c = self.config.distance_ceiling
-        d = np.nan_to_num(np.asarray(m["distance"], float))
-        u = np.nan_to_num(normalise(d, selected_efficiency(m, self.config.selection.energy), c)[:, 1])
+        e = selected_efficiency(m, self.config.selection.energy)
         incomplete = (np.asarray(m["stop_reason"], dtype=object) != "complete").astype(float)
-        penalty = incomplete if self.config.epscma.constraint == "complete" else np.zeros(len(d))
-        if kind == "distance":
-            return -d / c - 1e-3 * u + penalty
-        if kind == "product":
-            return -np.maximum(d, 0.0) / c * u + penalty
-        short = np.maximum(0.0, level * c - d) / c
-        feasible = (short == 0.0) & (penalty == 0.0)
-        return np.where(feasible, -u, 1.0 + short + penalty)
+        penalty = incomplete if self.config.epscma.constraint == "complete" else None
+        return eps_constraint_fitness(objective, m["distance"], e, c, penalty=penalty)
 
     # --- generations ---------------------------------------------------------------------------------------
 

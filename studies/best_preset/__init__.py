@@ -1,13 +1,13 @@
-"""The preset `best` against the goals of issue 14 (writes docs/best_preset.md and docs/best_preset.json).
+"""The preset `best` against the goals of issue 14 (writes docs/best_preset.md, results/best_preset/).
 
-    nice -n 10 .venv/bin/python -m benchmarks.best_preset                 # seeds 1..10
-    nice -n 10 .venv/bin/python -m benchmarks.best_preset --seeds 1,2,3 --set epscma.constraint=complete
+    nice -n 10 .venv/bin/python -m studies.best_preset                 # seeds 1..10
+    nice -n 10 .venv/bin/python -m studies.best_preset --seeds 1,2,3 --set epscma.constraint=complete
 
 For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the paper's budget
 (100 × 53: 5196 simulations). Measured on everything the run simulated (its archive):
 
 - the non-dominated front's hypervolume as a fraction of the reference front's
-  (docs/fronts/torque_max_1.parquet; `brachiate.analysis.indicators.hypervolume`, on the normalised square
+  (results/fronts/torque_max_1.parquet; `brachiate.analysis.indicators.hypervolume`, on the normalised square
   of docs/optimisers.md), its members confirmed at dt/4 first (`brachiate.evolve.confirm.confirm`), the
   unconfirmed left out;
 - the longest confirmed 60-swing brachiator, and the longest confirmed 60-swing one at η >= 2 m/J;
@@ -17,8 +17,8 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
 `--set KEY=VALUE` changes the preset as `brachiate evolve --set` does (e.g. to measure a variant). The gibbon
 arm (issue 14.5), against its own reference front and 99% of its 110.4 m ceiling:
 
-    nice -n 10 .venv/bin/python -m benchmarks.best_preset --set body.arm_length=0.92 \
-        --reference docs/fronts/gibbon_torque_max_1.parquet --goal-distance 109.3 --goal-eta 0 \
+    nice -n 10 .venv/bin/python -m studies.best_preset --set body.arm_length=0.92 \
+        --reference results/fronts/gibbon_torque_max_1.parquet --goal-distance 109.3 --goal-eta 0 \
         --out docs/best_preset_gibbon
 """
 
@@ -39,8 +39,9 @@ from brachiate.evolve import resolve
 from brachiate.evolve.confirm import confirm
 from brachiate.genome import GENE_NAMES
 
-ROOT = Path(__file__).resolve().parents[1]
-REFERENCE = ROOT / "docs" / "fronts" / "torque_max_1.parquet"
+ROOT = Path(__file__).resolve().parents[2]
+REFERENCE = ROOT / "results" / "fronts" / "torque_max_1.parquet"
+DATA = ROOT / "results" / "best_preset"
 GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 2.0, 0.9
 
 
@@ -85,7 +86,7 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
     }
 
 
-def write(out: Path, results: list[dict], assignments: list[str], ref_hv: float, command: str,
+def write(out: Path, data: Path, results: list[dict], assignments: list[str], ref_hv: float, command: str,
           reference: Path = REFERENCE, goal_d: float = GOAL_D, goal_eta: float = GOAL_ETA) -> None:
     fractions = [r["hypervolume_fraction"] for r in results]
     summary = {
@@ -98,11 +99,12 @@ def write(out: Path, results: list[dict], assignments: list[str], ref_hv: float,
         "goal_reached": all(r["goal"] for r in results) and statistics.median(fractions) >= GOAL_HV,
         "runs": results,
     }
-    (out.with_suffix(".json")).write_text(json.dumps(summary, indent=1) + "\n")
+    data.mkdir(parents=True, exist_ok=True)
+    (data / f"{out.name}.json").write_text(json.dumps(summary, indent=1) + "\n")
     lines = [
         "# The preset `best` against the goals",
         "",
-        f"`{command}` (benchmarks/best_preset.py): one `--preset best` run a seed at the paper's budget,",
+        f"`{command}` (studies/best_preset): one `--preset best` run a seed at the paper's budget,",
         "measured on everything it simulated, each front member confirmed at dt/4 first. Goal (issue 14): on",
         f"every seed a confirmed 60-swing brachiator of >= {goal_d:g} m at >= {goal_eta:g} m/J, and a median",
         f"hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {_name(reference)}).",
@@ -133,32 +135,33 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default=",".join(str(s) for s in range(1, 11)), help="comma-separated seeds")
     p.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--out", type=Path, default=ROOT / "docs" / "best_preset", help="OUT.md and OUT.json")
+    p.add_argument("--out", type=Path, default=ROOT / "docs" / "best_preset", help="OUT.md (and DATA/<its name>.json)")
+    p.add_argument("--data", type=Path, default=DATA, help="the folder of the JSON (default results/best_preset)")
     p.add_argument("--reference", type=Path, default=REFERENCE, help="the reference front to measure against")
     p.add_argument("--goal-distance", type=float, default=GOAL_D, help="the goal's 60-swing distance [m]")
     p.add_argument("--goal-eta", type=float, default=GOAL_ETA, help="the goal's efficiency [m/J]")
     p.add_argument("--rescore", action="store_true",
                    help="run nothing: measure OUT.json's runs against the reference front again (a run's own "
-                        "hypervolume does not depend on it) and rewrite OUT.md and OUT.json")
+                        "hypervolume does not depend on it) and rewrite OUT.md and its JSON")
     a = p.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
     ref = load_front(a.reference)
     ref_hv = indicators.hypervolume(ref.columns["distance"], ref.columns["efficiency"],
                                     indicators.distance_ceiling(ref.body, ref.settings))
     if a.rescore:
-        old = json.loads(a.out.with_suffix(".json").read_text())
+        old = json.loads((a.data / f"{a.out.name}.json").read_text())
         results = [{**r, "hypervolume_fraction": r["hypervolume"] / ref_hv} for r in old["runs"]]
         command = old["command"].split(" (rescored")[0] + f" (rescored against {_name(a.reference)} by --rescore)"
-        write(a.out, results, old["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
+        write(a.out, a.data, results, old["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
         return 0
     results = []
     for seed in seeds:
         results.append(measure(seed, a.assignments, ref_hv, a.goal_distance, a.goal_eta))
         print(json.dumps(results[-1]), flush=True)
-    command = f"python -m benchmarks.best_preset --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.assignments)
+    command = f"python -m studies.best_preset --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.assignments)
     if a.reference != REFERENCE:
         command += f" --reference {_name(a.reference)} --goal-distance {a.goal_distance:g} --goal-eta {a.goal_eta:g}"
-    write(a.out, results, a.assignments, ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
+    write(a.out, a.data, results, a.assignments, ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
     return 0
 
 

@@ -1,12 +1,12 @@
 """The reproduction study (docs/study.md): run its two sweeps, study them, and write the numbers into docs/study.md.
 
-    .venv/bin/python -m benchmarks.study                 # run (or finish) both sweeps, then study them
-    .venv/bin/python -m benchmarks.study --no-run        # only study the sweep folders already there
-    .venv/bin/python -m benchmarks.study --out DIR --local N
+    .venv/bin/python -m studies.study                 # run (or finish) both sweeps, then study them
+    .venv/bin/python -m studies.study --no-run        # only study the sweep folders already there
+    .venv/bin/python -m studies.study --out DIR --local N
 
-The sweeps are benchmarks/study/readings.toml (the stable-rule readings ×
+The sweeps are studies/study/readings.toml (the stable-rule readings ×
 torque bound × mutation, 30 seeds a cell, 100 × 53) and
-benchmarks/study/long.toml (two readings over 300 generations). They are
+studies/study/long.toml (two readings over 300 generations). They are
 resumable like any sweep: run the command again to finish an interrupted one.
 The numbers in docs/study.md between the `study:begin` and `study:end`
 markers are written by this command and by nothing else.
@@ -23,10 +23,11 @@ import time
 from pathlib import Path
 
 from brachiate import runs
+from brachiate.docsection import write_section
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SWEEPS = ("readings", "long")
-BEGIN, END = "<!-- study:begin -->", "<!-- study:end -->"
+SECTION = "study"  # of docs/study.md
 
 
 def run_sweeps(out: Path, local: int) -> dict:
@@ -35,7 +36,7 @@ def run_sweeps(out: Path, local: int) -> dict:
 
     times = {}
     for name in SWEEPS:
-        points = sweep.read_sweep(ROOT / "benchmarks" / "study" / f"{name}.toml")
+        points = sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
         before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
         t = time.perf_counter()
         outcome = sweep.run(points, out / name, cluster=lambda: client(local=local))
@@ -59,9 +60,9 @@ def _table(rows: list[dict], claims: list[str]) -> list[str]:
 def numbers(out: Path, times: dict) -> str:
     from brachiate.analysis import study
 
-    lines = [BEGIN, ""]
+    lines = [""]
     lines.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
-                 f"written by `python -m benchmarks.study` on {time.strftime('%Y-%m-%d')}.")
+                 f"written by `python -m studies.study` on {time.strftime('%Y-%m-%d')}.")
     lines.append("")
     for name in SWEEPS:
         folder = out / name
@@ -71,7 +72,7 @@ def numbers(out: Path, times: dict) -> str:
         t0 = time.perf_counter()
         study.write_study(folder)
         study_s = time.perf_counter() - t0
-        kept = ROOT / "docs" / "study" / name  # the tables, committed beside this page
+        kept = ROOT / "results" / "study" / name  # the tables, committed
         kept.mkdir(parents=True, exist_ok=True)
         for f in ("claims_by_run.parquet", "claims_by_cell.parquet", "effects.parquet", "emergence.parquet",
                   "study.html"):
@@ -111,15 +112,11 @@ def numbers(out: Path, times: dict) -> str:
                   f"[{e['ci_low']:.2f}, {e['ci_high']:.2f}] |"
                   for e in emergence]
         lines.append("")
-    lines.append(END)
     return "\n".join(lines)
 
 
 def write_doc(text: str) -> None:
-    path = ROOT / "docs" / "study.md"
-    doc = path.read_text()
-    a, b = doc.index(BEGIN), doc.index(END) + len(END)
-    path.write_text(doc[:a] + text + doc[b:])
+    write_section(ROOT / "docs" / "study.md", SECTION, text, missing="error")
 
 
 def main() -> None:

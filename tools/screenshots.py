@@ -1,6 +1,6 @@
 """The screenshots of docs/report.md: the main job's report and a small sweep's, in headless chromium.
 
-    .venv/bin/python -m benchmarks.screenshots [--out docs/images]
+    .venv/bin/python -m tools.screenshots [--out docs/images]
 
 Runs the main job (`brachiate evolve --preset paper`, its report included) and a small sweep (the example
 sweep's factors, docs/examples/sweep.toml, at 2 seeds and 30 x 12), reports it (`brachiate report SWEEP_DIR`),

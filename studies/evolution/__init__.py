@@ -1,6 +1,7 @@
-"""What evolution achieves: the paper's algorithm against NSGA-II and random search (writes docs/evolution_results.*).
+"""What evolution achieves: the paper's algorithm against NSGA-II and random search (writes
+docs/evolution_results.md and results/evolution/).
 
-    .venv/bin/python -m benchmarks.evolution [--seeds 5]
+    .venv/bin/python -m studies.evolution [--seeds 5]
 
 Runs 53 generations of 100 for each seed and each of: the ``paper`` preset
 (crossover only), the ``default`` preset (with mutation), NSGA-II and random
@@ -28,7 +29,7 @@ import numpy as np
 import brachiate
 from brachiate.evolve import preset
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PAPER_POINT = (160.0, 0.26)  # the paper's showcased brachiator: 167 m (our ceiling is 164.4 m), 0.26 m/J
 ARMS = (("paper", "paper"), ("default", "paper"), ("default", "nsga2"), ("default", "random"))
 
@@ -104,7 +105,7 @@ def markdown(rows: list[dict], seeds: int, firsts: list[dict]) -> str:
         "",
         "## After 53 generations",
         "",
-        f"Written by `.venv/bin/python -m benchmarks.evolution --seeds {seeds}`: population 100, 53 generations",
+        f"Written by `.venv/bin/python -m studies.evolution --seeds {seeds}`: population 100, 53 generations",
         f"(5196 evaluations), seeds 0…{seeds - 1}; NSGA-II and random search on the `default` preset's bounds.",
         "Columns: first-generation fraction with distance > 0; in the last generation, the longest",
         "distance D and its efficiency η, the best η among 60-swing brachiators (– : none), their number,",
@@ -161,7 +162,9 @@ def main() -> None:
                   f" m/J, 60-swing {r['complete']:3d}, HV {r['hypervolume']:.3f} ({r['wall_s']:.1f} s)", flush=True)
     docs = ROOT / "docs"
     doc = {"first_generation": firsts, "runs": rows}
-    (docs / "evolution_results.json").write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
+    data = ROOT / "results" / "evolution"
+    data.mkdir(parents=True, exist_ok=True)
+    (data / "evolution_results.json").write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
     (docs / "evolution_results.md").write_text(markdown(rows, args.seeds, firsts))
 
 

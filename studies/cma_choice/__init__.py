@@ -1,13 +1,13 @@
 """The measurements behind the choice of the CMA-ES method and of the preset best (docs/optimisers.md, Algorithms).
 
-    nice -n 10 .venv/bin/python -m benchmarks.cma_choice                       # every arm, seeds 1,2,3
-    nice -n 10 .venv/bin/python -m benchmarks.cma_choice --arms nsga2,comocma --seeds 1
+    nice -n 10 .venv/bin/python -m studies.cma_choice                       # every arm, seeds 1,2,3
+    nice -n 10 .venv/bin/python -m studies.cma_choice --arms nsga2,comocma --seeds 1
 
 One run per arm and seed at the paper's budget (100 × 53, 5196 simulations, the `default` preset's body,
 bounds and first population), in memory; printed as one JSON line each: ``hv_u``, the hypervolume of
 everything the run simulated on the normalised square (`brachiate.evolve.run.hypervolume_u`; the reference
 front's is 0.800), the longest 60-swing distance and the best efficiency of the 60-swing brachiators of
-at least 160 m. Not confirmed at dt/4 (benchmarks/best_preset.py is). The arms:
+at least 160 m. Not confirmed at dt/4 (studies/best_preset is). The arms:
 
 - ``nsga2``, and ``epscma`` with the `[epscma]` settings of ARMS;
 - ``comocma``: COMO-CMA-ES (`comocma`, not a dependency of brachiate: ``pip install comocma``), the

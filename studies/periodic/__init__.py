@@ -1,7 +1,7 @@
 """Periodic gaits of evolved brachiators, their continuation to the gibbon arm, and passive gaits.
 
-    .venv/bin/python -m benchmarks.periodic RUN_DIR [RUN_DIR ...]     # writes docs/periodic_results.{md,json}
-    .venv/bin/python -m benchmarks.periodic --markdown                # the .md again from the .json
+    .venv/bin/python -m studies.periodic RUN_DIR [RUN_DIR ...]     # writes docs/periodic_results.md, results/periodic/
+    .venv/bin/python -m studies.periodic --markdown                # the .md again from the .json
 
 For each run's best brachiator (best.json): every fixed point Newton finds
 for its torques (from its start and from its run's grab states), which one
@@ -24,7 +24,7 @@ from brachiate.analysis import periodic as per
 from brachiate.analysis.data import load_run
 from brachiate.runs import json_safe
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def one_run(folder: Path) -> dict:
@@ -80,7 +80,7 @@ def markdown(rows: list[dict], passive: list[dict]) -> str:
     lines = [
         "# Periodic gaits: results",
         "",
-        "Written by `.venv/bin/python -m benchmarks.periodic " + " ".join(r["run"] for r in rows) + "`.",
+        "Written by `.venv/bin/python -m studies.periodic " + " ".join(r["run"] for r in rows) + "`.",
         "",
         "| run | best D [m] | swings | periodicity | fixed points found | s* shown (α, θ, ω) | run settles on s* "
         "| last state → s* | max \\|μ\\| | stable | gait D/swing [m] | gait η [m/J] | continued to arm [m] "
@@ -122,8 +122,9 @@ def markdown(rows: list[dict], passive: list[dict]) -> str:
 
 def main() -> None:
     docs = ROOT / "docs"
+    data = ROOT / "results" / "periodic"
     if sys.argv[1:] == ["--markdown"]:
-        doc = json.loads((docs / "periodic_results.json").read_text())
+        doc = json.loads((data / "periodic_results.json").read_text())
         (docs / "periodic_results.md").write_text(markdown(doc["runs"], doc["passive"]))
         return
     folders = [Path(a) for a in sys.argv[1:]]
@@ -141,7 +142,8 @@ def main() -> None:
         passive.append(res)
         print(f"passive {name}: {res['converged']} converged of {res['swung']} swings, "
               f"smallest residual {res['smallest_residual']:.2g}", flush=True)
-    (docs / "periodic_results.json").write_text(json.dumps(json_safe({"runs": rows, "passive": passive}), indent=1))
+    data.mkdir(parents=True, exist_ok=True)
+    (data / "periodic_results.json").write_text(json.dumps(json_safe({"runs": rows, "passive": passive}), indent=1))
     (docs / "periodic_results.md").write_text(markdown(rows, passive))
 
 

@@ -1,7 +1,8 @@
-"""Fair comparisons of the optimisers against the reference front (issue 14.3; writes docs/optimisers*).
+"""Fair comparisons of the optimisers against the reference front (issue 14.3; writes results/optimisers/
+and docs/optimisers.md).
 
-    nice -n 10 .venv/bin/python -m benchmarks.optimisers                  # every algorithm, 10 seeds, 1x and 10x
-    .venv/bin/python -m benchmarks.optimisers --seeds 2 --budgets 8x3 --algorithms nsga2,random   # a quick look
+    nice -n 10 .venv/bin/python -m studies.optimisers                  # every algorithm, 10 seeds, 1x and 10x
+    .venv/bin/python -m studies.optimisers --seeds 2 --budgets 8x3 --algorithms nsga2,random   # a quick look
 
 **What runs.** Every *arm*: ``paper`` (the paper preset: its rules, no
 mutation), ``default`` (the paper's rules with mutation), and each other
@@ -36,7 +37,7 @@ and counted, and the front taken again, until every member holds), then
 - ``best_efficiency_100``: the best efficiency [m/J] among confirmed 60-swing
   brachiators of D >= 100 m (0 for none).
 
-The reference front is docs/fronts/torque_max_1.parquet (paper body, ±1 N·m,
+The reference front is results/fronts/torque_max_1.parquet (paper body, ±1 N·m,
 the default bounds). Per budget and measure: the median of each arm with a
 95 % percentile bootstrap interval (`scipy.stats.bootstrap`, 9999 resamples,
 seeded), and every pair of arms by a two-sided Mann–Whitney U test
@@ -45,7 +46,7 @@ seeded), and every pair of arms by a two-sided Mann–Whitney U test
 (U / (n1 n2), the chance that the first arm's run beats the second's).
 
 **Resumable**: each run's result is a JSON file in the cache folder
-(``--cache``, default docs/optimisers/results/<budget>/<arm>/seed<N>.json),
+(``--cache``, default results/optimisers/results/<budget>/<arm>/seed<N>.json),
 written atomically; a rerun reads it back instead of running again, unless
 the run's config changed. A run measured against another reference front is
 rescored (`rescored`: its indicators computed again from its stored confirmed
@@ -53,7 +54,7 @@ front and the new reference, ``rescored_from`` naming the old one), not run
 again. Runs go to ``--workers``
 processes (2), one numba thread each, with a progress bar on stderr.
 
-**Writes**: docs/optimisers_comparison.json (every run's row and every
+**Writes**: results/optimisers/comparison.json (every run's row and every
 statistic), docs/images/optimisers_attainment.png (200 dpi) and .svg (the
 median attainment surface of each arm, one panel per budget, against the
 reference front), the section of docs/optimisers.md between its
@@ -70,7 +71,6 @@ import json
 import math
 import os
 import platform
-import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -79,9 +79,13 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from brachiate.docsection import markers, write_section
+from studies import git_commit
+
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
-FRONT = DOCS / "fronts" / "torque_max_1.parquet"
+RESULTS = ROOT / "results" / "optimisers"
+FRONT = ROOT / "results" / "fronts" / "torque_max_1.parquet"
 BUDGETS = {"paper": (100, 53), "10x": (100, 530)}
 #: The measures compared, and whether larger is better.
 METRICS = {"hv_fraction": True, "igd_plus": False, "epsilon": False, "longest_complete": True,
@@ -91,8 +95,9 @@ LABELS = {"hv_fraction": "HV / reference", "igd_plus": "IGD+", "epsilon": "ε (a
 #: Bootstrap settings: resamples, confidence, and the seed of its generator.
 N_RESAMPLES, CONFIDENCE, BOOT_SEED = 9999, 0.95, 2026
 ALPHA = 0.05
-DOC_BEGIN, DOC_END = "<!-- optimisers-comparison:begin -->", "<!-- optimisers-comparison:end -->"
-README_BEGIN, README_END = "<!-- optimisers:begin -->", "<!-- optimisers:end -->"
+DOC_SECTION, README_SECTION = "optimisers-comparison", "optimisers"  # their marked sections
+DOC_BEGIN, DOC_END = markers(DOC_SECTION)
+README_BEGIN, README_END = markers(README_SECTION)
 #: Confirmed at dt/4 in batches of this many candidates when looking for a run's best brachiator.
 CONFIRM_BATCH = 8
 #: The version of what `one_run` measures: a cached result of another version is run again.
@@ -158,45 +163,13 @@ def run_config(arm: str, seed: int, population: int, generations: int):
     return dataclasses.replace(preset(p), algorithm=a, seed=seed, population=population, generations=generations)
 
 
-class Recorder:
-    """An evaluator for `brachiate.evolve` that keeps every genome simulated and its measures (the archive)."""
-
-    def __init__(self) -> None:
-        self.X: list[np.ndarray] = []
-        self.m: list[dict] = []
-
-    def __call__(self, X, *, body, settings):
-        import brachiate
-
-        m = brachiate.evaluate(X, body=body, settings=settings)
-        self.X.append(np.array(X, dtype=float))
-        self.m.append({k: np.asarray(v) for k, v in m.items()})  # every measure (a front part keeps them all)
-        return m
-
-    def archive(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Every distinct genome simulated, with its measures (one row per genome)."""
-        X = np.vstack(self.X)
-        m = {k: np.concatenate([p[k] for p in self.m]) for k in self.m[0]}
-        _, first = np.unique(X, axis=0, return_index=True)
-        first.sort()
-        return X[first], {k: v[first] for k, v in m.items()}
-
-
 def confirmed_front(X, m, body, settings) -> tuple[np.ndarray, int]:
-    """Indices of the archive's non-dominated members that hold at dt/4, taken again until all hold."""
-    from brachiate.analysis.fronts import confirm, nondominated
+    """Indices of the archive's non-dominated members that hold at dt/4, taken again until all hold, and
+    how many failed (`brachiate.analysis.archive.confirm_front`)."""
+    from brachiate.analysis.archive import confirm_front
 
-    ok = np.ones(len(X), dtype=bool)
-    checked = np.zeros(len(X), dtype=bool)
-    while True:
-        idx = np.flatnonzero(ok)
-        front = idx[nondominated(m["distance"][idx], m["efficiency"][idx])]
-        new = front[~checked[front]]
-        if not new.size:
-            return front, int((checked & ~ok).sum())
-        c = confirm(X[new], body, settings, measures={k: v[new] for k, v in m.items()})
-        checked[new] = True
-        ok[new[~c["confirmed"]]] = False
+    front, bad, _ = confirm_front(X, m, body, settings)
+    return front, int(bad.size)
 
 
 def best_confirmed(X, m, rows: np.ndarray, score: np.ndarray, body, settings) -> int | None:
@@ -216,6 +189,7 @@ def one_run(arm: str, budget: str, seed: int, front_path: str) -> dict:
     """One run of `arm` on `seed` at `budget`, and its measures against the reference front (a JSON-able dict)."""
     import brachiate
     from brachiate.analysis import indicators
+    from brachiate.analysis.archive import Recorder
     from brachiate.analysis.fronts import load_front
     from brachiate.runs import json_safe
 
@@ -512,8 +486,8 @@ def _cell(metric: str, s: dict) -> str:
 
 def markdown(result: dict) -> str:
     st, budgets, arm_names = result["stats"], result["budgets"], result["arms"]
-    lines = [DOC_BEGIN, "", f"Written by `{result['command']}` ({result['date']}, commit {result['commit'][:7]});",
-             "the harness, what it measures and why: the docstring of `benchmarks/optimisers.py`.", ""]
+    lines = ["", f"Written by `{result['command']}` ({result['date']}, commit {result['commit'][:7]});",
+             "the harness, what it measures and why: the docstring of `studies/optimisers`.", ""]
     lines += ["| budget | population × generations | simulations per run | arms × seeds run |",
               "| --- | --- | --- | --- |"]
     for b in budgets:
@@ -533,7 +507,7 @@ def markdown(result: dict) -> str:
               f"work; {how}). Not timed under controlled load: these times are not speed figures.", ""]
     lines += ["Every measure is of the run's archive (every genome it simulated): its non-dominated front, each "
               "member confirmed at dt/4 (a member that fails is dropped and the front taken again), against the "
-              "reference front docs/fronts/torque_max_1.parquet. Median [95 % bootstrap interval] over the seeds; "
+              "reference front results/fronts/torque_max_1.parquet. Median [95 % bootstrap interval] over the seeds; "
               "HV / reference and the best η: larger is better; IGD+ and ε: smaller. 0 where a run has no such "
               "brachiator.", ""]
     for b in budgets:
@@ -581,13 +555,13 @@ def markdown(result: dict) -> str:
               "(images/optimisers_attainment.png)", "",
               "The median attainment surface of an arm bounds what at least half of its runs attained (the "
               "level k of n in the legend, moocore's empirical attainment function); the axes are the normalised "
-              "square of the indicators, labelled in metres and m/J.", "", DOC_END]
+              "square of the indicators, labelled in metres and m/J.", ""]
     return "\n".join(lines)
 
 
 def readme_table(result: dict) -> str:
     st, budgets, arm_names = result["stats"], result["budgets"], result["arms"]
-    lines = [README_BEGIN, "", "| budget | arm | seeds | HV / reference | IGD+ | longest 60-swing D [m] | "
+    lines = ["", "| budget | arm | seeds | HV / reference | IGD+ | longest 60-swing D [m] | "
              "best η at D ≥ 100 m [m/J] |", "|---|---|---:|---:|---:|---:|---:|"]
     for b in budgets:
         for a in arm_names:
@@ -597,32 +571,12 @@ def readme_table(result: dict) -> str:
             lines.append(f"| {b} | {a} | {s['hv_fraction']['n']} | " + " | ".join(
                 _fmt(m, s[m]["median"]) for m in ("hv_fraction", "igd_plus", "longest_complete",
                                                   "best_efficiency_100")) + " |")
-    lines += ["", README_END]
+    lines += [""]
     return "\n".join(lines)
 
 
-def replace_section(path: Path, text: str, begin: str, end: str, *, append_heading: str | None = None) -> bool:
-    """Replace what lies between the markers of `path` by `text`; without them, append (or leave it: False)."""
-    doc = path.read_text() if path.is_file() else ""
-    if begin in doc and end in doc:
-        a, b = doc.index(begin), doc.index(end) + len(end)
-        path.write_text(doc[:a] + text + doc[b:])
-        return True
-    if append_heading is None:
-        return False
-    path.write_text(doc.rstrip("\n") + ("\n\n" if doc else "") + append_heading + "\n\n" + text + "\n")
-    return True
-
-
-def _git() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, readme: Path | None, command: str,
+def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, results: Path,
+           readme: Path | None, command: str,
            timing: dict) -> dict:
     """Read every cached run of `tasks`, and write the JSON, the figure and the sections of the documents."""
     from brachiate.analysis.fronts import load_front
@@ -634,7 +588,7 @@ def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, r
     ceiling = distance_ceiling(ref.body, ref.settings)
     budgets = [b for b in budgets if any(r["budget"] == b for r in rows)]
     timing = {**timing, "run_s": float(sum(_num(r["wall_s"]) for r in rows)), "runs": len(rows)}
-    result = {"command": command, "date": time.strftime("%Y-%m-%d"), "commit": _git(),
+    result = {"command": command, "date": time.strftime("%Y-%m-%d"), "commit": git_commit(),
               "machine": {"platform": platform.platform(), "python": platform.python_version()},
               "reference_front": str(front.relative_to(ROOT)) if front.is_relative_to(ROOT) else str(front),
               "reference_front_sha256": sha, "budgets": budgets, "arms": arm_names,
@@ -648,24 +602,26 @@ def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, r
     result["attainment_levels"] = attainment_figure(rows, budgets, arm_names, ref, ceiling, docs / "images")
     from brachiate.runs import json_safe
 
-    (docs / "optimisers_comparison.json").write_text(json.dumps(json_safe(result), indent=1) + "\n")
-    replace_section(docs / "optimisers.md", markdown(result), DOC_BEGIN, DOC_END,
-                    append_heading="## Comparisons against the reference front")
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "comparison.json").write_text(json.dumps(json_safe(result), indent=1) + "\n")
+    write_section(docs / "optimisers.md", DOC_SECTION, markdown(result),
+                  heading="## Comparisons against the reference front")
     if readme is not None:
-        replace_section(readme, readme_table(result), README_BEGIN, README_END)
+        write_section(readme, README_SECTION, readme_table(result), missing="skip")
     return result
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.optimisers", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m studies.optimisers", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1 for every arm (default 10)")
     parser.add_argument("--budgets", default="paper,10x", help="comma-separated: paper, 10x or PxG (default both)")
     parser.add_argument("--algorithms", default=None,
                         help=f"comma-separated arms (default all: {', '.join(arms())})")
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2; 1 runs in this process)")
-    parser.add_argument("--cache", type=Path, default=DOCS / "optimisers" / "results", help="the runs' results")
-    parser.add_argument("--docs", type=Path, default=DOCS, help="where the JSON, figure and optimisers.md go")
+    parser.add_argument("--cache", type=Path, default=RESULTS / "results", help="the runs' results")
+    parser.add_argument("--docs", type=Path, default=DOCS, help="where the figure and optimisers.md go")
+    parser.add_argument("--results", type=Path, default=RESULTS, help="where comparison.json goes")
     parser.add_argument("--readme", type=Path, default=ROOT / "README.md", help="whose marked table is rewritten")
     parser.add_argument("--front", type=Path, default=FRONT, help="the reference front")
     parser.add_argument("--no-run", action="store_true", help="only report on the runs already in the cache")
@@ -695,13 +651,14 @@ def main(argv: list[str] | None = None) -> int:
         counts = run_all(tasks, args.cache, args.front, args.workers)
     timing = {"wall_s": time.perf_counter() - t0, "workers": args.workers, "cores": os.cpu_count(),
               "no_run": args.no_run, "computed": counts["computed"], "cached": counts["cached"]}
-    command = "python -m benchmarks.optimisers" + ("" if argv is None else " " + " ".join(argv))
+    command = "python -m studies.optimisers" + ("" if argv is None else " " + " ".join(argv))
     if argv is None:
-        command = "python -m benchmarks.optimisers " + " ".join(sys.argv[1:])
+        command = "python -m studies.optimisers " + " ".join(sys.argv[1:])
     report(tasks=tasks, cache=args.cache, front=args.front, budgets=budgets, arm_names=names, docs=args.docs,
+           results=args.results,
            readme=args.readme, command=command.strip(), timing=timing)
     print(f"{counts['computed']} run(s) computed, {counts['cached']} read from {args.cache}; "
-          f"wrote {args.docs / 'optimisers_comparison.json'}", file=sys.stderr)
+          f"wrote {args.results / 'comparison.json'}", file=sys.stderr)
     return 0
 
 

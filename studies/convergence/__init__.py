@@ -1,4 +1,4 @@
-"""Convergence study: which RK4 step gives converged measures (writes docs/convergence.md).
+"""Convergence study: which RK4 step gives converged measures (writes docs/convergence.md, results/convergence/).
 
 For a set of 60-swing brachiators (the reference cases that complete, and the
 first ones a seeded random search finds), each step dt is compared with a
@@ -6,7 +6,7 @@ first ones a seeded random search finds), each step dt is compared with a
 The default step is the largest here whose worst case meets the criterion of
 the simulator issue: distance to 1e-8 and energy to 1e-6.
 
-    .venv/bin/python -m benchmarks.convergence
+    .venv/bin/python -m studies.convergence
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 import brachiate
 from brachiate.simulate import DEFAULT_DT
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 STEPS = (2.5e-3, 2e-3, 1e-3, 5e-4, 2.5e-4)
 CRITERION = {"distance": 1e-8, "energy": 1e-6}
 
@@ -77,7 +77,7 @@ def markdown(res: dict) -> str:
     lines = [
         "# Convergence study: the default RK4 step",
         "",
-        "Made by `.venv/bin/python -m benchmarks.convergence` "
+        "Made by `.venv/bin/python -m studies.convergence` "
         f"({time.strftime('%Y-%m-%d')}, Python {platform.python_version()}, brachiate {brachiate.__version__}).",
         "",
         f"{len(res['brachiators'])} brachiators that complete 60 swings (the reference cases that do, and the",
@@ -112,13 +112,13 @@ def markdown(res: dict) -> str:
 def main() -> None:
     import argparse
 
-    argparse.ArgumentParser(prog="python -m benchmarks.convergence", description=__doc__,
+    argparse.ArgumentParser(prog="python -m studies.convergence", description=__doc__,
                             formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     res = study()
-    docs = ROOT / "docs"
-    docs.mkdir(exist_ok=True)
-    (docs / "convergence.json").write_text(json.dumps(res, indent=1, default=str))
-    (docs / "convergence.md").write_text(markdown(res))
+    data = ROOT / "results" / "convergence"
+    data.mkdir(parents=True, exist_ok=True)
+    (data / "convergence.json").write_text(json.dumps(res, indent=1, default=str))
+    (ROOT / "docs" / "convergence.md").write_text(markdown(res))
     print(markdown(res))
 
 

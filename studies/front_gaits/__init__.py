@@ -1,9 +1,9 @@
 """The paper's claim at the front, in full (issue 14.6): periodicity variants and gaits of the front members.
 
-    nice -n 10 .venv/bin/python -m benchmarks.front_gaits        # writes docs/fronts/gaits.json, two figures,
+    nice -n 10 .venv/bin/python -m studies.front_gaits        # writes results/fronts/gaits.json, two figures,
                                                                    # and a marked section of docs/optimisers.md
 
-`python -m benchmarks.fronts --figure` gives the paper's periodicity P of the
+`python -m studies.fronts --figure` gives the paper's periodicity P of the
 reference fronts' members against a random first generation. This adds what
 the issue asks beside it:
 
@@ -35,12 +35,15 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+from brachiate.docsection import write_section
+
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
+RESULTS = ROOT / "results"
 FRONTS = ("torque_max_1", "torque_max_2", "gibbon_torque_max_1")
-RANDOM_SEED, RANDOM_SIZE = 2026, 1000  # as benchmarks/fronts.py's periodicity study
+RANDOM_SEED, RANDOM_SIZE = 2026, 1000  # as studies/fronts's periodicity study
 EVOLVED_SEEDS = (0, 1, 2)
-BEGIN, END = "<!-- front-gaits:begin -->", "<!-- front-gaits:end -->"
+SECTION = "front-gaits"  # of docs/optimisers.md
 
 
 def evolved_arms() -> dict[str, tuple[str, str]]:
@@ -105,7 +108,7 @@ def front_group(name: str) -> tuple[dict, object]:
     from brachiate.analysis.fronts import load_front
     from brachiate.analysis.indicators import distance_ceiling
 
-    f = load_front(DOCS / "fronts" / f"{name}.parquet")
+    f = load_front(RESULTS / "fronts" / f"{name}.parquet")
     return _group(f.X, f.columns, f.body, f.settings, distance_ceiling(f.body, f.settings)), f
 
 
@@ -259,7 +262,7 @@ def _q(s: dict | None, digits: int = 2) -> str:
 def markdown(res: dict, wall: float) -> str:
     c = res["compare"]
     names = list(c["groups"])
-    lines = [BEGIN, "", f"Written by `python -m benchmarks.front_gaits` ({res['date']}, {wall:.0f} s on the shared "
+    lines = ["", f"Written by `python -m studies.front_gaits` ({res['date']}, {wall:.0f} s on the shared "
              "2-core machine; not timed under controlled load). Evolved populations: the last generation of "
              f"runs at 100 × 53, seeds {', '.join(map(str, res['evolved_seeds']))}, paper body at ±1 N·m. "
              "Every row is of the group's 60-swing brachiators; P medians (quartiles).", "",
@@ -294,16 +297,17 @@ def markdown(res: dict, wall: float) -> str:
         rho_p = "–" if not rp or rp["rho"] is None else f"{rp['rho']:+.2f} (p = {rp['p']:.0e})"
         lines.append(f"| {f} | {g['members']} | {g['converged']} | {g['stable']} | {g['settled']} | "
                      f"{_q(g['spectral_radius'])} | {_q(g['rotation_deg'])} | {rho_p} |")
-    lines += ["", "Every fixed point, with its multipliers, is in docs/fronts/gaits.json.", "", END]
+    lines += ["", "Every fixed point, with its multipliers, is in results/fronts/gaits.json.", ""]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.front_gaits", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m studies.front_gaits", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--members", type=int, default=None, help="only the first N members of each front (a test)")
     parser.add_argument("--seeds", type=int, default=len(EVOLVED_SEEDS), help="evolved runs per arm")
-    parser.add_argument("--docs", type=Path, default=DOCS)
+    parser.add_argument("--docs", type=Path, default=DOCS, help="where the figures and optimisers.md go")
+    parser.add_argument("--results", type=Path, default=RESULTS, help="where fronts/gaits.json goes")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     groups: dict[str, dict] = {"random": random_group()}
@@ -328,17 +332,11 @@ def main(argv: list[str] | None = None) -> int:
     figures(groups, FRONTS, gait_rows, args.docs / "images")
     from brachiate.runs import json_safe
 
-    (args.docs / "fronts").mkdir(parents=True, exist_ok=True)
-    (args.docs / "fronts" / "gaits.json").write_text(json.dumps(json_safe(res), indent=1) + "\n")
+    (args.results / "fronts").mkdir(parents=True, exist_ok=True)
+    (args.results / "fronts" / "gaits.json").write_text(json.dumps(json_safe(res), indent=1) + "\n")
     wall = time.perf_counter() - t0
-    path = args.docs / "optimisers.md"
-    doc = path.read_text() if path.is_file() else ""
     text = markdown(res, wall)
-    if BEGIN in doc and END in doc:
-        doc = doc[:doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
-    else:
-        doc = doc.rstrip("\n") + "\n\n" + text + "\n"
-    path.write_text(doc)
+    write_section(args.docs / "optimisers.md", SECTION, text)
     print(text)
     return 0
 

@@ -1,14 +1,14 @@
-"""Reference fronts of (distance, efficiency) inside the search bounds (writes docs/fronts/).
+"""Reference fronts of (distance, efficiency) inside the search bounds (writes results/fronts/).
 
-    .venv/bin/python -m benchmarks.fronts                      # the three fronts below, one after the other
-    .venv/bin/python -m benchmarks.fronts --torque-max 2 --seeds 2026,2027   # the paper body at ±2 N·m only
-    .venv/bin/python -m benchmarks.fronts --body gibbon --budget 150000
-    .venv/bin/python -m benchmarks.fronts --figure             # docs/images/front_periodicity.* from the stored fronts
+    .venv/bin/python -m studies.fronts                      # the three fronts below, one after the other
+    .venv/bin/python -m studies.fronts --torque-max 2 --seeds 2026,2027   # the paper body at ±2 N·m only
+    .venv/bin/python -m studies.fronts --body gibbon --budget 150000
+    .venv/bin/python -m studies.fronts --figure             # docs/images/front_periodicity.* from the stored fronts
 
 Without --torque-max and --body it computes the paper body at ±1 and ±2 N·m
-and the gibbon arm at ±1 N·m (docs/fronts/README.md has the commands that
+and the gibbon arm at ±1 N·m (results/fronts/README.md has the commands that
 made the stored fronts). For each seed one search; its front is
-docs/fronts/seeds/<name>_seed<N>.parquet, and the reference front is the
+results/fronts/seeds/<name>_seed<N>.parquet, and the reference front is the
 non-dominated set of the seeds' union. One search, on one archive:
 
 1. a random first population (brachiate.genome.random_population) starts
@@ -34,10 +34,10 @@ non-dominated set of the seeds' union. One search, on one archive:
 Every member of the front is kept, 60-swing or not, and marked `complete`:
 the reference front is the front of (D, η) inside the bounds. Deterministic
 given its seeds: CMA-ES draws from its own generator, and a simulation's
-result does not depend on threads. Writes docs/fronts/<name>.parquet (the
+result does not depend on threads. Writes results/fronts/<name>.parquet (the
 genes, every measure, torque_max, complete, the confirm columns and the
-objective, wave and seed that found it), docs/fronts/<name>.json (the
-provenance, wall time, rejects and a summary) and docs/fronts/README.md from
+objective, wave and seed that found it), results/fronts/<name>.json (the
+provenance, wall time, rejects and a summary) and results/fronts/README.md from
 every .json there. --reuse reads a seed's part instead of searching again
 (when made with the same budget and schedule). The budget is per seed and
 approximate (a run stops at the end of the generation that spends its share).
@@ -48,10 +48,9 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import cma
@@ -61,16 +60,21 @@ import numpy as np
 
 import brachiate
 from brachiate.analysis import indicators
-from brachiate.analysis.fronts import confirm, load_front, nondominated, write_front
+from brachiate.analysis.archive import Archive, Recorder
+from brachiate.analysis.fronts import load_front, nondominated, write_front
 from brachiate.body import get_body
-from brachiate.evolve.problem import MEASURES
+from brachiate.docsection import write_section
+from brachiate.evolve.algorithms import eps_constraint_fitness
+from brachiate.evolve.problem import MEASURES, normalise
 from brachiate.evolve.tables import CONFIRM_SCHEMA
 from brachiate.genome import GenomeBounds, random_population
 from brachiate.simulate import Settings
+from studies import git_commit
 
-ROOT = Path(__file__).resolve().parents[1]
-OUT = ROOT / "docs" / "fronts"
-IMAGES = ROOT / "docs" / "images"
+ROOT = Path(__file__).resolve().parents[2]
+OUT = ROOT / "results" / "fronts"
+DOCS = ROOT / "docs"
+IMAGES = DOCS / "images"
 
 #: The ε ladder of the refinement, as fractions of the distance ceiling C (164.4 m for the paper body):
 #: dense near the top, where the goals lie (163-164 m is 0.991-0.998 C), spread below for the breadth.
@@ -84,7 +88,7 @@ def _climb(first: float, last: float, steps: int) -> tuple[float, ...]:
 #: The waves, each a step size (in the unit cube) and its chains: a chain is a sequence of ε levels
 #: (None: distance alone) run one after the other, each CMA-ES run starting from the archive's best for
 #: the level before it (the first from its own level's best), with a share of the budget split evenly
-#: over its levels. Measured on ±2 N·m (docs/fronts/README.md): one run needs 10-20 thousand simulations
+#: over its levels. Measured on ±2 N·m (results/fronts/README.md): one run needs 10-20 thousand simulations
 #: to converge from the large step, and the efficient gaits are narrow optima, so that a step of 0.05
 #: around one loses it at once while 0.005 carries it a little further each time.
 #: - wave 0 explores: long runs from the random start at a large step, a few rungs;
@@ -116,16 +120,10 @@ def name_of(body: str, torque_max: float) -> str:
     return f"torque_max_{t}" if body == "paper" else f"{body}_torque_max_{t}"
 
 
-def utility(e: np.ndarray) -> np.ndarray:
-    """η/(η+1) in [0, 1], +inf -> 1 (the indicators' map, indicators.ETA0 = 1 m/J)."""
-    e = np.asarray(e, float)
-    with np.errstate(invalid="ignore"):
-        return np.where(np.isposinf(e), 1.0, e / (e + indicators.ETA0))
-
-
 @dataclass(frozen=True)
 class Objective:
-    """Minimised by CMA-ES: ``distance`` (−D/ceiling, efficiency breaking ties) or ε-constraint at `level`."""
+    """Minimised by CMA-ES: ``distance`` (−D/ceiling, efficiency breaking ties) or ε-constraint at `level`
+    (`brachiate.evolve.algorithms.eps_constraint_fitness`, the objective of the `epscma` algorithm)."""
 
     level: float | None  # fraction of the ceiling; None: distance alone
 
@@ -134,69 +132,8 @@ class Objective:
         return "distance" if self.level is None else f"eps>={self.level:g}"
 
     def __call__(self, d: np.ndarray, e: np.ndarray, ceiling: float) -> np.ndarray:
-        u = utility(e)
-        if self.level is None:
-            return -np.asarray(d, float) / ceiling - 1e-3 * u
-        short = self.level * ceiling - np.asarray(d, float)
-        return np.where(short <= 0, -u, 1.0 + short / ceiling)
-
-
-@dataclass
-class Archive:
-    """Everything worth keeping of what was simulated: the first few Pareto layers, in insertion order."""
-
-    X: np.ndarray = field(default_factory=lambda: np.zeros((0, 25)))
-    m: dict = field(default_factory=lambda: {k: np.zeros(0, dtype=object if k == "stop_reason" else float)
-                                             for k in MEASURES})
-    method: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=object))
-    confirmed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    fine: dict = field(default_factory=dict)  # row's genome bytes -> its confirm columns
-    keep_layers: int = 4
-
-    def add(self, X, m, tag: str) -> None:
-        keep = m["distance"] > 0  # a brachiator that goes nowhere is on no front worth keeping
-        if not keep.any():
-            return
-        self.X = np.vstack([self.X, X[keep]])
-        for k in MEASURES:
-            self.m[k] = np.concatenate([self.m[k], np.asarray(m[k])[keep]])
-        self.method = np.concatenate([self.method, np.full(int(keep.sum()), tag, dtype=object)])
-        self.confirmed = np.concatenate([self.confirmed, np.zeros(int(keep.sum()), dtype=bool)])
-
-    def _take(self, rows: np.ndarray) -> None:
-        self.X = self.X[rows]
-        self.m = {k: v[rows] for k, v in self.m.items()}
-        self.method = self.method[rows]
-        self.confirmed = self.confirmed[rows]
-
-    def prune(self) -> None:
-        """Keep the first `keep_layers` Pareto layers (a dominated row can only matter if a better one is rejected)."""
-        if len(self.X) < 4000:
-            return
-        e_rank = np.unique(self.m["efficiency"], return_inverse=True)[1].astype(float)
-        layer = moocore.pareto_rank(np.column_stack([self.m["distance"], e_rank]), maximise=[True, True])
-        self._take(np.flatnonzero(layer < self.keep_layers))
-
-    def front(self) -> np.ndarray:
-        return np.flatnonzero(nondominated(self.m["distance"], self.m["efficiency"]))
-
-    def confirm_front(self, body, settings) -> int:
-        """Confirm the front at dt/4 until every member holds; remove the rejects; return how many."""
-        rejected = 0
-        while True:
-            f = self.front()
-            todo = f[~self.confirmed[f]]
-            if not todo.size:
-                return rejected
-            sub = {k: v[todo] for k, v in self.m.items()}
-            c = confirm(self.X[todo], body, settings, measures=sub)
-            for j, i in enumerate(todo):
-                self.fine[self.X[i].tobytes()] = {k: v[j] for k, v in c.items()}
-            ok = c["confirmed"]
-            self.confirmed[todo[ok]] = True
-            bad = todo[~ok]
-            rejected += bad.size
-            self._take(np.setdiff1d(np.arange(len(self.X)), bad))
+        kind = ("distance", None) if self.level is None else ("level", self.level)
+        return eps_constraint_fitness(kind, d, e, ceiling)
 
 
 def _cma(x0, sigma0, seed: int) -> cma.CMAEvolutionStrategy:
@@ -303,15 +240,8 @@ def search(body_name: str, torque_max: float, budget: int, seed: int, log=print,
         log(f"  wave {w}: {evaluations} simulated, {time.perf_counter() - t0:.0f} s, front {f.size}, "
             f"longest {fd.max():.3f} m, {best}, rejected so far {rejected}; "
             + ", ".join(f"{r['obj'].tag} x{r['restarts']}" for r in runs))  # the restarts of each chain
-    f = archive.front()
-    f = f[np.lexsort((f, archive.m["distance"][f]))]
-    fine = [archive.fine[archive.X[i].tobytes()] for i in f]
-    conf = {k: np.array([c[k] for c in fine]) for k in fine[0]}
     return {
-        "X": archive.X[f],
-        "measures": {k: v[f] for k, v in archive.m.items()},
-        "confirmed": conf,
-        "method": archive.method[f],
+        **archive.confirmed_front(),
         "evaluations": evaluations,
         "rejected": rejected,
         "wall_s": time.perf_counter() - t0,
@@ -350,13 +280,6 @@ def summary(d, e, complete, ceiling) -> dict:
     }
 
 
-def _git() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    except OSError:
-        return "unknown"
-
-
 def _schedule(waves=WAVES) -> dict:
     """What, besides the seed and budget, decides a search's result: stored with every part to check reuse."""
     return {
@@ -374,7 +297,7 @@ def _versions() -> dict:
 
 
 def search_part(body: str, torque_max: float, budget: int, seed: int, out: Path, reuse: bool) -> dict:
-    """One seed's confirmed front, as docs/fronts/seeds/<name>_seed<seed>.parquet (+ .json: wall time, rejects).
+    """One seed's confirmed front, as results/fronts/seeds/<name>_seed<seed>.parquet (+ .json: wall time, rejects).
 
     With `reuse`, a part already there is read instead of searched again, if it was made with this budget
     and schedule (else it is an error: remove it or leave out --reuse).
@@ -399,7 +322,7 @@ def search_part(body: str, torque_max: float, budget: int, seed: int, out: Path,
                 settings=r["settings"], bounds=r["bounds"], provenance=provenance)
     side.write_text(json.dumps({"evaluations": r["evaluations"], "rejected_at_dt_over_4": r["rejected"],
                                 "wall_s": round(r["wall_s"], 1), "date": time.strftime("%Y-%m-%d"),
-                                "commit": _git()}, indent=1) + "\n")
+                                "commit": git_commit()}, indent=1) + "\n")
     return r
 
 
@@ -409,17 +332,17 @@ def _write_part(path: Path, r: dict, torque_max: float, provenance: dict, note: 
                 settings=r["settings"], bounds=r["bounds"], provenance=provenance)
     path.with_suffix(".json").write_text(json.dumps(
         {"evaluations": r["evaluations"], "rejected_at_dt_over_4": r["rejected"], "wall_s": round(r["wall_s"], 1),
-         "date": time.strftime("%Y-%m-%d"), "commit": _git(), "command": provenance["command"], "note": note},
+         "date": time.strftime("%Y-%m-%d"), "commit": git_commit(), "command": provenance["command"], "note": note},
         indent=1) + "\n")
     r["part"] = path.name
     return r
 
 
 def optimiser_part(arm: str, budget: str, seed: int, out: Path) -> dict:
-    """The confirmed archive front of one run of benchmarks.optimisers (`--from-run ARM:BUDGET:SEED`), as the
+    """The confirmed archive front of one run of studies.optimisers (`--from-run ARM:BUDGET:SEED`), as the
     part seeds/<name>_<arm>_<budget>_seed<seed>.parquet: a run that found what the searches missed (NSGA-II at
     10x, seed 1, beat the first reference front) is part of the reference from then on."""
-    from benchmarks import optimisers
+    from studies import optimisers
 
     population, generations = optimisers.parse_budget(budget)
     config = optimisers.run_config(arm, seed, population, generations)
@@ -429,28 +352,25 @@ def optimiser_part(arm: str, budget: str, seed: int, out: Path) -> dict:
     name = name_of(body, config.genome.torque_max)
     path = out / "seeds" / f"{name}_{arm}_{budget}_seed{seed}.parquet"
     print(f"{path.name}: {arm} at {budget} ({population} x {generations}), seed {seed}", flush=True)
-    rec = optimisers.Recorder()
+    rec = Recorder()
     t0 = time.perf_counter()
     brachiate.evolve(config, evaluator=rec)
     X, m = rec.archive()
     archive = Archive()
     archive.add(X, {k: m[k] for k in MEASURES}, f"{arm} {budget} s{seed}")
     # not pruned to a few layers first: where more layers than that fail at dt/4 (a run's archive can hold
-    # hundreds of step artefacts), a member the run's own front holds would be lost (benchmarks.optimisers
+    # hundreds of step artefacts), a member the run's own front holds would be lost (studies.optimisers
     # confirms the whole archive the same way)
     rejected = archive.confirm_front(config.body, config.simulation)
-    f = archive.front()
-    fine = [archive.fine[archive.X[i].tobytes()] for i in f]
-    r = {"X": archive.X[f], "measures": {k: v[f] for k, v in archive.m.items()},
-         "confirmed": {k: np.array([c[k] for c in fine]) for k in fine[0]}, "method": archive.method[f],
+    r = {**archive.confirmed_front(),
          "evaluations": int(sum(len(x) for x in rec.X)), "rejected": rejected, "wall_s": time.perf_counter() - t0,
          "body": config.body, "settings": config.simulation, "bounds": config.genome}
-    command = f"python -m benchmarks.fronts --from-run {arm}:{budget}:{seed}"
-    note = (f"the confirmed front of every genome one benchmarks.optimisers run simulated ({arm}, {budget}, "
+    command = f"python -m studies.fronts --from-run {arm}:{budget}:{seed}"
+    note = (f"the confirmed front of every genome one studies.optimisers run simulated ({arm}, {budget}, "
             f"seed {seed}), made by `{command}`")
     _write_part(path, r, config.genome.torque_max, {"command": command, "arm": arm, "budget_name": budget,
                                                     "seed": seed, "versions": _versions()}, note)
-    print(f"  {len(f)} members, {rejected} rejected at dt/4, {r['wall_s']:.0f} s", flush=True)
+    print(f"  {len(r['X'])} members, {rejected} rejected at dt/4, {r['wall_s']:.0f} s", flush=True)
     return r
 
 
@@ -471,7 +391,7 @@ def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path,
                start=(X[keep], {k: v[keep] for k, v in m.items()}, method[keep]), waves=POLISH_WAVES)
     r["method"] = np.array([x if x.startswith(("random", "start")) or " s" in x else f"{x} polish s{seed}"
                             for x in r["method"]], dtype=object)
-    command = (f"python -m benchmarks.fronts --body {body} --torque-max {torque_max:g}{front_args} --reuse "
+    command = (f"python -m studies.fronts --body {body} --torque-max {torque_max:g}{front_args} --reuse "
                f"--polish {seed} --polish-budget {budget}")
     note = (f"a polish (POLISH_WAVES) from the {int(keep.sum())} non-dominated members of the parts "
             f"{', '.join(p['part'] for p in parts)}, made by `{command}`")
@@ -519,8 +439,8 @@ def run_front(body: str, torque_max: float, budget: int, seeds: list[int], out: 
           flush=True)
     parts = [search_part(body, torque_max, budget, seed, out, reuse) for seed in seeds]
     searched = [f"{name}_seed{seed}.parquet" for seed in seeds]
-    for p in parts:
-        p.setdefault("part", searched[parts.index(p)])
+    for p, part in zip(parts, searched, strict=True):  # a reused part is named already
+        p.setdefault("part", part)
     extra = other_parts(body, torque_max, out, searched)
     for p in extra:
         print(f"  part {p['part']}: {len(p['X'])} members", flush=True)
@@ -531,7 +451,7 @@ def run_front(body: str, torque_max: float, budget: int, seeds: list[int], out: 
     method = np.concatenate([np.asarray(p["method"], dtype=object) for p in parts])
     keep = nondominated(measures["distance"], measures["efficiency"])
     seeds_arg = ",".join(str(s) for s in seeds)
-    command = (f"python -m benchmarks.fronts --body {body} --torque-max {torque_max:g} --budget {budget} "
+    command = (f"python -m studies.fronts --body {body} --torque-max {torque_max:g} --budget {budget} "
                f"--seeds {seeds_arg}")
     provenance = {
         "command": command,
@@ -560,7 +480,7 @@ def run_front(body: str, torque_max: float, budget: int, seeds: list[int], out: 
         "evaluations_by_part": {p["part"]: int(p["evaluations"]) for p in parts},
         "machine": f"{platform.machine()}, {platform.system()}, Python {platform.python_version()}, "
                    f"{numba.get_num_threads()} threads",
-        "commit": _git(),
+        "commit": git_commit(),
         "date": time.strftime("%Y-%m-%d"),
         "summary": summary(c["distance"], c["efficiency"], c["complete"], r["ceiling"]),
         "summary_by_part": {p["part"]: summary(p["measures"]["distance"], p["measures"]["efficiency"],
@@ -582,8 +502,8 @@ def write_readme(out: Path) -> None:
     lines = [
         "# Reference fronts",
         "",
-        "Written by `benchmarks/fronts.py` (what it does: its docstring and",
-        "[docs/optimisers.md](../optimisers.md#reference-fronts)); read them with",
+        "Written by `studies/fronts` (what it does: its docstring and",
+        "[docs/optimisers.md](../../docs/optimisers.md#reference-fronts)); read them with",
         "`brachiate.analysis.fronts.load_front`. Each `<name>.parquet` holds the confirmed non-dominated",
         "(distance, efficiency) members of one search: the 25 genes, every measure as in",
         "individuals.parquet, `torque_max`, `complete`, the dt/4 re-simulation (`confirm_*`, `confirmed`)",
@@ -604,7 +524,7 @@ def write_readme(out: Path) -> None:
         )
     lines += [
         "",
-        "The budget is per seed; each seed is one search (benchmarks/fronts.py, `search`), whose confirmed",
+        "The budget is per seed; each seed is one search (studies/fronts, `search`), whose confirmed",
         "front is `seeds/<name>_seed<N>.parquet` (+ `.json`: its simulations, rejects and wall time); the",
         "reference front is the non-dominated set of the seeds' union. `--reuse` reads a seed's part",
         "instead of searching again when it was made with the same budget and schedule.",
@@ -683,7 +603,7 @@ def _periodicity(p) -> dict:
 def _front_rows(c: dict, ceiling: float, random_p: np.ndarray) -> dict:
     """Periodicity along one front: overall, of its 60-swing members, at its three ends, and against D and η."""
     d, e, p, comp = c["distance"], c["efficiency"], c["periodicity"], c["complete"]
-    knee_score = (d / ceiling) * utility(e)  # the member dominating the largest rectangle from (0, 0)
+    knee_score = np.prod(normalise(d, e, ceiling), axis=1)  # the member dominating the largest rectangle from (0, 0)
     points = {}
     for label, i in (
         ("longest", int(np.lexsort((-e, -d))[0])),
@@ -710,11 +630,11 @@ def _front_rows(c: dict, ceiling: float, random_p: np.ndarray) -> dict:
     }
 
 
-def periodicity_study(out: Path, images: Path) -> dict:
+def periodicity_study(out: Path, images: Path, doc: Path) -> dict:
     """The paper's claim at the front: periodicity of the stored fronts' members against a random population.
 
     Writes docs/images/front_periodicity.png (200 dpi) and .svg, and
-    docs/fronts/periodicity.json with the numbers quoted in docs/optimisers.md.
+    results/fronts/periodicity.json with the numbers quoted in docs/optimisers.md.
     """
     import matplotlib
 
@@ -792,17 +712,8 @@ def periodicity_study(out: Path, images: Path) -> dict:
     fig.savefig(images / "front_periodicity.svg", metadata={"Date": None})
     (out / "periodicity.json").write_text(json.dumps(rows, indent=1) + "\n")
     print(json.dumps(rows, indent=1))
-    doc = out.parent / "optimisers.md"
-    if doc.is_file():
-        text = doc.read_text()
-        if PERIODICITY_BEGIN in text and PERIODICITY_END in text:
-            head, rest = text.split(PERIODICITY_BEGIN, 1)
-            doc.write_text(head + PERIODICITY_BEGIN + "\n\n" + periodicity_table(rows) + "\n"
-                           + PERIODICITY_END + rest.split(PERIODICITY_END, 1)[1])
+    write_section(doc, "front-periodicity", "\n" + periodicity_table(rows), missing="skip")
     return rows
-
-
-PERIODICITY_BEGIN, PERIODICITY_END = "<!-- front-periodicity:begin -->", "<!-- front-periodicity:end -->"
 
 
 def _p(s: dict | None) -> str:
@@ -849,16 +760,16 @@ def periodicity_table(rows: dict) -> str:
     ]
     lines = ["| " + " | ".join(head) + " |", "| " + " | ".join("---" for _ in head) + " |"]
     lines += ["| " + " | ".join(row) + " |" for row in body]
-    return ("Written by `python -m benchmarks.fronts --figure` from docs/fronts/periodicity.json. Along a front "
+    return ("Written by `python -m studies.fronts --figure` from results/fronts/periodicity.json. Along a front "
             "D and η are in opposite order, so the ρ of P with η is the negative of the ρ with D.\n\n"
             + "\n".join(lines) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
-        prog="python -m benchmarks.fronts",
+        prog="python -m studies.fronts",
         description="Compute reference fronts of (distance, efficiency) inside the search bounds "
-                    "(ε-constraint CMA-ES restarts, every member confirmed at dt/4) into docs/fronts/, "
+                    "(ε-constraint CMA-ES restarts, every member confirmed at dt/4) into results/fronts/, "
                     "or with --figure draw docs/images/front_periodicity.* from the stored fronts.",
     )
     p.add_argument("--torque-max", type=float, choices=(1.0, 2.0), help="torque bound [N m] (default: all fronts)")
@@ -868,17 +779,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", default="2026",
                    help="comma-separated seeds, one search each, their fronts merged (default 2026)")
     p.add_argument("--reuse", action="store_true",
-                   help="read a seed's front from docs/fronts/seeds/ when it is there (same budget and schedule)")
-    p.add_argument("--out", type=Path, default=OUT, help="folder of the fronts (default docs/fronts)")
+                   help="read a seed's front from results/fronts/seeds/ when it is there (same budget and schedule)")
+    p.add_argument("--out", type=Path, default=OUT, help="folder of the fronts (default results/fronts)")
     p.add_argument("--figure", action="store_true", help="draw the periodicity figure from the stored fronts and stop")
     p.add_argument("--from-run", action="append", default=[], metavar="ARM:BUDGET:SEED",
-                   help="first store the confirmed front of this benchmarks.optimisers run as a part (repeatable)")
+                   help="first store the confirmed front of this studies.optimisers run as a part (repeatable)")
     p.add_argument("--polish", type=int, metavar="SEED",
                    help="before merging, polish each front from its stored parts (POLISH_WAVES) with this seed")
     p.add_argument("--polish-budget", type=int, default=60_000, help="simulations of a polish (default 60000)")
     a = p.parse_args(argv)
     if a.figure:
-        periodicity_study(a.out, IMAGES)
+        periodicity_study(a.out, IMAGES, DOCS / "optimisers.md")
         return 0
     least = RANDOM_START + 40 * POPSIZE * sum(len(lv) for _, ch in WAVES for lv in ch)
     if a.budget < least:

@@ -1,0 +1,22 @@
+"""The studies: the science behind the docs, run on demand (not tests, not the package).
+
+Each study is a package of its own (`python -m studies.NAME`); it imports `brachiate`, never the reverse,
+and writes its data into results/NAME/ (with the command, commit and wall time that made them) and its
+tables into the pages of docs/. docs/architecture.md, "Studies and results", says where a new one goes.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def git_commit() -> str:
+    """The commit of the checkout the studies run from (their results' provenance), or "unknown"."""
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"

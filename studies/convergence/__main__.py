@@ -1,0 +1,7 @@
+"""`python -m studies.convergence`: see the package's docstring."""
+
+import sys
+
+from studies.convergence import main
+
+sys.exit(main())
