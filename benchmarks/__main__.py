@@ -382,80 +382,99 @@ def main() -> None:
     print(md)
 
 
-def markdown(r: dict) -> str:
+def _speeds(r: dict) -> list[str]:
+    """The page's head and its table of speeds against MuJoCo and scipy."""
     o, mj, sp = r["ours"], r["mujoco"], r["scipy"]
-    return "\n".join(
+    return [
+        "# Performance",
+        "",
+        f"Made by `.venv/bin/python -m benchmarks` on {r['date']}: {r['cpu']}, {r['cores']} cores,",
+        f"Python {r['python']}, numba {r['numba']}, numpy {r['numpy']}, MuJoCo {mj['version']}.",
+        f"Step dt = {r['dt']} s (the default), one thread unless said.",
+        "",
+        "| what | value |",
+        "| --- | --- |",
+        f"| ours: RK4 steps/s, one brachiator (events, grabs, energy included) | {o['steps_per_s_one']:.3g} |",
+        f"| ours: RK4 steps/s, batch of 64 (60-swing) on 1 thread, in SIMD lanes | "
+        f"{o['steps_per_s_batch_1thread']:.3g} ({r['lanes_speedup']:.1f}x one at a time) |",
+        f"| ours: RK4 steps/s, a random first generation of 10^4 on 1 thread | "
+        f"{o['steps_per_s_first_generation_1thread']:.3g} ({r['ratio_first_generation_vs_mujoco_rollout']:.0f}x "
+        f"`rollout`) |",
+        f"| MuJoCo RK4 steps/s, `mj_step` loop (no events) | {mj['steps_per_s_mj_step']:.3g} |",
+        f"| MuJoCo RK4 steps/s, `rollout`, 1 thread (no events) | {mj['steps_per_s_rollout_1thread']:.3g} |",
+        "| **ratio to MuJoCo per step, batched** (`mj_step` / `rollout`) | "
+        f"**{r['ratio_vs_mujoco_mj_step']:.0f}x / "
+        f"{r['ratio_vs_mujoco_rollout']:.0f}x** |",
+        f"| one 60-swing brachiator: ours | {o['one_brachiator_s'] * 1e3:.1f} ms ({o['steps']} steps) |",
+        f"| one 60-swing brachiator: scipy `solve_ivp` RK45, rtol 1e-9 | {sp['one_brachiator_s']:.2f} s |",
+        f"| **ratio to scipy** | **{r['ratio_vs_scipy']:.0f}x** |",
+        f"| distance error vs dt/16: ours / scipy | {r['distance_rel_error']['ours']:.1e} / "
+        f"{r['distance_rel_error']['scipy']:.1e} |",
+        f"| a second `brachiate simulate` process (JIT cached) | {r['second_process_s']:.2f} s |",
+        f"| parallel efficiency, {r['parallel']['threads']} threads, 64 expensive rows together among 400 "
+        f"| {r['parallel']['efficiency']:.0%} |",
+        "",
+        f"| MuJoCo `rollout`, all {r['mujoco_threads']['threads']} threads, steps/s | "
+        f"{r['mujoco_threads']['steps_per_s_rollout_all_threads']:.3g} |",
+        f"| ours, all threads, 10^5 random brachiators, steps/s (ratio to rollout, all threads) | "
+        f"{r['scaling']['population'][-1]['steps'] / r['scaling']['population'][-1]['wall_s']:.3g} "
+        f"({r['all_threads_ratio_vs_rollout']:.0f}x) |",
+        f"| one 60-swing brachiator: MuJoCo `mj_step` with the grab in Python | "
+        f"{r['mujoco_full_run']['one_brachiator_s']:.2f} s, **{r['ratio_vs_mujoco_full_run']:.0f}x** ours |",
+        f"| distance error vs dt/16: MuJoCo with the grab in Python | {r['distance_rel_error']['mujoco']:.1e} |",
+        "",
+        "MuJoCo per-step rates are of stepping alone, without the grab search and the role swap our",
+        "numbers include, so those ratios are conservative.",
+        "",
+    ]
+
+
+def _flops(r: dict) -> list[str]:
+    """Floating-point work per step against the machine's peak."""
+    return [
+        "## Floating-point work and the machine's peak",
+        "",
+        "One RK4 step (optimised LLVM IR: the stages, `rk4_stages` with the lanes' rotations, "
+        f"{r['flops']['stages']}, plus three "
+        f"rotations carrying the end angles' sines and cosines, {r['flops']['rotation']} each): about "
+        f"**{r['flops']['flops']} flops**, no library sin/cos.",
+        f"Peak: {r['peak']['mhz']:.0f} MHz × 16 flops/cycle (two 256-bit FMA pipes) = "
+        f"{r['peak']['peak_per_core'] / 1e9:.1f} GFLOP/s per core. Achieved on one thread, batched: "
+        f"{r['achieved_flops_per_core'] / 1e9:.2f} GFLOP/s, "
+        f"**{r['achieved_flops_per_core'] / r['peak']['peak_per_core']:.1%} of peak**, with every root-finding",
+        "evaluation counted as a step. The batch runs the steps in SIMD lanes (`brachiate.lanes`); what is",
+        "left is the scalar event and kink location (about 1 evaluation in 6 on a 60-swing run), one",
+        "division per stage, and no FMA (numba does not contract, which keeps results bit-identical).",
+        "",
+    ]
+
+
+def _end_to_end(r: dict) -> list[str]:
+    """The paper's experiment end to end, cold and warm, and its profile."""
+    return [
+        "## The paper's experiment end to end",
+        "",
+        "`brachiate evolve --preset paper` (100 × 53, seed 0, `--no-report`), a fresh process each:",
+        "",
+        "| JIT cache | wall |",
+        "| --- | ---: |",
+        f"| cold (empty `NUMBA_CACHE_DIR`: everything compiled) | {r['end_to_end']['cold_s']:.1f} s |",
+        f"| warm | {r['end_to_end']['warm_s']:.1f} s |",
+        "",
+        "Cold, a helper process compiles the scalar slow path into numba's cache while the main one",
+        "compiles the vector kernel (`brachiate.jitcache`), so both cores compile.",
+        "",
+        f"cProfile of the same run in one process: {r['profile']['wall_s']:.2f} s, of which "
+        f"{r['profile']['physics_s']:.2f} s ({r['profile']['physics_share']:.0%}) inside the compiled",
+        "physics (`run_population`); the rest is selection, operators, Parquet writes and Python.",
+        "",
+    ]
+
+
+def _scaling(r: dict) -> list[str]:
+    """Wall time by population and by swings, and the parallel efficiency on evolved brachiators."""
+    return (
         [
-            "# Performance",
-            "",
-            f"Made by `.venv/bin/python -m benchmarks` on {r['date']}: {r['cpu']}, {r['cores']} cores,",
-            f"Python {r['python']}, numba {r['numba']}, numpy {r['numpy']}, MuJoCo {mj['version']}.",
-            f"Step dt = {r['dt']} s (the default), one thread unless said.",
-            "",
-            "| what | value |",
-            "| --- | --- |",
-            f"| ours: RK4 steps/s, one brachiator (events, grabs, energy included) | {o['steps_per_s_one']:.3g} |",
-            f"| ours: RK4 steps/s, batch of 64 (60-swing) on 1 thread, in SIMD lanes | "
-            f"{o['steps_per_s_batch_1thread']:.3g} ({r['lanes_speedup']:.1f}x one at a time) |",
-            f"| ours: RK4 steps/s, a random first generation of 10^4 on 1 thread | "
-            f"{o['steps_per_s_first_generation_1thread']:.3g} ({r['ratio_first_generation_vs_mujoco_rollout']:.0f}x "
-            f"`rollout`) |",
-            f"| MuJoCo RK4 steps/s, `mj_step` loop (no events) | {mj['steps_per_s_mj_step']:.3g} |",
-            f"| MuJoCo RK4 steps/s, `rollout`, 1 thread (no events) | {mj['steps_per_s_rollout_1thread']:.3g} |",
-            "| **ratio to MuJoCo per step, batched** (`mj_step` / `rollout`) | "
-            f"**{r['ratio_vs_mujoco_mj_step']:.0f}x / "
-            f"{r['ratio_vs_mujoco_rollout']:.0f}x** |",
-            f"| one 60-swing brachiator: ours | {o['one_brachiator_s'] * 1e3:.1f} ms ({o['steps']} steps) |",
-            f"| one 60-swing brachiator: scipy `solve_ivp` RK45, rtol 1e-9 | {sp['one_brachiator_s']:.2f} s |",
-            f"| **ratio to scipy** | **{r['ratio_vs_scipy']:.0f}x** |",
-            f"| distance error vs dt/16: ours / scipy | {r['distance_rel_error']['ours']:.1e} / "
-            f"{r['distance_rel_error']['scipy']:.1e} |",
-            f"| a second `brachiate simulate` process (JIT cached) | {r['second_process_s']:.2f} s |",
-            f"| parallel efficiency, {r['parallel']['threads']} threads, 64 expensive rows together among 400 "
-            f"| {r['parallel']['efficiency']:.0%} |",
-            "",
-            f"| MuJoCo `rollout`, all {r['mujoco_threads']['threads']} threads, steps/s | "
-            f"{r['mujoco_threads']['steps_per_s_rollout_all_threads']:.3g} |",
-            f"| ours, all threads, 10^5 random brachiators, steps/s (ratio to rollout, all threads) | "
-            f"{r['scaling']['population'][-1]['steps'] / r['scaling']['population'][-1]['wall_s']:.3g} "
-            f"({r['all_threads_ratio_vs_rollout']:.0f}x) |",
-            f"| one 60-swing brachiator: MuJoCo `mj_step` with the grab in Python | "
-            f"{r['mujoco_full_run']['one_brachiator_s']:.2f} s, **{r['ratio_vs_mujoco_full_run']:.0f}x** ours |",
-            f"| distance error vs dt/16: MuJoCo with the grab in Python | {r['distance_rel_error']['mujoco']:.1e} |",
-            "",
-            "MuJoCo per-step rates are of stepping alone, without the grab search and the role swap our",
-            "numbers include, so those ratios are conservative.",
-            "",
-            "## Floating-point work and the machine's peak",
-            "",
-            "One RK4 step (optimised LLVM IR: the stages, `rk4_stages` with the lanes' rotations, "
-            f"{r['flops']['stages']}, plus three "
-            f"rotations carrying the end angles' sines and cosines, {r['flops']['rotation']} each): about "
-            f"**{r['flops']['flops']} flops**, no library sin/cos.",
-            f"Peak: {r['peak']['mhz']:.0f} MHz × 16 flops/cycle (two 256-bit FMA pipes) = "
-            f"{r['peak']['peak_per_core'] / 1e9:.1f} GFLOP/s per core. Achieved on one thread, batched: "
-            f"{r['achieved_flops_per_core'] / 1e9:.2f} GFLOP/s, "
-            f"**{r['achieved_flops_per_core'] / r['peak']['peak_per_core']:.1%} of peak**, with every root-finding",
-            "evaluation counted as a step. The batch runs the steps in SIMD lanes (`brachiate.lanes`); what is",
-            "left is the scalar event and kink location (about 1 evaluation in 6 on a 60-swing run), one",
-            "division per stage, and no FMA (numba does not contract, which keeps results bit-identical).",
-            "",
-            "## The paper's experiment end to end",
-            "",
-            "`brachiate evolve --preset paper` (100 × 53, seed 0, `--no-report`), a fresh process each:",
-            "",
-            "| JIT cache | wall |",
-            "| --- | ---: |",
-            f"| cold (empty `NUMBA_CACHE_DIR`: everything compiled) | {r['end_to_end']['cold_s']:.1f} s |",
-            f"| warm | {r['end_to_end']['warm_s']:.1f} s |",
-            "",
-            "Cold, a helper process compiles the scalar slow path into numba's cache while the main one",
-            "compiles the vector kernel (`brachiate.jitcache`), so both cores compile.",
-            "",
-            f"cProfile of the same run in one process: {r['profile']['wall_s']:.2f} s, of which "
-            f"{r['profile']['physics_s']:.2f} s ({r['profile']['physics_share']:.0%}) inside the compiled",
-            "physics (`run_population`); the rest is selection, operators, Parquet writes and Python.",
-            "",
             "## Scaling",
             "",
             "Random first-generation brachiators (most stop within a swing or two), all threads:",
@@ -484,6 +503,11 @@ def markdown(r: dict) -> str:
             "",
         ]
     )
+
+
+def markdown(r: dict) -> str:
+    """docs/performance.md from the measurements `r` (results/performance/performance.json)."""
+    return "\n".join(_speeds(r) + _flops(r) + _end_to_end(r) + _scaling(r))
 
 
 if __name__ == "__main__":

@@ -299,3 +299,39 @@ def test_a_polish_starts_from_the_stored_parts_and_loses_none_of_their_front(tmp
     for d, e in zip(start.columns["distance"], start.columns["efficiency"], strict=True):
         assert ((pd >= d) & (pe >= e)).any(), (d, e)
     assert part.columns["confirmed"].all() and part.metadata["evaluations"] >= 500
+
+
+def _the_old_fronts_objective(level, d, e, ceiling):
+    """The fronts' objective as studies/fronts wrote it before it called the package's (kept to compare)."""
+    with np.errstate(invalid="ignore"):
+        u = np.where(np.isposinf(e), 1.0, e / (e + 1.0))
+    if level is None:
+        return -d / ceiling - 1e-3 * u
+    short = level * ceiling - d
+    return np.where(short <= 0, -u, 1.0 + short / ceiling)
+
+
+def test_the_fronts_search_and_epscma_minimise_one_objective():
+    """studies.fronts.Objective and EpsCMAAlgorithm.fitness (without the 60-swing constraint) are the same
+    function of the same measures, and that function is the one the fronts were searched with."""
+    import dataclasses
+
+    from studies import fronts as bench
+
+    from brachiate.evolve import preset
+    from brachiate.evolve.algorithms import EpsCMAAlgorithm
+    from brachiate.evolve.config import EpsCMA
+
+    config = dataclasses.replace(preset("best"), epscma=EpsCMA(constraint="none"))
+    algo = EpsCMAAlgorithm(config, brachiate.BrachiationProblem())
+    c = config.distance_ceiling
+    rng = np.random.default_rng(3)
+    d = np.concatenate([rng.uniform(0, c, 200), [0.0, 0.5 * c, 0.9 * c, c, 0.9 * c]])
+    e = np.concatenate([rng.exponential(1.0, 200), [0.0, np.inf, 0.0, 3.0, np.inf]])
+    m = {"distance": d, "efficiency": e, "energy_total": np.ones(d.size),
+         "stop_reason": np.array(["complete", "inverted"] * (d.size // 2) + ["complete"], dtype=object)}
+    for level in (None, 0.3, 0.9, 0.9975):
+        ours = bench.Objective(level)(d, e, c)
+        theirs = algo.fitness(("distance", 0.0) if level is None else ("level", level), m)
+        assert np.array_equal(ours, theirs)
+        assert np.array_equal(ours, _the_old_fronts_objective(level, d, e, c))

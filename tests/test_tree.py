@@ -63,3 +63,30 @@ def test_the_version_has_one_source():
 def test_the_changelog_names_the_current_run_folder_format():
     text = (ROOT / "CHANGELOG.md").read_text()
     assert f"**Format {runs.FORMAT}** (current" in text
+
+
+#: The size budget of results/ (results/README.md says where larger archives go).
+RESULTS_BUDGET = 8 * 2**20
+RESULTS_FILE_BUDGET = 2**20
+
+
+def tracked(under: str) -> list[Path]:
+    out = subprocess.run(["git", "ls-files", "-z", "--", under], cwd=ROOT, capture_output=True, check=False)
+    assert out.returncode == 0, f"the tests need the repository's git checkout: {out.stderr.decode().strip()}"
+    return [ROOT / name for name in out.stdout.decode().split("\0") if name]
+
+
+def test_the_results_keep_to_their_size_budget():
+    files = [f for f in tracked("results") if f.is_file()]
+    assert files, "results/ holds nothing"
+    big = [f"{f.relative_to(ROOT)} ({f.stat().st_size} bytes)" for f in files if f.stat().st_size > RESULTS_FILE_BUDGET]
+    assert not big, f"over {RESULTS_FILE_BUDGET} bytes a file (results/README.md, Size budget): {big}"
+    total = sum(f.stat().st_size for f in files)
+    assert total <= RESULTS_BUDGET, f"results/ holds {total} bytes, over its budget of {RESULTS_BUDGET}"
+
+
+def test_every_results_folder_names_its_provenance():
+    index = (ROOT / "results" / "README.md").read_text()
+    folders = {f.relative_to(ROOT / "results").parts[0] for f in tracked("results") if f.parent != ROOT / "results"}
+    missing = [d for d in sorted(folders) if f"| `{d}/` |" not in index]
+    assert not missing, f"results/README.md has no provenance row for: {missing}"

@@ -50,7 +50,7 @@ import json
 import platform
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import cma
@@ -151,104 +151,138 @@ def _cma(x0, sigma0, seed: int) -> cma.CMAEvolutionStrategy:
     return cma.CMAEvolutionStrategy(np.clip(x0, 0.0, 1.0), sigma0, opts)
 
 
+@dataclass
+class _Search:
+    """One search's state: its body, bounds and archive, and what it has spent."""
+
+    body: object
+    settings: Settings
+    bounds: GenomeBounds
+    seed: int
+    log: object
+    archive: Archive = field(default_factory=Archive)
+    evaluations: int = 0
+    rejected: int = 0
+    t0: float = field(default_factory=time.perf_counter)
+
+    @property
+    def ceiling(self) -> float:
+        return indicators.distance_ceiling(self.body, self.settings)
+
+    def evaluate(self, X: np.ndarray) -> dict:
+        self.evaluations += len(X)
+        return brachiate.evaluate(X, body=self.body, settings=self.settings)
+
+    def to_genome(self, U) -> np.ndarray:
+        lo, hi = self.bounds.lower, self.bounds.upper
+        return np.clip(lo + np.asarray(U, float) * (hi - lo), lo, hi)
+
+    def to_unit(self, x: np.ndarray) -> np.ndarray:
+        lo, hi = self.bounds.lower, self.bounds.upper
+        return (x - lo) / np.where(hi > lo, hi - lo, 1.0)
+
+
+def _first_archive(s: _Search, start) -> None:
+    """The archive's first members: a random population, or the `start` genomes of a polish; confirmed."""
+    if start is None:
+        root = np.random.SeedSequence(s.seed)
+        X = random_population(np.random.default_rng(root.spawn(1)[0]), RANDOM_START, s.bounds)
+        s.archive.add(X, s.evaluate(X), "random")
+    else:
+        X, m, method = start
+        if not ((X >= s.bounds.lower) & (X <= s.bounds.upper)).all():
+            raise ValueError("a start genome lies outside the search bounds")
+        s.archive.add(X, m, "start")
+        s.archive.method[-len(s.archive.method):] = np.asarray(method, dtype=object)[np.asarray(m["distance"]) > 0]
+    s.rejected += s.archive.confirm_front(s.body, s.settings)
+    s.log(f"  {'random start' if start is None else 'start'}: {len(X)} genomes, front {s.archive.front().size}")
+
+
+def _chains(chains: dict, left: int) -> list[dict]:
+    """A wave's chains as runs: each its levels, the one it is at, and its share of the budget a level."""
+    return [{"levels": levels, "at": 0, "k": k, "per": int(left * share) // len(levels), "spent": 0,
+             "restarts": 0, "es": None} for k, (levels, share) in enumerate(chains.items())]
+
+
+def _restart(s: _Search, r: dict, w: int, sigma0: float) -> None:
+    """A new CMA-ES for the run `r`: a chain's next level starts from the archive's best for the level
+    before it; a restart, and the chain's first level, from this level's own best."""
+    a, f = s.archive, s.archive.front()
+    first = r["es"] is None and r["at"] > 0
+    goal = Objective(r["levels"][r["at"] - 1]) if first else r["obj"]
+    score = goal(a.m["distance"][f], a.m["efficiency"][f], s.ceiling)
+    i = f[np.lexsort((f, score))[0]]
+    key = (w, r["k"], r["at"], r["restarts"])
+    r["es"] = _cma(s.to_unit(a.X[i]), sigma0, int(np.random.SeedSequence(s.seed, spawn_key=key).generate_state(1)[0]))
+    r["restarts"] += 1
+
+
+def _generation(s: _Search, active: list[dict], w: int, sigma0: float) -> None:
+    """One generation of every active run, in lockstep: each asks, all are simulated in one batch, each is
+    told its objective, and everything simulated goes in the archive."""
+    batch = []
+    for r in active:
+        r["obj"] = Objective(r["levels"][r["at"]])
+        if r["es"] is None or r["es"].stop():
+            _restart(s, r, w, sigma0)
+        r["U"] = np.asarray(r["es"].ask())
+        batch.append(s.to_genome(r["U"]))
+    mb = s.evaluate(np.vstack(batch))
+    at = 0
+    for r, Xr in zip(active, batch, strict=True):
+        n = len(Xr)
+        f = r["obj"](mb["distance"][at:at + n], mb["efficiency"][at:at + n], s.ceiling)
+        r["es"].tell(list(r["U"]), list(f))
+        s.archive.add(Xr, {k: v[at:at + n] for k, v in mb.items()}, f"{r['obj'].tag} w{w}")
+        r["spent"] += n
+        at += n
+    s.archive.prune()
+
+
+def _wave(s: _Search, w: int, sigma0: float, chains: dict, left: int) -> None:
+    """Wave `w`: its chains until each has spent its share, then the archive's front confirmed."""
+    runs = _chains(chains, left)
+    while True:
+        for r in runs:  # a chain whose level is spent moves on to its next level
+            if r["spent"] >= r["per"] and r["at"] + 1 < len(r["levels"]):
+                r.update(at=r["at"] + 1, spent=0, es=None)
+        active = [r for r in runs if r["spent"] < r["per"]]
+        if not active:
+            break
+        _generation(s, active, w, sigma0)
+    s.rejected += s.archive.confirm_front(s.body, s.settings)
+    s.archive.prune()
+    f = s.archive.front()
+    fd, fe = s.archive.m["distance"][f], s.archive.m["efficiency"][f]
+    best = ", ".join(f"η {fe[fd >= q * s.ceiling].max():.3f} at D >= {q:g} C" for q in (0.6, 0.95, 0.99, 0.9975)
+                     if (fd >= q * s.ceiling).any())
+    s.log(f"  wave {w}: {s.evaluations} simulated, {time.perf_counter() - s.t0:.0f} s, front {f.size}, "
+          f"longest {fd.max():.3f} m, {best}, rejected so far {s.rejected}; "
+          + ", ".join(f"{r['obj'].tag} x{r['restarts']}" for r in runs))  # the restarts of each chain
+
+
 def search(body_name: str, torque_max: float, budget: int, seed: int, log=print, *, start=None,
            waves=WAVES) -> dict:
     """One front: the search above; returns what write_front and the summary need.
 
     With `start` (genomes, their measures and methods: members of other parts, inside these bounds) the
     archive starts from them instead of a random population: a polish (`polish_part`, POLISH_WAVES)."""
-    body = get_body(body_name)
-    settings = Settings()
-    bounds = GenomeBounds(torque_max=torque_max)
-    lo, hi = bounds.lower, bounds.upper
-    ceiling = indicators.distance_ceiling(body, settings)
-    archive = Archive()
-    evaluations = 0
-    rejected = 0
-    t0 = time.perf_counter()
-    root = np.random.SeedSequence(seed)
+    s = _Search(body=get_body(body_name), settings=Settings(), bounds=GenomeBounds(torque_max=torque_max),
+                seed=seed, log=log)
     np.random.seed(seed % 2**32)  # anything in cma still drawing from numpy's global generator
-
-    def to_genome(U) -> np.ndarray:
-        return np.clip(lo + np.asarray(U, float) * (hi - lo), lo, hi)
-
-    if start is None:
-        X = random_population(np.random.default_rng(root.spawn(1)[0]), RANDOM_START, bounds)
-        m = brachiate.evaluate(X, body=body, settings=settings)
-        evaluations += len(X)
-        archive.add(X, m, "random")
-    else:
-        X, m, method = start
-        if not ((X >= lo) & (X <= hi)).all():
-            raise ValueError("a start genome lies outside the search bounds")
-        archive.add(X, m, "start")
-        archive.method[-len(archive.method):] = np.asarray(method, dtype=object)[np.asarray(m["distance"]) > 0]
-    rejected += archive.confirm_front(body, settings)
-    log(f"  {'random start' if start is None else 'start'}: {len(X)} genomes, front {archive.front().size}")
-    left = budget - evaluations
+    _first_archive(s, start)
+    left = budget - s.evaluations
     for w, (sigma0, chains) in enumerate(waves):
-        runs = []
-        for k, (levels, share) in enumerate(chains.items()):
-            per = int(left * share) // len(levels)
-            runs.append({"levels": levels, "at": 0, "k": k, "per": per, "spent": 0, "restarts": 0, "es": None})
-        while True:
-            for r in runs:  # a chain whose level is spent moves on to its next level
-                if r["spent"] >= r["per"] and r["at"] + 1 < len(r["levels"]):
-                    r.update(at=r["at"] + 1, spent=0, es=None)
-            active = [r for r in runs if r["spent"] < r["per"]]
-            if not active:
-                break
-            batch, owners = [], []
-            for r in active:
-                r["obj"] = Objective(r["levels"][r["at"]])
-                if r["es"] is None or r["es"].stop():
-                    f = archive.front()
-                    # a chain's next level starts from the best for the level before it; a restart, and the
-                    # chain's first level, from this level's own best
-                    first = r["es"] is None and r["at"] > 0
-                    goal = Objective(r["levels"][r["at"] - 1]) if first else r["obj"]
-                    score = goal(archive.m["distance"][f], archive.m["efficiency"][f], ceiling)
-                    i = f[np.lexsort((f, score))[0]]
-                    x0 = (archive.X[i] - lo) / np.where(hi > lo, hi - lo, 1.0)
-                    key = (w, r["k"], r["at"], r["restarts"])
-                    s = int(np.random.SeedSequence(seed, spawn_key=key).generate_state(1)[0])
-                    r["es"] = _cma(x0, sigma0, s)
-                    r["restarts"] += 1
-                U = np.asarray(r["es"].ask())
-                r["U"] = U
-                batch.append(to_genome(U))
-                owners.append(r)
-            Xb = np.vstack(batch)
-            mb = brachiate.evaluate(Xb, body=body, settings=settings)
-            evaluations += len(Xb)
-            at = 0
-            for r, Xr in zip(owners, batch, strict=True):
-                n = len(Xr)
-                d, e = mb["distance"][at:at + n], mb["efficiency"][at:at + n]
-                f = r["obj"](d, e, ceiling)
-                r["es"].tell(list(r["U"]), list(f))
-                archive.add(Xr, {k: v[at:at + n] for k, v in mb.items()}, f"{r['obj'].tag} w{w}")
-                r["spent"] += n
-                at += n
-            archive.prune()
-        rejected += archive.confirm_front(body, settings)
-        archive.prune()
-        f = archive.front()
-        fd, fe = archive.m["distance"][f], archive.m["efficiency"][f]
-        best = ", ".join(f"η {fe[fd >= q * ceiling].max():.3f} at D >= {q:g} C" for q in (0.6, 0.95, 0.99, 0.9975)
-                         if (fd >= q * ceiling).any())
-        log(f"  wave {w}: {evaluations} simulated, {time.perf_counter() - t0:.0f} s, front {f.size}, "
-            f"longest {fd.max():.3f} m, {best}, rejected so far {rejected}; "
-            + ", ".join(f"{r['obj'].tag} x{r['restarts']}" for r in runs))  # the restarts of each chain
+        _wave(s, w, sigma0, chains, left)
     return {
-        **archive.confirmed_front(),
-        "evaluations": evaluations,
-        "rejected": rejected,
-        "wall_s": time.perf_counter() - t0,
-        "body": body,
-        "settings": settings,
-        "bounds": bounds,
-        "ceiling": ceiling,
+        **s.archive.confirmed_front(),
+        "evaluations": s.evaluations,
+        "rejected": s.rejected,
+        "wall_s": time.perf_counter() - s.t0,
+        "body": s.body,
+        "settings": s.settings,
+        "bounds": s.bounds,
+        "ceiling": s.ceiling,
     }
 
 
