@@ -153,4 +153,4 @@ def test_the_laboratory_stands_on_the_package():
 
 def test_the_laboratory_import_reader_sees_what_it_must():
     assert "studies" in top_imports(ROOT / "tests" / "test_fronts.py")  # inside a function
-    assert "brachiate" in top_imports(ROOT / "studies" / "fronts" / "__init__.py")
+    assert "brachiate" in top_imports(ROOT / "studies" / "fronts" / "search.py")
