@@ -1,8 +1,9 @@
 """The studies: the science behind the docs, run on demand (not tests, not the package).
 
 Each study is a package of its own (`python -m studies.NAME`); it imports `brachiate`, never the reverse,
-and writes its data into results/NAME/ (with the command, commit and wall time that made them) and its
-tables into the pages of docs/. docs/architecture.md, "Studies and results", says where a new one goes.
+and writes its data into results/ (results/README.md says where each records the command, commit and
+wall time that made them) and its tables into the pages of docs/. docs/architecture.md, "The library and
+the laboratory", says where a new one goes.
 """
 
 from __future__ import annotations
