@@ -51,6 +51,7 @@ is `brachiate.lanes`.
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numpy as np
 from numba import njit, types
@@ -89,8 +90,17 @@ S_BACKWARD_TOL = 5  # a grab must land more than this ahead of the handhold [m]
 S_NAMES = ("dt", "steps_per_knot", "steps_max", "max_swings", "record_every", "backward_tol")
 S_SIZE = len(S_NAMES)
 
+# --- layout of a genome (docs/model.md, Genome): its gene groups, in order, each with its genes' names -------
 N_KNOTS = 11  # torque values per motor in a genome (docs/model.md, Motors)
-GENOME_SIZE = 3 + 2 * N_KNOTS
+GENE_GROUPS = (
+    ("start", ("alpha0", "theta0", "omega0")),  # the first swing's α0 [rad], θ0 [rad], ω0 [rad/s]
+    ("knots_a", tuple(f"A{i}" for i in range(N_KNOTS))),  # motor A's torque at t = 0, 0.15, …, 1.5 s [N m]
+    ("knots_b", tuple(f"B{i}" for i in range(N_KNOTS))),  # motor B's, at the same knots [N m]
+)
+GENE_NAMES = tuple(name for _, names in GENE_GROUPS for name in names)
+GENOME_SIZE = len(GENE_NAMES)
+#: Offsets for the kernels: Gene.ALPHA0, Gene.THETA0, Gene.OMEGA0; knot i of motor A is Gene.A0 + i, of B Gene.B0 + i
+Gene = IntEnum("Gene", [(name.upper(), i) for i, name in enumerate(GENE_NAMES)], module=__name__)
 
 # --- stop reasons, in the order of docs/model.md, Stops -----------------------
 STOP_TIMEOUT = 0
@@ -273,13 +283,13 @@ def torque_line(genome, segment):
     """
     after = segment >= N_KNOTS - 1
     i = min(segment, N_KNOTS - 2)
-    a = genome[3 + i]
-    b = genome[3 + N_KNOTS + i]
+    a = genome[Gene.A0 + i]
+    b = genome[Gene.B0 + i]
     return (
         select(after, 0.0, a),
-        select(after, 0.0, genome[3 + i + 1] - a),
+        select(after, 0.0, genome[Gene.A0 + i + 1] - a),
         select(after, 0.0, b),
-        select(after, 0.0, genome[3 + N_KNOTS + i + 1] - b),
+        select(after, 0.0, genome[Gene.B0 + i + 1] - b),
     )
 
 
@@ -426,8 +436,8 @@ def _crossing_value(which, k, genome, n, spk, dt, h, y):
         seg = n // spk
         u = (n - seg * spk) / spk + (h / dt) / spk
         if which == KINK_A:
-            return motor_power(genome, 3, seg, u, y[3], y[4])
-        return motor_power(genome, 3 + N_KNOTS, seg, u, y[5], y[4])
+            return motor_power(genome, Gene.A0, seg, u, y[3], y[4])
+        return motor_power(genome, Gene.B0, seg, u, y[5], y[4])
     return event_value(which, k[K_L], math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
 
 
@@ -492,10 +502,10 @@ def step_energy(k, genome, n, spk, dt, h, y, trig, y1):
     seg = n // spk
     u0 = (n - seg * spk) / spk
     u1 = u0 + (h / dt) / spk
-    pa0 = motor_power(genome, 3, seg, u0, y[3], y[4])
-    pa1 = motor_power(genome, 3, seg, u1, y1[3], y1[4])
-    pb0 = motor_power(genome, 3 + N_KNOTS, seg, u0, y[5], y[4])
-    pb1 = motor_power(genome, 3 + N_KNOTS, seg, u1, y1[5], y1[4])
+    pa0 = motor_power(genome, Gene.A0, seg, u0, y[3], y[4])
+    pa1 = motor_power(genome, Gene.A0, seg, u1, y1[3], y1[4])
+    pb0 = motor_power(genome, Gene.B0, seg, u0, y[5], y[4])
+    pb1 = motor_power(genome, Gene.B0, seg, u1, y1[5], y1[4])
     kink_a = pa0 * pa1 < 0.0
     kink_b = pb0 * pb1 < 0.0
     if not (kink_a or kink_b):
