@@ -18,16 +18,53 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import NamedTuple
 
 import numpy as np
 
-from .dynamics import GENOME_SIZE
+# The layout (its gene groups, their names and offsets) is declared once, in the dynamics, whose kernels read it.
+from .dynamics import GENE_GROUPS, GENE_NAMES, GENOME_SIZE
 from .dynamics import N_KNOTS as KNOTS  # torque values per motor, defined once: in the dynamics
 
-GENE_NAMES: tuple[str, ...] = (
-    ("alpha0", "theta0", "omega0") + tuple(f"A{i}" for i in range(KNOTS)) + tuple(f"B{i}" for i in range(KNOTS))
-)
-assert len(GENE_NAMES) == GENOME_SIZE
+
+class GenomeParts(NamedTuple):
+    """A genome's gene groups (dynamics.GENE_GROUPS), in genome order: concatenated, they are the genome."""
+
+    start: np.ndarray  #: the first swing's (α0, θ0, ω0) [rad, rad, rad/s]
+    knots_a: np.ndarray  #: motor A's torque at its N_KNOTS knots [N m]
+    knots_b: np.ndarray  #: motor B's [N m]
+
+
+def _group_slices() -> dict[str, slice]:
+    slices, at = {}, 0
+    for name, genes in GENE_GROUPS:
+        slices[name] = slice(at, at + len(genes))
+        at += len(genes)
+    return slices
+
+
+#: Where each gene group lies in a genome, by group name; TORQUES is both motors' knots, A's then B's.
+GROUP_SLICES: dict[str, slice] = _group_slices()
+assert tuple(GROUP_SLICES) == GenomeParts._fields, "GenomeParts names the groups of dynamics.GENE_GROUPS in order"
+TORQUES = slice(GROUP_SLICES["knots_a"].start, GROUP_SLICES["knots_b"].stop)
+
+
+def _genomes(genome) -> np.ndarray:
+    g = np.asarray(genome)
+    if g.ndim == 0 or g.shape[-1] != GENOME_SIZE:
+        raise ValueError(f"a genome has {GENOME_SIZE} genes ({', '.join(GENE_NAMES[:4])}, …), got shape {g.shape}")
+    return g
+
+
+def split(genome) -> GenomeParts:
+    """The gene groups of a genome (or of every row of an (n, GENOME_SIZE) array), as views of it."""
+    g = _genomes(genome)
+    return GenomeParts(*(g[..., s] for s in GROUP_SLICES.values()))
+
+
+def torques(genome) -> np.ndarray:
+    """Both motors' knots, A's then B's (2 N_KNOTS numbers, the form `analysis.periodic` takes), a view."""
+    return _genomes(genome)[..., TORQUES]
 
 
 class BoundsError(ValueError):
@@ -144,8 +181,8 @@ def random_population(rng: np.random.Generator, n: int, bounds: GenomeBounds) ->
     then motor A's curves, then motor B's) so a seed gives the same
     population on every machine.
     """
-    lo, hi = bounds.lower[:3], bounds.upper[:3]
-    states = lo + (hi - lo) * rng.random((n, 3))
+    lo, hi = split(bounds.lower).start, split(bounds.upper).start
+    states = lo + (hi - lo) * rng.random((n, lo.shape[0]))
     a = random_torque_curves(rng, n, bounds)
     b = random_torque_curves(rng, n, bounds)
     return np.hstack([states, a, b])
