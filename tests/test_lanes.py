@@ -12,7 +12,8 @@ import numpy as np
 import brachiate
 from brachiate import dynamics as dyn
 from brachiate import lanes
-from brachiate.genome import GenomeBounds, random_population
+from brachiate.dynamics import Gene
+from brachiate.genome import GenomeBounds, random_population, split, torques
 
 from .conftest import ROOT
 
@@ -26,14 +27,14 @@ def mixed_population() -> np.ndarray:
     rng = np.random.default_rng(11)
     random = random_population(rng, 150, GenomeBounds())
     near = np.tile(np.asarray(REFERENCE), (40, 1))
-    near[:, :3] += rng.uniform(-0.02, 0.02, (40, 3))  # mostly 60 swings
+    split(near).start[:] += rng.uniform(-0.02, 0.02, (40, 3))  # mostly 60 swings
     wild = random_population(rng, 20, GenomeBounds())
-    wild[:, 3:] *= 40.0  # ±40 N·m: spins fast enough for rotations beyond the series (Z_BIG)
+    torques(wild)[:] *= 40.0  # ±40 N·m: spins fast enough for rotations beyond the series (Z.BIG)
     odd = np.tile(np.asarray(REFERENCE), (4, 1))
-    odd[0, 1] = 2.5  # starts inverted
-    odd[1, 0] = 1e17  # a huge α0
-    odd[2, 5] = math.nan  # not finite
-    odd[3, 3:] = 0.0  # no torque at all
+    odd[0, Gene.THETA0] = 2.5  # starts inverted
+    odd[1, Gene.ALPHA0] = 1e17  # a huge α0
+    odd[2, Gene.A2] = math.nan  # not finite
+    torques(odd[3])[:] = 0.0  # no torque at all
     return np.concatenate([random, near, wild, odd])
 
 
@@ -88,10 +89,10 @@ def _lane_with(ws: float) -> np.ndarray:
     """A LANES-wide work array whose lane 0 hangs at rest but for the support arm's rate ws."""
     z = np.zeros(lanes.WORK_SIZE)
     w = lanes.LANES
-    state = {lanes.Z_PS: -0.3, lanes.Z_TH: 0.1, lanes.Z_PF: 0.3, lanes.Z_WS: ws}
+    state = {lanes.Z.PS: -0.3, lanes.Z.TH: 0.1, lanes.Z.PF: 0.3, lanes.Z.WS: ws}
     for f, v in state.items():
         z[f * w] = v
-    for f, a in ((lanes.Z_SP, lanes.Z_PS), (lanes.Z_ST, lanes.Z_TH), (lanes.Z_SF, lanes.Z_PF)):
+    for f, a in ((lanes.Z.SP, lanes.Z.PS), (lanes.Z.ST, lanes.Z.TH), (lanes.Z.SF, lanes.Z.PF)):
         z[f * w] = math.sin(z[a * w])
         z[(f + 1) * w] = math.cos(z[a * w])
     return z
@@ -108,17 +109,17 @@ def test_a_rotation_beyond_the_series_is_flagged_and_taken_again_exactly():
     calm, fast = _lane_with(1.0), _lane_with(60.0)  # 60 rad/s: a half-step turns the arm 0.06 rad > 0.05
     _step(calm)
     _step(fast)
-    assert calm[lanes.Z_BIG * w] == 0.0 and calm[lanes.Z_FLAG * w] == 0.0 and calm[lanes.Z_N * w] == 1.0
-    assert fast[lanes.Z_BIG * w] == 1.0 and fast[lanes.Z_FLAG * w] == 1.0 and fast[lanes.Z_N * w] == 0.0
+    assert calm[lanes.Z.BIG * w] == 0.0 and calm[lanes.Z.FLAG * w] == 0.0 and calm[lanes.Z.N * w] == 1.0
+    assert fast[lanes.Z.BIG * w] == 1.0 and fast[lanes.Z.FLAG * w] == 1.0 and fast[lanes.Z.N * w] == 0.0
     # The flagged lane kept its state; slow_step takes the step with the library's sin and cos.
     g = np.zeros(dyn.GENOME_SIZE)
-    start = [fast[f * w] for f in range(13)]
+    start = [fast[f * w] for f in range(lanes.Z_Y)]  # the state fields
     settings = brachiate.Settings()
     exact = dyn.rk4_piece(K, g, np.int64(0), np.int64(settings.steps_per_knot), settings.dt, 0.0, settings.dt,
                           tuple(start[:7]), tuple(start[7:]))
     lanes.slow_step(fast, np.int64(0), np.int64(w), g, K, S, np.zeros((0, 5)), np.zeros((0, 10)), np.zeros(dyn.R_SIZE))
     assert [fast[f * w] for f in range(6)] == list(exact[:6])
-    assert fast[lanes.Z_N * w] == 1.0
+    assert fast[lanes.Z.N * w] == 1.0
 
 
 def test_carried_sines_and_cosines_stay_those_of_the_angles():
@@ -126,11 +127,11 @@ def test_carried_sines_and_cosines_stay_those_of_the_angles():
     w = lanes.LANES
     for _ in range(700):  # most of a swing, no knots or events looked at (steps_max, spk huge)
         lanes.vector_step(z, 1, dyn.body_terms(K), K[dyn.K_L], 0.002, 0.0, 1e18, 1e18)
-        z[lanes.Z_FLAG * w] = 0.0
-    for s_f, a_f in ((lanes.Z_SP, lanes.Z_PS), (lanes.Z_ST, lanes.Z_TH), (lanes.Z_SF, lanes.Z_PF)):
+        z[lanes.Z.FLAG * w] = 0.0
+    for s_f, a_f in ((lanes.Z.SP, lanes.Z.PS), (lanes.Z.ST, lanes.Z.TH), (lanes.Z.SF, lanes.Z.PF)):
         a = z[a_f * w]
         assert abs(z[s_f * w] - math.sin(a)) < 1e-13 and abs(z[(s_f + 1) * w] - math.cos(a)) < 1e-13
-    assert z[lanes.Z_N * w] == 700.0
+    assert z[lanes.Z.N * w] == 700.0
 
 
 def test_the_lanes_loop_is_vectorized():
@@ -188,30 +189,26 @@ def test_the_torque_line_is_the_torque_on_every_interval_and_zero_after_the_last
     for seg in range(dyn.N_KNOTS + 2):
         a, da, b, db = dyn.torque_line(g, seg)
         for u in (0.0, 0.25, 1.0):
-            assert a + u * da == dyn.torque(g, 3, seg, u)
-            assert b + u * db == dyn.torque(g, 3 + dyn.N_KNOTS, seg, u)
+            assert a + u * da == dyn.torque(g, Gene.A0, seg, u)
+            assert b + u * db == dyn.torque(g, Gene.B0, seg, u)
         assert (seg < dyn.N_KNOTS - 1) or (a, da, b, db) == (0.0, 0.0, 0.0, 0.0)
 
 
 def _offsets_agree_with_names(module, prefix: str, names: tuple[str, ...], size: int) -> None:
     assert size == len(names) and len(set(names)) == len(names), prefix
     for i, name in enumerate(names):
-        if prefix == "Z_" and name.startswith("y_"):  # the candidate block: Z_Y + the state field's offset
-            assert lanes.Z_Y + getattr(lanes, "Z_" + name[2:].upper()) == i, name
-        else:
-            assert getattr(module, prefix + name.upper()) == i, name
-    stray = [n for n in vars(module) if n.startswith(prefix) and n not in (prefix + "SIZE", prefix + "NAMES", "Z_Y")
+        assert getattr(module, prefix + name.upper()) == i, name
+    stray = [n for n in vars(module) if n.startswith(prefix) and n not in (prefix + "SIZE", prefix + "NAMES")
              and n[len(prefix):].lower() not in names]
     assert not stray, f"offsets without a name in {prefix}NAMES: {stray}"
 
 
 def test_every_flat_array_offset_has_its_name_in_order():
-    """K_*, S_*, R_* (dynamics) and Z_* (lanes) are positions in flat vectors; X_NAMES lists them in order."""
+    """K_*, S_*, R_* (dynamics) are positions in flat vectors; X_NAMES lists them in order."""
     _offsets_agree_with_names(dyn, "K_", dyn.K_NAMES, dyn.K_SIZE)
     _offsets_agree_with_names(dyn, "S_", dyn.S_NAMES, dyn.S_SIZE)
     _offsets_agree_with_names(dyn, "R_", dyn.R_NAMES, dyn.R_SIZE)
-    _offsets_agree_with_names(lanes, "Z_", lanes.Z_NAMES, lanes.Z_SIZE)
-    assert lanes.Z_NAMES[lanes.Z_Y:lanes.Z_Y + 13] == tuple("y_" + n for n in lanes.Z_NAMES[:13])
+    # Z_* (lanes) are generated from one declaration: tests/test_layout.py
     assert (dyn.G_SIZE, dyn.T_SIZE) == (len(dyn.G_NAMES), len(dyn.T_NAMES))
     assert dyn.G_NAMES == tuple(f.name for f in dataclasses.fields(brachiate.Grab))
     assert dyn.T_NAMES[2:9] == dyn.Y_NAMES and len(dyn.Y_NAMES) == 7 and len(dyn.TRIG_NAMES) == 6

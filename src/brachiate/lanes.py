@@ -3,8 +3,9 @@ in SIMD lanes.
 
 A brachiator between two RK4 steps is a column of numbers (the *lane*: its
 state, its torque line, its counters), kept in a flat float64 array ``z`` at
-``z[field * stride + lane]``; the fields are the Z_* offsets, named in order
-in Z_NAMES. A step is taken in two parts:
+``z[field * stride + lane]``; the fields are declared once, in order and with
+their units, in LANE_FIELDS, and named by the IntEnum Z (``z[Z.TH * stride + j]``)
+and in Z_NAMES. A step is taken in two parts:
 
 * `candidate_step`, branch-free: the full RK4 step with series rotations, the
   end pose's sines and cosines, and a flag saying whether anything needs the
@@ -52,6 +53,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
+from enum import IntEnum
 
 import numpy as np
 from numba import njit, types
@@ -87,6 +89,7 @@ from .dynamics import (
     STOP_NUMERICAL,
     STOP_TIMEOUT,
     T_SIZE,
+    Gene,
     select,
 )
 
@@ -95,38 +98,57 @@ _A1, _A2, _I8, _F8 = types.float64[::1], types.float64[:, ::1], types.int64, typ
 LANES = 64  # brachiators advanced together per thread (8 AVX-512 vectors of doubles)
 
 # --- fields of a lane: lane j's field f is z[f * stride + j] -------------------------------------
+# Declared once, in order, each with its unit and meaning; the offsets (Z.PS, Z.TH, …) and Z_NAMES follow.
 # The state at the step's start: dyn.Y_NAMES, then dyn.TRIG_NAMES (the angles' carried sines and cosines).
-Z_PS, Z_TH, Z_PF, Z_WS, Z_WT, Z_WF, Z_EN, Z_SP, Z_CP, Z_ST, Z_CT, Z_SF, Z_CF = range(13)
-Z_Y = 13  # the step's candidate result, 13 fields in the same order
-Z_TA = 26  # motor A's torque at the start of the current knot interval [N·m]
-Z_DTA = 27  # its change over the interval
-Z_TB = 28
-Z_DTB = 29
-Z_M = 30  # steps taken in the current knot interval
-Z_N = 31  # steps taken in the current swing
-Z_BELOW = 32  # 1 once the free hand has been below the ceiling this swing
-Z_YBELOW = 33  # the same after the candidate step: never read (slow_step recomputes it), see candidate_step
-Z_FLAG = 34  # 1: the candidate needs slow_step
-Z_BIG = 35  # 1: a rotation exceeded dyn.SMALL_ROTATION (the candidate is not exact)
-Z_STEPS = 36  # RK4 steps taken in the run, root-finding included
-Z_ALPHA = 37  # the current swing's α
-Z_PREV_A = 38  # the previous grab's (α, θ, ω⁺), for the periodicity sum
-Z_PREV_T = 39
-Z_PREV_W = 40
-Z_HOLD = 41  # x of the current handhold [m]
-Z_T_START = 42  # run time at this swing's start [s]
-Z_E_GRAB = 43  # motor energy at the last forward grab [J]
-Z_SWINGS = 44
-Z_PSUM = 45  # Σ‖s_k − s_{k−1}‖
-Z_ROW = 46  # trajectory rows written
-Z_LIVE = 47  # 1 while the brachiator runs
-_STATE_NAMES = ("ps", "th", "pf", "ws", "wt", "wf", "en", "sp", "cp", "st", "ct", "sf", "cf")
-Z_NAMES = (
-    _STATE_NAMES + tuple("y_" + name for name in _STATE_NAMES)  # y_ps is field Z_Y + Z_PS, and so on
-    + ("ta", "dta", "tb", "dtb", "m", "n", "below", "ybelow", "flag", "big", "steps", "alpha", "prev_a", "prev_t",
-       "prev_w", "hold", "t_start", "e_grab", "swings", "psum", "row", "live")
+_STATE_FIELDS = (
+    ("ps", "rad", "φs, the support arm's angle"),
+    ("th", "rad", "θ, the torso's angle"),
+    ("pf", "rad", "φf, the free arm's angle"),
+    ("ws", "rad/s", "ωs, the support arm's rate"),
+    ("wt", "rad/s", "ωt, the torso's rate"),
+    ("wf", "rad/s", "ωf, the free arm's rate"),
+    ("en", "J", "the motor energy of the run so far"),
+    ("sp", "1", "sin φs, carried"),
+    ("cp", "1", "cos φs, carried"),
+    ("st", "1", "sin θ, carried"),
+    ("ct", "1", "cos θ, carried"),
+    ("sf", "1", "sin φf, carried"),
+    ("cf", "1", "cos φf, carried"),
 )
+LANE_FIELDS: tuple[tuple[str, str, str], ...] = (
+    _STATE_FIELDS
+    # the step's candidate result, in the same order: field Z.Y_PS is Z_Y + Z.PS, and so on
+    + tuple(("y_" + name, unit, doc + ", after the candidate step") for name, unit, doc in _STATE_FIELDS)
+    + (
+        ("ta", "N m", "motor A's torque at the start of the current knot interval"),
+        ("dta", "N m", "its change over the interval"),
+        ("tb", "N m", "motor B's torque at the start of the current knot interval"),
+        ("dtb", "N m", "its change over the interval"),
+        ("m", "1", "steps taken in the current knot interval"),
+        ("n", "1", "steps taken in the current swing"),
+        ("below", "1", "1 once the free hand has been below the ceiling this swing"),
+        ("ybelow", "1", "the same after the candidate step: never read (slow_step recomputes it), see candidate_step"),
+        ("flag", "1", "1: the candidate needs slow_step"),
+        ("big", "1", "1: a rotation exceeded dyn.SMALL_ROTATION (the candidate is not exact)"),
+        ("steps", "1", "RK4 steps taken in the run, root-finding included"),
+        ("alpha", "rad", "the current swing's α"),
+        ("prev_a", "rad", "the previous grab's α, for the periodicity sum"),
+        ("prev_t", "rad", "the previous grab's θ"),
+        ("prev_w", "rad/s", "the previous grab's ω⁺"),
+        ("hold", "m", "x of the current handhold"),
+        ("t_start", "s", "run time at this swing's start"),
+        ("e_grab", "J", "motor energy at the last forward grab"),
+        ("swings", "1", "forward grabs so far"),
+        ("psum", "1", "Σ‖s_k − s_{k−1}‖ over the grab states s = (α, θ, ω⁺)"),
+        ("row", "1", "trajectory rows written"),
+        ("live", "1", "1 while the brachiator runs"),
+    )
+)
+#: The offsets: a lane's field "ps" is Z.PS (an IntEnum: numba compiles z[Z.PS * stride + j] as z[0 * stride + j]).
+Z = IntEnum("Z", [(name.upper(), f) for f, (name, _, _) in enumerate(LANE_FIELDS)], module=__name__)
+Z_NAMES = tuple(name for name, _, _ in LANE_FIELDS)
 Z_SIZE = len(Z_NAMES)
+Z_Y = Z.Y_PS  # the first field of the candidate's state: _state(z, j, stride, Z_Y) reads it
 WORK_SIZE = Z_SIZE * LANES  # the work array of run_brachiator and of one run_lanes
 
 
@@ -135,13 +157,13 @@ def _state(z, j, stride, base):
     """The state y (dyn.Y_NAMES) and its sines and cosines trig (dyn.TRIG_NAMES) from field `base` on."""
     return (
         (
-            z[(base + Z_PS) * stride + j], z[(base + Z_TH) * stride + j], z[(base + Z_PF) * stride + j],
-            z[(base + Z_WS) * stride + j], z[(base + Z_WT) * stride + j], z[(base + Z_WF) * stride + j],
-            z[(base + Z_EN) * stride + j],
+            z[(base + Z.PS) * stride + j], z[(base + Z.TH) * stride + j], z[(base + Z.PF) * stride + j],
+            z[(base + Z.WS) * stride + j], z[(base + Z.WT) * stride + j], z[(base + Z.WF) * stride + j],
+            z[(base + Z.EN) * stride + j],
         ),
         (
-            z[(base + Z_SP) * stride + j], z[(base + Z_CP) * stride + j], z[(base + Z_ST) * stride + j],
-            z[(base + Z_CT) * stride + j], z[(base + Z_SF) * stride + j], z[(base + Z_CF) * stride + j],
+            z[(base + Z.SP) * stride + j], z[(base + Z.CP) * stride + j], z[(base + Z.ST) * stride + j],
+            z[(base + Z.CT) * stride + j], z[(base + Z.SF) * stride + j], z[(base + Z.CF) * stride + j],
         ),
     )
 
@@ -151,19 +173,19 @@ def _put_state(z, j, stride, base, y, trig):
     """Write y and trig as `_state` reads them, from field `base` on."""
     ps, th, pf, ws, wt, wf, en = y
     sp, cp, st, ct, sf, cf = trig
-    z[(base + Z_PS) * stride + j] = ps
-    z[(base + Z_TH) * stride + j] = th
-    z[(base + Z_PF) * stride + j] = pf
-    z[(base + Z_WS) * stride + j] = ws
-    z[(base + Z_WT) * stride + j] = wt
-    z[(base + Z_WF) * stride + j] = wf
-    z[(base + Z_EN) * stride + j] = en
-    z[(base + Z_SP) * stride + j] = sp
-    z[(base + Z_CP) * stride + j] = cp
-    z[(base + Z_ST) * stride + j] = st
-    z[(base + Z_CT) * stride + j] = ct
-    z[(base + Z_SF) * stride + j] = sf
-    z[(base + Z_CF) * stride + j] = cf
+    z[(base + Z.PS) * stride + j] = ps
+    z[(base + Z.TH) * stride + j] = th
+    z[(base + Z.PF) * stride + j] = pf
+    z[(base + Z.WS) * stride + j] = ws
+    z[(base + Z.WT) * stride + j] = wt
+    z[(base + Z.WF) * stride + j] = wf
+    z[(base + Z.EN) * stride + j] = en
+    z[(base + Z.SP) * stride + j] = sp
+    z[(base + Z.CP) * stride + j] = cp
+    z[(base + Z.ST) * stride + j] = st
+    z[(base + Z.CT) * stride + j] = ct
+    z[(base + Z.SF) * stride + j] = sf
+    z[(base + Z.CF) * stride + j] = cf
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -205,14 +227,14 @@ def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
     the lane's torque line exactly as `dyn.torque` computes them.
     """
     y, trig = _state(z, j, stride, 0)
-    m = z[Z_M * stride + j]
-    n = z[Z_N * stride + j]
-    steps = z[Z_STEPS * stride + j]
-    below_f = z[Z_BELOW * stride + j]
-    ta = z[Z_TA * stride + j]
-    dta = z[Z_DTA * stride + j]
-    tb = z[Z_TB * stride + j]
-    dtb = z[Z_DTB * stride + j]
+    m = z[Z.M * stride + j]
+    n = z[Z.N * stride + j]
+    steps = z[Z.STEPS * stride + j]
+    below_f = z[Z.BELOW * stride + j]
+    ta = z[Z.TA * stride + j]
+    dta = z[Z.DTA * stride + j]
+    tb = z[Z.TB * stride + j]
+    dtb = z[Z.DTB * stride + j]
 
     u0 = m / spk  # = (n − seg·spk)/spk + (0/dt)/spk of dyn.rk4_piece
     u1 = u0 + 0.5 * du
@@ -240,15 +262,15 @@ def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
 
     _put_state(z, j, stride, Z_Y, y1, trig1)
     # Never read, but written: without this store the loop's registers are allocated otherwise, ~0.7% slower.
-    z[Z_YBELOW * stride + j] = ybelow
-    z[Z_FLAG * stride + j] = select(flag, 1.0, 0.0)
-    z[Z_BIG * stride + j] = select(big, 1.0, 0.0)
+    z[Z.YBELOW * stride + j] = ybelow
+    z[Z.FLAG * stride + j] = select(flag, 1.0, 0.0)
+    z[Z.BIG * stride + j] = select(big, 1.0, 0.0)
     # The commit, as selects: a flagged lane keeps its state for slow_step.
     _put_state(z, j, stride, 0, _select_state(flag, y, y1), _select_trig(flag, trig, trig1))
-    z[Z_BELOW * stride + j] = select(flag, below_f, ybelow)
-    z[Z_M * stride + j] = select(flag, m, m + 1.0)
-    z[Z_N * stride + j] = select(flag, n, n + 1.0)
-    z[Z_STEPS * stride + j] = select(flag, steps, steps + 1.0)
+    z[Z.BELOW * stride + j] = select(flag, below_f, ybelow)
+    z[Z.M * stride + j] = select(flag, m, m + 1.0)
+    z[Z.N * stride + j] = select(flag, n, n + 1.0)
+    z[Z.STEPS * stride + j] = select(flag, steps, steps + 1.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -279,12 +301,12 @@ def _record(traj, row, t, hold, y, swing):
 
 @njit(cache=True, error_model="numpy")
 def _record_lane(z, j, stride, traj, dt):
-    """A trajectory sample of lane j's state as it stands, at step Z_N of its swing."""
-    y = (z[Z_PS * stride + j], z[Z_TH * stride + j], z[Z_PF * stride + j], z[Z_WS * stride + j],
-         z[Z_WT * stride + j], z[Z_WF * stride + j], z[Z_EN * stride + j])
-    t = z[Z_T_START * stride + j] + z[Z_N * stride + j] * dt
-    z[Z_ROW * stride + j] = _record(traj, np.int64(z[Z_ROW * stride + j]), t, z[Z_HOLD * stride + j], y,
-                                    z[Z_SWINGS * stride + j])
+    """A trajectory sample of lane j's state as it stands, at step Z.N of its swing."""
+    y = (z[Z.PS * stride + j], z[Z.TH * stride + j], z[Z.PF * stride + j], z[Z.WS * stride + j],
+         z[Z.WT * stride + j], z[Z.WF * stride + j], z[Z.EN * stride + j])
+    t = z[Z.T_START * stride + j] + z[Z.N * stride + j] * dt
+    z[Z.ROW * stride + j] = _record(traj, np.int64(z[Z.ROW * stride + j]), t, z[Z.HOLD * stride + j], y,
+                                    z[Z.SWINGS * stride + j])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -297,20 +319,20 @@ def _finite7(y):
 def _set_torque_line(z, j, stride, genome, seg):
     """The lane's torque line for knot interval `seg` (dyn.torque_line)."""
     ta, dta, tb, dtb = dyn.torque_line(genome, seg)
-    z[Z_TA * stride + j] = ta
-    z[Z_DTA * stride + j] = dta
-    z[Z_TB * stride + j] = tb
-    z[Z_DTB * stride + j] = dtb
+    z[Z.TA * stride + j] = ta
+    z[Z.DTA * stride + j] = dta
+    z[Z.TB * stride + j] = tb
+    z[Z.DTB * stride + j] = dtb
 
 
 @njit(cache=True, error_model="numpy")
 def _finish(z, j, stride, result, stop, t_stop):
     """Write the run's result row from the lane (docs/model.md, Measures) and retire the lane."""
-    swings = z[Z_SWINGS * stride + j]
-    psum = z[Z_PSUM * stride + j]
-    result[R_DISTANCE] = z[Z_HOLD * stride + j]
-    result[R_ENERGY] = z[Z_E_GRAB * stride + j]
-    result[R_ENERGY_TOTAL] = z[Z_EN * stride + j]
+    swings = z[Z.SWINGS * stride + j]
+    psum = z[Z.PSUM * stride + j]
+    result[R_DISTANCE] = z[Z.HOLD * stride + j]
+    result[R_ENERGY] = z[Z.E_GRAB * stride + j]
+    result[R_ENERGY_TOTAL] = z[Z.EN * stride + j]
     if swings == 0.0:
         result[R_PERIODICITY] = 0.0
     elif psum == 0.0:
@@ -320,9 +342,9 @@ def _finish(z, j, stride, result, stop, t_stop):
     result[R_SWINGS] = swings
     result[R_STOP] = stop
     result[R_SIM_TIME] = t_stop
-    result[R_STEPS] = z[Z_STEPS * stride + j]
-    result[R_TRAJ_ROWS] = z[Z_ROW * stride + j]
-    z[Z_LIVE * stride + j] = 0.0
+    result[R_STEPS] = z[Z.STEPS * stride + j]
+    result[R_TRAJ_ROWS] = z[Z.ROW * stride + j]
+    z[Z.LIVE * stride + j] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -330,20 +352,20 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     """Double support at rest (docs/model.md, A swing): the front hand holds (φs = −α), the rear lets go (φf = α)."""
     dt = s[S_DT]
     steps_max = np.int64(s[S_STEPS_MAX])
-    alpha = z[Z_ALPHA * stride + j]
-    t_start = z[Z_T_START * stride + j]
+    alpha = z[Z.ALPHA * stride + j]
+    t_start = z[Z.T_START * stride + j]
     # Wrapped (a no-op for any α, θ in range): the angles and their carried sines and cosines move
     # together only where an angle's rounding is fine, which it is not for a genome's α0 = 1e17.
-    th = dyn.wrap_angle(z[Z_TH * stride + j])
+    th = dyn.wrap_angle(z[Z.TH * stride + j])
     ps = dyn.wrap_angle(-alpha)
     pf = dyn.wrap_angle(alpha)
-    z[Z_TH * stride + j] = th
-    z[Z_PS * stride + j] = ps
-    z[Z_PF * stride + j] = pf
-    z[Z_WS * stride + j] = 0.0
-    z[Z_WF * stride + j] = 0.0
-    z[Z_N * stride + j] = 0.0
-    z[Z_M * stride + j] = 0.0
+    z[Z.TH * stride + j] = th
+    z[Z.PS * stride + j] = ps
+    z[Z.PF * stride + j] = pf
+    z[Z.WS * stride + j] = 0.0
+    z[Z.WF * stride + j] = 0.0
+    z[Z.N * stride + j] = 0.0
+    z[Z.M * stride + j] = 0.0
     if s[S_RECORD_EVERY] > 0:
         _record_lane(z, j, stride, traj, dt)
     if math.cos(th) < 0.0:
@@ -355,13 +377,13 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     sp, cp = math.sin(ps), math.cos(ps)
     st, ct = math.sin(th), math.cos(th)
     sf, cf = math.sin(pf), math.cos(pf)
-    z[Z_SP * stride + j] = sp
-    z[Z_CP * stride + j] = cp
-    z[Z_ST * stride + j] = st
-    z[Z_CT * stride + j] = ct
-    z[Z_SF * stride + j] = sf
-    z[Z_CF * stride + j] = cf
-    z[Z_BELOW * stride + j] = 1.0 if dyn.event_value(EV_GRAB, k[K_L], cp, ct, cf) < 0.0 else 0.0
+    z[Z.SP * stride + j] = sp
+    z[Z.CP * stride + j] = cp
+    z[Z.ST * stride + j] = st
+    z[Z.CT * stride + j] = ct
+    z[Z.SF * stride + j] = sf
+    z[Z.CF * stride + j] = cf
+    z[Z.BELOW * stride + j] = 1.0 if dyn.event_value(EV_GRAB, k[K_L], cp, ct, cf) < 0.0 else 0.0
     _set_torque_line(z, j, stride, genome, np.int64(0))
     if steps_max <= 0:
         _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), t_start)
@@ -377,14 +399,14 @@ def init_lane(z, j, stride, genome, k, s, traj, result):
         if math.isnan(genome[i]) or math.isinf(genome[i]):
             _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), 0.0)
             return
-    z[Z_ALPHA * stride + j] = genome[0]
-    z[Z_TH * stride + j] = genome[1]
-    z[Z_WT * stride + j] = genome[2]
+    z[Z.ALPHA * stride + j] = genome[Gene.ALPHA0]
+    z[Z.TH * stride + j] = genome[Gene.THETA0]
+    z[Z.WT * stride + j] = genome[Gene.OMEGA0]
     # s_0 of the periodicity sum: the genome's own initial state.
-    z[Z_PREV_A * stride + j] = genome[0]
-    z[Z_PREV_T * stride + j] = genome[1]
-    z[Z_PREV_W * stride + j] = genome[2]
-    z[Z_LIVE * stride + j] = 1.0
+    z[Z.PREV_A * stride + j] = genome[Gene.ALPHA0]
+    z[Z.PREV_T * stride + j] = genome[Gene.THETA0]
+    z[Z.PREV_W * stride + j] = genome[Gene.OMEGA0]
+    z[Z.LIVE * stride + j] = 1.0
     _start_swing(z, j, stride, genome, k, s, traj, result)
 
 
@@ -402,22 +424,22 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     (`_plain_step`).
 
     The step's start is the lane's state, its candidate end is in the Z_Y
-    fields (taken again here with exact rotations if Z_BIG).
+    fields (taken again here with exact rotations if Z.BIG).
     """
     dt = s[S_DT]
     spk = np.int64(s[S_STEPS_PER_KNOT])
-    n = np.int64(z[Z_N * stride + j])
+    n = np.int64(z[Z.N * stride + j])
     y, trig = _state(z, j, stride, 0)
-    if z[Z_BIG * stride + j] != 0.0:  # a rotation too large for the series: the step again, exactly
+    if z[Z.BIG * stride + j] != 0.0:  # a rotation too large for the series: the step again, exactly
         y1 = dyn.rk4_piece(k, genome, n, spk, dt, 0.0, dt, y, trig)
         trig1 = dyn.trig_of(y1)
     else:
         y1, trig1 = _state(z, j, stride, Z_Y)
-    z[Z_STEPS * stride + j] += 1.0  # the full step
+    z[Z.STEPS * stride + j] += 1.0  # the full step
     if not _finite7(y1):
-        _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), z[Z_T_START * stride + j] + n * dt)
+        _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), z[Z.T_START * stride + j] + n * dt)
         return
-    if _reaches_event(z[Z_BELOW * stride + j] != 0.0, k[K_L], trig1):
+    if _reaches_event(z[Z.BELOW * stride + j] != 0.0, k[K_L], trig1):
         _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
         return
     e1, ev = dyn.step_energy(k, genome, n, spk, dt, dt, y, trig, y1)
@@ -441,21 +463,21 @@ def _plain_step(z, j, stride, genome, s, traj, result, L, y1, trig1, evals):
     spk = np.int64(s[S_STEPS_PER_KNOT])
     steps_max = np.int64(s[S_STEPS_MAX])
     rec_every = np.int64(s[S_RECORD_EVERY])
-    n = np.int64(z[Z_N * stride + j]) + 1
+    n = np.int64(z[Z.N * stride + j]) + 1
     _, cp1, _, _, _, cf1 = trig1
-    below = (z[Z_BELOW * stride + j] != 0.0) | (L * (cf1 - cp1) < 0.0)  # dyn.event_value(EV_GRAB, …) < 0
-    z[Z_STEPS * stride + j] += evals
+    below = (z[Z.BELOW * stride + j] != 0.0) | (L * (cf1 - cp1) < 0.0)  # dyn.event_value(EV_GRAB, …) < 0
+    z[Z.STEPS * stride + j] += evals
     _put_state(z, j, stride, 0, y1, trig1)
-    z[Z_BELOW * stride + j] = select(below, 1.0, 0.0)
-    z[Z_N * stride + j] = n
+    z[Z.BELOW * stride + j] = select(below, 1.0, 0.0)
+    z[Z.N * stride + j] = n
     seg = n // spk
     if n - seg * spk == 0:
         _set_torque_line(z, j, stride, genome, seg)
-    z[Z_M * stride + j] = n - seg * spk
+    z[Z.M * stride + j] = n - seg * spk
     if rec_every > 0 and n % rec_every == 0:
         _record_lane(z, j, stride, traj, dt)
     if n >= steps_max:
-        _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), z[Z_T_START * stride + j] + steps_max * dt)
+        _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), z[Z.T_START * stride + j] + steps_max * dt)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -464,18 +486,18 @@ def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
     trajectory sample), then the stop or the grab it is."""
     dt = s[S_DT]
     spk = np.int64(s[S_STEPS_PER_KNOT])
-    n = np.int64(z[Z_N * stride + j])
+    n = np.int64(z[Z.N * stride + j])
     which, h = _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1)
     # The short step to the event, from the same start (and its carried sines and cosines).
     y_ev = dyn.rk4_piece(k, genome, n, spk, dt, 0.0, h, y, trig)
     e1, ev = dyn.step_energy(k, genome, n, spk, dt, h, y, trig, y_ev)
     y_ev = y_ev[:6] + (e1,)
-    z[Z_STEPS * stride + j] += 1 + ev
-    t_ev = z[Z_T_START * stride + j] + n * dt + h
+    z[Z.STEPS * stride + j] += 1 + ev
+    t_ev = z[Z.T_START * stride + j] + n * dt + h
     if np.int64(s[S_RECORD_EVERY]) > 0:
-        z[Z_ROW * stride + j] = _record(traj, np.int64(z[Z_ROW * stride + j]), t_ev, z[Z_HOLD * stride + j], y_ev,
-                                        float(np.int64(z[Z_SWINGS * stride + j])))
-    z[Z_EN * stride + j] = e1
+        z[Z.ROW * stride + j] = _record(traj, np.int64(z[Z.ROW * stride + j]), t_ev, z[Z.HOLD * stride + j], y_ev,
+                                        float(np.int64(z[Z.SWINGS * stride + j])))
+    z[Z.EN * stride + j] = e1
     stop = _stop_of(which, y_ev)
     if stop >= 0:
         _finish(z, j, stride, result, stop, t_ev)
@@ -486,8 +508,8 @@ def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
 @njit(cache=True, inline="always", error_model="numpy")
 def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
     """Which event (dyn.EV_*) the step from y to the end with sines and cosines trig1 reaches first, and the
-    step length to it. Counts the root finder's RK4 steps in Z_STEPS."""
-    below = z[Z_BELOW * stride + j] != 0.0
+    step length to it. Counts the root finder's RK4 steps in Z.STEPS."""
+    below = z[Z.BELOW * stride + j] != 0.0
     L = k[K_L]
     _, cp, _, ct, _, cf = trig
     _, cp1, _, ct1, _, cf1 = trig1
@@ -501,7 +523,7 @@ def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
             continue
         g0 = dyn.event_value(which, L, cp, ct, cf)
         h_ev, ev = dyn.locate_crossing(which, k, genome, n, spk, dt, dt, y, trig, g0, g1)
-        z[Z_STEPS * stride + j] += ev
+        z[Z.STEPS * stride + j] += ev
         # Ties go to the stops, which come after the grab in this order.
         if h_ev < h_best or (h_ev == h_best and which != EV_GRAB):
             h_best = h_ev
@@ -526,7 +548,7 @@ def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
     the run's end after the last."""
     ps, th, pf, ws, wt, _, en = y_ev
     L = k[K_L]
-    hold = z[Z_HOLD * stride + j]
+    hold = z[Z.HOLD * stride + j]
     x_new = hold + L * (math.sin(ps) - math.sin(pf))
     if not (x_new > hold + s[S_BACKWARD_TOL]):
         _finish(z, j, stride, result, np.int64(STOP_BACKWARD), t_ev)
@@ -534,7 +556,7 @@ def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
     alpha = dyn.wrap_angle(ps)
     th = dyn.wrap_angle(th)
     wt = wt + k[K_IMPACT] * L * ws * math.cos(ps - th)
-    swings = np.int64(z[Z_SWINGS * stride + j]) + 1
+    swings = np.int64(z[Z.SWINGS * stride + j]) + 1
     _add_to_periodicity(z, j, stride, alpha, th, wt)
     if swings - 1 < grabs.shape[0]:
         grabs[swings - 1, 0] = t_ev
@@ -542,16 +564,16 @@ def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
         grabs[swings - 1, 2] = alpha
         grabs[swings - 1, 3] = th
         grabs[swings - 1, 4] = wt
-    z[Z_HOLD * stride + j] = x_new
-    z[Z_SWINGS * stride + j] = swings
-    z[Z_E_GRAB * stride + j] = en
-    z[Z_ALPHA * stride + j] = alpha
-    z[Z_TH * stride + j] = th
-    z[Z_WT * stride + j] = wt
-    z[Z_T_START * stride + j] = t_ev
+    z[Z.HOLD * stride + j] = x_new
+    z[Z.SWINGS * stride + j] = swings
+    z[Z.E_GRAB * stride + j] = en
+    z[Z.ALPHA * stride + j] = alpha
+    z[Z.TH * stride + j] = th
+    z[Z.WT * stride + j] = wt
+    z[Z.T_START * stride + j] = t_ev
     if swings >= np.int64(s[S_MAX_SWINGS]):
         if np.int64(s[S_RECORD_EVERY]) > 0:
-            z[Z_ROW * stride + j] = _record(traj, np.int64(z[Z_ROW * stride + j]), t_ev, x_new,
+            z[Z.ROW * stride + j] = _record(traj, np.int64(z[Z.ROW * stride + j]), t_ev, x_new,
                                             (-alpha, th, alpha, 0.0, wt, 0.0, en), float(swings))
         _finish(z, j, stride, result, np.int64(STOP_COMPLETE), t_ev)
         return
@@ -560,16 +582,16 @@ def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _add_to_periodicity(z, j, stride, alpha, th, wt):
-    """Add ‖s_k − s_{k−1}‖ of the grab states s = (α, θ, ω⁺) to the lane's Z_PSUM, and keep s_k."""
-    da = alpha - z[Z_PREV_A * stride + j]
-    dth = th - z[Z_PREV_T * stride + j]
-    dw = wt - z[Z_PREV_W * stride + j]
+    """Add ‖s_k − s_{k−1}‖ of the grab states s = (α, θ, ω⁺) to the lane's Z.PSUM, and keep s_k."""
+    da = alpha - z[Z.PREV_A * stride + j]
+    dth = th - z[Z.PREV_T * stride + j]
+    dw = wt - z[Z.PREV_W * stride + j]
     d2 = da * da + dth * dth + dw * dw
     # the overflow-safe form only where the squares overflow (a genome's α0 = 1e191): elsewhere bit for bit as ever
-    z[Z_PSUM * stride + j] += math.sqrt(d2) if d2 < math.inf else math.hypot(math.hypot(da, dth), dw)
-    z[Z_PREV_A * stride + j] = alpha
-    z[Z_PREV_T * stride + j] = th
-    z[Z_PREV_W * stride + j] = wt
+    z[Z.PSUM * stride + j] += math.sqrt(d2) if d2 < math.inf else math.hypot(math.hypot(da, dth), dw)
+    z[Z.PREV_A * stride + j] = alpha
+    z[Z.PREV_T * stride + j] = th
+    z[Z.PREV_W * stride + j] = wt
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -590,11 +612,11 @@ def _run_brachiator(genome, k, s, result, grabs, traj, z):
     lane = np.int64(0)  # not literals: the callees are compiled once, for run_lanes and for this
     stride = np.int64(LANES)
     init_lane(z, lane, stride, genome, k, s, traj, result)
-    while z[Z_LIVE * LANES] != 0.0:
+    while z[Z.LIVE * LANES] != 0.0:
         vector_step(z, 1, c, L, dt, du, spk, steps_max)
-        if z[Z_FLAG * LANES] != 0.0:
+        if z[Z.FLAG * LANES] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
-        elif rec_every > 0 and np.int64(z[Z_N * LANES]) % rec_every == 0:
+        elif rec_every > 0 and np.int64(z[Z.N * LANES]) % rec_every == 0:
             _record_lane(z, lane, stride, traj, dt)
 
 
@@ -624,11 +646,11 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
     c, L, dt, du, spk, steps_max = _loop_constants(k, s)
     rec_every = np.int64(s[S_RECORD_EVERY])
     init_lane(z, lane, stride, genome, k, s, traj, result)
-    while z[Z_LIVE * stride + lane] != 0.0:
+    while z[Z.LIVE * stride + lane] != 0.0:
         candidate_step(z, lane, stride, c, L, dt, du, spk, steps_max)
-        if z[Z_FLAG * stride + lane] != 0.0:
+        if z[Z.FLAG * stride + lane] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
-        elif rec_every > 0 and np.int64(z[Z_N * stride + lane]) % rec_every == 0:
+        elif rec_every > 0 and np.int64(z[Z.N * stride + lane]) % rec_every == 0:
             _record_lane(z, lane, stride, traj, dt)
 
 
@@ -655,19 +677,19 @@ def run_lanes(genomes, k, s, results, first, every, z, rows, no_grabs, no_traj):
             i = nxt
             nxt += every
             init_lane(z, active, stride, genomes[i], k, s, no_traj, results[i])
-            if z[Z_LIVE * LANES + active] != 0.0:
+            if z[Z.LIVE * LANES + active] != 0.0:
                 rows[active] = i
                 active += 1
         if active == 0:
             return
         vector_step(z, active, c, L, dt, du, spk, steps_max)
         for j in range(active):
-            if z[Z_FLAG * LANES + j] != 0.0:
+            if z[Z.FLAG * LANES + j] != 0.0:
                 i = rows[j]
                 slow_step(z, j, stride, genomes[i], k, s, no_grabs, no_traj, results[i])
         j = 0
         while j < active:
-            if z[Z_LIVE * LANES + j] != 0.0:
+            if z[Z.LIVE * LANES + j] != 0.0:
                 j += 1
                 continue
             active -= 1
