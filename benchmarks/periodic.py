@@ -22,6 +22,7 @@ import numpy as np
 
 from brachiate.analysis import periodic as per
 from brachiate.analysis.data import load_run
+from brachiate.genome import split, torques
 from brachiate.runs import json_safe
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +40,8 @@ def one_run(folder: Path) -> dict:
         "swings": run.best["measures"]["swings"],
         "periodicity": run.best["measures"]["periodicity"],
         "fixed_points": [
-            {**fp.to_dict(), "start_distance": float(np.linalg.norm(genome[:3] - fp.state)), "found_from_swing": k,
+            {**fp.to_dict(), "start_distance": float(np.linalg.norm(split(genome).start - fp.state)),
+             "found_from_swing": k,
              "last_state_distance": (float(np.linalg.norm(search.states[-1] - fp.state)) if len(search.states)
                                      else None)}
             for fp, k in search.found
@@ -48,7 +50,7 @@ def one_run(folder: Path) -> dict:
     }
     if gait is not None:
         t = time.perf_counter()
-        path = per.continuation(genome[3:], gait.state, body=body, settings=settings, to=0.92, steps=45)
+        path = per.continuation(torques(genome), gait.state, body=body, settings=settings, to=0.92, steps=45)
         last = path[-1]
         unstable = next((p for p in path if p["converged"] and not p["stable"]), None)
         out["continuation"] = {

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from brachiate.body import get_body
+from brachiate.genome import split
 
 
 def simulate(genome, *, body="paper", rtol=1e-9, atol=1e-12, max_swings=60, swing_time_max=2.0, knot_dt=0.15):
@@ -23,7 +24,7 @@ def simulate(genome, *, body="paper", rtol=1e-9, atol=1e-12, max_swings=60, swin
     d, mt, It, g = b.torso_com, b.torso_mass, b.torso_inertia, b.gravity
     genome = np.asarray(genome, float)
     knots_t = np.arange(11) * knot_dt
-    a_knots, b_knots = genome[3:14], genome[14:25]
+    _, a_knots, b_knots = split(genome)
 
     def torques(t):
         if t > knots_t[-1]:
@@ -69,7 +70,7 @@ def simulate(genome, *, body="paper", rtol=1e-9, atol=1e-12, max_swings=60, swin
     up = lambda t, y: hand(t, y)  # noqa: E731
     up.terminal, up.direction = True, 1
 
-    alpha, theta, omega = genome[:3]
+    alpha, theta, omega = split(genome).start
     hold, energy, energy_at_grab, swings = 0.0, 0.0, 0.0, 0
     stop = "timeout"
     while True:

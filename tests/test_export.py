@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import brachiate
+from brachiate.genome import split
 from brachiate.validation import export
 
 from .conftest import load_vectors
@@ -73,7 +74,7 @@ def test_the_file_holds_the_gait_as_data():
     settings = brachiate.Settings()
     table = export.schedule(genome, settings)
     assert table.shape == (11, 5)
-    a, b = genome[3:14], genome[14:]
+    _, a, b = split(genome)
     h = settings.knot_dt
     # on every knot interval the row's line reaches the next knot's torque
     np.testing.assert_allclose(table[:-1, 1] + h * table[:-1, 3], a[1:], rtol=0, atol=1e-15)

@@ -19,7 +19,7 @@ from brachiate.analysis import figures
 from brachiate.analysis.animation import AnimationError, animate, check_options
 from brachiate.analysis.data import load_run
 from brachiate.evolve import preset
-from brachiate.genome import GENE_NAMES
+from brachiate.genome import GENE_NAMES, torques
 
 
 @pytest.fixture(scope="module")
@@ -162,7 +162,7 @@ def test_the_return_map_shows_the_runs_grab_states_and_a_fixed_point(run, drawn)
     assert np.array_equal(ab, states[:, :2]) and np.array_equal(tw, states[:, 1:])
     (s1, s2) = _offsets(fig, "fixed_point")
     star = np.array([s1[0, 0], s1[0, 1], s2[0, 1]])
-    after = swing(star, run.best["genome"][3:], body=run.config.body, settings=run.config.simulation)
+    after = swing(star, torques(run.best["genome"]), body=run.config.body, settings=run.config.simulation)
     assert after.ok and np.linalg.norm(after.state - star) < 1e-8  # s* = P(s*)
 
 

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 import brachiate
 from brachiate.evolve.operators import crossover, mutate, reflect
-from brachiate.genome import GENE_NAMES, BoundsError, GenomeBounds, random_population
+from brachiate.genome import GENE_NAMES, BoundsError, GenomeBounds, random_population, split, torques
 
 
 def test_gene_names_are_the_contract():
@@ -24,14 +24,14 @@ def test_first_population_lies_within_the_bounds():
     assert np.all(p >= b.lower) and np.all(p <= b.upper)
     # and fills them: the initial states are uniform
     assert p[:, 0].min() < 0.1 and p[:, 0].max() > 1.5
-    assert np.abs(p[:, 3:]).max() == pytest.approx(1.5)
+    assert np.abs(torques(p)).max() == pytest.approx(1.5)
 
 
 def test_torque_curves_are_smooth_random_walks():
     """The second differences (slope changes) stay within the turbulence, except where a bound reflects."""
     b = GenomeBounds(torque_max=1.0, walk_slope=0.3, walk_turbulence=0.1)
     p = random_population(np.random.default_rng(1), 2000, b)
-    curves = np.vstack([p[:, 3:14], p[:, 14:]])
+    curves = np.vstack(split(p)[1:])
     second = np.diff(curves, n=2, axis=1)
     touched = np.abs(curves) >= 1.0 - 1e-12
     free = ~(touched[:, :-2] | touched[:, 1:-1] | touched[:, 2:])

@@ -12,9 +12,11 @@ import pytest
 
 import brachiate
 from brachiate.analysis import periodic as per
+from brachiate.genome import split, torques
 
 ROOT = Path(__file__).resolve().parents[1]
 GENOME = json.loads((ROOT / "examples" / "reference.json").read_text())["genome"]
+START, TORQUES = split(GENOME).start, torques(GENOME)  # the reference genome's gene groups
 
 
 def test_newton_finds_a_known_fixed_point_and_its_multipliers():
@@ -41,16 +43,16 @@ def test_newton_finds_a_known_fixed_point_and_its_multipliers():
 
 def test_the_return_map_is_one_swing_of_simulate():
     run = brachiate.simulate(GENOME)
-    step = per.swing(GENOME[:3], GENOME[3:])
+    step = per.swing(START, TORQUES)
     g = run.grabs[0]
     assert step.ok and np.array_equal(step.state, [g.alpha, g.theta, g.omega])
     assert step.distance == g.x and step.duration == g.t
     # the second swing starts where the first ended, at the new handhold
-    step2 = per.swing(step.state, GENOME[3:])
+    step2 = per.swing(step.state, TORQUES)
     g2 = run.grabs[1]
     assert np.allclose(step2.state, [g2.alpha, g2.theta, g2.omega], rtol=0, atol=1e-12)
     assert step2.distance == pytest.approx(g2.x - g.x, abs=1e-12)
-    fail = per.swing([1.5, 0.0, 30.0], GENOME[3:])
+    fail = per.swing([1.5, 0.0, 30.0], TORQUES)
     assert not fail.ok and np.all(np.isnan(fail.state)) and fail.stop_reason != "grab"
 
 
@@ -64,7 +66,7 @@ def reference_fixed_point():
 def test_sixty_swings_from_a_stable_fixed_point_stay_on_it(reference_fixed_point):
     fp = reference_fixed_point
     assert fp.stable and fp.residual < 1e-10
-    states = per.grab_states(fp.state, GENOME[3:], swings=60)
+    states = per.grab_states(fp.state, TORQUES, swings=60)
     assert len(states) == 60
     assert np.abs(states - fp.state).max() < 1e-8
 
@@ -76,7 +78,7 @@ def test_a_perturbation_decays_as_the_largest_multiplier_says(reference_fixed_po
     assert abs(mu.imag) < 1e-12
     w, v = np.linalg.eig(fp.jacobian)
     e = np.real(v[:, np.argmax(np.abs(w))])
-    states = per.grab_states(fp.state + 1e-5 * e, GENOME[3:], swings=12)
+    states = per.grab_states(fp.state + 1e-5 * e, TORQUES, swings=12)
     dev = states - fp.state
     ratios = np.linalg.norm(dev[1:], axis=1) / np.linalg.norm(dev[:-1], axis=1)
     assert np.allclose(ratios[:8], abs(mu.real), rtol=2e-3)
@@ -84,14 +86,14 @@ def test_a_perturbation_decays_as_the_largest_multiplier_says(reference_fixed_po
 
 
 def test_basin_counts_starts_that_converge(reference_fixed_point):
-    b = per.basin(reference_fixed_point, GENOME[3:], samples=12, radius=(1e-3, 1e-3, 1e-3))
+    b = per.basin(reference_fixed_point, TORQUES, samples=12, radius=(1e-3, 1e-3, 1e-3))
     assert b["converged"] == 12  # a tiny box around a stable gait: every start is drawn in
-    far = per.basin(reference_fixed_point, GENOME[3:], samples=6, radius=(0.6, 0.6, 3.0), seed=1)
+    far = per.basin(reference_fixed_point, TORQUES, samples=6, radius=(0.6, 0.6, 3.0), seed=1)
     assert far["converged"] < 6
 
 
 def test_continuation_follows_the_fixed_point(reference_fixed_point):
-    path = per.continuation(GENOME[3:], reference_fixed_point.state, to=1.33, steps=4)
+    path = per.continuation(TORQUES, reference_fixed_point.state, to=1.33, steps=4)
     assert [round(p["arm_length"], 6) for p in path] == [1.37, 1.36, 1.35, 1.34, 1.33]
     assert all(p["converged"] for p in path)
     assert np.allclose(path[0]["fixed_point"], reference_fixed_point.state, atol=1e-9)
@@ -116,9 +118,9 @@ def test_periodic_cli_json_and_the_fixed_point_as_a_genome(cli, tmp_path):
         assert key in doc, key
     assert doc["converged"] and doc["stable"] and len(doc["multipliers"]) == 3
     s = doc["fixed_point"]
-    assert doc["start_distance"] == pytest.approx(np.linalg.norm(np.subtract(GENOME[:3], s)), rel=1e-12)
+    assert doc["start_distance"] == pytest.approx(np.linalg.norm(np.subtract(START, s)), rel=1e-12)
     g = tmp_path / "periodic.json"
-    g.write_text(json.dumps({"genome": s + GENOME[3:]}))
+    g.write_text(json.dumps({"genome": s + TORQUES.tolist()}))
     r = subprocess.run([cli, "simulate", str(g), "--json"], capture_output=True, text=True)
     grabs = json.loads(r.stdout)["grabs"]
     assert len(grabs) == 60
@@ -152,7 +154,7 @@ def test_a_fixed_point_is_a_periodic_orbit_of_every_period(reference_fixed_point
     from brachiate.analysis.periodic import periodic_orbit
 
     fp = reference_fixed_point
-    orbit = periodic_orbit(np.asarray(GENOME[3:]), fp.state + 1e-4, 2)
+    orbit = periodic_orbit(TORQUES, fp.state + 1e-4, 2)
     assert orbit.converged and np.allclose(orbit.state, fp.state, atol=1e-8)
     # the multipliers of P² are the squares of P's
     assert np.allclose(sorted(np.abs(orbit.multipliers)), sorted(np.abs(fp.multipliers) ** 2), rtol=1e-4, atol=1e-7)

@@ -58,7 +58,7 @@ def test_mechanical_energy_is_conserved_without_torque(y0):
 def test_motor_energy_bounds_the_mechanical_work():
     """|ΔE_mech| ≤ ∫|τ Δω| dt, with equality when every motor's power keeps one sign."""
     genome = np.zeros(25)
-    genome[3:14] = 0.8  # motor A only, constant torque
+    genome[dyn.Gene.A0:dyn.Gene.B0] = 0.8  # motor A only, constant torque
     y0 = (-0.6, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0)
     out = free_swing(genome, y0, seconds=0.3)
     de = dyn.mechanical_energy(PAPER, *(out[-1, :6])) - dyn.mechanical_energy(PAPER, *y0[:6])

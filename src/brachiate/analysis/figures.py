@@ -624,6 +624,7 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     11 knots, the last knot's value at 1.5 s, zero after it until the swing ends.
     """
     from ..dynamics import N_KNOTS
+    from ..genome import split
 
     best = best_brachiators(run, most=most)
     if not best:
@@ -637,7 +638,7 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     for j, b in enumerate(best):
         label = f"#{b['index']}: {b['distance']:.1f} m, {b['efficiency']:.3g} m/J, {b['swings']} swings"
         for ax, motor in zip(axes, ("A", "B"), strict=True):
-            tau = b["genome"][3:3 + N_KNOTS] if motor == "A" else b["genome"][3 + N_KNOTS:3 + 2 * N_KNOTS]
+            tau = split(b["genome"]).knots_a if motor == "A" else split(b["genome"]).knots_b
             t = np.r_[knots, knots[-1], t_end]
             v = np.r_[tau, 0.0, 0.0]
             (line,) = ax.plot(t, v, color=f"C{j}", lw=1.5, label=label)

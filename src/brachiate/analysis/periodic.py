@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..body import Body, get_body
+from ..genome import split
+from ..genome import torques as torques_of
 from ..simulate import Settings, as_genome, simulate
 from .periodicity import lagged_periodicity
 
@@ -284,7 +286,7 @@ class GaitSearch:
         doc["start_distance"] = float(np.linalg.norm(self.start - fp.state)) if fp.converged else None
         doc["newton_start"] = [float(x) for x in start]
         doc["newton_start_swing"] = start_swing
-        torques = np.asarray(genome, float)[3:]
+        torques = torques_of(np.asarray(genome, float))
         if fp.converged and basin_samples:
             doc["basin"] = basin(fp, torques, body=body, settings=settings, samples=basin_samples)
         if fp.converged and continue_to is not None:
@@ -307,10 +309,10 @@ def fixed_points_of(genome, *, body="paper", settings: Settings | None = None, t
     1, 2, 4, 8, 16, 32 and the last.
     """
     g = as_genome(genome)
-    torques = g[3:]
+    torques = torques_of(g)
     run = simulate(g, body=body, settings=settings)
     states = np.array([[gr.alpha, gr.theta, gr.omega] for gr in run.grabs]).reshape(-1, 3)
-    starts = [(0, g[:3])]
+    starts = [(0, split(g).start)]
     for k in sorted({1, 2, 4, 8, 16, 32, len(states)}):
         if 1 <= k <= len(states):
             starts.append((k, states[k - 1]))
@@ -324,7 +326,7 @@ def fixed_points_of(genome, *, body="paper", settings: Settings | None = None, t
             failures.append(fp)
         elif all(np.linalg.norm(fp.state - f.state) > 1e-7 for f, _ in found):
             found.append((fp, k))
-    return GaitSearch(start=g[:3].copy(), found=found, states=states, failures=failures)
+    return GaitSearch(start=split(g).start.copy(), found=found, states=states, failures=failures)
 
 
 def nearest_fixed_point(genome, *, body="paper", settings: Settings | None = None, tol: float = 1e-11):
@@ -500,7 +502,8 @@ def evolved_gaits(run, *, top: int = 10, kmax: int = 6) -> list[dict]:
         search = fixed_points_of(genome, body=body, settings=settings)
         fp = search.nearest()[0]
         d = fp.to_dict()
-        states = np.vstack([genome[:3], search.states]) if len(search.states) else genome[None, :3]
+        start = split(genome).start
+        states = np.vstack([start, search.states]) if len(search.states) else start[None]
         k, pk = best_period(states, kmax=kmax)
         row = {
             "run": run.name,
@@ -517,7 +520,7 @@ def evolved_gaits(run, *, top: int = 10, kmax: int = 6) -> list[dict]:
             "stable": d["stable"],
             "gait_distance_per_swing": d["distance_per_swing"],
             "gait_efficiency": d["efficiency"],
-            "start_distance": float(np.linalg.norm(genome[:3] - fp.state)) if fp.converged else float("nan"),
+            "start_distance": float(np.linalg.norm(start - fp.state)) if fp.converged else float("nan"),
             "last_state_distance": (float(np.linalg.norm(states[-1] - fp.state)) if fp.converged and len(states) > 1
                                     else float("nan")),
             "settled": search.settled() is fp if fp.converged else False,
@@ -528,7 +531,7 @@ def evolved_gaits(run, *, top: int = 10, kmax: int = 6) -> list[dict]:
             "orbit_spectral_radius": float("nan"),
         }
         if k > 1 and len(states) > 1:
-            orbit = periodic_orbit(genome[3:], states[-1], k, body=body, settings=settings)
+            orbit = periodic_orbit(torques_of(genome), states[-1], k, body=body, settings=settings)
             if orbit.converged:
                 row.update(orbit_period=k, orbit_state=[float(x) for x in orbit.state],
                            orbit_spectral_radius=orbit.spectral_radius)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..body import Body
+from ..genome import split
 from ..simulate import Settings, simulate
 
 #: The steady variant's window: the last 20 of 60 swings.
@@ -63,7 +64,7 @@ def _over(steps: np.ndarray) -> float:
 def states_of(genome, *, body: Body, settings: Settings) -> np.ndarray:
     """s_0 (the genome's start) and the state after each grab, one row each."""
     r = simulate(genome, body=body, settings=settings)
-    rows = [np.asarray(genome[:3], float)] + [np.array([g.alpha, g.theta, g.omega]) for g in r.grabs]
+    rows = [split(np.asarray(genome, float)).start] + [np.array([g.alpha, g.theta, g.omega]) for g in r.grabs]
     return np.vstack(rows)
 
 

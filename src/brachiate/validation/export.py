@@ -28,6 +28,7 @@ import numpy as np
 
 from ..body import Body, get_body
 from ..dynamics import N_KNOTS
+from ..genome import split
 from ..simulate import Settings, as_genome
 from . import mujoco_model
 
@@ -42,7 +43,7 @@ def schedule(genome, settings: Settings) -> np.ndarray:
     """A swing's torque schedule, one row (t, τA, τB, dτA/dt, dτB/dt) per knot: on [t_k, t_k+1) the torque
     is τ + (t − t_k) dτ/dt; from the last knot on, zero (the last row)."""
     g = as_genome(genome)
-    a, b = g[3 : 3 + N_KNOTS], g[3 + N_KNOTS :]
+    _, a, b = split(g)
     h = settings.knot_dt
     rows = [(k * h, a[k], b[k], (a[k + 1] - a[k]) / h, (b[k + 1] - b[k]) / h) for k in range(N_KNOTS - 1)]
     rows.append(((N_KNOTS - 1) * h, 0.0, 0.0, 0.0, 0.0))
@@ -52,7 +53,7 @@ def schedule(genome, settings: Settings) -> np.ndarray:
 def start_state(genome) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """MuJoCo's (qpos, qvel) at the first swing's start: relative joint angles (docs of `mujoco_model`)."""
     g = as_genome(genome)
-    alpha, theta, omega = (float(x) for x in g[:3])
+    alpha, theta, omega = (float(x) for x in split(g).start)
     return (-alpha, theta + alpha, alpha - theta), (0.0, omega, -omega)
 
 

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..body import Body, get_body
 from ..dynamics import N_KNOTS  # torque values per motor, defined once: in the dynamics
+from ..genome import split
 
 #: Radii of the drawn capsules and the ceiling's half-thickness [m]: what MuJoCo's viewer shows. Drawing only:
 #: the inertias are the body's own (``inertiafromgeom="false"``) and contacts are off, so no geom touches the
@@ -131,7 +132,7 @@ def run(genome, *, body: str | Body = "paper", dt: float = 5e-4, swings: int = 3
     body = get_body(body)
     model, data = build(body, dt)
     g = np.asarray(genome, dtype=float)
-    a_knots, b_knots = g[3 : 3 + N_KNOTS], g[3 + N_KNOTS :]
+    (alpha, theta, omega), a_knots, b_knots = split(g)
     spk = round(knot_dt / dt)
     steps_max = round(swing_time_max / dt)
     L = body.arm_length
@@ -156,7 +157,6 @@ def run(genome, *, body: str | Body = "paper", dt: float = 5e-4, swings: int = 3
             data.act[:] = (a_knots[seg], b_knots[seg])
             data.ctrl[:] = ((a_knots[seg + 1] - a_knots[seg]) / knot_dt, (b_knots[seg + 1] - b_knots[seg]) / knot_dt)
 
-    alpha, theta, omega = g[0], g[1], g[2]
     hold, t0 = 0.0, 0.0
     ts, angles, grabs = [0.0], [(-alpha, theta, alpha)], []
     steps = 0
