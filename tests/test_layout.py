@@ -1,0 +1,156 @@
+"""The flat layouts, each declared once: a lane's fields (brachiate.lanes) and a genome's genes (dynamics, genome).
+
+The kernels read both by offset (``z[Z.TH * stride + j]``, ``genome[Gene.A0 + i]``); everything else reads a
+genome through `brachiate.genome.split` and its views, never by a literal offset (checked over the source).
+"""
+
+from __future__ import annotations
+
+import ast
+
+import numpy as np
+import pytest
+from numba import njit
+
+from brachiate import dynamics as dyn
+from brachiate import lanes
+from brachiate.dynamics import Gene
+from brachiate.genome import GENE_NAMES, GROUP_SLICES, GenomeBounds, GenomeParts, random_population, split, torques
+
+from .conftest import ROOT
+
+
+def test_lane_fields_are_consecutive_unique_and_named_in_order():
+    assert [int(f) for f in lanes.Z] == list(range(lanes.Z_SIZE)) == list(range(len(lanes.LANE_FIELDS)))
+    assert lanes.Z_NAMES == tuple(f.name.lower() for f in lanes.Z) == tuple(n for n, _, _ in lanes.LANE_FIELDS)
+    assert len(set(lanes.Z_NAMES)) == lanes.Z_SIZE
+    assert all(unit and doc for _, unit, doc in lanes.LANE_FIELDS), "every field has its unit and meaning"
+    assert lanes.WORK_SIZE == lanes.Z_SIZE * lanes.LANES
+
+
+def test_the_candidate_block_mirrors_the_state_field_by_field():
+    """_state(z, j, stride, Z_Y) reads the candidate as _state(z, j, stride, 0) reads the state: same order."""
+    n_state = len(dyn.Y_NAMES) + len(dyn.TRIG_NAMES)
+    assert lanes.Z_Y == n_state
+    for f in list(lanes.Z)[:n_state]:
+        assert lanes.Z["Y_" + f.name] == lanes.Z_Y + f
+
+
+Z = lanes.Z
+
+
+def test_numba_compiles_an_enum_offset_as_its_integer():
+    @njit
+    def write(z, j, stride, base):
+        z[Z.TH * stride + j] = 1.0
+        z[(base + Z.PS) * stride + j] = 2.0
+
+    z = np.zeros(lanes.Z_SIZE * 3)
+    write(z, 1, 3, lanes.Z_Y)
+    assert z[int(Z.TH) * 3 + 1] == 1.0 and z[int(Z.Y_PS) * 3 + 1] == 2.0 and np.count_nonzero(z) == 2
+
+
+def test_gene_offsets_are_consecutive_and_match_the_names():
+    assert [int(g) for g in Gene] == list(range(dyn.GENOME_SIZE))
+    assert GENE_NAMES == dyn.GENE_NAMES == tuple(g.name.lower() for g in Gene if g < Gene.A0) + tuple(
+        g.name for g in Gene if g >= Gene.A0)
+    assert len(set(GENE_NAMES)) == dyn.GENOME_SIZE
+    assert tuple(GROUP_SLICES) == GenomeParts._fields == tuple(name for name, _ in dyn.GENE_GROUPS)
+    for name, genes in dyn.GENE_GROUPS:
+        assert GENE_NAMES[GROUP_SLICES[name]] == genes, name
+    assert Gene.B0 - Gene.A0 == dyn.N_KNOTS and GROUP_SLICES["knots_b"].stop == dyn.GENOME_SIZE
+
+
+@pytest.mark.parametrize("shape", [(), (7,)])
+def test_split_round_trips_and_gives_views(shape):
+    pop = random_population(np.random.default_rng(3), 7, GenomeBounds())
+    g = pop if shape else pop[2]
+    parts = split(g)
+    assert np.array_equal(np.concatenate(parts, axis=-1), g)
+    assert [p.shape[-1] for p in parts] == [len(genes) for _, genes in dyn.GENE_GROUPS]
+    assert all(np.shares_memory(p, g) for p in parts)
+    assert np.array_equal(torques(g), np.concatenate([parts.knots_a, parts.knots_b], axis=-1))
+    named = dict(zip(GENE_NAMES, np.moveaxis(g, -1, 0), strict=True))
+    assert np.array_equal(parts.start[..., 1], named["theta0"]) and np.array_equal(parts.knots_b[..., 0], named["B0"])
+    assert split(list(pop[2])).knots_a.tolist() == pop[2, Gene.A0:Gene.B0].tolist()
+
+
+@pytest.mark.parametrize("bad", [np.zeros(24), np.zeros((3, 26)), np.float64(1.0)])
+def test_split_refuses_what_is_not_a_genome(bad):
+    with pytest.raises(ValueError, match="a genome has 25 genes"):
+        split(bad)
+
+
+# --- no literal offsets into a genome -----------------------------------------------------------------------
+_CONVERSIONS = {"as_genome", "asarray", "array", "ascontiguousarray"}
+#: (file, expression) left as they are for now, each with its reason.
+_KNOWN = {
+    # analysis/figures.py belongs to other work in progress; this line is to read torques(run.best["genome"]).
+    ("src/brachiate/analysis/figures.py", "run.best['genome'][3:]"),
+}
+
+
+def _is_genome(node: ast.AST, names: set[str]) -> bool:
+    """A name that holds a genome, or x["genome"]."""
+    if isinstance(node, ast.Name):
+        return node.id in names
+    return isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Constant) and node.slice.value == "genome"
+
+
+def _genome_names(tree: ast.AST) -> set[str]:
+    """`genome`, and the names assigned a conversion of one (g = as_genome(genome), np.asarray(genome, float))."""
+    names = {"genome"}
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Assign) and isinstance(node.value, ast.Call) and node.value.args
+                and ast.unparse(node.value.func).split(".")[-1] in _CONVERSIONS
+                and _is_genome(node.value.args[0], names)):
+            names.update(t.id for t in node.targets if isinstance(t, ast.Name))
+    return names
+
+
+def _literal(node: ast.AST) -> bool:
+    """An int literal, or arithmetic that starts with one (3, -1, 3 + N_KNOTS, 3 + i + 1)."""
+    while isinstance(node, ast.BinOp):
+        node = node.left
+    if isinstance(node, ast.UnaryOp):
+        node = node.operand
+    return isinstance(node, ast.Constant) and type(node.value) is int
+
+
+def literal_genome_offsets(source: str) -> list[tuple[int, str]]:
+    """(line, expression) of every genome indexed or sliced with a literal offset on its gene axis (an index's
+    last element): genome[3:], g[:3], b["genome"][3 + N_KNOTS:], genomes are not looked at."""
+    tree = ast.parse(source)
+    names = _genome_names(tree)
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Subscript) and _is_genome(node.value, names):
+            gene = node.slice.elts[-1] if isinstance(node.slice, ast.Tuple) and node.slice.elts else node.slice
+            bounds = [b for b in (gene.lower, gene.upper) if b is not None] if isinstance(gene, ast.Slice) else [gene]
+            if any(_literal(b) for b in bounds):
+                found.append((node.lineno, ast.unparse(node)))
+    return found
+
+
+def test_the_check_finds_literal_offsets_and_passes_named_ones():
+    bad = ("a = genome[3:14]\nb = genome[:, 3:]\ng = as_genome(genome)\nc = g[0]\nd = r['genome'][3 + N_KNOTS:]\n"
+           "e = genome[3 + i]\n")
+    assert [line for line, _ in literal_genome_offsets(bad)] == [1, 2, 4, 5, 6]
+    good = ("a = genome[Gene.A0 + i + 1]\nb = genome[i]\nc = split(genome).start\nd = genome.shape[0]\n"
+            "t = table(genome)\ne = t[0]\nf = genomes[i]\n")
+    assert literal_genome_offsets(good) == []
+
+
+def test_no_genome_is_sliced_with_a_literal_offset():
+    """The layout is split() and Gene: a literal offset (genome[3:], g[:3]) would break silently if it changed."""
+    found, looked_at = [], 0
+    for folder in ("src", "benchmarks"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            looked_at += 1
+            rel = path.relative_to(ROOT).as_posix()
+            found += [f"{rel}:{line}: {text}" for line, text in literal_genome_offsets(path.read_text())
+                      if (rel, text) not in _KNOWN]
+    assert looked_at > 20
+    assert not found, "use brachiate.genome.split / torques (or dynamics.Gene in a kernel):\n" + "\n".join(found)
+
+
