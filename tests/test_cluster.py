@@ -217,3 +217,33 @@ def test_a_scheduler_that_does_not_answer_is_an_error_not_a_hang(cli, tmp_path):
                         "--scheduler", dead, "--quiet"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "does not answer" in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "e").exists()
+
+
+def test_local_workers_run_numba_on_the_thread_count_they_were_given(tmp_path):
+    """A local cluster's worker reads NUMBA_NUM_THREADS as it was given, from its start: a worker that
+    imported numba before the value arrived would run on another count and fail at its first compilation.
+
+    The script imports brachiate at its top, as the `brachiate` command does: spawning a worker re-imports
+    it, numba with it. Its own NUMBA_NUM_THREADS differs from the worker's.
+    """
+    script = tmp_path / "workers.py"
+    script.write_text(
+        "import json\n"
+        "import brachiate  # noqa: F401 - numba imported here, so also in each spawned worker\n"
+        "from brachiate.cluster import client\n\n"
+        "def look():\n"
+        "    import os\n"
+        "    import numba\n"
+        "    return [numba.config.NUMBA_NUM_THREADS, os.environ.get('NUMBA_NUM_THREADS')]\n\n"
+        "if __name__ == '__main__':\n"
+        "    import os\n"
+        "    with client(local=1, threads_per_worker=1) as c:\n"
+        "        seen = sorted(c.run(look).values())\n"
+        "    print(json.dumps({'workers': seen, 'parent': os.environ.get('NUMBA_NUM_THREADS')}))\n"
+    )
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, NUMBA_NUM_THREADS="2"))
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert got["workers"] == [[1, "1"]]
+    assert got["parent"] == "2"  # put back in the process that started them

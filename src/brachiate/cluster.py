@@ -124,7 +124,8 @@ def client(*, scheduler: str | None = None, local: int | None = None, threads_pe
 
     The address is checked first (`check_address`); the connection attempt is
     bounded (10 s); a scheduler that does not answer raises ClusterError
-    instead of hanging.
+    instead of hanging. A local cluster's workers get ``NUMBA_NUM_THREADS``
+    before they start (`_before_spawn`).
     """
     try:
         from distributed import Client, LocalCluster
@@ -141,21 +142,55 @@ def client(*, scheduler: str | None = None, local: int | None = None, threads_pe
         return
     n = local or 1
     threads = threads_per_worker or max(1, (os.cpu_count() or 1) // n)
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        host="127.0.0.1",
-        env={"NUMBA_NUM_THREADS": str(threads)},
-        silence_logs=logging.ERROR,
-    )
+    with _before_spawn(NUMBA_NUM_THREADS=str(threads)):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            host="127.0.0.1",
+            silence_logs=logging.ERROR,
+        )
     c = Client(cluster, set_as_default=False)
     try:
         yield c
     finally:
         c.close()
         cluster.close()
+
+
+@contextlib.contextmanager
+def _before_spawn(**variables: str):
+    """Environment variables that a local cluster's worker processes get before they start.
+
+    numba reads NUMBA_NUM_THREADS once, when it is imported, and again at every
+    compilation (``numba.core.config.reload_config``), which raises if the value
+    has changed since its threads were launched. A Nanny's ``env`` is set in the
+    worker only after the process has started, and a spawned worker has by then
+    imported numba: spawning re-imports the parent's ``__main__`` (the
+    ``brachiate`` script, or any script that imports brachiate), so its numba
+    read the variable before the ``env`` was set (this process's value, or the
+    CPU count) and launches its threads with that count. With a warm cache
+    nothing compiles and the worker runs on the wrong count unnoticed; with a
+    cold one its first compilation raises. So the variables go in distributed's
+    pre-spawn environment, which the Nanny sets in this process before each
+    spawn (a worker restarted after a crash gets them too, and leaves them set
+    here). Distributed lets this process's environment override that config,
+    so they are set here too while the workers start, then put back.
+    """
+    import dask
+
+    saved = {k: os.environ.get(k) for k in variables}
+    os.environ.update(variables)
+    try:
+        with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in variables.items()}):
+            yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _evaluate_chunk(X: np.ndarray, body, settings: Settings) -> dict[str, np.ndarray]:
