@@ -247,3 +247,38 @@ def test_local_workers_run_numba_on_the_thread_count_they_were_given(tmp_path):
     got = json.loads(r.stdout.strip().splitlines()[-1])
     assert got["workers"] == [[1, "1"]]
     assert got["parent"] == "2"  # put back in the process that started them
+
+
+def write_paper_sweep(path: Path, *, population=8, generations=2) -> Path:
+    path.write_text(f'preset = "paper"\npopulation = {population}\ngenerations = {generations}\n'
+                    "[grid]\nseed = [950, 951]\n")
+    return path
+
+
+def one_line_error(r) -> str:
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert r.stdout == "" and r.stderr.startswith("brachiate: error: ") and r.stderr.count("\n") == 1, r.stderr
+    return r.stderr
+
+
+def snapshot(folder: Path) -> dict:
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("change", [("population = 8", "population = 12"), ("generations = 2", "generations = 3")])
+def test_a_changed_sweep_file_is_refused_when_every_run_has_finished(cli, tmp_path, change):
+    """Every run finished, then the sweep file changed: refused in one line (as with a run unfinished),
+    never 'nothing to do' over the old runs; nothing in the folder changes."""
+    from brachiate import sweep
+
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    out = tmp_path / "s"
+    sweep.run(read_sweep(f), out)  # in this process: the runs finished, as a sweep leaves them
+    r = subprocess.run(sweep_cmd(cli, f, out, "--local", "1"), capture_output=True, text=True)
+    assert r.returncode == 0 and "nothing to do" in r.stdout, r.stderr
+    before = snapshot(out)
+    f.write_text(f.read_text().replace(*change))
+    err = one_line_error(subprocess.run(sweep_cmd(cli, f, out, "--local", "1"), capture_output=True, text=True))
+    assert "000-seed950: holds a run with other settings than this sweep's" in err
+    assert change[0].split()[0] in err  # names the setting that differs
+    assert snapshot(out) == before

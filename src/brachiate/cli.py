@@ -454,7 +454,7 @@ def sweep(
     from .cluster import ClusterError, client
     from .evolve import ConfigError
     from .runs import Interrupted, RunFolderError, signals_interrupt
-    from .sweep import read_sweep, run_status
+    from .sweep import check_configs, read_sweep, run_status
 
     try:
         if scheduler is not None and local is not None:
@@ -466,11 +466,12 @@ def sweep(
         folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
         if folder.exists() and not folder.is_dir():
             raise InputError(f"{folder}: exists and is not a folder")
+        check_configs(points, folder)  # a changed sweep file is refused, finished or not
         _check_scheduler(scheduler)
-    except (InputError, ConfigError) as e:
+        status = {p.name: run_status(folder / p.name) for p in points}
+        todo = [p for p in points if status[p.name] != "finished"]
+    except (InputError, ConfigError, RunFolderError) as e:
         fail(str(e))
-    status = {p.name: run_status(folder / p.name) for p in points}
-    todo = [p for p in points if status[p.name] != "finished"]
     if not todo:
         print(f"{folder}: all {len(points)} runs already finished; nothing to do")
         return

@@ -137,6 +137,34 @@ def run_status(folder: Path) -> str:
     return "new"
 
 
+def _first_difference(a: dict, b: dict, prefix: str = "") -> str | None:
+    for k in sorted(set(a) | set(b)):
+        x, y = a.get(k), b.get(k)
+        if isinstance(x, dict) and isinstance(y, dict):
+            found = _first_difference(x, y, f"{prefix}{k}.")
+            if found:
+                return found
+        elif x != y:
+            return f"{prefix}{k}: {json.dumps(x)} in the run, {json.dumps(y)} in the sweep file"
+    return None
+
+
+def check_configs(points: list[Point], folder: Path) -> None:
+    """RunFolderError if a run folder of the sweep, finished or not, holds a run with other settings than its
+    point's (the sweep file was changed since): checked before anything runs, finished runs included."""
+    from .evolve.run import load_config
+
+    for p in points:
+        f = Path(folder) / p.name
+        if (f / runs.CONFIG).is_file():
+            held = load_config(f)
+            if held != p.config:
+                what = _first_difference(held.to_dict(), p.config.to_dict())
+                raise runs.RunFolderError(f"{f}: holds a run with other settings than this sweep's"
+                                          + (f" ({what})" if what else "")
+                                          + "; give another folder, or restore the sweep file")
+
+
 def run_point(config: EvolveConfig, folder: str) -> dict:
     """A Dask task: finish the run in `folder` (start, resume, or nothing if finished); its last generation."""
     from .evolve import evolve, resume
@@ -174,14 +202,17 @@ def run(points: list[Point], folder: Path, *, cluster=None, on_progress=None, po
     run is one task on that cluster; without, they run one after another in
     this process. The sweep folder's lock is taken first, so a second writer
     is refused before any cluster starts (each run's folder is locked by the
-    process that writes it). ``on_progress(done, total, running, failed)`` is called as
-    runs end. An exception (Ctrl-C's `Interrupted` among them) cancels what
+    process that writes it); a run folder whose settings are no longer its
+    point's is refused (RunFolderError) before any run starts.
+    ``on_progress(done, total, running, failed)`` is called as runs end.
+    An exception (Ctrl-C's `Interrupted` among them) cancels what
     is still pending; every run folder stays finished or resumable.
     """
     runs.make_dirs(folder)
     with runs.FolderLock(folder):
         for p in runs.leftovers(folder):  # of an interrupted sweep.parquet write
             runs.remove(p)
+        check_configs(points, folder)
         finals = {p.name: run_point(p.config, str(folder / p.name)) for p in points
                   if run_status(folder / p.name) == "finished"}  # checked, and tidied if a crash left parts
         errors: dict[str, str] = {}
