@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import socket
 import subprocess
@@ -282,3 +283,42 @@ def test_a_changed_sweep_file_is_refused_when_every_run_has_finished(cli, tmp_pa
     assert "000-seed950: holds a run with other settings than this sweep's" in err
     assert change[0].split()[0] in err  # names the setting that differs
     assert snapshot(out) == before
+
+
+def _read_only_tmpfs_works() -> bool:
+    try:
+        r = subprocess.run(["unshare", "--mount", "sh", "-c", "mount -t tmpfs -o ro none /mnt"],
+                           capture_output=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return r.returncode == 0
+
+
+def test_a_sweep_folder_that_cannot_be_written_is_one_line(cli, tmp_path):
+    """`--out` where a folder cannot be made or written: one line, as `evolve` says it, nothing written.
+
+    As root (how the tests run), a chmod 0555 folder is written anyway, so it proves nothing; what does
+    stop root is a read-only file system, here a tmpfs mounted read-only in a private mount namespace
+    (`unshare --mount`, where the system allows it), and a path under a file (ENOTDIR)."""
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    err = one_line_error(subprocess.run(sweep_cmd(cli, f, a_file / "s", "--local", "1"), capture_output=True,
+                                        text=True))
+    assert "cannot be created" in err and "not a writable folder" in err
+    if os.geteuid() != 0:
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o555)
+        err = one_line_error(subprocess.run(sweep_cmd(cli, f, locked / "s", "--local", "1"),
+                                            capture_output=True, text=True))
+        assert "not a writable folder" in err
+    if not _read_only_tmpfs_works():
+        pytest.skip("no read-only tmpfs here (unshare --mount is not permitted)")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    for out, words in [(ro / "s", "not a writable folder"), (ro / "existing", "not writable")]:
+        cmd = " ".join(map(shlex.quote, sweep_cmd(cli, f, out, "--local", "1")))
+        script = (f"mount -t tmpfs none {ro} && mkdir {ro}/existing && mount -o remount,ro {ro} && exec {cmd}")
+        err = one_line_error(subprocess.run(["unshare", "--mount", "sh", "-c", script], capture_output=True,
+                                            text=True, timeout=60))
+        assert words in err and "Errno" not in err

@@ -454,7 +454,7 @@ def sweep(
     from .cluster import ClusterError, client
     from .evolve import ConfigError
     from .runs import Interrupted, RunFolderError, signals_interrupt
-    from .sweep import check_configs, read_sweep, run_status
+    from .sweep import check_configs, check_folder, read_sweep, run_status
 
     try:
         if scheduler is not None and local is not None:
@@ -464,8 +464,7 @@ def sweep(
                              f"got {local:,}")
         points = read_sweep(sweep_file)
         folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
-        if folder.exists() and not folder.is_dir():
-            raise InputError(f"{folder}: exists and is not a folder")
+        check_folder(folder)
         check_configs(points, folder)  # a changed sweep file is refused, finished or not
         _check_scheduler(scheduler)
         status = {p.name: run_status(folder / p.name) for p in points}

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import re
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -137,6 +138,19 @@ def run_status(folder: Path) -> str:
     return "new"
 
 
+def check_folder(folder: Path) -> None:
+    """RunFolderError unless `folder` can hold the sweep: an existing folder that can be written, or one that
+    can be created (`runs.check_new_folder`, what ``evolve`` checks of a new run folder); nothing is created."""
+    folder = Path(folder)
+    if not folder.exists() and not folder.is_symlink():
+        runs.check_new_folder(folder)
+        return
+    if not folder.is_dir():
+        raise runs.RunFolderError(f"{folder}: exists and is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):  # a read-only file system too, for root as for anyone
+        raise runs.RunFolderError(f"{folder}: not writable")
+
+
 def _first_difference(a: dict, b: dict, prefix: str = "") -> str | None:
     for k in sorted(set(a) | set(b)):
         x, y = a.get(k), b.get(k)
@@ -202,13 +216,14 @@ def run(points: list[Point], folder: Path, *, cluster=None, on_progress=None, po
     run is one task on that cluster; without, they run one after another in
     this process. The sweep folder's lock is taken first, so a second writer
     is refused before any cluster starts (each run's folder is locked by the
-    process that writes it); a run folder whose settings are no longer its
-    point's is refused (RunFolderError) before any run starts.
-    ``on_progress(done, total, running, failed)`` is called as runs end.
-    An exception (Ctrl-C's `Interrupted` among them) cancels what
+    process that writes it); a folder that cannot be written, or a run folder
+    whose settings are no longer its point's, is refused (RunFolderError)
+    before any run starts. ``on_progress(done, total, running, failed)`` is
+    called as runs end. An exception (Ctrl-C's `Interrupted` among them) cancels what
     is still pending; every run folder stays finished or resumable.
     """
-    runs.make_dirs(folder)
+    check_folder(folder)
+    runs.create_folder(folder)
     with runs.FolderLock(folder):
         for p in runs.leftovers(folder):  # of an interrupted sweep.parquet write
             runs.remove(p)
