@@ -285,6 +285,18 @@ def test_a_changed_sweep_file_is_refused_when_every_run_has_finished(cli, tmp_pa
     assert snapshot(out) == before
 
 
+def test_an_open_file_limit_too_low_for_the_local_cluster_is_one_line(cli, tmp_path):
+    """`ulimit -n 32` and `--local 2`: refused before any worker starts (distributed would fail deep inside
+    with 'Nanny failed to start'), naming the limit and what it needs; nothing written."""
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    out = tmp_path / "s"
+    cmd = " ".join(map(shlex.quote, sweep_cmd(cli, f, out, "--local", "2")))
+    err = one_line_error(subprocess.run(["sh", "-c", f"ulimit -n 32 && exec {cmd}"], capture_output=True,
+                                        text=True, timeout=60))
+    assert "open-file limit is 32" in err and "ulimit -n 64" in err
+    assert not out.exists()
+
+
 def _read_only_tmpfs_works() -> bool:
     try:
         r = subprocess.run(["unshare", "--mount", "sh", "-c", "mount -t tmpfs -o ro none /mnt"],

@@ -451,7 +451,7 @@ def sweep(
 ) -> None:
     """Run every point of a grid as an evolve run on a Dask cluster; resumable; one table of results."""
     from . import sweep as sweep_mod
-    from .cluster import ClusterError, client
+    from .cluster import ClusterError, check_open_files, client
     from .evolve import ConfigError
     from .runs import Interrupted, RunFolderError, signals_interrupt
     from .sweep import check_configs, check_folder, read_sweep, run_status
@@ -469,7 +469,9 @@ def sweep(
         _check_scheduler(scheduler)
         status = {p.name: run_status(folder / p.name) for p in points}
         todo = [p for p in points if status[p.name] != "finished"]
-    except (InputError, ConfigError, RunFolderError) as e:
+        if todo and scheduler is None:
+            check_open_files(local or 1)
+    except (InputError, ConfigError, RunFolderError, ClusterError) as e:
         fail(str(e))
     if not todo:
         print(f"{folder}: all {len(points)} runs already finished; nothing to do")

@@ -118,13 +118,41 @@ def _abandon(c) -> None:
         c._loop_runner.stop()
 
 
+#: Open files a local cluster's parent process needs: a base, and more for each worker (its nanny, its
+#: process's pipes and the connections of scheduler, nanny, worker and client); with a margin over what a
+#: sweep was seen to hold open.
+OPEN_FILES_BASE = 32
+OPEN_FILES_PER_WORKER = 16
+
+
+def open_files_needed(workers: int) -> int:
+    """The open-file limit a local cluster of `workers` workers needs in this process."""
+    return OPEN_FILES_BASE + OPEN_FILES_PER_WORKER * workers
+
+
+def check_open_files(workers: int) -> None:
+    """ClusterError if this process's open-file limit (RLIMIT_NOFILE, ``ulimit -n``) is too low for a local
+    cluster of `workers` workers: checked before it starts, since distributed then fails deep inside."""
+    try:
+        import resource
+    except ImportError:  # not a POSIX system: nothing to check
+        return
+    soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    need = open_files_needed(workers)
+    if soft != resource.RLIM_INFINITY and soft < need:
+        raise ClusterError(f"the open-file limit is {soft}, too low for a local cluster of {workers} "
+                           f"worker{'s' if workers != 1 else ''} (it needs at least {need}): raise it with "
+                           f"ulimit -n {need}, or start fewer workers")
+
+
 @contextlib.contextmanager
 def client(*, scheduler: str | None = None, local: int | None = None, threads_per_worker: int | None = None):
     """A `distributed.Client`: connected to `scheduler`, or to a new local cluster of `local` workers.
 
     The address is checked first (`check_address`); the connection attempt is
     bounded (10 s); a scheduler that does not answer raises ClusterError
-    instead of hanging. A local cluster's workers get ``NUMBA_NUM_THREADS``
+    instead of hanging. A local cluster's open-file limit is checked before it
+    starts (`check_open_files`), and its workers get ``NUMBA_NUM_THREADS``
     before they start (`_before_spawn`).
     """
     try:
@@ -141,6 +169,7 @@ def client(*, scheduler: str | None = None, local: int | None = None, threads_pe
             c.close()
         return
     n = local or 1
+    check_open_files(n)
     threads = threads_per_worker or max(1, (os.cpu_count() or 1) // n)
     with _before_spawn(NUMBA_NUM_THREADS=str(threads)):
         cluster = LocalCluster(
