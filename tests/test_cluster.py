@@ -334,3 +334,19 @@ def test_a_sweep_folder_that_cannot_be_written_is_one_line(cli, tmp_path):
         err = one_line_error(subprocess.run(["unshare", "--mount", "sh", "-c", script], capture_output=True,
                                             text=True, timeout=60))
         assert words in err and "Errno" not in err
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "two", ""])
+def test_a_bad_numba_thread_count_in_the_environment_is_one_line(cli, tmp_path, value):
+    """NUMBA_NUM_THREADS that numba cannot use (it fails at import, or warns and ignores it): every command,
+    `python -m brachiate` too, says so in one line naming the variable and the allowed values; the API
+    raises an exception that says the same."""
+    env = dict(os.environ, NUMBA_NUM_THREADS=value)
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    for cmd in (sweep_cmd(cli, f, tmp_path / "s", "--local", "1"), [cli, "evolve", "--help"],
+                [sys.executable, "-m", "brachiate", "--version"]):
+        err = one_line_error(subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60))
+        assert f"NUMBA_NUM_THREADS={value!r}" in err and "whole number >= 1" in err
+    assert not (tmp_path / "s").exists()
+    r = subprocess.run([sys.executable, "-c", "import brachiate"], capture_output=True, text=True, env=env)
+    assert r.returncode == 1 and "brachiate.EnvironmentSettingError: NUMBA_NUM_THREADS" in r.stderr
