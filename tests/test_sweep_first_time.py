@@ -33,6 +33,7 @@ def _cached_kernels(cache) -> list:
     return sorted(p.name for p in cache.rglob("*.nbi"))
 
 
+@pytest.mark.slow
 def test_a_cold_sweep_and_a_cold_scheduler_run_both_finish(cli, procs, tmp_path):
     """A sweep on a local cluster and ``evolve --scheduler`` on a ``dask worker`` (with its nanny, the
     default), every worker starting with an empty numba cache: both exit 0 with every run finished.
