@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import socket
 import subprocess
@@ -217,3 +218,135 @@ def test_a_scheduler_that_does_not_answer_is_an_error_not_a_hang(cli, tmp_path):
                         "--scheduler", dead, "--quiet"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "does not answer" in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "e").exists()
+
+
+def test_local_workers_run_numba_on_the_thread_count_they_were_given(tmp_path):
+    """A local cluster's worker reads NUMBA_NUM_THREADS as it was given, from its start: a worker that
+    imported numba before the value arrived would run on another count and fail at its first compilation.
+
+    The script imports brachiate at its top, as the `brachiate` command does: spawning a worker re-imports
+    it, numba with it. Its own NUMBA_NUM_THREADS differs from the worker's.
+    """
+    script = tmp_path / "workers.py"
+    script.write_text(
+        "import json\n"
+        "import brachiate  # noqa: F401 - numba imported here, so also in each spawned worker\n"
+        "from brachiate.cluster import client\n\n"
+        "def look():\n"
+        "    import os\n"
+        "    import numba\n"
+        "    return [numba.config.NUMBA_NUM_THREADS, os.environ.get('NUMBA_NUM_THREADS')]\n\n"
+        "if __name__ == '__main__':\n"
+        "    import os\n"
+        "    with client(local=1, threads_per_worker=1) as c:\n"
+        "        seen = sorted(c.run(look).values())\n"
+        "    print(json.dumps({'workers': seen, 'parent': os.environ.get('NUMBA_NUM_THREADS')}))\n"
+    )
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, NUMBA_NUM_THREADS="2"))
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert got["workers"] == [[1, "1"]]
+    assert got["parent"] == "2"  # put back in the process that started them
+
+
+def write_paper_sweep(path: Path, *, population=8, generations=2) -> Path:
+    path.write_text(f'preset = "paper"\npopulation = {population}\ngenerations = {generations}\n'
+                    "[grid]\nseed = [950, 951]\n")
+    return path
+
+
+def one_line_error(r) -> str:
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert r.stdout == "" and r.stderr.startswith("brachiate: error: ") and r.stderr.count("\n") == 1, r.stderr
+    return r.stderr
+
+
+def snapshot(folder: Path) -> dict:
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("change", [("population = 8", "population = 12"), ("generations = 2", "generations = 3")])
+def test_a_changed_sweep_file_is_refused_when_every_run_has_finished(cli, tmp_path, change):
+    """Every run finished, then the sweep file changed: refused in one line (as with a run unfinished),
+    never 'nothing to do' over the old runs; nothing in the folder changes."""
+    from brachiate import sweep
+
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    out = tmp_path / "s"
+    sweep.run(read_sweep(f), out)  # in this process: the runs finished, as a sweep leaves them
+    r = subprocess.run(sweep_cmd(cli, f, out, "--local", "1"), capture_output=True, text=True)
+    assert r.returncode == 0 and "nothing to do" in r.stdout, r.stderr
+    before = snapshot(out)
+    f.write_text(f.read_text().replace(*change))
+    err = one_line_error(subprocess.run(sweep_cmd(cli, f, out, "--local", "1"), capture_output=True, text=True))
+    assert "000-seed950: holds a run with other settings than this sweep's" in err
+    assert change[0].split()[0] in err  # names the setting that differs
+    assert snapshot(out) == before
+
+
+def test_an_open_file_limit_too_low_for_the_local_cluster_is_one_line(cli, tmp_path):
+    """`ulimit -n 32` and `--local 2`: refused before any worker starts (distributed would fail deep inside
+    with 'Nanny failed to start'), naming the limit and what it needs; nothing written."""
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    out = tmp_path / "s"
+    cmd = " ".join(map(shlex.quote, sweep_cmd(cli, f, out, "--local", "2")))
+    err = one_line_error(subprocess.run(["sh", "-c", f"ulimit -n 32 && exec {cmd}"], capture_output=True,
+                                        text=True, timeout=60))
+    assert "open-file limit is 32" in err and "ulimit -n 64" in err
+    assert not out.exists()
+
+
+def _read_only_tmpfs_works() -> bool:
+    try:
+        r = subprocess.run(["unshare", "--mount", "sh", "-c", "mount -t tmpfs -o ro none /mnt"],
+                           capture_output=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return r.returncode == 0
+
+
+def test_a_sweep_folder_that_cannot_be_written_is_one_line(cli, tmp_path):
+    """`--out` where a folder cannot be made or written: one line, as `evolve` says it, nothing written.
+
+    As root (how the tests run), a chmod 0555 folder is written anyway, so it proves nothing; what does
+    stop root is a read-only file system, here a tmpfs mounted read-only in a private mount namespace
+    (`unshare --mount`, where the system allows it), and a path under a file (ENOTDIR)."""
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    err = one_line_error(subprocess.run(sweep_cmd(cli, f, a_file / "s", "--local", "1"), capture_output=True,
+                                        text=True))
+    assert "cannot be created" in err and "not a writable folder" in err
+    if os.geteuid() != 0:
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o555)
+        err = one_line_error(subprocess.run(sweep_cmd(cli, f, locked / "s", "--local", "1"),
+                                            capture_output=True, text=True))
+        assert "not a writable folder" in err
+    if not _read_only_tmpfs_works():
+        pytest.skip("no read-only tmpfs here (unshare --mount is not permitted)")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    for out, words in [(ro / "s", "not a writable folder"), (ro / "existing", "not writable")]:
+        cmd = " ".join(map(shlex.quote, sweep_cmd(cli, f, out, "--local", "1")))
+        script = (f"mount -t tmpfs none {ro} && mkdir {ro}/existing && mount -o remount,ro {ro} && exec {cmd}")
+        err = one_line_error(subprocess.run(["unshare", "--mount", "sh", "-c", script], capture_output=True,
+                                            text=True, timeout=60))
+        assert words in err and "Errno" not in err
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "two", ""])
+def test_a_bad_numba_thread_count_in_the_environment_is_one_line(cli, tmp_path, value):
+    """NUMBA_NUM_THREADS that numba cannot use (it fails at import, or warns and ignores it): every command,
+    `python -m brachiate` too, says so in one line naming the variable and the allowed values; the API
+    raises an exception that says the same."""
+    env = dict(os.environ, NUMBA_NUM_THREADS=value)
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    for cmd in (sweep_cmd(cli, f, tmp_path / "s", "--local", "1"), [cli, "evolve", "--help"],
+                [sys.executable, "-m", "brachiate", "--version"]):
+        err = one_line_error(subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60))
+        assert f"NUMBA_NUM_THREADS={value!r}" in err and "whole number >= 1" in err
+    assert not (tmp_path / "s").exists()
+    r = subprocess.run([sys.executable, "-c", "import brachiate"], capture_output=True, text=True, env=env)
+    assert r.returncode == 1 and "brachiate.EnvironmentSettingError: NUMBA_NUM_THREADS" in r.stderr

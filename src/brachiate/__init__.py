@@ -10,11 +10,16 @@ The model and the experiment are defined in docs/model.md; the physics is in
 
 from importlib import metadata as _metadata
 
-from . import evolve
-from .body import PRESETS, Body, BodyError, get_body
-from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume
-from .genome import GENE_NAMES, GenomeBounds
-from .simulate import (
+from .environment import EnvironmentSettingError
+from .environment import check as _check_environment
+
+_check_environment()  # before anything imports numba
+
+from . import evolve  # noqa: E402 - after the environment is checked
+from .body import PRESETS, Body, BodyError, get_body  # noqa: E402
+from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume  # noqa: E402
+from .genome import GENE_NAMES, GenomeBounds  # noqa: E402
+from .simulate import (  # noqa: E402
     GENOME_SIZE,
     STOP_REASONS,
     GenomeError,
@@ -36,6 +41,7 @@ __all__ = [
     "Body",
     "BrachiationProblem",
     "ConfigError",
+    "EnvironmentSettingError",
     "EvolveConfig",
     "EvolveRun",
     "GENE_NAMES",

@@ -451,10 +451,10 @@ def sweep(
 ) -> None:
     """Run every point of a grid as an evolve run on a Dask cluster; resumable; one table of results."""
     from . import sweep as sweep_mod
-    from .cluster import ClusterError, client
+    from .cluster import ClusterError, check_open_files, client
     from .evolve import ConfigError
     from .runs import Interrupted, RunFolderError, signals_interrupt
-    from .sweep import read_sweep, run_status
+    from .sweep import check_configs, check_folder, read_sweep, run_status
 
     try:
         if scheduler is not None and local is not None:
@@ -464,13 +464,15 @@ def sweep(
                              f"got {local:,}")
         points = read_sweep(sweep_file)
         folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
-        if folder.exists() and not folder.is_dir():
-            raise InputError(f"{folder}: exists and is not a folder")
+        check_folder(folder)
+        check_configs(points, folder)  # a changed sweep file is refused, finished or not
         _check_scheduler(scheduler)
-    except (InputError, ConfigError) as e:
+        status = {p.name: run_status(folder / p.name) for p in points}
+        todo = [p for p in points if status[p.name] != "finished"]
+        if todo and scheduler is None:
+            check_open_files(local or 1)
+    except (InputError, ConfigError, RunFolderError, ClusterError) as e:
         fail(str(e))
-    status = {p.name: run_status(folder / p.name) for p in points}
-    todo = [p for p in points if status[p.name] != "finished"]
     if not todo:
         print(f"{folder}: all {len(points)} runs already finished; nothing to do")
         return
