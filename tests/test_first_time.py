@@ -1,0 +1,183 @@
+"""A new user's first time: every command of the README, as written, in a fresh clone with an empty cache.
+
+The README's ``sh`` blocks are what a new user copies. This test clones the repository's committed HEAD
+(what a new user gets) into a temporary folder, gives numba an empty cache (``NUMBA_CACHE_DIR``), puts
+this venv's ``bin`` first on ``PATH`` (so that ``brachiate`` is the installed command) and the clone's
+``src`` on ``PYTHONPATH`` (so that the clone's code is what runs), and runs there every line of those
+blocks that starts with ``brachiate``, in the README's order, each under a timeout. The ``make run`` and
+``make test`` lines are left out on purpose: they are the main job and this suite. The install lines
+(``python3 -m venv``, activating the venv) are left out too: this venv is the one installed. Any other
+line is an error, so that nothing in a README block goes untested unnoticed.
+
+Each command must exit with status 0, print something, print no traceback, and write what it says:
+every path its comment marks with ``→`` and every path it prints as ``report: PATH`` (``sweep:``,
+``study:``, ``animation:``, ``export:``) must exist afterwards. Then every subcommand that
+``brachiate --help`` lists, and ``--version``, must have been run by one of those lines: a new
+subcommand needs an example in the README, and a new example in the README is tested by being there.
+
+``watch`` follows a run until the run is finished; the README's ``watch`` line names a finished run, so
+it says so and returns at once (a run in progress is tests/test_report_live.py's).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The lines of the README's sh blocks that are not run here, and why.
+NOT_RUN = {
+    "make run": "the main job itself (the paper's experiment, minutes)",
+    "make test": "this suite itself",
+    "python3 -m venv": "the install: this venv is the one installed",
+    ". .venv/bin/activate": "the install: PATH is set here instead",
+}
+#: The longest one README command may take, a cold numba cache and a loaded machine included.
+TIMEOUT_S = 300
+#: What a command prints when it has written a file or folder: ``report: runs/x/report/report.html``.
+WROTE = re.compile(r"^[a-z]+: (?P<path>[^\s:]+)(?: \(.*\))?$")
+#: What a README comment marks as written: ``# → runs/x/best.gif``.
+MARKED = re.compile(r"→\s*(?P<path>[^\s,;:()]+)")
+
+
+@dataclass
+class Line:
+    """One ``brachiate`` line of a README sh block, and what running it gave."""
+
+    text: str
+    args: list[str]
+    comment: str
+    returncode: int | None = None
+    stdout: str = ""
+    stderr: str = ""
+    seconds: float = 0.0
+    problems: list[str] = field(default_factory=list)
+
+
+def readme_lines(readme: str) -> list[Line]:
+    """The ``brachiate`` lines of the README's sh blocks, in order; any line that is neither one nor a
+    known install line fails the test (a README command the test would otherwise skip)."""
+    lines: list[Line] = []
+    for block in re.findall(r"^```sh\n(.*?)^```", readme, flags=re.M | re.S):
+        for raw in block.splitlines():
+            text = raw.strip()
+            if not text or text.startswith("#"):
+                continue
+            hash_mark = re.search(r"(?:^|\s)#(?:\s|$)", text)  # a shell comment: what the line does
+            code, comment = (text[:hash_mark.start()], text[hash_mark.end():]) if hash_mark else (text, "")
+            code = code.strip()
+            if any(code.startswith(prefix) for prefix in NOT_RUN):
+                continue
+            args = shlex.split(code)
+            if args[0] != "brachiate" or any(a in ("&&", "||", ";", "|", "&") for a in args):
+                pytest.fail(f"README.md: a sh line the first-time test cannot run as one command: {text!r} "
+                            "(write one `brachiate ...` command a line, or add the line to NOT_RUN with why)")
+            lines.append(Line(text=text, args=args, comment=comment))
+    return lines
+
+
+def user_environment(clone: Path, numba_cache: Path) -> dict:
+    """A new user's environment: this venv's commands first on PATH, the clone's code, an empty cache."""
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("BRACHIATE_", "NUMBA_")) and k not in ("PYTHONPATH", "PYTHONHOME")}
+    env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
+    env["PYTHONPATH"] = str(clone / "src")
+    env["NUMBA_CACHE_DIR"] = str(numba_cache)
+    return env
+
+
+def clone_head(into: Path) -> Path:
+    """The repository's committed HEAD, cloned into `into`/brachiate: what a new user gets."""
+    try:
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=60, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError) as e:
+        pytest.fail(f"tests/test_first_time.py runs the README in a fresh clone of the committed HEAD, but "
+                    f"{ROOT} is not a git checkout (or git is missing): {e}")
+    clone = into / "brachiate"
+    subprocess.run(["git", "clone", "-q", "--no-checkout", str(ROOT), str(clone)], check=True, timeout=120)
+    subprocess.run(["git", "-C", str(clone), "checkout", "-q", head], check=True, timeout=120)
+    return clone
+
+
+def run_line(line: Line, *, cwd: Path, env: dict) -> None:
+    start = time.monotonic()
+    try:
+        r = subprocess.run(line.args, cwd=cwd, env=env, capture_output=True, text=True, timeout=TIMEOUT_S,
+                           stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        line.seconds = time.monotonic() - start
+        line.problems.append(f"did not end within {TIMEOUT_S} s")
+        return
+    line.seconds = time.monotonic() - start
+    line.returncode, line.stdout, line.stderr = r.returncode, r.stdout, r.stderr
+    if r.returncode != 0:
+        line.problems.append(f"exit status {r.returncode}")
+    if not r.stdout.strip():
+        line.problems.append("printed nothing")
+    if "Traceback (most recent call last)" in r.stderr:
+        line.problems.append("printed a traceback")
+    if "--json" in line.args:
+        try:
+            json.loads(r.stdout)
+        except ValueError:
+            line.problems.append("--json printed something other than one JSON object")
+    said = [m["path"] for m in map(WROTE.match, r.stdout.splitlines()) if m]
+    marked = [m["path"].rstrip(".") for m in MARKED.finditer(line.comment)]
+    for path in dict.fromkeys(said + marked):
+        if not (cwd / path).exists():
+            line.problems.append(f"says it wrote {path}, which does not exist")
+
+
+@pytest.fixture(scope="module")
+def first_time(tmp_path_factory):
+    """Every README command run once, in order, in a fresh clone with an empty numba cache."""
+    tmp = tmp_path_factory.mktemp("first-time")
+    clone = clone_head(tmp)
+    cache = tmp / "numba-cache"
+    cache.mkdir()
+    env = user_environment(clone, cache)
+    where = subprocess.run([sys.executable, "-c", "import brachiate; print(brachiate.__file__)"], cwd=clone,
+                           env=env, capture_output=True, text=True, timeout=120)
+    assert where.stdout.strip().startswith(str(clone / "src")), f"brachiate imported from {where.stdout!r}"
+    lines = readme_lines((clone / "README.md").read_text(encoding="utf-8"))
+    for line in lines:
+        run_line(line, cwd=clone, env=env)
+        print(f"{line.seconds:6.1f} s  {line.returncode}  {' '.join(line.args)}")  # shown with -rP or on failure
+    helped = subprocess.run(["brachiate", "--help"], cwd=clone, env=env, capture_output=True, text=True,
+                            timeout=TIMEOUT_S)
+    assert helped.returncode == 0, helped.stderr
+    return lines, helped.stdout
+
+
+def test_every_readme_command_runs_as_written_on_a_fresh_clone(first_time):
+    lines, _ = first_time
+    assert lines, "README.md has no `brachiate` line in a sh block"
+    failed = [line for line in lines if line.problems]
+    report = "\n\n".join(
+        f"$ {line.text}\n  {'; '.join(line.problems)} ({line.seconds:.0f} s)\n  stderr: "
+        + "\n  ".join(line.stderr.strip().splitlines()[-8:])
+        for line in failed)
+    assert not failed, f"{len(failed)} of {len(lines)} README commands failed on a fresh clone:\n\n{report}"
+
+
+def test_every_subcommand_and_the_version_have_a_readme_example(first_time):
+    lines, helped = first_time
+    listed = re.search(r"^Commands:\n(?P<rows>(?:  .*\n?)+)", helped, flags=re.M)
+    assert listed is not None, helped
+    commands = {row.split()[0] for row in listed["rows"].splitlines() if row.startswith("  ") and
+                not row.startswith("   ")}
+    assert {"simulate", "evolve", "report"} <= commands, commands  # the help was parsed
+    run = {line.args[1] for line in lines if len(line.args) > 1}
+    missing = sorted(commands - run) + ([] if "--version" in run else ["--version"])
+    assert not missing, (f"no README sh block runs: {', '.join(missing)} (add a small example to the README's "
+                         "tour of the commands)")
