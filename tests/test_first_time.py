@@ -1,10 +1,12 @@
 """A new user's first time: every command of the README, as written, in a fresh clone with an empty cache.
 
 The README's ``sh`` blocks are what a new user copies. This test clones the repository's committed HEAD
-(what a new user gets) into a temporary folder, gives numba an empty cache (``NUMBA_CACHE_DIR``), puts
-this venv's ``bin`` first on ``PATH`` (so that ``brachiate`` is the installed command) and the clone's
-``src`` on ``PYTHONPATH`` (so that the clone's code is what runs), and runs there every line of those
-blocks that starts with ``brachiate``, in the README's order, each under a timeout. The ``make run`` and
+(what a new user gets) into a temporary folder, puts this venv's ``bin`` first on ``PATH`` (so that
+``brachiate`` is the installed command) and the clone's ``src`` on ``PYTHONPATH`` (so that the clone's
+code is what runs), and runs there every line of those blocks that starts with ``brachiate``, in the
+README's order, each under a timeout. Each block starts with an empty numba cache of its own
+(``NUMBA_CACHE_DIR``): a reader may start at any block, and its first command then compiles the
+physics, as on a new machine. The ``make run`` and
 ``make test`` lines are left out on purpose: they are the main job and this suite. The install lines
 (``python3 -m venv``, activating the venv) are left out too: this venv is the one installed. Any other
 line is an error, so that nothing in a README block goes untested unnoticed.
@@ -63,11 +65,12 @@ class Line:
     problems: list[str] = field(default_factory=list)
 
 
-def readme_lines(readme: str) -> list[Line]:
-    """The ``brachiate`` lines of the README's sh blocks, in order; any line that is neither one nor a
-    known install line fails the test (a README command the test would otherwise skip)."""
-    lines: list[Line] = []
+def readme_blocks(readme: str) -> list[list[Line]]:
+    """The ``brachiate`` lines of each of the README's sh blocks, in order (blocks without one left out);
+    any line that is neither one nor a known install line fails the test (a command it would skip)."""
+    blocks: list[list[Line]] = []
     for block in re.findall(r"^```sh\n(.*?)^```", readme, flags=re.M | re.S):
+        lines: list[Line] = []
         for raw in block.splitlines():
             text = raw.strip()
             if not text or text.startswith("#"):
@@ -82,16 +85,17 @@ def readme_lines(readme: str) -> list[Line]:
                 pytest.fail(f"README.md: a sh line the first-time test cannot run as one command: {text!r} "
                             "(write one `brachiate ...` command a line, or add the line to NOT_RUN with why)")
             lines.append(Line(text=text, args=args, comment=comment))
-    return lines
+        if lines:
+            blocks.append(lines)
+    return blocks
 
 
-def user_environment(clone: Path, numba_cache: Path) -> dict:
+def user_environment(clone: Path) -> dict:
     """A new user's environment: this venv's commands first on PATH, the clone's code, an empty cache."""
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(("BRACHIATE_", "NUMBA_")) and k not in ("PYTHONPATH", "PYTHONHOME")}
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
     env["PYTHONPATH"] = str(clone / "src")
-    env["NUMBA_CACHE_DIR"] = str(numba_cache)
     return env
 
 
@@ -140,19 +144,21 @@ def run_line(line: Line, *, cwd: Path, env: dict) -> None:
 
 @pytest.fixture(scope="module")
 def first_time(tmp_path_factory):
-    """Every README command run once, in order, in a fresh clone with an empty numba cache."""
+    """Every README command run once, in order, in a fresh clone, each block with an empty numba cache."""
     tmp = tmp_path_factory.mktemp("first-time")
     clone = clone_head(tmp)
-    cache = tmp / "numba-cache"
-    cache.mkdir()
-    env = user_environment(clone, cache)
+    env = {**user_environment(clone), "NUMBA_CACHE_DIR": str(tmp / "numba-cache-probe")}  # kept from the blocks'
     where = subprocess.run([sys.executable, "-c", "import brachiate; print(brachiate.__file__)"], cwd=clone,
                            env=env, capture_output=True, text=True, timeout=120)
     assert where.stdout.strip().startswith(str(clone / "src")), f"brachiate imported from {where.stdout!r}"
-    lines = readme_lines((clone / "README.md").read_text(encoding="utf-8"))
-    for line in lines:
-        run_line(line, cwd=clone, env=env)
-        print(f"{line.seconds:6.1f} s  {line.returncode}  {' '.join(line.args)}")  # shown with -rP or on failure
+    blocks = readme_blocks((clone / "README.md").read_text(encoding="utf-8"))
+    for n, block in enumerate(blocks):
+        cache = tmp / f"numba-cache-{n}"
+        cache.mkdir()
+        for line in block:
+            run_line(line, cwd=clone, env={**env, "NUMBA_CACHE_DIR": str(cache)})
+            print(f"{line.seconds:6.1f} s  {line.returncode}  {' '.join(line.args)}")  # with -rP or on failure
+    lines = [line for block in blocks for line in block]
     helped = subprocess.run(["brachiate", "--help"], cwd=clone, env=env, capture_output=True, text=True,
                             timeout=TIMEOUT_S)
     assert helped.returncode == 0, helped.stderr
