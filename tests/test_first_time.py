@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import resource
 import shlex
 import subprocess
 import sys
@@ -62,6 +63,7 @@ class Line:
     stdout: str = ""
     stderr: str = ""
     seconds: float = 0.0
+    cpu_seconds: float = 0.0  # user + system, of the command and the processes it waited for
     problems: list[str] = field(default_factory=list)
 
 
@@ -113,8 +115,13 @@ def clone_head(into: Path) -> Path:
     return clone
 
 
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def run_line(line: Line, *, cwd: Path, env: dict) -> None:
-    start = time.monotonic()
+    start, cpu = time.monotonic(), _children_cpu()
     try:
         r = subprocess.run(line.args, cwd=cwd, env=env, capture_output=True, text=True, timeout=TIMEOUT_S,
                            stdin=subprocess.DEVNULL)
@@ -122,7 +129,7 @@ def run_line(line: Line, *, cwd: Path, env: dict) -> None:
         line.seconds = time.monotonic() - start
         line.problems.append(f"did not end within {TIMEOUT_S} s")
         return
-    line.seconds = time.monotonic() - start
+    line.seconds, line.cpu_seconds = time.monotonic() - start, _children_cpu() - cpu
     line.returncode, line.stdout, line.stderr = r.returncode, r.stdout, r.stderr
     if r.returncode != 0:
         line.problems.append(f"exit status {r.returncode}")
@@ -157,7 +164,8 @@ def first_time(tmp_path_factory):
         cache.mkdir()
         for line in block:
             run_line(line, cwd=clone, env={**env, "NUMBA_CACHE_DIR": str(cache)})
-            print(f"{line.seconds:6.1f} s  {line.returncode}  {' '.join(line.args)}")  # with -rP or on failure
+            print(f"{line.seconds:6.1f} s, CPU {line.cpu_seconds:5.1f} s, status {line.returncode}: "
+                  f"{' '.join(line.args)}")  # shown with -rP, or on failure
     lines = [line for block in blocks for line in block]
     helped = subprocess.run(["brachiate", "--help"], cwd=clone, env=env, capture_output=True, text=True,
                             timeout=TIMEOUT_S)
