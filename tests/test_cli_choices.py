@@ -49,12 +49,12 @@ def test_a_listed_choice_is_taken(cli, tmp_path):
     assert r.returncode == 0, r.stderr
 
 
-def test_the_readmes_command_list_names_every_algorithm():
+def test_the_command_lines_synopsis_names_every_algorithm():
     import re
     from pathlib import Path
 
     from brachiate.evolve.config import ALGORITHMS
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    listed = re.search(r"--algorithm ([a-z0-9|]+)\]", readme)
+    synopsis = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text(encoding="utf-8")
+    listed = re.search(r"--algorithm ([a-z0-9|]+)\]", synopsis)
     assert listed is not None and listed.group(1).split("|") == list(ALGORITHMS)
