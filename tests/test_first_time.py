@@ -195,3 +195,39 @@ def test_every_subcommand_and_the_version_have_a_readme_example(first_time):
     missing = sorted(commands - run) + ([] if "--version" in run else ["--version"])
     assert not missing, (f"no README sh block runs: {', '.join(missing)} (add a small example to the README's "
                          "tour of the commands)")
+
+
+def test_a_readme_line_this_test_cannot_run_fails_it_rather_than_being_skipped():
+    readme = "```sh\nbrachiate --version\npython -m brachiate simulate g.json   # → g.txt\n```\n"
+    with pytest.raises(pytest.fail.Exception, match="cannot run as one command"):
+        readme_blocks(readme)
+    with pytest.raises(pytest.fail.Exception, match="cannot run as one command"):
+        readme_blocks("```sh\nbrachiate evolve --out runs/x && brachiate report runs/x\n```\n")
+
+
+def test_the_suite_and_install_lines_are_left_out_and_arrows_mark_what_a_line_writes():
+    readme = ("```sh\nmake run     # the main job\nmake test\n```\n\ntext\n\n```python\nbrachiate.simulate(g)\n```\n"
+              "```sh\npython3 -m venv .venv && .venv/bin/pip install -e .\n. .venv/bin/activate\n"
+              "# a comment line\nbrachiate export g.json --out x/g.xml   # → x/g.xml, MuJoCo\n```\n")
+    (block,) = readme_blocks(readme)
+    (line,) = block
+    assert line.args == ["brachiate", "export", "g.json", "--out", "x/g.xml"]
+    assert [m["path"] for m in MARKED.finditer(line.comment)] == ["x/g.xml"]
+
+
+def test_a_command_that_does_not_write_what_it_says_is_caught(tmp_path):
+    says = "print('report: runs/x/report.html'); print('finished: runs/x: the run is finished')"
+    line = Line(text="", args=[sys.executable, "-c", says], comment="→ runs/x/best.gif")
+    run_line(line, cwd=tmp_path, env=dict(os.environ))
+    assert line.returncode == 0
+    assert line.problems == ["says it wrote runs/x/report.html, which does not exist",
+                             "says it wrote runs/x/best.gif, which does not exist"]
+    (tmp_path / "runs" / "x").mkdir(parents=True)
+    (tmp_path / "runs" / "x" / "report.html").write_text("")
+    (tmp_path / "runs" / "x" / "best.gif").write_text("")
+    again = Line(text="", args=line.args, comment=line.comment)
+    run_line(again, cwd=tmp_path, env=dict(os.environ))
+    assert again.problems == []
+    failing = Line(text="", args=[sys.executable, "-c", "import sys; sys.exit(2)"], comment="")
+    run_line(failing, cwd=tmp_path, env=dict(os.environ))
+    assert failing.problems == ["exit status 2", "printed nothing"]
