@@ -1,7 +1,7 @@
 """The `brachiate` command line: parse, call the API, print. Nothing else lives here.
 
 Bad input is one line on stderr naming the problem and exit status 2, with
-nothing on stdout (README, "Errors").
+nothing on stdout (docs/cli.md, "Errors").
 """
 
 from __future__ import annotations
