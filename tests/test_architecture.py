@@ -15,7 +15,7 @@ LAYERS = (
     ("dynamics", "jitcache"),
     ("genome",),
     ("lanes", "gpu"),
-    ("simulate", "validation"),
+    ("simulate", "validation", "genome_file"),
     ("evolve", "cluster"),
     ("sweep",),
     ("analysis",),

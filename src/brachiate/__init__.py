@@ -12,6 +12,7 @@ from . import evolve
 from .body import PRESETS, Body, BodyError, get_body
 from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume
 from .genome import GENE_NAMES, GenomeBounds
+from .genome_file import GenomeFile, GenomeFileError, read_genome_file
 from .simulate import (
     GENOME_SIZE,
     STOP_REASONS,
@@ -38,6 +39,8 @@ __all__ = [
     "BodyError",
     "GENOME_SIZE",
     "GenomeError",
+    "GenomeFile",
+    "GenomeFileError",
     "Grab",
     "PRESETS",
     "Result",
@@ -49,5 +52,6 @@ __all__ = [
     "evolve",
     "resume",
     "get_body",
+    "read_genome_file",
     "simulate",
 ]

@@ -19,7 +19,7 @@ from .body import LENGTH_MAX, PRESETS, BodyError, get_body
 from .evolve.algorithms import ALGORITHM_CLASSES
 from .evolve.config import PRESET_NAMES
 from .runs import json_safe, one_line
-from .simulate import GENOME_SIZE, GenomeError, SettingsError
+from .simulate import GenomeError, SettingsError
 from .validation.export import FORMATS as EXPORT_FORMATS
 
 #: The names an option takes, as typer choices: `--help` lists them, and any other value is one line,
@@ -84,70 +84,27 @@ def _check_scheduler(address: str | None) -> None:
         raise InputError(str(e)) from None
 
 
-def read_genome_file(path: str) -> tuple[list[float], dict]:
-    """The genome of a GENOME.json file (checked to be 25 finite numbers) and the whole document."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{path}: no such file")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not UTF-8 text") from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"{path}: not JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
-    except ValueError:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
-        raise InputError(f"{path}: holds an integer too long to be a number of a genome") from None
-    except RecursionError:
-        raise InputError(f"{path}: nested too deeply to be a genome file") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot be read ({e.strerror})") from None
-    if not isinstance(doc, dict) or "genome" not in doc:
-        raise InputError(f'{path}: expected an object with key "genome"')
-    genome = doc["genome"]
-    if not isinstance(genome, list):
-        raise InputError(f'{path}: "genome" must be a list of {GENOME_SIZE} numbers')
-    if len(genome) != GENOME_SIZE:
-        raise InputError(f'{path}: "genome" has {len(genome)} numbers, expected {GENOME_SIZE}')
-    from .simulate import GenomeError, as_genome
-
-    try:
-        checked = as_genome(genome)  # the API's own check: real, finite numbers
-    except GenomeError as e:
-        raise InputError(f"{path}: {e}") from None
-    return checked.tolist(), doc
-
-
-def file_model(doc: dict, path: str, body: str | None, dt: float | None):
-    """The body and settings a GENOME.json was simulated with (best.json holds them), or the flags'.
+def file_model(gf, body: str | None, dt: float | None):
+    """The body and settings a genome file was simulated with (best.json holds them), or the flags'.
 
     A file that says what it was simulated with is simulated with that; a
     flag that says otherwise is an error, not silently obeyed or ignored.
     """
     from dataclasses import replace
 
-    from .body import Body
     from .simulate import Settings
 
-    if "body" in doc:
-        try:
-            own = Body.from_dict(doc["body"]) if isinstance(doc["body"], dict) else None
-        except (BodyError, TypeError, ValueError) as e:
-            raise InputError(f'{path}: "body" is not a body ({one_line(str(e))})') from None
-        if own is None:
-            raise InputError(f'{path}: "body" must be an object of body parameters')
+    path = str(gf.path)
+    if gf.body is not None:
+        own = gf.body
         if body is not None and get_body(body) != own:
             raise InputError(f"{path} holds the body it was simulated with ({body_name(own)}, arm "
                              f"{own.arm_length:g} m); --body {body} conflicts with it (leave --body out)")
         body_obj = own
     else:
         body_obj = get_body(body or "paper")
-    if "simulation" in doc:
-        try:
-            settings = Settings(**doc["simulation"]) if isinstance(doc["simulation"], dict) else None
-        except (SettingsError, TypeError, ValueError) as e:
-            raise InputError(f'{path}: "simulation" is not a set of simulation settings ({one_line(str(e))})') from None
-        if settings is None:
-            raise InputError(f'{path}: "simulation" must be an object of simulation settings')
+    if gf.settings is not None:
+        settings = gf.settings
         if dt is not None and dt != settings.dt:
             raise InputError(f"{path} holds the step it was simulated with ({settings.dt:g} s); --dt {dt:g} "
                              "conflicts with it (leave --dt out, or remove \"simulation\" from the file)")
@@ -157,9 +114,15 @@ def file_model(doc: dict, path: str, body: str | None, dt: float | None):
 
 
 def read_brachiator(path: str, body: str | None, dt: float | None = None):
-    """A GENOME.json read whole: its genome, and the body and settings to simulate it with (`file_model`)."""
-    genome, doc = read_genome_file(path)
-    return (genome, *file_model(doc, path, body, dt))
+    """A GENOME.json read whole (`genome_file.read_genome_file`): its genome, and the body and settings to
+    simulate it with (`file_model`)."""
+    from .genome_file import GenomeFileError, read_genome_file
+
+    try:
+        gf = read_genome_file(path)
+    except GenomeFileError as e:
+        raise InputError(str(e)) from None
+    return (list(gf.genome), *file_model(gf, body, dt))
 
 
 @app.command()
