@@ -173,11 +173,11 @@ def test_a_sweep_refuses_a_setting_of_another_algorithm_in_the_run_it_reaches(tm
     from brachiate import sweep
 
     f = tmp_path / "s.toml"
-    f.write_text('preset = "paper"\n[mutation]\nrate = 0.2\n[grid]\nalgorithm = ["paper", "nsga2"]\n')
+    f.write_text('preset = "default"\n[mutation]\nrate = 0.2\n[grid]\nalgorithm = ["paper", "nsga2"]\n')
     with pytest.raises(ConfigError, match=r"run algorithm = nsga2\): \[mutation\] rate does not belong to "
                                           r"algorithm 'nsga2'"):
         sweep.read_sweep(f)
-    f.write_text('preset = "paper"\n[mutation]\nrate = 0.2\n[grid]\nseed = [0, 1]\n')
+    f.write_text('preset = "default"\n[mutation]\nrate = 0.2\n[grid]\nseed = [0, 1]\n')
     assert [p.config.mutation.rate for p in sweep.read_sweep(f)] == [0.2, 0.2]
 
 

@@ -40,6 +40,15 @@ ALGORITHM_SETTINGS = {
     "epscma": ("epscma",),
 }
 SHARED_SETTINGS = {("selection", "energy")}
+#: Settings read only when another key of their section has one of some values: (section, key) -> (the
+#: switch, its values that read it). A config that sets one, at a value other than its preset's, while the
+#: switch is otherwise is refused (`check_settings_read`): it would change nothing.
+SWITCHED_SETTINGS = {
+    ("mutation", "rate"): ("kind", ("gaussian",)),
+    ("mutation", "scale"): ("kind", ("gaussian",)),
+    ("selection", "reserve_share"): ("stable_rule", ("reserve",)),
+    ("selection", "tournament_size"): ("parents", ("tournament",)),
+}
 
 #: Sizes beyond any real experiment, refused because they can only exhaust memory or never end
 #: (docs/evolution.md, "Settings and presets"); a generation of 10^7 brachiators is 2 GB of genes.
@@ -368,10 +377,26 @@ def resolve(
     return config
 
 
+def check_settings_read(config: EvolveConfig, source: str | None = None) -> None:
+    """ConfigError naming the first setting of `config` that its own settings leave unread (`SWITCHED_SETTINGS`:
+    ``[mutation] rate`` with ``[mutation] kind = "none"``) and that differs from its preset's value, so that
+    a setting that would change nothing is never taken silently. A value equal to the preset's is left
+    alone: a run's own config.toml holds every key."""
+    base = preset(config.preset)
+    where = f"{source}: " if source else ""
+    for (section, key), (switch, reads) in SWITCHED_SETTINGS.items():
+        table = getattr(config, section)
+        if getattr(table, switch) in reads or getattr(table, key) == getattr(getattr(base, section), key):
+            continue
+        raise ConfigError(f"{where}[{section}] {key} changes nothing: it is read only with [{section}] {switch} "
+                          f"{' or '.join(reads)}, and {switch} is {getattr(table, switch)!r}")
+
+
 def check_settings_belong(doc: dict, config: EvolveConfig, source: str) -> None:
     """ConfigError naming the first setting of `doc` that `config.algorithm` does not read and that differs
     from its preset's value, and the algorithms that do read it. A value equal to the preset's changes
-    nothing, whoever reads it: a run's own config.toml, which holds every section, can be given again."""
+    nothing, whoever reads it: a run's own config.toml, which holds every section, can be given again.
+    Then, the settings that `config`'s own switches leave unread (`check_settings_read`)."""
     base = preset(config.preset)
     for section, allowed in ALGORITHM_SETTINGS.items():
         table = doc.get(section)
@@ -383,6 +408,7 @@ def check_settings_belong(doc: dict, config: EvolveConfig, source: str) -> None:
             if getattr(getattr(config, section), key) != getattr(getattr(base, section), key):
                 raise ConfigError(f"{source}: [{section}] {key} does not belong to algorithm "
                                   f"{config.algorithm!r}; [{section}] is for {', '.join(allowed)}")
+    check_settings_read(config, source)
 
 
 def _assign(doc: dict, assignment: str) -> None:

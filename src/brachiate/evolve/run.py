@@ -30,7 +30,7 @@ from ..runs import json_safe
 from . import checkpoint
 from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
-from .config import EvolveConfig, from_dict, read_toml
+from .config import EvolveConfig, check_settings_read, from_dict, read_toml
 from .confirm import confirm
 from .problem import BrachiationProblem, normalise
 from .selection import front_ranks, longest
@@ -271,8 +271,12 @@ def evolve(
     `brachiate.evaluate` on this machine's threads;
     `brachiate.cluster.DaskEvaluator` spreads them over a cluster); it does
     not change the results.
+
+    ConfigError for a setting that would change nothing (`config.check_settings_read`:
+    ``[mutation] rate`` with ``[mutation] kind = "none"``), before anything is written.
     """
     config = config or EvolveConfig()
+    check_settings_read(config, "config")
     problem = _problem(config, evaluator)
     algo = make_algorithm(config, problem)
     if out is None:
