@@ -471,10 +471,32 @@ def sweep(
 
 def _stderr_console():
     """Progress goes to stderr, so that stdout can be piped; into a file or a pipe, lines of 120 columns
-    (rich would cut them at 80, and the status at its end with them)."""
+    (rich would take 80), unless COLUMNS says how wide (rich reads it)."""
+    import os
+
     from rich.console import Console
 
-    return Console(stderr=True, width=None if sys.stderr.isatty() else 120)
+    return Console(stderr=True, width=None if sys.stderr.isatty() or os.environ.get("COLUMNS") else 120)
+
+
+def _status_column():
+    """The status text as a progress column that gives way first: where the line is too narrow, the
+    status is cut (ending in …), never the label, the count or the time."""
+    from rich.progress import ProgressColumn
+    from rich.table import Column
+    from rich.text import Text
+
+    class StatusColumn(ProgressColumn):
+        def render(self, task) -> Text:
+            return Text(task.fields["status"], no_wrap=True, overflow="ellipsis")
+
+    # A column that may wrap is the one rich narrows; its text, unwrappable, is cut instead of wrapped.
+    return StatusColumn(table_column=Column(no_wrap=False, overflow="ellipsis", min_width=1))
+
+
+#: The progress bar's width in columns, and what its line holds beside it (a generation's label, count,
+#: statistics and time): a line too narrow for all of it shortens the bar to BAR_MIN, then cuts the status.
+BAR_MIN, BAR_MAX, LINE_BESIDE_BAR = 10, 40, 90
 
 
 class _Progress:
@@ -483,9 +505,10 @@ class _Progress:
     def __init__(self, label: str, total: int, *, quiet: bool) -> None:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self.progress = Progress(TextColumn(label), MofNCompleteColumn(), BarColumn(),
-                                 TextColumn("{task.fields[status]}"), TimeElapsedColumn(), disable=quiet,
-                                 console=_stderr_console())
+        console = _stderr_console()
+        bar = max(BAR_MIN, min(BAR_MAX, console.width - LINE_BESIDE_BAR))  # narrow lines: a shorter bar first
+        self.progress = Progress(TextColumn(label), MofNCompleteColumn(), BarColumn(bar_width=bar), _status_column(),
+                                 TimeElapsedColumn(), disable=quiet, console=console)
         self.task = self.progress.add_task(label, total=total, status="")
 
     def __enter__(self):
