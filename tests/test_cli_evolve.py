@@ -137,4 +137,4 @@ def test_evolve_writes_the_run_and_shows_progress(cli, tmp_path):
 def test_default_out_folder_names_the_run(cli, tmp_path):
     r = run(cli, "--population", "8", "--generations", "1", "--seed", "7", "--quiet", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "runs" / "paper-paper-seed7" / "individuals.parquet").is_file()
+    assert (tmp_path / "runs" / "paper-seed7" / "individuals.parquet").is_file()

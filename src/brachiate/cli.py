@@ -187,7 +187,8 @@ def evolve(
     population: int = typer.Option(None, "--population", help="population size (default 100)"),
     algorithm: AlgorithmName = typer.Option(None, "--algorithm", help="the optimiser (default: the config's, "
                                             "else paper)"),
-    out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-seedN, "
+                     "runs/PRESET-ALGORITHM-seedN for an algorithm other than the preset's)"),
     resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint "
                                "(with --generations N: extend it, a finished run too, to N generations)"),
     assignments: list[str] = typer.Option(None, "--set", metavar="KEY=VALUE",
@@ -237,7 +238,7 @@ def evolve(
                            "confirm_dt": confirm_dt or None},
                 assignments=assignments,
             )
-            folder = Path(out) if out is not None else Path("runs") / f"{cfg.preset}-{cfg.algorithm}-seed{cfg.seed}"
+            folder = Path(out) if out is not None else Path("runs") / cfg.name
             check_new_folder(folder)
         _check_scheduler(scheduler)
     except (InputError, ConfigError, RunFolderError) as e:

@@ -265,11 +265,13 @@ def _is_only_leftovers(folder: Path) -> bool:
     return all(p.name == LOCK or (_TMP.match(p.name) and p.is_file()) for p in folder.iterdir())
 
 
-def check_new_folder(out: Path) -> None:
+def check_new_folder(out: Path, *, other: str = "choose another --out", resume: str = "--resume it") -> None:
     """Refuse an `--out` that exists and is not empty, or that cannot be created and written.
 
     Nothing is created here. A folder that holds only what an interrupted
-    start left (a lock file, temporary files) counts as empty.
+    start left (a lock file, temporary files) counts as empty. `other` and
+    `resume` are the advice the messages give (the command line's flags by
+    default; the API passes its own arguments).
     """
     absolute = Path(os.path.abspath(out))
     for name in absolute.parts[1:]:
@@ -278,7 +280,7 @@ def check_new_folder(out: Path) -> None:
     if len(os.fsencode(str(absolute))) >= 4096:
         raise RunFolderError(f"{out}: cannot be created (the path is longer than 4095 bytes)")
     if out.is_symlink() and not out.exists():
-        raise RunFolderError(f"{out}: a symbolic link to a missing target (choose another --out)")
+        raise RunFolderError(f"{out}: a symbolic link to a missing target ({other})")
     if out.exists():
         if not out.is_dir():
             raise RunFolderError(f"{out}: exists and is not a folder")
@@ -288,7 +290,7 @@ def check_new_folder(out: Path) -> None:
             raise RunFolderError(f"{out}: cannot be read ({e.strerror})") from None
         if not empty:
             FolderLock(out).probe()
-            raise RunFolderError(f"{out}: not empty (choose another --out, or --resume it if it is a run)")
+            raise RunFolderError(f"{out}: not empty ({other}, or {resume} if it is a run)")
         if not os.access(out, os.W_OK | os.X_OK):
             raise RunFolderError(f"{out}: not writable")
         return

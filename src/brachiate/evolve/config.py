@@ -158,6 +158,14 @@ class EvolveConfig:
         validate(self)  # a config out of range is never made, so the API refuses it as the CLI does
 
     @property
+    def name(self) -> str:
+        """The run's default folder name: PRESET-seedN (``paper-seed0``, ``best-seed3``), with the algorithm
+        after the preset where it is not the preset's own (``default-nsga2-seed0``)."""
+        if self.algorithm == preset(self.preset).algorithm:
+            return f"{self.preset}-seed{self.seed}"
+        return f"{self.preset}-{self.algorithm}-seed{self.seed}"
+
+    @property
     def distance_ceiling(self) -> float:
         """The longest possible run: every swing spans 2 L (docs/model.md, What the paper reports) [m]."""
         return 2.0 * self.body.arm_length * self.simulation.max_swings

@@ -266,14 +266,17 @@ def evolve(
 
     With ``out``, the run folder is written (it must not exist, or be empty)
     under an exclusive lock, and committed after every generation; without,
-    the run stays in memory. ``on_generation`` is called with each
-    generation's summary row. ``evaluator`` runs the simulations (default:
-    `brachiate.evaluate` on this machine's threads;
+    the run stays in memory. A run folder that was stopped (killed, even) is
+    continued by `resume` (``brachiate.evolve.resume(folder)``, also
+    ``brachiate.resume``), not by this function. ``on_generation`` is called
+    with each generation's summary row. ``evaluator`` runs the simulations
+    (default: `brachiate.evaluate` on this machine's threads;
     `brachiate.cluster.DaskEvaluator` spreads them over a cluster); it does
     not change the results.
 
     ConfigError for a setting that would change nothing (`config.check_settings_read`:
-    ``[mutation] rate`` with ``[mutation] kind = "none"``), before anything is written.
+    ``[mutation] rate`` with ``[mutation] kind = "none"``); RunFolderError for an ``out`` that is not
+    empty, cannot be written or is held by another process; both before anything is written.
     """
     config = config or EvolveConfig()
     check_settings_read(config, "config")
@@ -282,10 +285,12 @@ def evolve(
     if out is None:
         return _run(config, checkpoint.Writer(None, config, None), None, problem, algo, on_generation)
     folder = Path(out)
-    runs.check_new_folder(folder)
+    advice = {"other": "give out= another folder",
+              "resume": f"continue it with brachiate.evolve.resume({str(folder)!r})"}
+    runs.check_new_folder(folder, **advice)
     runs.create_folder(folder)
     with runs.FolderLock(folder):
-        runs.check_new_folder(folder)  # again, under the lock: another writer may have come first
+        runs.check_new_folder(folder, **advice)  # again, under the lock: another writer may have come first
         checkpoint.tidy(folder, None)
         data = config_toml(config)
         runs.atomic_write(folder / runs.CONFIG, data)
