@@ -159,16 +159,44 @@ def test_every_presets_config_toml_is_taken_again(tmp_path, name):
 
 # --- the progress line, and the default folder's name ---------------------------------------------------------
 
+def on_a_terminal(cli, cwd: Path, *args: str, columns: int) -> tuple[int, str]:
+    """`brachiate ARGS` with its stderr on a pseudo-terminal `columns` wide (COLUMNS too, which rich reads
+    first): its exit status and what the terminal shows, escape sequences left out."""
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, columns, 0, 0))
+    env = {**os.environ, "COLUMNS": str(columns), "LINES": "24"}
+    with subprocess.Popen([cli, *args], cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                          stderr=slave) as p:
+        os.close(slave)
+        shown = b""
+        while True:  # read as it comes: a full terminal buffer would stop the command
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # EIO: the command has closed the terminal
+                break
+            if not chunk:
+                break
+            shown += chunk
+        status = p.wait(timeout=300)
+    os.close(master)
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]|\x1b\][^\x07]*\x07", "", shown.decode("utf-8", "replace"))
+    return status, text
+
+
 def test_at_80_columns_the_generation_count_stays_and_the_statistics_are_cut(cli, tmp_path):
-    env = {**os.environ, "COLUMNS": "80"}
-    r = subprocess.run([cli, "evolve", "--population", "4", "--generations", "2", "--seed", "7", "--no-report"],
-                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    lines = [line for line in r.stderr.splitlines() if line.startswith("gen")]
-    assert lines and all(re.match(r"gen [12]/2 ", line) for line in lines), r.stderr
-    assert lines[-1].startswith("gen 2/2 "), r.stderr
-    assert all(len(line) <= 80 for line in r.stderr.splitlines()), r.stderr
-    assert "longest" in lines[-1] and re.search(r"… \d+:\d\d:\d\d$", lines[-1]), lines[-1]  # cut, time kept
+    status, text = on_a_terminal(cli, tmp_path, "evolve", "--population", "4", "--generations", "2", "--seed", "7",
+                                 "--no-report", columns=80)
+    assert status == 0, text
+    lines = [line for line in re.split(r"[\r\n]+", text) if line.startswith("gen")]
+    assert lines and all(re.match(r"gen [012]/2 ", line) for line in lines), text
+    assert lines[-1].startswith("gen 2/2 "), text
+    assert all(len(line) <= 80 for line in lines), text
+    assert "longest" in lines[-1] and re.search(r"… \d+:\d\d:\d\d *$", lines[-1]), lines[-1]  # cut, time kept
     # the default folder: the preset and the seed, no repeated algorithm
     assert (tmp_path / "runs" / "paper-seed7" / "best.json").is_file()
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["paper-seed7"]

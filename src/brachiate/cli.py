@@ -471,13 +471,12 @@ def sweep(
 
 
 def _stderr_console():
-    """Progress goes to stderr, so that stdout can be piped; into a file or a pipe, lines of 120 columns
-    (rich would take 80), unless COLUMNS says how wide (rich reads it)."""
-    import os
-
+    """Progress goes to stderr, so that stdout can be piped; on a terminal, its width (or COLUMNS, as rich
+    reads it); into a file or a pipe, lines of 120 columns (rich would take 80, or a COLUMNS that a parent
+    process's readline set, and cut the status)."""
     from rich.console import Console
 
-    return Console(stderr=True, width=None if sys.stderr.isatty() or os.environ.get("COLUMNS") else 120)
+    return Console(stderr=True, width=None if sys.stderr.isatty() else 120)
 
 
 def _status_column():
