@@ -19,6 +19,7 @@ from . import evolve  # noqa: E402 - after the environment is checked
 from .body import PRESETS, Body, BodyError, get_body  # noqa: E402
 from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume  # noqa: E402
 from .genome import GENE_NAMES, GenomeBounds  # noqa: E402
+from .genome_file import GenomeFile, GenomeFileError, read_genome_file  # noqa: E402
 from .simulate import (  # noqa: E402
     GENOME_SIZE,
     STOP_REASONS,
@@ -49,6 +50,8 @@ __all__ = [
     "BodyError",
     "GENOME_SIZE",
     "GenomeError",
+    "GenomeFile",
+    "GenomeFileError",
     "Grab",
     "PRESETS",
     "Result",
@@ -60,5 +63,6 @@ __all__ = [
     "evolve",
     "resume",
     "get_body",
+    "read_genome_file",
     "simulate",
 ]

@@ -19,7 +19,7 @@ from .body import LENGTH_MAX, PRESETS, BodyError, get_body
 from .evolve.algorithms import ALGORITHM_CLASSES
 from .evolve.config import PRESET_NAMES
 from .runs import json_safe, one_line
-from .simulate import GENOME_SIZE, GenomeError, SettingsError
+from .simulate import GenomeError, SettingsError
 from .validation.export import FORMATS as EXPORT_FORMATS
 
 #: The names an option takes, as typer choices: `--help` lists them, and any other value is one line,
@@ -84,70 +84,27 @@ def _check_scheduler(address: str | None) -> None:
         raise InputError(str(e)) from None
 
 
-def read_genome_file(path: str) -> tuple[list[float], dict]:
-    """The genome of a GENOME.json file (checked to be 25 finite numbers) and the whole document."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputError(f"{path}: no such file")
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not UTF-8 text") from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"{path}: not JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
-    except ValueError:  # an integer of more digits than Python converts (sys.get_int_max_str_digits)
-        raise InputError(f"{path}: holds an integer too long to be a number of a genome") from None
-    except RecursionError:
-        raise InputError(f"{path}: nested too deeply to be a genome file") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot be read ({e.strerror})") from None
-    if not isinstance(doc, dict) or "genome" not in doc:
-        raise InputError(f'{path}: expected an object with key "genome"')
-    genome = doc["genome"]
-    if not isinstance(genome, list):
-        raise InputError(f'{path}: "genome" must be a list of {GENOME_SIZE} numbers')
-    if len(genome) != GENOME_SIZE:
-        raise InputError(f'{path}: "genome" has {len(genome)} numbers, expected {GENOME_SIZE}')
-    from .simulate import GenomeError, as_genome
-
-    try:
-        checked = as_genome(genome)  # the API's own check: real, finite numbers
-    except GenomeError as e:
-        raise InputError(f"{path}: {e}") from None
-    return checked.tolist(), doc
-
-
-def file_model(doc: dict, path: str, body: str | None, dt: float | None):
-    """The body and settings a GENOME.json was simulated with (best.json holds them), or the flags'.
+def file_model(gf, body: str | None, dt: float | None):
+    """The body and settings a genome file was simulated with (best.json holds them), or the flags'.
 
     A file that says what it was simulated with is simulated with that; a
     flag that says otherwise is an error, not silently obeyed or ignored.
     """
     from dataclasses import replace
 
-    from .body import Body
     from .simulate import Settings
 
-    if "body" in doc:
-        try:
-            own = Body.from_dict(doc["body"]) if isinstance(doc["body"], dict) else None
-        except (BodyError, TypeError, ValueError) as e:
-            raise InputError(f'{path}: "body" is not a body ({one_line(str(e))})') from None
-        if own is None:
-            raise InputError(f'{path}: "body" must be an object of body parameters')
+    path = str(gf.path)
+    if gf.body is not None:
+        own = gf.body
         if body is not None and get_body(body) != own:
             raise InputError(f"{path} holds the body it was simulated with ({body_name(own)}, arm "
                              f"{own.arm_length:g} m); --body {body} conflicts with it (leave --body out)")
         body_obj = own
     else:
         body_obj = get_body(body or "paper")
-    if "simulation" in doc:
-        try:
-            settings = Settings(**doc["simulation"]) if isinstance(doc["simulation"], dict) else None
-        except (SettingsError, TypeError, ValueError) as e:
-            raise InputError(f'{path}: "simulation" is not a set of simulation settings ({one_line(str(e))})') from None
-        if settings is None:
-            raise InputError(f'{path}: "simulation" must be an object of simulation settings')
+    if gf.settings is not None:
+        settings = gf.settings
         if dt is not None and dt != settings.dt:
             raise InputError(f"{path} holds the step it was simulated with ({settings.dt:g} s); --dt {dt:g} "
                              "conflicts with it (leave --dt out, or remove \"simulation\" from the file)")
@@ -157,9 +114,15 @@ def file_model(doc: dict, path: str, body: str | None, dt: float | None):
 
 
 def read_brachiator(path: str, body: str | None, dt: float | None = None):
-    """A GENOME.json read whole: its genome, and the body and settings to simulate it with (`file_model`)."""
-    genome, doc = read_genome_file(path)
-    return (genome, *file_model(doc, path, body, dt))
+    """A GENOME.json read whole (`genome_file.read_genome_file`): its genome, and the body and settings to
+    simulate it with (`file_model`)."""
+    from .genome_file import GenomeFileError, read_genome_file
+
+    try:
+        gf = read_genome_file(path)
+    except GenomeFileError as e:
+        raise InputError(str(e)) from None
+    return (list(gf.genome), *file_model(gf, body, dt))
 
 
 @app.command()
@@ -224,7 +187,8 @@ def evolve(
     population: int = typer.Option(None, "--population", help="population size (default 100)"),
     algorithm: AlgorithmName = typer.Option(None, "--algorithm", help="the optimiser (default: the config's, "
                                             "else paper)"),
-    out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-ALGORITHM-seedN)"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="run folder (default runs/PRESET-seedN, "
+                     "runs/PRESET-ALGORITHM-seedN for an algorithm other than the preset's)"),
     resume: str = typer.Option(None, "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint "
                                "(with --generations N: extend it, a finished run too, to N generations)"),
     assignments: list[str] = typer.Option(None, "--set", metavar="KEY=VALUE",
@@ -274,7 +238,7 @@ def evolve(
                            "confirm_dt": confirm_dt or None},
                 assignments=assignments,
             )
-            folder = Path(out) if out is not None else Path("runs") / f"{cfg.preset}-{cfg.algorithm}-seed{cfg.seed}"
+            folder = Path(out) if out is not None else Path("runs") / cfg.name
             check_new_folder(folder)
         _check_scheduler(scheduler)
     except (InputError, ConfigError, RunFolderError) as e:
@@ -509,11 +473,32 @@ def sweep(
 
 
 def _stderr_console():
-    """Progress goes to stderr, so that stdout can be piped; into a file or a pipe, lines of 120 columns
-    (rich would cut them at 80, and the status at its end with them)."""
+    """Progress goes to stderr, so that stdout can be piped; on a terminal, its width (or COLUMNS, as rich
+    reads it); into a file or a pipe, lines of 120 columns (rich would take 80, or a COLUMNS that a parent
+    process's readline set, and cut the status)."""
     from rich.console import Console
 
     return Console(stderr=True, width=None if sys.stderr.isatty() else 120)
+
+
+def _status_column():
+    """The status text as a progress column that gives way first: where the line is too narrow, the
+    status is cut (ending in …), never the label, the count or the time."""
+    from rich.progress import ProgressColumn
+    from rich.table import Column
+    from rich.text import Text
+
+    class StatusColumn(ProgressColumn):
+        def render(self, task) -> Text:
+            return Text(task.fields["status"], no_wrap=True, overflow="ellipsis")
+
+    # A column that may wrap is the one rich narrows; its text, unwrappable, is cut instead of wrapped.
+    return StatusColumn(table_column=Column(no_wrap=False, overflow="ellipsis", min_width=1))
+
+
+#: The progress bar's width in columns, and what its line holds beside it (a generation's label, count,
+#: statistics and time): a line too narrow for all of it shortens the bar to BAR_MIN, then cuts the status.
+BAR_MIN, BAR_MAX, LINE_BESIDE_BAR = 10, 40, 90
 
 
 class _Progress:
@@ -522,9 +507,10 @@ class _Progress:
     def __init__(self, label: str, total: int, *, quiet: bool) -> None:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self.progress = Progress(TextColumn(label), MofNCompleteColumn(), BarColumn(),
-                                 TextColumn("{task.fields[status]}"), TimeElapsedColumn(), disable=quiet,
-                                 console=_stderr_console())
+        console = _stderr_console()
+        bar = max(BAR_MIN, min(BAR_MAX, console.width - LINE_BESIDE_BAR))  # narrow lines: a shorter bar first
+        self.progress = Progress(TextColumn(label), MofNCompleteColumn(), BarColumn(bar_width=bar), _status_column(),
+                                 TimeElapsedColumn(), disable=quiet, console=console)
         self.task = self.progress.add_task(label, total=total, status="")
 
     def __enter__(self):

@@ -30,7 +30,7 @@ from ..runs import json_safe
 from . import checkpoint
 from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
-from .config import EvolveConfig, from_dict, read_toml
+from .config import EvolveConfig, check_settings_read, from_dict, read_toml
 from .confirm import confirm
 from .problem import BrachiationProblem, normalise
 from .selection import front_ranks, longest
@@ -266,22 +266,31 @@ def evolve(
 
     With ``out``, the run folder is written (it must not exist, or be empty)
     under an exclusive lock, and committed after every generation; without,
-    the run stays in memory. ``on_generation`` is called with each
-    generation's summary row. ``evaluator`` runs the simulations (default:
-    `brachiate.evaluate` on this machine's threads;
+    the run stays in memory. A run folder that was stopped (killed, even) is
+    continued by `resume` (``brachiate.evolve.resume(folder)``, also
+    ``brachiate.resume``), not by this function. ``on_generation`` is called
+    with each generation's summary row. ``evaluator`` runs the simulations
+    (default: `brachiate.evaluate` on this machine's threads;
     `brachiate.cluster.DaskEvaluator` spreads them over a cluster); it does
     not change the results.
+
+    ConfigError for a setting that would change nothing (`config.check_settings_read`:
+    ``[mutation] rate`` with ``[mutation] kind = "none"``); RunFolderError for an ``out`` that is not
+    empty, cannot be written or is held by another process; both before anything is written.
     """
     config = config or EvolveConfig()
+    check_settings_read(config, "config")
     problem = _problem(config, evaluator)
     algo = make_algorithm(config, problem)
     if out is None:
         return _run(config, checkpoint.Writer(None, config, None), None, problem, algo, on_generation)
     folder = Path(out)
-    runs.check_new_folder(folder)
+    advice = {"other": "give out= another folder",
+              "resume": f"continue it with brachiate.evolve.resume({str(folder)!r})"}
+    runs.check_new_folder(folder, **advice)
     runs.create_folder(folder)
     with runs.FolderLock(folder):
-        runs.check_new_folder(folder)  # again, under the lock: another writer may have come first
+        runs.check_new_folder(folder, **advice)  # again, under the lock: another writer may have come first
         checkpoint.tidy(folder, None)
         data = config_toml(config)
         runs.atomic_write(folder / runs.CONFIG, data)
