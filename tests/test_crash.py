@@ -28,7 +28,7 @@ import brachiate
 from brachiate import runs, sweep
 from brachiate.evolve import preset
 
-ALGORITHMS = ("paper", "random", "nsga2", "smsemoa", "agemoea2", "moead", "epscma")
+ALGORITHMS = brachiate.evolve.registry.names()  # every algorithm, from the registry of their declarations
 
 
 def tiny(algorithm: str, seed: int = 4):

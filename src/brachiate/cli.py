@@ -16,7 +16,7 @@ from typing import Literal
 import typer
 
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body
-from .evolve.algorithms import ALGORITHM_CLASSES
+from .evolve import registry
 from .evolve.config import PRESET_NAMES
 from .runs import json_safe, one_line
 from .simulate import GENOME_SIZE, GenomeError, SettingsError
@@ -26,7 +26,7 @@ from .validation.export import FORMATS as EXPORT_FORMATS
 #: exit status 2, naming them. Algorithms come from the registry, so a new one is a choice at once.
 BodyName = Literal[tuple(PRESETS)]
 PresetName = Literal[PRESET_NAMES]
-AlgorithmName = Literal[tuple(ALGORITHM_CLASSES)]
+AlgorithmName = Literal[registry.names()]
 ExportFormat = Literal[EXPORT_FORMATS]
 
 app = typer.Typer(

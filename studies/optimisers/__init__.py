@@ -239,8 +239,11 @@ def one_run(arm: str, budget: str, seed: int, front_path: str) -> dict:
         "wall_run_s": wall_run,
         "config": config.to_dict(),
         "reference_front_sha256": sha256(Path(front_path)),
-        # provenance only (not a cache key): the algorithms' code this run imported
-        "algorithms_sha256": sha256(Path(brachiate.__file__).parent / "evolve" / "algorithms.py"),
+        # provenance only (not a cache key): the algorithms' code this run imported (their package, one
+        # module an algorithm: each file's name and bytes, in name order)
+        "algorithms_sha256": hashlib.sha256(b"".join(
+            p.name.encode() + b"\0" + p.read_bytes()
+            for p in sorted((Path(brachiate.__file__).parent / "evolve" / "algorithms").glob("*.py")))).hexdigest(),
     }
     return json_safe(out)
 

@@ -4,7 +4,8 @@
 - `selection`: Pareto fronts, the breeding pool, the elites (pymoo sorting);
 - `operators`: crossover and mutation;
 - `problem`: `BrachiationProblem`, the problem as a pymoo `Problem`;
-- `algorithms`: the paper's algorithm, random search, pymoo's NSGA-II;
+- `algorithms`: one module an algorithm (paper, random search, four of pymoo's, ε-constraint CMA-ES);
+- `registry`: the algorithms by name, from their declarations;
 - `run`: the generation loop, checkpoints and resume.
 
 The package is also the function: ``brachiate.evolve(config, out=...)`` calls

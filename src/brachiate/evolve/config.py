@@ -29,16 +29,43 @@ from ..genome import BoundsError, GenomeBounds
 from ..simulate import Settings, SettingsError
 from .operators import CROSSOVERS, MUTATIONS
 
-ALGORITHMS = ("paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma")
-#: The sections (and keys) of settings that only some algorithms read; a config that sets one for another
-#: algorithm is refused (`resolve`). [selection] energy is read by every algorithm (what "efficiency" is).
-ALGORITHM_SETTINGS = {
-    "selection": ("paper", "random"),
-    "crossover": ("paper",),
-    "mutation": ("paper",),
-    "nsga2": ("nsga2", "smsemoa", "agemoea2", "moead"),
-    "epscma": ("epscma",),
-}
+#: The sections every algorithm reads; each of the others is read by the algorithms that declare it
+#: (their ``settings``, `evolve.registry`), and a config that sets one for another algorithm is refused
+#: (`check_settings_belong`). [selection] energy is read by every algorithm (what "efficiency" is).
+SHARED_SECTIONS = ("body", "simulation", "genome", "hypervolume")
+
+
+def algorithm_names() -> tuple[str, ...]:
+    """Every algorithm's name, in the declared order: the registry's (`evolve.registry`)."""
+    from . import registry
+
+    return registry.names()
+
+
+def algorithm_settings() -> dict[str, tuple[str, ...]]:
+    """Each section that only some algorithms read (in `SECTIONS`'s order): the algorithms that declare it."""
+    from . import registry
+
+    classes = registry.classes()
+    for name, cls in classes.items():
+        wrong = [s for s in cls.settings if s not in SECTIONS or s in SHARED_SECTIONS]
+        if wrong:
+            raise registry.RegistryError(
+                f"algorithm {name!r} declares {', '.join(wrong)}: not a section that only some algorithms read "
+                f"(one of {', '.join(s for s in SECTIONS if s not in SHARED_SECTIONS)})")
+    return {s: owners for s in SECTIONS if (owners := tuple(n for n, c in classes.items() if s in c.settings))}
+
+
+def __getattr__(name: str):
+    """``ALGORITHMS`` (`algorithm_names`) and ``ALGORITHM_SETTINGS`` (`algorithm_settings`), built from the
+    algorithms' declarations when first asked for, as the algorithms import this module."""
+    if name == "ALGORITHMS":
+        return algorithm_names()
+    if name == "ALGORITHM_SETTINGS":
+        return algorithm_settings()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 SHARED_SETTINGS = {("selection", "energy")}
 
 #: Sizes beyond any real experiment, refused because they can only exhaust memory or never end
@@ -86,8 +113,10 @@ class Mutation:
 
 @dataclass(frozen=True)
 class NSGA2:
-    """The operators of every pymoo algorithm here (nsga2, smsemoa, agemoea2; pymoo's defaults): SBX
-    crossover, polynomial mutation. The section is named for the first of them."""
+    """The ``[nsga2]`` section: the operators of the pymoo algorithms (pymoo's defaults), SBX crossover and
+    polynomial mutation. It configures nsga2, smsemoa, agemoea2 and moead: every algorithm whose class
+    declares it in its ``settings`` (`algorithm_settings`). It is named for the first of them, and keeps that
+    name because every run's config.toml holds it."""
 
     crossover_prob: float = field(default=0.9, metadata={"unit": "1", "doc": "SBX probability per pair"})
     crossover_eta: float = field(default=15.0, metadata={"unit": "1", "doc": "SBX distribution index"})
@@ -99,7 +128,7 @@ CONSTRAINTS = ("none", "complete")
 
 @dataclass(frozen=True)
 class EpsCMA:
-    """ε-constraint CMA-ES restarts (algorithm epscma; evolve/algorithms.py, docs/optimisers.md)."""
+    """ε-constraint CMA-ES restarts (algorithm epscma; evolve/algorithms/epscma.py, docs/optimisers.md)."""
 
     popsize: int = field(default=14, metadata={"unit": "1", "doc": "genomes per CMA-ES iteration (λ)"})
     sigma0: float = field(default=0.3, metadata={"unit": "1", "doc": "first step, as a fraction of each bound"})
@@ -271,8 +300,8 @@ def _changes(base: EvolveConfig, doc: dict, source: str) -> dict:
 
 def validate(config: EvolveConfig) -> EvolveConfig:
     """The config itself, or ConfigError for a value out of its range."""
-    if config.algorithm not in ALGORITHMS:
-        raise ConfigError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {config.algorithm!r}")
+    if config.algorithm not in (names := algorithm_names()):
+        raise ConfigError(f"algorithm must be one of {', '.join(names)}, got {config.algorithm!r}")
     if config.seed < 0:
         raise ConfigError(f"seed must be >= 0, got {config.seed}")
     if config.seed > SEED_MAX:
@@ -373,7 +402,7 @@ def check_settings_belong(doc: dict, config: EvolveConfig, source: str) -> None:
     from its preset's value, and the algorithms that do read it. A value equal to the preset's changes
     nothing, whoever reads it: a run's own config.toml, which holds every section, can be given again."""
     base = preset(config.preset)
-    for section, allowed in ALGORITHM_SETTINGS.items():
+    for section, allowed in algorithm_settings().items():
         table = doc.get(section)
         if not isinstance(table, dict) or config.algorithm in allowed:
             continue

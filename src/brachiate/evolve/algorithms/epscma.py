@@ -1,0 +1,196 @@
+"""``epscma``: ε-constraint CMA-ES restarts (`cma`): one CMA-ES at a time, first maximising distance, then
+climbing a ladder of distance levels, maximising efficiency subject to D >= each level (docs/optimisers.md,
+Algorithms); and its objective, `eps_constraint_fitness`, which the reference fronts' searches share."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import EvolveConfig
+from ..problem import BrachiationProblem, normalise, selected_efficiency
+from ..registry import register
+from .base import N_ELITES, Algorithm, Population, _concat, _take, _trim, generation_rng, survivors
+
+
+class _Normal:
+    """cma's ``randn``: standard normal draws from the generator of the generation being run (set each
+    generation), so that CMA-ES draws nothing from numpy's global generator."""
+
+    rng: np.random.Generator | None = None
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        return self.rng.standard_normal(shape)
+
+
+def eps_constraint_fitness(objective: tuple[str, float | None], distance, efficiency, ceiling: float, *,
+                           penalty: np.ndarray | None = None) -> np.ndarray:
+    """The ε-constraint objective CMA-ES minimises, for `objective` = (kind, level); u = the normalised
+    efficiency η/(η+1) of `normalise`:
+
+    - ``("distance", _)``: −D/ceiling − 10⁻³ u (efficiency breaks ties);
+    - ``("product", _)``: −max(D, 0)/ceiling × u;
+    - ``("level", q)``: maximise u subject to D >= q × ceiling: −u where it holds, else
+      1 + (q × ceiling − D)/ceiling, below every feasible genome by its shortfall.
+
+    `penalty` (per genome, >= 0) is added to every kind, and a penalised genome is never feasible (the
+    60-swing constraint of ``epscma.constraint = "complete"``). `EpsCMAAlgorithm.fitness` and the searches of
+    the reference fronts (studies/fronts) both call this function.
+    """
+    kind, level = objective
+    c = ceiling
+    d = np.nan_to_num(np.asarray(distance, float))
+    u = np.nan_to_num(normalise(d, efficiency, c)[:, 1])
+    penalty = np.zeros(len(d)) if penalty is None else np.asarray(penalty, float)
+    if kind == "distance":
+        return -d / c - 1e-3 * u + penalty
+    if kind == "product":
+        return -np.maximum(d, 0.0) / c * u + penalty
+    short = np.maximum(0.0, level * c - d) / c
+    feasible = (short == 0.0) & (penalty == 0.0)
+    return np.where(feasible, -u, 1.0 + short + penalty)
+
+
+@register
+class EpsCMAAlgorithm(Algorithm):
+    """ε-constraint CMA-ES restarts (`cma`, Hansen's CMA-ES), on the unit cube mapped onto the genome bounds.
+
+    One CMA-ES at a time, started from the best member of the population for its objective; of the
+    generations after the first:
+
+    1. the first ``distance_share`` maximise the distance D (efficiency η breaks near-ties, as 1e-3 of
+       u = η/(η + 1 m/J));
+    2. the next ``product_share`` maximise (D / C) × u, C = 2 L × max_swings: the hypervolume of the one
+       point, which the knee of the front maximises;
+    3. the rest climb a ladder of ``levels`` distance levels ε_k from ``bottom`` to ``top`` (fractions of
+       C), an equal share each: maximise u subject to D >= ε_k C; an infeasible genome ranks below every
+       feasible one, by its shortfall (1 + (ε_k C - D) / C).
+
+    With ``constraint = "complete"``, a genome that does not complete its swings ranks below every one
+    that does (+1), in each objective. Each new objective restarts from the population's best for it at
+    step ``sigma_restart`` (the first at ``sigma0``); a CMA-ES that stops (cma's own criteria) restarts
+    the same way.
+
+    A generation runs ``population - 2`` simulations in rounds of about ``popsize`` (one CMA-ES iteration
+    each); the population is then the best ``population`` of the last one and the new genomes (Pareto
+    rank in (D, η), the split front thinned evenly along D), so it holds the front of everything found.
+
+    State: CMA-ES's own (mean, step, covariance, paths) is rebuilt on resume by replaying every generation's
+    asks, drawn from the same generators, and tells, with the fitness each generation's checkpoint holds
+    (`Population.state`, ``epscma_fitness``); the replay is checked against the genomes the checkpoint holds.
+    """
+
+    name = "epscma"
+    order = 70
+    settings = ("epscma",)
+    keeps_elites = False
+
+    def __init__(self, config: EvolveConfig, problem: BrachiationProblem) -> None:
+        super().__init__(config, problem)
+        self.lower, self.upper = config.genome.lower, config.genome.upper
+        self.es = None
+        self.objective: tuple[str, float] | None = None
+        self.normal = _Normal()
+
+    # --- the schedule: which objective a generation works on -----------------------------------------------
+
+    def objective_of(self, generation: int) -> tuple[str, float]:
+        """What `generation` works on: ("distance", 0), ("product", 0) or ("level", ε), ε a fraction of C."""
+        s = self.config.epscma
+        rest = self.config.generations - 1
+        n_dist = int(round(s.distance_share * rest))
+        n_prod = min(rest - n_dist, int(round(s.product_share * rest)))
+        k = generation - 1
+        if k < n_dist:
+            return ("distance", 0.0)
+        if k < n_dist + n_prod or rest - n_dist - n_prod <= 0:
+            return ("product", 0.0)
+        k -= n_dist + n_prod
+        i = min(s.levels - 1, k * s.levels // (rest - n_dist - n_prod))
+        return ("level", float(np.linspace(s.bottom, s.top, s.levels)[i]) if s.levels > 1 else float(s.top))
+
+    def fitness(self, objective: tuple[str, float], m: dict[str, np.ndarray]) -> np.ndarray:
+        """What CMA-ES minimises for `objective` (docstring of the class)."""
+        c = self.config.distance_ceiling
+        e = selected_efficiency(m, self.config.selection.energy)
+        incomplete = (np.asarray(m["stop_reason"], dtype=object) != "complete").astype(float)
+        penalty = incomplete if self.config.epscma.constraint == "complete" else None
+        return eps_constraint_fitness(objective, m["distance"], e, c, penalty=penalty)
+
+    # --- generations ---------------------------------------------------------------------------------------
+
+    def _start(self, prev: Population, objective: tuple[str, float], sigma: float) -> None:
+        import cma
+
+        s = self.config.epscma
+        best = int(np.argmin(self.fitness(objective, prev.measures)))
+        x0 = (prev.X[best] - self.lower) / (self.upper - self.lower)
+        opts = {"seed": np.nan, "randn": self.normal, "verbose": -9, "verb_log": 0, "verb_disp": 0,
+                "bounds": [0.0, 1.0], "popsize": min(s.popsize, self.config.population - N_ELITES)}
+        self.es = cma.CMAEvolutionStrategy(np.clip(x0, 0.0, 1.0), sigma, opts)
+        self.objective = objective
+
+    def _rounds(self) -> list[int]:
+        n = self.config.population - N_ELITES
+        r = max(1, n // self.config.epscma.popsize)
+        return [n // r + (1 if i < n % r else 0) for i in range(r)]
+
+    def _generation(self, prev: Population, generation: int, rng: np.random.Generator, told=None):
+        """One generation's rounds of ask and tell; with `told` (a replay), its fitness instead of simulating."""
+        s = self.config.epscma
+        objective = self.objective_of(generation)
+        if self.es is None:
+            self._start(prev, objective, s.sigma0)
+        elif objective != self.objective or self.es.stop():
+            self._start(prev, objective, s.sigma_restart)
+        self.normal.rng = rng
+        X_all, m_all, f_all, at = [], [], [], 0
+        for n in self._rounds():
+            U = np.asarray(self.es.ask(n), dtype=float)
+            X = self.lower + U * (self.upper - self.lower)
+            if told is None:
+                m = _trim(self.problem.measure(X))
+                f = self.fitness(objective, m)
+                m_all.append(m)
+            else:
+                f = np.asarray(told[at: at + n], dtype=float)
+                if len(f) != n:
+                    raise ValueError(f"epscma checkpoint of generation {generation} holds too few fitness values")
+            at += n
+            self.es.tell(list(U), [float(v) for v in f])
+            X_all.append(X)
+            f_all.append(f)
+        self.normal.rng = None
+        return np.vstack(X_all), (_concat(m_all) if m_all else None), np.concatenate(f_all)
+
+    def next(self, prev: Population, generation: int, rng: np.random.Generator) -> Population:
+        X_new, m_new, f = self._generation(prev, generation, rng)
+        X = np.vstack([prev.X, X_new])
+        m = _concat([prev.measures, m_new])
+        born = np.concatenate([prev.born, np.full(len(X_new), generation)])
+        keep = survivors(m["distance"], selected_efficiency(m, self.config.selection.energy), self.config.population)
+        n = keep.size
+        pop = Population(
+            X=X[keep],
+            measures=_take(m, keep),
+            origin=np.where(born[keep] == generation, "offspring", "survivor").astype(object),
+            parent_a=np.full(n, -1),
+            parent_b=np.full(n, -1),
+            born=born[keep],
+            state={"epscma_objective": list(self.objective), "epscma_fitness": [float(v) for v in f]},
+        )
+        return self._select(pop)
+
+    def restore(self, pop: Population, generation: int, history: list[Population] | None = None) -> None:
+        """Replay generations 1..`generation`: the same asks from the same generators, the fitness told then."""
+        if history is None or len(history) != generation + 1:
+            raise ValueError("epscma resumes from every generation's population (history)")
+        self.es, self.objective = None, None
+        for g in range(1, generation + 1):
+            state = history[g].state or {}
+            if "epscma_fitness" not in state:
+                raise ValueError(f"the epscma checkpoint of generation {g} holds no fitness (epscma_fitness)")
+            X_new, _, _ = self._generation(history[g - 1], g, generation_rng(self.config.seed, g),
+                                           told=state["epscma_fitness"])
+            mine = history[g].X[history[g].born == g]
+            if not all((X_new == x).all(axis=1).any() for x in mine):
+                raise ValueError(f"the epscma replay of generation {g} does not give the genomes its checkpoint holds")
