@@ -1,0 +1,140 @@
+"""The algorithms' registry (src/brachiate/evolve/registry.py): every list of the algorithms is built from the
+declarations of their classes, so a new algorithm is one new module of `brachiate.evolve.algorithms`."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+import brachiate
+from brachiate.evolve import registry
+from brachiate.evolve.config import ALGORITHM_SETTINGS, ALGORITHMS, NSGA2, ConfigError, EvolveConfig, algorithm_settings
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: One new module, and nothing else: an algorithm that reads the [nsga2] section, placed between two others.
+DUMMY = '''
+from ..registry import register
+from .random_search import RandomSearch
+
+
+@register
+class DummyAlgorithm(RandomSearch):
+    """A stand-in: random search that declares the pymoo operators' section as its own."""
+
+    name = "dummy"
+    order = 25
+    settings = ("nsga2",)
+'''
+
+PROBE = '''
+import importlib.util, sys
+import brachiate
+from brachiate.evolve import ConfigError, EvolveConfig, resolve
+from brachiate.evolve.config import ALGORITHMS
+
+assert brachiate.__file__.startswith(sys.argv[1]), brachiate.__file__  # the copy, not the worktree
+print("algorithms", ",".join(ALGORITHMS))
+print("config", EvolveConfig(algorithm="dummy").algorithm)
+c = resolve(assignments=["algorithm=dummy", "nsga2.crossover_prob=0.5"])
+print("set", c.algorithm, c.nsga2.crossover_prob)
+try:
+    resolve(assignments=["algorithm=dummy", "mutation.rate=0.3"])
+except ConfigError as e:
+    print("refused", e)
+spec = importlib.util.spec_from_file_location("crash_tests", sys.argv[2])
+crash = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(crash)
+print("crash", ",".join(crash.ALGORITHMS))
+'''
+
+
+def test_the_registry_is_the_config_s_list_in_its_order():
+    assert registry.names() == ALGORITHMS == ("paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma")
+    for name, cls in registry.classes().items():
+        assert cls.name == name and cls.__module__.startswith("brachiate.evolve.algorithms."), cls
+
+
+def test_each_section_s_owners_come_from_the_declarations():
+    assert ALGORITHM_SETTINGS == {"selection": ("paper", "random"), "crossover": ("paper",), "mutation": ("paper",),
+                                  "nsga2": ("nsga2", "smsemoa", "agemoea2", "moead"), "epscma": ("epscma",)}
+
+
+def test_the_nsga2_section_s_documents_name_the_algorithms_that_read_it():
+    """The [nsga2] section keeps its name (every run's config.toml holds it), so its docstring and
+    docs/evolution.md say which algorithms it configures: exactly those whose class declares it."""
+    readers = set(algorithm_settings()["nsga2"])
+    doc = " ".join(NSGA2.__doc__.split())
+    said = doc.partition("It configures ")[2].partition(":")[0]
+    assert {a for a in ALGORITHMS if a in said.replace(",", " ").split()} == readers, said
+    page = " ".join((ROOT / "docs" / "evolution.md").read_text(encoding="utf-8").split())
+    said = page.partition("(it configures ")[2].partition(", and is named")[0]
+    assert {a for a in ALGORITHMS if a in said.replace(",", " ").split()} == readers, said
+
+
+def test_a_wrong_declaration_is_refused(monkeypatch):
+    monkeypatch.setattr(registry, "_DECLARED", dict(registry._DECLARED))
+
+    class Nameless:
+        order, settings = 1, ()
+
+    class Twice:
+        name, order, settings = "paper", 1, ()
+
+    class Unordered:
+        name, order, settings = "unordered", "first", ()
+
+    class Listed:
+        name, order, settings = "listed", 1, ["nsga2"]
+
+    for cls, message in ((Nameless, "declares no algorithm name"), (Twice, "'paper' is declared twice"),
+                         (Unordered, "declares no integer order"), (Listed, "must be a tuple")):
+        with pytest.raises(registry.RegistryError, match=message):
+            registry.register(cls)
+    assert registry.names() == ALGORITHMS  # nothing of them was entered
+
+    class Shared:
+        name, order, settings = "shared", 1, ("body",)
+
+    registry.register(Shared)
+    with pytest.raises(registry.RegistryError, match="'shared' declares body: not a section that only some"):
+        algorithm_settings()
+
+
+def test_an_algorithm_not_declared_is_no_algorithm():
+    assert "dummy" not in registry.names()
+    with pytest.raises(ConfigError, match="algorithm must be one of paper, nsga2, random, .*, got 'dummy'"):
+        EvolveConfig(algorithm="dummy")
+
+
+def test_one_new_module_makes_an_algorithm_everywhere(tmp_path, cli):
+    """A copy of the package with one module added: the algorithm is a CLI choice, in its declared place,
+    a valid config whose declared section --set accepts (and another algorithm's it refuses), and a
+    parametrisation of the crash tests."""
+    src = tmp_path / "src"
+    shutil.copytree(Path(brachiate.__file__).parent, src / "brachiate",
+                    ignore=shutil.ignore_patterns("*.nbi", "*.nbc"))  # numba's cache: not needed
+    (src / "brachiate" / "evolve" / "algorithms" / "dummy.py").write_text(textwrap.dedent(DUMMY))
+    env = {**os.environ, "PYTHONPATH": str(src)}
+
+    r = subprocess.run([cli, "evolve", "--help"], capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = " ".join(r.stdout.split())
+    assert "--algorithm <paper|nsga2|dummy|random|smsemoa|agemoea2|moead|epscma>" in out, out
+
+    r = subprocess.run([sys.executable, "-c", PROBE, str(src), str(ROOT / "tests" / "test_crash.py")],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    lines = dict(line.split(" ", 1) for line in r.stdout.splitlines())
+    assert lines["algorithms"] == "paper,nsga2,dummy,random,smsemoa,agemoea2,moead,epscma"
+    assert lines["config"] == "dummy"
+    assert lines["set"] == "dummy 0.5"
+    assert lines["refused"] == ("--set: [mutation] rate does not belong to algorithm 'dummy'; "
+                                "[mutation] is for paper")
+    assert lines["crash"] == lines["algorithms"]
