@@ -522,7 +522,7 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure | None:
     data = fig5_data(run)
     if not _drawable(data["mean_distance"], data["mean_periodicity"]):
         return None
-    fig = new_figure((6.4, 4.6), margins=(ONE_AXES[0], ONE_AXES[1], 0.75, ONE_AXES[3]))  # and a colour bar
+    fig = new_figure((6.4, 4.6))  # constrained: its colour bar beside the axes, and a note outside if need be
     ax = fig.add_subplot()
     col = ax.scatter(data["mean_distance"], data["mean_periodicity"], c=data["generation"], cmap="viridis", s=24)
     col.set_gid("points")
@@ -530,7 +530,8 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure | None:
     c = correlate(data["mean_distance"], data["mean_periodicity"])
     ax.set_xlabel("mean distance [m]")
     ax.set_ylabel("mean periodicity [1/‖Δs‖]")
-    ax.set_title("Fig. 5 — mean periodicity against mean distance, per generation")
+    ax.set_title("Fig. 5 — mean periodicity against mean distance, per generation", loc="left")  # not centred
+    # on the axes, which a note outside narrows
     inf_p = int(run.generations["inf_periodicity"].sum())
     _note(ax, _corr_text(c) + (f"\nmeans over finite P; {inf_p} individuals with P = +∞" if inf_p else ""))
     return finish(fig)
