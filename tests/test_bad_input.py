@@ -261,6 +261,7 @@ def test_report_replaces_an_old_one_whole_and_names_dotdot_runs_safely(cli, tmp_
     out.mkdir()
     (out / "report.html").write_text("old")
     (out / "stale.png").write_text("old")
+    rep.write_manifest(out)  # an old report: it replaces only what its manifest names
     # a crashed report's leftover (its process is gone), and one of a report going on another host
     dead = tmp_path / f".out{rep.TMP_TAG}{socket.gethostname()}-999999999-x"
     elsewhere = tmp_path / f".out{rep.TMP_TAG}another-host-1-x"

@@ -349,30 +349,29 @@ def report(
                                      help="a sweep's report: each run's own figures too (about 4 s a run)"),
 ) -> None:
     """Figures, animation, claims table and report.html for one run or across several; a sweep's comparison."""
+    import warnings
+
     from .analysis.animation import AnimationError
-    from .analysis.report import write_report
-    from .runs import RunFolderError
+    from .analysis.report import PooledRunsWarning, write_report
+    from .runs import Interrupted, RunFolderError
 
     try:
-        if not animation_seconds > 0:
-            raise InputError(f"--animation-seconds must be > 0, got {animation_seconds}")
-        if len(run_dirs) == 1 and (Path(run_dirs[0]) / "sweep.parquet").is_file():  # a sweep: its comparison
-            from .analysis.study import StudyError, read_sweep_runs
-            from .analysis.sweep_report import write_sweep_report
-
-            try:
-                swept = read_sweep_runs(run_dirs[0])
-                run_dirs = [str(Path(run_dirs[0]) / name) for name in swept.finished]
-                page = write_sweep_report(swept.folder, out, run_figures=run_figures)
-            except StudyError as e:
-                raise InputError(str(e)) from None
-        elif not run_figures:
-            raise InputError("--no-run-figures is for a sweep folder's report (a run's report is its figures)")
-        else:
-            page = write_report(run_dirs, out, animation_seconds=animation_seconds, video=video,  # every folder
-                                video_fps=video_fps, video_width=video_width)  # read first
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PooledRunsWarning)
+            page, run_dirs = _report(run_dirs, out, animation_seconds=animation_seconds, video=video,
+                                     video_fps=video_fps, video_width=video_width, run_figures=run_figures,
+                                     write_report=write_report)
     except (InputError, RunFolderError, AnimationError) as e:
         fail(str(e))
+    except Interrupted as e:
+        print(f"brachiate: report stopped by {e}; no report was half-written (an old one is left as it was)",
+              file=sys.stderr)
+        raise typer.Exit(e.exit_status) from None
+    for w in caught:
+        if issubclass(w.category, PooledRunsWarning):
+            print(f"brachiate: warning: {one_line(str(w.message))}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if as_json:
         claims = Path(page).parent / "claims.json"
         doc = {"report": str(page), "runs": [str(d) for d in run_dirs],
@@ -380,6 +379,28 @@ def report(
         print(json.dumps(doc, allow_nan=False))
         return
     print(f"report: {page}")
+
+
+def _report(run_dirs, out, *, animation_seconds, video, video_fps, video_width, run_figures, write_report):
+    """The report command's work: a sweep's comparison, or the report of the runs; (report.html, the runs)."""
+    if not animation_seconds > 0:
+        raise InputError(f"--animation-seconds must be > 0, got {animation_seconds}")
+    if len(run_dirs) == 1 and (Path(run_dirs[0]) / "sweep.parquet").is_file():  # a sweep: its comparison
+        from .analysis.study import StudyError, read_sweep_runs
+        from .analysis.sweep_report import write_sweep_report
+
+        try:
+            swept = read_sweep_runs(run_dirs[0])
+            run_dirs = [str(Path(run_dirs[0]) / name) for name in swept.finished]
+            page = write_sweep_report(swept.folder, out, run_figures=run_figures)
+        except StudyError as e:
+            raise InputError(str(e)) from None
+    elif not run_figures:
+        raise InputError("--no-run-figures is for a sweep folder's report (a run's report is its figures)")
+    else:
+        page = write_report(run_dirs, out, animation_seconds=animation_seconds, video=video,  # every folder
+                            video_fps=video_fps, video_width=video_width)  # read first
+    return page, run_dirs
 
 
 @app.command()
@@ -753,8 +774,72 @@ def body_name(body) -> str:
     return "custom"
 
 
+#: The signals that stop a command with one line on stderr and exit status 128 + the signal's number.
+STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
+
+
+def _stop_on_signals() -> None:
+    """Make SIGINT, SIGTERM and SIGHUP raise `runs.Interrupted` in the main thread: commands that can say
+    what is left (a run is resumable) catch it; `main` reports the others in one line."""
+    import signal
+
+    from .runs import Interrupted
+
+    def handler(signum, frame):
+        raise Interrupted(signum)
+
+    for name in STOP_SIGNALS:
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), handler)
+
+
+def _open_file_limit_hit(e: BaseException) -> bool:
+    """Whether `e`, or an exception it came from, is "too many open files"."""
+    import errno
+
+    seen = set()
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if isinstance(e, OSError) and e.errno in (errno.EMFILE, errno.ENFILE):
+            return True
+        if "too many open files" in str(e).lower():
+            return True
+        e = e.__cause__ or e.__context__
+    return False
+
+
+def _open_file_limit() -> str:
+    try:
+        import resource
+
+        return str(resource.getrlimit(resource.RLIMIT_NOFILE)[0])
+    except (ImportError, OSError, ValueError):  # pragma: no cover - not POSIX
+        return "unknown"
+
+
 def main() -> None:
-    """The `brachiate` command: click's usage errors too are one line on stderr, exit status 2."""
+    """The `brachiate` command: click's usage errors too are one line on stderr, exit status 2; a stopping
+    signal is one line and 128 + its number; the open-file limit reached is one line naming it, status 2."""
+    from .runs import Interrupted
+
+    for stream in (sys.stdout, sys.stderr):  # paths that are not UTF-8 are printed as their bytes
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.reconfigure(errors="surrogateescape")
+    _stop_on_signals()
+    try:
+        _main()
+    except Interrupted as e:
+        print(f"brachiate: stopped by {e}", file=sys.stderr)
+        sys.exit(e.exit_status)
+    except Exception as e:
+        if not _open_file_limit_hit(e):
+            raise
+        print(f"brachiate: error: too many open files: the open-file limit (ulimit -n) is {_open_file_limit()}; "
+              "raise it (ulimit -n 1024) and run the command again", file=sys.stderr)
+        sys.exit(2)
+
+
+def _main() -> None:
     try:  # typer >= 0.2x carries its own click
         from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
     except ImportError:  # pragma: no cover - older typer, on click itself

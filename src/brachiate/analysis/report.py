@@ -11,14 +11,20 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import ctypes
 import dataclasses
+import errno
 import functools
 import glob
+import hashlib
+import json
 import os
 import shutil
+import signal
 import socket
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -99,13 +105,40 @@ def _named(folder: Path) -> Path:
     return folder.resolve() if folder.name in ("", ".", "..") else folder
 
 
+def shown(name: str) -> str:
+    """`name` as figure text, a page and JSON can hold it: a path's bytes that are not UTF-8 (which Python
+    decodes to lone surrogates) shown as U+FFFD."""
+    return name.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+
+
 def _unique_names(folders: list[Path]) -> list[str]:
     names, seen = [], {}
     for f in folders:
-        n = _named(f).name or "run"  # a single path component: never "..", never holding "/"
+        n = shown(_named(f).name) or "run"  # a single path component: never "..", never holding "/"
         seen[n] = seen.get(n, 0) + 1
         names.append(n if seen[n] == 1 else f"{n}-{seen[n]}")
     return names
+
+
+class PooledRunsWarning(UserWarning):
+    """Runs pooled into one report differ in settings other than the seed (`pooled_differences`)."""
+
+
+def pooled_differences(data: list[RunData]) -> list[str]:
+    """The settings (dotted names, as in a config file) in which the runs differ, the seed left out: the
+    claims table pools the runs as replicates of one experiment, which they are only if this is []."""
+    def flat(doc: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in doc.items():
+            if isinstance(v, dict):
+                out.update(flat(v, f"{prefix}{k}."))
+            else:
+                out[f"{prefix}{k}"] = v
+        return out
+
+    docs = [flat(r.config.to_dict()) for r in data]
+    keys = sorted({k for d in docs for k in d} - {"seed"})
+    return [k for k in keys if len({repr(d.get(k)) for d in docs}) > 1]
 
 
 #: How every table of the report writes a value that is not there (not computed, or does not exist).
@@ -146,6 +179,29 @@ def claims_markdown(table) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The open files a report may hold at once (fonts, the figures' process and its pipe, the tables): below this
+#: soft limit it raises the limit up to the hard one, or refuses before writing anything.
+OPEN_FILES = 64
+
+
+def check_open_files(needed: int = OPEN_FILES) -> None:
+    """Raise the soft open-file limit (RLIMIT_NOFILE) to `needed` if it is lower and the hard limit allows;
+    else OSError(EMFILE) naming the limit, before anything is written."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft == resource.RLIM_INFINITY or soft >= needed:
+        return
+    if hard == resource.RLIM_INFINITY or hard >= needed:
+        with contextlib.suppress(ValueError, OSError):
+            resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
+            return
+    raise OSError(errno.EMFILE, f"the open-file limit (RLIMIT_NOFILE, ulimit -n) is {soft}, below the {needed} "
+                                "a report needs")
+
+
 def write_report(
     run_dirs, out: str | Path | None = None, *, animation_seconds: float = 10.0, gaits_per_run: int = 10,
     video: bool = False, video_fps: float = 25.0, video_width: int = 960,
@@ -157,6 +213,7 @@ def write_report(
     """
     if video:
         check_options(fps=video_fps, width=video_width, seconds=None, fmt="mp4")
+    check_open_files()
     folders = [Path(d) for d in run_dirs]
     if not folders:
         raise ValueError("no run folder given")
@@ -164,15 +221,21 @@ def write_report(
     data = [dataclasses.replace(load(f), label=n) for f, n in zip(folders, names, strict=True)]
     if out is None:
         out = default_out(folders)
-    out = _named(Path(out))  # `--out .` is the folder it names, replaced as a whole like any other
-    _check_out(out)
+    out = _named(Path(out))  # `--out .` is the folder it names
     for f, run in zip(folders, data, strict=True):
         if run.progress is not None and _inside(out, f):
             raise runs.RunFolderError(f"{f}: the run is not finished, and its folder is its run's alone while it "
                                       f"may be running; write its report outside it (--out)")
+    _check_out(out, runs_in=folders)
+    differ = pooled_differences(data)
+    note = None
+    if differ:
+        note = (f"the runs pooled here differ in settings other than the seed: {', '.join(differ)}; the claims "
+                "table and the pooled correlations treat them as replicates of one experiment")
+        warnings.warn(note, PooledRunsWarning, stacklevel=2)
     with _replacing(out) as tmp:
         _write(data, names, tmp, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
-               video=(video_fps, video_width) if video else None)
+               video=(video_fps, video_width) if video else None, note=note)
     return out / "report.html"
 
 
@@ -227,63 +290,237 @@ def _inside(path: Path, folder: Path) -> bool:
     return path == folder or folder in path.parents
 
 
-def _check_out(out: Path) -> None:
-    """Refuse an `out` that is a file, or a folder of other things than a report (it would be replaced)."""
+#: The list of what a report wrote, in its folder: each file's path (relative, "/"-separated) and SHA-256.
+#: A folder is replaced or removed by a report only if it holds exactly the files its manifest names, unchanged.
+MANIFEST = "manifest.json"
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _tree(folder: Path) -> tuple[list[str], list[str], list[str]]:
+    """(files, folders, others) under `folder`, relative and "/"-separated; symbolic links are others."""
+    files, dirs, others = [], [], []
+    for root, subdirs, names in os.walk(folder):
+        rel = Path(root).relative_to(folder)
+        for d in list(subdirs):
+            p = Path(root) / d
+            if p.is_symlink():
+                others.append((rel / d).as_posix())
+                subdirs.remove(d)
+            else:
+                dirs.append((rel / d).as_posix())
+        for n in names:
+            p = Path(root) / n
+            (files if p.is_file() and not p.is_symlink() else others).append((rel / n).as_posix())
+    return sorted(files), sorted(dirs), sorted(others)
+
+
+def write_manifest(folder: Path) -> None:
+    """Write `folder`'s MANIFEST: every file in it, with its SHA-256 (the report's last file)."""
+    files, _, others = _tree(folder)
+    if others:  # pragma: no cover - a report writes plain files only
+        raise RuntimeError(f"{folder}: {others[0]} is not a plain file")
+    runs.write_json(folder / MANIFEST, {"written_by": "brachiate report",
+                                        "files": {f: _digest(folder / f) for f in files if f != MANIFEST}})
+
+
+def _not_a_report(folder: Path) -> str | None:
+    """None if `folder` holds exactly what a report wrote (its MANIFEST's files, unchanged), else why not."""
+    try:
+        doc = json.loads((folder / MANIFEST).read_bytes())
+        listed = doc["files"]
+        if doc.get("written_by") != "brachiate report" or not isinstance(listed, dict):
+            raise ValueError
+    except FileNotFoundError:
+        if not (folder / "report.html").is_file():
+            return "exists and is not a report folder (no report.html)"
+        return f"holds a report.html but no {MANIFEST} of what a report wrote there"
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"its {MANIFEST} is damaged"
+    files, dirs, others = _tree(folder)
+    for name in others + [f for f in files if f != MANIFEST and f not in listed]:
+        return f"holds {shown(name)}, which no report wrote"
+    parents = {p.as_posix() for f in listed for p in Path(f).parents} - {"."}
+    for d in dirs:
+        if d not in parents:
+            return f"holds {shown(d)}/, which no report wrote"
+    for name, digest in listed.items():
+        if name not in files:
+            return f"lacks {shown(name)}, which its report wrote"
+        if _digest(folder / name) != digest:
+            return f"{shown(name)} changed since the report wrote it"
+    return None
+
+
+def _check_out(out: Path, *, runs_in=()) -> None:
+    """Refuse an `out` that a report may not replace: a file, a link, a folder holding anything but what a
+    report wrote (`MANIFEST`), or a folder that is, holds, or lies in one of the runs `runs_in` (but the
+    run's own RUN_DIR/report)."""
     if not out.name:
         raise runs.RunFolderError(f"{out}: cannot hold a report (it is replaced as a whole)")
-    if out.exists() or out.is_symlink():
+    real = Path(os.path.realpath(out))
+    for f in runs_in:
+        run = Path(os.path.realpath(f))
+        if real == run or real in run.parents:
+            raise runs.RunFolderError(f"{out}: {'is' if real == run else 'holds'} the run folder {f}; a report "
+                                      "replaces its folder, so choose a new or empty --out outside the run")
+        if run in real.parents and real != run / "report":
+            raise runs.RunFolderError(f"{out}: inside the run folder {f}, which is its run's (a run's report "
+                                      f"goes in {Path(f) / 'report'}); choose a folder outside it")
+    _recover(out)
+    if out.is_symlink():
+        raise runs.RunFolderError(f"{out}: is a symbolic link; give the folder itself or a new --out")
+    if out.exists():
         if not out.is_dir():
             raise runs.RunFolderError(f"{out}: exists and is not a folder")
-        if any(out.iterdir()) and not (out / "report.html").is_file():
-            raise runs.RunFolderError(
-                f"{out}: exists and is not a report folder (no report.html); choose a new or empty --out"
-            )
+        if any(out.iterdir()):
+            why = _not_a_report(out)
+            if why is not None:
+                raise runs.RunFolderError(f"{out}: {why}; a report replaces only what a report wrote, so choose a "
+                                          "new or empty --out")
 
 
 TMP_TAG = ".tmp-"
 OLD_TAG = ".old-"
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the folders `a` and `b` in one step (Linux renameat2 RENAME_EXCHANGE); False where that is not
+    to be had (another system, a file system without it)."""
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    if os.environ.get("BRACHIATE_REPORT_NO_EXCHANGE"):  # the two-rename way, for its crash tests
+        return False
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    e = ctypes.get_errno()
+    if e in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(e, os.strerror(e), str(a), None, str(b))
 
 
 @contextlib.contextmanager
 def _replacing(out: Path):
-    """A new folder beside `out` to write the report into; renamed to `out` at the end, replacing an old report.
+    """A new folder beside `out` to write the report into; put at `out` at the end, replacing an old report.
 
-    A crash leaves the old report (or none) and a hidden ``.NAME.tmp-HOST-PID-*``
-    folder beside it, which a later report of the same folder removes once its
-    process is gone; nothing is ever half-written at `out`.
+    The new folder and the old swap places in one step where the system can (`_exchange`); else the old
+    goes aside into a hidden ``.NAME.old-HOST-PID-*`` folder and the new is renamed in. At every point the
+    old report or the new one is at `out`, or the old one is aside, where the next report of `out` puts it
+    back (`_recover`). A crash leaves a hidden ``.NAME.tmp-HOST-PID-*`` folder beside it, which a later
+    report of the same folder removes once its process is gone; nothing is ever half-written at `out`.
+    The old report is removed file by file, its MANIFEST's files only.
     """
     parent = out.parent
     parent.mkdir(parents=True, exist_ok=True)
+    _recover(out)
     _remove_leftovers(parent, out.name)
     tag = f"{socket.gethostname()}-{os.getpid()}-"
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{TMP_TAG}{tag}"))
     try:
         os.chmod(tmp, 0o777 & ~runs._umask())
         yield tmp
+        write_manifest(tmp)
         if out.is_dir():
-            old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{OLD_TAG}{tag}"))
-            os.rename(out, old / out.name)
-            try:
-                os.rename(tmp, out)
-            except BaseException:
-                os.rename(old / out.name, out)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
+            runs.file_op("rename", out)
+            if _exchange(tmp, out):
+                runs._after_op()
+                _remove_report(tmp)  # the old report, now at tmp
+            else:
+                old = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}{OLD_TAG}{tag}"))
+                os.rename(out, old / out.name)
+                runs._after_op()
+                runs.file_op("rename", out)
+                try:
+                    os.rename(tmp, out)
+                except BaseException:
+                    os.rename(old / out.name, out)
+                    raise
+                runs._after_op()
+                _remove_report(old / out.name)
+                with contextlib.suppress(OSError):
+                    old.rmdir()
         else:
+            runs.file_op("rename", out)
             os.rename(tmp, out)
+            runs._after_op()
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        if (tmp / MANIFEST).exists():  # the new report, not put in place, or the old one swapped out
+            _remove_report(tmp)
+        elif tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)  # what this report wrote, unfinished
+
+
+def _remove_report(folder: Path) -> None:
+    """Remove the files `folder`'s MANIFEST names, each if it is still what the report wrote (its hash), and
+    the manifest; then the folders left empty. Nothing else, and nothing outside `folder`."""
+    try:
+        listed = json.loads((folder / MANIFEST).read_bytes())["files"]
+        items = [(name, digest) for name, digest in listed.items() if isinstance(name, str)]
+    except (OSError, ValueError, KeyError, AttributeError):
+        return
+    dirs = set()
+    for name, digest in items:
+        rel = Path(name)
+        if rel.is_absolute() or ".." in rel.parts or not rel.parts:
+            continue
+        p = folder / rel
+        if any(q.is_symlink() for q in [p, *p.parents] if folder in q.parents):
+            continue
+        with contextlib.suppress(OSError):
+            if p.is_file() and _digest(p) == digest:
+                p.unlink()
+                dirs.update(q for q in p.parents if folder in q.parents)
+    with contextlib.suppress(OSError):
+        (folder / MANIFEST).unlink()
+    for d in [*sorted(dirs, key=lambda q: -len(q.parts)), folder]:
+        with contextlib.suppress(OSError):
+            d.rmdir()
+
+
+def _leftovers(parent: Path, name: str, tag: str):
+    """The hidden folders of earlier reports of `name` on this host, of kind `tag`, whose process is gone."""
+    host = socket.gethostname()
+    for p in parent.glob(f".{glob.escape(name)}{tag}{glob.escape(host)}-*"):
+        pid = p.name[len(f".{name}{tag}{host}-"):].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)) and p.is_dir() and not p.is_symlink():
+            yield p
+
+
+def _recover(out: Path) -> None:
+    """Put back at `out` an old report that a report stopped between its two renames left aside (`_replacing`)."""
+    if out.exists() or out.is_symlink() or not out.parent.is_dir():
+        return
+    for p in sorted(_leftovers(out.parent, out.name, OLD_TAG)):
+        if (p / out.name).is_dir():
+            os.rename(p / out.name, out)
+            with contextlib.suppress(OSError):
+                p.rmdir()
+            return
 
 
 def _remove_leftovers(parent: Path, name: str) -> None:
-    """Remove the temporary folders of earlier reports of `name` whose process (on this host) is gone."""
-    host = socket.gethostname()
-    for tag in (TMP_TAG, OLD_TAG):
-        for p in parent.glob(f".{glob.escape(name)}{tag}{glob.escape(host)}-*"):
-            pid = p.name[len(f".{name}{tag}{host}-"):].split("-", 1)[0]
-            if pid.isdigit() and not _alive(int(pid)) and p.is_dir() and not p.is_symlink():
-                shutil.rmtree(p, ignore_errors=True)
+    """Remove what earlier reports of `name` whose process (on this host) is gone left beside it: their
+    unfinished folders, and old reports set aside (once a report is at `out`: `_recover` runs first)."""
+    for p in _leftovers(parent, name, TMP_TAG):
+        if (p / MANIFEST).exists():
+            _remove_report(p)  # a finished report, swapped out: only what its manifest names
+        else:
+            shutil.rmtree(p, ignore_errors=True)
+    for p in _leftovers(parent, name, OLD_TAG):
+        if (p / name).is_dir():
+            _remove_report(p / name)
+        with contextlib.suppress(OSError):
+            p.rmdir()
 
 
 def _alive(pid: int) -> bool:
@@ -298,6 +535,7 @@ def _alive(pid: int) -> bool:
 
 #: The figures' work handed to a forked process (`_forked`): set just before the fork, which inherits it.
 _PENDING = None
+_PR_SET_PDEATHSIG = 1
 
 
 def _draw_figures(data: list[RunData], names: list[str], out: Path) -> list:
@@ -309,8 +547,41 @@ def _draw_figures(data: list[RunData], names: list[str], out: Path) -> list:
     return per_run
 
 
-def _forked():
-    return _draw_figures(*_PENDING)
+def die_with_parent(parent: int) -> None:
+    """Make this (forked) process end when its parent `parent` does, however that ends (SIGKILL too): the
+    kernel's parent-death signal on Linux, else a thread that watches the parent's pid."""
+    try:
+        if ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
+            if os.getppid() != parent:  # it died before the signal was asked for
+                os._exit(1)
+            return
+    except (OSError, AttributeError):
+        pass
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.1)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _forked(conn, parent: int) -> None:
+    """The forked process: draw `_PENDING`'s figures and send back ("ok", images) or ("error", exception)."""
+    die_with_parent(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; it kills this process as it stops
+    os.environ.pop("BRACHIATE_CRASH_AT", None)  # crash points count the report's own operations (runs.file_op):
+    # this process writes only into the new folder, which a crash of the report leaves unfinished anyway
+    try:
+        result = ("ok", _draw_figures(*_PENDING))
+    except BaseException as e:  # noqa: BLE001 - every error is the caller's, raised there
+        result = ("error", e)
+    try:
+        conn.send(result)
+    except Exception as e:  # noqa: BLE001 - an exception that does not pickle
+        conn.send(("error", RuntimeError(f"drawing the figures failed: {type(result[1]).__name__}: {e}")))
+    conn.close()
 
 
 @contextlib.contextmanager
@@ -318,7 +589,8 @@ def _figures_beside(data: list[RunData], names: list[str], out: Path):
     """Yield a function that returns `_draw_figures(data, names, out)`; on a machine of 2 cores or more with
     fork, the run figures are drawn meanwhile in a forked process (the same code on the same state: the same
     bytes), while this one makes the animation, the claims, the gaits and the overview; else drawn when asked,
-    here."""
+    here. The forked process ends with this one (`die_with_parent`), and is killed if this block is left by
+    an exception (a signal too)."""
     global _PENDING
     import multiprocessing
 
@@ -326,26 +598,43 @@ def _figures_beside(data: list[RunData], names: list[str], out: Path):
             os.environ.get("BRACHIATE_REPORT_SERIAL"):
         yield lambda: _draw_figures(data, names, out)
         return
-    from concurrent.futures import ProcessPoolExecutor
-
+    ctx = multiprocessing.get_context("fork")
     _PENDING = (data, names, out)
+    receive, send = ctx.Pipe(duplex=False)
+    worker = ctx.Process(target=_forked, args=(send, os.getpid()), daemon=True)
     try:
-        with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("fork")) as pool:
-            future = pool.submit(_forked)
-            yield future.result
+        worker.start()
+        send.close()
+
+        def drawn():
+            try:
+                kind, value = receive.recv()
+            except EOFError:
+                worker.join()
+                raise RuntimeError(f"the process drawing the figures died (exit status {worker.exitcode})") from None
+            worker.join()
+            if kind == "error":
+                raise value
+            return value
+
+        yield drawn
     finally:
         _PENDING = None
+        if worker.pid is not None and worker.is_alive():
+            worker.kill()
+            worker.join()
+        receive.close()
 
 
 def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float, gaits_per_run: int,
-           video: tuple[float, int] | None = None) -> None:
+           video: tuple[float, int] | None = None, note: str | None = None) -> None:
     """Every file of the report, into the (new, empty) folder `out`."""
     with _figures_beside(data, names, out) as drawn:
         _write_rest(data, names, out, drawn, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
-                    video=video)
+                    video=video, note=note)
 
 
-def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, video) -> None:
+def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, video, note) -> None:
     best_run = max(data, key=lambda r: r.best_result.distance)
     anim_files = animate(best_run, out / "best", seconds=animation_seconds)
     gif64 = base64.b64encode(anim_files[0].read_bytes()).decode()
@@ -372,7 +661,7 @@ def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, vi
     overview = [_image(hv, hv.draw(data), out / hv.key)]
     per_run = drawn()
     sections = [(name, run, imgs) for name, run, imgs in zip(names, data, per_run, strict=True)]
-    page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview)
+    page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note)
     runs.atomic_write(out / "report.html", page.encode())
 
 
@@ -416,7 +705,7 @@ def _gait_rows(gaits: list[dict]) -> list[dict]:
     return out
 
 
-def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview) -> str:
+def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note=None) -> str:
     claims_cols = ["claim", "the paper", "read as", "measured", "holds"]
     claims_rows = [dict(zip(claims_cols, (c.key, c.paper, c.reading, c.measured, c.verdict), strict=True))
                    for c in table]
@@ -433,5 +722,5 @@ def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_ima
         sections=[{"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,
                    "seed": run.config.seed, "population": run.config.population,
                    "generations": run.config.generations, "images": imgs} for name, run, imgs in sections],
-        player=json_safe(player),
+        player=json_safe(player), pooled_note=note,
     )

@@ -166,9 +166,10 @@ def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run
     StudyError if `folder` is not a sweep or has no finished run; RunFolderError if a run folder is damaged
     (every run is read before anything is written).
     """
-    from .report import _check_out, _inside, _named, _replacing
+    from .report import _check_out, _inside, _named, _replacing, check_open_files
     from .study import read_sweep_runs
 
+    check_open_files()
     folder = Path(folder)
     swept = read_sweep_runs(folder)
     live = sweep_running(folder)
@@ -182,14 +183,14 @@ def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run
     names = list(swept.finished)
     data = {n: load_run(folder / n) for n in names}
     gens = {n: _generations(folder / n) for n in names}
-    _check_out(out)
+    _check_out(out, runs_in=[folder / n for n in names])
     with _replacing(out) as tmp:
         _write(swept, data, gens, tmp, run_figures=run_figures)
     return out / "report.html"
 
 
 def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *, run_figures: bool) -> None:
-    from .report import _named, _png_svg, render
+    from .report import _named, _png_svg, render, shown
 
     names = list(data)
     values = swept.finished  # name -> grid values (strings)
@@ -228,7 +229,7 @@ def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *,
     grid = {k: sorted({str(v[k]) for v in values.values()}) for k in next(iter(values.values()))}
     page = render(
         "sweep.html",
-        title=f"Sweep {_named(swept.folder).name}: {len(names)} runs",
+        title=f"Sweep {shown(_named(swept.folder).name)}: {len(names)} runs",
         refresh=None, progress=None,
         grid=", ".join(f"{k} × {len(v)}" for k, v in grid.items()),
         factors=factors, sections=sections, measures=MEASURES, column=column,
