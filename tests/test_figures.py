@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 import brachiate
-from brachiate.analysis import figures
+from brachiate.analysis import figures, placement
 from brachiate.analysis.animation import AnimationError, animate, check_options
 from brachiate.analysis.data import load_run
 from brachiate.evolve import preset
@@ -59,7 +59,7 @@ def test_every_figure_of_the_main_job_is_drawn_and_hides_no_data(drawn):
     for key, fig in drawn.items():
         assert fig is not None, f"{key}: not drawn for the main job"
         assert _data_points(fig) > 0, f"{key}: empty"
-        assert figures.annotation_overlaps(fig) == [], key
+        assert placement.annotation_overlaps(fig) == [], key
 
 
 def test_fig4_statistics_box_leaves_the_best_brachiator_visible(run, drawn):
@@ -72,37 +72,57 @@ def test_fig4_statistics_box_leaves_the_best_brachiator_visible(run, drawn):
     x, y = ax.transData.transform(best)
     renderer = fig.canvas.get_renderer()
     (note,) = [t for t in ax.texts if t.get_gid() == "note"]
-    box = figures._extent(note, renderer)
+    box = placement.extent(note, renderer)
     assert not (box.x0 <= x <= box.x1 and box.y0 <= y <= box.y1)
     assert "Pearson" in note.get_text()
 
 
 def test_the_overlap_check_finds_a_box_or_legend_over_data():
-    fig = figures.new_figure((4, 3))
+    fig = placement.new_figure((4, 3))
     ax = fig.add_subplot()
     ax.scatter([0.5], [0.5], s=30, label="p").set_gid("points")
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1)
     ax.text(0.5, 0.5, "over the point", ha="center", va="center")
-    found = figures.annotation_overlaps(fig)
+    found = placement.annotation_overlaps(fig)
     assert len(found) == 1 and "points" in found[0]
     ax.texts[0].remove()
     ax.plot([0, 1], [0.9, 0.9], label="line")
     ax.legend(loc="upper center")
-    assert any("legend" in f and "line" in f for f in figures.annotation_overlaps(fig))
+    assert any("legend" in f and "line" in f for f in placement.annotation_overlaps(fig))
 
 
 def test_a_note_with_no_free_spot_goes_outside_the_axes():
-    fig = figures.new_figure((4, 3))
+    fig = placement.new_figure((4, 3))
     ax = fig.add_subplot()
     g = np.linspace(0, 1, 25)
     xx, yy = np.meshgrid(g, g)
     ax.scatter(xx.ravel(), yy.ravel(), s=20).set_gid("grid")
-    note = figures._note(ax, "a note\nof three\nlines")
-    figures.finish(fig)
-    box, axes = figures._extent(note, fig.canvas.get_renderer()), ax.get_window_extent()
+    note = placement.note(ax, "a note\nof three\nlines")
+    placement.finish(fig)
+    box, axes = placement.extent(note, fig.canvas.get_renderer()), ax.get_window_extent()
     assert box.x0 >= axes.x1
-    assert figures.annotation_overlaps(fig) == []
+    assert placement.annotation_overlaps(fig) == []
+
+
+def test_placement_keeps_what_it_places_off_the_figure_and_forgets_a_dropped_figure():
+    import gc
+    import weakref
+
+    fig = placement.new_figure((4, 3), margins=placement.ONE_AXES)
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0.95, 0.95], label="top")[0].set_gid("line")
+    ax.set_ylim(0, 1)
+    note = placement.note(ax, "a note")
+    placement.legend(ax, fontsize=8)
+    assert not [k for k in vars(fig) if "brachiate" in k or "placed" in k]
+    placement.finish(fig)
+    assert note.get_position()[1] < 0.95 and placement.annotation_overlaps(fig) == []  # moved off the line
+    assert len(placement._PLACED[fig]) == 2
+    gone = weakref.ref(fig)
+    del fig, ax, note
+    gc.collect()
+    assert gone() is None  # the registry kept neither the figure nor its artists alive
 
 
 def test_figure_builders_given_no_data_return_none(run):
@@ -173,19 +193,19 @@ def test_hypervolume_per_generation_is_generations_parquets_curve(run, drawn):
     fig = figures.hypervolume_per_generation([run, other, dataclasses.replace(run, label="third")],
                                              groups={"paper": "a", "other": "b", "third": "b"})
     assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["a", "b"]
-    assert figures.annotation_overlaps(fig) == []
+    assert placement.annotation_overlaps(fig) == []
 
 
 def test_png_at_200_dpi_beside_its_svg(drawn, tmp_path):
     fig = drawn["fig3_pareto_first_generation"]
-    png = figures.save(fig, tmp_path / "fig3")
+    png = placement.save(fig, tmp_path / "fig3")
     assert png == (tmp_path / "fig3.png").read_bytes()
     im = Image.open(tmp_path / "fig3.png")
     assert round(im.info["dpi"][0]) >= 200
     svg = (tmp_path / "fig3.svg").read_text()
     width_pt = float(re.search(r'<svg[^>]* width="([\d.]+)pt"', svg).group(1))
     assert im.width == pytest.approx(width_pt / 72 * 200, abs=1)
-    assert figures.save(fig, tmp_path / "again") == png  # the same figure, the same bytes
+    assert placement.save(fig, tmp_path / "again") == png  # the same figure, the same bytes
 
 
 def _short(run):

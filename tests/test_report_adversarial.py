@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import brachiate
-from brachiate.analysis import figures
+from brachiate.analysis import figures, placement
 from brachiate.analysis import report as rep
 from brachiate.analysis.data import load_run
 from brachiate.evolve import preset
@@ -265,7 +265,7 @@ def test_fig5_of_a_run_of_700_generations_is_drawn_without_overlaps(run_a):
     gens["mean_periodicity"] = rng.random(n)
     fig = figures.mean_periodicity_vs_mean_distance(dataclasses.replace(run, generations=gens))
     assert fig is not None
-    assert figures.annotation_overlaps(fig) == []
+    assert placement.annotation_overlaps(fig) == []
     (points,) = [c for c in fig.axes[0].collections if c.get_gid() == "points"]
     assert len(points.get_offsets()) == n
 

@@ -145,11 +145,11 @@ def test_no_run_figures_is_for_a_sweep_alone(cli, swept):
 def test_the_hypervolume_figure_keeps_its_legend_off_the_data():
     """Eight groups whose curves cross the axes at every height: no spot inside is free (matplotlib's
     loc="best" legend covers four curves here), so the legend goes where it covers nothing."""
-    from brachiate.analysis import figures
+    from brachiate.analysis import placement
 
     g = np.arange(53)
     curves = {f"v{i}": {"generation": g, "median": y + 0.02 * np.sin(g / 3 + i), "q25": y - 0.01 + 0 * g,
                         "q75": y + 0.01 + 0 * g, "runs": 4} for i, y in enumerate(np.linspace(0.05, 0.95, 8))}
     fig = sweep_report.hypervolume_figure(curves, factor="x", column="hypervolume_u")
-    assert figures.annotation_overlaps(fig) == []
+    assert placement.annotation_overlaps(fig) == []
     assert len(fig.axes[0].get_legend().get_texts()) == 8

@@ -1,335 +1,34 @@
 """The paper's figures (docs/model.md, What the paper reports), the run's history and the figures a paper or a
 talk needs (torque curves, the return map, hypervolume per generation), drawn from the run's tables.
 
-Every figure is a matplotlib `Figure` made without pyplot (no global state,
-no display needed), on the Agg canvas at `DPI`. Each plotted collection
-carries a ``gid`` naming what it is ("points", "front1", "inf", "handholds",
-…) so tests can check the drawn data against the tables. A non-finite value
-is never dropped: it is drawn at the axis edge with a triangle, and the
-figure says how many there were.
+Every figure is made by `placement.new_figure` (a matplotlib `Figure` on
+the Agg canvas, no pyplot). Each plotted collection carries a ``gid``
+naming what it is ("points", "front1", "inf", "handholds", …) so tests can
+check the drawn data against the tables. A non-finite value is never
+dropped: it is drawn at the axis edge with a triangle, and the figure says
+how many there were.
 
-No annotation hides data. Notes and legends are placed by `finish`, after
-the layout, where they cover no data point, line or other annotation (the
-first free spot of nine inside the axes, else outside it), and
-`annotation_overlaps` checks a finished figure with the renderer's extents:
-every text box and legend against the data artists' points in display
-coordinates. A figure with nothing to draw is not drawn: its builder
-returns None, and `RUN_FIGURES` says why in one line.
+No annotation hides data: notes and legends are declared with
+`placement.note` and `placement.legend` and placed by `placement.finish`
+where they cover no data (`placement` says how, and checks it). A figure
+with nothing to draw is not drawn: its builder returns None, and
+`RUN_FIGURES` says why in one line.
 """
 
 from __future__ import annotations
 
-import io
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-from matplotlib import rc_context
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import Collection
 from matplotlib.figure import Figure
-from matplotlib.legend import Legend
-from matplotlib.lines import Line2D
-from matplotlib.text import Text
-from matplotlib.transforms import Bbox, ScaledTranslation
 
-from .. import runs
+from . import placement
 from .data import RunData
 from .geometry import stick_points
 from .stats import correlate
 
 INF_NOTE = "▲ at the edge: +∞"
-
-#: Every figure's resolution: its PNG is written at it, and its extents are measured at it.
-DPI = 200
-
-
-def new_figure(figsize: tuple[float, float], *, margins: tuple[float, float, float, float] | None = None) -> Figure:
-    """A figure on the Agg canvas at `DPI`, laid out by constrained layout (once, in `finish`), or with fixed
-    `margins` (left, bottom, right, top) [inch] around its axes: no layout to compute, which costs about as
-    much as drawing the figure (constrained layout is taken up if a box must go outside the axes)."""
-    fig = Figure(figsize=figsize, dpi=DPI, layout=None if margins else "constrained")
-    if margins:
-        (w, h), (left, bottom, right, top) = figsize, margins
-        fig.subplots_adjust(left=left / w, bottom=bottom / h, right=1 - right / w, top=1 - top / h)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-#: The fixed margins of a one-axes figure [inch]: tick labels and an axis label left and below, a title above.
-ONE_AXES = (0.85, 0.6, 0.2, 0.45)
-
-
-def save(fig: Figure, base: Path) -> bytes:
-    """Write `fig` as base.png (at `DPI`) and base.svg, atomically; return the PNG bytes.
-
-    The same figure gives the same bytes: the SVG has no date and a fixed hash salt.
-    """
-    out = {}
-    for ext in ("png", "svg"):
-        buf = io.BytesIO()
-        with rc_context({"svg.hashsalt": "brachiate"}):
-            fig.savefig(buf, format=ext, dpi=DPI, metadata={"Date": None} if ext == "svg" else None)
-        out[ext] = buf.getvalue()
-        runs.atomic_write(base.with_suffix(f".{ext}"), out[ext])
-    return out["png"]
-
-
-# -- annotations where the data is not ------------------------------------------------------------
-
-#: The spots tried for a note or legend, in order: (x, y) in axes fraction, the box's alignment there, and
-#: the legend location of the same spot.
-_SPOTS = (
-    (1.0, 1.0, "right", "top", "upper right"), (0.0, 1.0, "left", "top", "upper left"),
-    (1.0, 0.0, "right", "bottom", "lower right"), (0.0, 0.0, "left", "bottom", "lower left"),
-    (1.0, 0.5, "right", "center", "center right"), (0.0, 0.5, "left", "center", "center left"),
-    (0.5, 1.0, "center", "top", "upper center"), (0.5, 0.0, "center", "bottom", "lower center"),
-    (0.5, 0.5, "center", "center", "center"),
-)
-_PAD_IN = 5 / 72  # a note's distance from the axes' edge [inch]
-_MARGIN_PX = 2.0  # kept free around a placed box, for the text's metrics at other resolutions
-_STEP_PX = 1.5  # a line's sampling along its length, for the hit test
-
-
-def _placeable(ax, artist) -> None:
-    """Let `finish` place `artist` (a note's Text or a Legend of `ax`)."""
-    fig = ax.get_figure(root=True)
-    if not hasattr(fig, "_brachiate_placed"):
-        fig._brachiate_placed = []
-    fig._brachiate_placed.append((ax, artist))
-
-
-def _note(ax, text: str) -> Text:
-    """A boxed note in `ax`, placed by `finish` where it covers no data."""
-    t = ax.text(1.0, 1.0, text, transform=ax.transAxes, fontsize=8, multialignment="left",
-                bbox={"boxstyle": "round", "fc": "white", "ec": "0.8", "alpha": 0.9})
-    t.set_gid("note")
-    _put(ax, t, 0)  # inside from the start, so the first layout makes no room for it outside
-    _placeable(ax, t)
-    return t
-
-
-def _legend(ax, **kw) -> Legend:
-    """`ax.legend(**kw)`, placed by `finish` where it covers no data."""
-    leg = ax.legend(**kw)
-    _placeable(ax, leg)
-    return leg
-
-
-def _put(ax, artist, spot: int | None, outside: int = 0) -> None:
-    """Move a placeable to spot `spot` of `_SPOTS`, or (None) outside the axes, right of it (the `outside`-th
-    box there: 0 at the top, 1 at the bottom)."""
-    fig = ax.get_figure(root=True)
-    if spot is None:
-        y, va, loc = (1.0, "top", "upper left") if outside == 0 else (0.0, "bottom", "lower left")
-        if isinstance(artist, Legend):
-            artist.set_loc(loc)
-            artist.set_bbox_to_anchor((1.0, y), transform=ax.transAxes)
-        else:
-            artist.set_position((1.0, y))
-            artist.set_horizontalalignment("left")
-            artist.set_verticalalignment(va)
-            artist.set_transform(ax.transAxes + ScaledTranslation(_PAD_IN, 0, fig.dpi_scale_trans))
-        return
-    x, y, ha, va, loc = _SPOTS[spot]
-    if isinstance(artist, Legend):
-        artist.set_loc(loc)
-        artist.set_bbox_to_anchor(None)
-        return
-    dx = {"left": _PAD_IN, "right": -_PAD_IN, "center": 0.0}[ha]
-    dy = {"bottom": _PAD_IN, "top": -_PAD_IN, "center": 0.0}[va]
-    artist.set_position((x, y))
-    artist.set_horizontalalignment(ha)
-    artist.set_verticalalignment(va)
-    artist.set_transform(ax.transAxes + ScaledTranslation(dx, dy, fig.dpi_scale_trans))
-
-
-def _extent(artist, renderer) -> Bbox:
-    """The display box an annotation covers: a text with its box patch, a legend with its frame."""
-    bb = artist.get_window_extent(renderer)
-    if isinstance(artist, Text) and artist.get_bbox_patch() is not None:
-        artist.update_bbox_position_size(renderer)
-        bb = Bbox.union([bb, artist.get_bbox_patch().get_window_extent(renderer)])
-    return bb
-
-
-def _clip_segments(p0: np.ndarray, p1: np.ndarray, box: Bbox) -> tuple[np.ndarray, np.ndarray]:
-    """The parts of segments p0→p1 inside `box` (Liang–Barsky); segments wholly outside are dropped."""
-    d = p1 - p0
-    t0 = np.zeros(len(p0))
-    t1 = np.ones(len(p0))
-    keep = np.ones(len(p0), dtype=bool)
-    for k, (lo, hi) in enumerate(((box.x0, box.x1), (box.y0, box.y1))):
-        for q, r in ((p0[:, k] - lo, -d[:, k]), (hi - p0[:, k], d[:, k])):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = q / r
-            parallel = r == 0
-            keep &= ~(parallel & (q < 0))
-            entering = ~parallel & (r < 0)
-            leaving = ~parallel & (r > 0)
-            t0 = np.where(entering, np.maximum(t0, t), t0)
-            t1 = np.where(leaving, np.minimum(t1, t), t1)
-    keep &= t0 <= t1
-    return (p0 + t0[:, None] * d)[keep], (p0 + t1[:, None] * d)[keep]
-
-
-def _data_boxes(fig: Figure, renderer) -> list[tuple[str, np.ndarray]]:
-    """Every data artist's points in display coordinates, as boxes (x0, y0, x1, y1): a scatter's markers
-    with their size, a line sampled along its length with its width and its markers. What an artist's
-    clipping hides is left out; reference lines (gid "guide…") and colour bars are not data."""
-    px = fig.dpi / 72.0
-    out = []
-    for ax in fig.axes:
-        if getattr(ax, "_colorbar", None) is not None or not ax.get_visible():
-            continue
-        for artist in list(ax.lines) + list(ax.collections):
-            gid = artist.get_gid() or ""
-            if not artist.get_visible() or gid.startswith("guide"):
-                continue
-            clip = ax.bbox if artist.get_clip_on() else fig.bbox
-            name = gid or artist.get_label() or type(artist).__name__
-            if isinstance(artist, Line2D):
-                xy = artist.get_transform().transform(np.asarray(artist.get_xydata(), float))
-                half = max(0.5, artist.get_linewidth() * px / 2)
-                parts = []
-                if artist.get_linestyle() not in ("None", "", " ", "none") and len(xy) > 1:
-                    p0, p1 = _clip_segments(xy[:-1], xy[1:], clip)
-                    ok = np.isfinite(p0).all(axis=1) & np.isfinite(p1).all(axis=1)
-                    p0, p1 = p0[ok], p1[ok]
-                    n = np.maximum(1, np.ceil(np.hypot(*(p1 - p0).T) / _STEP_PX)).astype(int)
-                    seg = np.repeat(np.arange(len(n)), n + 1)
-                    frac = np.concatenate([np.linspace(0, 1, k + 1) for k in n]) if len(n) else np.zeros(0)
-                    pts = p0[seg] + frac[:, None] * (p1 - p0)[seg]
-                    parts.append(np.column_stack([pts - half, pts + half]))
-                if artist.get_marker() not in (None, "None", "", " ", "none"):
-                    r = max(half, artist.get_markersize() * px / 2)
-                    parts.append(np.column_stack([xy - r, xy + r]))
-                boxes = np.vstack(parts) if parts else np.zeros((0, 4))
-            elif isinstance(artist, Collection):
-                offsets = np.asarray(artist.get_offsets(), float)
-                if len(offsets) and artist.get_offset_transform() is not None and len(artist.get_sizes()):
-                    xy = artist.get_offset_transform().transform(offsets)
-                    sizes = np.broadcast_to(np.asarray(artist.get_sizes(), float), (len(xy),))
-                    lw = np.asarray(artist.get_linewidths(), float)
-                    r = np.sqrt(sizes) * px / 2 + (lw.max() if lw.size else 0.0) * px / 2
-                    boxes = np.column_stack([xy - r[:, None], xy + r[:, None]])
-                else:
-                    tr = artist.get_transform()
-                    pts = [tr.transform(p.vertices) for p in artist.get_paths() if len(p.vertices)]
-                    xy = np.vstack(pts) if pts else np.zeros((0, 2))
-                    boxes = np.column_stack([xy - 0.5, xy + 0.5])
-            else:
-                continue
-            boxes = boxes[np.isfinite(boxes).all(axis=1)]
-            cx, cy = (boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2
-            inside = (cx >= clip.x0 - 0.5) & (cx <= clip.x1 + 0.5) & (cy >= clip.y0 - 0.5) & (cy <= clip.y1 + 0.5)
-            if inside.any():
-                out.append((f"{name} ({ax.get_title() or 'axes'})", boxes[inside]))
-    return out
-
-
-def _annotations(fig: Figure) -> list[tuple[str, object]]:
-    """The figure's annotations: notes and other texts, legends, titles, axis labels, figure texts."""
-    found = []
-    for ax in fig.axes:
-        where = ax.get_title() or "axes"
-        for t in ax.texts:
-            found.append((f"text {t.get_text()[:30]!r} ({where})", t))
-        legends = [a for a in ax.artists if isinstance(a, Legend)] + ([ax.get_legend()] if ax.get_legend() else [])
-        found += [(f"legend ({where})", leg) for leg in legends]
-        for t in (ax.title, ax._left_title, ax._right_title, ax.xaxis.label, ax.yaxis.label):
-            found.append((f"label {t.get_text()[:30]!r} ({where})", t))
-    found += [(f"figure text {t.get_text()[:30]!r}", t) for t in fig.texts]  # the suptitle is one of them
-    found += [("figure legend", leg) for leg in fig.legends]
-    return [(n, a) for n, a in found if a.get_visible() and not (isinstance(a, Text) and not a.get_text())]
-
-
-def _hits(box: Bbox, boxes: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    return ((boxes[:, 2] > box.x0 - margin) & (boxes[:, 0] < box.x1 + margin)
-            & (boxes[:, 3] > box.y0 - margin) & (boxes[:, 1] < box.y1 + margin))
-
-
-def _layout(fig: Figure) -> None:
-    engine = fig.get_layout_engine()
-    if engine is not None and type(engine).__name__ != "PlaceHolderLayoutEngine":
-        engine.execute(fig)
-    for ax in fig.axes:
-        ax.get_xlim()  # the view limits autoscaled now, as a draw would (they are computed lazily)
-        ax.apply_aspect()
-
-
-def finish(fig: Figure) -> Figure:
-    """Lay `fig` out once and place its notes and legends where they cover no data and no other annotation:
-    the first free spot of `_SPOTS`, else outside the axes (then lay out again). The layout is then fixed,
-    so saving it as PNG and SVG does not lay it out twice more (`annotation_overlaps` checks the result)."""
-    renderer = fig.canvas.get_renderer()
-    placed = getattr(fig, "_brachiate_placed", [])
-    outside: dict[int, int] = {}  # placeable -> its slot outside, once it has gone there
-    spots: list = []
-    for _ in range(4):  # a box moved outside changes the layout, which may move the others
-        _layout(fig)
-        data = _data_boxes(fig, renderer)
-        obstacles = np.vstack([b for _, b in data]) if data else np.zeros((0, 4))
-        mine = {id(a) for _, a in placed}
-        fixed = [_extent(a, renderer) for _, a in _annotations(fig) if id(a) not in mine]
-        taken = [[b.x0, b.y0, b.x1, b.y1] for b in fixed]
-        chosen = []
-        for k, (ax, artist) in enumerate(placed):
-            blocked = np.vstack([obstacles, np.array(taken).reshape(-1, 4)])
-            spot = None
-            if k not in outside:
-                for s in range(len(_SPOTS)):
-                    _put(ax, artist, s)
-                    if not _hits(_extent(artist, renderer), blocked, _MARGIN_PX).any():
-                        spot = s
-                        break
-            if spot is None:
-                if k not in outside:
-                    outside[k] = sum(1 for j in outside if placed[j][0] is ax)
-                _put(ax, artist, None, outside[k])
-            chosen.append(spot if spot is not None else -1 - outside[k])
-            b = _extent(artist, renderer)
-            taken.append([b.x0, b.y0, b.x1, b.y1])
-        if chosen == spots or not any(s < 0 for s in chosen):  # inside boxes do not change the layout
-            break
-        spots = chosen
-        if fig.get_layout_engine() is None:  # fixed margins have no room outside the axes
-            fig.set_layout_engine("constrained")
-    fig.set_layout_engine("none")
-    return fig
-
-
-def annotation_overlaps(fig: Figure) -> list[str]:
-    """Every annotation of `fig` that covers a data point or another annotation or is cut off by the
-    figure's edge, one line each ([]: none).
-
-    Measured with the renderer: each text's box (with its frame) and legend's window extent against the
-    data artists' points in display coordinates (`_data_boxes`), after the figure's layout.
-    """
-    renderer = fig.canvas.get_renderer()
-    fig.draw_without_rendering()  # every artist where a draw puts it (axis labels move at draw time)
-    data = _data_boxes(fig, renderer)
-    notes = [(n, _extent(a, renderer)) for n, a in _annotations(fig)]
-    found = []
-    for n, box in notes:
-        for d, boxes in data:
-            hit = _hits(box, boxes)
-            if hit.any():
-                found.append(f"{n} covers {int(hit.sum())} point(s) of {d}")
-    for i, (n, a) in enumerate(notes):
-        for m, b in notes[i + 1:]:
-            w = min(a.x1, b.x1) - max(a.x0, b.x0)
-            h = min(a.y1, b.y1) - max(a.y0, b.y0)
-            if w > 0.5 and h > 0.5:
-                found.append(f"{n} overlaps {m}")
-    page = fig.bbox
-    for n, box in notes + [(f"axes {ax.get_title()!r} with its ticks", ax.get_tightbbox(renderer))
-                           for ax in fig.axes]:
-        if box.x0 < page.x0 - 1 or box.y0 < page.y0 - 1 or box.x1 > page.x1 + 1 or box.y1 > page.y1 + 1:
-            found.append(f"{n} is cut off by the figure's edge")
-    return found
-
 
 # -- drawing helpers ------------------------------------------------------------------------------
 
@@ -422,7 +121,7 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
     y0, y1 = -2.0 * body.arm_length - 0.15, 0.3
     margins = (0.75, 0.85, 0.1, 0.6)  # the legend in the bottom margin
     panel = (1.7 * frames - margins[0] - margins[2]) / (frames + 0.08 * (frames - 1))  # each panel's width
-    fig = new_figure((1.7 * frames, margins[1] + margins[3] + panel * (y1 - y0) / (x1 - x0)), margins=margins)
+    fig = placement.new_figure((1.7 * frames, margins[1] + margins[3] + panel * (y1 - y0) / (x1 - x0)), margins=margins)
     fig.subplots_adjust(wspace=0.08)
     axes = np.atleast_1d(fig.subplots(1, frames, sharey=True))
     for j, ax in enumerate(axes):
@@ -447,7 +146,7 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
         f"Fig. 2 — swing {k + 1} of {res.swings} of the best brachiator ({res.distance:.1f} m, "
         f"{res.efficiency:.3g} m/J); ▼ handholds"
     )
-    return finish(fig)
+    return placement.finish(fig)
 
 
 # -- fig. 3-6 -------------------------------------------------------------------------------------
@@ -459,7 +158,7 @@ def pareto_chart(run: RunData, generation: int = 0) -> Figure | None:
     d, e, rank = g["distance"], g["efficiency"], g["rank"]
     if not _drawable(d, e):
         return None
-    fig = new_figure((6.4, 4.6), margins=ONE_AXES)
+    fig = placement.new_figure((6.4, 4.6), margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     other = rank > 2
     n_inf = scatter_with_inf(ax, d, e, gid="points", color="0.6", s=14, label="other")
@@ -478,9 +177,9 @@ def pareto_chart(run: RunData, generation: int = 0) -> Figure | None:
     note = f"{failures} of {d.size} failed (D = 0)\n{int(other.sum())} behind front 2"
     if n_inf:
         note += f"\n{n_inf} with η = +∞ ({INF_NOTE})"
-    _note(ax, note)
-    _legend(ax, fontsize=8)
-    return finish(fig)
+    placement.note(ax, note)
+    placement.legend(ax, fontsize=8)
+    return placement.finish(fig)
 
 
 def _last_generation_scatter(run: RunData, x: str, y: str, *, xlabel: str, ylabel: str, title: str,
@@ -489,15 +188,15 @@ def _last_generation_scatter(run: RunData, x: str, y: str, *, xlabel: str, ylabe
     g = run.generation(-1)
     if not _drawable(g[x], g[y]):
         return None
-    fig = new_figure((6.4, 4.6), margins=ONE_AXES)
+    fig = placement.new_figure((6.4, 4.6), margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     n_inf = scatter_with_inf(ax, g[x], g[y], gid="points", color=color, s=18)
     c = correlate(g[x], g[y])
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     _title(ax, f"{title}, generation {run.last_generation}")
-    _note(ax, _corr_text(c) + (f"\n{n_inf} non-finite ({INF_NOTE})" if n_inf else ""))
-    return finish(fig)
+    placement.note(ax, _corr_text(c) + (f"\n{n_inf} non-finite ({INF_NOTE})" if n_inf else ""))
+    return placement.finish(fig)
 
 
 def periodicity_vs_distance(run: RunData) -> Figure | None:
@@ -522,7 +221,7 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure | None:
     data = fig5_data(run)
     if not _drawable(data["mean_distance"], data["mean_periodicity"]):
         return None
-    fig = new_figure((6.4, 4.6))  # constrained: its colour bar beside the axes, and a note outside if need be
+    fig = placement.new_figure((6.4, 4.6))  # constrained: its colour bar beside the axes, and a note outside if need be
     ax = fig.add_subplot()
     col = ax.scatter(data["mean_distance"], data["mean_periodicity"], c=data["generation"], cmap="viridis", s=24)
     col.set_gid("points")
@@ -533,8 +232,8 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure | None:
     ax.set_title("Fig. 5 — mean periodicity against mean distance, per generation", loc="left")  # not centred
     # on the axes, which a note outside narrows
     inf_p = int(run.generations["inf_periodicity"].sum())
-    _note(ax, _corr_text(c) + (f"\nmeans over finite P; {inf_p} individuals with P = +∞" if inf_p else ""))
-    return finish(fig)
+    placement.note(ax, _corr_text(c) + (f"\nmeans over finite P; {inf_p} individuals with P = +∞" if inf_p else ""))
+    return placement.finish(fig)
 
 
 def efficiency_vs_periodicity(run: RunData) -> Figure | None:
@@ -550,14 +249,14 @@ def history(run: RunData) -> Figure | None:
     g = gen["generation"]
     if not len(g):
         return None
-    fig = new_figure((12, 4), margins=(0.7, 0.55, 0.15, 0.6))
+    fig = placement.new_figure((12, 4), margins=(0.7, 0.55, 0.15, 0.6))
     fig.subplots_adjust(wspace=0.28)  # room for the tick labels and label of the next panel's y axis
     ax1, ax2, ax3 = fig.subplots(1, 3)
     ax1.plot(g, gen["max_distance"], label="best", color="C3")
     ax1.plot(g, gen["mean_distance"], label="mean", color="C0")
     ax1.set_xlabel("generation")
     ax1.set_ylabel("distance [m]")
-    _legend(ax1, fontsize=8)
+    placement.legend(ax1, fontsize=8)
     ax1.set_title("distance")
     best_e = gen["max_efficiency"].astype(float)
     fin = np.isfinite(best_e)
@@ -567,10 +266,10 @@ def history(run: RunData) -> Figure | None:
     if (~fin).any():
         top = ax2.get_ylim()[1]
         ax2.scatter(g[~fin], np.full((~fin).sum(), top), marker="^", color="C3", clip_on=False).set_gid("best_inf")
-        _note(ax2, f"{int((~fin).sum())} generations with best η = +∞ ({INF_NOTE})")
+        placement.note(ax2, f"{int((~fin).sum())} generations with best η = +∞ ({INF_NOTE})")
     ax2.set_xlabel("generation")
     ax2.set_ylabel("efficiency [m/J]")
-    _legend(ax2, fontsize=8)
+    placement.legend(ax2, fontsize=8)
     _title(ax2, "efficiency")
     shown = list(range(0, run.last_generation + 1, 10))
     if shown[-1] != run.last_generation:
@@ -585,10 +284,10 @@ def history(run: RunData) -> Figure | None:
     ax3.set_yscale("log")
     ax3.set_xlabel("distance D [m]")
     ax3.set_ylabel("efficiency η [m/J] (log)")
-    _legend(ax3, fontsize=7)
+    placement.legend(ax3, fontsize=7)
     ax3.set_title("first front every ten generations")
     fig.suptitle(f"History of {run.name}: {run.config.algorithm}, preset {run.config.preset}, seed {run.config.seed}")
-    return finish(fig)
+    return placement.finish(fig)
 
 
 # -- for a paper or a talk ------------------------------------------------------------------------
@@ -633,7 +332,7 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     settings = run.config.simulation
     knots = settings.knot_dt * np.arange(N_KNOTS)
     t_end = max(settings.swing_time_max, knots[-1])
-    fig = new_figure((11, 4), margins=(0.75, 0.55, 0.15, 0.6))
+    fig = placement.new_figure((11, 4), margins=(0.75, 0.55, 0.15, 0.6))
     fig.subplots_adjust(wspace=0.06)
     axes = fig.subplots(1, 2, sharey=True)
     for j, b in enumerate(best):
@@ -651,9 +350,9 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
         ax.set_xlabel("swing time t [s] (knots ●)")
         ax.set_title(f"motor {motor} ({what} against the torso)")
     axes[0].set_ylabel("torque τ [N·m]")
-    _legend(axes[0], fontsize=7)
+    placement.legend(axes[0], fontsize=7)
     fig.suptitle(f"Torque curves of the best brachiators of {run.name}, generation {run.last_generation}")
-    return finish(fig)
+    return placement.finish(fig)
 
 
 def return_map(run: RunData) -> Figure | None:
@@ -671,7 +370,7 @@ def return_map(run: RunData) -> Figure | None:
     if not fp.converged:  # the run is far from any: search from its start and its grab states
         search = fixed_points_of(run.best["genome"], body=body, settings=settings)
         fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
-    fig = new_figure((13, 4), margins=(0.75, 0.55, 0.7, 0.6))  # the colour bar right of the last panel
+    fig = placement.new_figure((13, 4), margins=(0.75, 0.55, 0.7, 0.6))  # the colour bar right of the last panel
     fig.subplots_adjust(wspace=0.32)
     axes = fig.subplots(1, 3)
     k = np.arange(1, len(states) + 1)
@@ -684,7 +383,7 @@ def return_map(run: RunData) -> Figure | None:
             star = ax.scatter([fp.state[a]], [fp.state[b]], marker="*", s=160, color="C3", zorder=3,
                               edgecolors="k", linewidths=0.5, label="fixed point s*")
             star.set_gid("fixed_point")
-            _legend(ax, fontsize=8)
+            placement.legend(ax, fontsize=8)
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])
         ax.set_title(f"{names[b].split()[0]} against {names[a].split()[0]} at each grab")
@@ -698,7 +397,7 @@ def return_map(run: RunData) -> Figure | None:
         ax.set_title("distance to the fixed point")
         mu = fp.multipliers[np.argmax(np.abs(fp.multipliers))] if fp.multipliers.size else complex("nan")
         turn = abs(float(np.degrees(np.angle(mu))))
-        _note(ax, f"s* = ({fp.state[0]:.4f}, {fp.state[1]:.4f}, {fp.state[2]:.4f})\n"
+        placement.note(ax, f"s* = ({fp.state[0]:.4f}, {fp.state[1]:.4f}, {fp.state[2]:.4f})\n"
                   f"max |μ| = {fp.spectral_radius:.3f} ({'stable' if fp.stable else 'unstable'}), "
                   f"{turn:.0f}° a swing\nlast state {dist[-1]:.3g} from s*")
     else:
@@ -709,7 +408,7 @@ def return_map(run: RunData) -> Figure | None:
         ax.set_title("no fixed point found: step per swing")
     ax.set_xlabel("swing k")
     fig.suptitle(f"Return map of the best brachiator of {run.name}: {res.distance:.1f} m in {res.swings} swings")
-    return finish(fig)
+    return placement.finish(fig)
 
 
 def hypervolume_per_generation(run_list: list[RunData], *, groups: dict[str, str] | None = None) -> Figure | None:
@@ -721,7 +420,7 @@ def hypervolume_per_generation(run_list: list[RunData], *, groups: dict[str, str
     curves = [(r, g, h) for r, g, h in curves if np.isfinite(h).any()]
     if not curves:
         return None
-    fig = new_figure((7.5, 4.6), margins=ONE_AXES)
+    fig = placement.new_figure((7.5, 4.6), margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     keys = [groups.get(r.name, r.name) if groups else r.name for r, _, _ in curves]
     order = list(dict.fromkeys(keys))
@@ -738,8 +437,8 @@ def hypervolume_per_generation(run_list: list[RunData], *, groups: dict[str, str
     ax.set_ylim(0.0, max(float(np.nanmax(h)) for _, _, h in curves) * 1.08 or 1.0)
     ax.set_title(f"Hypervolume per generation, {len(curves)} run{'s' if len(curves) > 1 else ''}")
     if groups is not None or len(curves) <= 10:
-        _legend(ax, fontsize=7, title="group" if groups else None)
-    return finish(fig)
+        placement.legend(ax, fontsize=7, title="group" if groups else None)
+    return placement.finish(fig)
 
 
 def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
@@ -748,7 +447,7 @@ def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
     ok = [r for r in rows if r["converged"]]
     if not ok:
         return None
-    fig = new_figure((6.4, 4.6), margins=ONE_AXES)
+    fig = placement.new_figure((6.4, 4.6), margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     x = np.array([r["spectral_radius"] for r in ok])
     y = np.array([r["periodicity"] for r in ok])
@@ -758,19 +457,19 @@ def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
     b = ax.scatter(x[~stable], y[~stable], color="C3", marker="x", s=30, label="unstable gait")
     b.set_gid("unstable")
     ax.axvline(1.0, color="0.5", ls="--", lw=1, gid="guide_unit_circle")
-    _legend(ax, fontsize=8)
+    placement.legend(ax, fontsize=8)
     c = correlate(x, y)
     note = f"Spearman ρ = {c.spearman:.3f} (p = {c.spearman_p:.2g}), n = {c.n}"
     failed = len(rows) - len(ok)
     if failed:
         note += f"\n{failed} of {len(rows)} without a fixed point (not drawn)"
-    _note(ax, note)
+    placement.note(ax, note)
     if np.all(x > 0):
         ax.set_xscale("log")
     ax.set_xlabel("largest |Floquet multiplier| of the nearest periodic gait (log)")
     ax.set_ylabel("periodicity P [1/‖Δs‖] (the paper's measure)")
     ax.set_title("Periodicity against the stability of the gait")
-    return finish(fig)
+    return placement.finish(fig)
 
 
 # -- what the report draws ------------------------------------------------------------------------

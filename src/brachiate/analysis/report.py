@@ -32,7 +32,7 @@ import numpy as np
 from .. import runs
 from ..evolve.run import is_finished
 from ..runs import json_safe
-from . import figures
+from . import figures, placement
 from .animation import animate, check_options, frame_rows
 from .claims import claims, correlations
 from .data import RunData, load
@@ -43,8 +43,8 @@ REFRESH_S = 10
 
 
 def _png_svg(fig, base: Path) -> bytes:
-    """Save `fig` as base.png (at figures.DPI) and base.svg; return the PNG bytes."""
-    return figures.save(fig, base)
+    """Save `fig` as base.png (at placement.DPI) and base.svg; return the PNG bytes."""
+    return placement.save(fig, base)
 
 
 def _image(spec: figures.FigureSpec, fig, base: Path) -> tuple[str, str | None, str | None]:

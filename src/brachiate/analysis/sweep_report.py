@@ -31,7 +31,7 @@ import numpy as np
 
 from .. import runs
 from ..runs import json_safe
-from . import figures
+from . import figures, placement
 from .data import RunData, load_run
 
 #: The run-level measures compared across groups: key -> label (docs/report.md, "A sweep's report").
@@ -125,8 +125,8 @@ def hypervolume_curves(names: list[str], curves: dict[str, np.ndarray], key_of) 
 
 def hypervolume_figure(curves: dict[str, dict], *, factor: str, column: str):
     """The median hypervolume per generation of each group, with the band between the runs' quartiles; its
-    legend placed where it covers no data (figures.finish), as every figure's is."""
-    fig = figures.new_figure((6.4, 3.6), margins=figures.ONE_AXES)
+    legend placed where it covers no data (placement.finish), as every figure's is."""
+    fig = placement.new_figure((6.4, 3.6), margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     for i, (k, c) in enumerate(curves.items()):
         (line,) = ax.plot(c["generation"], c["median"], color=f"C{i % 10}", lw=1.8,
@@ -137,8 +137,8 @@ def hypervolume_figure(curves: dict[str, dict], *, factor: str, column: str):
     ax.set_xlabel("generation")
     ax.set_ylabel(column)
     ax.set_title(f"{column} per generation by {factor}: median, band between the quartiles", fontsize=9)
-    figures._legend(ax, fontsize=8)
-    return figures.finish(fig)
+    placement.legend(ax, fontsize=8)
+    return placement.finish(fig)
 
 
 def _generations(folder: Path) -> dict[str, np.ndarray]:
