@@ -5,7 +5,7 @@
 
 One run per arm and seed at the paper's budget (100 × 53, 5196 simulations, the `default` preset's body,
 bounds and first population), in memory; printed as one JSON line each: ``hv_u``, the hypervolume of
-everything the run simulated on the normalised square (`brachiate.evolve.run.hypervolume_u`; the reference
+everything the run simulated on the normalised square (`brachiate.evolve.hv`, on `normalise`; the reference
 front's is 0.800), the longest 60-swing distance and the best efficiency of the 60-swing brachiators of
 at least 160 m. Not confirmed at dt/4 (studies/best_preset is). The arms:
 
@@ -29,8 +29,7 @@ import brachiate
 from brachiate.evolve import preset
 from brachiate.evolve.algorithms import generation_rng
 from brachiate.evolve.config import EpsCMA
-from brachiate.evolve.problem import normalise
-from brachiate.evolve.run import hypervolume_u
+from brachiate.evolve.hv import hypervolume, normalise
 from brachiate.genome import random_population
 
 BUDGET = 5196
@@ -53,7 +52,8 @@ ARMS = {
 def summary(arm: str, seed: int, d, e, stop, evaluations: int, wall: float, config) -> dict:
     complete = np.asarray(stop, dtype=object) == "complete"
     long = complete & (d >= 160.0)
-    return {"arm": arm, "seed": seed, "hv_u": hypervolume_u(d, e, config), "evals": evaluations,
+    hv_u = hypervolume(normalise(d, e, config.distance_ceiling))
+    return {"arm": arm, "seed": seed, "hv_u": hv_u, "evals": evaluations,
             "longest60": float(d[complete].max()) if complete.any() else 0.0,
             "best_eff_160": float(e[long].max()) if long.any() else 0.0, "wall": round(wall)}
 

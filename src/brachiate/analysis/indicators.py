@@ -1,7 +1,7 @@
 """Quality indicators of (distance, efficiency) fronts, both maximised (docs/optimisers.md, Reference fronts).
 
-Every indicator is computed by moocore (hypervolume, IGD+, additive ε, the
-empirical attainment function) on the points mapped into the unit square by
+Every indicator is computed by moocore (the hypervolume through `brachiate.evolve.hv`,
+IGD+, additive ε, the empirical attainment function) on the points mapped into the unit square by
 `normalise`; this module only chooses that map and handles what a library
 should not be asked: +inf efficiency, empty fronts, invalid values.
 
@@ -46,6 +46,7 @@ import moocore
 import numpy as np
 
 from ..body import Body, get_body
+from ..evolve import hv
 from ..evolve.problem import ETA0  # η0 [m/J]: the efficiency mapped to 1/2 (the module's docstring says why 1 m/J)
 from ..evolve.problem import normalise as _unit_square
 from ..simulate import Settings
@@ -105,13 +106,10 @@ def denormalise(points, ceiling: float, *, eta0: float = ETA0) -> tuple[np.ndarr
 def hypervolume(distance, efficiency, ceiling: float, *, eta0: float = ETA0) -> float:
     """Area dominated by the points in the normalised square, from the reference point (0, 0); 0 for no points.
 
-    moocore.hypervolume; dominated points and points on an axis add nothing.
+    The one hypervolume (`brachiate.evolve.hv`, moocore) of the checked, normalised points; dominated points
+    and points on an axis add nothing.
     """
-    p = normalise(distance, efficiency, ceiling, eta0=eta0)
-    p = p[(p[:, 0] > 0) & (p[:, 1] > 0)]
-    if not len(p):
-        return 0.0
-    return float(moocore.hypervolume(p, ref=[0.0, 0.0], maximise=_MAX))
+    return hv.hypervolume(normalise(distance, efficiency, ceiling, eta0=eta0))
 
 
 def _against(distance, efficiency, ref_distance, ref_efficiency, ceiling, eta0):

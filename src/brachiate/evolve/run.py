@@ -27,12 +27,12 @@ import tomli_w
 
 from .. import runs
 from ..runs import json_safe
-from . import checkpoint
+from . import checkpoint, hv
 from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
 from .config import EvolveConfig, check_settings_read, from_dict, read_toml
 from .confirm import confirm
-from .problem import BrachiationProblem, normalise
+from .problem import BrachiationProblem
 from .selection import front_ranks, longest
 from .tables import FRONT_SCHEMA, INDIVIDUAL_SCHEMA, columns, generations_table, population, table
 
@@ -58,32 +58,17 @@ class EvolveRun:
 
 
 def hypervolume(distance, efficiency, config: EvolveConfig) -> float:
-    """The area dominated by the (distance, efficiency) points, normalised to [0, 1].
-
-    Distance is divided by the model's ceiling, 2 L × max_swings (164.4 m for
-    the paper body); efficiency is capped at ``[hypervolume] efficiency_cap``
-    (1 m/J; +inf counts as the cap) and divided by it. The reference point is
-    (0 m, 0 m/J): a brachiator that goes nowhere adds nothing.
-    """
-    d = np.asarray(distance, float) / config.distance_ceiling
+    """The run tables' ``hypervolume``: the area the (distance, efficiency) points dominate on the capped
+    normalisation (`hv.capped`: D / ceiling, min(η, cap) / cap with ``[hypervolume] efficiency_cap``,
+    1 m/J; +inf counts as the cap), from the reference point (0 m, 0 m/J)."""
     cap = config.hypervolume.efficiency_cap
-    e = np.minimum(np.asarray(efficiency, float), cap) / cap
-    return _area(np.column_stack([d, e]))
+    return hv.hypervolume(hv.capped(distance, efficiency, ceiling=config.distance_ceiling, cap=cap))
 
 
 def hypervolume_u(distance, efficiency, config: EvolveConfig) -> float:
-    """The hypervolume on the normalisation no front saturates: D / ceiling and η / (η + 1 m/J), +inf -> 1,
-    reference point (0, 0) (docs/optimisers.md). `hypervolume` (capped at 1 m/J) stays beside it."""
-    return _area(normalise(distance, efficiency, config.distance_ceiling))
-
-
-def _area(points: np.ndarray) -> float:
-    """pymoo's hypervolume of points in the unit square (both maximised) from (0, 0); those on an axis add
-    nothing and are left out."""
-    from pymoo.indicators.hv import HV
-
-    P = points[(points[:, 0] > 0) & (points[:, 1] > 0)]
-    return float(HV(ref_point=np.zeros(2))(-P)) if len(P) else 0.0
+    """The run tables' ``hypervolume_u``: the same area on the normalisation no front saturates
+    (`hv.normalise`: D / ceiling, η / (η + 1 m/J), +inf -> 1; docs/optimisers.md)."""
+    return hv.hypervolume(hv.normalise(distance, efficiency, config.distance_ceiling))
 
 
 def archive_front(archive: np.ndarray, d: np.ndarray, e: np.ndarray) -> np.ndarray:
