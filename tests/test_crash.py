@@ -155,19 +155,27 @@ def _kill_and_resume(cli, tmp_path: Path, run_args: list[str], kills_wanted: int
     """SIGKILL processes that start or resume runs of `run_args`, each at a random moment, `kills_wanted` times;
     resume every folder to its end and compare it, byte for byte, with a run never stopped. A kill lands
     anywhere (start-up included) with chance `anywhere`, else in the process's work: after its first commit,
-    within the next 0.4 s. Returns where each kill landed: None (start-up) or (generation, finished)."""
+    within the next 0.4 s. Returns where each kill landed: None (start-up) or (generation, finished).
+
+    After a kill, the next process does what a user would: resume the folder if the killed one wrote its
+    config.toml, else start the run again (`--out`). Every process either is killed or ends by itself with
+    status 0 (the run finished first): a resume refused would be a bug, and a loop that kept starting
+    refused resumes would only end by luck, when a kill happened to land in one's start-up."""
     whole = tmp_path / "whole"
     subprocess.run(_evolve_cmd(cli, *run_args, "--out", str(whole)), check=True, capture_output=True)
     kills, folders, landed = 0, [], []
+    err = tmp_path / "stderr"
     while kills < kills_wanted:
         folder = tmp_path / f"k{len(folders)}"
         folders.append(folder)
-        args = run_args + ["--out", str(folder)]
         while kills < kills_wanted:
             before = _state(folder)
             if before is not None and before.get("finished"):
                 break
-            proc = subprocess.Popen(_evolve_cmd(cli, *args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            started = (folder / "config.toml").is_file()
+            args = ["--resume", str(folder)] if started else [*run_args, "--out", str(folder)]
+            with err.open("w") as stderr:
+                proc = subprocess.Popen(_evolve_cmd(cli, *args), stdout=subprocess.DEVNULL, stderr=stderr)
             try:
                 if rng.random() < anywhere:
                     time.sleep(rng.uniform(0, 1.5))  # anywhere, start-up included
@@ -181,11 +189,11 @@ def _kill_and_resume(cli, tmp_path: Path, run_args: list[str], kills_wanted: int
             finally:
                 if proc.poll() is None:
                     proc.kill()
+            assert proc.returncode in (0, -signal.SIGKILL), (args, proc.returncode, err.read_text())
             if proc.returncode == -signal.SIGKILL:
                 kills += 1
                 s = _state(folder)
                 landed.append(None if s is None else (s["generation"], s["finished"]))
-            args = ["--resume", str(folder)]
     for folder in folders:
         cmd = _evolve_cmd(cli, "--resume", str(folder)) if (folder / "config.toml").is_file() else \
             _evolve_cmd(cli, *run_args, "--out", str(folder))
