@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -161,11 +160,47 @@ def test_bad_scheduler_address(cli, tmp_path, command, name):
     else:
         (tmp_path / "s.toml").write_text('preset = "paper"\npopulation = 8\ngenerations = 1\n[grid]\nseed = [0, 1]\n')
         args = ["sweep", "s.toml", "--out", "X", "--quiet"]
-    t0 = time.monotonic()
     line = refused(cli, tmp_path, *args, "--scheduler", address)
     assert words in line, line
     assert "tcp://HOST:PORT" in line or name == "refused"
-    assert time.monotonic() - t0 < 10  # no 10 s retries, no 20 s Client.__del__
+
+
+@pytest.mark.parametrize("command", ["evolve", "sweep"])
+@pytest.mark.parametrize("name", ADDRESSES)
+def test_a_bad_scheduler_address_waits_only_for_the_connect_timeout(tmp_path, monkeypatch, command, name):
+    """What bounds a refused --scheduler is a limit of the code, not a clock of this machine: no Dask client is
+    made (so neither its retries for its whole timeout nor its __del__ hanging), and at most one connection is
+    tried, bounded by cluster.CONNECT_TIMEOUT_S. The command, run in this process, refuses the address."""
+    import socket
+
+    import distributed
+    from typer.testing import CliRunner
+
+    from brachiate import cli, cluster
+
+    address, words = ADDRESSES[name]
+    tried = []
+    connect = socket.create_connection
+
+    def counted(where, timeout=None, *args, **kwargs):
+        tried.append(timeout)
+        return connect(where, timeout, *args, **kwargs)
+
+    def no_client(*args, **kwargs):
+        raise AssertionError("a Dask client was made for an address that is refused")
+
+    monkeypatch.setattr(socket, "create_connection", counted)
+    monkeypatch.setattr(distributed, "Client", no_client)
+    monkeypatch.chdir(tmp_path)
+    if command == "evolve":
+        args = ["evolve", "--population", "8", "--generations", "1", "--out", "X", "--quiet"]
+    else:
+        (tmp_path / "s.toml").write_text('preset = "paper"\npopulation = 8\ngenerations = 1\n[grid]\nseed = [0, 1]\n')
+        args = ["sweep", "s.toml", "--out", "X", "--quiet"]
+    r = CliRunner().invoke(cli.app, [*args, "--scheduler", address])
+    assert r.exit_code == 2 and words in r.output, r.output
+    assert tried == ([cluster.CONNECT_TIMEOUT_S] if name == "refused" else []), tried
+    assert sorted(p.name for p in tmp_path.iterdir()) == (["s.toml"] if command == "sweep" else [])
 
 
 # 6. Damaged run folders.
