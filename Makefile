@@ -5,6 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 RUN_STAMP := $(VENV)/.installed-run
+BENCH_STAMP := $(VENV)/.installed-bench
 
 .PHONY: install run test lint test-standalone bench clean
 
@@ -56,7 +57,12 @@ $(CHROMIUM):
 	  { echo "make test: cannot install chromium (apt-get install chromium failed: not root, or no Debian \
 	registry); the report's browser test needs /usr/bin/chromium" >&2; exit 1; }
 
-bench: $(STAMP)
+# What the benchmarks need beside the test extras (comocma, for benchmarks/cma_choice.py): the bench extra.
+$(BENCH_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
 	$(BIN)/python -m benchmarks
 
 clean:
