@@ -207,12 +207,12 @@ def test_evolve_on_a_cluster_equals_local_evaluation(cli, procs, tmp_path):
 def test_a_scheduler_that_does_not_answer_is_an_error_not_a_hang(cli, tmp_path):
     sweep_file = write_sweep(tmp_path / "s.toml")
     dead = f"tcp://127.0.0.1:{free_port()}"
-    t0 = time.monotonic()
+    # not a hang (the timeout); what bounds the refusal is tests/test_bad_input.py's
+    # test_a_bad_scheduler_address_waits_only_for_the_connect_timeout, not this machine's clock
     r = subprocess.run(sweep_cmd(cli, sweep_file, tmp_path / "out", "--scheduler", dead), capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "does not answer" in r.stderr
-    assert time.monotonic() - t0 < 60
     r = subprocess.run([cli, "evolve", "--population", "8", "--generations", "1", "--out", str(tmp_path / "e"),
                         "--scheduler", dead, "--quiet"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "does not answer" in r.stderr and r.stderr.count("\n") == 1

@@ -96,10 +96,10 @@ def test_watch_on_a_finished_run_returns_at_once(cli, tmp_path):
     subprocess.run([cli, "evolve", *ARGS, "--generations", "2", "--out", str(folder)], check=True,
                    capture_output=True)
     before = tree(folder)
-    t = time.monotonic()
-    r = subprocess.run([cli, "watch", str(folder)], capture_output=True, text=True, timeout=60)
+    # at once: one look of an hour's interval would outlast the timeout, whatever the machine's load
+    r = subprocess.run([cli, "watch", str(folder), "--interval", "3600"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "finished" in r.stdout, r.stderr
-    assert time.monotonic() - t < 30 and tree(folder) == before and not (tmp_path / "done-report").exists()
+    assert tree(folder) == before and not (tmp_path / "done-report").exists()
 
 
 def test_watch_stops_on_ctrl_c_with_130(cli, half_run):
