@@ -1,5 +1,5 @@
-# The README's two commands: `make run` (the main job) and `make test` (the suite).
-# Both create the virtual environment .venv on first use.
+# The README's commands: `make run` (the main job), `make test` (the suite) and `make check` (its quick tier).
+# Each creates the virtual environment .venv on first use.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 RUN_STAMP := $(VENV)/.installed-run
 BENCH_STAMP := $(VENV)/.installed-bench
 
-.PHONY: install run test lint test-standalone bench clean
+.PHONY: install run test check lint test-standalone bench clean
 
 install: $(STAMP)
 
@@ -34,8 +34,18 @@ run: $(RUN_STAMP)
 # The report's browser test needs Debian's chromium (Playwright drives it; no browser download).
 CHROMIUM := /usr/bin/chromium
 
+# The tests on every core (pytest-xdist): tests/conftest.py fills numba's cache before the workers start, starts
+# the longest tests first and keeps each file whose module fixtures are long to make on one worker.
+WORKERS ?= auto
+PARALLEL := -n $(WORKERS) --dist loadgroup
+
 test: lint $(CHROMIUM)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(PARALLEL)
+
+# The quick tier, for every change: lint, then the tests marked quick (seconds each, every module of the package:
+# tests/conftest.py QUICK).
+check: lint
+	$(BIN)/python -m pytest -q -m quick $(PARALLEL)
 
 # pyflakes, pycodestyle, isort, bugbear, pyupgrade (pyproject.toml, [tool.ruff]); `make test` runs it first.
 lint: $(STAMP)
