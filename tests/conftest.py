@@ -154,6 +154,11 @@ LONG = [
     "tests/test_cluster.py::test_sweep_on_a_cluster_equals_local_runs_and_survives_a_killed_worker",
     "tests/test_extend.py::test_a_crash_at_every_operation_of_an_extension",
     "tests/test_crash.py::test_a_crash_anywhere_in_a_sweep_resumes_to_the_same_bytes",
+    "tests/test_jitcache.py::test_the_helper_can_be_switched_off",
+    "tests/test_cluster.py::test_interrupted_sweep_completes_when_run_again",
+    "tests/test_crash.py::test_sigint_and_sigterm_stop_the_run_resumably",
+    "tests/test_report_parallel.py::test_figures_drawn_in_a_forked_process_give_the_same_bytes_as_serial",
+    "tests/test_crash.py::test_damaged_folders_are_one_line_errors",
 ]
 #: Test files whose module-scoped fixtures are runs or reports that take long to make: each goes whole to one worker
 #: (`--dist loadgroup`), which makes them once.

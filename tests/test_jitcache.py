@@ -56,12 +56,32 @@ print(json.dumps([float(brachiate.evaluate(np.array([g]))["distance"][0]), brach
 """
 
 
-def test_an_edit_of_the_physics_reaches_the_cached_lanes(tmp_path):
-    """lanes.py inlines dynamics.py; numba alone would keep serving the lanes' kernels cached before the edit."""
+def _copy_with_its_cache(src: Path, cache: Path) -> None:
+    """The package's sources copied to `src`, with numba's cache of them (this process's, filled first) copied to
+    where numba looks for the copy's under NUMBA_CACHE_DIR=`cache`: the copy's kernels are then found in the
+    cache as if compiled there before, without compiling them again (the sources keep their stamps)."""
     import shutil
 
-    src = tmp_path / "src"
+    from numba.core.caching import UserProvidedCacheLocator
+
+    from brachiate import dynamics, lanes
+
+    genome = [0.5] + [0.0] * 24
+    brachiate.simulate(genome)
+    brachiate.evaluate(np.array([genome]))
     shutil.copytree(ROOT / "src" / "brachiate", src / "brachiate", ignore=shutil.ignore_patterns("__pycache__"))
+    here = Path(lanes.slow_step._cache._cache_path)  # numba's cache of this process's lanes.py and dynamics.py
+    there = cache / UserProvidedCacheLocator.get_suitable_cache_subpath(str(src / "brachiate" / "lanes.py"))
+    there.mkdir(parents=True)
+    for f in here.iterdir():
+        if f.name.startswith((f"{Path(lanes.__file__).stem}.", f"{Path(dynamics.__file__).stem}.")):
+            shutil.copy2(f, there / f.name)
+
+
+def test_an_edit_of_the_physics_reaches_the_cached_lanes(tmp_path):
+    """lanes.py inlines dynamics.py; numba alone would keep serving the lanes' kernels cached before the edit."""
+    src = tmp_path / "src"
+    _copy_with_its_cache(src, tmp_path / "cache")  # the kernels of before the edit: in the cache, as numba left them
     reference = json.loads((ROOT / "examples" / "reference.json").read_text())["genome"]
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONPATH=str(src))
 
