@@ -8,6 +8,9 @@ The model and the experiment are defined in docs/model.md; the physics is in
 ``brachiate.evolve(config, out=...)`` is ``brachiate.evolve.run.evolve``.
 """
 
+from . import limits  # noqa: F401 - first: caps OpenBLAS's threads under ulimit -v, before NumPy loads
+
+# isort: split
 from . import evolve
 from .body import PRESETS, Body, BodyError, get_body
 from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Literal
@@ -53,6 +54,12 @@ def _root(
                                  help="print the version and exit"),
 ) -> None:
     """Simulate and evolve a planar three-link brachiator (Timm & Lipson)."""
+    from .limits import ResourceLimitError, check_address_space
+
+    try:  # before any command: under too tight a ulimit -v, numba's compiler would abort
+        check_address_space()
+    except ResourceLimitError as e:
+        fail(str(e))
 
 
 #: The most starts `periodic --basin` samples and the most steps `--steps` takes: each is a run of 60
@@ -89,6 +96,12 @@ def read_genome_file(path: str) -> tuple[list[float], dict]:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{path}: no such file")
+    from .runs import RunFolderError, check_if_committed
+
+    try:
+        check_if_committed(p)  # a run's best.json: the one its commit record names
+    except RunFolderError as e:
+        raise InputError(str(e)) from None
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except UnicodeDecodeError:
@@ -245,8 +258,9 @@ def evolve(
     from .evolve import ConfigError, load_config, resolve
     from .evolve import evolve as run_evolve
     from .evolve import resume as run_resume
-    from .evolve.run import is_finished, target_generations
-    from .runs import Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
+    from .evolve.run import check_memory, is_finished, target_generations
+    from .limits import ResourceLimitError
+    from .runs import DiskFull, Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
 
     given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
              "--population": population, "--algorithm": algorithm, "--out": out, "--set": assignments or None,
@@ -276,9 +290,11 @@ def evolve(
             )
             folder = Path(out) if out is not None else Path("runs") / f"{cfg.preset}-{cfg.algorithm}-seed{cfg.seed}"
             check_new_folder(folder)
+        check_memory(cfg)
         _check_scheduler(scheduler)
-    except (InputError, ConfigError, RunFolderError) as e:
+    except (InputError, ConfigError, RunFolderError, ResourceLimitError) as e:
         fail(str(e))
+    _warn_checkpoints(cfg, folder)
 
     if chunk_size is not None and chunk_size < 1:
         fail(f"--chunk-size must be >= 1, got {chunk_size}")
@@ -313,7 +329,10 @@ def evolve(
                                         evaluator=evaluator)
                 else:
                     result = run_evolve(cfg, out=folder, on_generation=bar.update, evaluator=evaluator)
-        except RunFolderError as e:
+        except DiskFull as e:
+            bar.stop()
+            fail(f"{e.what}; what was committed is kept: free some space, then brachiate evolve --resume {folder}")
+        except (RunFolderError, ResourceLimitError) as e:
             fail(str(e))
         except Interrupted as e:
             bar.stop()
@@ -683,9 +702,10 @@ def export(
                                         "genome's torque schedule (docs/export.md)"),
     out: str = typer.Option(None, "--out", metavar="FILE", help="default: GENOME.xml beside GENOME.json"),
     body: BodyName = typer.Option(None, "--body", help="body preset (default: the file's, else paper)"),
+    force: bool = typer.Option(False, "--force", help="replace the file at --out if there is one"),
 ) -> None:
     """Write the brachiator in another tool's format, so that another simulator can replay its gait."""
-    from .runs import atomic_write
+    from .runs import RunFolderError, atomic_write, run_owning
     from .validation.export import mjcf_of
 
     try:
@@ -694,11 +714,17 @@ def export(
         path = Path(out) if out is not None else Path(genome_file).with_suffix(".xml")
         if path.is_dir():
             raise InputError(f"{path}: is a folder (give --out a file name)")
+        run = run_owning(path)
+        if run is not None:
+            raise InputError(f"{path}: one of the files of the run folder {run}; only its run writes them "
+                             "(choose another --out)")
+        if (path.exists() or path.is_symlink()) and not force:
+            raise InputError(f"{path}: exists; give --force to replace it, or choose another --out")
         try:
             atomic_write(path, text.encode())
         except OSError as e:
             raise InputError(f"{path}: cannot be written ({e.strerror or e})") from None
-    except (InputError, BodyError, GenomeError, SettingsError) as e:
+    except (InputError, BodyError, GenomeError, SettingsError, RunFolderError) as e:
         fail(str(e))
     print(f"export: {path}")
 
@@ -715,6 +741,19 @@ class _GenerationProgress(_Progress):
             f"most efficient {row['max_efficiency']:.3g} m/J, 60-swing {row['complete']}"
         )
         self.set(row["generation"] + 1, status)
+
+
+#: Above this many generations `evolve` says how many checkpoint files the run keeps while it runs.
+CHECKPOINTS_WARN = 10_000
+
+
+def _warn_checkpoints(cfg, folder: Path) -> None:
+    """A warning on stderr for a run of more than CHECKPOINTS_WARN generations: each generation is committed
+    as its own file, and all are kept until the run finishes (docs/evolution.md, "Crash safety")."""
+    if cfg.generations > CHECKPOINTS_WARN:
+        print(f"brachiate: warning: {cfg.generations:,} generations: each is committed as its own file in "
+              f"{folder / 'checkpoint' / 'populations'}, and all are kept until the run finishes (then only the "
+              f"last): up to {cfg.generations:,} files there", file=sys.stderr)
 
 
 def run_summary(result, page=None) -> dict:
@@ -753,6 +792,28 @@ def body_name(body) -> str:
     return "custom"
 
 
+def _os_error(e: OSError) -> None:
+    """An OSError that reached `main`: a full disk, a read-only place or one without permission is one line
+    and exit status 2 (what was committed before is kept, the run folders are resumable); anything else is a
+    bug, and keeps its traceback."""
+    import errno
+
+    from .runs import NO_SPACE, free_bytes, size_text
+
+    where = e.filename if e.filename is not None else "a file"
+    if e.errno in NO_SPACE:
+        parent = Path(os.path.abspath(where)).parent if e.filename is not None else Path.cwd()
+        free = free_bytes(parent)
+        room = "" if free is None else f", {size_text(free)} free there"
+        print(f"brachiate: error: {where}: no space left on its disk{room}; what was committed before is kept "
+              "(a run folder is resumable): free some space and run the command again", file=sys.stderr)
+        sys.exit(2)
+    if e.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        print(f"brachiate: error: {where}: {e.strerror}", file=sys.stderr)
+        sys.exit(2)
+    raise e
+
+
 def main() -> None:
     """The `brachiate` command: click's usage errors too are one line on stderr, exit status 2."""
     try:  # typer >= 0.2x carries its own click
@@ -778,6 +839,8 @@ def main() -> None:
     except typer.Abort:  # as click reports it
         print("Aborted!", file=sys.stderr)
         sys.exit(1)
+    except OSError as e:  # a full disk or an unwritable place that no command caught: one line, status 2
+        _os_error(e)
     sys.exit(code if isinstance(code, int) else 0)
 
 

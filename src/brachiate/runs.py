@@ -50,6 +50,10 @@ BEST = "best.json"
 CHECKPOINT = "checkpoint"
 CHECKPOINT_STATE = "checkpoint/state.json"
 LOCK = ".lock"
+#: The final population's front with its check at dt/4, written only by a run with confirm_dt (--confirm-dt).
+FRONT = "front.parquet"
+#: A run folder's own files beside checkpoint/: nothing but its run writes them.
+OWN_FILES = (CONFIG, INDIVIDUALS, GENERATIONS, BEST, FRONT, LOCK)
 #: The commit record's layout; folders without it (brachiate 0.1) are read by `evolve.run` as before.
 FORMAT = 2
 #: The per-generation files of a running run, each in checkpoint/KIND/gNNNNNN.parquet.
@@ -63,6 +67,46 @@ _TMP = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")  # what atomic_write's tempfi
 
 class RunFolderError(ValueError):
     """A folder that cannot be written, is not a run, or holds a damaged one."""
+
+
+class DiskFull(RunFolderError):
+    """No room on the disk for a file: its path, the bytes it needed, the bytes that were free.
+
+    Raised by `atomic_write` in place of the OSError (ENOSPC, EDQUOT); nothing half-written is left, and
+    what was committed before stays committed, so the command can be run again once there is room.
+    """
+
+    def __init__(self, path: Path, needed: int, free: int | None) -> None:
+        there = "" if free is None else f", {size_text(free)} free there"
+        #: the problem alone, without the advice, for a caller that knows better what to do next
+        self.what = f"{path}: no space left on its disk ({size_text(needed)} to write{there})"
+        super().__init__(f"{self.what}; what was committed before is kept: free some space and run the command "
+                         "again")
+        self.path, self.needed, self.free = path, needed, free
+
+
+def size_text(n: int) -> str:
+    """A number of bytes for a message: 512 bytes, 12.3 kB, 4.5 MB, 1.2 GB (powers of 1000)."""
+    if n < 1000:
+        return f"{n} bytes"
+    for unit in ("kB", "MB", "GB", "TB"):
+        n /= 1000
+        if n < 1000 or unit == "TB":
+            return f"{n:.1f} {unit}"
+    raise AssertionError  # pragma: no cover
+
+
+def free_bytes(folder: Path) -> int | None:
+    """The bytes an unprivileged writer may still put on `folder`'s file system (None if unknown)."""
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return None
+    return st.f_bavail * st.f_frsize
+
+
+#: The errors of a write that found no room: the disk is full, or the user's quota is.
+NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
 
 
 class Interrupted(BaseException):
@@ -142,7 +186,21 @@ def make_dirs(folder: Path) -> None:
 
 
 def atomic_write(path: Path, data: bytes) -> None:
-    """Write `data` to `path` through a temporary file and a rename (atomic on POSIX), both durable."""
+    """Write `data` to `path` through a temporary file and a rename (atomic on POSIX), both durable.
+
+    A disk with no room for it is `DiskFull`, and nothing is left of the attempt."""
+    try:
+        _atomic_write(path, data)
+    except OSError as e:
+        if e.errno not in NO_SPACE:
+            raise
+        folder = path.parent
+        while not folder.is_dir() and folder != folder.parent:
+            folder = folder.parent
+        raise DiskFull(path, len(data), free_bytes(folder)) from None
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
     make_dirs(path.parent)
     file_op("write", path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -310,10 +368,13 @@ def create_folder(out: Path) -> None:
         raise RunFolderError(f"{out}: cannot be created ({e.strerror or e})") from None
 
 
-def check_run_folder(folder: Path) -> None:
-    """Refuse a `--resume` folder that is not a run."""
+def check_run_folder(folder: Path, *, write: bool = True) -> None:
+    """Refuse a folder that is not a run: for a writer (``write``, a resume), one it cannot write too; a reader
+    needs read access alone (`open_run`)."""
     if not folder.is_dir():
         raise RunFolderError(f"{folder}: no such folder")
+    if not os.access(folder, os.R_OK | os.X_OK):
+        raise RunFolderError(f"{folder}: not readable")
     if not (folder / CONFIG).is_file():
         if (folder / CONFIG).exists():
             raise RunFolderError(f"{folder}: {CONFIG} is not a file")
@@ -321,8 +382,113 @@ def check_run_folder(folder: Path) -> None:
             raise RunFolderError(f"{folder}: holds no run: its start was interrupted before {CONFIG} was written; "
                                  "start it again with --out")
         raise RunFolderError(f"{folder}: not a run folder (no {CONFIG})")
-    if not os.access(folder, os.W_OK | os.X_OK):
+    if write and not os.access(folder, os.W_OK | os.X_OK):
         raise RunFolderError(f"{folder}: not writable")
+
+
+def run_owning(path: Path) -> Path | None:
+    """The run folder of which `path` is, or would be, one of its own files (`OWN_FILES`, or anything under
+    its checkpoint/), or None. A folder is a run's if it holds config.toml."""
+    p = Path(os.path.abspath(path))
+    if p.name in OWN_FILES and (p.parent / CONFIG).is_file():
+        return p.parent
+    for folder in p.parents:
+        if folder.name == CHECKPOINT and (folder.parent / CONFIG).is_file():
+            return folder.parent
+    return None
+
+
+def check_if_committed(path: Path) -> None:
+    """If `path` is a file of a run folder that the folder's commit record names (its best.json, say),
+    RunFolderError unless it is the file the record committed; nothing for any other file."""
+    folder = path.parent
+    if not (folder / CONFIG).is_file():
+        return
+    record = read_record(folder)
+    if record is not None and "format" in record and path.name in record["files"]:
+        read_checked(folder, path.name, record["files"][path.name])
+
+
+# --- the commit record ----------------------------------------------------------------------------------
+
+
+def read_record(folder: Path) -> dict | None:
+    """The commit record (checkpoint/state.json), checked for form; None if there is none (nothing was
+    committed)."""
+    path = folder / CHECKPOINT_STATE
+    if not path.exists() and not path.is_symlink():
+        return None
+    if not path.is_file():
+        raise RunFolderError(f"{folder}: {CHECKPOINT_STATE} is not a file (the folder was changed by hand?)")
+    try:
+        state = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
+        raise RunFolderError(f"{folder}: {CHECKPOINT_STATE} unreadable "
+                             f"({one_line(str(e)) or type(e).__name__})") from None
+    if not isinstance(state, dict):
+        raise RunFolderError(f"{folder}: {CHECKPOINT_STATE} is not a JSON object")
+    for key, kind in (("generation", int), ("evaluations", int), ("finished", bool)):
+        v = state.get(key)
+        if not isinstance(v, kind) or (kind is int and (isinstance(v, bool) or v < 0)):
+            raise RunFolderError(f"{folder}: {CHECKPOINT_STATE}: {key!r} must be "
+                                 f"{'a whole number >= 0' if kind is int else 'true or false'}, got {v!r}")
+    if "format" in state:
+        if state["format"] != FORMAT:
+            raise RunFolderError(f"{folder}: {CHECKPOINT_STATE} has format {state['format']!r}; "
+                                 f"this brachiate reads format {FORMAT}")
+        files = state.get("files")
+        if not isinstance(files, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
+            raise RunFolderError(f"{folder}: {CHECKPOINT_STATE}: 'files' must map names to hashes")
+    if "extension" in state:
+        ext = state["extension"]
+        if (not isinstance(ext, dict) or not isinstance(ext.get("generations"), int)
+                or isinstance(ext.get("generations"), bool) or not isinstance(ext.get("config"), str)
+                or ext.get("config_sha256") != sha256(ext["config"].encode())):
+            raise RunFolderError(f"{folder}: {CHECKPOINT_STATE}: 'extension' must hold the generations, "
+                                 "config.toml and its hash")
+    return state
+
+
+def check_config_committed(folder: Path, record: dict | None, config_bytes: bytes) -> None:
+    """RunFolderError unless `config_bytes` (config.toml's) are those `record` commits: its own, or, while an
+    extension is under way, the extension's. A record without a format (brachiate 0.1) names no hash."""
+    if record is None or "format" not in record:
+        return
+    ext = record.get("extension")
+    committed = {record.get("config_sha256")} | ({ext["config_sha256"]} if ext else set())  # mid-extension: both
+    if sha256(config_bytes) not in committed:
+        raise RunFolderError(f"{folder}: {CONFIG} was changed after the run started (it is not the one "
+                             f"{CHECKPOINT_STATE} committed); restore it, or start a new run with --out")
+
+
+def check_committed(folder: Path, record: dict | None, config_bytes: bytes) -> None:
+    """Every file `record` names is the one it committed: config.toml (`check_config_committed`) and each
+    file of its ``files`` by its SHA-256 (`read_checked`); RunFolderError naming the first that is not."""
+    check_config_committed(folder, record, config_bytes)
+    if record is None or "format" not in record:
+        return
+    for name, digest in sorted(record["files"].items()):
+        read_checked(folder, name, digest)
+
+
+def open_run(folder: Path, *, tries: int = 3) -> tuple[bytes, dict | None]:
+    """How every reader of a run folder comes in: the folder checked to be a run it can read (no write access
+    needed, nothing locked or written), and config.toml's bytes and the commit record, with every file the
+    record names checked against its hash (`check_committed`). A record that moves on while the files are
+    read (the run is running, or finishing) is read again; one that stays is a damaged folder."""
+    check_run_folder(folder, write=False)
+    for attempt in range(tries):
+        record = read_record(folder)
+        try:
+            config_bytes = (folder / CONFIG).read_bytes()
+        except OSError as e:
+            raise RunFolderError(f"{folder}: {CONFIG} unreadable ({e.strerror})") from None
+        try:
+            check_committed(folder, record, config_bytes)
+            return config_bytes, record
+        except RunFolderError:
+            if attempt == tries - 1 or read_record(folder) == record:
+                raise
 
 
 class FolderLock:

@@ -33,8 +33,7 @@ from .config import EvolveConfig
 from .tables import EXTRA_SCHEMA, INDIVIDUAL_SCHEMA, columns, generations_table, numpy_columns, table
 
 FINAL_FILES = (runs.INDIVIDUALS, runs.GENERATIONS, runs.BEST)
-#: The final population's front with its check at dt/4, written only by a run with confirm_dt (--confirm-dt).
-FRONT = "front.parquet"
+FRONT = runs.FRONT
 
 
 def population_schema(pop: Population) -> pa.Schema:
@@ -112,50 +111,14 @@ class Writer:
 
 
 def read_state(folder: Path) -> dict | None:
-    """The commit record, checked for form; None if there is none (nothing was committed)."""
-    path = folder / runs.CHECKPOINT_STATE
-    if not path.exists() and not path.is_symlink():
-        return None
-    if not path.is_file():
-        raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} is not a file "
-                                  "(the folder was changed by hand?)")
-    try:
-        state = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
-        raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} unreadable "
-                                  f"({runs.one_line(str(e)) or type(e).__name__})") from None
-    if not isinstance(state, dict):
-        raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} is not a JSON object")
-    for key, kind in (("generation", int), ("evaluations", int), ("finished", bool)):
-        v = state.get(key)
-        if not isinstance(v, kind) or (kind is int and (isinstance(v, bool) or v < 0)):
-            raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE}: {key!r} must be "
-                                      f"{'a whole number >= 0' if kind is int else 'true or false'}, got {v!r}")
-    if "format" in state:
-        if state["format"] != runs.FORMAT:
-            raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} has format {state['format']!r}; "
-                                      f"this brachiate reads format {runs.FORMAT}")
-        files = state.get("files")
-        if not isinstance(files, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in files.items()):
-            raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE}: 'files' must map names to hashes")
-    if "extension" in state:
-        ext = state["extension"]
-        if (not isinstance(ext, dict) or not isinstance(ext.get("generations"), int)
-                or isinstance(ext.get("generations"), bool) or not isinstance(ext.get("config"), str)
-                or ext.get("config_sha256") != runs.sha256(ext["config"].encode())):
-            raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE}: 'extension' must hold the generations, "
-                                      "config.toml and its hash")
-    return state
+    """The commit record, checked for form; None if there is none (nothing was committed): `runs.read_record`."""
+    return runs.read_record(folder)
 
 
 def check_state(folder: Path, state: dict, config: EvolveConfig, config_bytes: bytes) -> None:
     """The record against the run's config: the same config.toml, a generation inside the run, its generator."""
     done = state["generation"]
-    ext = state.get("extension")
-    committed = {state.get("config_sha256")} | ({ext["config_sha256"]} if ext else set())  # mid-extension: both
-    if "format" in state and runs.sha256(config_bytes) not in committed:
-        raise runs.RunFolderError(f"{folder}: {runs.CONFIG} was changed after the run started (it is not the one "
-                                  f"{runs.CHECKPOINT_STATE} committed); restore it, or start a new run with --out")
+    runs.check_config_committed(folder, state, config_bytes)
     if done >= config.generations:
         raise runs.RunFolderError(f"{folder}: {runs.CHECKPOINT_STATE} says generation {done} is done, but the run "
                                   f"has {config.generations} generations (0..{config.generations - 1})")

@@ -30,7 +30,7 @@ from ..runs import json_safe
 from . import checkpoint
 from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
-from .config import EvolveConfig, from_dict, read_toml
+from .config import ConfigError, EvolveConfig, from_dict
 from .confirm import confirm
 from .problem import BrachiationProblem, normalise
 from .selection import front_ranks, longest
@@ -247,6 +247,28 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
                      generations=generations_table(rows), best=best)
 
 
+#: What one individual of the working population takes beside its rows: its genome and measures in the
+#: algorithm's and the evaluator's arrays, several times over (a rough lower bound).
+WORKING_BYTES = 4096
+
+
+def memory_estimate(config: EvolveConfig) -> int:
+    """About how many bytes a run of `config` holds at its end, at least: every generation's rows of
+    individuals.parquet (kept in memory, then the table built from them, a float or pointer a column), and
+    the working population."""
+    rows = config.population * config.generations
+    return 2 * rows * 8 * len(INDIVIDUAL_SCHEMA) + config.population * WORKING_BYTES
+
+
+def check_memory(config: EvolveConfig) -> None:
+    """`limits.ResourceLimitError`, before anything is written, if `memory_estimate(config)` exceeds what the
+    address-space limit leaves or the machine's memory and swap."""
+    from ..limits import check_memory as check
+
+    check(needed=memory_estimate(config),
+          what=f"a run of population {config.population:,} over {config.generations:,} generations")
+
+
 def _problem(config: EvolveConfig, evaluator=None) -> BrachiationProblem:
     from .algorithms import NORMALISED
 
@@ -270,9 +292,11 @@ def evolve(
     generation's summary row. ``evaluator`` runs the simulations (default:
     `brachiate.evaluate` on this machine's threads;
     `brachiate.cluster.DaskEvaluator` spreads them over a cluster); it does
-    not change the results.
+    not change the results. `limits.ResourceLimitError` if the run would not
+    fit in memory (`check_memory`), before anything is written.
     """
     config = config or EvolveConfig()
+    check_memory(config)
     problem = _problem(config, evaluator)
     algo = make_algorithm(config, problem)
     if out is None:
@@ -290,10 +314,19 @@ def evolve(
 
 
 def load_config(folder: str | Path) -> EvolveConfig:
-    """The config of the run in `folder` (its config.toml)."""
+    """The config of the run in `folder` (its config.toml), read as every reader reads a run (`runs.open_run`):
+    with read access alone, and RunFolderError unless config.toml and every file the commit record names are
+    the files it committed (hash-checked)."""
     folder = Path(folder)
-    runs.check_run_folder(folder)
-    return from_dict(read_toml(folder / runs.CONFIG), str(folder / runs.CONFIG))
+    data, _ = runs.open_run(folder)
+    where = str(folder / runs.CONFIG)
+    try:
+        doc = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{where}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{where}: not valid TOML ({e})") from None
+    return from_dict(doc, where)
 
 
 def is_finished(folder: str | Path) -> bool:
@@ -318,14 +351,17 @@ def resume(
     Takes the folder's lock; RunFolderError if another process holds it, if
     the folder is not a run or its checkpoint is damaged, or if ``generations``
     is fewer than the run has committed or its algorithm cannot be extended;
-    ConfigError if it is out of range.
+    ConfigError if it is out of range; `limits.ResourceLimitError` if the run
+    would not fit in memory (`check_memory`).
     """
     folder = Path(folder)
+    runs.check_run_folder(folder)  # a writer's: the folder must be writable too
     config = load_config(folder)
     with runs.FolderLock(folder):
         config_bytes = (folder / runs.CONFIG).read_bytes()
         state = checkpoint.read_state(folder)
         target = target_generations(folder, generations, config=config, state=state)
+        check_memory(dataclasses.replace(config, generations=target))
         if state is None and target != config.generations:  # nothing committed names config.toml: replace it
             config = dataclasses.replace(config, generations=target)
             config_bytes = config_toml(config)
