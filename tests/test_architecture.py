@@ -11,7 +11,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "brachiate"
 
 #: Each module's layer: a module imports only from its own layer or lower ones (docs/architecture.md).
 LAYERS = (
-    ("body", "runs"),
+    ("body", "runs", "limits"),
     ("dynamics", "jitcache"),
     ("genome",),
     ("lanes", "gpu"),

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 import brachiate
+from brachiate import runs
 from brachiate.analysis.data import load_run
 from brachiate.evolve import ConfigError, preset
 from brachiate.evolve.config import EvolveConfig, Mutation
@@ -208,6 +209,16 @@ def _damage(run: Path, how: str) -> None:
         (run / "config.toml").write_text("population = 'many'\n")
     else:  # pragma: no cover
         raise AssertionError(how)
+    _forge_record(run)
+
+
+def _forge_record(run: Path) -> None:
+    """The commit record rewritten to name the damaged files' hashes: past the readers' hash check
+    (tests/test_readers_adversarial.py), to the checks of what the files hold."""
+    record = json.loads((run / runs.CHECKPOINT_STATE).read_text())
+    record["config_sha256"] = runs.sha256((run / runs.CONFIG).read_bytes())
+    record["files"] = {name: runs.sha256((run / name).read_bytes()) for name in record["files"]}
+    (run / runs.CHECKPOINT_STATE).write_text(json.dumps(record))
 
 
 DAMAGE = {

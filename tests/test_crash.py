@@ -301,7 +301,9 @@ def test_damaged_folders_are_one_line_errors(cli, tmp_path):
                            "is not a file"),
         "state not JSON": (lambda f: (f / "checkpoint/state.json").write_text('{"gen'), "unreadable"),
         "parts swapped": (lambda f: _swap(f / runs.part("populations", 0), f / runs.part("populations", 1)),
-                          "is not generation 0's population"),
+                          "g000001.parquet is not the file"),  # the record names the last part, with its hash
+        "earlier part replaced": (lambda f: (f / runs.part("populations", 0)).write_bytes(
+            (f / runs.part("populations", 1)).read_bytes()), "is not generation 0's population"),
         "part truncated": (lambda f: (f / runs.part("populations", 1)).write_bytes(
             (f / runs.part("populations", 1)).read_bytes()[:100]), "is not the file"),
         "part missing": (lambda f: (f / runs.part("populations", 0)).unlink(), "is missing"),

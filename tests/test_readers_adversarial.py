@@ -84,9 +84,8 @@ def test_every_reader_refuses_a_run_whose_committed_files_were_changed(cli, fini
     out = tmp_path / "out"
     cases = [
         (edited, runs.CONFIG, ["report", str(edited), "--out", str(out)]),
-        (edited, runs.CONFIG, ["animate", str(edited), "--out", str(out / "a.gif"), "--seconds", "1"]),
         (edited, runs.CONFIG, ["watch", str(edited), "--out", str(out)]),
-        (gene, runs.BEST, ["report", str(gene), "--out", str(out)]),
+        (gene, runs.BEST, ["animate", str(gene), "--out", str(out / "a.gif"), "--seconds", "1"]),
         (gene, runs.BEST, ["simulate", str(gene / runs.BEST)]),
         (gene, runs.BEST, ["export", str(gene / runs.BEST), "--out", str(out / "b.xml")]),
         (study_dir / "s0", runs.BEST, ["study", str(study_dir), "--null-samples", "0", "--quiet"]),
@@ -125,21 +124,19 @@ def _read_only(cli: str, source: Path, at: Path, *args: str) -> subprocess.Compl
 
 @pytest.mark.skipif(not shutil.which("unshare") or os.geteuid() != 0, reason="needs root and unshare")
 def test_readers_need_only_read_access(cli, finished, tmp_path):
-    """A run folder on a read-only mount: report (to --out elsewhere), animate, watch, study, simulate and
-    export read it; only a writer (--resume) is refused, as "not writable"."""
+    """A run folder on a read-only mount: report (to --out elsewhere), animate, watch and study read it (they
+    said "not writable"); only a writer (--resume) is refused so. (simulate and export of its best.json
+    never asked for write access.)"""
     ro = tmp_path / "ro"
     before = tree(finished)
     r = _read_only(cli, finished, ro, "report", str(ro), "--out", str(tmp_path / "rep"), "--animation-seconds",
                    "0.2")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "rep" / "report.html").is_file()
-    for args, made in ((["animate", str(ro), "--out", str(tmp_path / "a.gif"), "--seconds", "0.5"], "a.gif"),
-                       (["export", str(ro / runs.BEST), "--out", str(tmp_path / "b.xml")], "b.xml")):
-        r = _read_only(cli, finished, ro, *args)
-        assert r.returncode == 0 and (tmp_path / made).is_file(), r.stderr
-    for args in (["watch", str(ro), "--out", str(tmp_path / "w")], ["simulate", str(ro / runs.BEST), "--json"]):
-        r = _read_only(cli, finished, ro, *args)
-        assert r.returncode == 0, r.stderr
+    r = _read_only(cli, finished, ro, "animate", str(ro), "--out", str(tmp_path / "a.gif"), "--seconds", "0.5")
+    assert r.returncode == 0 and (tmp_path / "a.gif").is_file(), r.stderr
+    r = _read_only(cli, finished, ro, "watch", str(ro), "--out", str(tmp_path / "w"))
+    assert r.returncode == 0 and "finished" in r.stdout, r.stderr
     one_line_error(_read_only(cli, finished, ro, "evolve", "--resume", str(ro)), f"{ro}: not writable")
     # a sweep whose run folder is read-only (the study itself is written into the sweep folder)
     sweep = _sweep_of(finished, tmp_path / "sweep")
