@@ -10,6 +10,9 @@ The model and the experiment are defined in docs/model.md; the physics is in
 
 from importlib import metadata as _metadata
 
+from . import limits  # noqa: F401 - first: caps OpenBLAS's threads under ulimit -v, before NumPy loads
+
+# isort: split
 from .environment import EnvironmentSettingError
 from .environment import check as _check_environment
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .body import Body, BodyError
-from .runs import one_line
+from .runs import RunFolderError, check_if_committed, one_line
 from .simulate import GENOME_SIZE, GenomeError, Settings, SettingsError, as_genome
 
 #: The largest genome file read [bytes]. A best.json with its body, settings and measures is about 2 KB.
@@ -208,6 +208,11 @@ def read_genome_file(path: str | os.PathLike) -> GenomeFile:
     Raises GenomeFileError, one line naming the file and the problem.
     """
     name = os.fspath(path)
-    doc = parse(read_bytes(name), name)
+    data = read_bytes(name)  # checks first that it is a regular file of a genome file's size
+    try:
+        check_if_committed(Path(name))  # a run's best.json: the one its commit record names
+    except RunFolderError as e:
+        raise GenomeFileError(str(e)) from None
+    doc = parse(data, name)
     genome = _genome(doc, name)
     return GenomeFile(path=Path(name), genome=genome, body=_body(doc, name), settings=_settings(doc, name), doc=doc)
