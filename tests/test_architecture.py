@@ -19,7 +19,7 @@ STUDY_TESTS = ("test_fronts.py", "test_front_gaits.py", "test_optimisers_benchma
 
 #: Each module's layer: a module imports only from its own layer or lower ones (docs/architecture.md).
 LAYERS = (
-    ("body", "runs", "docsection", "environment", "limits"),
+    ("body", "runs", "docsection", "environment", "limits", "children"),
     ("dynamics", "jitcache"),
     ("genome",),
     ("lanes", "gpu"),

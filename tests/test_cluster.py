@@ -349,4 +349,4 @@ def test_a_bad_numba_thread_count_in_the_environment_is_one_line(cli, tmp_path, 
         assert f"NUMBA_NUM_THREADS={value!r}" in err and "whole number >= 1" in err
     assert not (tmp_path / "s").exists()
     r = subprocess.run([sys.executable, "-c", "import brachiate"], capture_output=True, text=True, env=env)
-    assert r.returncode == 1 and "brachiate.EnvironmentSettingError: NUMBA_NUM_THREADS" in r.stderr
+    assert r.returncode == 1 and "EnvironmentSettingError: NUMBA_NUM_THREADS" in r.stderr

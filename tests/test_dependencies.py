@@ -27,12 +27,13 @@ from packaging.requirements import Requirement
 ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = ROOT / "pyproject.toml"
 #: The folders whose imports are checked, and the extras (beside the main dependencies) that install their needs.
-FOLDERS = {"src": (), "tests": ("test",), "benchmarks": ("test", "bench")}
+FOLDERS = {"src": (), "tests": ("test",), "benchmarks": ("test", "bench"), "studies": ("test", "bench"),
+           "tools": ("test", "bench")}
 
 #: Imports of src/ that only an optional code path makes, and the extra that installs each.
 OPTIONAL = {
     "distributed": "cluster",  # brachiate.cluster: --scheduler and sweep --local
-    "moocore": "study",  # brachiate.analysis.indicators and .fronts: the reference fronts
+    "dask": "cluster",  # brachiate.cluster: the workers' environment before they start
     "cma": "study",  # algorithm epscma (EvolveConfig says to install it)
     "statsmodels": "study",  # brachiate study
     "imageio_ffmpeg": "video",  # animate and report --video

@@ -160,7 +160,8 @@ def test_the_helper_can_be_switched_off(tmp_path):
 
 
 def test_jitcache_knows_numba_not_the_simulator():
-    """The kernels' module declares them (lanes.SIGNATURES); jitcache imports nothing of brachiate."""
+    """The kernels' module declares them (lanes.SIGNATURES); jitcache imports nothing of brachiate but the
+    generic `children` (a helper that ends with its parent)."""
     import ast
 
     from brachiate import jitcache, lanes
@@ -170,7 +171,7 @@ def test_jitcache_knows_numba_not_the_simulator():
                 if isinstance(n, ast.ImportFrom) and (n.level or "brachiate" in (n.module or ""))}
     imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import)
                  for a in n.names if a.name.startswith("brachiate")}
-    assert not imported, imported
+    assert imported <= {"children"}, imported
     for name, signature in lanes.SIGNATURES.items():
         assert getattr(lanes, name).py_func.__name__ == name and isinstance(signature, tuple)
 

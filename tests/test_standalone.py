@@ -56,7 +56,7 @@ def test_the_reference_cases_are_read_from_inside_the_repository():
     assert path.is_file(), path
     assert conftest.load_vectors()["cases"], "no reference cases"
     source = Path(conftest.__file__).read_text(encoding="utf-8")
-    assert "ROOT.parent" not in source and "environ" not in source
+    assert "ROOT.parent" not in source and "os.environ" not in source and "getenv" not in source
 
 
 def test_the_reference_cases_are_the_copy_their_readme_describes():

@@ -1,6 +1,7 @@
 """numba's cache for a module's kernels: keyed on every source file they inline, and filled on two cores at once.
 
-This module knows numba, not the simulator: it imports nothing of brachiate.
+This module knows numba, not the simulator: it imports nothing of brachiate but the generic
+`brachiate.children`.
 The module that owns the kernels (`brachiate.lanes`) names them and their
 argument types in a module-level ``SIGNATURES`` dict, ``{function name:
 tuple of numba types}``, and calls the two functions here:
@@ -45,6 +46,8 @@ from pathlib import Path
 
 import numba
 from numba import config
+
+from .children import die_with_parent
 
 HELPER_TIMEOUT_S = 300.0
 
@@ -159,25 +162,10 @@ def _prepare(mod, here: tuple[str, ...], helper: tuple[str, ...]) -> None:
 
 
 def _helper(module: str, names: list[str]) -> None:
-    _die_with_parent(int(os.environ.get("BRACHIATE_JIT_PARENT", "0")))
+    die_with_parent(int(os.environ.get("BRACHIATE_JIT_PARENT", "0")))
     mod = importlib.import_module(module)
     for name in names:
         getattr(mod, name).compile(mod.SIGNATURES[name])
-
-
-def _die_with_parent(parent: int) -> None:
-    """A helper whose parent died (a SIGKILL, say) stops at once instead of compiling on for nobody."""
-    if parent <= 0:
-        return
-
-    def watch() -> None:
-        import time
-
-        while os.getppid() == parent:
-            time.sleep(0.1)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
 
 
 if __name__ == "__main__":

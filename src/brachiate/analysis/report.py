@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import runs
+from ..children import die_with_parent
 from ..evolve.run import is_finished
 from ..runs import json_safe
 from . import figures, placement
@@ -535,7 +536,6 @@ def _alive(pid: int) -> bool:
 
 #: The figures' work handed to a forked process (`_forked`): set just before the fork, which inherits it.
 _PENDING = None
-_PR_SET_PDEATHSIG = 1
 
 
 def _draw_figures(data: list[RunData], names: list[str], out: Path) -> list:
@@ -545,26 +545,6 @@ def _draw_figures(data: list[RunData], names: list[str], out: Path) -> list:
         where = out if len(data) == 1 else out / name
         per_run.append([_image(spec, spec.draw(run), where / spec.key) for spec in figures.RUN_FIGURES])
     return per_run
-
-
-def die_with_parent(parent: int) -> None:
-    """Make this (forked) process end when its parent `parent` does, however that ends (SIGKILL too): the
-    kernel's parent-death signal on Linux, else a thread that watches the parent's pid."""
-    try:
-        if ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
-            if os.getppid() != parent:  # it died before the signal was asked for
-                os._exit(1)
-            return
-    except (OSError, AttributeError):
-        pass
-    import threading
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.1)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
 
 
 def _forked(conn, parent: int) -> None:
