@@ -41,7 +41,7 @@ from brachiate.docsection import write_section
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results" / "performance"  # the numbers; the tables go in docs/performance.md
-DEFAULT_BASELINE = "be4e0ba"  # before issue 16's restructuring of the kernels (jitcache, lanes, named state)
+DEFAULT_BASELINE = "be4e0ba"  # before the kernels were restructured (jitcache, lanes, named state)
 
 CHILD = r"""
 import json, sys, time

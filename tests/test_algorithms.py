@@ -1,4 +1,4 @@
-"""The stronger optimisers of issue 14: MOEA/D and ε-constraint CMA-ES restarts (epscma), the settings that
+"""The stronger optimisers: MOEA/D and ε-constraint CMA-ES restarts (epscma), the settings that
 belong to each algorithm, the preset `best`, and --confirm-dt (docs/optimisers.md, Algorithms)."""
 
 from __future__ import annotations

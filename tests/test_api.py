@@ -1,4 +1,4 @@
-"""The Python API speaks for itself (issue 17.3): `brachiate.evolve` is the subpackage and the entry point,
+"""The Python API speaks for itself: `brachiate.evolve` is the subpackage and the entry point,
 and a config that cannot be run cannot be made, whichever way it is made."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Presets, bodies and algorithms are typer choices (issue 17.10): `--help` lists them, and any other value is
+"""Presets, bodies and algorithms are typer choices: `--help` lists them, and any other value is
 one line naming them, exit status 2, nothing written. The algorithms are the registry's, whatever it holds."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Crash safety of run folders (docs/evolution.md, "Crash safety"; issue 15).
+"""Crash safety of run folders (docs/evolution.md, "Crash safety").
 
 A crash is injected before every file operation of a small run, in turn:
 the run is forked, the child dies with `os._exit` right before its Nth file

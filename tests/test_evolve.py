@@ -1,4 +1,4 @@
-"""Evolution runs: the population rules, determinism, checkpoints and resume (docs/model.md, Evolution; issue 3)."""
+"""Evolution runs: the population rules, determinism, checkpoints and resume (docs/model.md, Evolution)."""
 
 from __future__ import annotations
 

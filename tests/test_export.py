@@ -1,4 +1,4 @@
-"""`brachiate export --format mjcf` (issue 17.9): MuJoCo loads the file, its viewer has geoms to show, and the
+"""`brachiate export --format mjcf`: MuJoCo loads the file, its viewer has geoms to show, and the
 model driven as the file says replays the genome's first swing as `brachiate.simulate` runs it."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`--resume DIR --generations N` (issue 17.10; docs/evolution.md, "Extending a run"): a finished run reopened,
+"""`--resume DIR --generations N` (docs/evolution.md, "Extending a run"): a finished run reopened,
 or an unfinished one set to a new total, ends with the same bytes as a run asked for N from the start, and a
 crash at any file operation of the extension leaves the old finished run or an extension that a rerun
 completes (the fault injection of test_crash.py: BRACHIATE_CRASH_AT=N, every operation in turn)."""

@@ -1,5 +1,5 @@
-"""studies.front_gaits (issue 14.6): the fixed points it reports are fixed points of the swing map, its
-periodicity variants are the analysis module's, and its comparisons are scipy's Mann–Whitney."""
+"""studies.front_gaits, the paper's claim at the front: the fixed points it reports are fixed points of the swing
+map, its periodicity variants are the analysis module's, and its comparisons are scipy's Mann–Whitney."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""A GENOME.json that says what it was simulated with is simulated with that (issue 17.2)."""
+"""A GENOME.json that says what it was simulated with is simulated with that (its body and simulation
+settings, not the defaults); a flag that contradicts the file is an error; a bare genome takes the flags."""
 
 from __future__ import annotations
 

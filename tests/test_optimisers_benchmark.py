@@ -1,4 +1,4 @@
-"""studies.optimisers, the fair comparison of the optimisers (issue 14.3), on a tiny budget.
+"""studies.optimisers, the fair comparison of the optimisers, on a tiny budget.
 
 Its statistics are recomputed here from the table it writes, with scipy and
 statsmodels called directly; a rerun reads its cache instead of running

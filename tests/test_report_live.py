@@ -1,4 +1,4 @@
-"""The report of a run in progress (issue 17.8): read from its committed generations, written beside its
+"""The report of a run in progress: read from its committed generations, written beside its
 folder and never into it, marked "in progress", reloading itself; `brachiate watch` rewrites it until the
 run finishes."""
 

@@ -1,5 +1,5 @@
-"""The report's figures drawn in a forked process while the animation, claims and gaits are made (issue 17,
-Speed): the same files, byte for byte, as drawn one after another in one process."""
+"""The report's figures drawn in a forked process while the animation, claims and gaits are made
+(docs/report.md): the same files, byte for byte, as drawn one after another in one process."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The robustness study of a sweep (docs/study.md; issue 13): its statistics against the libraries and by
+"""The robustness study of a sweep (docs/study.md): its statistics against the libraries and by
 hand, its claims recomputed from a run folder's own tables, and its bad input."""
 
 from __future__ import annotations

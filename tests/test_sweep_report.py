@@ -1,4 +1,4 @@
-"""A sweep's report (issue 17.7): its runs grouped by each grid factor's values, each group's medians with
+"""A sweep's report: its runs grouped by each grid factor's values, each group's medians with
 bootstrap intervals and its hypervolume per generation, per-run figures behind links; on request after
 `sweep --no-report`."""
 

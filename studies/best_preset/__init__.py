@@ -1,4 +1,5 @@
-"""The preset `best` against the goals of issue 14 (writes docs/best_preset.md, results/best_preset/).
+"""The preset `best` against the goals set for the stronger optimisers (writes docs/best_preset.md and
+results/best_preset/).
 
     nice -n 10 .venv/bin/python -m studies.best_preset                 # seeds 1..10
     nice -n 10 .venv/bin/python -m studies.best_preset --seeds 1,2,3 --set epscma.constraint=complete
@@ -15,7 +16,7 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
   hypervolume fraction >= 0.9.
 
 `--set KEY=VALUE` changes the preset as `brachiate evolve --set` does (e.g. to measure a variant). The gibbon
-arm (issue 14.5), against its own reference front and 99% of its 110.4 m ceiling:
+arm (the body `gibbon`, arm 0.92 m), against its own reference front and 99% of its 110.4 m ceiling:
 
     nice -n 10 .venv/bin/python -m studies.best_preset --set body.arm_length=0.92 \
         --reference results/fronts/gibbon_torque_max_1.parquet --goal-distance 109.3 --goal-eta 0 \
@@ -105,7 +106,7 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
         "# The preset `best` against the goals",
         "",
         f"`{command}` (studies/best_preset): one `--preset best` run a seed at the paper's budget,",
-        "measured on everything it simulated, each front member confirmed at dt/4 first. Goal (issue 14): on",
+        "measured on everything it simulated, each front member confirmed at dt/4 first. Goal: on",
         f"every seed a confirmed 60-swing brachiator of >= {goal_d:g} m at >= {goal_eta:g} m/J, and a median",
         f"hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {_name(reference)}).",
         "",

@@ -1,4 +1,4 @@
-"""The paper's claim at the front, in full (issue 14.6): periodicity variants and gaits of the front members.
+"""The paper's claim at the front, in full: periodicity variants and gaits of the front members.
 
     nice -n 10 .venv/bin/python -m studies.front_gaits        # writes results/fronts/gaits.json, two figures,
                                                                    # and a marked section of docs/optimisers.md

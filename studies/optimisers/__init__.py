@@ -1,4 +1,4 @@
-"""Fair comparisons of the optimisers against the reference front (issue 14.3; writes results/optimisers/
+"""Fair comparisons of the optimisers against the reference front (writes results/optimisers/
 and docs/optimisers.md).
 
     nice -n 10 .venv/bin/python -m studies.optimisers                  # every algorithm, 10 seeds, 1x and 10x

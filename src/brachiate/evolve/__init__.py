@@ -11,7 +11,7 @@
 The package is also the function: ``brachiate.evolve(config, out=...)`` calls
 `run.evolve`, so that ``brachiate.evolve`` can be both the subpackage (its
 ``preset``, ``EvolveConfig``, ``run``, …) and the entry point API users have
-always called (issue 17.3; the module's class is swapped for a callable one,
+always called (the module's class is swapped for a callable one,
 as Python's data model allows for modules).
 """
 
