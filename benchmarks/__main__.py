@@ -1,6 +1,6 @@
 """Speed, measured side by side in one process (writes docs/performance.md and .json).
 
-    .venv/bin/python -m benchmarks            # or: make bench   (about 1 minute on 2 cores)
+    .venv/bin/python -m benchmarks            # or: make bench   (how long it takes: docs/speed.md)
 
 - our RK4 steps per second on one thread (one brachiator; a batch in SIMD
   lanes; a random first generation);

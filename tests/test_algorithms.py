@@ -276,7 +276,7 @@ print(len(f.stats.cache_hits), len(f.stats.cache_misses))
 
 
 def test_agemoea2s_compiled_functions_come_from_numbas_cache():
-    """pymoo compiles AGE-MOEA-II's numba functions without a cache, 5-9 s in every process that runs it (each
+    """pymoo compiles AGE-MOEA-II's numba functions without a cache, again in every process that runs it (each
     run, each resume); brachiate turns numba's cache on for them, so a second process loads them."""
     import sys
 

@@ -379,7 +379,8 @@ def rk4_piece(k, genome, n, spk, dt, h0, h, y, trig):
     events, and it uses the same torques as the full step would at those times.
     A call, not inlined: the slow path, event location and kink integration
     share this one compiled copy (inlining it at each call site was no faster,
-    measured, and tripled the first compile).
+    measured, and made the first compile much longer: docs/speed.md, "Why the
+    code is shaped as it is").
     """
     seg = n // spk
     u0 = (n - seg * spk) / spk + (h0 / dt) / spk

@@ -261,7 +261,8 @@ def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
     ybelow = select(below | (g1 < 0.0), 1.0, 0.0)
 
     _put_state(z, j, stride, Z_Y, y1, trig1)
-    # Never read, but written: without this store the loop's registers are allocated otherwise, ~0.7% slower.
+    # Never read, but written: without this store the loop's registers are allocated otherwise, and slower
+    # (docs/speed.md, "Why the code is shaped as it is").
     z[Z.YBELOW * stride + j] = ybelow
     z[Z.FLAG * stride + j] = select(flag, 1.0, 0.0)
     z[Z.BIG * stride + j] = select(big, 1.0, 0.0)
@@ -411,12 +412,13 @@ def init_lane(z, j, stride, genome, k, s, traj, result):
 
 
 # --- slow_step and its parts -------------------------------------------------------------------------
-# Inlined but for the grab, as measured: each compiled function costs ~0.2 s of first compile and one more
-# optimization of its whole call tree (each part a call: +2 s, ~20% of the cold start), and an array passed
+# Inlined but for the grab, as measured: each compiled function costs its own first compile and one more
+# optimization of its whole call tree (each part a call lengthens the cold start), and an array passed
 # into a call or an inlined loop costs an atomic reference count per step (k, s and the genome rows are
-# shared by the threads: the plain step as a call cost 2.5% of the warm speed). So the plain step, taken
+# shared by the threads: the plain step as a call slowed the warm loop). So the plain step, taken
 # at every knot, passes no part that takes arrays but its inlined commit; the event path, taken about
-# once a swing, holds the rest; the grab, once a swing and with a small call tree, is a call.
+# once a swing, holds the rest; the grab, once a swing and with a small call tree, is a call. What each
+# costs: docs/speed.md, "Why the code is shaped as it is".
 @njit(cache=True, error_model="numpy")
 def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     """Lane j's step where `candidate_step` flagged it: the full step's end, then the event path
@@ -708,7 +710,8 @@ def run_population(genomes, k, s, results, groups):
     …: a run of expensive rows (the 60-swing elites of a generation, a sorted
     population) is dealt out evenly. The threads are Python's, each running
     the compiled `run_lanes` without the GIL: numba's prange would cost a
-    second compile of the whole loop at first use (~3 s) for nothing more.
+    second compile of the whole loop at first use for nothing more
+    (docs/speed.md, "Why the code is shaped as it is").
     """
     warm_up()
     groups = max(1, min(int(groups), genomes.shape[0]))

@@ -137,8 +137,9 @@ def animate(run: RunData, out: Path, *, fps: float = 15.0, seconds: float | None
 
     The camera holds still on the current handhold through a swing and moves
     on with each grab, so within a swing only the body and the caption are
-    drawn anew over the frame's saved background (blitting): about 4x faster
-    than drawing every frame whole, which the axes' labels made slow.
+    drawn anew over the frame's saved background (blitting): faster than
+    drawing every frame whole, which the axes' labels made slow (docs/speed.md,
+    "Why the code is shaped as it is").
     """
     for fmt in formats or ("",):
         check_options(fps=fps, width=width, seconds=seconds, fmt=fmt)

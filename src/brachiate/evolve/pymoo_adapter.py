@@ -86,8 +86,8 @@ def agemoea2():
     """pymoo's `AGEMOEA2` class, its numba functions (and those of AGE-MOEA, which it calls) cached on disk.
 
     pymoo compiles them with numba's default, no cache, so every process that ran AGE-MOEA-II (every run, and
-    every resume of one) spent 5-9 s compiling them again; cached, about 0.3 s. Where no cache folder is
-    writable they are compiled as before.
+    every resume of one) compiled them again; cached, a process loads them (what that saves: docs/speed.md,
+    "Why the code is shaped as it is"). Where no cache folder is writable they are compiled as before.
     """
     global _AGE2_CACHED
     from pymoo.algorithms.moo import age, age2
