@@ -90,3 +90,36 @@ def test_every_results_folder_names_its_provenance():
     folders = {f.relative_to(ROOT / "results").parts[0] for f in tracked("results") if f.parent != ROOT / "results"}
     missing = [d for d in sorted(folders) if f"| `{d}/` |" not in index]
     assert not missing, f"results/README.md has no provenance row for: {missing}"
+
+
+#: Where code and prose live (results/ holds what the studies computed, and is left out).
+SOURCE_TREES = ("src", "tests", "studies", "benchmarks", "tools", "docs", "README.md", "CHANGELOG.md")
+TEXT_SUFFIXES = {".py", ".md", ".toml", ".html", ".txt", ".cfg", ".sh"}
+
+#: A reference to this project's tracker by number ("issue N", "Issues N.M", "issue #N", "PR #N", "(#N)"):
+#: the number means nothing to a reader of the repository, so say what the thing is instead. Another
+#: project's tracker, cited as owner/repo#N (apache/arrow#34314) or by its URL (…/issues/N), is allowed.
+ISSUE_REF = re.compile(r"(?i:\bissues?)(?:\s+#?|#)\d+(?:\.\d+)*|\bPRs?\s*#\d+|(?i:\bpull requests?)\s+#?\d+|\(#\d+\)")
+
+
+def test_the_issue_reference_pattern_finds_references_and_spares_citations():
+    found = ["issue N", "Issue N.3", "(issue N)", "issues N and 3", "see\nissue N", "Issue #N", "PR #N", "(#N)",
+             "pull request N"]
+    spared = ["apache/arrow#N", "github.com/numba/numba/issues/N", "an issue of N ms", "tissue N", "color: #N;",
+              "issue_N", "the issueN variable"]
+    for text in found:
+        assert ISSUE_REF.search(text.replace("N", "14")), text
+    for text in spared:
+        assert not ISSUE_REF.search(text.replace("N", "14")), text
+
+
+def test_no_code_or_prose_refers_to_an_issue_by_number():
+    files = [f for under in SOURCE_TREES for f in tracked(under) if f.suffix in TEXT_SUFFIXES and f.is_file()]
+    assert len(files) > 100, f"found only {len(files)} files to read"
+    hits = []
+    for f in files:
+        text = f.read_text(encoding="utf-8", errors="replace")
+        for m in ISSUE_REF.finditer(text):
+            line = text.count("\n", 0, m.start()) + 1
+            hits.append(f"{f.relative_to(ROOT)}:{line}: {m.group(0)!r}")
+    assert not hits, "an issue number means nothing to a reader; say what the thing is: " + "; ".join(hits)
