@@ -1,4 +1,4 @@
-"""The stronger optimisers of issue 14: MOEA/D and ε-constraint CMA-ES restarts (epscma), the settings that
+"""The stronger optimisers: MOEA/D and ε-constraint CMA-ES restarts (epscma), the settings that
 belong to each algorithm, the preset `best`, and --confirm-dt (docs/optimisers.md, Algorithms)."""
 
 from __future__ import annotations
@@ -276,7 +276,7 @@ print(len(f.stats.cache_hits), len(f.stats.cache_misses))
 
 
 def test_agemoea2s_compiled_functions_come_from_numbas_cache():
-    """pymoo compiles AGE-MOEA-II's numba functions without a cache, 5-9 s in every process that runs it (each
+    """pymoo compiles AGE-MOEA-II's numba functions without a cache, again in every process that runs it (each
     run, each resume); brachiate turns numba's cache on for them, so a second process loads them."""
     import sys
 
