@@ -143,6 +143,16 @@ def test_readers_need_only_read_access(cli, finished, tmp_path):
     r = _read_only(cli, sweep / "s0", sweep / "s0", "study", str(sweep), "--null-samples", "0", "--quiet")
     assert r.returncode == 0, r.stderr
     assert (sweep / "study" / "study.md").is_file()
+    # the whole sweep folder read-only: its study goes where --out says, and without --out it is one line
+    shutil.rmtree(sweep / "study")
+    swept = tree(sweep)
+    r = _read_only(cli, sweep, sweep, "study", str(sweep), "--out", str(tmp_path / "st"), "--null-samples", "0",
+                   "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "st" / "study.md").is_file()
+    one_line_error(_read_only(cli, sweep, sweep, "study", str(sweep), "--null-samples", "0", "--quiet"),
+                   "Read-only file system")
+    assert tree(sweep) == swept
     assert tree(finished) == before
 
 

@@ -580,6 +580,7 @@ def study(
     sweep_dir: str = typer.Argument(..., metavar="SWEEP_DIR", help="a folder written by brachiate sweep"),
     null_samples: int = typer.Option(20_000, "--null-samples", metavar="N",
                                      help="random brachiators drawn for the null model (0: skip it)"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="where to write the study [default: SWEEP_DIR/study]"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
 ) -> None:
     """Which readings reproduce which claims: hold rates per cell, factor effects (docs/study.md)."""
@@ -596,7 +597,7 @@ def study(
         n = len(read_sweep_runs(sweep_dir).finished)
         done = []
         with _Progress("study", n, quiet=quiet) as progress:
-            page = write_study(sweep_dir, null_samples=null_samples,
+            page = write_study(sweep_dir, out=out, null_samples=null_samples,
                                on_run=lambda name: (done.append(name), progress.set(len(done), name)))
     except (InputError, StudyError, RunFolderError) as e:
         fail(str(e))
