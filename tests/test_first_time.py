@@ -6,8 +6,8 @@ The README's ``sh`` blocks are what a new user copies. This test clones the repo
 code is what runs), and runs there every line of those blocks that starts with ``brachiate``, in the
 README's order, each under a timeout. Each block starts with an empty numba cache of its own
 (``NUMBA_CACHE_DIR``): a reader may start at any block, and its first command then compiles the
-physics, as on a new machine. The ``make run`` and
-``make test`` lines are left out on purpose: they are the main job and this suite. The install lines
+physics, as on a new machine. The ``make run``,
+``make test`` and ``make check`` lines are left out on purpose: they are the main job and this suite. The install lines
 (``python3 -m venv``, activating the venv) are left out too: this venv is the one installed. Any other
 line is an error, so that nothing in a README block goes untested unnoticed.
 
@@ -41,6 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 NOT_RUN = {
     "make run": "the main job itself (the paper's experiment, minutes)",
     "make test": "this suite itself",
+    "make check": "the quick tier of this suite",
     "python3 -m venv": "the install: this venv is the one installed",
     ". .venv/bin/activate": "the install: PATH is set here instead",
 }
