@@ -38,7 +38,7 @@ import numpy as np
 
 import brachiate
 from brachiate.docsection import kept_sections
-from brachiate.simulate import DEFAULT_DT
+from brachiate.simulation import DEFAULT_DT
 
 from . import scipy_baseline
 
@@ -222,7 +222,7 @@ def profile_evolve() -> dict:
     import cProfile
     import pstats
 
-    from brachiate.evolve import preset
+    from brachiate.evolution import preset
 
     prof = cProfile.Profile()
     prof.enable()
@@ -232,7 +232,7 @@ def profile_evolve() -> dict:
     prof.disable()
     stats = pstats.Stats(prof)
     physics = sum(v[3] for k, v in stats.stats.items() if k[2] == "run_population")
-    evaluate = sum(v[3] for k, v in stats.stats.items() if k[2] == "evaluate" and "simulate.py" in k[0])
+    evaluate = sum(v[3] for k, v in stats.stats.items() if k[2] == "evaluate" and "simulation.py" in k[0])
     return {"wall_s": wall, "physics_s": physics, "evaluate_s": evaluate, "physics_share": physics / wall}
 
 
@@ -267,7 +267,7 @@ def scaling() -> dict:
 
 def evolved_parallel_efficiency() -> dict:
     """All threads against one on a generation of evolved brachiators: 100 starts near the reference gait."""
-    from brachiate.analysis.periodic import nearest_fixed_point
+    from brachiate.analysis.return_map import nearest_fixed_point
 
     fp, _, _ = nearest_fixed_point(GENOME)
     rng = np.random.default_rng(3)

@@ -48,8 +48,8 @@ import json, sys, time
 import numba
 import numpy as np
 import brachiate
-from brachiate.evolve import preset
-from brachiate.evolve.run import evolve as run_evolve
+from brachiate.evolution import preset
+from brachiate.evolution.run import evolve as run_evolve
 from brachiate.genome import GenomeBounds, random_population
 
 genome = json.loads(open(sys.argv[1]).read())["genome"]

@@ -89,14 +89,14 @@ def stages(folder: Path) -> dict:
 
     import brachiate.cli  # noqa: F401 - what the command imports first
     from brachiate import evolve
-    from brachiate.evolve import preset
+    from brachiate.evolution import preset
     lap("import brachiate.cli")
     shutil.rmtree(folder, ignore_errors=True)
     evolve(preset("paper"), out=folder)
     lap("evolve (paper, seed 0)")
     from brachiate.analysis import animation, data, figures
     from brachiate.analysis.claims import claims, correlations
-    from brachiate.analysis.periodic import evolved_gaits
+    from brachiate.analysis.return_map import evolved_gaits
     lap("import the report (matplotlib, scipy.stats, jinja2)")
     run = data.load_run(folder)
     _ = run.best_result

@@ -45,8 +45,8 @@ def main() -> None:
 
     from brachiate import sweep
     from brachiate.cluster import client
-    from brachiate.evolve import preset
-    from brachiate.evolve.run import evolve as run_evolve
+    from brachiate.evolution import preset
+    from brachiate.evolution.run import evolve as run_evolve
 
     cores = os.cpu_count() or 1
     config = preset("paper")

@@ -12,13 +12,13 @@ import pyarrow.parquet as pq
 import pytest
 
 import brachiate
-from brachiate.evolve import ConfigError, preset, resolve
-from brachiate.evolve.algorithms import ALGORITHM_CLASSES, EpsCMAAlgorithm, Population, survivors
-from brachiate.evolve.config import ALGORITHMS, PRESET_NAMES, EpsCMA
-from brachiate.evolve.problem import MEASURES
-from brachiate.evolve.run import best_record, confirm_front
+from brachiate.evolution import ConfigError, preset, resolve
+from brachiate.evolution.algorithms import ALGORITHM_CLASSES, EpsCMAAlgorithm, Population, survivors
+from brachiate.evolution.config import ALGORITHMS, PRESET_NAMES, EpsCMA
+from brachiate.evolution.problem import MEASURES
+from brachiate.evolution.run import best_record, confirm_front
 from brachiate.runs import RunFolderError
-from brachiate.simulate import evaluate
+from brachiate.simulation import evaluate
 
 from .test_fronts import STEP_ARTEFACT
 
@@ -185,7 +185,7 @@ def test_a_sweep_refuses_a_setting_of_another_algorithm_in_the_run_it_reaches(tm
 def test_a_runs_own_config_toml_can_be_given_again(tmp_path, algorithm):
     """config.toml holds every section, other algorithms' included, at the preset's values: not a setting of
     another algorithm, so `evolve --config RUN/config.toml` starts the same run again."""
-    from brachiate.evolve.run import load_config
+    from brachiate.evolution.run import load_config
 
     config = dataclasses.replace(preset("default"), algorithm=algorithm, population=8, generations=2)
     brachiate.evolve(config, out=tmp_path / "run")
@@ -265,7 +265,7 @@ def test_epscma_without_cma_installed_is_a_config_error_naming_the_package(monke
 
 
 AGE2_CACHE = """
-from brachiate.evolve.pymoo_adapter import agemoea2
+from brachiate.evolution.pymoo_adapter import agemoea2
 agemoea2()
 from pymoo.algorithms.moo import age2
 import numpy as np

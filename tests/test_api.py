@@ -1,5 +1,5 @@
-"""The Python API speaks for itself (issue 17.3): `brachiate.evolve` is the subpackage and the entry point,
-and a config that cannot be run cannot be made, whichever way it is made."""
+"""The Python API speaks for itself: `brachiate.evolve` is the entry point (a function) and
+`brachiate.evolution` the subpackage, and a config that cannot be run cannot be made, whichever way it is made."""
 
 from __future__ import annotations
 
@@ -11,18 +11,16 @@ import types
 import pytest
 
 import brachiate
-from brachiate.evolve import ALGORITHMS, ConfigError, EvolveConfig, preset
-from brachiate.evolve.algorithms import ALGORITHM_CLASSES
-from brachiate.evolve.run import evolve as evolve_function
+from brachiate.evolution import ALGORITHMS, ConfigError, EvolveConfig, preset
+from brachiate.evolution.algorithms import ALGORITHM_CLASSES
+from brachiate.evolution.run import evolve as evolve_function
 
 
-def test_brachiate_evolve_is_the_subpackage_and_still_runs_an_experiment():
-    package = importlib.import_module("brachiate.evolve")
-    assert brachiate.evolve is package and isinstance(package, types.ModuleType)
-    import brachiate.evolve as imported  # `import a.b as m` reads attribute b of a: once the function
-
-    assert imported is package
-    assert brachiate.evolve.preset is preset and brachiate.evolve.EvolveConfig is EvolveConfig
+def test_brachiate_evolve_is_the_function_and_evolution_the_subpackage():
+    package = importlib.import_module("brachiate.evolution")
+    assert brachiate.evolution is package and isinstance(package, types.ModuleType)
+    assert brachiate.evolve is evolve_function and not isinstance(brachiate.evolve, types.ModuleType)
+    assert brachiate.evolution.preset is preset and brachiate.evolution.EvolveConfig is EvolveConfig
     assert inspect.signature(brachiate.evolve) == inspect.signature(evolve_function)
     config = dataclasses.replace(preset("default"), population=4, generations=2, seed=3)
     called = brachiate.evolve(config)  # the call API users have always made

@@ -6,6 +6,10 @@ no test but the studies' own imports them."""
 from __future__ import annotations
 
 import ast
+import importlib
+import importlib.util
+import pkgutil
+import types
 from pathlib import Path
 
 import pytest
@@ -23,8 +27,8 @@ LAYERS = (
     ("dynamics", "jitcache"),
     ("genome",),
     ("lanes", "gpu"),
-    ("simulate", "validation", "genome_file"),
-    ("evolve", "cluster"),
+    ("simulation", "validation", "genome_file"),
+    ("evolution", "cluster"),
     ("sweep",),
     ("analysis",),
     ("cli", "__main__", ""),  # "" is the package itself, whose __init__ gathers the API
@@ -101,12 +105,40 @@ def test_no_import_cycle():
 
 
 def test_the_import_reader_sees_relative_and_absolute_imports():
-    assert "runs" in imports("evolve.run") and "evolve.checkpoint" in imports("evolve.run")
-    assert "simulate" in imports("cluster")
+    assert "runs" in imports("evolution.run") and "evolution.checkpoint" in imports("evolution.run")
+    assert "simulation" in imports("cluster")
 
+
+
+def test_no_module_shares_its_name_with_another_public_attribute():
+    """Modules are named for what they hold, functions for what they do: in the package and in each of its
+    subpackages, a public attribute named as a submodule is that submodule, so `import a.b as m` gives the
+    module b, whatever a's __init__ imports (`brachiate.simulate` is the function, of `brachiate.simulation`)."""
+    packages = ["brachiate", *sorted(f"brachiate.{m}" for m, p in MODULES.items() if m and p.name == "__init__.py")]
+    wrong = []
+    for name in packages:
+        package = importlib.import_module(name)
+        for sub in pkgutil.iter_modules(package.__path__):
+            attr = getattr(package, sub.name, None)
+            if attr is not None and not (isinstance(attr, types.ModuleType) and attr.__name__ == f"{name}.{sub.name}"):
+                wrong.append(f"{name}.{sub.name} is a module and {name}'s attribute {sub.name} is {attr!r}")
+    assert not wrong, "\n".join(wrong)
+    import brachiate
+
+    for function in ("simulate", "evolve"):
+        assert callable(getattr(brachiate, function)) and function in brachiate.__all__
+        assert not isinstance(getattr(brachiate, function), types.ModuleType), function
+        assert importlib.util.find_spec(f"brachiate.{function}") is None, f"a module brachiate.{function}"
+    import brachiate.evolution as evolution
+    import brachiate.simulation as simulation
+
+    assert isinstance(simulation, types.ModuleType) and simulation.__name__ == "brachiate.simulation"
+    assert simulation.simulate is brachiate.simulate and simulation.evaluate is brachiate.evaluate
+    assert isinstance(evolution, types.ModuleType) and evolution.__name__ == "brachiate.evolution"
+    assert evolution.evolve is brachiate.evolve and evolution.resume is brachiate.resume
 
 def test_an_unsupported_pymoo_is_refused_loudly(monkeypatch):
-    from brachiate.evolve import pymoo_adapter
+    from brachiate.evolution import pymoo_adapter
 
     pymoo_adapter.check_version()  # the installed one is supported
     monkeypatch.setattr(pymoo_adapter.metadata, "version", lambda name: "0.7.1")

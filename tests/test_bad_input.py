@@ -17,8 +17,8 @@ import pytest
 
 import brachiate
 from brachiate.analysis.data import load_run
-from brachiate.evolve import ConfigError, preset
-from brachiate.evolve.config import EvolveConfig, Mutation
+from brachiate.evolution import ConfigError, preset
+from brachiate.evolution.config import EvolveConfig, Mutation
 from brachiate.runs import RunFolderError
 
 ZEROS = ", 0" * 24

@@ -112,8 +112,8 @@ def test_cli_habits(cli, tmp_path):
 def test_evolve_help_lists_every_algorithm(cli):
     import subprocess
 
-    from brachiate.evolve import ALGORITHMS
-    from brachiate.evolve.algorithms import ALGORITHM_CLASSES
+    from brachiate.evolution import ALGORITHMS
+    from brachiate.evolution.algorithms import ALGORITHM_CLASSES
 
     out = " ".join(subprocess.run([cli, "evolve", "--help"], capture_output=True, text=True).stdout.split())
     assert f"--algorithm <{'|'.join(ALGORITHM_CLASSES)}>" in out  # the typer choice, from the registry

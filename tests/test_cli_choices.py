@@ -8,8 +8,8 @@ import subprocess
 import pytest
 
 from brachiate.body import PRESETS
-from brachiate.evolve.algorithms import ALGORITHM_CLASSES
-from brachiate.evolve.config import PRESET_NAMES
+from brachiate.evolution.algorithms import ALGORITHM_CLASSES
+from brachiate.evolution.config import PRESET_NAMES
 
 CHOICES = {
     ("evolve", "--preset"): tuple(PRESET_NAMES),
@@ -53,7 +53,7 @@ def test_the_command_lines_synopsis_names_every_algorithm():
     import re
     from pathlib import Path
 
-    from brachiate.evolve.config import ALGORITHMS
+    from brachiate.evolution.config import ALGORITHMS
 
     synopsis = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text(encoding="utf-8")
     listed = re.search(r"--algorithm ([a-z0-9|]+)\]", synopsis)

@@ -7,7 +7,7 @@ import tomllib
 
 import pytest
 
-from brachiate.evolve import ConfigError, resolve
+from brachiate.evolution import ConfigError, resolve
 
 
 def run(cli, *args, cwd=None, report=False):

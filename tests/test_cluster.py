@@ -21,7 +21,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import brachiate
-from brachiate.evolve import ConfigError
+from brachiate.evolution import ConfigError
 from brachiate.sweep import read_sweep
 
 DASK = str(Path(sys.executable).with_name("dask"))

@@ -26,9 +26,9 @@ import pytest
 
 import brachiate
 from brachiate import runs, sweep
-from brachiate.evolve import preset
+from brachiate.evolution import preset
 
-ALGORITHMS = brachiate.evolve.registry.names()  # every algorithm, from the registry of their declarations
+ALGORITHMS = brachiate.evolution.registry.names()  # every algorithm, from the registry of their declarations
 
 
 def tiny(algorithm: str, seed: int = 4):

@@ -82,6 +82,6 @@ def test_the_api_takes_numbers_of_numpy_and_refuses_what_is_not_a_real_number():
     ro = np.array(g)
     ro.setflags(write=False)
     assert brachiate.simulate(ro).distance == brachiate.simulate(g).distance
-    from brachiate.simulate import as_genome, as_population
+    from brachiate.simulation import as_genome, as_population
 
     assert as_genome(ro).flags.writeable and as_population(np.atleast_2d(ro)).flags.writeable

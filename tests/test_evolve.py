@@ -15,9 +15,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import brachiate
-from brachiate.evolve import EvolveConfig, hypervolume, load_config, preset
-from brachiate.evolve.algorithms import PaperAlgorithm, generation_rng
-from brachiate.evolve.problem import BrachiationProblem
+from brachiate.evolution import EvolveConfig, hypervolume, load_config, preset
+from brachiate.evolution.algorithms import PaperAlgorithm, generation_rng
+from brachiate.evolution.problem import BrachiationProblem
 from brachiate.genome import GENE_NAMES
 
 FILES = ("config.toml", "individuals.parquet", "generations.parquet", "best.json")
@@ -276,7 +276,7 @@ def test_any_pymoo_algorithm_runs_on_the_problem():
 
 
 def test_the_archive_front_keeps_the_hypervolume_of_everything():
-    from brachiate.evolve.run import archive_front
+    from brachiate.evolution.run import archive_front
 
     config = EvolveConfig()
     rng = np.random.default_rng(11)
@@ -347,7 +347,7 @@ def test_every_reading_runs_and_is_diagnosed(changes):
 @pytest.mark.parametrize("algorithm", ["smsemoa", "agemoea2"])
 def test_the_hypervolume_methods_see_bounded_objectives(algorithm):
     """SMS-EMOA's contributions and AGE-MOEA-II's normalisation must not see 1e6 m/J for +inf."""
-    from brachiate.evolve.run import _problem
+    from brachiate.evolution.run import _problem
 
     config = small(algorithm=algorithm)
     p = _problem(config)
@@ -362,7 +362,7 @@ def test_the_hypervolume_methods_see_bounded_objectives(algorithm):
 
 
 def test_hypervolume_u_does_not_saturate_where_the_known_front_lies():
-    from brachiate.evolve.run import hypervolume_u
+    from brachiate.evolution.run import hypervolume_u
 
     config = small()
     c = config.distance_ceiling

@@ -16,9 +16,9 @@ import pytest
 
 import brachiate
 from brachiate import runs
-from brachiate.evolve import checkpoint, preset
-from brachiate.evolve.algorithms import ALGORITHM_CLASSES
-from brachiate.evolve.run import is_finished
+from brachiate.evolution import checkpoint, preset
+from brachiate.evolution.algorithms import ALGORITHM_CLASSES
+from brachiate.evolution.run import is_finished
 
 from .test_crash import count_ops, crashed, same_tree, tree
 

@@ -18,7 +18,7 @@ import brachiate
 from brachiate.analysis import figures, placement
 from brachiate.analysis.animation import AnimationError, animate, check_options
 from brachiate.analysis.data import load_run
-from brachiate.evolve import preset
+from brachiate.evolution import preset
 from brachiate.genome import GENE_NAMES, torques
 
 
@@ -174,7 +174,7 @@ def test_torque_curves_are_the_genomes_knots(run, drawn):
 
 
 def test_the_return_map_shows_the_runs_grab_states_and_a_fixed_point(run, drawn):
-    from brachiate.analysis.periodic import swing
+    from brachiate.analysis.return_map import swing
 
     fig = drawn["return_map"]
     states = np.array([[g.alpha, g.theta, g.omega] for g in run.best_result.grabs])

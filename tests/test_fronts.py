@@ -30,7 +30,7 @@ from brachiate.analysis.fronts import (
     nondominated,
     write_front,
 )
-from brachiate.evolve.problem import MEASURES
+from brachiate.evolution.problem import MEASURES
 
 FRONTS = Path(__file__).resolve().parents[1] / "results" / "fronts"
 NAMES = ("torque_max_1", "torque_max_2", "gibbon_torque_max_1")
@@ -318,9 +318,9 @@ def test_the_fronts_search_and_epscma_minimise_one_objective():
 
     from studies import fronts as bench
 
-    from brachiate.evolve import preset
-    from brachiate.evolve.algorithms import EpsCMAAlgorithm
-    from brachiate.evolve.config import EpsCMA
+    from brachiate.evolution import preset
+    from brachiate.evolution.algorithms import EpsCMAAlgorithm
+    from brachiate.evolution.config import EpsCMA
 
     config = dataclasses.replace(preset("best"), epscma=EpsCMA(constraint="none"))
     algo = EpsCMAAlgorithm(config, brachiate.BrachiationProblem())

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import brachiate
-from brachiate.evolve.operators import crossover, mutate, reflect
+from brachiate.evolution.operators import crossover, mutate, reflect
 from brachiate.genome import GENE_NAMES, BoundsError, GenomeBounds, random_population, split, torques
 
 

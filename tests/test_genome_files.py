@@ -9,7 +9,7 @@ import subprocess
 import pytest
 
 import brachiate
-from brachiate.evolve import preset
+from brachiate.evolution import preset
 
 
 @pytest.mark.parametrize("name", ["paper", "default", "gibbon"])

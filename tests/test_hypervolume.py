@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from brachiate.evolve import hv
+from brachiate.evolution import hv
 
 C = 164.4  # the paper body's distance ceiling [m], 2 L × 60 swings
 

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 import brachiate
-from brachiate.evolve import ConfigError, preset, resolve
-from brachiate.evolve.config import EvolveConfig, Mutation, Selection
+from brachiate.evolution import ConfigError, preset, resolve
+from brachiate.evolution.config import EvolveConfig, Mutation, Selection
 from brachiate.genome_file import MAX_BYTES, GenomeFileError, read_genome_file
 from brachiate.runs import RunFolderError
 
@@ -150,7 +150,7 @@ def test_the_api_and_a_sweep_refuse_it_too(tmp_path):
 def test_every_presets_config_toml_is_taken_again(tmp_path, name):
     """A run's config.toml holds every key, the switched-off ones at the preset's values: `evolve --config`
     of it starts the same run."""
-    from brachiate.evolve.run import config_toml
+    from brachiate.evolution.run import config_toml
 
     config = dataclasses.replace(preset(name), population=8, generations=2)
     (tmp_path / "config.toml").write_bytes(config_toml(config))
@@ -217,10 +217,10 @@ def test_evolve_into_a_run_folder_names_resume_and_resume_takes_it(tmp_path):
     with pytest.raises(RunFolderError) as e:
         brachiate.evolve(dataclasses.replace(preset("paper"), population=4, generations=1), out=run)
     text = str(e.value)
-    assert f"brachiate.evolve.resume({str(run)!r})" in text and "out=" in text, text
+    assert f"brachiate.evolution.resume({str(run)!r})" in text and "out=" in text, text
     assert "--out" not in text and "--resume" not in text, text  # no command-line flag
     assert snapshot(tmp_path) == before
-    assert brachiate.evolve.resume(run).evaluations == 4  # the advice works: the finished run read back
+    assert brachiate.evolution.resume(run).evaluations == 4  # the advice works: the finished run read back
 
 
 def test_the_command_line_still_names_its_flags(cli, tmp_path):

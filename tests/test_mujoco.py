@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import brachiate
-from brachiate.simulate import DEFAULT_DT
+from brachiate.simulation import DEFAULT_DT
 from brachiate.validation import mujoco_model
 
 from .conftest import load_vectors

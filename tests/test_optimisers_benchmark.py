@@ -142,7 +142,7 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
 
 
 def test_the_registry_gives_the_arms():
-    from brachiate.evolve.config import ALGORITHMS
+    from brachiate.evolution.config import ALGORITHMS
 
     arms = bench.arms()
     assert arms["paper"] == ("paper", "paper") and arms["default"] == ("default", "paper")

@@ -11,7 +11,7 @@ from numba import njit
 import brachiate
 from brachiate import dynamics as dyn
 from brachiate.body import PRESETS
-from brachiate.simulate import DEFAULT_DT
+from brachiate.simulation import DEFAULT_DT
 
 from .conftest import load_vectors
 

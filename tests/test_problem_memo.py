@@ -3,8 +3,8 @@
 import numpy as np
 
 import brachiate
-from brachiate.evolve import BrachiationProblem
-from brachiate.evolve import problem as problem_module
+from brachiate.evolution import BrachiationProblem
+from brachiate.evolution import problem as problem_module
 from brachiate.genome import GenomeBounds, random_population
 
 
@@ -60,8 +60,8 @@ def test_a_collapsed_run_simulates_far_fewer_genomes_than_it_evaluates():
     """The paper preset without mutation: children equal to their parents are looked up."""
     from dataclasses import replace
 
-    from brachiate.evolve import preset
-    from brachiate.evolve.run import evolve as run_evolve
+    from brachiate.evolution import preset
+    from brachiate.evolution.run import evolve as run_evolve
 
     ev = Counting()
     cfg = replace(preset("paper"), population=30, generations=8, seed=1)

@@ -9,7 +9,7 @@ import pytest
 
 import brachiate
 from brachiate import dynamics as dyn
-from brachiate.simulate import DEFAULT_DT
+from brachiate.simulation import DEFAULT_DT
 
 from .conftest import load_vectors, number
 

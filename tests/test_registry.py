@@ -1,5 +1,5 @@
-"""The algorithms' registry (src/brachiate/evolve/registry.py): every list of the algorithms is built from the
-declarations of their classes, so a new algorithm is one new module of `brachiate.evolve.algorithms`."""
+"""The algorithms' registry (src/brachiate/evolution/registry.py): every list of the algorithms is built from the
+declarations of their classes, so a new algorithm is one new module of `brachiate.evolution.algorithms`."""
 
 from __future__ import annotations
 
@@ -13,8 +13,15 @@ from pathlib import Path
 import pytest
 
 import brachiate
-from brachiate.evolve import registry
-from brachiate.evolve.config import ALGORITHM_SETTINGS, ALGORITHMS, NSGA2, ConfigError, EvolveConfig, algorithm_settings
+from brachiate.evolution import registry
+from brachiate.evolution.config import (
+    ALGORITHM_SETTINGS,
+    ALGORITHMS,
+    NSGA2,
+    ConfigError,
+    EvolveConfig,
+    algorithm_settings,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,8 +43,8 @@ class DummyAlgorithm(RandomSearch):
 PROBE = '''
 import importlib.util, sys
 import brachiate
-from brachiate.evolve import ConfigError, EvolveConfig, resolve
-from brachiate.evolve.config import ALGORITHMS
+from brachiate.evolution import ConfigError, EvolveConfig, resolve
+from brachiate.evolution.config import ALGORITHMS
 
 assert brachiate.__file__.startswith(sys.argv[1]), brachiate.__file__  # the copy, not the worktree
 print("algorithms", ",".join(ALGORITHMS))
@@ -58,7 +65,7 @@ print("crash", ",".join(crash.ALGORITHMS))
 def test_the_registry_is_the_config_s_list_in_its_order():
     assert registry.names() == ALGORITHMS == ("paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma")
     for name, cls in registry.classes().items():
-        assert cls.name == name and cls.__module__.startswith("brachiate.evolve.algorithms."), cls
+        assert cls.name == name and cls.__module__.startswith("brachiate.evolution.algorithms."), cls
 
 
 def test_each_section_s_owners_come_from_the_declarations():
@@ -120,7 +127,7 @@ def test_one_new_module_makes_an_algorithm_everywhere(tmp_path, cli):
     src = tmp_path / "src"
     shutil.copytree(Path(brachiate.__file__).parent, src / "brachiate",
                     ignore=shutil.ignore_patterns("*.nbi", "*.nbc"))  # numba's cache: not needed
-    (src / "brachiate" / "evolve" / "algorithms" / "dummy.py").write_text(textwrap.dedent(DUMMY))
+    (src / "brachiate" / "evolution" / "algorithms" / "dummy.py").write_text(textwrap.dedent(DUMMY))
     env = {**os.environ, "PYTHONPATH": str(src)}
 
     r = subprocess.run([cli, "evolve", "--help"], capture_output=True, text=True, env=env, timeout=120)

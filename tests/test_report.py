@@ -17,7 +17,7 @@ from brachiate.analysis.animation import frame_rows
 from brachiate.analysis.claims import claims, correlations, periodic_long_fraction
 from brachiate.analysis.data import load_run
 from brachiate.analysis.report import player_data, write_report
-from brachiate.evolve import preset
+from brachiate.evolution import preset
 
 CHROMIUM = Path("/usr/bin/chromium")
 
@@ -280,8 +280,8 @@ def test_the_main_jobs_periodic_section_shows_the_gait_it_is_near():
     from pathlib import Path
 
     from brachiate.analysis.data import load_run
-    from brachiate.analysis.periodic import evolved_gaits
-    from brachiate.evolve import preset
+    from brachiate.analysis.return_map import evolved_gaits
+    from brachiate.evolution import preset
 
     with tempfile.TemporaryDirectory() as d:
         brachiate.evolve(preset("paper"), out=Path(d) / "paper")

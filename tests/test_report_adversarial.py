@@ -25,7 +25,7 @@ import brachiate
 from brachiate.analysis import figures, placement
 from brachiate.analysis import report as rep
 from brachiate.analysis.data import load_run
-from brachiate.evolve import preset
+from brachiate.evolution import preset
 
 SECONDS = "0.5"  # the GIF of the old reports; the new ones are made with NEW_SECONDS, so their bytes differ
 NEW_SECONDS = "0.4"

@@ -13,7 +13,7 @@ import pytest
 
 import brachiate
 from brachiate.analysis import report as report_mod
-from brachiate.evolve.config import preset
+from brachiate.evolution.config import preset
 
 
 def _digests(folder: Path) -> dict[str, str]:

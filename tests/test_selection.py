@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from brachiate.evolve.selection import breeding_pool, elites, front_ranks, longest
+from brachiate.evolution.selection import breeding_pool, elites, front_ranks, longest
 
 INF = float("inf")
 
@@ -110,7 +110,7 @@ def test_the_complete_and_reserve_rules_take_every_60_swing_brachiator():
 
 
 def test_tournament_picks_the_best_front_of_its_entrants_and_never_the_excluded():
-    from brachiate.evolve.selection import tournament
+    from brachiate.evolution.selection import tournament
 
     rng = np.random.default_rng(1)
     rank = np.array([1, 2, 3, 4])
@@ -127,8 +127,8 @@ def test_tournament_picks_the_best_front_of_its_entrants_and_never_the_excluded(
 def test_reserve_gives_the_set_share_of_children_a_60_swing_parent():
     import dataclasses
 
-    from brachiate.evolve import preset
-    from brachiate.evolve.algorithms import PaperAlgorithm, Population
+    from brachiate.evolution import preset
+    from brachiate.evolution.algorithms import PaperAlgorithm, Population
 
     config = dataclasses.replace(preset("default"), population=len(D))
     config = dataclasses.replace(config, selection=dataclasses.replace(config.selection, stable_rule="reserve",
@@ -154,7 +154,7 @@ def test_reserve_gives_the_set_share_of_children_a_60_swing_parent():
     ("tournament_size", 0, "tournament_size must lie within [1, 100]"),
 ])
 def test_an_unknown_reading_is_refused_with_the_allowed_values(key, value, words, tmp_path):
-    from brachiate.evolve import ConfigError, resolve
+    from brachiate.evolution import ConfigError, resolve
 
     f = tmp_path / "c.toml"
     f.write_text(f"[selection]\n{key} = {value!r}\n".replace("'", '"'))

@@ -1,11 +1,14 @@
 """brachiate: simulate and evolve a planar three-link brachiator (Timm & Lipson).
 
 The model and the experiment are defined in docs/model.md; the physics is in
-`brachiate.dynamics`, one brachiator's run in `brachiate.simulate`.
+`brachiate.dynamics`, one brachiator's run in `brachiate.simulation`.
 
-``brachiate.evolve`` is the subpackage of evolution (``brachiate.evolve.preset``,
-``brachiate.evolve.EvolveConfig``, …) and, called, runs an experiment:
-``brachiate.evolve(config, out=...)`` is ``brachiate.evolve.run.evolve``.
+The package's public functions are named for what they do and its modules
+for what they hold, so that no name is both: ``brachiate.simulate`` is the
+function of the module ``brachiate.simulation``, and ``brachiate.evolve``
+(``brachiate.evolution.run.evolve``) runs an experiment, whose settings and
+parts are the subpackage ``brachiate.evolution`` (``brachiate.evolution.preset``,
+``brachiate.evolution.EvolveConfig``, …).
 """
 
 from importlib import metadata as _metadata
@@ -15,12 +18,11 @@ from .environment import check as _check_environment
 
 _check_environment()  # before anything imports numba
 
-from . import evolve  # noqa: E402 - after the environment is checked
 from .body import PRESETS, Body, BodyError, get_body  # noqa: E402
-from .evolve import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, resume  # noqa: E402
+from .evolution import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, evolve, resume  # noqa: E402
 from .genome import GENE_NAMES, GenomeBounds  # noqa: E402
 from .genome_file import GenomeFile, GenomeFileError, read_genome_file  # noqa: E402
-from .simulate import (  # noqa: E402
+from .simulation import (  # noqa: E402
     GENOME_SIZE,
     STOP_REASONS,
     GenomeError,

@@ -16,10 +16,10 @@ from typing import Literal
 import typer
 
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body
-from .evolve import registry
-from .evolve.config import PRESET_NAMES
+from .evolution import registry
+from .evolution.config import PRESET_NAMES
 from .runs import json_safe, one_line
-from .simulate import GenomeError, SettingsError
+from .simulation import GenomeError, SettingsError
 from .validation.export import FORMATS as EXPORT_FORMATS
 
 #: The names an option takes, as typer choices: `--help` lists them, and any other value is one line,
@@ -92,7 +92,7 @@ def file_model(gf, body: str | None, dt: float | None):
     """
     from dataclasses import replace
 
-    from .simulate import Settings
+    from .simulation import Settings
 
     path = str(gf.path)
     if gf.body is not None:
@@ -133,7 +133,7 @@ def simulate(
     dt: float = typer.Option(None, "--dt", help="RK4 step [s] (default: the file's, else the converged default)"),
 ) -> None:
     """Simulate one brachiator and print its measures (with the body and settings its file holds, if any)."""
-    from .simulate import simulate as run_one
+    from .simulation import simulate as run_one
 
     try:
         genome, body_obj, settings = read_brachiator(genome_file, body, dt)
@@ -206,10 +206,10 @@ def evolve(
     """Evolve brachiators (docs/model.md#evolution) into a run folder, committed every generation, then report."""
     from dataclasses import replace
 
-    from .evolve import ConfigError, load_config, resolve
-    from .evolve import evolve as run_evolve
-    from .evolve import resume as run_resume
-    from .evolve.run import is_finished, target_generations
+    from .evolution import ConfigError, load_config, resolve
+    from .evolution import evolve as run_evolve
+    from .evolution import resume as run_resume
+    from .evolution.run import is_finished, target_generations
     from .runs import Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
 
     given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
@@ -246,7 +246,7 @@ def evolve(
 
     if chunk_size is not None and chunk_size < 1:
         fail(f"--chunk-size must be >= 1, got {chunk_size}")
-    from .simulate import SettingsError, check_device
+    from .simulation import SettingsError, check_device
 
     try:
         check_device(device)
@@ -266,7 +266,7 @@ def evolve(
         if device == "cuda":
             import functools
 
-            from .simulate import evaluate as evaluate_population
+            from .simulation import evaluate as evaluate_population
 
             evaluator = functools.partial(evaluate_population, device="cuda")
         bar = stack.enter_context(_GenerationProgress(cfg, quiet=quiet))
@@ -437,7 +437,7 @@ def sweep(
     """Run every point of a grid as an evolve run on a Dask cluster; resumable; one table of results."""
     from . import sweep as sweep_mod
     from .cluster import ClusterError, check_open_files, client
-    from .evolve import ConfigError
+    from .evolution import ConfigError
     from .runs import Interrupted, RunFolderError, signals_interrupt
     from .sweep import check_configs, check_folder, read_sweep, run_status
 
@@ -601,7 +601,7 @@ def periodic(
     steps: int = typer.Option(40, "--steps", help="continuation steps"),
 ) -> None:
     """The periodic gait of a genome's torques: fixed point s* of the swing map, multipliers, stability."""
-    from .analysis import periodic as per
+    from .analysis import return_map as per
 
     try:
         genome, body_obj, settings = read_brachiator(genome_file, body)
@@ -666,7 +666,7 @@ def passive(
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
     """Search fixed points of the zero-torque swing map (perfectly efficient gaits) from a grid of starts."""
-    from .analysis import periodic as per
+    from .analysis import return_map as per
 
     try:
         body_obj = get_body(body)

@@ -16,7 +16,7 @@ import os
 
 import numpy as np
 
-from .simulate import Settings, evaluate
+from .simulation import Settings, evaluate
 
 CONNECT_TIMEOUT_S = 10.0
 

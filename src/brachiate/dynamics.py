@@ -80,7 +80,7 @@ K_INV33 = 11  # 1 / M33 [1/(kg m²)]
 K_NAMES = ("m11", "a", "b", "m22", "m33", "g1", "g2", "g3", "l", "impact", "inv22", "inv33")
 K_SIZE = len(K_NAMES)
 
-# --- layout of the settings vector S (see simulate.Settings) ------------------
+# --- layout of the settings vector S (see simulation.Settings) ------------------
 S_DT = 0  # the RK4 step [s]
 S_STEPS_PER_KNOT = 1
 S_STEPS_MAX = 2  # steps in the longest allowed swing (2.0 s / dt)
@@ -125,7 +125,7 @@ R_NAMES = ("distance", "energy", "energy_total", "periodicity", "swings", "stop"
 R_SIZE = len(R_NAMES)
 
 # --- one grab record (a row of `grabs`) and one trajectory sample (a row of `traj`) ---------------------------
-G_NAMES = ("t", "x", "alpha", "theta", "omega")  # simulate.Grab's fields
+G_NAMES = ("t", "x", "alpha", "theta", "omega")  # simulation.Grab's fields
 G_SIZE = len(G_NAMES)
 T_NAMES = ("t", "hold") + Y_NAMES + ("swing",)  # the handhold's x, then the state y
 T_SIZE = len(T_NAMES)

@@ -15,7 +15,7 @@ or raises `GenomeFileError` with one line naming the file and the problem:
 - a key given twice in one object is refused, naming the key (JSON's
   parsers keep the last, silently);
 - text that is not UTF-8, not JSON, nested too deeply or holds a number no
-  float holds; a genome that is not 25 finite numbers (`simulate.as_genome`);
+  float holds; a genome that is not 25 finite numbers (`simulation.as_genome`);
   a ``"body"`` or ``"simulation"`` that is not one.
 """
 
@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .body import Body, BodyError
 from .runs import one_line
-from .simulate import GENOME_SIZE, GenomeError, Settings, SettingsError, as_genome
+from .simulation import GENOME_SIZE, GenomeError, Settings, SettingsError, as_genome
 
 #: The largest genome file read [bytes]. A best.json with its body, settings and measures is about 2 KB.
 MAX_BYTES = 1_000_000

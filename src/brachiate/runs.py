@@ -50,7 +50,7 @@ BEST = "best.json"
 CHECKPOINT = "checkpoint"
 CHECKPOINT_STATE = "checkpoint/state.json"
 LOCK = ".lock"
-#: The commit record's layout; folders without it (brachiate 0.1) are read by `evolve.run` as before.
+#: The commit record's layout; folders without it (brachiate 0.1) are read by `evolution.run` as before.
 FORMAT = 2
 #: The per-generation files of a running run, each in checkpoint/KIND/gNNNNNN.parquet.
 PART_KINDS = ("populations",)

@@ -37,7 +37,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from . import runs
-from .evolve.config import (
+from .evolution.config import (
     SECTIONS,
     TOP_KEYS,
     ConfigError,
@@ -129,7 +129,7 @@ def read_sweep(path: str | Path) -> list[Point]:
 
 def run_status(folder: Path) -> str:
     """``finished`` (its end committed), ``resumable`` (a config to go on from), or ``new``."""
-    from .evolve.run import is_finished
+    from .evolution.run import is_finished
 
     if is_finished(folder):
         return "finished"
@@ -166,7 +166,7 @@ def _first_difference(a: dict, b: dict, prefix: str = "") -> str | None:
 def check_configs(points: list[Point], folder: Path) -> None:
     """RunFolderError if a run folder of the sweep, finished or not, holds a run with other settings than its
     point's (the sweep file was changed since): checked before anything runs, finished runs included."""
-    from .evolve.run import load_config
+    from .evolution.run import load_config
 
     for p in points:
         f = Path(folder) / p.name
@@ -181,8 +181,8 @@ def check_configs(points: list[Point], folder: Path) -> None:
 
 def run_point(config: EvolveConfig, folder: str) -> dict:
     """A Dask task: finish the run in `folder` (start, resume, or nothing if finished); its last generation."""
-    from .evolve import evolve, resume
-    from .evolve.run import load_config
+    from .evolution import evolve, resume
+    from .evolution.run import load_config
 
     f = Path(folder)
     status = run_status(f)

@@ -8,7 +8,7 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
 
 - the non-dominated front's hypervolume as a fraction of the reference front's
   (results/fronts/torque_max_1.parquet; `brachiate.analysis.indicators.hypervolume`, on the normalised square
-  of docs/optimisers.md), its members confirmed at dt/4 first (`brachiate.evolve.confirm.confirm`), the
+  of docs/optimisers.md), its members confirmed at dt/4 first (`brachiate.evolution.confirm.confirm`), the
   unconfirmed left out;
 - the longest confirmed 60-swing brachiator, and the longest confirmed 60-swing one at η >= 2 m/J;
 - the goal: on every seed a confirmed 60-swing brachiator of >= 160 m at >= 2 m/J, and a median
@@ -35,8 +35,8 @@ import numpy as np
 import brachiate
 from brachiate.analysis import indicators
 from brachiate.analysis.fronts import load_front, nondominated
-from brachiate.evolve import resolve
-from brachiate.evolve.confirm import confirm
+from brachiate.evolution import resolve
+from brachiate.evolution.confirm import confirm
 from brachiate.genome import GENE_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -5,7 +5,7 @@
 
 One run per arm and seed at the paper's budget (100 × 53, 5196 simulations, the `default` preset's body,
 bounds and first population), in memory; printed as one JSON line each: ``hv_u``, the hypervolume of
-everything the run simulated on the normalised square (`brachiate.evolve.hv`, on `normalise`; the reference
+everything the run simulated on the normalised square (`brachiate.evolution.hv`, on `normalise`; the reference
 front's is 0.800), the longest 60-swing distance and the best efficiency of the 60-swing brachiators of
 at least 160 m. Not confirmed at dt/4 (studies/best_preset is). The arms:
 
@@ -26,10 +26,10 @@ import time
 import numpy as np
 
 import brachiate
-from brachiate.evolve import preset
-from brachiate.evolve.algorithms import generation_rng
-from brachiate.evolve.config import EpsCMA
-from brachiate.evolve.hv import hypervolume, normalise
+from brachiate.evolution import preset
+from brachiate.evolution.algorithms import generation_rng
+from brachiate.evolution.config import EpsCMA
+from brachiate.evolution.hv import hypervolume, normalise
 from brachiate.genome import random_population
 
 BUDGET = 5196

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import brachiate
-from brachiate.simulate import DEFAULT_DT
+from brachiate.simulation import DEFAULT_DT
 
 ROOT = Path(__file__).resolve().parents[2]
 STEPS = (2.5e-3, 2e-3, 1e-3, 5e-4, 2.5e-4)
@@ -93,7 +93,7 @@ def markdown(res: dict) -> str:
         "",
         f"Criterion: distance < {CRITERION['distance']:g}, energy < {CRITERION['energy']:g}. "
         f"Largest step meeting it: **{res['largest_converged_dt']}** s; the default is "
-        f"`DEFAULT_DT = {res['default_dt']}` s (`brachiate/simulate.py`).",
+        f"`DEFAULT_DT = {res['default_dt']}` s (`brachiate/simulation.py`).",
         "",
         "The default is one notch below the largest converged step: at 2.5 ms the worst",
         "distance is within 15% of the bound on these brachiators, too close for evolved ones",

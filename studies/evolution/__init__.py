@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import brachiate
-from brachiate.evolve import preset
+from brachiate.evolution import preset
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_POINT = (160.0, 0.26)  # the paper's showcased brachiator: 167 m (our ceiling is 164.4 m), 0.26 m/J

@@ -18,7 +18,7 @@ the issue asks beside it:
   (`random_population(default_rng(2026), 1000, GenomeBounds())`);
   every group is compared on its 60-swing brachiators;
 - **fixed points and multipliers** of each front's 60-swing members
-  (`brachiate.analysis.periodic.fixed_points_of`: Newton on the swing map from
+  (`brachiate.analysis.return_map.fixed_points_of`: Newton on the swing map from
   the genome's start and from its run's grab states; the fixed point nearest
   the start), their spectral radius, stability, and whether the member's run
   has settled on it (its last grab state within 0.01 of it).
@@ -47,7 +47,7 @@ SECTION = "front-gaits"  # of docs/optimisers.md
 
 
 def evolved_arms() -> dict[str, tuple[str, str]]:
-    from brachiate.evolve.config import ALGORITHMS
+    from brachiate.evolution.config import ALGORITHMS
 
     out = {"default": ("default", "paper"), "nsga2": ("default", "nsga2")}
     if "epscma" in ALGORITHMS:
@@ -84,7 +84,7 @@ def evolved_group(preset_name: str, algorithm: str, seeds) -> dict:
     import dataclasses
 
     import brachiate
-    from brachiate.evolve import preset
+    from brachiate.evolution import preset
     from brachiate.genome import GENE_NAMES
 
     Xs, ms = [], []
@@ -114,7 +114,7 @@ def front_group(name: str) -> tuple[dict, object]:
 
 def gaits(front, rows: np.ndarray) -> list[dict]:
     """The fixed point nearest each member's start, its multipliers, and whether the member's run settles on it."""
-    from brachiate.analysis.periodic import fixed_points_of
+    from brachiate.analysis.return_map import fixed_points_of
 
     out = []
     for i in rows:

@@ -18,9 +18,9 @@ from brachiate.analysis import indicators
 from brachiate.analysis.archive import Archive, Recorder
 from brachiate.analysis.fronts import load_front, nondominated, write_front
 from brachiate.body import get_body
-from brachiate.evolve.problem import MEASURES
-from brachiate.evolve.tables import CONFIRM_SCHEMA
-from brachiate.simulate import Settings
+from brachiate.evolution.problem import MEASURES
+from brachiate.evolution.tables import CONFIRM_SCHEMA
+from brachiate.simulation import Settings
 from studies import git_commit
 
 from .readme import write_readme

@@ -11,7 +11,7 @@ import brachiate
 from brachiate.analysis import indicators
 from brachiate.analysis.fronts import load_front
 from brachiate.docsection import write_section
-from brachiate.evolve.problem import normalise
+from brachiate.evolution.problem import normalise
 from brachiate.genome import GenomeBounds, random_population
 
 from .parts import FRONTS, name_of

@@ -13,9 +13,9 @@ import brachiate
 from brachiate.analysis import indicators
 from brachiate.analysis.archive import Archive
 from brachiate.body import get_body
-from brachiate.evolve.algorithms import eps_constraint_fitness
+from brachiate.evolution.algorithms import eps_constraint_fitness
 from brachiate.genome import GenomeBounds, random_population
-from brachiate.simulate import Settings
+from brachiate.simulation import Settings
 
 #: The ε ladder of the refinement, as fractions of the distance ceiling C (164.4 m for the paper body):
 #: dense near the top, where the goals lie (163-164 m is 0.991-0.998 C), spread below for the breadth.
@@ -54,7 +54,7 @@ DEFAULT_BUDGET = 250_000
 @dataclass(frozen=True)
 class Objective:
     """Minimised by CMA-ES: ``distance`` (−D/ceiling, efficiency breaking ties) or ε-constraint at `level`
-    (`brachiate.evolve.algorithms.eps_constraint_fitness`, the objective of the `epscma` algorithm)."""
+    (`brachiate.evolution.algorithms.eps_constraint_fitness`, the objective of the `epscma` algorithm)."""
 
     level: float | None  # fraction of the ceiling; None: distance alone
 

@@ -6,7 +6,7 @@ and docs/optimisers.md).
 
 **What runs.** Every *arm*: ``paper`` (the paper preset: its rules, no
 mutation), ``default`` (the paper's rules with mutation), and each other
-algorithm of the registry (`brachiate.evolve.config.ALGORITHMS`) on the
+algorithm of the registry (`brachiate.evolution.config.ALGORITHMS`) on the
 default preset, so that an algorithm added there is compared without an
 edit here (a preset named ``best`` joins as its own arm). Each arm runs on
 the same seeds (0, 1, ...), and every run is what ``brachiate evolve --preset
@@ -106,7 +106,7 @@ HARNESS_VERSION = 1
 
 def arms() -> dict[str, tuple[str, str]]:
     """Every arm by name: (preset, algorithm), taken from the registry of algorithms and presets."""
-    from brachiate.evolve import config as cfg
+    from brachiate.evolution import config as cfg
 
     out = {"paper": ("paper", "paper"), "default": ("default", "paper")}
     for a in cfg.ALGORITHMS:
@@ -123,7 +123,7 @@ PAPER_ONLY = ("preset", "mutation", "crossover")
 
 def aliases() -> dict[str, str]:
     """Presets left out as arms because they run an arm's algorithm with its settings (the same runs)."""
-    from brachiate.evolve import config as cfg
+    from brachiate.evolution import config as cfg
 
     if "best" not in cfg.PRESET_NAMES:
         return {}
@@ -157,7 +157,7 @@ def sha256(path: Path) -> str:
 
 
 def run_config(arm: str, seed: int, population: int, generations: int):
-    from brachiate.evolve import preset
+    from brachiate.evolution import preset
 
     p, a = arms()[arm]
     return dataclasses.replace(preset(p), algorithm=a, seed=seed, population=population, generations=generations)
@@ -243,7 +243,7 @@ def one_run(arm: str, budget: str, seed: int, front_path: str) -> dict:
         # module an algorithm: each file's name and bytes, in name order)
         "algorithms_sha256": hashlib.sha256(b"".join(
             p.name.encode() + b"\0" + p.read_bytes()
-            for p in sorted((Path(brachiate.__file__).parent / "evolve" / "algorithms").glob("*.py")))).hexdigest(),
+            for p in sorted((Path(brachiate.__file__).parent / "evolution" / "algorithms").glob("*.py")))).hexdigest(),
     }
     return json_safe(out)
 
@@ -260,7 +260,7 @@ def _key(config: dict) -> dict:
     """What of a run's config decides it: all but the sections of other algorithms (``epscma`` for an NSGA-II
     run), so that a setting added to one algorithm does not send every other arm's runs round again. The
     ``nsga2`` section stays: every pymoo algorithm reads its operators."""
-    from brachiate.evolve.config import ALGORITHMS
+    from brachiate.evolution.config import ALGORITHMS
 
     return {k: v for k, v in config.items() if not (k in ALGORITHMS and k not in (config.get("algorithm"), "nsga2"))}
 

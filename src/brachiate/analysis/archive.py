@@ -3,7 +3,7 @@
 - `Recorder`: an evaluator for `brachiate.evolve` (``evaluator=``) that keeps every genome simulated and
   its measures, so that a run is measured by its whole archive, not only by its last population.
 - `confirm_front`: the non-dominated (D, η) members of an archive, re-simulated at dt/4
-  (`brachiate.evolve.confirm.confirm`) until every member holds; a member that does not is removed and
+  (`brachiate.evolution.confirm.confirm`) until every member holds; a member that does not is removed and
   the ones it hid are confirmed in turn.
 - `Archive`: an archive that grows as a search runs, kept to its first few Pareto layers, whose front is
   confirmed with `confirm_front` (the searches of the reference fronts, studies/fronts).
@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 import moocore
 import numpy as np
 
-from ..evolve.confirm import confirm
-from ..evolve.problem import MEASURES
-from ..simulate import evaluate
+from ..evolution.confirm import confirm
+from ..evolution.problem import MEASURES
+from ..simulation import evaluate
 from .fronts import nondominated
 
 
@@ -50,7 +50,7 @@ def confirm_front(X, m: dict, body, settings, *, held: np.ndarray | None = None
 
     `held` marks rows confirmed before (not simulated again). Returns the indices of the confirmed front,
     the indices of the rows that failed, and each row checked here with its confirm columns (the dict of
-    `brachiate.evolve.confirm.confirm`, one value each).
+    `brachiate.evolution.confirm.confirm`, one value each).
     """
     d, e = np.asarray(m["distance"]), np.asarray(m["efficiency"])
     ok = np.ones(len(d), dtype=bool)

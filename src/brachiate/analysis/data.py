@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import runs
-from ..evolve.config import ConfigError, EvolveConfig
-from ..evolve.run import load_config
-from ..evolve.tables import INDIVIDUAL_SCHEMA, generations_table, numpy_columns
-from ..simulate import GenomeError, Result, as_genome, simulate
+from ..evolution.config import ConfigError, EvolveConfig
+from ..evolution.run import load_config
+from ..evolution.tables import INDIVIDUAL_SCHEMA, generations_table, numpy_columns
+from ..simulation import GenomeError, Result, as_genome, simulate
 
 #: Trajectory sampling for drawing: every 5 RK4 steps (10 ms at the default step).
 RECORD_EVERY = 5
@@ -94,8 +94,8 @@ def load_run(folder: str | Path) -> RunData:
 def load(folder: str | Path) -> RunData:
     """A run folder as the report reads it: a finished run by `load_run`, an unfinished one (running, or
     stopped) by `load_committed` from its committed generations."""
-    from ..evolve import checkpoint
-    from ..evolve.run import is_finished
+    from ..evolution import checkpoint
+    from ..evolution.run import is_finished
 
     folder = Path(folder)
     if not is_finished(folder) and (folder / runs.CONFIG).is_file():
@@ -112,8 +112,8 @@ def load_committed(folder: str | Path, *, tries: int = 3) -> RunData:
     The best brachiator is the longest of the last committed generation (what best.json holds at the end).
     A run that finishes while it is read (its parts but the last are removed) is read again, finished.
     """
-    from ..evolve import checkpoint
-    from ..evolve.selection import longest
+    from ..evolution import checkpoint
+    from ..evolution.selection import longest
     from ..genome import GENE_NAMES
 
     folder = Path(folder)

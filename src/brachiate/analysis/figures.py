@@ -357,9 +357,9 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
 
 def return_map(run: RunData) -> Figure | None:
     """The return map of the best brachiator: its grab states s = (α, θ, ω) swing after swing, joined in
-    order, and the fixed point s* of the swing map its run is nearest (analysis.periodic), with the
+    order, and the fixed point s* of the swing map its run is nearest (analysis.return_map), with the
     distance ‖s_k − s*‖ per swing: a stable gait's run spirals in to s*."""
-    from .periodic import fixed_point, fixed_points_of
+    from .return_map import fixed_point, fixed_points_of
 
     res = run.best_result
     states = np.array([[g.alpha, g.theta, g.omega] for g in res.grabs]).reshape(-1, 3)

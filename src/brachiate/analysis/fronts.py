@@ -1,6 +1,6 @@
 """Reference fronts of (distance, efficiency): the step-robustness check, and the stored fronts read back.
 
-- `confirm` (from `brachiate.evolve.confirm`, where `evolve --confirm-dt`
+- `confirm` (from `brachiate.evolution.confirm`, where `evolve --confirm-dt`
   uses it too): re-simulate genomes at a finer step and say which keep their
   result. A strong optimiser exploits the integrator: a genome can complete
   60 swings at dt = 2 ms only because the step happens to carry it past an
@@ -28,11 +28,11 @@ import pyarrow.parquet as pq
 
 from .. import runs
 from ..body import Body
-from ..evolve.confirm import CONFIRM_FACTOR, CONFIRM_RTOL, confirm, finer  # noqa: F401 - read from here too
-from ..evolve.problem import MEASURES
-from ..evolve.tables import CONFIRM_SCHEMA, INDIVIDUAL_SCHEMA
+from ..evolution.confirm import CONFIRM_FACTOR, CONFIRM_RTOL, confirm, finer  # noqa: F401 - read from here too
+from ..evolution.problem import MEASURES
+from ..evolution.tables import CONFIRM_SCHEMA, INDIVIDUAL_SCHEMA
 from ..genome import GENE_NAMES, GenomeBounds
-from ..simulate import STOP_REASONS, Settings
+from ..simulation import STOP_REASONS, Settings
 
 #: The key of the reference front's JSON metadata (body, settings, bounds, provenance) in the parquet schema.
 METADATA_KEY = b"brachiate.front"

@@ -1,6 +1,6 @@
 """Quality indicators of (distance, efficiency) fronts, both maximised (docs/optimisers.md, Reference fronts).
 
-Every indicator is computed by moocore (the hypervolume through `brachiate.evolve.hv`,
+Every indicator is computed by moocore (the hypervolume through `brachiate.evolution.hv`,
 IGD+, additive ε, the empirical attainment function) on the points mapped into the unit square by
 `normalise`; this module only chooses that map and handles what a library
 should not be asked: +inf efficiency, empty fronts, invalid values.
@@ -46,10 +46,10 @@ import moocore
 import numpy as np
 
 from ..body import Body, get_body
-from ..evolve import hv
-from ..evolve.problem import ETA0  # η0 [m/J]: the efficiency mapped to 1/2 (the module's docstring says why 1 m/J)
-from ..evolve.problem import normalise as _unit_square
-from ..simulate import Settings
+from ..evolution import hv
+from ..evolution.problem import ETA0  # η0 [m/J]: the efficiency mapped to 1/2 (the module's docstring says why 1 m/J)
+from ..evolution.problem import normalise as _unit_square
+from ..simulation import Settings
 
 #: A distance may exceed the ceiling by this much relative (rounding of the sum of 60 spans), no more.
 CEILING_SLACK = 1e-9
@@ -106,7 +106,7 @@ def denormalise(points, ceiling: float, *, eta0: float = ETA0) -> tuple[np.ndarr
 def hypervolume(distance, efficiency, ceiling: float, *, eta0: float = ETA0) -> float:
     """Area dominated by the points in the normalised square, from the reference point (0, 0); 0 for no points.
 
-    The one hypervolume (`brachiate.evolve.hv`, moocore) of the checked, normalised points; dominated points
+    The one hypervolume (`brachiate.evolution.hv`, moocore) of the checked, normalised points; dominated points
     and points on an axis add nothing.
     """
     return hv.hypervolume(normalise(distance, efficiency, ceiling, eta0=eta0))

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..body import Body
 from ..genome import split
-from ..simulate import Settings, simulate
+from ..simulation import Settings, simulate
 
 #: The steady variant's window: the last 20 of 60 swings.
 STEADY_K = 20

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import runs
-from ..evolve.run import is_finished
+from ..evolution.run import is_finished
 from ..runs import json_safe
 from . import figures, placement
 from .animation import animate, check_options, frame_rows
@@ -249,8 +249,8 @@ def watch(folder: str | Path, out: str | Path | None = None, *, interval: float 
     folder, and RUN_DIR/report that `brachiate evolve` writes at its end, are never touched. Nothing
     is locked; the run's commit record (checkpoint/state.json) is only read, every `interval` seconds.
     """
-    from ..evolve.checkpoint import read_state
-    from ..evolve.run import load_config
+    from ..evolution.checkpoint import read_state
+    from ..evolution.run import load_config
 
     folder = Path(folder)
     total = load_config(folder).generations  # a run folder, or RunFolderError
@@ -649,7 +649,7 @@ def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, vi
     measures = [_best_measures(r) for r in data]
     runs.write_json(out / "best_measures.json", json_safe(measures))
 
-    from .periodic import evolved_gaits
+    from .return_map import evolved_gaits
 
     gaits = [row for r in data for row in evolved_gaits(r, top=gaits_per_run)]
     runs.write_json(out / "periodic.json", json_safe(gaits))

@@ -33,7 +33,7 @@ import pyarrow as pa
 
 from .. import runs
 from ..genome import GENE_NAMES, random_population
-from ..simulate import evaluate
+from ..simulation import evaluate
 from .claims import SHOWCASE, periodic_long_fraction
 from .data import RunData, load_run
 from .periodicity import variants

@@ -29,7 +29,7 @@ import numpy as np
 from ..body import Body, get_body
 from ..dynamics import N_KNOTS
 from ..genome import split
-from ..simulate import Settings, as_genome
+from ..simulation import Settings, as_genome
 from . import mujoco_model
 
 #: The formats `brachiate export` writes.

@@ -1,6 +1,6 @@
-"""The algorithms of `evolve`, built from their declarations: one module of `evolve.algorithms` each.
+"""The algorithms of `evolution`, built from their declarations: one module of `evolution.algorithms` each.
 
-An algorithm is a class (an `evolve.algorithms.base.Algorithm`) decorated with `register`, which
+An algorithm is a class (an `evolution.algorithms.base.Algorithm`) decorated with `register`, which
 declares
 
 - ``name``: its config name (``algorithm = "..."``, ``--algorithm``);
@@ -10,7 +10,7 @@ declares
   algorithm reads (`config.SHARED_SECTIONS`); a config that sets one of another algorithm's is refused
   (`config.algorithm_settings`, which checks the names).
 
-The modules are found by `pkgutil` in the package `brachiate.evolve.algorithms` and imported on the first
+The modules are found by `pkgutil` in the package `brachiate.evolution.algorithms` and imported on the first
 question asked of the registry, so that `config` (which the algorithms import) can ask without importing
 them itself; this module imports nothing of brachiate, so both may import it. Adding an algorithm is one
 new module in that package: the CLI's choices, the config's validation, the settings' owners and the crash

@@ -27,7 +27,7 @@ from pymoo.core.problem import Problem
 
 from ..body import Body, get_body
 from ..genome import GENOME_SIZE, GenomeBounds
-from ..simulate import Settings, efficiency_of, evaluate
+from ..simulation import Settings, efficiency_of, evaluate
 
 #: How many simulated genomes `BrachiationProblem.measure` remembers before it starts over (a few hundred
 #: bytes each).

@@ -33,7 +33,7 @@ def check_version() -> None:
     if not (low <= _version(v) < high):
         raise RuntimeError(
             f"brachiate drives pymoo {'.'.join(map(str, low))} to <{'.'.join(map(str, high))}, found pymoo {v}: "
-            "its resume sets pymoo internals (brachiate/evolve/pymoo_adapter.py); install a supported pymoo"
+            "its resume sets pymoo internals (brachiate/evolution/pymoo_adapter.py); install a supported pymoo"
         )
 
 

@@ -41,7 +41,7 @@ INDIVIDUAL_SCHEMA = pa.schema(
 EXTRA_SCHEMA = {f"{name}_{attr}": t for name in ("nsga2", "smsemoa", "agemoea2")
                 for attr, t in (("rank", pa.int64()), ("crowding", pa.float64()))}
 
-#: The columns of a check at dt/4 (`brachiate.evolve.confirm.confirm`; `confirmed`: the same swings, stop
+#: The columns of a check at dt/4 (`brachiate.evolution.confirm.confirm`; `confirmed`: the same swings, stop
 #: reason and distance), in front.parquet and in the reference fronts (`brachiate.analysis.fronts`).
 CONFIRM_SCHEMA = pa.schema([
     ("confirm_dt", pa.float64()),

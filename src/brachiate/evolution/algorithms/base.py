@@ -82,7 +82,7 @@ def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 class Algorithm:
     """The interface the run loop drives: a first generation, then one generation from the last.
 
-    A concrete algorithm declares, as class attributes, what the registry (`evolve.registry`) builds every
+    A concrete algorithm declares, as class attributes, what the registry (`evolution.registry`) builds every
     list of the algorithms from: ``name``, ``order`` and ``settings`` (the sections of the config it reads
     beyond the shared ones); and how the run treats it: ``keeps_elites`` (the paper's two elites, copied
     unchanged, and a breeding pool; False where the population is what survives) and ``normalised``

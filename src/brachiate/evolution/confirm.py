@@ -4,7 +4,7 @@ A strong optimiser exploits the integrator: a genome can complete 60 swings
 at dt = 2 ms only because the step happens to carry it past an inversion that
 a finer step resolves. Such a genome is a brachiator of the discretisation,
 not of the model (docs/optimisers.md, Reference fronts). `confirm` is used by
-``evolve --confirm-dt`` (the run's final population, evolve/run.py) and by
+``evolve --confirm-dt`` (the run's final population, evolution/run.py) and by
 the reference fronts (`brachiate.analysis.fronts`).
 """
 
@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 
 from ..body import Body
-from ..simulate import Settings, evaluate
+from ..simulation import Settings, evaluate
 
 #: Relative agreement of the distance at dt and at dt / factor that `confirm` asks for.
 CONFIRM_RTOL = 1e-6

@@ -8,7 +8,7 @@ budget: the first population, then ``population - 2`` evaluations a generation.
 - `epscma`: ε-constraint CMA-ES restarts and their objective, `eps_constraint_fitness`.
 
 Each algorithm's class declares its name, its place in the lists and the settings sections it reads, and
-`evolve.registry` finds it here: a new algorithm is a new module of this package (docs/architecture.md).
+`evolution.registry` finds it here: a new algorithm is a new module of this package (docs/architecture.md).
 This package's names below are the ones the rest of brachiate (and users) import.
 """
 

@@ -252,7 +252,7 @@ def evolve(
     With ``out``, the run folder is written (it must not exist, or be empty)
     under an exclusive lock, and committed after every generation; without,
     the run stays in memory. A run folder that was stopped (killed, even) is
-    continued by `resume` (``brachiate.evolve.resume(folder)``, also
+    continued by `resume` (``brachiate.evolution.resume(folder)``, also
     ``brachiate.resume``), not by this function. ``on_generation`` is called
     with each generation's summary row. ``evaluator`` runs the simulations
     (default: `brachiate.evaluate` on this machine's threads;
@@ -271,7 +271,7 @@ def evolve(
         return _run(config, checkpoint.Writer(None, config, None), None, problem, algo, on_generation)
     folder = Path(out)
     advice = {"other": "give out= another folder",
-              "resume": f"continue it with brachiate.evolve.resume({str(folder)!r})"}
+              "resume": f"continue it with brachiate.evolution.resume({str(folder)!r})"}
     runs.check_new_folder(folder, **advice)
     runs.create_folder(folder)
     with runs.FolderLock(folder):

@@ -26,17 +26,17 @@ from pathlib import Path
 from ..body import PRESETS as BODY_PRESETS
 from ..body import Body, BodyError
 from ..genome import BoundsError, GenomeBounds
-from ..simulate import Settings, SettingsError
+from ..simulation import Settings, SettingsError
 from .operators import CROSSOVERS, MUTATIONS
 
 #: The sections every algorithm reads; each of the others is read by the algorithms that declare it
-#: (their ``settings``, `evolve.registry`), and a config that sets one for another algorithm is refused
+#: (their ``settings``, `evolution.registry`), and a config that sets one for another algorithm is refused
 #: (`check_settings_belong`). [selection] energy is read by every algorithm (what "efficiency" is).
 SHARED_SECTIONS = ("body", "simulation", "genome", "hypervolume")
 
 
 def algorithm_names() -> tuple[str, ...]:
-    """Every algorithm's name, in the declared order: the registry's (`evolve.registry`)."""
+    """Every algorithm's name, in the declared order: the registry's (`evolution.registry`)."""
     from . import registry
 
     return registry.names()
@@ -137,7 +137,7 @@ CONSTRAINTS = ("none", "complete")
 
 @dataclass(frozen=True)
 class EpsCMA:
-    """ε-constraint CMA-ES restarts (algorithm epscma; evolve/algorithms/epscma.py, docs/optimisers.md)."""
+    """ε-constraint CMA-ES restarts (algorithm epscma; evolution/algorithms/epscma.py, docs/optimisers.md)."""
 
     popsize: int = field(default=14, metadata={"unit": "1", "doc": "genomes per CMA-ES iteration (λ)"})
     sigma0: float = field(default=0.3, metadata={"unit": "1", "doc": "first step, as a fraction of each bound"})

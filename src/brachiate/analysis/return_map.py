@@ -32,7 +32,7 @@ import numpy as np
 from ..body import Body, get_body
 from ..genome import split
 from ..genome import torques as torques_of
-from ..simulate import Settings, as_genome, simulate
+from ..simulation import Settings, as_genome, simulate
 from .periodicity import lagged_periodicity
 
 

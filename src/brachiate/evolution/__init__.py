@@ -8,15 +8,8 @@
 - `registry`: the algorithms by name, from their declarations;
 - `run`: the generation loop, checkpoints and resume.
 
-The package is also the function: ``brachiate.evolve(config, out=...)`` calls
-`run.evolve`, so that ``brachiate.evolve`` can be both the subpackage (its
-``preset``, ``EvolveConfig``, ``run``, …) and the entry point API users have
-always called (issue 17.3; the module's class is swapped for a callable one,
-as Python's data model allows for modules).
+The entry point, ``brachiate.evolve(config, out=...)``, is `run.evolve`.
 """
-
-import sys
-import types
 
 from .config import ALGORITHMS, PRESET_NAMES, ConfigError, EvolveConfig, preset, resolve
 from .problem import BrachiationProblem
@@ -37,13 +30,3 @@ __all__ = [
     "resume",
 ]
 
-
-class _CallableModule(types.ModuleType):
-    """This package, callable as `run.evolve` (its signature and docstring, through ``__wrapped__``)."""
-
-    def __call__(self, *args, **kwargs):
-        return evolve(*args, **kwargs)
-
-
-__wrapped__ = evolve  # inspect.signature(brachiate.evolve) is the function's
-sys.modules[__name__].__class__ = _CallableModule
