@@ -54,7 +54,7 @@ LOCK = ".lock"
 FRONT = "front.parquet"
 #: A run folder's own files beside checkpoint/: nothing but its run writes them.
 OWN_FILES = (CONFIG, INDIVIDUALS, GENERATIONS, BEST, FRONT, LOCK)
-#: The commit record's layout; folders without it (brachiate 0.1) are read by `evolve.run` as before.
+#: The commit record's layout; folders without it (brachiate 0.1) are read by `evolution.run` as before.
 FORMAT = 2
 #: The per-generation files of a running run, each in checkpoint/KIND/gNNNNNN.parquet.
 PART_KINDS = ("populations",)
