@@ -9,6 +9,7 @@ no permission stands in the way: only the report's own checks do).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import resource
@@ -165,29 +166,37 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _figure_worker(proc: subprocess.Popen, timeout: float = 120) -> int:
-    """The pid of the report's forked figures' process (a child with the report's own command line)."""
+def _figure_worker(proc: subprocess.Popen, timeout: float = 120) -> int | None:
+    """The pid of the report's forked figures' process (a child with the report's own command line), or None
+    if the report ended before one was seen."""
     me = Path(f"/proc/{proc.pid}/cmdline").read_bytes()
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout and proc.poll() is None:
         for c in _children(proc.pid):
-            with_cmd = Path(f"/proc/{c}/cmdline")
-            if with_cmd.exists() and with_cmd.read_bytes() == me:
-                return c
+            with contextlib.suppress(OSError):
+                if Path(f"/proc/{c}/cmdline").read_bytes() == me:
+                    return c
         time.sleep(0.02)
-    raise AssertionError(f"no figures' process appeared (exit status {proc.poll()})")
+    return None
 
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: the report draws its figures itself")
 @pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM", "SIGHUP", "SIGINT"])
 def test_a_stopped_report_leaves_no_process_and_its_old_report(cli, tmp_path, run_a, old_report, sig):
     out = tmp_path / "rep"
-    shutil.copytree(old_report, out)
     shutil.copytree(run_a, tmp_path / "r1")
-    before = tree(tmp_path)
-    proc = subprocess.Popen([cli, "report", "r1", "--out", "rep", "--animation-seconds", NEW_SECONDS],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    worker = _figure_worker(proc)
+    for _attempt in range(3):  # a report that ends before its worker is seen is started again, as it was
+        shutil.rmtree(out, ignore_errors=True)
+        shutil.copytree(old_report, out)
+        before = tree(tmp_path)
+        proc = subprocess.Popen([cli, "report", "r1", "--out", "rep", "--animation-seconds", NEW_SECONDS],
+                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        worker = _figure_worker(proc)
+        if worker is not None:
+            break
+        assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    else:
+        raise AssertionError("in three reports no figures' process was seen")
     proc.send_signal(getattr(signal, sig))
     _, err = proc.communicate(timeout=60)
     t0 = time.monotonic()

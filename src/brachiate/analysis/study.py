@@ -318,10 +318,10 @@ def write_study(folder: str | Path, *, out: str | Path | None = None, null_sampl
                 on_run=None) -> Path:
     """Write the study of the sweep in `folder` into `out` (default SWEEP_DIR/study/; the module docstring
     says what it holds); its study.md's path. The sweep is only read, so a sweep shared read-only is studied
-    with an `out` elsewhere; `out` is made (RunFolderError if it cannot be) before the runs are read."""
+    with an `out` elsewhere. Nothing is written before every run has been read and checked."""
+    s = study(folder, null_samples=null_samples, on_run=on_run)
     out = Path(folder) / STUDY if out is None else Path(out)
     runs.make_dirs(out)
-    s = study(folder, null_samples=null_samples, on_run=on_run)
     for name, rows in (("claims_by_run", s["by_run"]), ("claims_by_cell", s["by_cell"]),
                        ("effects", s["effects"]), ("emergence", s["emergence"])):
         runs.write_parquet(out / f"{name}.parquet", pa.Table.from_pylist(rows))
