@@ -84,10 +84,7 @@ def test_split_refuses_what_is_not_a_genome(bad):
 # --- no literal offsets into a genome -----------------------------------------------------------------------
 _CONVERSIONS = {"as_genome", "asarray", "array", "ascontiguousarray"}
 #: (file, expression) left as they are for now, each with its reason.
-_KNOWN = {
-    # analysis/figures.py belongs to other work in progress; this line is to read torques(run.best["genome"]).
-    ("src/brachiate/analysis/figures.py", "run.best['genome'][3:]"),
-}
+_KNOWN: set[tuple[str, str]] = set()  # (file, expression) pairs allowed to slice by hand: none
 
 
 def _is_genome(node: ast.AST, names: set[str]) -> bool:

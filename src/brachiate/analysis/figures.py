@@ -359,6 +359,7 @@ def return_map(run: RunData) -> Figure | None:
     """The return map of the best brachiator: its grab states s = (α, θ, ω) swing after swing, joined in
     order, and the fixed point s* of the swing map its run is nearest (analysis.return_map), with the
     distance ‖s_k − s*‖ per swing: a stable gait's run spirals in to s*."""
+    from ..genome import torques
     from .return_map import fixed_point, fixed_points_of
 
     res = run.best_result
@@ -366,7 +367,7 @@ def return_map(run: RunData) -> Figure | None:
     if len(states) < 2:
         return None
     body, settings = run.config.body, run.config.simulation
-    fp = fixed_point(np.asarray(run.best["genome"][3:]), states[-1], body=body, settings=settings)
+    fp = fixed_point(torques(np.asarray(run.best["genome"])), states[-1], body=body, settings=settings)
     if not fp.converged:  # the run is far from any: search from its start and its grab states
         search = fixed_points_of(run.best["genome"], body=body, settings=settings)
         fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
