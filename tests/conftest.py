@@ -105,7 +105,7 @@ QUICK = {
     "analysis.report": ["tests/test_figures.py::test_an_omitted_figure_is_one_line_in_the_report"],
     "analysis.sweep_report": ["tests/test_sweep_report.py::test_the_hypervolume_figure_keeps_its_legend_off_the_data"],
     "environment": ["tests/test_cluster.py::test_a_bad_numba_thread_count_in_the_"
-                    + "environment_is_one_line[0]"],
+                    + "environment_is_one_line[0]", "tests/test_environment.py"],
     "limits": ["tests/test_bad_input.py::test_the_limits_leave_the_defaults_and_the_presets_alone"],
     "children": ["tests/test_children.py"],
     "docsection": ["tests/test_docsection.py"],

@@ -18,8 +18,10 @@ from . import limits  # noqa: F401 - first: caps OpenBLAS's threads under ulimit
 # isort: split
 from .environment import EnvironmentSettingError
 from .environment import check as _check_environment
+from .environment import quiet_llvmlite_teardown as _quiet_llvmlite_teardown
 
 _check_environment()  # before anything imports numba
+_quiet_llvmlite_teardown()  # a signal that cut a compile short: one line, not llvmlite's __del__ traceback
 
 from .body import PRESETS, Body, BodyError, get_body  # noqa: E402
 from .evolution import BrachiationProblem, ConfigError, EvolveConfig, EvolveRun, evolve, resume  # noqa: E402

@@ -54,3 +54,27 @@ def check() -> None:
         print(f"brachiate: error: {problem}", file=_sys.stderr)
         raise SystemExit(2)
     raise EnvironmentSettingError(problem)
+
+
+def _is_llvmlite_half_made(unraisable) -> bool:
+    """Whether an exception ignored in a ``__del__`` is llvmlite's on an object whose constructor was cut short.
+
+    A stopping signal (SIGINT, SIGTERM: `runs.Interrupted`) that arrives while numba compiles can interrupt
+    the constructor of an llvmlite object (a ``PassBuilder``, say) before it holds its handle; its
+    ``__del__`` then fails with ``AttributeError: ... '_as_parameter_'`` when it is collected, and Python
+    prints that as a traceback after the command's one line."""
+    exc, obj = unraisable.exc_value, unraisable.object
+    module = getattr(getattr(obj, "__func__", obj), "__module__", "") or ""
+    return (isinstance(exc, AttributeError) and "_as_parameter_" in str(exc)
+            and module.startswith("llvmlite."))
+
+
+def quiet_llvmlite_teardown() -> None:
+    """Drop only `_is_llvmlite_half_made`'s noise; every other ignored exception goes to the hook before."""
+    before = _sys.unraisablehook
+
+    def hook(unraisable) -> None:
+        if not _is_llvmlite_half_made(unraisable):
+            before(unraisable)
+
+    _sys.unraisablehook = hook
