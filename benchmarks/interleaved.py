@@ -48,8 +48,12 @@ import json, sys, time
 import numba
 import numpy as np
 import brachiate
-from brachiate.evolution import preset
-from brachiate.evolution.run import evolve as run_evolve
+try:  # the subpackage's name since the modules were renamed; a baseline before that calls it evolve
+    from brachiate.evolution import preset
+    from brachiate.evolution.run import evolve as run_evolve
+except ImportError:
+    from brachiate.evolve import preset
+    from brachiate.evolve.run import evolve as run_evolve
 from brachiate.genome import GenomeBounds, random_population
 
 genome = json.loads(open(sys.argv[1]).read())["genome"]
