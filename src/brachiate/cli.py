@@ -831,12 +831,10 @@ def _open_file_limit_hit(e: BaseException) -> bool:
 
 
 def _open_file_limit() -> str:
-    try:
-        import resource
+    from .limits import open_file_limit
 
-        return str(resource.getrlimit(resource.RLIMIT_NOFILE)[0])
-    except (ImportError, OSError, ValueError):  # pragma: no cover - not POSIX
-        return "unknown"
+    soft = open_file_limit()
+    return "unlimited" if soft is None else str(soft)
 
 
 def _os_error(e: OSError) -> None:

@@ -16,6 +16,7 @@ import os
 
 import numpy as np
 
+from .limits import open_file_limit
 from .simulation import Settings, evaluate
 
 CONNECT_TIMEOUT_S = 10.0
@@ -133,13 +134,9 @@ def open_files_needed(workers: int) -> int:
 def check_open_files(workers: int) -> None:
     """ClusterError if this process's open-file limit (RLIMIT_NOFILE, ``ulimit -n``) is too low for a local
     cluster of `workers` workers: checked before it starts, since distributed then fails deep inside."""
-    try:
-        import resource
-    except ImportError:  # not a POSIX system: nothing to check
-        return
-    soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    soft = open_file_limit()
     need = open_files_needed(workers)
-    if soft != resource.RLIM_INFINITY and soft < need:
+    if soft is not None and soft < need:
         raise ClusterError(f"the open-file limit is {soft}, too low for a local cluster of {workers} "
                            f"worker{'s' if workers != 1 else ''} (it needs at least {need}): raise it with "
                            f"ulimit -n {need}, or start fewer workers")

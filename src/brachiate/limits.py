@@ -1,4 +1,5 @@
-"""The resource limits a process of brachiate runs under: its address space (``ulimit -v``) and its memory.
+"""The resource limits a process of brachiate runs under: its address space (``ulimit -v``), its memory and
+its open files (``ulimit -n``).
 
 It imports nothing but the standard library: importing it runs `cap_blas_threads`, which must come before
 NumPy is loaded (`brachiate/__init__.py` imports it first).
@@ -95,3 +96,21 @@ def _gib(n: int) -> str:
 
 
 cap_blas_threads()
+
+
+def open_file_limit() -> int | None:
+    """This process's soft open-file limit (``ulimit -n``); None if it is unlimited."""
+    soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    return None if soft == resource.RLIM_INFINITY else soft
+
+
+def raise_open_file_limit(needed: int) -> int | None:
+    """Raise the soft open-file limit to `needed` where the hard limit allows it; the soft limit then (None:
+    unlimited), which the caller compares with what it needs."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft != resource.RLIM_INFINITY and soft < needed and (hard == resource.RLIM_INFINITY or hard >= needed):
+        try:
+            resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
+        except (ValueError, OSError):
+            pass
+    return open_file_limit()

@@ -32,6 +32,7 @@ import numpy as np
 from .. import runs
 from ..children import die_with_parent
 from ..evolution.run import is_finished
+from ..limits import raise_open_file_limit
 from ..runs import json_safe
 from . import figures, placement
 from .animation import animate, check_options, frame_rows
@@ -188,17 +189,9 @@ OPEN_FILES = 64
 def check_open_files(needed: int = OPEN_FILES) -> None:
     """Raise the soft open-file limit (RLIMIT_NOFILE) to `needed` if it is lower and the hard limit allows;
     else OSError(EMFILE) naming the limit, before anything is written."""
-    try:
-        import resource
-    except ImportError:  # pragma: no cover - not POSIX
+    soft = raise_open_file_limit(needed)
+    if soft is None or soft >= needed:
         return
-    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
-    if soft == resource.RLIM_INFINITY or soft >= needed:
-        return
-    if hard == resource.RLIM_INFINITY or hard >= needed:
-        with contextlib.suppress(ValueError, OSError):
-            resource.setrlimit(resource.RLIMIT_NOFILE, (needed, hard))
-            return
     raise OSError(errno.EMFILE, f"the open-file limit (RLIMIT_NOFILE, ulimit -n) is {soft}, below the {needed} "
                                 "a report needs")
 
