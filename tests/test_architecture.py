@@ -186,3 +186,55 @@ def test_the_laboratory_stands_on_the_package():
 def test_the_laboratory_import_reader_sees_what_it_must():
     assert "studies" in top_imports(ROOT / "tests" / "test_fronts.py")  # inside a function
     assert "brachiate" in top_imports(ROOT / "studies" / "fronts" / "search.py")
+
+
+#: The layers inside the two subpackages, lowest first, by the same rule as LAYERS: a module imports only
+#: from its own layer or lower ones of its subpackage (the subpackage's __init__, which gathers its API, may
+#: import any of them).
+INNER_LAYERS = {
+    "evolution": (
+        ("registry", "operators", "problem", "pymoo_adapter", "selection", "confirm"),
+        ("config", "hv"),
+        ("algorithms.base",),
+        ("algorithms.pymoo_base", "algorithms.paper", "algorithms.epscma"),
+        ("algorithms.nsga2", "algorithms.smsemoa", "algorithms.agemoea2", "algorithms.moead",
+         "algorithms.random_search"),
+        ("algorithms",),
+        ("tables",),
+        ("checkpoint",),
+        ("run",),
+    ),
+    "analysis": (
+        ("data", "fronts", "geometry", "indicators", "periodicity", "placement", "stats"),
+        ("animation", "archive", "claims", "return_map"),
+        ("figures", "study"),
+        ("report",),
+        ("sweep_report",),
+    ),
+}
+
+
+def _inner_layer(package: str, name: str) -> int:
+    for i, names in enumerate(INNER_LAYERS[package]):
+        if name in names:
+            return i
+    raise AssertionError(f"module {package}.{name} has no layer in INNER_LAYERS of tests/test_architecture.py")
+
+
+@pytest.mark.parametrize("package", sorted(INNER_LAYERS))
+def test_imports_inside_a_subpackage_run_one_way(package):
+    inside = [m for m in MODULES if m.startswith(package + ".")]
+    bad = []
+    for m in inside:
+        here = _inner_layer(package, m[len(package) + 1:])
+        for target in imports(m):
+            if target.startswith(package + ".") and _inner_layer(package, target[len(package) + 1:]) > here:
+                bad.append(f"{m} imports {target}, a higher layer")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_inner_layer_check_finds_an_upward_import():
+    assert _inner_layer("evolution", "run") > _inner_layer("evolution", "checkpoint")
+    assert "evolution.checkpoint" in imports("evolution.run")  # allowed: downward
+    with pytest.raises(AssertionError, match="no layer"):
+        _inner_layer("analysis", "no_such_module")
