@@ -267,7 +267,7 @@ def scaling() -> dict:
 
 def evolved_parallel_efficiency() -> dict:
     """All threads against one on a generation of evolved brachiators: 100 starts near the reference gait."""
-    from brachiate.analysis.return_map import nearest_fixed_point
+    from brachiate.return_map import nearest_fixed_point
 
     fp, _, _ = nearest_fixed_point(GENOME)
     rng = np.random.default_rng(3)

@@ -96,7 +96,7 @@ def stages(folder: Path) -> dict:
     lap("evolve (paper, seed 0)")
     from brachiate.analysis import animation, data, figures
     from brachiate.analysis.claims import claims, correlations
-    from brachiate.analysis.return_map import evolved_gaits
+    from brachiate.return_map import evolved_gaits
     lap("import the report (matplotlib, scipy.stats, jinja2)")
     run = data.load_run(folder)
     _ = run.best_result

@@ -174,7 +174,7 @@ def test_torque_curves_are_the_genomes_knots(run, drawn):
 
 
 def test_the_return_map_shows_the_runs_grab_states_and_a_fixed_point(run, drawn):
-    from brachiate.analysis.return_map import swing
+    from brachiate.return_map import swing
 
     fig = drawn["return_map"]
     states = np.array([[g.alpha, g.theta, g.omega] for g in run.best_result.grabs])

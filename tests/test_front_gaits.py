@@ -8,8 +8,8 @@ import pytest
 from scipy.stats import mannwhitneyu
 from studies import front_gaits as fg
 
-from brachiate.analysis.periodicity import from_states, states_of
-from brachiate.analysis.return_map import swing
+from brachiate.periodicity import from_states, states_of
+from brachiate.return_map import swing
 
 
 @pytest.fixture(scope="module")

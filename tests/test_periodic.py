@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import brachiate
-from brachiate.analysis import return_map as per
+from brachiate import return_map as per
 from brachiate.genome import split, torques
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,7 +139,7 @@ def test_periodic_cli_bad_input(cli, tmp_path):
 
 def test_rotation_and_best_period_of_a_slowly_decaying_spiral():
     """A spiral that turns ~107° a swing looks period-3; the paper's measure calls it aperiodic."""
-    from brachiate.analysis.return_map import best_period, lagged_periodicity, rotation_per_swing
+    from brachiate.return_map import best_period, lagged_periodicity, rotation_per_swing
 
     assert rotation_per_swing([-0.28 + 0.89j, -0.28 - 0.89j, 0.1]) == pytest.approx(107.46, abs=0.01)
     assert rotation_per_swing([0.9, 0.5, 0.1]) == 0.0
@@ -151,7 +151,7 @@ def test_rotation_and_best_period_of_a_slowly_decaying_spiral():
 
 
 def test_a_fixed_point_is_a_periodic_orbit_of_every_period(reference_fixed_point):
-    from brachiate.analysis.return_map import periodic_orbit
+    from brachiate.return_map import periodic_orbit
 
     fp = reference_fixed_point
     orbit = periodic_orbit(TORQUES, fp.state + 1e-4, 2)

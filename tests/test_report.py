@@ -280,8 +280,8 @@ def test_the_main_jobs_periodic_section_shows_the_gait_it_is_near():
     from pathlib import Path
 
     from brachiate.analysis.data import load_run
-    from brachiate.analysis.return_map import evolved_gaits
     from brachiate.evolution import preset
+    from brachiate.return_map import evolved_gaits
 
     with tempfile.TemporaryDirectory() as d:
         brachiate.evolve(preset("paper"), out=Path(d) / "paper")

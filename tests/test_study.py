@@ -14,9 +14,9 @@ import pytest
 import brachiate
 from brachiate import sweep
 from brachiate.analysis import study
-from brachiate.analysis.periodicity import from_states, states_of
 from brachiate.analysis.stats import block_bootstrap_ci, block_length
 from brachiate.genome import GenomeBounds, random_population
+from brachiate.periodicity import from_states, states_of
 
 
 @pytest.fixture(scope="module")

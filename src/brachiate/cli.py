@@ -615,7 +615,7 @@ def periodic(
     steps: int = typer.Option(40, "--steps", help="continuation steps"),
 ) -> None:
     """The periodic gait of a genome's torques: fixed point s* of the swing map, multipliers, stability."""
-    from .analysis import return_map as per
+    from . import return_map as per
 
     try:
         genome, body_obj, settings = read_brachiator(genome_file, body)
@@ -680,7 +680,7 @@ def passive(
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
     """Search fixed points of the zero-torque swing map (perfectly efficient gaits) from a grid of starts."""
-    from .analysis import return_map as per
+    from . import return_map as per
 
     try:
         body_obj = get_body(body)

@@ -63,7 +63,7 @@ def split(genome) -> GenomeParts:
 
 
 def torques(genome) -> np.ndarray:
-    """Both motors' knots, A's then B's (2 N_KNOTS numbers, the form `analysis.return_map` takes), a view."""
+    """Both motors' knots, A's then B's (2 N_KNOTS numbers, the form `return_map` takes), a view."""
     return _genomes(genome)[..., TORQUES]
 
 

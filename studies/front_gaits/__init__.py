@@ -7,7 +7,7 @@
 reference fronts' members against a random first generation. This adds what
 the issue asks beside it:
 
-- **the variants** of the study (`brachiate.analysis.periodicity`: ``paper``,
+- **the variants** of the study (`brachiate.periodicity`: ``paper``,
   ``steady`` over the last 20 swings, ``scaled`` by the widths of the search
   bounds), of every member of the three fronts, by re-simulating it;
 - **evolved populations**: the last generation of runs at the paper's budget
@@ -18,7 +18,7 @@ the issue asks beside it:
   (`random_population(default_rng(2026), 1000, GenomeBounds())`);
   every group is compared on its 60-swing brachiators;
 - **fixed points and multipliers** of each front's 60-swing members
-  (`brachiate.analysis.return_map.fixed_points_of`: Newton on the swing map from
+  (`brachiate.return_map.fixed_points_of`: Newton on the swing map from
   the genome's start and from its run's grab states; the fixed point nearest
   the start), their spectral radius, stability, and whether the member's run
   has settled on it (its last grab state within 0.01 of it).
@@ -57,7 +57,7 @@ def evolved_arms() -> dict[str, tuple[str, str]]:
 
 def _group(X, m, body, settings, ceiling) -> dict[str, np.ndarray]:
     """Columns of a group of brachiators: D, D / ceiling, η, complete, and the three periodicity variants."""
-    from brachiate.analysis.periodicity import variants
+    from brachiate.periodicity import variants
 
     X = np.asarray(X, float)
     v = variants(X, body=body, settings=settings) if len(X) else {k: np.zeros(0) for k in ("paper", "steady",
@@ -114,7 +114,7 @@ def front_group(name: str) -> tuple[dict, object]:
 
 def gaits(front, rows: np.ndarray) -> list[dict]:
     """The fixed point nearest each member's start, its multipliers, and whether the member's run settles on it."""
-    from brachiate.analysis.return_map import fixed_points_of
+    from brachiate.return_map import fixed_points_of
 
     out = []
     for i in rows:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brachiate.analysis import return_map as per
+from brachiate import return_map as per
 from brachiate.analysis.data import load_run
 from brachiate.genome import split, torques
 from brachiate.runs import json_safe

@@ -360,7 +360,7 @@ def return_map(run: RunData) -> Figure | None:
     order, and the fixed point s* of the swing map its run is nearest (analysis.return_map), with the
     distance ‖s_k − s*‖ per swing: a stable gait's run spirals in to s*."""
     from ..genome import torques
-    from .return_map import fixed_point, fixed_points_of
+    from ..return_map import fixed_point, fixed_points_of
 
     res = run.best_result
     states = np.array([[g.alpha, g.theta, g.omega] for g in res.grabs]).reshape(-1, 3)

@@ -622,7 +622,7 @@ def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, vi
     measures = [_best_measures(r) for r in data]
     runs.write_json(out / "best_measures.json", json_safe(measures))
 
-    from .return_map import evolved_gaits
+    from ..return_map import evolved_gaits
 
     gaits = [row for r in data for row in evolved_gaits(r, top=gaits_per_run)]
     runs.write_json(out / "periodic.json", json_safe(gaits))

@@ -33,10 +33,10 @@ import pyarrow as pa
 
 from .. import runs
 from ..genome import GENE_NAMES, random_population
+from ..periodicity import variants
 from ..simulation import evaluate
 from .claims import SHOWCASE, periodic_long_fraction
 from .data import RunData, load_run
-from .periodicity import variants
 from .stats import block_bootstrap_ci
 
 STUDY = "study"

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body import Body
-from ..genome import split
-from ..simulation import Settings, simulate
+from .body import Body
+from .genome import split
+from .simulation import Settings, simulate
 
 #: The steady variant's window: the last 20 of 60 swings.
 STEADY_K = 20

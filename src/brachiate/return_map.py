@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..body import Body, get_body
-from ..genome import split
-from ..genome import torques as torques_of
-from ..simulation import Settings, as_genome, simulate
+from .body import Body, get_body
+from .genome import split
+from .genome import torques as torques_of
 from .periodicity import lagged_periodicity
+from .simulation import Settings, as_genome, simulate
 
 
 @dataclass(frozen=True)
