@@ -146,3 +146,8 @@ def get_body(body: str | Body) -> Body:
         return PRESETS[body]
     except (KeyError, TypeError):
         raise BodyError(f"unknown body {body!r} (choose from: {', '.join(PRESETS)})") from None
+
+
+def preset_name(body: Body) -> str:
+    """The name of the preset that `body` is, or "custom"."""
+    return next((name for name, preset in PRESETS.items() if preset == body), "custom")

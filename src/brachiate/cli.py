@@ -7,28 +7,42 @@ nothing on stdout (docs/cli.md, "Errors").
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import math
 import os
+import signal
 import sys
+import warnings
+from importlib.metadata import version as installed_version
 from pathlib import Path
 from typing import Literal
 
 import typer
 
-from .body import LENGTH_MAX, PRESETS, BodyError, get_body
-from .evolution import registry
+from . import cluster, return_map, runs
+from . import sweep as sweeps
+from .body import LENGTH_MAX, PRESETS, BodyError, get_body, preset_name
+from .evolution import ConfigError, registry
+from .evolution import run as evolution
 from .evolution.config import PRESET_NAMES
-from .runs import json_safe, one_line
-from .simulation import GenomeError, SettingsError
-from .validation.export import FORMATS as EXPORT_FORMATS
+from .genome_file import GenomeFileError, read_brachiator
+from .limits import ResourceLimitError, check_address_space, open_file_limit
+from .runs import DiskFull, Interrupted, RunFolderError, json_safe, one_line, signals_interrupt
+from .simulation import GenomeError, SettingsError, check_device
+from .simulation import simulate as simulate_one
+from .validation import export as exporting
+
+# Imports inside functions are kept for start-up alone: `brachiate --help` (and every command) imports
+# the package above, but not `analysis` (matplotlib, pandas: most of a second) nor rich (its tables and
+# progress bars), which only the commands that draw or print them import, in their bodies.
 
 #: The names an option takes, as typer choices: `--help` lists them, and any other value is one line,
 #: exit status 2, naming them. Algorithms come from the registry, so a new one is a choice at once.
 BodyName = Literal[tuple(PRESETS)]
 PresetName = Literal[PRESET_NAMES]
 AlgorithmName = Literal[registry.names()]
-ExportFormat = Literal[EXPORT_FORMATS]
+ExportFormat = Literal[exporting.FORMATS]
 
 app = typer.Typer(
     add_completion=False,
@@ -42,9 +56,7 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
-        from importlib.metadata import version
-
-        print(f"brachiate {version('brachiate')}")
+        print(f"brachiate {installed_version('brachiate')}")
         raise typer.Exit(0)
 
 
@@ -54,8 +66,6 @@ def _root(
                                  help="print the version and exit"),
 ) -> None:
     """Simulate and evolve a planar three-link brachiator (Timm & Lipson)."""
-    from .limits import ResourceLimitError, check_address_space
-
     try:  # before any command: under too tight a ulimit -v, numba's compiler would abort
         check_address_space()
     except ResourceLimitError as e:
@@ -81,55 +91,11 @@ def fail(message: str) -> None:
 
 def _check_scheduler(address: str | None) -> None:
     """A --scheduler address checked, its form and that something listens there, before anything is written."""
-    if address is None:
-        return
-    from .cluster import ClusterError, check_scheduler
-
-    try:
-        check_scheduler(address)
-    except ClusterError as e:
-        raise InputError(str(e)) from None
-
-
-def file_model(gf, body: str | None, dt: float | None):
-    """The body and settings a genome file was simulated with (best.json holds them), or the flags'.
-
-    A file that says what it was simulated with is simulated with that; a
-    flag that says otherwise is an error, not silently obeyed or ignored.
-    """
-    from dataclasses import replace
-
-    from .simulation import Settings
-
-    path = str(gf.path)
-    if gf.body is not None:
-        own = gf.body
-        if body is not None and get_body(body) != own:
-            raise InputError(f"{path} holds the body it was simulated with ({body_name(own)}, arm "
-                             f"{own.arm_length:g} m); --body {body} conflicts with it (leave --body out)")
-        body_obj = own
-    else:
-        body_obj = get_body(body or "paper")
-    if gf.settings is not None:
-        settings = gf.settings
-        if dt is not None and dt != settings.dt:
-            raise InputError(f"{path} holds the step it was simulated with ({settings.dt:g} s); --dt {dt:g} "
-                             "conflicts with it (leave --dt out, or remove \"simulation\" from the file)")
-    else:
-        settings = Settings() if dt is None else replace(Settings(), dt=dt)
-    return body_obj, settings
-
-
-def read_brachiator(path: str, body: str | None, dt: float | None = None):
-    """A GENOME.json read whole (`genome_file.read_genome_file`): its genome, and the body and settings to
-    simulate it with (`file_model`)."""
-    from .genome_file import GenomeFileError, read_genome_file
-
-    try:
-        gf = read_genome_file(path)
-    except GenomeFileError as e:
-        raise InputError(str(e)) from None
-    return (list(gf.genome), *file_model(gf, body, dt))
+    if address is not None:
+        try:
+            cluster.check_scheduler(address)
+        except cluster.ClusterError as e:
+            raise InputError(str(e)) from None
 
 
 @app.command()
@@ -140,12 +106,10 @@ def simulate(
     dt: float = typer.Option(None, "--dt", help="RK4 step [s] (default: the file's, else the converged default)"),
 ) -> None:
     """Simulate one brachiator and print its measures (with the body and settings its file holds, if any)."""
-    from .simulation import simulate as run_one
-
     try:
-        genome, body_obj, settings = read_brachiator(genome_file, body, dt)
-        result = run_one(genome, body=body_obj, settings=settings)
-    except (InputError, BodyError, GenomeError, SettingsError) as e:
+        b = read_brachiator(genome_file, body=body, dt=dt)
+        result = simulate_one(b.genome, body=b.body, settings=b.settings)
+    except (GenomeFileError, BodyError, GenomeError, SettingsError) as e:
         fail(str(e))
     if as_json:
         print(json.dumps(json_safe(result.measures()), allow_nan=False))
@@ -168,7 +132,7 @@ def _print_result(result, title: str) -> None:
     if result.swing_durations:
         d = result.swing_durations
         rows.append(("swing duration, mean", f"{sum(d) / len(d):.6g}", "s"))
-    _print_table(f"{title} (body: {body_name(result.body)})", rows)
+    _print_table(f"{title} (body: {preset_name(result.body)})", rows)
 
 
 def _print_table(title: str, rows) -> None:
@@ -211,53 +175,25 @@ def evolve(
                                     "front.parquet marks each front member confirmed or not; best.json is confirmed"),
 ) -> None:
     """Evolve brachiators (docs/model.md#evolution) into a run folder, committed every generation, then report."""
-    from dataclasses import replace
-
-    from .evolution import ConfigError, load_config, resolve
-    from .evolution import evolve as run_evolve
-    from .evolution import resume as run_resume
-    from .evolution.run import check_memory, is_finished, target_generations
-    from .limits import ResourceLimitError
-    from .runs import DiskFull, Interrupted, RunFolderError, check_new_folder, check_run_folder, signals_interrupt
-
-    given = {"--preset": preset, "--config": config, "--seed": seed, "--generations": generations,
-             "--population": population, "--algorithm": algorithm, "--out": out, "--set": assignments or None,
-             "--confirm-dt": confirm_dt or None}
+    given = {"--preset": preset, "--config": config, "--seed": seed, "--population": population,
+             "--algorithm": algorithm, "--out": out, "--set": assignments or None, "--confirm-dt": confirm_dt or None}
     try:
-        if resume is not None:
-            extra = [k for k, v in given.items() if v is not None and k != "--generations"]
-            if extra:
-                raise InputError(f"--resume takes no other settings but --generations (the run's config.toml "
-                                 f"holds them), got {extra[0]}")
-            folder = Path(resume)
-            check_run_folder(folder)
-            cfg = load_config(folder)
-            target = target_generations(folder, generations)  # an extension checked before anything is written
-            if is_finished(folder) and target == cfg.generations:
-                print(f"{folder}: the run is already finished; nothing to do",
-                      file=sys.stderr if as_json else sys.stdout)
-                quiet = True
-            cfg = replace(cfg, generations=target)
-        else:
-            cfg = resolve(
-                preset_name=preset,
-                config_file=config,
-                overrides={"seed": seed, "generations": generations, "population": population, "algorithm": algorithm,
-                           "confirm_dt": confirm_dt or None},
-                assignments=assignments,
-            )
-            folder = Path(out) if out is not None else Path("runs") / cfg.name
-            check_new_folder(folder)
-        check_memory(cfg)
+        extra = [k for k, v in given.items() if v is not None] if resume is not None else []
+        if extra:
+            raise InputError(f"--resume takes no other settings but --generations (the run's config.toml "
+                             f"holds them), got {extra[0]}")
+        plan = evolution.plan(resume=resume, generations=generations, preset=preset, config_file=config,
+                              overrides={"seed": seed, "generations": generations, "population": population,
+                                         "algorithm": algorithm, "confirm_dt": confirm_dt or None},
+                              assignments=assignments, out=out)
         _check_scheduler(scheduler)
     except (InputError, ConfigError, RunFolderError, ResourceLimitError) as e:
         fail(str(e))
-    _warn_checkpoints(cfg, folder)
-
+    if plan.finished:
+        print(f"{plan.folder}: the run is already finished; nothing to do", file=sys.stderr if as_json else sys.stdout)
+    _warn_checkpoints(plan.config, plan.folder)
     if chunk_size is not None and chunk_size < 1:
         fail(f"--chunk-size must be >= 1, got {chunk_size}")
-    from .simulation import SettingsError, check_device
-
     try:
         check_device(device)
     except SettingsError as e:
@@ -265,43 +201,29 @@ def evolve(
     if device == "cuda" and scheduler is not None:
         fail("--device cuda and --scheduler cannot be combined")
     with contextlib.ExitStack() as stack:
-        evaluator = None
-        if scheduler is not None:
-            from .cluster import ClusterError, DaskEvaluator, client
-
-            try:
-                evaluator = DaskEvaluator(stack.enter_context(client(scheduler=scheduler)), chunk_size=chunk_size)
-            except ClusterError as e:
-                fail(str(e))
-        if device == "cuda":
-            import functools
-
-            from .simulation import evaluate as evaluate_population
-
-            evaluator = functools.partial(evaluate_population, device="cuda")
-        bar = stack.enter_context(_GenerationProgress(cfg, quiet=quiet))
         try:
-            with signals_interrupt():
-                if resume is not None:
-                    result = run_resume(folder, generations=generations, on_generation=bar.update,
-                                        evaluator=evaluator)
-                else:
-                    result = run_evolve(cfg, out=folder, on_generation=bar.update, evaluator=evaluator)
+            evaluator = stack.enter_context(cluster.evaluator(device=device, scheduler=scheduler,
+                                                              chunk_size=chunk_size))
+        except cluster.ClusterError as e:
+            fail(str(e))
+        bar = stack.enter_context(_GenerationProgress(plan.config, quiet=quiet or plan.finished))
+        try:
+            result = evolution.carry_out(plan, on_generation=bar.update, evaluator=evaluator)
         except DiskFull as e:
             bar.stop()
-            fail(f"{e.what}; what was committed is kept: free some space, then brachiate evolve --resume {folder}")
+            fail(f"{e.what}; what was committed is kept: free some space, then brachiate evolve --resume {plan.folder}")
         except (RunFolderError, ResourceLimitError) as e:
             fail(str(e))
         except Interrupted as e:
             bar.stop()
-            print(f"brachiate: interrupted ({e}); the run folder is resumable: brachiate evolve --resume {folder}",
-                  file=sys.stderr)
+            print(f"brachiate: interrupted ({e}); the run folder is resumable: brachiate evolve --resume "
+                  f"{plan.folder}", file=sys.stderr)
             raise typer.Exit(e.exit_status) from None
     page = None
     if not no_report:
         from .analysis.report import write_report
 
-        page = write_report([folder])
+        page = write_report([plan.folder])
     if as_json:
         print(json.dumps(json_safe(run_summary(result, page)), allow_nan=False))
         return
@@ -326,11 +248,8 @@ def report(
                                      help="a sweep's report: each run's own figures too (about 4 s a run)"),
 ) -> None:
     """Figures, animation, claims table and report.html for one run or across several; a sweep's comparison."""
-    import warnings
-
     from .analysis.animation import AnimationError
     from .analysis.report import PooledRunsWarning, write_report
-    from .runs import Interrupted, RunFolderError
 
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -389,18 +308,15 @@ def animate(
     seconds: float = typer.Option(None, "--seconds", help="only the first seconds of the run (default: all of it)"),
 ) -> None:
     """The best brachiator of a run in motion, its whole run: MP4 (imageio-ffmpeg's ffmpeg) or GIF."""
-    from .analysis.animation import AnimationError
+    from .analysis.animation import AnimationError, check_options
     from .analysis.animation import animate as draw
     from .analysis.data import load_run
-    from .runs import RunFolderError
 
     path = Path(out) if out is not None else Path(run_dir) / "best.mp4"
     try:
         fmt = path.suffix.lower().lstrip(".")
         if fmt not in ("mp4", "gif"):
             raise InputError(f"--out {path}: the file name must end in .mp4 or .gif")
-        from .analysis.animation import check_options
-
         check_options(fps=fps, width=width, seconds=seconds, fmt=fmt)  # before the run is read
         (written,) = draw(load_run(run_dir), path.parent / path.stem, fps=fps, seconds=seconds, width=width,
                           formats=(fmt,))
@@ -420,7 +336,6 @@ def watch(
 
     Reads only what the run commits and writes beside its folder, never into it (docs/report.md)."""
     from .analysis.report import watch as run_watch
-    from .runs import Interrupted, RunFolderError, signals_interrupt
 
     if not (interval > 0 and math.isfinite(interval)):
         fail(f"--interval must be a number of seconds > 0, got {interval}")
@@ -448,41 +363,28 @@ def sweep(
     quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
 ) -> None:
     """Run every point of a grid as an evolve run on a Dask cluster; resumable; one table of results."""
-    from . import sweep as sweep_mod
-    from .cluster import ClusterError, check_open_files, client
-    from .evolution import ConfigError
-    from .runs import Interrupted, RunFolderError, signals_interrupt
-    from .sweep import check_configs, check_folder, read_sweep, run_status
-
     try:
         if scheduler is not None and local is not None:
             raise InputError("give --scheduler or --local, not both")
         if local is not None and not 1 <= local <= LOCAL_MAX:
             raise InputError(f"--local must lie within [1, {LOCAL_MAX}] (worker processes on this machine), "
                              f"got {local:,}")
-        points = read_sweep(sweep_file)
-        folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
-        check_folder(folder)
-        check_configs(points, folder)  # a changed sweep file is refused, finished or not
-        _check_scheduler(scheduler)
-        status = {p.name: run_status(folder / p.name) for p in points}
-        todo = [p for p in points if status[p.name] != "finished"]
-        if todo and scheduler is None:
-            check_open_files(local or 1)
-    except (InputError, ConfigError, RunFolderError, ClusterError) as e:
+        plan = sweeps.plan(sweep_file, out=out, scheduler=scheduler, local=local)
+    except (InputError, ConfigError, RunFolderError, cluster.ClusterError) as e:
         fail(str(e))
+    folder, points, todo = plan.folder, plan.points, plan.todo
     if not todo:
         print(f"{folder}: all {len(points)} runs already finished; nothing to do")
         return
-    resumed = sum(status[p.name] == "resumable" for p in todo)
+    resumed = sum(plan.status[p.name] == "resumable" for p in todo)
     progress = _SweepProgress(len(points), quiet=quiet)
     try:
         progress.start_line = (f"{folder}: {len(points)} runs, {len(points) - len(todo)} finished, "
                                f"{resumed} to resume, {len(todo) - resumed} to start")
         with signals_interrupt(), progress:
-            outcome = sweep_mod.run(points, folder, cluster=lambda: client(scheduler=scheduler, local=local),
-                                    on_progress=progress.update)
-    except (ClusterError, RunFolderError) as e:
+            outcome = sweeps.run(points, folder, cluster=lambda: cluster.client(scheduler=scheduler, local=local),
+                                 on_progress=progress.update)
+    except (cluster.ClusterError, RunFolderError) as e:
         fail(str(e))
     except Interrupted as e:
         progress.stop()
@@ -585,7 +487,6 @@ def study(
 ) -> None:
     """Which readings reproduce which claims: hold rates per cell, factor effects (docs/study.md)."""
     from .analysis.study import StudyError, read_sweep_runs, write_study
-    from .runs import RunFolderError
 
     try:
         if not 0 <= null_samples <= 1_000_000:
@@ -615,20 +516,18 @@ def periodic(
     steps: int = typer.Option(40, "--steps", help="continuation steps"),
 ) -> None:
     """The periodic gait of a genome's torques: fixed point s* of the swing map, multipliers, stability."""
-    from . import return_map as per
-
     try:
-        genome, body_obj, settings = read_brachiator(genome_file, body)
+        b = read_brachiator(genome_file, body=body)
         if not 0 <= basin_samples <= BASIN_MAX:
             raise InputError(f"--basin must lie within [0, {BASIN_MAX:,}], got {basin_samples:,}")
         if continue_to is not None and not (math.isfinite(continue_to) and 0 < continue_to <= LENGTH_MAX):
             raise InputError(f"--continue-arm-length must lie within (0, {LENGTH_MAX:g}] m, got {continue_to:g}")
         if not 1 <= steps <= STEPS_MAX:
             raise InputError(f"--steps must lie within [1, {STEPS_MAX:,}], got {steps:,}")
-    except (InputError, BodyError, SettingsError) as e:
+    except (InputError, GenomeFileError, BodyError, SettingsError) as e:
         fail(str(e))
-    search = per.fixed_points_of(genome, body=body_obj, settings=settings)
-    doc = search.to_dict(genome, body=body_obj, settings=settings, basin_samples=basin_samples,
+    search = return_map.fixed_points_of(b.genome, body=b.body, settings=b.settings)
+    doc = search.to_dict(b.genome, body=b.body, settings=b.settings, basin_samples=basin_samples,
                          continue_to=continue_to, steps=steps)
     if as_json:
         print(json.dumps(json_safe(doc), allow_nan=False))
@@ -680,13 +579,11 @@ def passive(
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
 ) -> None:
     """Search fixed points of the zero-torque swing map (perfectly efficient gaits) from a grid of starts."""
-    from . import return_map as per
-
     try:
         body_obj = get_body(body)
     except BodyError as e:
         fail(str(e))
-    res = per.passive_search(body=body_obj)
+    res = return_map.passive_search(body=body_obj)
     if as_json:
         print(json.dumps(json_safe(res), allow_nan=False))
         return
@@ -709,26 +606,11 @@ def export(
     force: bool = typer.Option(False, "--force", help="replace the file at --out if there is one"),
 ) -> None:
     """Write the brachiator in another tool's format, so that another simulator can replay its gait."""
-    from .runs import RunFolderError, atomic_write, run_owning
-    from .validation.export import mjcf_of
-
     try:
-        genome, body_obj, settings = read_brachiator(genome_file, body)
-        text = mjcf_of(genome, body=body_obj, settings=settings)
-        path = Path(out) if out is not None else Path(genome_file).with_suffix(".xml")
-        if path.is_dir():
-            raise InputError(f"{path}: is a folder (give --out a file name)")
-        run = run_owning(path)
-        if run is not None:
-            raise InputError(f"{path}: one of the files of the run folder {run}; only its run writes them "
-                             "(choose another --out)")
-        if (path.exists() or path.is_symlink()) and not force:
-            raise InputError(f"{path}: exists; give --force to replace it, or choose another --out")
-        try:
-            atomic_write(path, text.encode())
-        except OSError as e:
-            raise InputError(f"{path}: cannot be written ({e.strerror or e})") from None
-    except (InputError, BodyError, GenomeError, SettingsError, RunFolderError) as e:
+        b = read_brachiator(genome_file, body=body)
+        path = exporting.write(Path(out) if out is not None else Path(genome_file).with_suffix(".xml"), b.genome,
+                               body=b.body, settings=b.settings, force=force)
+    except (GenomeFileError, BodyError, GenomeError, SettingsError, exporting.ExportError) as e:
         fail(str(e))
     print(f"export: {path}")
 
@@ -789,13 +671,6 @@ def _print_run(result) -> None:
     _print_table(f"{result.folder}: {cfg.algorithm}, preset {cfg.preset}, seed {cfg.seed}", rows)
 
 
-def body_name(body) -> str:
-    for name, preset in PRESETS.items():
-        if preset == body:
-            return name
-    return "custom"
-
-
 #: The signals that stop a command with one line on stderr and exit status 128 + the signal's number.
 STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 
@@ -803,10 +678,6 @@ STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 def _stop_on_signals() -> None:
     """Make SIGINT, SIGTERM and SIGHUP raise `runs.Interrupted` in the main thread: commands that can say
     what is left (a run is resumable) catch it; `main` reports the others in one line."""
-    import signal
-
-    from .runs import Interrupted
-
     def handler(signum, frame):
         raise Interrupted(signum)
 
@@ -817,8 +688,6 @@ def _stop_on_signals() -> None:
 
 def _open_file_limit_hit(e: BaseException) -> bool:
     """Whether `e`, or an exception it came from, is "too many open files"."""
-    import errno
-
     seen = set()
     while e is not None and id(e) not in seen:
         seen.add(id(e))
@@ -831,8 +700,6 @@ def _open_file_limit_hit(e: BaseException) -> bool:
 
 
 def _open_file_limit() -> str:
-    from .limits import open_file_limit
-
     soft = open_file_limit()
     return "unlimited" if soft is None else str(soft)
 
@@ -841,15 +708,11 @@ def _os_error(e: OSError) -> None:
     """An OSError that reached `main`: a full disk, a read-only place or one without permission is one line
     and exit status 2 (what was committed before is kept, the run folders are resumable); anything else is a
     bug, and keeps its traceback."""
-    import errno
-
-    from .runs import NO_SPACE, free_bytes, size_text
-
     where = e.filename if e.filename is not None else "a file"
-    if e.errno in NO_SPACE:
+    if e.errno in runs.NO_SPACE:
         parent = Path(os.path.abspath(where)).parent if e.filename is not None else Path.cwd()
-        free = free_bytes(parent)
-        room = "" if free is None else f", {size_text(free)} free there"
+        free = runs.free_bytes(parent)
+        room = "" if free is None else f", {runs.size_text(free)} free there"
         print(f"brachiate: error: {where}: no space left on its disk{room}; what was committed before is kept "
               "(a run folder is resumable): free some space and run the command again", file=sys.stderr)
         sys.exit(2)
@@ -862,8 +725,6 @@ def _os_error(e: OSError) -> None:
 def main() -> None:
     """The `brachiate` command: click's usage errors too are one line on stderr, exit status 2; a stopping
     signal is one line and 128 + its number; the open-file limit reached is one line naming it, status 2."""
-    from .runs import Interrupted
-
     for stream in (sys.stdout, sys.stderr):  # paths that are not UTF-8 are printed as their bytes
         with contextlib.suppress(AttributeError, ValueError):
             stream.reconfigure(errors="surrogateescape")

@@ -10,6 +10,7 @@ exactly what local evaluation returns.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 import os
@@ -244,3 +245,18 @@ class DaskEvaluator:
         futures = self.client.map(_evaluate_chunk, chunks, body=body, settings=settings, pure=False)
         parts = self.client.gather(futures)
         return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+@contextlib.contextmanager
+def evaluator(*, device: str = "cpu", scheduler: str | None = None, chunk_size: int | None = None):
+    """What evaluates a run's populations (`evolution.evolve`'s ``evaluator``), for the block: None (this
+    process's threads), the GPU's kernel (``device="cuda"``) or a `DaskEvaluator` on the cluster at
+    ``scheduler``, in chunks of ``chunk_size`` rows (default: four tasks a thread). ClusterError for a
+    scheduler that cannot be reached or a GPU with a scheduler; the client is closed when the block ends."""
+    if device == "cuda" and scheduler is not None:
+        raise ClusterError("the GPU and a Dask scheduler cannot be combined (each evaluates the population)")
+    if scheduler is None:
+        yield functools.partial(evaluate, device="cuda") if device == "cuda" else None
+        return
+    with client(scheduler=scheduler) as c:
+        yield DaskEvaluator(c, chunk_size=chunk_size)

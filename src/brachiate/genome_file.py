@@ -4,7 +4,10 @@ A genome file is a JSON object with key ``"genome"``: 25 finite numbers
 (docs/model.md, Genome). A run's ``best.json`` is one, and also holds the
 ``"body"`` and ``"simulation"`` it was simulated with; any other key is
 left alone. `read_genome_file` reads one whole and returns a `GenomeFile`,
-or raises `GenomeFileError` with one line naming the file and the problem:
+or raises `GenomeFileError` with one line naming the file and the problem;
+`read_brachiator` adds the body and settings to simulate it with
+(`GenomeFile.model`, which refuses a body or step that conflicts with the
+file's own). What is refused:
 
 - a path that is no regular file (a folder, a FIFO, a device) is refused
   before it is opened for reading, so a FIFO never blocks the caller; a run
@@ -24,10 +27,10 @@ from __future__ import annotations
 import json
 import os
 import stat
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-from .body import Body, BodyError
+from .body import Body, BodyError, get_body, preset_name
 from .runs import RunFolderError, check_if_committed, one_line
 from .simulation import GENOME_SIZE, GenomeError, Settings, SettingsError, as_genome
 
@@ -55,6 +58,31 @@ class GenomeFile:
     body: Body | None
     settings: Settings | None
     doc: dict
+
+    def model(self, *, body: str | Body | None = None, dt: float | None = None) -> tuple[Body, Settings]:
+        """The body and settings to simulate the genome with: the file's own where it holds them (a run's
+        best.json does), else ``body`` (default: the paper's) and the default settings with step ``dt``.
+
+        A body or step that the file says otherwise about is a GenomeFileError (naming the command's flags,
+        --body and --dt), never silently obeyed or ignored; BodyError for an unknown body, SettingsError for
+        a step out of range.
+        """
+        if self.body is not None:
+            if body is not None and get_body(body) != self.body:
+                given = body if isinstance(body, str) else preset_name(body)
+                raise GenomeFileError(f"{self.path} holds the body it was simulated with ({preset_name(self.body)}, "
+                                      f"arm {self.body.arm_length:g} m); --body {given} conflicts with it "
+                                      "(leave --body out)")
+            own = self.body
+        else:
+            own = get_body(body or "paper")
+        if self.settings is None:
+            return own, Settings() if dt is None else replace(Settings(), dt=dt)
+        if dt is not None and dt != self.settings.dt:
+            raise GenomeFileError(f"{self.path} holds the step it was simulated with ({self.settings.dt:g} s); "
+                                  f"--dt {dt:g} conflicts with it (leave --dt out, or remove "
+                                  "\"simulation\" from the file)")
+        return own, self.settings
 
 
 class _DuplicateKey(Exception):
@@ -216,3 +244,19 @@ def read_genome_file(path: str | os.PathLike) -> GenomeFile:
     doc = parse(data, name)
     genome = _genome(doc, name)
     return GenomeFile(path=Path(name), genome=genome, body=_body(doc, name), settings=_settings(doc, name), doc=doc)
+
+
+@dataclass(frozen=True)
+class Brachiator:
+    """A genome and the body and settings to simulate it with."""
+
+    genome: tuple[float, ...]
+    body: Body
+    settings: Settings
+
+
+def read_brachiator(path: str | os.PathLike, *, body: str | Body | None = None, dt: float | None = None) -> Brachiator:
+    """The genome file at `path` (`read_genome_file`) with the body and settings to simulate it with
+    (`GenomeFile.model`): GenomeFileError, BodyError or SettingsError, one line naming the problem."""
+    gf = read_genome_file(path)
+    return Brachiator(gf.genome, *gf.model(body=body, dt=dt))

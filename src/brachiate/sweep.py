@@ -37,6 +37,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from . import runs
+from .cluster import check_open_files, check_scheduler
 from .evolution.config import (
     SECTIONS,
     TOP_KEYS,
@@ -319,3 +320,36 @@ def sweep_table(points: list[Point], finals: dict[str, dict], errors: dict[str, 
 
 def write_sweep_table(out: Path, points, finals, errors) -> None:
     runs.write_parquet(out / SWEEP_TABLE, sweep_table(points, finals, errors))
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A sweep checked and ready to run, with nothing written yet: its points, its folder and each run's
+    status there (`run_status`)."""
+
+    points: list[Point]
+    folder: Path
+    status: dict[str, str]
+
+    @property
+    def todo(self) -> list[Point]:
+        """The points whose run is not finished."""
+        return [p for p in self.points if self.status[p.name] != "finished"]
+
+
+def plan(sweep_file: str | Path, *, out: str | Path | None = None, scheduler: str | None = None,
+         local: int | None = None) -> Plan:
+    """The sweep of `sweep_file` into ``out`` (default ``runs/STEM``), checked before anything is written:
+    the file (ConfigError), the folder and the runs already in it, which must be of the same points
+    (RunFolderError), the scheduler's address, or the open files a local cluster of ``local`` workers needs
+    (ClusterError)."""
+    points = read_sweep(sweep_file)
+    folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
+    check_folder(folder)
+    check_configs(points, folder)  # a changed sweep file is refused, finished or not
+    if scheduler is not None:
+        check_scheduler(scheduler)
+    result = Plan(points, folder, {p.name: run_status(folder / p.name) for p in points})
+    if result.todo and scheduler is None:
+        check_open_files(local or 1)
+    return result

@@ -451,3 +451,63 @@ def _finished(folder: Path, config: EvolveConfig, state: dict) -> EvolveRun:
     checkpoint.tidy(folder, state)
     return EvolveRun(config=config, folder=folder, individuals=tables[runs.INDIVIDUALS],
                      generations=tables[runs.GENERATIONS], best=best)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An evolve run checked and ready to start or go on, with nothing written yet (`plan`, `carry_out`).
+
+    ``config`` is the run's settings (a resumed run's own, with the generations it runs to); ``extend_to``
+    the generations asked of a resume (None: the run's own); ``finished``: a resumed run that has already
+    committed its end and is asked for no more, so that carrying it out only reads it back.
+    """
+
+    config: EvolveConfig
+    folder: Path
+    resuming: bool
+    extend_to: int | None = None
+    finished: bool = False
+
+
+def plan(
+    *, resume: str | Path | None = None, generations: int | None = None, preset: str | None = None,
+    config_file: str | Path | None = None, overrides: dict | None = None, assignments: list[str] | None = None,
+    out: str | Path | None = None,
+) -> Plan:
+    """The run that `brachiate evolve` starts, checked before anything is written.
+
+    With ``resume``, the run folder there, with ``generations`` the count to extend it to (its own
+    settings are read back; the other arguments must be left out, which the caller checks); else a new run
+    of ``preset`` (default: the config file's, else paper), ``config_file``, ``overrides`` (settings by
+    field name, None for unset) and ``assignments`` (``"KEY=VALUE"``, as in a config file), into ``out``
+    (default ``runs/NAME``). ConfigError for bad settings, RunFolderError for a folder that cannot take the
+    run, `limits.ResourceLimitError` for a run that would not fit in memory (`check_memory`).
+    """
+    from .config import resolve
+
+    if resume is not None:
+        folder = Path(resume)
+        runs.check_run_folder(folder)
+        config = load_config(folder)
+        target = target_generations(folder, generations)  # an extension checked before anything is written
+        finished = is_finished(folder) and target == config.generations
+        result = Plan(dataclasses.replace(config, generations=target), folder, True, generations, finished)
+    else:
+        overrides = dict(overrides or {})
+        overrides.setdefault("generations", generations)
+        config = resolve(preset_name=preset, config_file=config_file, overrides=overrides, assignments=assignments)
+        folder = Path(out) if out is not None else Path("runs") / config.name
+        runs.check_new_folder(folder)
+        result = Plan(config, folder, False)
+    check_memory(result.config)
+    return result
+
+
+def carry_out(plan: Plan, *, on_generation: Callable[[dict], None] | None = None, evaluator=None) -> EvolveRun:
+    """Run `plan` (`evolve` or `resume`), a stopping signal (SIGINT, SIGTERM, SIGHUP) raising
+    `runs.Interrupted` once what was committed is safe: the run folder is then resumable."""
+    with runs.signals_interrupt():
+        if plan.resuming:
+            return resume(plan.folder, generations=plan.extend_to, on_generation=on_generation,
+                          evaluator=evaluator)
+        return evolve(plan.config, out=plan.folder, on_generation=on_generation, evaluator=evaluator)

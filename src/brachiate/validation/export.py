@@ -16,21 +16,29 @@ against ours. What it adds is the gait:
 - the step (``option timestep``), the genome (``brachiate_genome``), the knot
   spacing and the swing limit, so that nothing else is needed to replay it.
 
-Writing the file needs no MuJoCo; `replay` (which reads nothing but the
+`write` puts it in a file (never one of a run folder's own, never over a
+file unless asked). Writing the file needs no MuJoCo; `replay` (which reads nothing but the
 compiled model) does.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from ..body import Body, get_body
 from ..dynamics import N_KNOTS
 from ..genome import split
+from ..runs import atomic_write, run_owning
 from ..simulation import Settings, as_genome
 from . import mujoco_model
+
+
+class ExportError(ValueError):
+    """A file that `write` cannot or must not write: the message names it and why."""
+
 
 #: The formats `brachiate export` writes.
 FORMATS = ("mjcf",)
@@ -85,6 +93,28 @@ def mjcf_of(genome, *, body: str | Body = "paper", settings: Settings | None = N
   </keyframe>"""
     reach = 2 * body.arm_length * settings.max_swings
     return mujoco_model.mjcf(body, timestep=settings.dt, ceiling=reach, extra=extra)
+
+
+def write(path: str | Path, genome, *, body: str | Body = "paper", settings: Settings | None = None,
+          force: bool = False) -> Path:
+    """Write `genome`'s MJCF (`mjcf_of`) to `path`, atomically; the path. ExportError for a folder, a file of
+    a run folder (only its run writes those), an existing file unless ``force``, or a place that cannot be
+    written, before anything is written there."""
+    text = mjcf_of(genome, body=body, settings=settings)
+    path = Path(path)
+    if path.is_dir():
+        raise ExportError(f"{path}: is a folder (give --out a file name)")
+    run = run_owning(path)
+    if run is not None:
+        raise ExportError(f"{path}: one of the files of the run folder {run}; only its run writes them "
+                          "(choose another --out)")
+    if (path.exists() or path.is_symlink()) and not force:
+        raise ExportError(f"{path}: exists; give --force to replace it, or choose another --out")
+    try:
+        atomic_write(path, text.encode())
+    except OSError as e:
+        raise ExportError(f"{path}: cannot be written ({e.strerror or e})") from None
+    return path
 
 
 @dataclass(frozen=True)
