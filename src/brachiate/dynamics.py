@@ -12,8 +12,8 @@ absolute angles from the downward vertical, counter-clockwise positive
 carried by the integrator as a seventh state (docs/model.md, Measures). The
 functions pass it as one tuple ``y`` (Y_NAMES), with the sines and cosines of
 its angles as another, ``trig`` (TRIG_NAMES). The flat vectors (constants K,
-settings S, a result row R) have an offset per field and the tuple of their
-names beside them.
+settings S, a result row R) are declared once, a name, unit and meaning a
+field; their offsets (IntEnums) and names are made from the declaration.
 
 Equations of motion (Lagrange, support hand pinned at the origin). With
 c the arm's centre-of-mass distance from the shoulder and d the torso's:
@@ -57,37 +57,52 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-# Flat float64 vectors, for the kernels: each offset X_NAME beside the tuple X_NAMES of all of them, in order
-# (tests/test_lanes.py checks that the two agree).
+# Flat float64 vectors, for the kernels: each declared once, a (name, unit, meaning) a field in order; its
+# offsets are an IntEnum numbered from that list (numba compiles ``k[K.L]`` as ``k[8]``), and X_NAMES and
+# X_SIZE follow from it. `_layout` makes them; the module constants K_L, S_DT, R_STEPS, STOP_TIMEOUT, … are
+# the same offsets as plain integers, generated at the end of this block for code that names them so.
+
+
+def _layout(name: str, fields) -> type[IntEnum]:
+    """The offsets of `fields` (tuples whose first item is a field's name), as an IntEnum of the names in
+    upper case, numbered 0, 1, … in order."""
+    return IntEnum(name, [(field[0].upper(), i) for i, field in enumerate(fields)], module=__name__)
+
 
 # --- the state during a swing (a tuple `y`), and the sines and cosines carried with it (`trig`) --------------
 Y_NAMES = ("phi_s", "theta", "phi_f", "w_s", "w_t", "w_f", "energy")  # [rad] ×3, [rad/s] ×3, [J]
 TRIG_NAMES = ("sin_phi_s", "cos_phi_s", "sin_theta", "cos_theta", "sin_phi_f", "cos_phi_f")
 
-# --- layout of the constants vector K (model_constants) ----------------------
-K_M11 = 0  # [kg m²]
-K_A = 1  # m_t L d: M12 = A cos(φs − θ) [kg m²]
-K_B = 2  # m_a L c: M13 = −B cos(φs − φf) [kg m²]
-K_M22 = 3  # [kg m²]
-K_M33 = 4  # [kg m²]
-K_G1 = 5  # ∂V/∂φs = G1 sin φs [N m]
-K_G2 = 6  # ∂V/∂θ  = G2 sin θ [N m]
-K_G3 = 7  # ∂V/∂φf = G3 sin φf [N m]
-K_L = 8  # arm length [m]
-K_IMPACT = 9  # m_t d / (I_t + m_t d²): the grab's ω jump per unit L ω_s cos(φs − θ) [1/m]
-K_INV22 = 10  # 1 / M22 [1/(kg m²)]
-K_INV33 = 11  # 1 / M33 [1/(kg m²)]
-K_NAMES = ("m11", "a", "b", "m22", "m33", "g1", "g2", "g3", "l", "impact", "inv22", "inv33")
+#: The constants vector k (`model_constants`), offsets K.
+MODEL_CONSTANTS = (
+    ("m11", "kg m²", "M11"),
+    ("a", "kg m²", "m_t L d: M12 = A cos(φs − θ)"),
+    ("b", "kg m²", "m_a L c: M13 = −B cos(φs − φf)"),
+    ("m22", "kg m²", "M22"),
+    ("m33", "kg m²", "M33"),
+    ("g1", "N m", "∂V/∂φs = G1 sin φs"),
+    ("g2", "N m", "∂V/∂θ = G2 sin θ"),
+    ("g3", "N m", "∂V/∂φf = G3 sin φf"),
+    ("l", "m", "arm length"),
+    ("impact", "1/m", "m_t d / (I_t + m_t d²): the grab's ω jump per unit L ω_s cos(φs − θ)"),
+    ("inv22", "1/(kg m²)", "1 / M22"),
+    ("inv33", "1/(kg m²)", "1 / M33"),
+)
+K = _layout("K", MODEL_CONSTANTS)
+K_NAMES = tuple(name for name, _, _ in MODEL_CONSTANTS)
 K_SIZE = len(K_NAMES)
 
-# --- layout of the settings vector S (see simulation.Settings) ------------------
-S_DT = 0  # the RK4 step [s]
-S_STEPS_PER_KNOT = 1
-S_STEPS_MAX = 2  # steps in the longest allowed swing (2.0 s / dt)
-S_MAX_SWINGS = 3
-S_RECORD_EVERY = 4  # trajectory sample every this many steps (record=True)
-S_BACKWARD_TOL = 5  # a grab must land more than this ahead of the handhold [m]
-S_NAMES = ("dt", "steps_per_knot", "steps_max", "max_swings", "record_every", "backward_tol")
+#: The settings vector s (`simulation.Settings.vector`), offsets S.
+SETTINGS_VECTOR = (
+    ("dt", "s", "the RK4 step"),
+    ("steps_per_knot", "1", "steps between two torque knots (knot_dt / dt)"),
+    ("steps_max", "1", "steps in the longest allowed swing (swing_time_max / dt)"),
+    ("max_swings", "1", "swings after which the run is complete"),
+    ("record_every", "1", "a trajectory sample every this many steps (record=True; 0: none)"),
+    ("backward_tol", "m", "a grab must land more than this ahead of the handhold"),
+)
+S = _layout("S", SETTINGS_VECTOR)
+S_NAMES = tuple(name for name, _, _ in SETTINGS_VECTOR)
 S_SIZE = len(S_NAMES)
 
 # --- layout of a genome (docs/model.md, Genome): its gene groups, in order, each with its genes' names -------
@@ -102,27 +117,38 @@ GENOME_SIZE = len(GENE_NAMES)
 #: Offsets for the kernels: Gene.ALPHA0, Gene.THETA0, Gene.OMEGA0; knot i of motor A is Gene.A0 + i, of B Gene.B0 + i
 Gene = IntEnum("Gene", [(name.upper(), i) for i, name in enumerate(GENE_NAMES)], module=__name__)
 
-# --- stop reasons, in the order of docs/model.md, Stops -----------------------
-STOP_TIMEOUT = 0
-STOP_BACKWARD = 1
-STOP_COMPLETE = 2
-STOP_INVERTED = 3
-STOP_CEILING = 4
-STOP_NUMERICAL = 5
-STOP_NAMES = ("timeout", "backward", "complete", "inverted", "ceiling", "numerical")
+#: The stop reasons, in the order of docs/model.md, Stops (a result row's "stop" is one's offset, Stop).
+STOPS = (
+    ("timeout", "", "a swing lasted longer than swing_time_max"),
+    ("backward", "", "a grab landed at or behind the handhold (not backward_tol ahead of it)"),
+    ("complete", "", "max_swings swings are done"),
+    ("inverted", "", "the torso turned over, its hip above its shoulder"),
+    ("ceiling", "", "the shoulder rose above the ceiling"),
+    ("numerical", "", "the state stopped being finite"),
+)
+Stop = _layout("Stop", STOPS)
+STOP_NAMES = tuple(name for name, _, _ in STOPS)
 
-# --- layout of one result row -------------------------------------------------
-R_DISTANCE = 0
-R_ENERGY = 1
-R_ENERGY_TOTAL = 2
-R_PERIODICITY = 3
-R_SWINGS = 4
-R_STOP = 5
-R_SIM_TIME = 6
-R_STEPS = 7  # RK4 steps taken, root-finding steps included
-R_TRAJ_ROWS = 8
-R_NAMES = ("distance", "energy", "energy_total", "periodicity", "swings", "stop", "sim_time", "steps", "traj_rows")
+#: One result row of the kernels, offsets R (the measures that `simulation` makes of it: `simulation.MEASURES`).
+RESULT_ROW = (
+    ("distance", "m", "the last handhold's x minus the first's"),
+    ("energy", "J", "motor energy to the last forward grab"),
+    ("energy_total", "J", "motor energy over the whole run"),
+    ("periodicity", "1/|Δs|", "the paper's periodicity of the grab states"),
+    ("swings", "1", "forward grabs made"),
+    ("stop", "1", "why the run stopped: an offset of STOPS"),
+    ("sim_time", "s", "simulated time at the stop"),
+    ("steps", "1", "RK4 steps taken, root-finding steps included"),
+    ("traj_rows", "1", "trajectory samples written (record=True)"),
+)
+R = _layout("R", RESULT_ROW)
+R_NAMES = tuple(name for name, _, _ in RESULT_ROW)
 R_SIZE = len(R_NAMES)
+
+# The offsets as plain module constants (K_M11, …, S_DT, …, STOP_TIMEOUT, …, R_DISTANCE, …), generated from
+# the declarations above, never numbered by hand.
+globals().update({f"{prefix}_{f.name}": int(f) for prefix, layout in (("K", K), ("S", S), ("STOP", Stop), ("R", R))
+                  for f in layout})
 
 # --- one grab record (a row of `grabs`) and one trajectory sample (a row of `traj`) ---------------------------
 G_NAMES = ("t", "x", "alpha", "theta", "omega")  # simulation.Grab's fields
@@ -147,14 +173,14 @@ def model_constants(body) -> np.ndarray:
     L, ma, c = body.arm_length, body.arm_mass, body.arm_com
     mt, d, g = body.torso_mass, body.torso_com, body.gravity
     k = np.zeros(K_SIZE)
-    k[K_M11], k[K_A], k[K_B], k[K_M22], k[K_M33] = mass_matrix_terms(body)
-    k[K_G1] = g * (ma * (L - c) + (mt + ma) * L)
-    k[K_G2] = g * mt * d
-    k[K_G3] = -g * ma * c
-    k[K_L] = L
-    k[K_IMPACT] = mt * d / k[K_M22]
-    k[K_INV22] = 1.0 / k[K_M22]
-    k[K_INV33] = 1.0 / k[K_M33]
+    k[K.M11], k[K.A], k[K.B], k[K.M22], k[K.M33] = mass_matrix_terms(body)
+    k[K.G1] = g * (ma * (L - c) + (mt + ma) * L)
+    k[K.G2] = g * mt * d
+    k[K.G3] = -g * ma * c
+    k[K.L] = L
+    k[K.IMPACT] = mt * d / k[K.M22]
+    k[K.INV22] = 1.0 / k[K.M22]
+    k[K.INV33] = 1.0 / k[K.M33]
     return k
 
 
@@ -196,7 +222,7 @@ def wrap_angle(a):
 @njit(cache=True, inline="always", error_model="numpy")
 def body_terms(k):
     """The constants the accelerations read, as a tuple: loaded once, outside the loops."""
-    return (k[K_A], k[K_B], k[K_G1], k[K_G2], k[K_G3], k[K_INV22], k[K_INV33], k[K_M11])
+    return (k[K.A], k[K.B], k[K.G1], k[K.G2], k[K.G3], k[K.INV22], k[K.INV33], k[K.M11])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -439,7 +465,7 @@ def _crossing_value(which, k, genome, n, spk, dt, h, y):
         if which == KINK_A:
             return motor_power(genome, Gene.A0, seg, u, y[3], y[4])
         return motor_power(genome, Gene.B0, seg, u, y[5], y[4])
-    return event_value(which, k[K_L], math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
+    return event_value(which, k[K.L], math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
 
 
 @njit(cache=True, error_model="numpy")

@@ -65,31 +65,12 @@ from .dynamics import (
     EV_GRAB,
     EV_INVERTED,
     G_SIZE,
-    K_IMPACT,
-    K_L,
-    R_DISTANCE,
-    R_ENERGY,
-    R_ENERGY_TOTAL,
-    R_PERIODICITY,
-    R_SIM_TIME,
-    R_STEPS,
-    R_STOP,
-    R_SWINGS,
-    R_TRAJ_ROWS,
-    S_BACKWARD_TOL,
-    S_DT,
-    S_MAX_SWINGS,
-    S_RECORD_EVERY,
-    S_STEPS_MAX,
-    S_STEPS_PER_KNOT,
-    STOP_BACKWARD,
-    STOP_CEILING,
-    STOP_COMPLETE,
-    STOP_INVERTED,
-    STOP_NUMERICAL,
-    STOP_TIMEOUT,
     T_SIZE,
     Gene,
+    K,
+    R,
+    S,
+    Stop,
     select,
 )
 
@@ -331,28 +312,28 @@ def _finish(z, j, stride, result, stop, t_stop):
     """Write the run's result row from the lane (docs/model.md, Measures) and retire the lane."""
     swings = z[Z.SWINGS * stride + j]
     psum = z[Z.PSUM * stride + j]
-    result[R_DISTANCE] = z[Z.HOLD * stride + j]
-    result[R_ENERGY] = z[Z.E_GRAB * stride + j]
-    result[R_ENERGY_TOTAL] = z[Z.EN * stride + j]
+    result[R.DISTANCE] = z[Z.HOLD * stride + j]
+    result[R.ENERGY] = z[Z.E_GRAB * stride + j]
+    result[R.ENERGY_TOTAL] = z[Z.EN * stride + j]
     if swings == 0.0:
-        result[R_PERIODICITY] = 0.0
+        result[R.PERIODICITY] = 0.0
     elif psum == 0.0:
-        result[R_PERIODICITY] = math.inf
+        result[R.PERIODICITY] = math.inf
     else:
-        result[R_PERIODICITY] = swings / psum
-    result[R_SWINGS] = swings
-    result[R_STOP] = stop
-    result[R_SIM_TIME] = t_stop
-    result[R_STEPS] = z[Z.STEPS * stride + j]
-    result[R_TRAJ_ROWS] = z[Z.ROW * stride + j]
+        result[R.PERIODICITY] = swings / psum
+    result[R.SWINGS] = swings
+    result[R.STOP] = stop
+    result[R.SIM_TIME] = t_stop
+    result[R.STEPS] = z[Z.STEPS * stride + j]
+    result[R.TRAJ_ROWS] = z[Z.ROW * stride + j]
     z[Z.LIVE * stride + j] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
 def _start_swing(z, j, stride, genome, k, s, traj, result):
     """Double support at rest (docs/model.md, A swing): the front hand holds (φs = −α), the rear lets go (φf = α)."""
-    dt = s[S_DT]
-    steps_max = np.int64(s[S_STEPS_MAX])
+    dt = s[S.DT]
+    steps_max = np.int64(s[S.STEPS_MAX])
     alpha = z[Z.ALPHA * stride + j]
     t_start = z[Z.T_START * stride + j]
     # Wrapped (a no-op for any α, θ in range): the angles and their carried sines and cosines move
@@ -367,13 +348,13 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     z[Z.WF * stride + j] = 0.0
     z[Z.N * stride + j] = 0.0
     z[Z.M * stride + j] = 0.0
-    if s[S_RECORD_EVERY] > 0:
+    if s[S.RECORD_EVERY] > 0:
         _record_lane(z, j, stride, traj, dt)
     if math.cos(th) < 0.0:
-        _finish(z, j, stride, result, np.int64(STOP_INVERTED), t_start)
+        _finish(z, j, stride, result, np.int64(Stop.INVERTED), t_start)
         return
     if math.cos(ps) < 0.0:
-        _finish(z, j, stride, result, np.int64(STOP_CEILING), t_start)
+        _finish(z, j, stride, result, np.int64(Stop.CEILING), t_start)
         return
     sp, cp = math.sin(ps), math.cos(ps)
     st, ct = math.sin(th), math.cos(th)
@@ -384,10 +365,10 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     z[Z.CT * stride + j] = ct
     z[Z.SF * stride + j] = sf
     z[Z.CF * stride + j] = cf
-    z[Z.BELOW * stride + j] = 1.0 if dyn.event_value(EV_GRAB, k[K_L], cp, ct, cf) < 0.0 else 0.0
+    z[Z.BELOW * stride + j] = 1.0 if dyn.event_value(EV_GRAB, k[K.L], cp, ct, cf) < 0.0 else 0.0
     _set_torque_line(z, j, stride, genome, np.int64(0))
     if steps_max <= 0:
-        _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), t_start)
+        _finish(z, j, stride, result, np.int64(Stop.TIMEOUT), t_start)
 
 
 @njit(cache=True, error_model="numpy")
@@ -398,7 +379,7 @@ def init_lane(z, j, stride, genome, k, s, traj, result):
         z[f * stride + j] = 0.0
     for i in range(genome.shape[0]):
         if math.isnan(genome[i]) or math.isinf(genome[i]):
-            _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), 0.0)
+            _finish(z, j, stride, result, np.int64(Stop.NUMERICAL), 0.0)
             return
     z[Z.ALPHA * stride + j] = genome[Gene.ALPHA0]
     z[Z.TH * stride + j] = genome[Gene.THETA0]
@@ -428,8 +409,8 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     The step's start is the lane's state, its candidate end is in the Z_Y
     fields (taken again here with exact rotations if Z.BIG).
     """
-    dt = s[S_DT]
-    spk = np.int64(s[S_STEPS_PER_KNOT])
+    dt = s[S.DT]
+    spk = np.int64(s[S.STEPS_PER_KNOT])
     n = np.int64(z[Z.N * stride + j])
     y, trig = _state(z, j, stride, 0)
     if z[Z.BIG * stride + j] != 0.0:  # a rotation too large for the series: the step again, exactly
@@ -439,13 +420,13 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
         y1, trig1 = _state(z, j, stride, Z_Y)
     z[Z.STEPS * stride + j] += 1.0  # the full step
     if not _finite7(y1):
-        _finish(z, j, stride, result, np.int64(STOP_NUMERICAL), z[Z.T_START * stride + j] + n * dt)
+        _finish(z, j, stride, result, np.int64(Stop.NUMERICAL), z[Z.T_START * stride + j] + n * dt)
         return
-    if _reaches_event(z[Z.BELOW * stride + j] != 0.0, k[K_L], trig1):
+    if _reaches_event(z[Z.BELOW * stride + j] != 0.0, k[K.L], trig1):
         _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
         return
     e1, ev = dyn.step_energy(k, genome, n, spk, dt, dt, y, trig, y1)
-    _plain_step(z, j, stride, genome, s, traj, result, k[K_L], y1[:6] + (e1,), trig1, ev)
+    _plain_step(z, j, stride, genome, s, traj, result, k[K.L], y1[:6] + (e1,), trig1, ev)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -461,10 +442,10 @@ def _plain_step(z, j, stride, genome, s, traj, result, L, y1, trig1, evals):
     """Commit a full step that reached no event, to state y1 (its energy split at kinks in `evals` RK4
     steps): the free hand below the ceiling, the next knot's torque line, the trajectory sample, the
     swing's time limit."""
-    dt = s[S_DT]
-    spk = np.int64(s[S_STEPS_PER_KNOT])
-    steps_max = np.int64(s[S_STEPS_MAX])
-    rec_every = np.int64(s[S_RECORD_EVERY])
+    dt = s[S.DT]
+    spk = np.int64(s[S.STEPS_PER_KNOT])
+    steps_max = np.int64(s[S.STEPS_MAX])
+    rec_every = np.int64(s[S.RECORD_EVERY])
     n = np.int64(z[Z.N * stride + j]) + 1
     _, cp1, _, _, _, cf1 = trig1
     below = (z[Z.BELOW * stride + j] != 0.0) | (L * (cf1 - cp1) < 0.0)  # dyn.event_value(EV_GRAB, …) < 0
@@ -479,15 +460,15 @@ def _plain_step(z, j, stride, genome, s, traj, result, L, y1, trig1, evals):
     if rec_every > 0 and n % rec_every == 0:
         _record_lane(z, j, stride, traj, dt)
     if n >= steps_max:
-        _finish(z, j, stride, result, np.int64(STOP_TIMEOUT), z[Z.T_START * stride + j] + steps_max * dt)
+        _finish(z, j, stride, result, np.int64(Stop.TIMEOUT), z[Z.T_START * stride + j] + steps_max * dt)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1):
     """The step from y reached an event: the first of them, the short step to it (its energy, its
     trajectory sample), then the stop or the grab it is."""
-    dt = s[S_DT]
-    spk = np.int64(s[S_STEPS_PER_KNOT])
+    dt = s[S.DT]
+    spk = np.int64(s[S.STEPS_PER_KNOT])
     n = np.int64(z[Z.N * stride + j])
     which, h = _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1)
     # The short step to the event, from the same start (and its carried sines and cosines).
@@ -496,7 +477,7 @@ def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
     y_ev = y_ev[:6] + (e1,)
     z[Z.STEPS * stride + j] += 1 + ev
     t_ev = z[Z.T_START * stride + j] + n * dt + h
-    if np.int64(s[S_RECORD_EVERY]) > 0:
+    if np.int64(s[S.RECORD_EVERY]) > 0:
         z[Z.ROW * stride + j] = _record(traj, np.int64(z[Z.ROW * stride + j]), t_ev, z[Z.HOLD * stride + j], y_ev,
                                         float(np.int64(z[Z.SWINGS * stride + j])))
     z[Z.EN * stride + j] = e1
@@ -512,7 +493,7 @@ def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
     """Which event (dyn.EV_*) the step from y to the end with sines and cosines trig1 reaches first, and the
     step length to it. Counts the root finder's RK4 steps in Z.STEPS."""
     below = z[Z.BELOW * stride + j] != 0.0
-    L = k[K_L]
+    L = k[K.L]
     _, cp, _, ct, _, cf = trig
     _, cp1, _, ct1, _, cf1 = trig1
     best = -1
@@ -535,12 +516,12 @@ def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _stop_of(which, y_ev):
-    """The stop (dyn.STOP_*) that event `which` at state y_ev is, or -1 for a grab: a grab whose pose is
+    """The stop (a `dyn.Stop`) that event `which` at state y_ev is, or -1 for a grab: a grab whose pose is
     inverted or over the ceiling is that stop instead. Branch-free (selects), as it is inlined."""
     grab = which == EV_GRAB
     inverted = (which == EV_INVERTED) | (grab & (math.cos(y_ev[1]) < 0.0))
     ceiling = (which == EV_CEILING) | (grab & (not (math.cos(y_ev[1]) < 0.0)) & (math.cos(y_ev[0]) < 0.0))
-    return select(inverted, np.int64(STOP_INVERTED), select(ceiling, np.int64(STOP_CEILING), np.int64(-1)))
+    return select(inverted, np.int64(Stop.INVERTED), select(ceiling, np.int64(Stop.CEILING), np.int64(-1)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -549,15 +530,15 @@ def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
     backward stop), the plastic impact, the periodicity sum, the grab's record; then the next swing, or
     the run's end after the last."""
     ps, th, pf, ws, wt, _, en = y_ev
-    L = k[K_L]
+    L = k[K.L]
     hold = z[Z.HOLD * stride + j]
     x_new = hold + L * (math.sin(ps) - math.sin(pf))
-    if not (x_new > hold + s[S_BACKWARD_TOL]):
-        _finish(z, j, stride, result, np.int64(STOP_BACKWARD), t_ev)
+    if not (x_new > hold + s[S.BACKWARD_TOL]):
+        _finish(z, j, stride, result, np.int64(Stop.BACKWARD), t_ev)
         return
     alpha = dyn.wrap_angle(ps)
     th = dyn.wrap_angle(th)
-    wt = wt + k[K_IMPACT] * L * ws * math.cos(ps - th)
+    wt = wt + k[K.IMPACT] * L * ws * math.cos(ps - th)
     swings = np.int64(z[Z.SWINGS * stride + j]) + 1
     _add_to_periodicity(z, j, stride, alpha, th, wt)
     if swings - 1 < grabs.shape[0]:
@@ -573,11 +554,11 @@ def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
     z[Z.TH * stride + j] = th
     z[Z.WT * stride + j] = wt
     z[Z.T_START * stride + j] = t_ev
-    if swings >= np.int64(s[S_MAX_SWINGS]):
-        if np.int64(s[S_RECORD_EVERY]) > 0:
+    if swings >= np.int64(s[S.MAX_SWINGS]):
+        if np.int64(s[S.RECORD_EVERY]) > 0:
             z[Z.ROW * stride + j] = _record(traj, np.int64(z[Z.ROW * stride + j]), t_ev, x_new,
                                             (-alpha, th, alpha, 0.0, wt, 0.0, en), float(swings))
-        _finish(z, j, stride, result, np.int64(STOP_COMPLETE), t_ev)
+        _finish(z, j, stride, result, np.int64(Stop.COMPLETE), t_ev)
         return
     _start_swing(z, j, stride, genome, k, s, traj, result)
 
@@ -598,10 +579,10 @@ def _add_to_periodicity(z, j, stride, alpha, th, wt):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _loop_constants(k, s):
-    spk = np.int64(s[S_STEPS_PER_KNOT])
-    dt = s[S_DT]
+    spk = np.int64(s[S.STEPS_PER_KNOT])
+    dt = s[S.DT]
     # spk and steps_max as floats; du is dyn.rk4_piece's (h/dt)/spk for h = dt
-    return dyn.body_terms(k), k[K_L], dt, (dt / dt) / spk, float(spk), float(np.int64(s[S_STEPS_MAX]))
+    return dyn.body_terms(k), k[K.L], dt, (dt / dt) / spk, float(spk), float(np.int64(s[S.STEPS_MAX]))
 
 
 @njit(cache=True, error_model="numpy")
@@ -610,7 +591,7 @@ def _run_brachiator(genome, k, s, result, grabs, traj, z):
     if z.shape[0] < WORK_SIZE:
         raise ValueError("run_brachiator: the work array z needs WORK_SIZE numbers")
     c, L, dt, du, spk, steps_max = _loop_constants(k, s)
-    rec_every = np.int64(s[S_RECORD_EVERY])
+    rec_every = np.int64(s[S.RECORD_EVERY])
     lane = np.int64(0)  # not literals: the callees are compiled once, for run_lanes and for this
     stride = np.int64(LANES)
     init_lane(z, lane, stride, genome, k, s, traj, result)
@@ -629,7 +610,7 @@ def run_brachiator(genome, k, s, result, grabs, traj, z):
     k: dyn.model_constants(body); s: the settings vector.
     result: a row of R_SIZE numbers, written.
     grabs: (≥0, G_SIZE), filled with the forward grabs while there is room.
-    traj: (≥0, T_SIZE), filled with samples every S_RECORD_EVERY steps and
+    traj: (≥0, T_SIZE), filled with samples every S.RECORD_EVERY steps and
     at every grab and stop while there is room (shape (0, T_SIZE) records none).
     z: WORK_SIZE numbers of work space. The step is `vector_step` over one
     lane, the very code run_lanes runs (its loop's scalar remainder), so one
@@ -646,7 +627,7 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
     if not (0 <= lane < stride and z.shape[0] >= Z_SIZE * stride):
         raise ValueError("run_lane: lane outside the work array")
     c, L, dt, du, spk, steps_max = _loop_constants(k, s)
-    rec_every = np.int64(s[S_RECORD_EVERY])
+    rec_every = np.int64(s[S.RECORD_EVERY])
     init_lane(z, lane, stride, genome, k, s, traj, result)
     while z[Z.LIVE * stride + lane] != 0.0:
         candidate_step(z, lane, stride, c, L, dt, du, spk, steps_max)
