@@ -151,3 +151,76 @@ def test_no_genome_is_sliced_with_a_literal_offset():
     assert not found, "use brachiate.genome.split / torques (or dynamics.Gene in a kernel):\n" + "\n".join(found)
 
 
+
+
+# --- the kernels' flat vectors (dynamics) -------------------------------------------------------------------
+@pytest.mark.parametrize("layout, fields, names", [
+    (dyn.K, dyn.MODEL_CONSTANTS, dyn.K_NAMES), (dyn.S, dyn.SETTINGS_VECTOR, dyn.S_NAMES),
+    (dyn.R, dyn.RESULT_ROW, dyn.R_NAMES), (dyn.Stop, dyn.STOPS, dyn.STOP_NAMES),
+])
+def test_each_flat_vector_is_numbered_from_its_declaration(layout, fields, names):
+    """The offsets, the names and the module constants (K_L, R_STEPS, …) all come from one declaration."""
+    assert [int(f) for f in layout] == list(range(len(fields)))
+    assert names == tuple(f.name.lower() for f in layout) == tuple(name for name, _, _ in fields)
+    assert all(doc for _, _, doc in fields), "every field has its meaning"
+    prefix = "STOP" if layout is dyn.Stop else layout.__name__
+    for f in layout:
+        assert type(getattr(dyn, f"{prefix}_{f.name}")) is int and getattr(dyn, f"{prefix}_{f.name}") == f
+
+
+def test_numba_compiles_a_dynamics_offset_as_its_integer():
+    @njit
+    def read(k, r):
+        r[dyn.R.STEPS] = k[dyn.K.L]
+        r[dyn.R.STOP] = np.int64(dyn.Stop.CEILING)
+        return r
+
+    r = read(np.arange(dyn.K_SIZE, dtype=float), np.zeros(dyn.R_SIZE))
+    assert (r[int(dyn.R.STEPS)], r[int(dyn.R.STOP)]) == (int(dyn.K.L), int(dyn.Stop.CEILING))
+    assert np.count_nonzero(r) == 2
+
+
+# --- the measures, declared once (simulation.MEASURES) ------------------------------------------------------
+def test_every_place_that_names_the_measures_agrees_with_their_declaration():
+    """evaluate's keys, Result's fields, simulate --json's keys, the individuals' attributes and columns are all
+    the declared measures, in order; each is read from a field of the kernels' row or computed (_derived)."""
+    import dataclasses
+
+    from brachiate import evaluate, simulate
+    from brachiate.evolution import problem, tables
+    from brachiate.simulation import MEASURES, RESULT_MEASURES, Result
+
+    names = [m.name for m in MEASURES]
+    assert len(set(names)) == len(names) and all(m.doc and m.dtype in tables.COLUMN_TYPES for m in MEASURES)
+    assert all(m.row in dyn.R_NAMES for m in MEASURES if m.row is not None)
+    genome = [0.5] + [0.0] * 24
+    got = evaluate(np.array([genome]))
+    assert list(got) == names
+    result = simulate(genome)
+    assert set(RESULT_MEASURES) <= {f.name for f in dataclasses.fields(Result)}
+    assert set(names) - set(RESULT_MEASURES) == {"stop_code"}  # named by stop_reason
+    assert all(getattr(result, n) == got[n][0] or n == "periodicity" for n in RESULT_MEASURES)
+    assert list(result.measures()) == [m.name for m in MEASURES if m.contract] + ["grabs"]
+    stored = [m.name for m in MEASURES if m.stored]
+    assert list(problem.MEASURES) == stored
+    schema = tables.INDIVIDUAL_SCHEMA
+    assert [n for n in schema.names if n in names] == stored
+    assert all(schema.field(m.name).type == tables.COLUMN_TYPES[m.dtype] for m in MEASURES if m.stored)
+
+
+def test_a_measure_declared_once_reaches_evaluate_and_the_run_tables():
+    """A new measure is one entry of MEASURES: evaluate gives it and a stored one gets its column."""
+    import dataclasses
+
+    from brachiate import get_body
+    from brachiate.evolution import tables
+    from brachiate.simulation import MEASURES, Measure, _measures
+
+    steps = Measure("steps_again", "", "RK4 steps, a second time", "int64", row="steps")
+    row = np.zeros((2, dyn.R_SIZE))
+    row[:, dyn.R.STEPS] = (7, 9)
+    got = _measures(row, get_body("paper"), (*MEASURES, steps))
+    assert got["steps_again"].tolist() == [7, 9] and got["steps_again"].dtype == np.int64
+    assert tables.measure_fields((*MEASURES, steps))[-1] == ("steps_again", tables.COLUMN_TYPES["int64"])
+    unstored = dataclasses.replace(steps, stored=False)
+    assert tables.measure_fields((*MEASURES, unstored)) == tables.measure_fields()

@@ -29,7 +29,7 @@ from .evolution.config import PRESET_NAMES
 from .genome_file import GenomeFileError, read_brachiator
 from .limits import ResourceLimitError, check_address_space, open_file_limit
 from .runs import DiskFull, Interrupted, RunFolderError, json_safe, one_line, signals_interrupt
-from .simulation import GenomeError, SettingsError, check_device
+from .simulation import MEASURES, GenomeError, SettingsError, check_device
 from .simulation import simulate as simulate_one
 from .validation import export as exporting
 
@@ -118,17 +118,8 @@ def simulate(
 
 
 def _print_result(result, title: str) -> None:
-    rows = [
-        ("distance", f"{result.distance:.6g}", "m"),
-        ("energy (to last grab)", f"{result.energy:.6g}", "J"),
-        ("energy (whole run)", f"{result.energy_total:.6g}", "J"),
-        ("efficiency", f"{result.efficiency:.6g}", "m/J"),
-        ("periodicity", f"{result.periodicity:.6g}", "1/|Δs|"),
-        ("cost of transport", f"{result.cost_of_transport:.6g}", "1"),
-        ("swings", str(result.swings), ""),
-        ("stop reason", result.stop_reason, ""),
-        ("simulated time", f"{result.sim_time:.6g}", "s"),
-    ]
+    rows = [(m.label, f"{v:.6g}" if isinstance(v := getattr(result, m.name), float) else str(v), m.unit)
+            for m in MEASURES if m.contract]
     if result.swing_durations:
         d = result.swing_durations
         rows.append(("swing duration, mean", f"{sum(d) / len(d):.6g}", "s"))

@@ -28,6 +28,51 @@ from .body import Body, get_body
 GENOME_SIZE = dyn.GENOME_SIZE
 STOP_REASONS = dyn.STOP_NAMES
 
+
+@dataclass(frozen=True)
+class Measure:
+    """One measure of a brachiator (docs/model.md, Measures), declared once in `MEASURES`.
+
+    ``name`` is its name everywhere: a key of `evaluate`'s result, a field of `Result`, an attribute of
+    a pymoo individual, a column of individuals.parquet; ``unit`` is "" for a count or a name. ``row`` is
+    the field of the kernels' result row it is read from (`dynamics.RESULT_ROW`), or None for one computed
+    from those (`_derived`).
+    ``dtype`` is its NumPy type (``"str"``: strings); ``contract``: one of ``simulate --json``'s keys
+    (`Result.measures`) and of the CLI's table (as ``label``); ``stored``: kept by a run, on every
+    individual and as a column of individuals.parquet (`evolution.problem.MEASURES`,
+    `evolution.tables.INDIVIDUAL_SCHEMA`).
+    """
+
+    name: str
+    unit: str
+    doc: str
+    dtype: str = "float64"
+    row: str | None = None
+    label: str = ""
+    contract: bool = True
+    stored: bool = True
+
+
+#: Every measure, in the order of the contract, of the tables and of the CLI's table. A new measure is one
+#: entry here (with its row field in `dynamics.RESULT_ROW`, or its formula in `_derived`) and a field of
+#: `Result`; tests/test_layout.py checks that every place agrees.
+MEASURES: tuple[Measure, ...] = (
+    Measure("distance", "m", "the last handhold's x minus the first's", row="distance", label="distance"),
+    Measure("energy", "J", "motor energy to the last forward grab", row="energy", label="energy (to last grab)"),
+    Measure("energy_total", "J", "motor energy over the whole run", row="energy_total", label="energy (whole run)"),
+    Measure("efficiency", "m/J", "distance / energy", label="efficiency"),
+    Measure("periodicity", "1/|Δs|", "the paper's periodicity of the grab states", row="periodicity",
+            label="periodicity"),
+    Measure("cost_of_transport", "1", "energy / (total mass × g × distance)", label="cost of transport"),
+    Measure("swings", "", "forward grabs made", "int32", row="swings", label="swings"),
+    Measure("stop_reason", "", "why the run stopped (STOP_REASONS)", "str", label="stop reason"),
+    Measure("sim_time", "s", "simulated time at the stop", row="sim_time", label="simulated time"),
+    Measure("stop_code", "", "the stop reason's index in STOP_REASONS", "int64", row="stop", contract=False,
+            stored=False),
+    Measure("steps", "", "RK4 steps taken, root-finding steps included", "int64", row="steps", contract=False,
+            stored=False),
+)
+
 #: The default integration step [s]. Chosen by the convergence study in
 #: ``studies/convergence`` (docs/convergence.md): at this step the
 #: distance of 60-swing brachiators agrees with a 16x finer step to 1e-8
@@ -103,12 +148,12 @@ class Settings:
 
     def vector(self, record_every: int = 0) -> np.ndarray:
         s = np.zeros(dyn.S_SIZE)
-        s[dyn.S_DT] = self.dt
-        s[dyn.S_STEPS_PER_KNOT] = self.steps_per_knot
-        s[dyn.S_STEPS_MAX] = self.steps_max
-        s[dyn.S_MAX_SWINGS] = self.max_swings
-        s[dyn.S_RECORD_EVERY] = record_every
-        s[dyn.S_BACKWARD_TOL] = self.backward_tol
+        s[dyn.S.DT] = self.dt
+        s[dyn.S.STEPS_PER_KNOT] = self.steps_per_knot
+        s[dyn.S.STEPS_MAX] = self.steps_max
+        s[dyn.S.MAX_SWINGS] = self.max_swings
+        s[dyn.S.RECORD_EVERY] = record_every
+        s[dyn.S.BACKWARD_TOL] = self.backward_tol
         return s
 
     def to_dict(self) -> dict:
@@ -171,19 +216,13 @@ class Result:
     trajectory: Trajectory | None = None
 
     def measures(self) -> dict:
-        """The measures of the ``simulate --json`` contract, as Python numbers."""
-        return {
-            "distance": self.distance,
-            "energy": self.energy,
-            "energy_total": self.energy_total,
-            "efficiency": self.efficiency,
-            "periodicity": self.periodicity,
-            "cost_of_transport": self.cost_of_transport,
-            "swings": self.swings,
-            "stop_reason": self.stop_reason,
-            "sim_time": self.sim_time,
-            "grabs": [dataclasses.asdict(g) for g in self.grabs],
-        }
+        """The measures of the ``simulate --json`` contract (`MEASURES`), as Python numbers, and the grabs."""
+        return {**{m.name: getattr(self, m.name) for m in MEASURES if m.contract},
+                "grabs": [dataclasses.asdict(g) for g in self.grabs]}
+
+
+#: The measures that are fields of `Result` (all but ``stop_code``, which its ``stop_reason`` names).
+RESULT_MEASURES = tuple(m.name for m in MEASURES if m.name in {f.name for f in dataclasses.fields(Result)})
 
 
 def efficiency_of(distance, energy):
@@ -341,14 +380,12 @@ def simulate(
 
 
 def _result(g, body, settings, r, grabs, traj) -> Result:
-    swings = int(r[dyn.R_SWINGS])
-    distance = float(r[dyn.R_DISTANCE])
-    energy = float(r[dyn.R_ENERGY])
+    swings = int(r[dyn.R.SWINGS])
     grab_list = tuple(Grab(*map(float, row)) for row in grabs[:swings])
     times = [0.0] + [gr.t for gr in grab_list]
     trajectory = None
     if traj is not None:
-        rows = traj[: int(r[dyn.R_TRAJ_ROWS])]
+        rows = traj[: int(r[dyn.R.TRAJ_ROWS])]
         trajectory = Trajectory(
             t=rows[:, 0].copy(),
             hold=rows[:, 1].copy(),
@@ -361,19 +398,12 @@ def _result(g, body, settings, r, grabs, traj) -> Result:
             energy=rows[:, 8].copy(),
             swing=rows[:, 9].astype(np.int64),
         )
+    row = _measures(r[None, :], body)
     return Result(
-        distance=distance,
-        energy=energy,
-        energy_total=float(r[dyn.R_ENERGY_TOTAL]),
-        efficiency=efficiency_of(distance, energy),
-        periodicity=float(r[dyn.R_PERIODICITY]),
-        cost_of_transport=cost_of_transport_of(distance, energy, body.total_mass, body.gravity),
-        swings=swings,
-        stop_reason=STOP_REASONS[int(r[dyn.R_STOP])],
-        sim_time=float(r[dyn.R_SIM_TIME]),
+        **{name: row[name][0].item() if isinstance(row[name][0], np.generic) else row[name][0]
+           for name in RESULT_MEASURES},
         grabs=grab_list,
         swing_durations=tuple(b - a for a, b in itertools.pairwise(times)),
-        steps=int(r[dyn.R_STEPS]),
         genome=tuple(map(float, g)),
         body=body,
         settings=settings,
@@ -415,20 +445,19 @@ def evaluate(
     return _measures(r, body)
 
 
-def _measures(r: np.ndarray, body: Body) -> dict[str, np.ndarray]:
-    distance = r[:, dyn.R_DISTANCE].copy()
-    energy = r[:, dyn.R_ENERGY].copy()
-    stop_code = r[:, dyn.R_STOP].astype(np.int64)
-    return {
-        "distance": distance,
-        "energy": energy,
-        "energy_total": r[:, dyn.R_ENERGY_TOTAL].copy(),
-        "efficiency": efficiency_of(distance, energy),
-        "periodicity": r[:, dyn.R_PERIODICITY].copy(),
-        "cost_of_transport": cost_of_transport_of(distance, energy, body.total_mass, body.gravity),
-        "swings": r[:, dyn.R_SWINGS].astype(np.int64),
-        "stop_reason": np.array(STOP_REASONS, dtype=object)[stop_code],
-        "sim_time": r[:, dyn.R_SIM_TIME].copy(),
-        "stop_code": stop_code,
-        "steps": r[:, dyn.R_STEPS].astype(np.int64),
-    }
+def _derived(name: str, m: dict[str, np.ndarray], body: Body) -> np.ndarray:
+    """A measure computed from those read from the result row (a `Measure` without a ``row``)."""
+    if name == "efficiency":
+        return efficiency_of(m["distance"], m["energy"])
+    if name == "cost_of_transport":
+        return cost_of_transport_of(m["distance"], m["energy"], body.total_mass, body.gravity)
+    if name == "stop_reason":
+        return np.array(STOP_REASONS, dtype=object)[m["stop_code"]]
+    raise KeyError(f"measure {name!r} has neither a row field nor a formula in _derived")
+
+
+def _measures(r: np.ndarray, body: Body, measures: tuple[Measure, ...] = MEASURES) -> dict[str, np.ndarray]:
+    """The `measures` of the kernels' result rows `r`, by name, in their declared order."""
+    read = {m.name: r[:, dyn.R[m.row.upper()]].astype(m.dtype if m.dtype != "int32" else "int64")
+            for m in measures if m.row is not None}  # integers as int64 in memory; int32 is their column's
+    return {m.name: read[m.name] if m.row is not None else _derived(m.name, read, body) for m in measures}

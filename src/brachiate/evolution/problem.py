@@ -27,24 +27,16 @@ from pymoo.core.problem import Problem
 
 from ..body import Body, get_body
 from ..genome import GENOME_SIZE, GenomeBounds
+from ..simulation import MEASURES as SIMULATION_MEASURES
 from ..simulation import Settings, efficiency_of, evaluate
 
 #: How many simulated genomes `BrachiationProblem.measure` remembers before it starts over (a few hundred
 #: bytes each).
 MEMO_ROWS = 200_000
 
-#: The measures stored on every pymoo individual, by their contract names.
-MEASURES = (
-    "distance",
-    "energy",
-    "energy_total",
-    "efficiency",
-    "periodicity",
-    "cost_of_transport",
-    "swings",
-    "stop_reason",
-    "sim_time",
-)
+#: The measures stored on every pymoo individual and kept by a run, by their contract names: those that
+#: `simulation.MEASURES` declares ``stored``.
+MEASURES = tuple(m.name for m in SIMULATION_MEASURES if m.stored)
 
 
 def selected_efficiency(m: dict[str, np.ndarray], energy: str = "paper") -> np.ndarray:

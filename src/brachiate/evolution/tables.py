@@ -12,22 +12,28 @@ import numpy as np
 import pyarrow as pa
 
 from ..genome import GENE_NAMES
+from ..simulation import MEASURES as SIMULATION_MEASURES
+from ..simulation import Measure
 from .algorithms import Population
 from .problem import MEASURES
+
+#: How a stored measure is held in memory, by its dtype: integers as int64, strings as objects.
+_IN_MEMORY = {"float64": None, "int32": np.int64, "int64": np.int64, "str": object}
+
+#: A stored measure's column type, by its `simulation.Measure.dtype`.
+COLUMN_TYPES = {"float64": pa.float64(), "int32": pa.int32(), "int64": pa.int64(), "str": pa.string()}
+
+
+def measure_fields(measures: tuple[Measure, ...] = SIMULATION_MEASURES) -> list[tuple[str, pa.DataType]]:
+    """The columns of the stored measures (`simulation.MEASURES`, ``stored``), in their declared order."""
+    return [(m.name, COLUMN_TYPES[m.dtype]) for m in measures if m.stored]
+
 
 INDIVIDUAL_SCHEMA = pa.schema(
     [("generation", pa.int32()), ("index", pa.int32())]
     + [(g, pa.float64()) for g in GENE_NAMES]
+    + measure_fields()
     + [
-        ("distance", pa.float64()),
-        ("energy", pa.float64()),
-        ("energy_total", pa.float64()),
-        ("efficiency", pa.float64()),
-        ("periodicity", pa.float64()),
-        ("cost_of_transport", pa.float64()),
-        ("swings", pa.int32()),
-        ("stop_reason", pa.string()),
-        ("sim_time", pa.float64()),
         ("rank", pa.int32()),
         ("in_pool", pa.bool_()),
         ("elite", pa.bool_()),
@@ -92,10 +98,8 @@ def population(cols: dict[str, np.ndarray]) -> Population:
     """The Population that `columns` wrote (the inverse, for resuming)."""
     pop = Population(
         X=np.column_stack([np.asarray(cols[g], dtype=float) for g in GENE_NAMES]),
-        measures={
-            k: (np.asarray(cols[k], dtype=object) if k == "stop_reason" else np.asarray(cols[k]))
-            for k in MEASURES
-        },
+        measures={m.name: np.asarray(cols[m.name], dtype=_IN_MEMORY[m.dtype])
+                  for m in SIMULATION_MEASURES if m.stored},
         origin=np.asarray(cols["origin"], dtype=object),
         parent_a=np.asarray(cols["parent_a"], dtype=np.int64),
         parent_b=np.asarray(cols["parent_b"], dtype=np.int64),
@@ -105,7 +109,6 @@ def population(cols: dict[str, np.ndarray]) -> Population:
         elite=np.asarray(cols["elite"], dtype=bool),
         extra={k: np.asarray(cols[k]) for k in EXTRA_SCHEMA if k in cols},
     )
-    pop.measures["swings"] = pop.measures["swings"].astype(np.int64)
     return pop
 
 
