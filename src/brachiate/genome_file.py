@@ -207,27 +207,27 @@ def _genome(doc: dict, path: str) -> tuple[float, ...]:
     return tuple(checked.tolist())
 
 
-def _body(doc: dict, path: str) -> Body | None:
-    if "body" not in doc:
+def _section(doc: dict, path: str, key: str, *, holds: str, make, errors: tuple, what: str):
+    """``doc[key]`` made into an object by `make` (None where the file has no `key`): GenomeFileError if it
+    is no JSON object (an object of `holds`) or `make` refuses it with one of `errors` (it is not `what`)."""
+    if key not in doc:
         return None
-    if not isinstance(doc["body"], dict):
-        raise GenomeFileError(f'{path}: "body" must be an object of body parameters')
+    if not isinstance(doc[key], dict):
+        raise GenomeFileError(f'{path}: "{key}" must be an object of {holds}')
     try:
-        return Body.from_dict(doc["body"])
-    except (BodyError, TypeError, ValueError) as e:
-        raise GenomeFileError(f'{path}: "body" is not a body ({one_line(str(e))})') from None
+        return make(doc[key])
+    except errors as e:
+        raise GenomeFileError(f'{path}: "{key}" is not {what} ({one_line(str(e))})') from None
+
+
+def _body(doc: dict, path: str) -> Body | None:
+    return _section(doc, path, "body", holds="body parameters", make=Body.from_dict,
+                    errors=(BodyError, TypeError, ValueError), what="a body")
 
 
 def _settings(doc: dict, path: str) -> Settings | None:
-    if "simulation" not in doc:
-        return None
-    if not isinstance(doc["simulation"], dict):
-        raise GenomeFileError(f'{path}: "simulation" must be an object of simulation settings')
-    try:
-        return Settings(**doc["simulation"])
-    except (SettingsError, TypeError, ValueError) as e:
-        raise GenomeFileError(f'{path}: "simulation" is not a set of simulation settings ({one_line(str(e))})'
-                              ) from None
+    return _section(doc, path, "simulation", holds="simulation settings", make=lambda d: Settings(**d),
+                    errors=(SettingsError, TypeError, ValueError), what="a set of simulation settings")
 
 
 def read_genome_file(path: str | os.PathLike) -> GenomeFile:

@@ -289,20 +289,29 @@ def _all_real(values) -> bool:
     return isinstance(values, numbers.Real) and not isinstance(values, (bool, np.bool_))
 
 
-def as_genome(genome) -> np.ndarray:
-    """A genome as a float64 array of 25 finite numbers, or GenomeError saying what is wrong."""
+def _finite(values, what: str, ndim: int, kind: str, shape: str) -> np.ndarray:
+    """`values` as a contiguous float64 array of `ndim` dimensions whose last is GENOME_SIZE, all finite, or
+    GenomeError naming `what` and the `kind` of thing it must be, the `shape` it must have, or its first
+    entry that is not finite."""
     try:
-        g = _real_array(genome, "genome")
+        a = _real_array(values, what)
     except (TypeError, ValueError) as e:
         if isinstance(e, GenomeError):
             raise
-        raise GenomeError("genome must be a list of 25 numbers") from None
-    if g.ndim != 1 or g.shape[0] != GENOME_SIZE:
-        raise GenomeError(f"genome must have {GENOME_SIZE} numbers (α0, θ0, ω0, A0…A10, B0…B10), got shape {g.shape}")
-    bad = np.flatnonzero(~np.isfinite(g))
+        raise GenomeError(f"{what} must be {kind}") from None
+    if a.ndim != ndim or a.shape[-1] != GENOME_SIZE:
+        raise GenomeError(f"{what} must have {shape} {a.shape}")
+    bad = np.argwhere(~np.isfinite(a))
     if bad.size:
-        raise GenomeError(f"genome[{bad[0]}] is not finite ({g[bad[0]]})")
-    return np.ascontiguousarray(g)
+        where = ", ".join(str(i) for i in bad[0])
+        raise GenomeError(f"{what}[{where}] is not finite ({a[tuple(bad[0])]})")
+    return np.ascontiguousarray(a)
+
+
+def as_genome(genome) -> np.ndarray:
+    """A genome as a float64 array of 25 finite numbers, or GenomeError saying what is wrong."""
+    return _finite(genome, "genome", 1, f"a list of {GENOME_SIZE} numbers",
+                   f"{GENOME_SIZE} numbers (α0, θ0, ω0, A0…A10, B0…B10), got shape")
 
 
 DEVICES = ("cpu", "cuda")
@@ -320,19 +329,9 @@ def check_device(device: str, *, needs_gpu: bool = True) -> None:
 
 
 def as_population(population) -> np.ndarray:
-    try:
-        p = _real_array(population, "population")
-    except (TypeError, ValueError) as e:
-        if isinstance(e, GenomeError):
-            raise
-        raise GenomeError("population must be an (N, 25) array of numbers") from None
-    if p.ndim != 2 or p.shape[1] != GENOME_SIZE:
-        raise GenomeError(f"population must have shape (N, {GENOME_SIZE}), got {p.shape}")
-    bad = np.argwhere(~np.isfinite(p))
-    if bad.size:
-        i, j = bad[0]
-        raise GenomeError(f"population[{i}, {j}] is not finite ({p[i, j]})")
-    return np.ascontiguousarray(p)
+    """A population as an (N, 25) float64 array of finite numbers, or GenomeError saying what is wrong."""
+    return _finite(population, "population", 2, f"an (N, {GENOME_SIZE}) array of numbers",
+                   f"shape (N, {GENOME_SIZE}), got")
 
 
 def _settings(settings: Settings | None, dt: float | None) -> Settings:
