@@ -145,3 +145,21 @@ def test_one_new_module_makes_an_algorithm_everywhere(tmp_path, cli):
     assert lines["refused"] == ("--set: [mutation] rate does not belong to algorithm 'dummy'; "
                                 "[mutation] is for paper")
     assert lines["crash"] == lines["algorithms"]
+
+
+def test_an_algorithm_s_own_options_are_checked_by_their_section():
+    """The sections of algorithms' own options (EvolveConfig's fields whose class has check_options) are
+    checked by that class, with the section named; every one is declared by some algorithm."""
+    import dataclasses
+
+    from brachiate.evolution.config import ALGORITHM_OPTIONS, SECTIONS
+
+    assert ALGORITHM_OPTIONS == ("nsga2", "epscma") and set(ALGORITHM_OPTIONS) <= set(ALGORITHM_SETTINGS)
+    assert list(SECTIONS) == [f.name for f in dataclasses.fields(EvolveConfig)
+                              if f.default_factory is not dataclasses.MISSING]
+    for section, key, bad in (("nsga2", "crossover_prob", 1.5), ("epscma", "levels", 0)):
+        options = dataclasses.replace(SECTIONS[section](), **{key: bad})
+        with pytest.raises(ConfigError, match=rf"^\[{section}\] {key} must"):
+            options.check_options()
+        with pytest.raises(ConfigError, match=rf"^\[{section}\] {key} must"):
+            EvolveConfig(**{section: options})

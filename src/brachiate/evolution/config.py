@@ -131,6 +131,13 @@ class NSGA2:
     crossover_eta: float = field(default=15.0, metadata={"unit": "1", "doc": "SBX distribution index"})
     mutation_eta: float = field(default=20.0, metadata={"unit": "1", "doc": "polynomial mutation index"})
 
+    def check_options(self) -> None:
+        """ConfigError for an option out of its range (`validate` asks every section that has this method)."""
+        if not 0.0 <= self.crossover_prob <= 1.0:
+            raise ConfigError(f"[nsga2] crossover_prob must be within [0, 1], got {self.crossover_prob}")
+        if self.crossover_eta <= 0 or self.mutation_eta <= 0:
+            raise ConfigError("[nsga2] crossover_eta and mutation_eta must be > 0")
+
 
 CONSTRAINTS = ("none", "complete")
 
@@ -151,6 +158,24 @@ class EpsCMA:
     top: float = field(default=0.985, metadata={"unit": "1", "doc": "highest level, a fraction of 2 L x swings"})
     constraint: str = field(default="none", metadata={
         "unit": "", "doc": "none | complete (a genome short of its swings is infeasible)"})
+
+    def check_options(self) -> None:
+        """ConfigError for an option out of its range (`validate` asks every section that has this method)."""
+        if not 2 <= self.popsize <= 10_000:
+            raise ConfigError(f"[epscma] popsize must lie within [2, 10000], got {self.popsize}")
+        for key in ("sigma0", "sigma_restart"):
+            if not 0.0 < getattr(self, key) <= 1.0:
+                raise ConfigError(f"[epscma] {key} must lie within (0, 1], got {getattr(self, key):g}")
+        for key in ("distance_share", "product_share"):
+            if not 0.0 <= getattr(self, key) <= 1.0:
+                raise ConfigError(f"[epscma] {key} must lie within [0, 1], got {getattr(self, key):g}")
+        if not 1 <= self.levels <= 1000:
+            raise ConfigError(f"[epscma] levels must lie within [1, 1000], got {self.levels}")
+        if not 0.0 < self.bottom <= self.top <= 1.0:
+            raise ConfigError(f"[epscma] bottom and top must satisfy 0 < bottom <= top <= 1, got {self.bottom:g}, "
+                              f"{self.top:g}")
+        if self.constraint not in CONSTRAINTS:
+            raise ConfigError(f"[epscma] constraint must be one of {', '.join(CONSTRAINTS)}, got {self.constraint!r}")
 
 
 @dataclass(frozen=True)
@@ -212,17 +237,10 @@ class EvolveConfig:
         return out
 
 
-SECTIONS = {
-    "body": Body,
-    "simulation": Settings,
-    "genome": GenomeBounds,
-    "selection": Selection,
-    "crossover": Crossover,
-    "mutation": Mutation,
-    "nsga2": NSGA2,
-    "epscma": EpsCMA,
-    "hypervolume": Hypervolume,
-}
+#: The sections of a config, by name, in the order of config.toml: the fields of EvolveConfig that are one.
+SECTIONS = {f.name: f.default_factory for f in fields(EvolveConfig) if f.default_factory is not dataclasses.MISSING}
+#: The sections of algorithms' own options (NSGA2, EpsCMA): those whose class checks its options (``check_options``).
+ALGORITHM_OPTIONS = tuple(name for name, cls in SECTIONS.items() if callable(getattr(cls, "check_options", None)))
 TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations", "confirm_dt")
 #: Keys a config.toml written by a run may hold beyond the settings.
 INFO_SECTIONS = ("versions",)
@@ -350,26 +368,8 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"[mutation] rate must be within [0, 1], got {m.rate}")
     if not 0.0 <= m.scale <= 1.0:
         raise ConfigError(f"[mutation] scale must lie within [0, 1] (of the bound width), got {m.scale:g}")
-    n = config.nsga2
-    if not 0.0 <= n.crossover_prob <= 1.0:
-        raise ConfigError(f"[nsga2] crossover_prob must be within [0, 1], got {n.crossover_prob}")
-    if n.crossover_eta <= 0 or n.mutation_eta <= 0:
-        raise ConfigError("[nsga2] crossover_eta and mutation_eta must be > 0")
-    c = config.epscma
-    if not 2 <= c.popsize <= 10_000:
-        raise ConfigError(f"[epscma] popsize must lie within [2, 10000], got {c.popsize}")
-    for key in ("sigma0", "sigma_restart"):
-        if not 0.0 < getattr(c, key) <= 1.0:
-            raise ConfigError(f"[epscma] {key} must lie within (0, 1], got {getattr(c, key):g}")
-    for key in ("distance_share", "product_share"):
-        if not 0.0 <= getattr(c, key) <= 1.0:
-            raise ConfigError(f"[epscma] {key} must lie within [0, 1], got {getattr(c, key):g}")
-    if not 1 <= c.levels <= 1000:
-        raise ConfigError(f"[epscma] levels must lie within [1, 1000], got {c.levels}")
-    if not 0.0 < c.bottom <= c.top <= 1.0:
-        raise ConfigError(f"[epscma] bottom and top must satisfy 0 < bottom <= top <= 1, got {c.bottom:g}, {c.top:g}")
-    if c.constraint not in CONSTRAINTS:
-        raise ConfigError(f"[epscma] constraint must be one of {', '.join(CONSTRAINTS)}, got {c.constraint!r}")
+    for name in ALGORITHM_OPTIONS:  # the algorithms' own sections check their options themselves
+        getattr(config, name).check_options()
     if config.algorithm == "epscma" and importlib.util.find_spec("cma") is None:
         # an optional dependency (the study extra), as `make run` needs none of it
         raise ConfigError("algorithm epscma needs the cma package: pip install 'cma>=4,<5' (or brachiate[study])")
