@@ -118,3 +118,15 @@ def test_evolve_help_lists_every_algorithm(cli):
     out = " ".join(subprocess.run([cli, "evolve", "--help"], capture_output=True, text=True).stdout.split())
     assert f"--algorithm <{'|'.join(ALGORITHM_CLASSES)}>" in out  # the typer choice, from the registry
     assert set(ALGORITHMS) == set(ALGORITHM_CLASSES)
+
+
+def test_the_cli_imports_neither_the_analysis_nor_rich_until_a_command_needs_them():
+    """cli.py imports the package at its top but keeps `analysis` (matplotlib) and rich inside the commands
+    that draw or print, so that `brachiate --help` and a command that needs neither start fast."""
+    import sys
+
+    probe = ("import sys\nimport brachiate.cli\n"
+             "print(sorted({m.split('.')[0] if m.split('.')[0] != 'brachiate' else '.'.join(m.split('.')[:2])"
+             " for m in sys.modules} & {'brachiate.analysis', 'rich', 'matplotlib', 'distributed'}))")
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", (r.stdout, r.stderr)

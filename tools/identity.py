@@ -18,7 +18,7 @@ The inputs (the cases, the fronts) are this working tree's for both sides, so on
 Both sides run the same Python and libraries, so parquet's own bytes (which name pyarrow's version)
 compare too. Exit status 0 when every file is identical, 1 otherwise (the differing files listed); each
 side compiles numba's kernels for its own tree once (a cold cache takes minutes on a shared machine).
-docs/testing.md, "Byte identity", says when to run it.
+docs/architecture.md, "Checking that a change changes nothing", says when to run it.
 """
 
 from __future__ import annotations

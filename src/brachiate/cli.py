@@ -20,6 +20,13 @@ from typing import Literal
 
 import typer
 
+try:  # typer >= 0.2x carries its own click
+    from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
+except ImportError:  # pragma: no cover - older typer, on click itself
+    from click.exceptions import ClickException, UsageError
+
+    NoArgsIsHelpError = ()  # click < 8.2 prints the help and exits itself
+
 from . import cluster, return_map, runs
 from . import sweep as sweeps
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body, preset_name
@@ -34,8 +41,9 @@ from .simulation import simulate as simulate_one
 from .validation import export as exporting
 
 # Imports inside functions are kept for start-up alone: `brachiate --help` (and every command) imports
-# the package above, but not `analysis` (matplotlib, pandas: most of a second) nor rich (its tables and
-# progress bars), which only the commands that draw or print them import, in their bodies.
+# the package above, but not `analysis` (matplotlib, the heaviest of all) nor rich (its tables and progress
+# bars), which only the commands that draw or print them import, in their bodies (docs/speed.md: the
+# start-up time measured).
 
 #: The names an option takes, as typer choices: `--help` lists them, and any other value is one line,
 #: exit status 2, naming them. Algorithms come from the registry, so a new one is a choice at once.
@@ -734,13 +742,6 @@ def main() -> None:
 
 
 def _main() -> None:
-    try:  # typer >= 0.2x carries its own click
-        from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
-    except ImportError:  # pragma: no cover - older typer, on click itself
-        from click.exceptions import ClickException, UsageError
-
-        NoArgsIsHelpError = ()  # click < 8.2 prints the help and exits itself
-
     try:
         code = app(standalone_mode=False)
     except NoArgsIsHelpError as e:  # plain `brachiate`: the help, on stderr, status 2
