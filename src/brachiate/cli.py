@@ -28,7 +28,7 @@ except ImportError:  # pragma: no cover - older typer, on click itself
     NoArgsIsHelpError = ()  # click < 8.2 prints the help and exits itself
 
 from . import cluster, return_map, runs
-from . import sweep as sweeps
+from . import sweep as sweep_mod
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body, preset_name
 from .evolution import ConfigError, registry
 from .evolution import run as evolution
@@ -368,7 +368,7 @@ def sweep(
         if local is not None and not 1 <= local <= LOCAL_MAX:
             raise InputError(f"--local must lie within [1, {LOCAL_MAX}] (worker processes on this machine), "
                              f"got {local:,}")
-        plan = sweeps.plan(sweep_file, out=out, scheduler=scheduler, local=local)
+        plan = sweep_mod.plan(sweep_file, out=out, scheduler=scheduler, local=local)
     except (InputError, ConfigError, RunFolderError, cluster.ClusterError) as e:
         fail(str(e))
     folder, points, todo = plan.folder, plan.points, plan.todo
@@ -381,8 +381,8 @@ def sweep(
         progress.start_line = (f"{folder}: {len(points)} runs, {len(points) - len(todo)} finished, "
                                f"{resumed} to resume, {len(todo) - resumed} to start")
         with signals_interrupt(), progress:
-            outcome = sweeps.run(points, folder, cluster=lambda: cluster.client(scheduler=scheduler, local=local),
-                                 on_progress=progress.update)
+            outcome = sweep_mod.run(points, folder, cluster=lambda: cluster.client(scheduler=scheduler, local=local),
+                                    on_progress=progress.update)
     except (cluster.ClusterError, RunFolderError) as e:
         fail(str(e))
     except Interrupted as e:
