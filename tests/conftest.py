@@ -131,6 +131,8 @@ QUICK = {
     "cli": ["tests/test_cli.py::test_json_output_is_the_contract",
             "tests/test_bad_input.py::test_usage_errors_are_one_line[no argument]",
             "tests/test_bad_input.py::test_messages_with_newlines_are_folded"],
+    "analysis.linked": ["tests/test_explore.py::test_the_notebook_shows_the_same_fragment"],
+    "analysis.explore": ["tests/test_explore.py::test_a_run_view_follows_a_run_and_knows_a_changed_one"],
 }
 #: The checks of the repository itself, in the tier too.
 QUICK_ALSO = ["tests/test_architecture.py", "tests/test_dependencies.py", "tests/test_standalone.py"]

@@ -205,10 +205,10 @@ INNER_LAYERS = {
         ("run",),
     ),
     "analysis": (
-        ("data", "fronts", "geometry", "indicators", "placement", "stats"),
+        ("data", "fronts", "geometry", "indicators", "linked", "placement", "stats"),
         ("animation", "archive", "claims"),
         ("figures", "study"),
-        ("report",),
+        ("report", "explore"),
         ("sweep_report",),
     ),
 }

@@ -38,6 +38,8 @@ OPTIONAL = {
     "statsmodels": "study",  # brachiate study
     "imageio_ffmpeg": "video",  # animate and report --video
     "mujoco": "test",  # brachiate.validation.mujoco_model: the MuJoCo twin, for the tests and benchmarks
+    "starlette": "explore",  # brachiate explore: the local web app
+    "uvicorn": "explore",  # brachiate explore: its server
 }
 
 

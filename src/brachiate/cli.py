@@ -733,6 +733,25 @@ def export(
     print(f"export: {path}")
 
 
+@app.command()
+def explore(
+    folder: str = typer.Argument(..., metavar="RUN_DIR|SWEEP_DIR", help="a run folder (running or not), or a sweep"),
+    port: int = typer.Option(0, "--port", help="the port on 127.0.0.1 (default 0: a free one)"),
+    fronts: list[str] = typer.Option(None, "--fronts", metavar="DIR",
+                                     help="a folder of reference fronts (default: results/fronts)"),
+) -> None:
+    """A local web app of every brachiator of a run or sweep: linked views, a click animates (docs/explore.md)."""
+    from .analysis.explore import ExploreError, check_extra, serve
+    from .analysis.linked import default_fronts
+
+    try:
+        check_extra()
+        serve(Path(folder), port=port, fronts=[Path(f) for f in fronts] if fronts else default_fronts(),
+              on_ready=lambda url: print(f"explore: {url} (Ctrl-C stops it)", flush=True))
+    except ExploreError as e:
+        fail(str(e))
+
+
 class _GenerationProgress(_Progress):
     """The generations: the longest brachiator (at its efficiency), the most efficient, the 60-swing count."""
 

@@ -53,6 +53,12 @@ class RunData:
         rows = self.individuals["generation"] == g
         return {k: v[rows] for k, v in self.individuals.items()}
 
+    def _repr_html_(self) -> str:
+        """In a notebook: the run's linked scatter, each generation's front embedded (docs/explore.md)."""
+        from .linked import run_fragment
+
+        return run_fragment(self)
+
     @cached_property
     def best_result(self) -> Result:
         """`simulate(best.json, record=True)`: the source of the filmstrip, animation and player."""

@@ -630,11 +630,14 @@ def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, vi
     gait_image = _image(pm, pm.draw(gaits), out / pm.key)
 
     player = [player_data(r) for r in data]
+    from .linked import report_fragment  # the linked scatter (docs/explore.md): its one hook in the report
+
+    linked = report_fragment(data)
     hv = figures.HYPERVOLUME  # here, not with the run figures: the two processes' shares are then about even
     overview = [_image(hv, hv.draw(data), out / hv.key)]
     per_run = drawn()
     sections = [(name, run, imgs) for name, run, imgs in zip(names, data, per_run, strict=True)]
-    page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note)
+    page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note, linked)
     runs.atomic_write(out / "report.html", page.encode())
 
 
@@ -678,7 +681,8 @@ def _gait_rows(gaits: list[dict]) -> list[dict]:
     return out
 
 
-def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note=None) -> str:
+def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note=None,
+          linked="") -> str:
     claims_cols = ["claim", "the paper", "read as", "measured", "holds"]
     claims_rows = [dict(zip(claims_cols, (c.key, c.paper, c.reading, c.measured, c.verdict), strict=True))
                    for c in table]
@@ -695,5 +699,5 @@ def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_ima
         sections=[{"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,
                    "seed": run.config.seed, "population": run.config.population,
                    "generations": run.config.generations, "images": imgs} for name, run, imgs in sections],
-        player=json_safe(player), pooled_note=note,
+        player=json_safe(player), pooled_note=note, linked=linked,
     )

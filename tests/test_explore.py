@@ -1,0 +1,242 @@
+"""`brachiate explore` and the linked scatter (docs/explore.md): the installed command's bad input, its JSON API,
+and both pages in a real browser (Debian's chromium, driven by Playwright): the explorer on a run that is
+still running, then finishes, then is deleted; and report.html, with no server and no request."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+import brachiate
+from brachiate import runs
+from brachiate.evolution import preset
+
+CHROMIUM = Path("/usr/bin/chromium")
+GENERATIONS = 4
+
+
+class _Stop(Exception):
+    pass
+
+
+def _stop_after(g: int):
+    def hook(row):
+        if row["generation"] == g:
+            raise _Stop
+
+    return hook
+
+
+@pytest.fixture(scope="module")
+def stopped_run(tmp_path_factory) -> Path:
+    """A small run stopped after 2 of its 4 generations (what a running run has committed)."""
+    folder = tmp_path_factory.mktemp("explore") / "run"
+    cfg = dataclasses.replace(preset("default"), population=16, generations=GENERATIONS, seed=1)
+    with pytest.raises(_Stop):
+        brachiate.evolve(cfg, out=folder, on_generation=_stop_after(1))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not CHROMIUM.is_file():
+        pytest.fail("Debian's chromium is needed at /usr/bin/chromium for this test: `apt-get install chromium`")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM),
+                              args=["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                                    "--disable-background-networking", "--disable-component-update",
+                                    "--disable-sync"])
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def _start(cli, folder: Path, *extra) -> tuple[subprocess.Popen, str]:
+    """`brachiate explore FOLDER` through the installed command; (process, its address) once it listens."""
+    proc = subprocess.Popen([cli, "explore", str(folder), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    line = proc.stdout.readline()
+    assert line.startswith("explore: http://127.0.0.1:"), (line, proc.stderr.read() if proc.poll() else "")
+    return proc, line.split()[1]
+
+
+def _stop(proc: subprocess.Popen) -> str:
+    proc.terminate()
+    try:
+        _, err = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+    return err
+
+
+def _get(url: str) -> tuple[int, dict]:
+    try:
+        with urllib.request.urlopen(url, timeout=30) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as e:
+        return e.code, json.loads(e.read())
+
+
+def _table(folder: Path) -> dict:
+    from brachiate.analysis.data import load
+
+    return load(folder).individuals
+
+
+def test_explore_bad_input_is_one_line(cli, stopped_run, tmp_path):
+    r = subprocess.run([cli, "explore", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert (r.returncode, r.stdout, r.stderr.count("\n")) == (2, "", 1), r.stderr
+    assert "not a run folder or a sweep folder" in r.stderr and str(tmp_path) in r.stderr
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        r = subprocess.run([cli, "explore", str(stopped_run), "--port", str(port)], capture_output=True, text=True,
+                           timeout=120)
+    assert (r.returncode, r.stdout, r.stderr.count("\n")) == (2, "", 1), r.stderr
+    assert f"127.0.0.1:{port} is in use" in r.stderr
+    # without the explore extra: Starlette unimportable, as where it is not installed
+    code = ("import sys; sys.modules['starlette'] = None; sys.argv = ['brachiate', 'explore', sys.argv[1]]; "
+            "from brachiate.cli import main; main()")
+    r = subprocess.run([sys.executable, "-c", code, str(stopped_run)], capture_output=True, text=True, timeout=120)
+    assert (r.returncode, r.stdout, r.stderr.count("\n")) == (2, "", 1), r.stderr
+    assert "pip install 'brachiate[explore]'" in r.stderr
+
+
+def test_the_explorer_in_a_real_browser(cli, stopped_run, browser, tmp_path):
+    """Live while the run runs, a click shows that brachiator, GENOME.json simulates to the table's measures,
+    the API's errors are JSON, a deleted run is said to be deleted, and no request leaves 127.0.0.1."""
+    folder = tmp_path / "run"
+    shutil.copytree(stopped_run, folder)
+    proc, url = _start(cli, folder)
+    errors, requests = [], []
+    try:
+        status, doc = _get(url + "api/status")
+        assert status == 200 and doc["state"] == "running" and "generation 2 of 4" in doc["message"]
+        n = len(_table(folder)["generation"])
+        assert _get(url + f"api/individuals/{n}") == (404, {"error": f"no individual at row {n} (the run has rows "
+                                                                     f"0 to {n - 1})", "status": 404})
+        for bad in ("-1", "x", "1e3"):
+            status, doc = _get(url + f"api/individuals/{bad}")
+            assert status == 404 and "error" in doc, bad
+
+        page = browser.new_context(bypass_csp=True, accept_downloads=True).new_page()  # for Playwright's probes
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("request", lambda r: requests.append(r.url))
+        page.goto(url)
+        page.wait_for_function("Object.keys(window.brachiateLinked.views).length === 1")
+        assert page.locator("svg.bl-de circle.pt").count() == n
+        assert "running" in page.locator(".bl-status").inner_text()
+
+        brachiate.resume(folder)  # the run goes on to its end: the page follows it
+        table = _table(folder)
+        count = "document.querySelectorAll('svg.bl-de circle.pt').length"
+        page.wait_for_function(f"{count} === {len(table['generation'])}", timeout=15000)
+        page.wait_for_function("document.querySelector('.bl-status').textContent.includes('finished')")
+
+        last = int(table["distance"].argmax())
+        page.locator(f'svg.bl-de circle[data-row="{last}"]').click(force=True)
+        page.wait_for_selector("canvas.bl-player")
+        view = "Object.values(window.brachiateLinked.views)[0].state"
+        row = page.evaluate(f"{view}.selected")  # the point under the click (another may lie on top of it)
+        shown = page.locator(".bl-distance")
+        assert float(shown.get_attribute("data-value")) == table["distance"][row]
+        assert shown.inner_text() == f"{table['distance'][row]:.3f}"
+        assert page.evaluate(f"{view}.shown.row") == row
+        page.click(".bl-play")
+        page.wait_for_function(f"{view}.frame > 3", timeout=10000)
+
+        with page.expect_download() as download:
+            page.click(".bl-save")
+        saved = tmp_path / "GENOME.json"
+        download.value.save_as(saved)
+        from brachiate.genome_file import read_genome_file
+
+        gf = read_genome_file(saved)
+        res = brachiate.simulate(gf.genome, body=gf.body, settings=gf.settings)
+        assert (res.distance, res.efficiency, res.swings) == (
+            table["distance"][row], table["efficiency"][row], table["swings"][row])
+
+        shutil.rmtree(folder)  # deleted under the server: the page says so
+        page.wait_for_function("document.querySelector('.bl-status').textContent.includes('deleted')", timeout=15000)
+        assert _get(url + "api/individuals/0")[0] == 410
+        page.close()
+    finally:
+        log = _stop(proc)
+    assert not errors, errors
+    assert requests and all(u.startswith(url) or u.startswith("data:") for u in requests), requests
+    assert "Traceback" not in log, log
+
+
+def test_report_html_animates_any_front_member_with_no_request(stopped_run, browser, tmp_path):
+    from brachiate.analysis.report import write_report
+
+    folder = tmp_path / "run"
+    shutil.copytree(stopped_run, folder)
+    brachiate.resume(folder)
+    table = _table(folder)
+    html = write_report([folder], tmp_path / "report", animation_seconds=0.5)
+    url = html.resolve().as_uri()
+    errors, requests = [], []
+    page = browser.new_context(bypass_csp=True, accept_downloads=True).new_page()
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("request", lambda r: requests.append(r.url))
+    page.goto(url)
+    page.wait_for_function("window.brachiateLinked && Object.keys(window.brachiateLinked.views).length === 1")
+    view = "Object.values(window.brachiateLinked.views)[0].state"
+    embedded = page.locator("svg.bl-de circle.pt-embedded")
+    assert embedded.count() >= GENERATIONS  # each generation's front, a member at least
+    embedded.first.click(force=True)
+    page.wait_for_selector("canvas.bl-player")
+    row = page.evaluate(f"{view}.selected")
+    assert table["rank"][row] == 1
+    assert float(page.locator(".bl-distance").get_attribute("data-value")) == table["distance"][row]
+    page.click(".bl-play")
+    page.wait_for_function(f"{view}.frame > 3", timeout=10000)
+    page.close()
+    assert not errors, errors
+    assert [u for u in requests if not u.startswith("data:")] == [url], requests
+
+
+def test_the_notebook_shows_the_same_fragment(stopped_run):
+    from brachiate.analysis.data import load
+
+    run = load(stopped_run)
+    html = run._repr_html_()
+    assert html.startswith('<div class="brachiate-linked"') and "window.brachiateLinked.mount" in html
+    assert "http" not in html.replace("http://www.w3.org/2000/svg", "")  # it loads nothing
+    assert html == load(stopped_run)._repr_html_()  # the same run, the same bytes
+
+
+def test_a_run_view_follows_a_run_and_knows_a_changed_one(stopped_run, tmp_path):
+    from brachiate.analysis.explore import RunView
+
+    folder = tmp_path / "run"
+    shutil.copytree(stopped_run, folder)
+    view = RunView(folder)
+    assert view.state == "running" and view.run.last_generation == 1
+    os.replace(folder / runs.CHECKPOINT_STATE, tmp_path / "state.json")  # a record replaced under it
+    (folder / runs.CHECKPOINT_STATE).write_text("{")
+    view.refresh()
+    assert view.state == "damaged" and view.run is None
+    os.replace(tmp_path / "state.json", folder / runs.CHECKPOINT_STATE)
+    view.refresh()
+    assert view.state == "running"
+    time.sleep(0.01)
