@@ -286,7 +286,8 @@ class SweepView:
             rows = _sweep_rows(self.folder)
         except (OSError, ValueError) as e:
             where = html.escape(str(self.folder / "sweep.parquet"))
-            return _page(f"brachiate explore: {self.folder.name}", f"<p>{where}: unreadable ({html.escape(str(e))})</p>")
+            why = html.escape(str(e))
+            return _page(f"brachiate explore: {self.folder.name}", f"<p>{where}: unreadable ({why})</p>")
         grid = [k for k in (rows[0] if rows else {}) if k.startswith("grid.")]
         keys = list(CLAIMS)
         head = ("<tr><th>run</th>" + "".join(f"<th>{html.escape(k[5:])}</th>" for k in grid)
