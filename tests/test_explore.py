@@ -110,12 +110,18 @@ def test_explore_bad_input_is_one_line(cli, stopped_run, tmp_path):
                            timeout=120)
     assert (r.returncode, r.stdout, r.stderr.count("\n")) == (2, "", 1), r.stderr
     assert f"127.0.0.1:{port} is in use" in r.stderr
-    # without the explore extra: Starlette unimportable, as where it is not installed
-    code = ("import sys; sys.modules['starlette'] = None; sys.argv = ['brachiate', 'explore', sys.argv[1]]; "
-            "from brachiate.cli import main; main()")
-    r = subprocess.run([sys.executable, "-c", code, str(stopped_run)], capture_output=True, text=True, timeout=120)
-    assert (r.returncode, r.stdout, r.stderr.count("\n")) == (2, "", 1), r.stderr
-    assert "pip install 'brachiate[explore]'" in r.stderr
+
+
+def test_without_the_extra_explore_says_how_to_install_it(stopped_run, monkeypatch):
+    from typer.testing import CliRunner
+
+    from brachiate.cli import app
+
+    monkeypatch.setitem(sys.modules, "starlette", None)  # unimportable, as where the extra is not installed
+    r = CliRunner().invoke(app, ["explore", str(stopped_run)])
+    out = r.stderr if hasattr(r, "stderr") and r.stderr else r.output
+    assert r.exit_code == 2 and out.count("\n") == 1, out
+    assert out.startswith("brachiate: error: explore needs the explore extra") and "pip install 'brachiate[explore]'" in out
 
 
 def test_the_explorer_in_a_real_browser(cli, stopped_run, browser, tmp_path):

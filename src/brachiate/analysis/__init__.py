@@ -6,10 +6,22 @@
 - `figures`: the paper's figures 2-6 and the history, drawn from the tables;
 - `animation`: the best brachiator as a GIF (and an MP4 when ffmpeg is there);
 - `claims`: the paper's claims (docs/model.md, What the paper reports), measured, with a computed verdict;
-- `report`: the report folder and its self-contained report.html.
+- `report`: the report folder and its self-contained report.html (imported when `write_report` is first asked for);
+- `linked`: the linked scatter of every brachiator (report.html, notebooks, `brachiate explore`);
+- `explore`: `brachiate explore`, the local web app (the `explore` extra).
 """
 
 from .data import RunData, load_run
-from .report import write_report
+
+
+def __getattr__(name: str):
+    """`write_report`, imported when it is first asked for: the report's figures bring in matplotlib and
+    scipy.stats, which a reader of the run (`brachiate explore`, a notebook) does not need."""
+    if name == "write_report":
+        from .report import write_report
+
+        return write_report
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["RunData", "load_run", "write_report"]

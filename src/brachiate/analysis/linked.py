@@ -135,13 +135,19 @@ def reference_points(front) -> dict | None:
 def matching_front(config, folders) -> object | None:
     """The first reference front in `folders` (each a folder of `<name>.parquet` fronts, results/fronts/)
     made with this run's body, step and search bounds, or None; a damaged front file is passed over."""
-    from .fronts import FrontError, load_front
+    import pyarrow.parquet as pq
+
+    from ..body import Body
+    from .fronts import METADATA_KEY, FrontError, load_front
 
     for folder in folders:
         for path in sorted(Path(folder).glob("*.parquet")):
-            try:
+            try:  # the metadata first (cheap): only a front of this body is read whole and checked
+                meta = json.loads((pq.read_schema(path).metadata or {})[METADATA_KEY])
+                if Body.from_dict(meta["body"]) != config.body:
+                    continue
                 front = load_front(path)
-            except FrontError:
+            except (FrontError, OSError, ValueError, KeyError, TypeError):
                 continue
             if (front.body == config.body and front.bounds == config.genome
                     and front.settings.dt == config.simulation.dt):
