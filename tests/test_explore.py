@@ -121,7 +121,8 @@ def test_without_the_extra_explore_says_how_to_install_it(stopped_run, monkeypat
     r = CliRunner().invoke(app, ["explore", str(stopped_run)])
     out = r.stderr if hasattr(r, "stderr") and r.stderr else r.output
     assert r.exit_code == 2 and out.count("\n") == 1, out
-    assert out.startswith("brachiate: error: explore needs the explore extra") and "pip install 'brachiate[explore]'" in out
+    assert out.startswith("brachiate: error: explore needs the explore extra")
+    assert "pip install 'brachiate[explore]'" in out
 
 
 def test_the_explorer_in_a_real_browser(cli, stopped_run, browser, tmp_path):

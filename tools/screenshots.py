@@ -5,7 +5,8 @@
 Runs the main job (`brachiate evolve --preset paper`, its report included) and a small sweep (the example
 sweep's factors, docs/examples/sweep.toml, at 2 seeds and 30 x 12), reports it (`brachiate report SWEEP_DIR`),
 opens both pages in Debian's chromium (/usr/bin/chromium, driven by Playwright) at 1280 px wide, and writes
-the top of each page as a 256-colour PNG: report_main_job.png and report_sweep.png. Takes a few minutes.
+the top of each page as a 256-colour PNG: report_main_job.png and report_sweep.png; then `brachiate explore` on
+both, with the main job's longest brachiator clicked: explore_run.png and explore_sweep.png. Takes a few minutes.
 """
 
 from __future__ import annotations
@@ -55,6 +56,47 @@ def shoot(page_file: Path, png: Path, *, play: bool = False) -> None:
     Image.open(png).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(png, optimize=True)
 
 
+def explore_shots(run_dir: Path, sweep_dir: Path | None, out: Path) -> list[Path]:
+    """docs/explore.md's pictures: `brachiate explore RUN_DIR` with its longest brachiator clicked, playing,
+    and its nearest fixed point asked for (explore_run.png); the sweep's table (explore_sweep.png)."""
+    from PIL import Image
+    from playwright.sync_api import sync_playwright
+
+    shots = []
+    targets = [(run_dir, "explore_run.png")] + ([(sweep_dir, "explore_sweep.png")] if sweep_dir else [])
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox", "--disable-gpu"])
+        try:
+            for folder, name in targets:
+                proc = subprocess.Popen([_cli(), "explore", str(folder)], stdout=subprocess.PIPE, text=True)
+                try:
+                    url = proc.stdout.readline().split()[1]
+                    page = browser.new_context(viewport={"width": WIDTH, "height": HEIGHT}, bypass_csp=True).new_page()
+                    page.goto(url)
+                    if name == "explore_run.png":
+                        page.wait_for_function("Object.keys(window.brachiateLinked.views).length === 1")
+                        row = page.evaluate("(() => { const d = Object.values(window.brachiateLinked.views)[0]"
+                                            ".data().points.distance; return d.indexOf(Math.max(...d)); })()")
+                        page.locator(f'svg.bl-de circle[data-row="{row}"]').click(force=True)
+                        page.wait_for_selector("canvas.bl-player")
+                        page.eval_on_selector(".bl-scrub",
+                                              "e => { e.value = '40'; e.dispatchEvent(new Event('input')); }")
+                        page.click(".bl-fp-button")
+                        page.wait_for_function("!document.querySelector('.bl-fp-out').textContent.includes('solving')",
+                                               timeout=60000)
+                    png = out / name
+                    page.screenshot(path=str(png), full_page=True)
+                    shots.append(png)
+                finally:
+                    proc.terminate()
+                    proc.wait(timeout=30)
+        finally:
+            browser.close()
+    for png in shots:
+        Image.open(png).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(png, optimize=True)
+    return shots
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "images")
@@ -74,7 +116,8 @@ def main(argv=None) -> None:
         sweep.run(sweep.read_sweep(tmp / "sweep.toml"), tmp / "example")
         subprocess.run([cli, "report", str(tmp / "example")], check=True, stdout=subprocess.DEVNULL)
         shoot(tmp / "example" / "report" / "report.html", args.out / "report_sweep.png")
-    for name in ("report_main_job.png", "report_sweep.png"):
+        explore_shots(tmp / "paper", tmp / "example", args.out)
+    for name in ("report_main_job.png", "report_sweep.png", "explore_run.png", "explore_sweep.png"):
         f = args.out / name
         print(f"{f}: {f.stat().st_size / 1024:.0f} KiB")
 

@@ -170,7 +170,7 @@ PAGE = """<!doctype html>
  style-src 'unsafe-inline'; script-src 'unsafe-inline'">
 <style>body {{ font: 14px/1.4 system-ui, sans-serif; margin: 16px 24px; }} table {{ border-collapse: collapse; }}
 td, th {{ border: 1px solid #ccc; padding: 2px 6px; text-align: left; }} .yes {{ background: #cfc; }}
-.no {{ background: #fcc; }}</style></head>
+.no {{ background: #fcc; }} .na {{ color: #888; }}</style></head>
 <body><h1>{title}</h1>{nav}{body}</body></html>
 """
 
@@ -279,49 +279,73 @@ class SweepView:
                 self.views[name] = RunView(folder, self.fronts)
             return self.views[name]
 
-    def page(self) -> str:
-        from .study import CLAIMS, run_claims
+    def _claims(self, name: str, view: RunView) -> dict | None:
+        """The study's claims measured on one finished run (cached by its version), None before it finishes."""
+        from .study import run_claims
 
+        if view.run is None or view.run.progress is not None:
+            return None
+        key = (name, view.version)
+        if key not in self.claims:
+            try:
+                self.claims[key] = run_claims(view.run)
+            except Exception as e:  # a claim that cannot be measured on this run: said in its row
+                self.claims[key] = {"error": (runs.one_line(str(e)), False)}
+        return self.claims[key]
+
+    def page(self) -> str:
+        """The sweep's runs, cell by cell (seeds of a cell side by side), each claim measured on each run; and
+        each cell's count of runs where each claim holds."""
+        from .study import CLAIMS
+
+        title = f"brachiate explore: {self.folder.name}"
         try:
             rows = _sweep_rows(self.folder)
         except (OSError, ValueError) as e:
-            where = html.escape(str(self.folder / "sweep.parquet"))
-            why = html.escape(str(e))
-            return _page(f"brachiate explore: {self.folder.name}", f"<p>{where}: unreadable ({why})</p>")
+            where, why = html.escape(str(self.folder / "sweep.parquet")), html.escape(str(e))
+            return _page(title, f"<p>{where}: unreadable ({why})</p>")
         grid = [k for k in (rows[0] if rows else {}) if k.startswith("grid.")]
+        factors = [k for k in grid if k != "grid.seed"]
+        rows.sort(key=lambda r: tuple(str(r[k]) for k in factors))  # stable: seeds in sweep order
         keys = list(CLAIMS)
+        claim_heads = "".join(f'<th title="{html.escape(CLAIMS[k])}">{html.escape(k)}</th>' for k in keys)
         head = ("<tr><th>run</th>" + "".join(f"<th>{html.escape(k[5:])}</th>" for k in grid)
-                + "<th>status</th>"
-                + "".join(f'<th title="{html.escape(CLAIMS[k])}">{html.escape(k)}</th>' for k in keys)
-                + "</tr>")
-        body = []
+                + f"<th>status</th>{claim_heads}</tr>")
+        body, tally = [], {}
         for r in rows:
             name = str(r["run"])
             view = self.view(name) if (self.folder / name).is_dir() else None
             link = f'<a href="/runs/{html.escape(name)}/">{html.escape(name)}</a>' if view else html.escape(name)
             cells = "".join(f"<td>{html.escape(str(r[k]))}</td>" for k in grid)
-            claims = ""
-            if view is not None and view.run is not None and view.run.progress is None:
-                key = (name, view.version)
-                if key not in self.claims:
-                    try:
-                        self.claims[key] = run_claims(view.run)
-                    except Exception as e:  # a claim that cannot be measured on this run: said in its row
-                        self.claims[key] = {"error": (runs.one_line(str(e)), False)}
-                got = self.claims[key]
+            got = self._claims(name, view) if view is not None else None
+            cell = ", ".join(f"{k[5:]}={r[k]}" for k in factors) or "all"
+            if got is not None:
+                claims = ""
                 for k in keys:
                     v, holds = got.get(k, (float("nan"), False))
-                    claims += f'<td class="{"yes" if holds else "no"}">{v:.3g}</td>'
+                    measured = isinstance(v, float) and v == v
+                    claims += (f'<td class="{"yes" if holds else "no"}">{v:.3g}</td>' if measured
+                               else '<td class="na" title="not measured here">–</td>')
+                    if measured:
+                        n, h = tally.setdefault(cell, {}).get(k, (0, 0))
+                        tally[cell][k] = (n + 1, h + bool(holds))
             else:
                 claims = f'<td colspan="{len(keys)}">{html.escape(view.message if view else "no folder")}</td>'
             body.append(f"<tr><td>{link}</td>{cells}<td>{html.escape(str(r.get('status')))}</td>{claims}</tr>")
+        cells_table = "".join(
+            f"<tr><td>{html.escape(cell)}</td>" + "".join(
+                f"<td>{got[k][1]} of {got[k][0]}</td>" if k in got else "<td>–</td>" for k in keys) + "</tr>"
+            for cell, got in tally.items())
         legend = "".join(f"<li><b>{html.escape(k)}</b>: {html.escape(v)}</li>" for k, v in CLAIMS.items())
-        text = (f"<p>{len(rows)} runs of the sweep {html.escape(str(self.folder))}: each run's cell, its status, and "
-                "each claim of the study measured on that run (green: holds on it; the study's verdict pools the "
-                "runs of a cell: <code>brachiate study SWEEP_DIR</code>; beats_chance needs the study's null model "
-                "and is not measured here). A run's name opens its view.</p>"
-                f"<table>{head}{''.join(body)}</table><h2>The claims</h2><ul>{legend}</ul>")
-        return _page(f"brachiate explore: {self.folder.name}", text)
+        text = (f"<p>{len(rows)} runs of the sweep {html.escape(str(self.folder))}, cell by cell: each run's grid "
+                "values, its status, and each claim of the study measured on that run (green: it holds on that run; "
+                "a dash: not measured here: beats_chance needs the study's null model, <code>brachiate study "
+                "SWEEP_DIR</code>, whose verdicts pool each cell's runs). A run's name opens its view.</p>"
+                f"<table>{head}{''.join(body)}</table>"
+                f"<h2>The cells side by side</h2><p>Runs of each cell where each claim holds.</p>"
+                f"<table><tr><th>cell</th>{claim_heads}</tr>{cells_table}</table>"
+                f"<h2>The claims</h2><ul>{legend}</ul>")
+        return _page(title, text)
 
 
 def make_app(folder: str | Path, *, fronts=()):

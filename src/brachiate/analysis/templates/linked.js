@@ -112,6 +112,7 @@
     fitLabel.appendChild(document.createTextNode(" scale to the reference front"));
     fitBox.addEventListener("change", () => { state.fitReference = fitBox.checked; drawScatters(); });
     if (!data.reference) fitLabel.style.display = "none";
+    const legend = el("span", { class: "bl-legend" }, controls);
     const hover = el("div", { class: "bl-hover" }, root, "\u00a0");
     const views = el("div", { class: "bl-views" }, root);
     const detail = el("div", { class: "bl-detail" }, root);
@@ -162,6 +163,10 @@
         return { circles, ring, X: pl.X, Y: Yc, Yv };
       });
       fitLabel.style.display = data.reference ? "" : "none";
+      legend.textContent = "";
+      el("span", {}, legend, " colour: generation 0 ");
+      el("span", { class: "bl-ramp", style: `background: linear-gradient(to right, ${VIRIDIS.map(c => `rgb(${c})`).join(", ")})` }, legend);
+      el("span", {}, legend, ` ${data.last_generation}` + (data.embedded ? "; ringed: embedded, a click animates it" : ""));
       slider.max = String(data.last_generation);
       if (state.generation > data.last_generation || state.followLast) state.generation = data.last_generation;
       slider.value = String(state.generation);
@@ -290,7 +295,7 @@
       for (const [k, c] of [["A", "#1f77b4"], ["B", "#ff7f0e"]]) {
         el("svg:polyline", { points: tk[k].map((v, i) => `${tq.X(i * b.knot_dt)},${tq.Y(v)}`).join(" "), stroke: c,
                              class: "bl-curve" }, tq.svg);
-        el("svg:text", { x: tq.w - 16, y: tq.top + (k === "A" ? 14 : 28), fill: c, "text-anchor": "end" }, tq.svg, `motor ${k}`);
+        el("svg:text", { x: tq.m.l + (k === "A" ? 4 : 64), y: 11, fill: c }, tq.svg, `motor ${k}`);
       }
       const tcur = el("svg:line", { class: "bl-cursor", y1: tq.top, y2: tq.h - tq.m.b }, tq.svg);
       cursors.push(() => {
