@@ -420,6 +420,13 @@ def bind(port: int) -> socket.socket:
     return sock
 
 
+def _warm_up() -> None:
+    """numba's recording kernel loaded from its cache while the page loads, not at the first click."""
+    from ..simulation import simulate
+
+    simulate([0.5] + [0.0] * 24, record=True, record_every=20)
+
+
 def serve(folder: str | Path, *, port: int = 0, fronts=(), on_ready=None) -> None:
     """Explore `folder` at http://127.0.0.1:PORT/ until stopped; `on_ready(url)` once it listens.
 
@@ -428,6 +435,7 @@ def serve(folder: str | Path, *, port: int = 0, fronts=(), on_ready=None) -> Non
 
     app = make_app(folder, fronts=fronts)
     sock = bind(port)
+    threading.Thread(target=_warm_up, daemon=True).start()
     url = f"http://{HOST}:{sock.getsockname()[1]}/"
     config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="off",
                             timeout_graceful_shutdown=1)
