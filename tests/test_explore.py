@@ -49,6 +49,15 @@ def stopped_run(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def finished_run(stopped_run, tmp_path_factory) -> Path:
+    """The same run, resumed to its end."""
+    folder = tmp_path_factory.mktemp("finished") / "run"
+    shutil.copytree(stopped_run, folder)
+    brachiate.resume(folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
 def browser():
     if not CHROMIUM.is_file():
         pytest.fail("Debian's chromium is needed at /usr/bin/chromium for this test: `apt-get install chromium`")
@@ -191,14 +200,11 @@ def test_the_explorer_in_a_real_browser(cli, stopped_run, browser, tmp_path):
     assert "Traceback" not in log, log
 
 
-def test_report_html_animates_any_front_member_with_no_request(stopped_run, browser, tmp_path):
+def test_report_html_animates_any_front_member_with_no_request(finished_run, browser, tmp_path):
     from brachiate.analysis.report import write_report
 
-    folder = tmp_path / "run"
-    shutil.copytree(stopped_run, folder)
-    brachiate.resume(folder)
-    table = _table(folder)
-    html = write_report([folder], tmp_path / "report", animation_seconds=0.5)
+    table = _table(finished_run)
+    html = write_report([finished_run], tmp_path / "report", animation_seconds=0.5)
     url = html.resolve().as_uri()
     errors, requests = [], []
     page = browser.new_context(bypass_csp=True, accept_downloads=True).new_page()
@@ -247,3 +253,44 @@ def test_a_run_view_follows_a_run_and_knows_a_changed_one(stopped_run, tmp_path)
     view.refresh()
     assert view.state == "running"
     time.sleep(0.01)
+
+
+def _asgi_get(app, path: str) -> tuple[int, bytes]:
+    """GET `path` of an ASGI app in this process (no server, no socket)."""
+    import asyncio
+    from concurrent.futures import ThreadPoolExecutor
+
+    sent = []
+
+    async def receive():
+        return {"type": "http.request", "body": b"", "more_body": False}
+
+    async def send(message):
+        sent.append(message)
+
+    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET", "scheme": "http",
+             "path": path, "raw_path": path.encode(), "root_path": "", "query_string": b"", "headers": [],
+             "server": ("127.0.0.1", 80), "client": ("127.0.0.1", 1)}
+    with ThreadPoolExecutor(1) as pool:  # a loop of its own: Playwright's runs in this thread
+        pool.submit(asyncio.run, app(scope, receive, send)).result()
+    return sent[0]["status"], b"".join(m.get("body", b"") for m in sent[1:])
+
+
+def test_a_sweep_shows_its_runs_cell_by_cell(finished_run, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from brachiate.analysis.explore import make_app
+
+    sweep = tmp_path / "sweep"
+    shutil.copytree(finished_run, sweep / "000-seed1")
+    pq.write_table(pa.table({"run": ["000-seed1", "001-seed2"], "status": ["finished", "failed"],
+                             "grid.seed": [1, 2]}), sweep / "sweep.parquet")
+    app = make_app(sweep)
+    status, page = _asgi_get(app, "/")
+    assert status == 200 and b'<a href="/runs/000-seed1/">000-seed1</a>' in page
+    assert b"<td>all</td>" in page and b"of 1</td>" in page  # the cell's tally of the one finished run
+    status, body = _asgi_get(app, "/runs/000-seed1/api/status")
+    assert status == 200 and json.loads(body)["state"] == "finished"
+    status, body = _asgi_get(app, "/runs/001-seed2/api/status")  # listed, never made: no folder
+    assert status == 404 and "error" in json.loads(body)

@@ -219,6 +219,7 @@ def run_routes(view: RunView, prefix: str = ""):
         return _json(doc)
 
     def fixed_point(request):
+        from ..genome import split
         from ..return_map import nearest_fixed_point
 
         run, err = current(request)
@@ -234,7 +235,8 @@ def run_routes(view: RunView, prefix: str = ""):
         doc = fp.to_dict()
         doc["newton_start"] = [float(x) for x in start]
         doc["newton_start_swing"] = int(k)
-        doc["start_distance"] = float(np.linalg.norm(np.asarray(genome[:3]) - fp.state)) if fp.converged else None
+        start0 = split(np.asarray(genome)).start
+        doc["start_distance"] = float(np.linalg.norm(start0 - fp.state)) if fp.converged else None
         return _json(doc)
 
     def points_(request):
