@@ -11,7 +11,6 @@ import shutil
 import socket
 import subprocess
 import sys
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -235,10 +234,14 @@ def test_the_notebook_shows_the_same_fragment(stopped_run):
     html = run._repr_html_()
     assert html.startswith('<div class="brachiate-linked"') and "window.brachiateLinked.mount" in html
     assert "http" not in html.replace("http://www.w3.org/2000/svg", "")  # it loads nothing
-    assert html == load(stopped_run)._repr_html_()  # the same run, the same bytes
+    again = load(stopped_run)._repr_html_()
+    assert again != html and len(again) == len(html)  # the same run, shown twice: two views, each its own id
+    from brachiate.analysis.linked import run_fragment
+
+    assert run_fragment(run) == run_fragment(load(stopped_run))  # the report's: the same run, the same bytes
 
 
-def test_a_run_view_follows_a_run_and_knows_a_changed_one(stopped_run, tmp_path):
+def test_a_run_view_follows_a_run_and_knows_a_changed_one(stopped_run, finished_run, tmp_path):
     from brachiate.analysis.explore import RunView
 
     folder = tmp_path / "run"
@@ -252,7 +255,17 @@ def test_a_run_view_follows_a_run_and_knows_a_changed_one(stopped_run, tmp_path)
     os.replace(tmp_path / "state.json", folder / runs.CHECKPOINT_STATE)
     view.refresh()
     assert view.state == "running"
-    time.sleep(0.01)
+    shutil.rmtree(folder)
+    shutil.copytree(finished_run, folder)  # it grew to its end: followed, not "changed"
+    view.refresh()
+    assert view.state == "finished" and view.run.last_generation == GENERATIONS - 1
+    shutil.rmtree(folder)
+    shutil.copytree(stopped_run, folder)  # replaced by fewer generations: changed under the viewer
+    view.refresh()
+    assert view.state == "changed" and "changed under the explorer" in view.message
+    shutil.rmtree(folder)
+    view.refresh()
+    assert view.state == "deleted" and view.run is None
 
 
 def _asgi_get(app, path: str) -> tuple[int, bytes]:

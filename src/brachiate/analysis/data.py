@@ -54,10 +54,13 @@ class RunData:
         return {k: v[rows] for k, v in self.individuals.items()}
 
     def _repr_html_(self) -> str:
-        """In a notebook: the run's linked scatter, each generation's front embedded (docs/explore.md)."""
+        """In a notebook: the run's linked scatter, each generation's front embedded (docs/explore.md); an
+        id of its own each time, so that a run shown twice in one notebook is two views."""
+        import uuid
+
         from .linked import run_fragment
 
-        return run_fragment(self)
+        return run_fragment(self, uid=f"bl{uuid.uuid4().hex[:12]}")
 
     @cached_property
     def best_result(self) -> Result:

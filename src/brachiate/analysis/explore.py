@@ -70,6 +70,15 @@ def _stat(path: Path):
     return (s.st_ino, s.st_size, s.st_mtime_ns)
 
 
+def _extends(old: dict, new: dict) -> bool:
+    """Whether the individuals `new` begin with those of `old` (the run went on, as a run does)."""
+    import numpy as np
+
+    n = len(old["generation"])
+    return len(new["generation"]) >= n and all(
+        np.array_equal(old[k], new[k][:n], equal_nan=k != "generation") for k in ("generation", "distance", "efficiency"))
+
+
 class RunView:
     """One run folder as the server shows it: read again whenever its files change under the server."""
 
@@ -127,9 +136,7 @@ class RunView:
             self.version = hashlib.sha256(repr(fp).encode()).hexdigest()[:12]
             if self.reference is None and self.fronts:
                 self.reference = reference_points(matching_front(run.config, self.fronts))
-            grew = old is not None and old.progress is not None and (
-                run.progress is None or run.progress[0] >= old.progress[0]) and len(
-                run.individuals["generation"]) >= len(old.individuals["generation"])
+            grew = old is not None and _extends(old.individuals, run.individuals)
             if run.progress is not None:
                 done, total = run.progress
                 self.state = "running"

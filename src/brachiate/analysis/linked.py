@@ -164,15 +164,16 @@ def _script_json(doc) -> str:
     return json.dumps(doc, allow_nan=False, separators=(",", ":")).replace("</", "<\\/")
 
 
-def fragment(data: dict) -> str:
+def fragment(data: dict, *, uid: str | None = None) -> str:
     """The linked scatter as one HTML fragment: a <div>, its data and its script, inline.
 
     `data`: "name", "points" (`points`), "last_generation", and optionally "reference" (`reference_points`),
     "embedded" (row -> `brachiator`), "api" (the URL prefix of the explorer's API: a click asks it),
-    "notice" (a line shown above the views).
+    "notice" (a line shown above the views). `uid`: the element's id (default: from the data, so that the
+    same data give the same bytes).
     """
     text = _script_json(data)
-    uid = "bl" + hashlib.sha256(text.encode()).hexdigest()[:10]  # the same data, the same page bytes
+    uid = uid or "bl" + hashlib.sha256(text.encode()).hexdigest()[:10]  # the same data, the same page bytes
     return (
         f'<div class="brachiate-linked" id="{uid}"></div>\n'
         f'<style>{_asset("linked.css")}</style>\n'
@@ -218,7 +219,7 @@ def default_fronts() -> list[Path]:
     return out
 
 
-def run_fragment(run, *, budget: int = REPORT_BUDGET, fronts=None) -> str:
+def run_fragment(run, *, budget: int = REPORT_BUDGET, fronts=None, uid: str | None = None) -> str:
     """The linked scatter of one run (an `analysis.data.RunData`) with each generation's front embedded:
     what report.html and a notebook show. `fronts`: folders of reference fronts to look in (None:
     `default_fronts`)."""
@@ -233,7 +234,7 @@ def run_fragment(run, *, budget: int = REPORT_BUDGET, fronts=None) -> str:
             "embedded": {str(k): v for k, v in embedded.items()},
             "reference": reference_points(matching_front(cfg, fronts)) if fronts else None,
             "notice": notice}
-    return fragment(data)
+    return fragment(data, uid=uid)
 
 
 def report_fragment(runs, *, budget: int = REPORT_BUDGET) -> str:
