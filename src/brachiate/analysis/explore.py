@@ -75,8 +75,9 @@ def _extends(old: dict, new: dict) -> bool:
     import numpy as np
 
     n = len(old["generation"])
-    return len(new["generation"]) >= n and all(
-        np.array_equal(old[k], new[k][:n], equal_nan=k != "generation") for k in ("generation", "distance", "efficiency"))
+    same = (np.array_equal(old[k], new[k][:n], equal_nan=k != "generation")
+            for k in ("generation", "distance", "efficiency"))
+    return len(new["generation"]) >= n and all(same)
 
 
 class RunView:
