@@ -45,23 +45,24 @@
     const p = (hi - lo) * (pad || 0.04);
     return [lo - p, hi + p];
   }
-  function ticks(lo, hi, n) {
+  function ticks(lo, hi, n, whole) {
     const step0 = (hi - lo) / (n || 5), mag = Math.pow(10, Math.floor(Math.log10(step0)));
-    const step = [1, 2, 5, 10].map(m => m * mag).find(s => s >= step0);
+    let step = [1, 2, 5, 10].map(m => m * mag).find(s => s >= step0);
+    if (whole) step = Math.max(1, Math.round(step));
     const out = [];
     for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) out.push(Math.abs(v) < 1e-12 ? 0 : v);
     return out;
   }
 
   // An SVG plot: axes with ticks and labels, and X/Y mapping data to pixels.
-  function plot(parent, cls, w, h, xr, yr, xlabel, ylabel) {
+  function plot(parent, cls, w, h, xr, yr, xlabel, ylabel, wholeX) {
     const m = { l: 52, r: 10, t: 14, b: 36 };
     const svg = el("svg:svg", { class: cls, viewBox: `0 0 ${w} ${h}`, width: w, height: h }, parent);
     const X = x => m.l + (x - xr[0]) / (xr[1] - xr[0]) * (w - m.l - m.r);
     const Y = y => h - m.b - (y - yr[0]) / (yr[1] - yr[0]) * (h - m.t - m.b);
     const axes = el("svg:g", { class: "bl-axes" }, svg);
     el("svg:rect", { x: m.l, y: m.t, width: w - m.l - m.r, height: h - m.t - m.b, class: "bl-frame" }, axes);
-    for (const v of ticks(xr[0], xr[1], 6)) {
+    for (const v of ticks(xr[0], xr[1], 6, wholeX)) {
       el("svg:line", { x1: X(v), x2: X(v), y1: h - m.b, y2: h - m.b + 4 }, axes);
       el("svg:text", { x: X(v), y: h - m.b + 15, "text-anchor": "middle" }, axes, String(+v.toPrecision(4)));
     }
@@ -211,7 +212,7 @@
       if (!b && api) {
         show(null, row, "simulating…");
         try {
-          const r = await fetch(`${api}/individuals/${row}`);
+          const r = await fetch(`${api}/individuals/${row}` + (state.version ? `?v=${state.version}` : ""));
           const doc = await r.json();
           if (!r.ok) { show(null, row, doc.error || `HTTP ${r.status}`); return; }
           b = doc;
@@ -311,7 +312,7 @@
       for (const [k, label, c] of [["alpha", "α [rad]", "#2ca02c"], ["theta", "θ [rad]", "#d62728"], ["omega", "ω [rad/s]", "#9467bd"]]) {
         if (ns === 0) break;
         const vals = [b.start[{ alpha: 0, theta: 1, omega: 2 }[k]]].concat(gs[k]);
-        const gp = plot(gbox, "bl-grab", 300, 110, [0, Math.max(1, ns)], range(vals, 0.1), k === "omega" ? "swing" : "", label);
+        const gp = plot(gbox, "bl-grab", 300, 110, [0, Math.max(1, ns)], range(vals, 0.1), k === "omega" ? "swing" : "", label, true);
         el("svg:polyline", { points: vals.map((v, i) => `${gp.X(i)},${gp.Y(v)}`).join(" "), stroke: c, class: "bl-curve" }, gp.svg);
         for (let i = 0; i < vals.length; i++) el("svg:circle", { cx: gp.X(i), cy: gp.Y(vals[i]), r: 2, fill: c }, gp.svg);
         fpLines[k] = gp;
