@@ -233,7 +233,7 @@ def test_the_notebook_shows_the_same_fragment(stopped_run):
     run = load(stopped_run)
     html = run._repr_html_()
     assert html.startswith('<div class="brachiate-linked"') and "window.brachiateLinked.mount" in html
-    assert "http" not in html.replace("http://www.w3.org/2000/svg", "")  # it loads nothing
+    assert "http" not in html and "<link" not in html  # it names no address: it loads nothing
     again = load(stopped_run)._repr_html_()
     assert again != html and len(again) == len(html)  # the same run, shown twice: two views, each its own id
     from brachiate.analysis.linked import run_fragment
@@ -268,7 +268,7 @@ def test_a_run_view_follows_a_run_and_knows_a_changed_one(stopped_run, finished_
     assert view.state == "deleted" and view.run is None
 
 
-def _asgi_get(app, path: str) -> tuple[int, bytes]:
+def _asgi_get(app, path: str, host: bytes = b"127.0.0.1:8000") -> tuple[int, bytes]:
     """GET `path` of an ASGI app in this process (no server, no socket)."""
     import asyncio
     from concurrent.futures import ThreadPoolExecutor
@@ -282,7 +282,7 @@ def _asgi_get(app, path: str) -> tuple[int, bytes]:
         sent.append(message)
 
     scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET", "scheme": "http",
-             "path": path, "raw_path": path.encode(), "root_path": "", "query_string": b"", "headers": [],
+             "path": path, "raw_path": path.encode(), "root_path": "", "query_string": b"", "headers": [(b"host", host)],
              "server": ("127.0.0.1", 80), "client": ("127.0.0.1", 1)}
     with ThreadPoolExecutor(1) as pool:  # a loop of its own: Playwright's runs in this thread
         pool.submit(asyncio.run, app(scope, receive, send)).result()
@@ -307,3 +307,4 @@ def test_a_sweep_shows_its_runs_cell_by_cell(finished_run, tmp_path):
     assert status == 200 and json.loads(body)["state"] == "finished"
     status, body = _asgi_get(app, "/runs/001-seed2/api/status")  # listed, never made: no folder
     assert status == 404 and "error" in json.loads(body)
+    assert _asgi_get(app, "/", host=b"rebound.example:8000")[0] == 400  # only this machine's own names

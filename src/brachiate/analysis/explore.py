@@ -94,6 +94,7 @@ class RunView:
         self.message = ""
         self.changed_at = None
         self.reference = None
+        self.seen = None  # the individuals last read, kept when the folder goes: what a new one is compared with
         self.refresh()
 
     def fingerprint(self):
@@ -110,7 +111,6 @@ class RunView:
             fp = self.fingerprint()
             if fp is not None and fp == self.print:
                 return
-            first = self.print is None and self.run is None
             self.print = fp
             if fp is None:
                 self.state = "deleted"
@@ -132,20 +132,21 @@ class RunView:
                 self.print = None
                 self.state, self.message = "damaged", f"{self.folder}: unreadable now ({runs.one_line(str(e))})"
                 return
-            old = self.run
-            self.run = run
+            old = self.seen
+            self.run, self.seen = run, run.individuals
             self.version = hashlib.sha256(repr(fp).encode()).hexdigest()[:12]
             if self.reference is None and self.fronts:
                 self.reference = reference_points(matching_front(run.config, self.fronts))
-            grew = old is not None and _extends(old.individuals, run.individuals)
+            grew = old is not None and _extends(old, run.individuals)
             if run.progress is not None:
                 done, total = run.progress
                 self.state = "running"
-                self.message = f"{run.name}: running, generation {done} of {total} committed (this page follows it)"
+                self.message = (f"{run.name}: running, generation {done} of {total} committed (this page follows "
+                                "it; a run that was stopped goes on with brachiate evolve --resume RUN_DIR)")
             else:
                 self.state = "finished"
                 self.message = f"{run.name}: finished, {run.last_generation + 1} generations"
-            if old is not None and not grew and not first:
+            if old is not None and not grew:
                 self.state = "changed"
                 self.changed_at = time.strftime("%H:%M:%S")
                 self.message = (f"{run.name} changed under the explorer at {self.changed_at} (its files were "
@@ -386,7 +387,7 @@ def make_app(folder: str | Path, *, fronts=()):
         view = RunView(folder, fronts)
         if view.state == "damaged":
             raise ExploreError(view.message.split(": the page shows")[0])
-        return Starlette(routes=run_routes(view), exception_handlers=handlers)
+        return _local_only(Starlette(routes=run_routes(view), exception_handlers=handlers))
 
     sweep = SweepView(folder, fronts)
 
@@ -409,7 +410,15 @@ def make_app(folder: str | Path, *, fronts=()):
                 return await apps[name](scope, receive, send)
         return await main(scope, receive, send)
 
-    return app
+    return _local_only(app)
+
+
+def _local_only(app):
+    """`app`, answering only requests addressed to this machine by name (Host 127.0.0.1 or localhost): a web
+    page elsewhere that resolves its own name to 127.0.0.1 (DNS rebinding) gets a 400, not the run."""
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
+
+    return TrustedHostMiddleware(app, allowed_hosts=[HOST, "localhost"])
 
 
 def bind(port: int) -> socket.socket:

@@ -4,7 +4,11 @@
 // nothing: a brachiator comes from the page's own data (report.html, a notebook) or from the explorer's API.
 (function () {
   if (window.brachiateLinked) return;
-  const SVG = "http://www.w3.org/2000/svg";
+  const SVG = (() => {  // SVG's namespace, as the HTML parser gives it (the page names no URL at all)
+    const probe = document.createElement("div");
+    probe.innerHTML = "<svg></svg>";
+    return probe.firstChild.namespaceURI;
+  })();
   let clips = 0;
   const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
 
