@@ -735,7 +735,7 @@ def export(
 
 @app.command()
 def explore(
-    folder: str = typer.Argument(..., metavar="RUN_DIR|SWEEP_DIR", help="a run folder (running or not), or a sweep"),
+    folder: str = typer.Argument(..., metavar="DIR", help="a run folder (running or not), or a sweep folder"),
     port: int = typer.Option(0, "--port", help="the port on 127.0.0.1 (default 0: a free one)"),
     fronts: list[str] = typer.Option(None, "--fronts", metavar="DIR",
                                      help="a folder of reference fronts (default: results/fronts)"),
