@@ -22,8 +22,33 @@ class _Normal:
         return self.rng.standard_normal(shape)
 
 
+#: The largest cap excess log10(P / cap) that `eps_constraint_fitness` tells apart (+inf or NaN P counts as it).
+CAP_EXCESS_MAX = 10.0
+
+
+def check_periodicity_cap(cap) -> float:
+    """`cap` as a float, or ValueError naming it and the range (a number > 0; +inf is no cap)."""
+    try:
+        c = float(cap)
+    except (TypeError, ValueError):
+        c = float("nan")
+    if isinstance(cap, bool) or not c > 0:  # NaN fails this too
+        raise ValueError(f"periodicity cap {cap!r} is out of range: it must be a number > 0 (inf: no cap)")
+    return c
+
+
+def cap_excess(periodicity, cap: float) -> np.ndarray:
+    """How far each periodicity lies above `cap`, as log10(P / cap) (0 at or below it; NaN or +inf P, and
+    anything above, count as CAP_EXCESS_MAX)."""
+    p = np.asarray(periodicity, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.log10(np.maximum(p, cap) / cap) if np.isfinite(cap) else np.zeros(p.shape)
+    return np.where(np.isnan(x), CAP_EXCESS_MAX, np.minimum(np.maximum(x, 0.0), CAP_EXCESS_MAX))
+
+
 def eps_constraint_fitness(objective: tuple[str, float | None], distance, efficiency, ceiling: float, *,
-                           penalty: np.ndarray | None = None) -> np.ndarray:
+                           penalty: np.ndarray | None = None, periodicity=None,
+                           periodicity_cap: float | None = None) -> np.ndarray:
     """The ε-constraint objective CMA-ES minimises, for `objective` = (kind, level); u = the normalised
     efficiency η/(η+1) of `normalise`:
 
@@ -35,12 +60,22 @@ def eps_constraint_fitness(objective: tuple[str, float | None], distance, effici
     `penalty` (per genome, >= 0) is added to every kind, and a penalised genome is never feasible (the
     60-swing constraint of ``epscma.constraint = "complete"``). `EpsCMAAlgorithm.fitness` and the searches of
     the reference fronts (studies/fronts) both call this function.
+
+    `periodicity_cap` (a number > 0; +inf or None: no cap) with `periodicity` (per genome, of whichever
+    measure the cap applies to) adds the constraint P <= cap: its excess `cap_excess` (log10(P / cap),
+    0 when it holds) is added like `penalty`, and a genome above the cap is never feasible (the
+    periodicity–efficiency frontier, studies/frontier).
     """
     kind, level = objective
     c = ceiling
     d = np.nan_to_num(np.asarray(distance, float))
     u = np.nan_to_num(normalise(d, efficiency, c)[:, 1])
     penalty = np.zeros(len(d)) if penalty is None else np.asarray(penalty, float)
+    if periodicity_cap is not None:
+        cap = check_periodicity_cap(periodicity_cap)
+        if periodicity is None:
+            raise ValueError("a periodicity cap needs the periodicity of every genome (periodicity=)")
+        penalty = penalty + cap_excess(np.asarray(periodicity, float).reshape(len(d)), cap)
     if kind == "distance":
         return -d / c - 1e-3 * u + penalty
     if kind == "product":
