@@ -131,6 +131,9 @@ QUICK = {
     "cli": ["tests/test_cli.py::test_json_output_is_the_contract",
             "tests/test_bad_input.py::test_usage_errors_are_one_line[no argument]",
             "tests/test_bad_input.py::test_messages_with_newlines_are_folded"],
+    "orbit_periodicity": ["tests/test_periodicity_gait.py::"
+                          + "test_projecting_a_front_gaits_start_onto_its_fixed_point_leaves_its_efficiency"],
+    "evolution.illumination": ["tests/test_frontier.py::test_map_elites_is_deterministic_given_its_seed"],
 }
 #: The checks of the repository itself, in the tier too.
 QUICK_ALSO = ["tests/test_architecture.py", "tests/test_dependencies.py", "tests/test_standalone.py"]

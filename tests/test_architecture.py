@@ -27,7 +27,7 @@ LAYERS = (
     ("dynamics", "jitcache"),
     ("genome",),
     ("lanes", "gpu"),
-    ("simulation", "validation", "genome_file", "periodicity", "return_map"),
+    ("simulation", "validation", "genome_file", "periodicity", "return_map", "orbit_periodicity"),
     ("evolution", "cluster"),
     ("sweep",),
     ("analysis",),
@@ -194,7 +194,7 @@ def test_the_laboratory_import_reader_sees_what_it_must():
 INNER_LAYERS = {
     "evolution": (
         ("registry", "operators", "problem", "pymoo_adapter", "selection", "confirm"),
-        ("config", "hv"),
+        ("config", "hv", "illumination"),
         ("algorithms.base",),
         ("algorithms.pymoo_base", "algorithms.paper", "algorithms.epscma"),
         ("algorithms.nsga2", "algorithms.smsemoa", "algorithms.agemoea2", "algorithms.moead",

@@ -54,7 +54,7 @@ class Grid:
                                   "it must be two numbers 0 <= lo < hi <= 1")
         for c in self.cells:
             if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 1 <= c <= 1000:
-                raise DescriptorError(f"grid cells {self.cells!r} are out of range: each an integer in [1, 1000]")
+                raise DescriptorError(f"grid cells {self.cells!r} is out of range: each an integer in [1, 1000]")
 
     def descriptors(self, periodicity, distance, ceiling: float) -> np.ndarray:
         """(log10 P, D / C) of each genome, clipped into the grid (P = 0 or +inf lands on an edge)."""

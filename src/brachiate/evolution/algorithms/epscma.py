@@ -24,6 +24,10 @@ class _Normal:
 
 #: The largest cap excess log10(P / cap) that `eps_constraint_fitness` tells apart (+inf or NaN P counts as it).
 CAP_EXCESS_MAX = 10.0
+#: What a decade of periodicity above the cap weighs in `eps_constraint_fitness`, in units of the distance
+#: shortfall (a fraction of the ceiling): a decade above the cap counts as much as 0.1 C too short, so that
+#: a run cut short (whose periodicity is low) does not rank above a long one just over the cap.
+CAP_WEIGHT = 0.1
 
 
 def check_periodicity_cap(cap) -> float:
@@ -63,7 +67,7 @@ def eps_constraint_fitness(objective: tuple[str, float | None], distance, effici
 
     `periodicity_cap` (a number > 0; +inf or None: no cap) with `periodicity` (per genome, of whichever
     measure the cap applies to) adds the constraint P <= cap: its excess `cap_excess` (log10(P / cap),
-    0 when it holds) is added like `penalty`, and a genome above the cap is never feasible (the
+    0 when it holds) times CAP_WEIGHT is added like `penalty`, and a genome above the cap is never feasible (the
     periodicity–efficiency frontier, studies/frontier).
     """
     kind, level = objective
@@ -75,7 +79,7 @@ def eps_constraint_fitness(objective: tuple[str, float | None], distance, effici
         cap = check_periodicity_cap(periodicity_cap)
         if periodicity is None:
             raise ValueError("a periodicity cap needs the periodicity of every genome (periodicity=)")
-        penalty = penalty + cap_excess(np.asarray(periodicity, float).reshape(len(d)), cap)
+        penalty = penalty + CAP_WEIGHT * cap_excess(np.asarray(periodicity, float).reshape(len(d)), cap)
     if kind == "distance":
         return -d / c - 1e-3 * u + penalty
     if kind == "product":
