@@ -36,6 +36,7 @@ OPTIONAL = {
     "dask": "cluster",  # brachiate.cluster: the workers' environment before they start
     "cma": "study",  # algorithm epscma (EvolveConfig says to install it)
     "statsmodels": "study",  # brachiate study
+    "ribs": "study",  # brachiate.evolution.illumination: MAP-Elites (studies/frontier)
     "imageio_ffmpeg": "video",  # animate and report --video
     "mujoco": "test",  # brachiate.validation.mujoco_model: the MuJoCo twin, for the tests and benchmarks
 }

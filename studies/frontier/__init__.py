@@ -3,6 +3,7 @@
     .venv/bin/python -m studies.frontier                          # the frontier (resumable), its figure
     .venv/bin/python -m studies.frontier --measures steady --budget 600
     .venv/bin/python -m studies.frontier --figure                 # the figure again from frontier.parquet
+    .venv/bin/python -m studies.frontier --interventions          # results/frontier/interventions.json
 
 For each distance band D >= b × C (C = 2 L × 60, the ceiling) and each cap P <= c of a periodicity
 measure (`paper`: the paper's, from the genome's start; `steady`: its last 20 steps), the most
@@ -256,6 +257,8 @@ def main(argv=None) -> int:
     ap.add_argument("--work", type=Path, default=WORK, help="where the parts are kept (resumable)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--figure", action="store_true", help="only the figure, from frontier.parquet")
+    ap.add_argument("--interventions", action="store_true",
+                    help="only the interventions (studies/frontier/interventions.py): interventions.json")
     args = ap.parse_args(argv)
     try:
         args.bands = parse_floats(args.bands, "band", _check_band)
@@ -278,6 +281,11 @@ def main(argv=None) -> int:
             raise BadInput(f"budgets {args.budget}, {args.me_budget} are out of range: at least 48 simulations")
         if args.figure:
             log(f"wrote {figure(args.out / 'frontier.parquet')}")
+            return 0
+        if args.interventions:
+            from .interventions import run as interventions
+
+            log(f"wrote {interventions(ROOT, args.out, log)}")
             return 0
         from brachiate.analysis import indicators
         from brachiate.analysis.fronts import FrontError, load_front
