@@ -281,11 +281,15 @@ def main(argv=None) -> int:
             raise BadInput(f"budgets {args.budget}, {args.me_budget} are out of range: at least 48 simulations")
         if args.figure:
             log(f"wrote {figure(args.out / 'frontier.parquet')}")
+            if args.out == OUT:
+                write_tables()
             return 0
         if args.interventions:
             from .interventions import run as interventions
 
             log(f"wrote {interventions(ROOT, args.out, log)}")
+            if args.out == OUT:
+                write_tables()
             return 0
         from brachiate.analysis import indicators
         from brachiate.analysis.fronts import FrontError, load_front
@@ -306,4 +310,46 @@ def main(argv=None) -> int:
                 write_frontier(stored_parts(args), args, time.perf_counter() - t0)
     path = write_frontier(stored_parts(args), args, time.perf_counter() - t0)
     log(f"wrote {path} and {figure(path, IMAGE if args.out == OUT else args.out / 'frontier.png')}")
+    if args.out == OUT:
+        write_tables()
     return 0
+
+
+def _cell(values) -> str:
+    v = np.asarray([x for x in values if np.isfinite(x)], float)
+    if not v.size:
+        return "—"
+    if v.size == 1 or v.min() == v.max():
+        return f"{np.median(v):.3f} ({v.size})"
+    return f"{np.median(v):.3f} [{v.min():.3f}–{v.max():.3f}] ({v.size})"
+
+
+def frontier_table(path: Path = OUT / "frontier.parquet") -> str:
+    """The frontier as Markdown: a row a (search, measure, band), a column a cap; each cell the median η_max
+    over the seeds that found a confirmed brachiator, [its range], (how many seeds found one)."""
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(path).to_pandas()
+    caps = sorted(set(t["periodicity_cap"]), reverse=True)
+    head = "| search | measure | band | " + " | ".join("no cap" if not math.isfinite(c) else f"P ≤ {c:g}"
+                                                      for c in caps) + " |"
+    lines = [head, "|" + " --- |" * (3 + len(caps))]
+    for (method, measure, band), sub in t.groupby(["method", "measure", "band"], sort=True):
+        cells = [_cell(sub[(sub["periodicity_cap"] == c) & sub["found"]]["efficiency"]) for c in caps]
+        lines.append(f"| {method} | {measure} | D ≥ {band:g} C | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_tables(out: Path = OUT, page: Path = ROOT / "docs" / "periodicity.md") -> None:
+    from brachiate.docsection import write_section
+
+    if (out / "frontier.parquet").exists():
+        write_section(page, "frontier-table", frontier_table(out / "frontier.parquet"))
+    if (out / "interventions.json").exists():
+        from .interventions import figure as intervention_figure
+        from .interventions import tables
+
+        doc = json.loads((out / "interventions.json").read_text())
+        for name, body in tables(doc).items():
+            write_section(page, name, body)
+        intervention_figure(doc, ROOT / "docs" / "images" / "frontier_interventions.png")

@@ -142,3 +142,114 @@ def run(root: Path, out: Path, log) -> Path:
     tmp.write_text(json.dumps(doc) + "\n")
     tmp.replace(path)
     return path
+
+
+def _f(v, fmt=".3g") -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)) or v in ("nan", "inf"):
+        return "—" if v in (None, "nan") or (isinstance(v, float) and np.isnan(v)) else "∞"
+    return format(v, fmt)
+
+
+def _num(v) -> float:
+    return float(v) if not isinstance(v, str) else float(v)
+
+
+def tables(doc: dict) -> dict[str, str]:
+    """The interventions' tables (Markdown), by section name of docs/periodicity.md."""
+    out = {}
+    rows = doc["torques"]
+    base = {r["member"]: r for r in rows if r["size"] == 0.0}
+    lines = ["| knot move (fraction of the bound's width) | gaits | 60 swings | η / η₀ (median, of those) | "
+             "paper's P (median) | steady P (median) | fixed point found | stable | run from s* completes | "
+             "η from s* / η₀ (median) |", "|" + " --- |" * 10]
+    for size in sorted({r["size"] for r in rows}):
+        sub = [r for r in rows if r["size"] == size]
+        comp = [r for r in sub if r["swings"] == 60]
+        ratio = [r["efficiency"] / base[r["member"]]["efficiency"] for r in comp]
+        fp = [r for r in sub if r["gait_orbit_converged"]]
+        proj = [r for r in fp if r["gait_projected_swings"] == 60]
+        pratio = [_num(r["gait_projected_efficiency"]) / base[r["member"]]["efficiency"] for r in proj]
+        lines.append(
+            f"| {size:g} | {len(sub)} | {len(comp)} | {_f(float(np.median(ratio)) if ratio else None, '.4f')} | "
+            f"{_f(float(np.median([_num(r['gait_paper']) for r in comp])) if comp else None)} | "
+            f"{_f(float(np.median([_num(r['gait_steady']) for r in comp])) if comp else None)} | "
+            f"{len(fp)} | {sum(bool(r['gait_stable']) for r in fp)} | {len(proj)} | "
+            f"{_f(float(np.median(pratio)) if pratio else None, '.4f')} |")
+    out["interventions-torques"] = "\n".join(lines)
+
+    lines = ["| search | measure | seed | band | cap | η | paper's P | orbit (period) | ρ | run from s*: swings, "
+             "P, η |", "|" + " --- |" * 10]
+    for r in doc["projected"]:
+        lines.append(f"| {r['method']} | {r['measure']} | {r['seed']} | {r['band']:g} C | {r['periodicity_cap']:g} | "
+                     f"{r['efficiency']:.3f} | {r['periodicity']:.3g} | "
+                     f"{'yes (' + str(r['gait_orbit_period']) + ')' if r['gait_orbit_converged'] else 'none found'} | "
+                     f"{_f(r['gait_spectral_radius'])} | "
+                     + (f"{r['gait_projected_swings']}, {_f(r['gait_projected_periodicity'])}, "
+                        f"{_f(r['gait_projected_efficiency'], '.3f')}" if r["gait_orbit_converged"] else "—") + " |")
+    out["interventions-projected"] = "\n".join(lines)
+
+    lines = ["| front | band | members | η_max | η_max, ρ ≤ 1 (members) | ρ ≤ 0.9 | ρ ≤ 0.5 |", "|" + " --- |" * 7]
+    for name in ("paper", "gibbon"):
+        for band, r in doc[f"stability_{name}"].items():
+            lines.append(f"| {name} ±1 N·m | D ≥ {band} C | {r['members']} | {_f(r['none'], '.3f')} | "
+                         + " | ".join(f"{_f(r[f'rho<={c:g}'], '.3f')} ({r[f'n rho<={c:g}']})" for c in RHO_CAPS)
+                         + " |")
+    out["interventions-stability"] = "\n".join(lines)
+
+    members = doc["members_gibbon"]
+    c = doc["ceiling_gibbon"]
+    near = [m for m in members if m["distance"] >= 0.97 * c]
+    lines = ["| gibbon members at D ≥ 0.97 C | count |", "| --- | --- |",
+             f"| all | {len(near)} |",
+             f"| 60-swing | {sum(m['complete'] for m in near)} |",
+             f"| paper's P ≤ 32 | {sum(_num(m['paper']) <= 32 for m in near)} |"]
+    for k in range(1, KMAX_SHOWN + 1):
+        lines.append(f"| most periodic at lag k = {k} | {sum(m['best_period'] == k for m in near)} |")
+    lines += [f"| an orbit of the torques found | {sum(bool(m['orbit_converged']) for m in near)} |",
+              f"| of which stable | {sum(bool(m['stable']) for m in near if m['orbit_converged'])} |",
+              f"| run follows it within 1e-3 at every swing | {sum(bool(m['follows']) for m in near)} |"]
+    bp = [_num(m["best_period_periodicity"]) for m in near]
+    pp = [_num(m["paper"]) for m in near]
+    lines.append(f"| median paper's P; median periodicity at the best lag | {np.median(pp):.3g}; {np.median(bp):.3g} |")
+    out["interventions-gibbon"] = "\n".join(lines)
+    return out
+
+
+KMAX_SHOWN = 4
+
+
+def figure(doc: dict, out: Path) -> Path:
+    """P and η of the torque perturbations against the size of the move, one line a gait."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = doc["torques"]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for k, member in enumerate(sorted({r["member"] for r in rows})):
+        sub = [r for r in rows if r["member"] == member]
+        e0 = next(r["efficiency"] for r in sub if r["size"] == 0.0)
+        xs = np.array([max(r["size"], 3e-5) for r in sub])
+        comp = np.array([r["swings"] == 60 for r in sub])
+        p = np.array([_num(r["gait_paper"]) for r in sub])
+        e = np.array([r["efficiency"] / e0 for r in sub])
+        jitter = xs * (1 + 0.05 * (k - 2.5))
+        a.scatter(jitter[comp], p[comp], s=12, color=f"C{k}", label=f"member {member}")
+        a.scatter(jitter[~comp], p[~comp], s=12, facecolors="none", edgecolors=f"C{k}")
+        b.scatter(jitter[comp], e[comp], s=12, color=f"C{k}")
+        b.scatter(jitter[~comp], e[~comp], s=12, facecolors="none", edgecolors=f"C{k}")
+    for ax in (a, b):
+        ax.set_xscale("log")
+        ax.set_xlabel("torque knot move (fraction of the bound; 3e-5: unmoved)")
+        ax.grid(alpha=0.3)
+    a.set_yscale("log")
+    a.set_ylabel("paper's P")
+    b.set_ylabel("η / η of the unmoved gait")
+    a.legend(fontsize=7)
+    fig.suptitle("filled: 60 swings; open: stopped early", fontsize=9)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

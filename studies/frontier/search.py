@@ -14,25 +14,28 @@ from brachiate.evolution.confirm import confirm
 from brachiate.evolution.illumination import Grid, Illumination
 from brachiate.evolution.problem import MEASURES
 from brachiate.periodicity import from_states
+from brachiate.return_map import best_period
 
-#: The periodicity measures a cap can apply to: the paper's (from the genome's start, over every swing) and
-#: the steady variant (the last 20 steps: the gait as it runs, not as it starts).
-MEASURE_NAMES = ("paper", "steady")
+#: The periodicity measures a cap can apply to: the paper's (from the genome's start, over every swing), the
+#: steady variant (the last 20 steps: the gait as it runs, not as it starts) and ``period``, the paper's
+#: formula at the lag k <= 4 where the run is most periodic (`brachiate.return_map.best_period`), which
+#: reads a period-2 gait as periodic where the paper's measure (k = 1) does not.
+MEASURE_NAMES = ("paper", "steady", "period")
 POPSIZE = 24
 SIGMA0 = 0.01
 CONFIRM_BATCH = 8
 
 
 def periodicity_of(X: np.ndarray, m: dict, measure: str, body, settings) -> np.ndarray:
-    """The periodicity `measure` of each genome: the paper's from its measures, the steady variant from its
-    grab states (simulated again; a run without a swing has 0)."""
+    """The periodicity `measure` of each genome: the paper's from its measures, the others from its grab
+    states (simulated again; a run without a swing has 0)."""
     if measure == "paper":
         return np.asarray(m["periodicity"], float)
     out = np.zeros(len(X))
     for i in np.flatnonzero(np.asarray(m["swings"]) > 0):
         r = brachiate.simulate(X[i], body=body, settings=settings)
         states = np.vstack([X[i, :3]] + [[g.alpha, g.theta, g.omega] for g in r.grabs])
-        out[i] = from_states(states, "steady")
+        out[i] = from_states(states, "steady") if measure == "steady" else best_period(states, kmax=4)[1]
     return out
 
 
