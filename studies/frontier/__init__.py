@@ -259,6 +259,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figure", action="store_true", help="only the figure, from frontier.parquet")
     ap.add_argument("--interventions", action="store_true",
                     help="only the interventions (studies/frontier/interventions.py): interventions.json")
+    ap.add_argument("--projected-only", action="store_true",
+                    help="with --interventions: only the projection of the frontier's low-P brachiators again")
     args = ap.parse_args(argv)
     try:
         args.bands = parse_floats(args.bands, "band", _check_band)
@@ -285,9 +287,10 @@ def main(argv=None) -> int:
                 write_tables()
             return 0
         if args.interventions:
+            from .interventions import rerun_projected
             from .interventions import run as interventions
 
-            log(f"wrote {interventions(ROOT, args.out, log)}")
+            log(f"wrote {(rerun_projected if args.projected_only else interventions)(ROOT, args.out, log)}")
             if args.out == OUT:
                 write_tables()
             return 0

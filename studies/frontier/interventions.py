@@ -105,6 +105,31 @@ def stability(front, reads, ceiling: float, bands) -> dict:
     return out
 
 
+def _write(doc: dict, out: Path) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "interventions.json"
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def rerun_projected(root: Path, out: Path, log) -> Path:
+    """Only the ``projected`` intervention again, from the frontier as it is now (the rest kept)."""
+    from brachiate.analysis.fronts import load_front
+
+    from .. import git_commit
+
+    doc = json.loads((out / "interventions.json").read_text())
+    paper = load_front(root / "results" / "fronts" / "torque_max_1.parquet")
+    t = time.perf_counter()
+    doc["projected"] = projected(out / "frontier.parquet", paper, log)
+    doc["projected_wall_s"] = time.perf_counter() - t
+    doc["projected_command"] = "python -m studies.frontier --interventions --projected-only"
+    doc["projected_commit"] = git_commit()
+    return _write(doc, out)
+
+
 def run(root: Path, out: Path, log) -> Path:
     from brachiate.analysis import indicators
     from brachiate.analysis.fronts import load_front
@@ -136,12 +161,7 @@ def run(root: Path, out: Path, log) -> Path:
         doc[f"members_{name}_wall_s"] = time.perf_counter() - t
         doc[f"ceiling_{name}"] = ceiling
     doc["wall_s"] = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "interventions.json"
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc) + "\n")
-    tmp.replace(path)
-    return path
+    return _write(doc, out)
 
 
 def _f(v, fmt=".3g") -> str:
@@ -219,14 +239,15 @@ KMAX_SHOWN = 4
 
 
 def figure(doc: dict, out: Path) -> Path:
-    """P and η of the torque perturbations against the size of the move, one line a gait."""
+    """P and η of the torque perturbations against the size of the move, and η of the run from the start
+    projected onto the moved torques' fixed point; a colour a gait."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     rows = doc["torques"]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, (a, b, c) = plt.subplots(1, 3, figsize=(13, 3.6), sharex=True)
     for k, member in enumerate(sorted({r["member"] for r in rows})):
         sub = [r for r in rows if r["member"] == member]
         e0 = next(r["efficiency"] for r in sub if r["size"] == 0.0)
@@ -239,15 +260,21 @@ def figure(doc: dict, out: Path) -> Path:
         a.scatter(jitter[~comp], p[~comp], s=12, facecolors="none", edgecolors=f"C{k}")
         b.scatter(jitter[comp], e[comp], s=12, color=f"C{k}")
         b.scatter(jitter[~comp], e[~comp], s=12, facecolors="none", edgecolors=f"C{k}")
-    for ax in (a, b):
+        pe = np.array([_num(r["gait_projected_efficiency"]) / e0 for r in sub])
+        pc = np.array([r["gait_projected_swings"] == 60 for r in sub])
+        c.scatter(jitter[pc], pe[pc], s=12, color=f"C{k}")
+        c.scatter(jitter[~pc], pe[~pc], s=12, facecolors="none", edgecolors=f"C{k}")
+    for ax in (a, b, c):
         ax.set_xscale("log")
-        ax.set_xlabel("torque knot move (fraction of the bound; 3e-5: unmoved)")
+        ax.set_xlabel("knot move / bound width (3e-5: unmoved)")
         ax.grid(alpha=0.3)
     a.set_yscale("log")
     a.set_ylabel("paper's P")
-    b.set_ylabel("η / η of the unmoved gait")
+    b.set_ylabel("η / η₀ (η₀: the unmoved gait)")
+    c.set_ylabel("η of the run from s* / η₀")
     a.legend(fontsize=7)
-    fig.suptitle("filled: 60 swings; open: stopped early", fontsize=9)
+    fig.suptitle("filled: 60 swings; open: stopped early; right: the run from the moved torques' fixed point s*",
+                 fontsize=9)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
