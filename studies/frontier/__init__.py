@@ -29,6 +29,7 @@ command, commit, wall time of every part) and docs/images/frontier.png. Progress
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -212,31 +213,41 @@ def figure(path: Path = OUT / "frontier.parquet", out: Path = IMAGE) -> Path:
     import pyarrow.parquet as pq
 
     t = pq.read_table(path).to_pandas()
-    panels = sorted({(m, s) for m, s in zip(t["method"], t["measure"], strict=True)})
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), sharey=True, squeeze=False)
-    for ax, (method, measure) in zip(axes[0], panels, strict=True):
+    methods = sorted(set(t["method"]))
+    measures = [m for m in ("paper", "steady", "period") if m in set(t["measure"])]
+    fig, axes = plt.subplots(len(methods), len(measures), figsize=(4.0 * len(measures), 3.2 * len(methods)),
+                             sharey=True, squeeze=False)
+    for (r, method), (c, measure) in itertools.product(enumerate(methods), enumerate(measures)):
+        ax = axes[r][c]
         sub = t[(t["method"] == method) & (t["measure"] == measure)]
+        ax.set_title(f"{method}, cap on the {measure} P", fontsize=10)
+        ax.grid(alpha=0.3)
+        if sub.empty:
+            ax.text(0.5, 0.5, "not run", transform=ax.transAxes, ha="center")
+            ax.set_xticks([])
+            continue
         caps = sorted(set(sub["periodicity_cap"]))
         finite = [c for c in caps if math.isfinite(c)]
         xinf = max(finite) * 10 if finite else 1.0
         for band, colour in zip(sorted(set(sub["band"])), ("C0", "C1", "C2", "C3"), strict=False):
             b = sub[sub["band"] == band]
             xs, med, lo, hi = [], [], [], []
-            for c in caps:
-                e = b[b["periodicity_cap"] == c]["efficiency"].fillna(0.0).to_numpy()
-                xs.append(c if math.isfinite(c) else xinf)
+            for cap in caps:
+                e = b[b["periodicity_cap"] == cap]["efficiency"].fillna(0.0).to_numpy()
+                xs.append(cap if math.isfinite(cap) else xinf)
                 med.append(np.median(e))
                 lo.append(e.min())
                 hi.append(e.max())
-            ax.plot(xs, med, "o-", color=colour, label=f"D ≥ {band:g} C")
+            n = b["seed"].nunique()
+            ax.plot(xs, med, "o-", color=colour, ms=4, label=f"D ≥ {band:g} C ({n} seed{'s' * (n > 1)})")
             ax.fill_between(xs, lo, hi, color=colour, alpha=0.2)
         ax.set_xscale("log")
         ax.set_xticks([*finite, xinf], [*(f"{c:g}" for c in finite), "none"])
-        ax.set_xlabel(f"cap on P ({measure})")
-        ax.set_title(f"{method}, {measure} measure", fontsize=10)
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("η_max [m/J] (median, range over seeds)")
-    axes[0][0].legend(fontsize=8, loc="upper left")
+        ax.set_xlabel("cap")
+        ax.legend(fontsize=7, loc="upper left")
+    for r in range(len(methods)):
+        axes[r][0].set_ylabel("η_max [m/J]")
+    fig.suptitle("η_max: median over seeds (band: their range); a seed that found none counts as 0", fontsize=9)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
