@@ -3,6 +3,7 @@
     .venv/bin/python -m studies.frontier                          # the frontier (resumable), its figure
     .venv/bin/python -m studies.frontier --measures steady --budget 600
     .venv/bin/python -m studies.frontier --figure                 # the figure again from frontier.parquet
+    .venv/bin/python -m studies.frontier --assemble               # frontier.parquet again from the parts
     .venv/bin/python -m studies.frontier --interventions          # results/frontier/interventions.json
 
 For each distance band D >= b × C (C = 2 L × 60, the ceiling) and each cap P <= c of a periodicity
@@ -268,6 +269,8 @@ def main(argv=None) -> int:
     ap.add_argument("--work", type=Path, default=WORK, help="where the parts are kept (resumable)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--figure", action="store_true", help="only the figure, from frontier.parquet")
+    ap.add_argument("--assemble", action="store_true",
+                    help="only frontier.parquet and .json again from the parts stored, then the figure")
     ap.add_argument("--interventions", action="store_true",
                     help="only the interventions (studies/frontier/interventions.py): interventions.json")
     ap.add_argument("--projected-only", action="store_true",
@@ -315,6 +318,12 @@ def main(argv=None) -> int:
     except BadInput as e:
         print(f"python -m studies.frontier: error: {e}", file=sys.stderr)
         return 2
+    if args.assemble:
+        path = write_frontier(stored_parts(args), args, 0.0)
+        log(f"wrote {path} and {figure(path, IMAGE if args.out == OUT else args.out / 'frontier.png')}")
+        if args.out == OUT:
+            write_tables()
+        return 0
     ceiling = indicators.distance_ceiling(front.body, front.settings)
     t0 = time.perf_counter()
     for measure in measures:
