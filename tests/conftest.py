@@ -133,6 +133,9 @@ QUICK = {
             "tests/test_bad_input.py::test_messages_with_newlines_are_folded"],
     "analysis.linked": ["tests/test_explore.py::test_the_notebook_shows_the_same_fragment"],
     "analysis.explore": ["tests/test_explore.py::test_a_run_view_follows_a_run_and_knows_a_changed_one"],
+    "orbit_periodicity": ["tests/test_periodicity_gait.py::"
+                          + "test_projecting_a_front_gaits_start_onto_its_fixed_point_leaves_its_efficiency"],
+    "evolution.illumination": ["tests/test_frontier.py::test_map_elites_is_deterministic_given_its_seed"],
 }
 #: The checks of the repository itself, in the tier too.
 QUICK_ALSO = ["tests/test_architecture.py", "tests/test_dependencies.py", "tests/test_standalone.py"]
