@@ -65,6 +65,8 @@ class Line:
     stderr: str = ""
     seconds: float = 0.0
     cpu_seconds: float = 0.0  # user + system, of the command and the processes it waited for
+    cached_before: int = 0  # kernels in the block's numba cache when the line started, and when it ended
+    cached_after: int = 0
     problems: list[str] = field(default_factory=list)
 
 
@@ -116,6 +118,11 @@ def clone_head(into: Path) -> Path:
     return clone
 
 
+def cached_kernels(cache: Path) -> int:
+    """How many compiled functions numba's cache folder `cache` holds."""
+    return sum(1 for _ in cache.rglob("*.nbi"))
+
+
 def _children_cpu() -> float:
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
@@ -164,7 +171,9 @@ def first_time(tmp_path_factory):
         cache = tmp / f"numba-cache-{n}"
         cache.mkdir()
         for line in block:
+            line.cached_before = cached_kernels(cache)
             run_line(line, cwd=clone, env={**env, "NUMBA_CACHE_DIR": str(cache)})
+            line.cached_after = cached_kernels(cache)
             print(f"{line.seconds:6.1f} s, CPU {line.cpu_seconds:5.1f} s, status {line.returncode}: "
                   f"{' '.join(line.args)}")  # shown with -rP, or on failure
     lines = [line for block in blocks for line in block]
@@ -196,6 +205,23 @@ def test_every_subcommand_and_the_version_have_a_readme_example(first_time):
     missing = sorted(commands - run) + ([] if "--version" in run else ["--version"])
     assert not missing, (f"no README sh block runs: {', '.join(missing)} (add a small example to the README's "
                          "tour of the commands)")
+
+
+def test_the_readme_sweep_is_a_first_sweep_on_several_cold_workers(first_time):
+    """The README's sweep is the first command of its block: its local Dask workers start with an empty numba
+    cache and compile the kernels themselves, as on a new machine. With two or more workers, each gets fewer
+    numba threads than the CPU count that a worker reads by default, on any machine with more than one CPU: a
+    worker given its thread count too late failed at its first compilation (every run of the sweep failed).
+    tests/test_sweep_first_time.py leaves the cold sweep to this test and tests the cold `evolve --scheduler`."""
+    lines, _ = first_time
+    sweeps = [line for line in lines if line.args[1:2] == ["sweep"] and "--local" in line.args]
+    assert sweeps, "README.md has no `brachiate sweep ... --local N` line: the cold sweep is untested"
+    line = sweeps[0]
+    assert int(line.args[line.args.index("--local") + 1]) >= 2, line.text
+    assert line.cached_before == 0, "the sweep started with kernels in its cache: it was not a first sweep"
+    assert line.cached_after > 0, "the sweep compiled nothing into its cache: its workers did not use it"
+    finished = re.search(r"\((\d+) finished, (\d+) failed\)", line.stdout)
+    assert finished and int(finished[1]) >= 2 and finished[2] == "0", (line.stdout, line.stderr)
 
 
 def test_a_readme_line_this_test_cannot_run_fails_it_rather_than_being_skipped():

@@ -108,6 +108,15 @@ def test_passive_search_reports_how_hard_it_looked():
         assert f["residual"] < 1e-9 and f["energy_per_swing"] == 0.0
 
 
+def test_passive_cli_grid_sets_the_starts_and_a_bad_grid_is_one_line(cli):
+    r = subprocess.run([cli, "passive", "--grid", "1x1x2", "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["starts"] == 2
+    r = subprocess.run([cli, "passive", "--grid", "8x5"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("brachiate: error: --grid must be three whole numbers"), r.stderr
+
+
 def test_periodic_cli_json_and_the_fixed_point_as_a_genome(cli, tmp_path):
     r = subprocess.run([cli, "periodic", str(ROOT / "examples" / "reference.json"), "--json"], capture_output=True,
                        text=True)

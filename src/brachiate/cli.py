@@ -678,15 +678,25 @@ def _print_periodic(doc: dict, title: str) -> None:
 def passive(
     body: BodyName = typer.Option("paper", "--body", help="body preset"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+    grid: str = typer.Option("8x5x9", "--grid", metavar="AxTxW", help="starts along α, θ and ω, each over the "
+                             "default grid's range (docs/periodic.md)"),
 ) -> None:
     """Search fixed points of the zero-torque swing map (perfectly efficient gaits) from a grid of starts."""
+    import numpy as np
+
     from . import return_map as per
 
     try:
         body_obj = get_body(body)
     except BodyError as e:
         fail(str(e))
-    res = per.passive_search(body=body_obj)
+    counts = grid.lower().split("x")
+    if len(counts) != 3 or not all(c.isdigit() and 1 <= int(c) <= 100 for c in counts):
+        fail(f"--grid must be three whole numbers from 1 to 100 joined by x (starts along α, θ and ω), "
+             f"like 8x5x9; got {grid!r}")
+    axes = [np.linspace(a[0], a[-1], int(c)) if int(c) > 1 else np.array([(a[0] + a[-1]) / 2])
+            for a, c in zip((per.PASSIVE_ALPHAS, per.PASSIVE_THETAS, per.PASSIVE_OMEGAS), counts, strict=True)]
+    res = per.passive_search(body=body_obj, alphas=axes[0], thetas=axes[1], omegas=axes[2])
     if as_json:
         print(json.dumps(json_safe(res), allow_nan=False))
         return
