@@ -7,6 +7,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -372,3 +373,48 @@ def test_hypervolume_u_does_not_saturate_where_the_known_front_lies():
     assert hypervolume([c], [1.0], config) == hypervolume([c], [5.0], config)
     assert hypervolume_u([c], [5.0], config) == pytest.approx(5 / 6)
     assert hypervolume_u([c], [5.0], config) > hypervolume_u([c], [1.0], config)
+
+
+def test_a_runs_columns_go_to_and_from_arrow_as_pyarrow_converts_them():
+    """runs.arrow_array and runs.numpy_array build from buffers what pa.array and to_numpy give (pyarrow's own
+    conversions import pandas first): the same arrays, offsets and chunks included, and pyarrow's own conversion
+    (its nulls, its errors) for anything else."""
+    import pyarrow as pa
+
+    from brachiate import runs
+
+    rng = np.random.default_rng(5)
+    cases = [(rng.normal(size=11), pa.float64()), (np.array([np.nan, np.inf, -0.0]), pa.float64()),
+             (rng.integers(-9, 9, size=13), pa.int32()), (rng.integers(0, 9, size=7), pa.int64()),
+             ([3, 4, 5], pa.int32()), ([2.0, 7.0], pa.int32()), (rng.random(19) < 0.5, pa.bool_()),
+             (np.zeros(0), pa.float64()), (np.zeros(0, bool), pa.bool_()), (["", "complete", "ü"], pa.string()),
+             ([1.5, None], pa.float64()), (["a", None], pa.string())]
+    for values, t in cases:
+        ours = runs.arrow_array(values, t)
+        theirs = pa.array(values, type=t)
+        assert ours.type == t and ours.null_count == theirs.null_count, (values, t)
+        assert runs.parquet_bytes(pa.table({"c": ours})) == runs.parquet_bytes(pa.table({"c": theirs})), (values, t)
+        whole = pa.chunked_array([ours, ours[1:], ours[:0], ours[2:5]], type=t)
+        for column in (whole, pa.chunked_array([ours[1:]], type=t), pa.chunked_array([], type=t)):
+            got, want = runs.numpy_array(column), column.to_numpy()
+            assert got.dtype == want.dtype and np.array_equal(got, want, equal_nan=got.dtype.kind == "f"), (values, t)
+    for values in (np.array([2.5]), [2**40], np.array([2**40])):  # a value the type cannot hold: pyarrow's error
+        with pytest.raises(pa.ArrowInvalid):
+            pa.array(values, type=pa.int32())
+        with pytest.raises(pa.ArrowInvalid):
+            runs.arrow_array(values, pa.int32())
+
+
+def test_a_run_writes_and_resumes_without_importing_pandas(tmp_path):
+    """pandas (installed with the study's statsmodels) costs about half a second of CPU to import: a process that
+    writes and reads a run's tables never imports it."""
+    script = ("import sys, dataclasses, brachiate\nfrom brachiate.evolution import preset\n"
+              "c = dataclasses.replace(preset('default'), algorithm='nsga2', population=6, generations=2)\n"
+              "brachiate.evolve(c, out=sys.argv[1])\n"
+              "brachiate.resume(sys.argv[1], generations=3)\n"
+              "from brachiate.analysis.data import load_run\nload_run(sys.argv[1])\n"
+              "print('pandas' in sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", script, str(tmp_path / "run")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split()[-1] == "False", "a run's tables imported pandas"

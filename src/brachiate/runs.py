@@ -40,6 +40,7 @@ import signal
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -237,6 +238,53 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+# pyarrow's conversions between its arrays and numpy's (pa.array, Array.to_numpy) first import pandas, where it
+# is installed (the study's extra installs it), to see whether they were given a pandas object: about half a
+# second of CPU in every process that writes or reads a run's tables. These two make the same arrays from and to
+# their buffers; anything else (a null, another type) goes to pyarrow's own conversion.
+_FIXED = {pa.int32(): np.int32, pa.int64(): np.int64, pa.float64(): np.float64}
+
+
+def arrow_array(values, type: pa.DataType) -> pa.Array:
+    """`pa.array(values, type=type)` for a column of numbers, booleans or strings, without importing pandas."""
+    if pa.types.is_string(type):
+        if any(v is None for v in values):
+            return pa.array(values, type=type)
+        encoded = [str(v).encode() for v in values]
+        offsets = np.zeros(len(encoded) + 1, dtype=np.int32)
+        np.cumsum([len(b) for b in encoded], out=offsets[1:])
+        return pa.Array.from_buffers(type, len(encoded), [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))])
+    if type not in _FIXED and not pa.types.is_boolean(type):
+        return pa.array(values, type=type)
+    raw = np.asarray(values)
+    if raw.dtype == object or raw.ndim != 1:  # None (a null), or not a flat column
+        return pa.array(values, type=type)
+    dtype = np.bool_ if pa.types.is_boolean(type) else _FIXED[type]
+    arr = np.ascontiguousarray(raw, dtype=dtype)
+    if raw.dtype != arr.dtype and not np.can_cast(raw.dtype, arr.dtype) and not np.array_equal(arr, raw):
+        return pa.array(values, type=type)  # a value the type cannot hold: pyarrow's error
+    data = np.packbits(arr, bitorder="little") if dtype is np.bool_ else arr
+    return pa.Array.from_buffers(type, len(arr), [None, pa.py_buffer(data)])
+
+
+def numpy_array(column: pa.ChunkedArray) -> np.ndarray:
+    """`column.to_numpy()` for a column of numbers or booleans without nulls, without importing pandas."""
+    chunks = column.chunks
+    if column.null_count or (column.type not in _FIXED and not pa.types.is_boolean(column.type)):
+        return column.to_numpy()
+    if pa.types.is_boolean(column.type):
+        parts = [np.unpackbits(np.frombuffer(c.buffers()[1], np.uint8), count=c.offset + len(c),
+                               bitorder="little")[c.offset:].astype(bool) for c in chunks if len(c)]
+        dtype = np.bool_
+    else:
+        dtype = _FIXED[column.type]
+        parts = [np.frombuffer(c.buffers()[1], dtype, count=len(c), offset=c.offset * np.dtype(dtype).itemsize)
+                 for c in chunks if len(c)]
+    if not parts:
+        return np.zeros(0, dtype=dtype)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 def parquet_bytes(table: pa.Table) -> bytes:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
+from .. import runs
 from ..genome import GENE_NAMES
 from .algorithms import Population
 from .problem import MEASURES
@@ -81,10 +82,7 @@ def table(parts: list[dict[str, np.ndarray]], schema: pa.Schema) -> pa.Table:
     arrays = []
     for f in schema:
         values = np.concatenate([p[f.name] for p in parts]) if parts else np.zeros(0)
-        if pa.types.is_string(f.type):
-            arrays.append(pa.array([str(v) for v in values], type=f.type))
-        else:
-            arrays.append(pa.array(values, type=f.type))
+        arrays.append(runs.arrow_array([str(v) for v in values] if pa.types.is_string(f.type) else values, f.type))
     return pa.Table.from_arrays(arrays, schema=schema)
 
 
@@ -116,7 +114,7 @@ def numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
         if pa.types.is_string(col.type):
             out[name] = np.array(col.to_pylist(), dtype=object)
         else:
-            out[name] = col.to_numpy()
+            out[name] = runs.numpy_array(col)
     return out
 
 
@@ -125,4 +123,4 @@ def generations_table(rows: list[dict]) -> pa.Table:
         return pa.table({})
     names = list(rows[0])
     types = {k: (pa.int32() if isinstance(rows[0][k], int) else pa.float64()) for k in names}
-    return pa.Table.from_arrays([pa.array([r[k] for r in rows], type=types[k]) for k in names], names=names)
+    return pa.Table.from_arrays([runs.arrow_array([r[k] for r in rows], types[k]) for k in names], names=names)
