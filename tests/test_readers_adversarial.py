@@ -224,6 +224,33 @@ def test_a_full_disk_is_one_line_and_the_run_resumes_to_the_same_bytes(cli, fini
         assert not (disk / "rep").exists()
 
 
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounting a tmpfs needs root")
+def test_a_full_disk_in_a_sweep_worker_fails_that_run_in_one_line_and_the_sweep_resumes(cli, tmp_path):
+    """One run of a sweep has its folder on a full disk: its Dask worker's DiskFull marks that run failed, the
+    others finish, and the sweep exits 1 with that run's one line (no worker log, no traceback). With room,
+    the same command finishes the failed run."""
+    sweep_file = tmp_path / "grid.toml"
+    sweep_file.write_text('preset = "paper"\npopulation = 8\ngenerations = 2\n[grid]\nseed = [1, 2]\n')
+    out = tmp_path / "sweep"
+    out.mkdir()
+    args = ("sweep", str(sweep_file), "--local", "1", "--out", str(out), "--no-report", "--quiet")
+    with tmpfs(out / "000-seed1", "12k") as disk:
+        r = brachiate(cli, *args)
+        assert r.returncode == 1, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1, r.stderr
+        assert lines[0].startswith("brachiate: run 000-seed1 failed: DiskFull: ") and \
+            "no space left on its disk" in lines[0], lines[0]
+        assert "(1 finished, 1 failed)" in r.stdout, r.stdout
+        assert [row["status"] for row in runs.read_table(out / "sweep.parquet").to_pylist()] == ["failed",
+                                                                                                 "finished"]
+        no_leftovers(disk)
+        subprocess.run(["mount", "-o", "remount,size=4m", str(disk)], check=True)
+        r = brachiate(cli, *args)
+        assert r.returncode == 0, r.stderr
+        assert "(2 finished, 0 failed)" in r.stdout, r.stdout
+
+
 # --- resource limits ------------------------------------------------------------------------------------
 
 

@@ -174,8 +174,11 @@ def client(*, scheduler: str | None = None, local: int | None = None, threads_pe
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
+            # no dashboard, and its HTTP server on a free port: on 8787, which another cluster may hold, it warns
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             host="127.0.0.1",
-            silence_logs=logging.ERROR,
+            # a failed run is one line of the sweep's, not a worker's log with its traceback as well
+            silence_logs=logging.CRITICAL,
         )
     c = Client(cluster, set_as_default=False)
     try:
