@@ -170,6 +170,7 @@ def _quick(config, items) -> None:
 #: Tests that take longest (tens of seconds each): on several workers they start first, so that the short ones
 #: fill in around them instead of one long test running alone at the end.
 LONG = [
+    "tests/test_first_time.py",  # one group (below): every README command in a fresh clone, cold caches
     "tests/test_crash.py::test_sigkill_at_30_random_moments",
     "tests/test_crash.py::test_a_crash_before_any_file_operation_resumes_to_the_same_bytes",
     "tests/test_crash.py::test_sigkill_in_the_middle_of_each_new_algorithms_run",
@@ -188,7 +189,8 @@ LONG = [
 #: (`--dist loadgroup`), which makes them once.
 GROUPED = ["tests/test_figures.py", "tests/test_report.py", "tests/test_sweep_report.py", "tests/test_study.py",
            "tests/test_optimisers_benchmark.py", "tests/test_front_gaits.py", "tests/test_fronts.py",
-           "tests/test_periodic.py", "tests/test_reference_cases.py"]
+           "tests/test_periodic.py", "tests/test_reference_cases.py", "tests/test_first_time.py",
+           "tests/test_report_adversarial.py"]
 
 
 def _rank(item) -> int:
