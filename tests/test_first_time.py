@@ -45,8 +45,9 @@ NOT_RUN = {
     "python3 -m venv": "the install: this venv is the one installed",
     ". .venv/bin/activate": "the install: PATH is set here instead",
 }
-#: The longest one README command may take, a cold numba cache and a loaded machine included.
-TIMEOUT_S = 300
+#: The longest one README command may take, a cold numba cache and a loaded machine included: a guard against a
+#: hang, not a bound under test (a cold sweep on a heavily loaded machine is slow, not broken).
+TIMEOUT_S = 900
 #: What a command prints when it has written a file or folder: ``report: runs/x/report/report.html``.
 WROTE = re.compile(r"^[a-z]+: (?P<path>[^\s:]+)(?: \(.*\))?$")
 #: What a README comment marks as written: ``# → runs/x/best.gif``.
