@@ -406,7 +406,7 @@ def test_a_runs_columns_go_to_and_from_arrow_as_pyarrow_converts_them():
 
 
 def test_a_run_writes_and_resumes_without_importing_pandas(tmp_path):
-    """pandas (installed with the study's statsmodels) costs about half a second of CPU to import: a process that
+    """pandas (installed with the study's statsmodels) is slow to import (docs/testing.md): a process that
     writes and reads a run's tables never imports it."""
     script = ("import sys, dataclasses, brachiate\nfrom brachiate.evolution import preset\n"
               "c = dataclasses.replace(preset('default'), algorithm='nsga2', population=6, generations=2)\n"

@@ -241,8 +241,8 @@ def _umask() -> int:
 
 
 # pyarrow's conversions between its arrays and numpy's (pa.array, Array.to_numpy) first import pandas, where it
-# is installed (the study's extra installs it), to see whether they were given a pandas object: about half a
-# second of CPU in every process that writes or reads a run's tables. These two make the same arrays from and to
+# is installed (the study's extra installs it), to see whether they were given a pandas object: a slow import in
+# every process that writes or reads a run's tables (docs/testing.md). These two make the same arrays from and to
 # their buffers; anything else (a null, another type) goes to pyarrow's own conversion.
 _FIXED = {pa.int32(): np.int32, pa.int64(): np.int64, pa.float64(): np.float64}
 
