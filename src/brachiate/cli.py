@@ -576,13 +576,19 @@ def _print_periodic(doc: dict, title: str) -> None:
 def passive(
     body: BodyName = typer.Option("paper", "--body", help="body preset"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
+    grid: str = typer.Option("8x5x9", "--grid", metavar="AxTxW", help="starts along α, θ and ω, each over the "
+                             "default grid's range (docs/periodic.md)"),
 ) -> None:
     """Search fixed points of the zero-torque swing map (perfectly efficient gaits) from a grid of starts."""
     try:
         body_obj = get_body(body)
     except BodyError as e:
         fail(str(e))
-    res = return_map.passive_search(body=body_obj)
+    try:
+        axes = return_map.passive_grid(grid)
+    except ValueError as e:
+        fail(f"--grid {e}")
+    res = return_map.passive_search(body=body_obj, alphas=axes[0], thetas=axes[1], omegas=axes[2])
     if as_json:
         print(json.dumps(json_safe(res), allow_nan=False))
         return

@@ -424,6 +424,17 @@ PASSIVE_THETAS = np.linspace(-0.5, 0.5, 5)
 PASSIVE_OMEGAS = np.linspace(-2.0, 2.0, 9)
 
 
+def passive_grid(spec: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The starts of `passive_search` along α, θ and ω from ``"AxTxW"`` (counts, each 1 to 100, over the
+    default grid's ranges; a count of 1 is the range's middle). A malformed spec raises ValueError."""
+    counts = spec.lower().split("x")
+    if len(counts) != 3 or not all(c.isdigit() and 1 <= int(c) <= 100 for c in counts):
+        raise ValueError(f"must be three whole numbers from 1 to 100 joined by x (starts along α, θ and ω), "
+                         f"like 8x5x9; got {spec!r}")
+    return tuple(np.linspace(a[0], a[-1], int(c)) if int(c) > 1 else np.array([(a[0] + a[-1]) / 2])
+                 for a, c in zip((PASSIVE_ALPHAS, PASSIVE_THETAS, PASSIVE_OMEGAS), counts, strict=True))
+
+
 def passive_search(
     *,
     body: str | Body = "paper",
