@@ -282,7 +282,8 @@ def _asgi_get(app, path: str, host: bytes = b"127.0.0.1:8000") -> tuple[int, byt
         sent.append(message)
 
     scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET", "scheme": "http",
-             "path": path, "raw_path": path.encode(), "root_path": "", "query_string": b"", "headers": [(b"host", host)],
+             "path": path, "raw_path": path.encode(), "root_path": "", "query_string": b"",
+             "headers": [(b"host", host)],
              "server": ("127.0.0.1", 80), "client": ("127.0.0.1", 1)}
     with ThreadPoolExecutor(1) as pool:  # a loop of its own: Playwright's runs in this thread
         pool.submit(asyncio.run, app(scope, receive, send)).result()
