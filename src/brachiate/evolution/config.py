@@ -92,6 +92,8 @@ class ConfigError(ValueError):
 STABLE_RULES = ("literal", "complete", "reserve", "none")
 PARENT_RULES = ("uniform", "tournament")
 ENERGIES = ("paper", "total")
+#: What selection ranks on: the paper's Pareto fronts, distance alone, or nothing (the controls).
+OBJECTIVES = ("paper", "distance", "neutral")
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,8 @@ class Selection:
     tournament_size: int = field(default=2, metadata={"unit": "1", "doc": "parents tournament: entrants"})
     energy: str = field(default="paper", metadata={
         "unit": "", "doc": "the efficiency selected on: paper (energy to the last grab) | total (whole run)"})
+    objective: str = field(default="paper", metadata={
+        "unit": "", "doc": "what selection ranks on: paper (D and eta) | distance (D alone) | neutral (nothing)"})
 
 
 @dataclass(frozen=True)
@@ -334,9 +338,13 @@ def validate(config: EvolveConfig) -> EvolveConfig:
     sel = config.selection
     if sel.fronts < 1:
         raise ConfigError(f"[selection] fronts must be >= 1, got {sel.fronts}")
-    for key, allowed in (("stable_rule", STABLE_RULES), ("parents", PARENT_RULES), ("energy", ENERGIES)):
+    for key, allowed in (("stable_rule", STABLE_RULES), ("parents", PARENT_RULES), ("energy", ENERGIES),
+                         ("objective", OBJECTIVES)):
         if getattr(sel, key) not in allowed:
             raise ConfigError(f"[selection] {key} must be one of {', '.join(allowed)}, got {getattr(sel, key)!r}")
+    if sel.objective == "neutral" and (sel.parents != "uniform" or sel.stable_rule == "reserve"):
+        raise ConfigError("[selection] objective neutral draws every parent uniformly: it needs parents uniform and "
+                          f"a stable_rule other than reserve, got {sel.parents!r} and {sel.stable_rule!r}")
     if not 0.0 <= sel.reserve_share <= 1.0:
         raise ConfigError(f"[selection] reserve_share must lie within [0, 1], got {sel.reserve_share:g}")
     if not 1 <= sel.tournament_size <= 100:

@@ -105,3 +105,38 @@ def tournament(pool: np.ndarray, rank: np.ndarray, size: int, n: int, rng: np.ra
         entrants = pool[np.where(j >= pos, j + 1, j)]
     best = np.argmin(rank[entrants], axis=1)  # argmin takes the first of equal ranks
     return entrants[np.arange(n), best]
+
+
+# The controls (`[selection] objective`, docs/evolution.md, "Readings of the paper"): selection on distance
+# alone, and no selection at all. Both keep the paper's numbers (two members copied, population - 2 children),
+# so that only what is selected on differs.
+
+def distance_pool(distance, size: int) -> np.ndarray:
+    """The `size` longest brachiators as a boolean mask (ties: the lower index): the control ``distance``'s
+    breeding pool, as large as the paper's pool of the same generation, chosen by distance alone."""
+    d = np.asarray(distance, float)
+    d = np.where(np.isnan(d), -np.inf, d)
+    order = np.lexsort((np.arange(d.size), -d))
+    mask = np.zeros(d.size, dtype=bool)
+    mask[order[:max(0, min(int(size), d.size))]] = True
+    return mask
+
+
+def distance_rank(distance) -> np.ndarray:
+    """1 for the longest distance, 2 for the next distinct one, …: the fronts of distance alone (what a
+    tournament compares under the control ``distance``)."""
+    r = _dense_rank(np.asarray(distance, float))
+    return (r.max() - r + 1).astype(np.int64) if r.size else np.zeros(0, dtype=np.int64)
+
+
+def distance_elites(distance) -> tuple[int, int]:
+    """The two longest brachiators (ties: the lower index): the control ``distance``'s copies."""
+    d = np.asarray(distance, float)
+    first = _top(d, np.zeros(d.size))
+    return first, _top(d, np.zeros(d.size), exclude=first)
+
+
+def neutral_copies(n: int, rng: np.random.Generator, k: int = 2) -> np.ndarray:
+    """`k` distinct members of a population of `n`, drawn uniformly: the control ``neutral``'s copies, kept
+    for no merit, so that the population drifts as a random walk (the parents are uniform over everyone)."""
+    return rng.choice(n, size=k, replace=False)

@@ -1,6 +1,10 @@
 """``paper`` (Timm & Lipson): the breeding pool of fronts 1 and 2 plus the stable-brachiator rule; the two
 elites copied unchanged (not evaluated again); ``population - 2`` children by crossover (and mutation, if
-set) of two distinct parents drawn uniformly from the pool (or by tournament, `[selection] parents`)."""
+set) of two distinct parents drawn uniformly from the pool (or by tournament, `[selection] parents`).
+
+The controls (`[selection] objective`, docs/evolution.md, "Readings of the paper") change only what is
+selected on: ``distance`` keeps the two longest and takes a pool as large as the paper's by distance alone;
+``neutral`` copies two members drawn uniformly and draws the parents uniformly from the whole population."""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ import numpy as np
 from ...genome import GenomeBounds
 from ..operators import crossover, mutate
 from ..registry import register
-from ..selection import elites, tournament
+from ..selection import distance_elites, distance_pool, distance_rank, elites, neutral_copies, tournament
 from .base import Algorithm, Population, _concat, _take, _trim
 
 
@@ -29,15 +33,41 @@ class PaperAlgorithm(Algorithm):
         X = mutate(mut.kind, X, bounds.lower, bounds.upper, rng, rate=mut.rate, scale=mut.scale)
         return X, a, b, "child"
 
+    def _select(self, pop: Population) -> Population:
+        """The paper's fronts and pool (`base._select`); under a control, its own pool and elites. The rank
+        column stays the Pareto front in (D, η), a measure of the population whatever selects."""
+        pop = super()._select(pop)
+        objective = self.config.selection.objective
+        if objective == "distance":
+            d = pop.measures["distance"]
+            pop.in_pool = distance_pool(d, int(pop.in_pool.sum()))
+            pop.elite = np.zeros(len(pop), dtype=bool)
+            pop.elite[list(distance_elites(d))] = True
+        elif objective == "neutral":
+            pop.in_pool = np.ones(len(pop), dtype=bool)
+            pop.elite = np.zeros(len(pop), dtype=bool)  # its copies are drawn, not chosen (`next`)
+        return pop
+
+    def copies(self, prev: Population, rng: np.random.Generator) -> np.ndarray:
+        """The members of `prev` copied unchanged into the next generation: the paper's two elites, the two
+        longest (``distance``), or two drawn uniformly (``neutral``)."""
+        objective = self.config.selection.objective
+        if objective == "neutral":
+            return neutral_copies(len(prev), rng)
+        if objective == "distance":
+            return np.array(distance_elites(prev.measures["distance"]))
+        return np.array(elites(prev.measures["distance"], prev.measures["efficiency"]))
+
     def next(self, prev: Population, generation: int, rng: np.random.Generator) -> Population:
-        keep = np.array(elites(prev.measures["distance"], prev.measures["efficiency"]))
+        keep = self.copies(prev, rng)
         n_new = self.config.population - keep.size
         X_new, a, b, origin = self.children(prev, n_new, rng)
         m_new = _trim(self.problem.measure(X_new))
+        kept = "copy" if self.config.selection.objective == "neutral" else "elite"
         pop = Population(
             X=np.vstack([prev.X[keep], X_new]),
             measures=_concat([_take(prev.measures, keep), m_new]),
-            origin=np.array(["elite"] * keep.size + [origin] * n_new, dtype=object),
+            origin=np.array([kept] * keep.size + [origin] * n_new, dtype=object),
             parent_a=np.concatenate([keep, a]),
             parent_b=np.concatenate([np.full(keep.size, -1), b]),
             born=np.concatenate([prev.born[keep], np.full(n_new, generation)]),
@@ -54,8 +84,9 @@ class PaperAlgorithm(Algorithm):
         """
         sel = self.config.selection
         pool = np.flatnonzero(prev.in_pool)
+        rank = distance_rank(prev.measures["distance"]) if sel.objective == "distance" else prev.rank
         if sel.parents == "tournament":
-            a = tournament(pool, prev.rank, sel.tournament_size, n, rng)
+            a = tournament(pool, rank, sel.tournament_size, n, rng)
         else:
             a = pool[rng.integers(0, pool.size, size=n)]
         stable = np.flatnonzero(prev.measures["stop_reason"] == "complete")
@@ -65,7 +96,7 @@ class PaperAlgorithm(Algorithm):
         if pool.size < 2:
             return a, a.copy()
         if sel.parents == "tournament":
-            return a, tournament(pool, prev.rank, sel.tournament_size, n, rng, exclude=a)
+            return a, tournament(pool, rank, sel.tournament_size, n, rng, exclude=a)
         # the second parent: uniform over the pool without the first (a reserved first parent is in the pool:
         # every 60-swing brachiator is, under the reserve rule)
         j = rng.integers(0, pool.size - 1, size=n)
