@@ -1,13 +1,25 @@
-"""The reproduction study (docs/study.md): run its two sweeps, study them, and write the numbers into docs/study.md.
+"""The reproduction study (docs/study.md): run its sweeps, study them, and write the numbers into docs/study.md.
 
-    .venv/bin/python -m studies.study                 # run (or finish) both sweeps, then study them
-    .venv/bin/python -m studies.study --no-run        # only study the sweep folders already there
+    .venv/bin/python -m studies.study                   # run (or finish) every sweep, then study them
+    .venv/bin/python -m studies.study --grid extended   # only the controls, optimisers and sensitivity cells
+    .venv/bin/python -m studies.study --sweeps controls random --no-run   # study what is there, run nothing
     .venv/bin/python -m studies.study --out DIR --local N
 
-The sweeps are studies/study/readings.toml (the stable-rule readings ×
-torque bound × mutation, 30 seeds a cell, 100 × 53) and
-studies/study/long.toml (two readings over 300 generations). They are
-resumable like any sweep: run the command again to finish an interrupted one.
+The sweeps, one TOML file each in studies/study/, in the order they run:
+
+- the original grid (``--grid original``): readings.toml (the stable-rule
+  readings × torque bound × mutation, 30 seeds a cell, 100 × 53) and
+  long.toml (the literal reading over 300 generations);
+- the extended grid (``--grid extended``), in priority order: the controls
+  (controls.toml: selection on distance alone and no selection; random.toml:
+  random search), the strong optimisers at the paper's budget
+  (optimisers.toml: nsga2 and epscma; best.toml), the sensitivity cells
+  (sensitivity.toml: max_swings; sensitivity_time.toml: the swing-time
+  limit), and the optimisers at ten times the budget (optimisers_10x.toml,
+  best_10x.toml). Each file's comment says its seeds and why.
+
+They are resumable like any sweep: run the command again to finish an
+interrupted one; a sweep stopped part-way is studied as far as it got.
 The numbers in docs/study.md between the `study:begin` and `study:end`
 markers are written by this command and by nothing else.
 """
@@ -19,6 +31,7 @@ import json
 import os
 import platform
 import shutil
+import subprocess
 import time
 from pathlib import Path
 
@@ -26,22 +39,28 @@ from brachiate import runs
 from brachiate.docsection import write_section
 
 ROOT = Path(__file__).resolve().parents[2]
-SWEEPS = ("readings", "long")
-SECTION = "study"  # of docs/study.md
+ORIGINAL = ("readings", "long")
+EXTENDED = ("controls", "random", "optimisers", "best", "sensitivity", "sensitivity_time", "optimisers_10x",
+            "best_10x")
+SWEEPS = ORIGINAL + EXTENDED
+GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
+#: The sections of docs/study.md that each grid's numbers go in (between `NAME:begin` and `NAME:end`).
+SECTIONS = {"original": "study", "extended": "study-extended"}
 
 
-def run_sweeps(out: Path, local: int) -> dict:
+def run_sweeps(out: Path, local: int, names=SWEEPS) -> dict:
     from brachiate import sweep
     from brachiate.cluster import client
 
     times = {}
-    for name in SWEEPS:
+    for name in names:
         points = sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
         before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
         t = time.perf_counter()
         outcome = sweep.run(points, out / name, cluster=lambda: client(local=local))
         times[name] = {"runs": len(points), "finished": len(outcome.finals), "failed": len(outcome.errors),
-                       "wall_s": time.perf_counter() - t, "ran": len(outcome.finals) - before}
+                       "wall_s": time.perf_counter() - t, "ran": len(outcome.finals) - before,
+                       "commit": _commit(), "ended": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
         print(name, times[name], flush=True)
     return times
 
@@ -57,17 +76,25 @@ def _table(rows: list[dict], claims: list[str]) -> list[str]:
     return out
 
 
-def numbers(out: Path, times: dict) -> str:
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              timeout=30).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def numbers(out: Path, times: dict, names=SWEEPS) -> str:
     from brachiate.analysis import study
 
     lines = [""]
     lines.append(f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
                  f"written by `python -m studies.study` on {time.strftime('%Y-%m-%d')}.")
     lines.append("")
-    for name in SWEEPS:
+    for name in names:
         folder = out / name
         if not (folder / "sweep.parquet").is_file():
-            lines += [f"### {name}", "", "Not run.", ""]
+            lines += [f"### {name}", "", f"Not run (studies/study/{name}.toml).", ""]
             continue
         t0 = time.perf_counter()
         study.write_study(folder)
@@ -76,7 +103,13 @@ def numbers(out: Path, times: dict) -> str:
         kept.mkdir(parents=True, exist_ok=True)
         for f in ("claims_by_run.parquet", "claims_by_cell.parquet", "effects.parquet", "emergence.parquet",
                   "study.html"):
-            shutil.copyfile(folder / "study" / f, kept / f)
+            if (folder / "study" / f).is_file():
+                shutil.copyfile(folder / "study" / f, kept / f)
+        shutil.copyfile(folder / "sweep.parquet", kept / "sweep.parquet")  # the per-run final measures
+        (kept / "provenance.json").write_text(json.dumps({
+            "command": "python -m studies.study", "sweep_file": f"studies/study/{name}.toml",
+            "commit": _commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "run_times": times.get(name), "study_s": round(study_s, 1)}, indent=1) + "\n")
         by_cell = runs.read_table(folder / "study" / "claims_by_cell.parquet").to_pylist()
         effects = runs.read_table(folder / "study" / "effects.parquet").to_pylist()
         emergence = runs.read_table(folder / "study" / "emergence.parquet").to_pylist()
@@ -115,8 +148,8 @@ def numbers(out: Path, times: dict) -> str:
     return "\n".join(lines)
 
 
-def write_doc(text: str) -> None:
-    write_section(ROOT / "docs" / "study.md", SECTION, text, missing="error")
+def write_doc(grid: str, text: str) -> None:
+    write_section(ROOT / "docs" / "study.md", SECTIONS[grid], text, missing="error")
 
 
 def main() -> None:
@@ -124,14 +157,20 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "study", help="where the sweeps go")
     parser.add_argument("--local", type=int, default=2, help="local Dask workers")
     parser.add_argument("--no-run", action="store_true", help="only study the sweep folders already there")
+    parser.add_argument("--grid", choices=sorted(GRIDS), default="all", help="which sweeps (the docstring)")
+    parser.add_argument("--sweeps", nargs="+", choices=SWEEPS, help="these sweeps only, in this order")
     args = parser.parse_args()
+    names = tuple(args.sweeps) if args.sweeps else GRIDS[args.grid]
     times_path = args.out / "times.json"
     times = json.loads(times_path.read_text()) if times_path.is_file() else {}
     if not args.no_run:
-        times.update(run_sweeps(args.out, args.local))
         args.out.mkdir(parents=True, exist_ok=True)
-        times_path.write_text(json.dumps(times, indent=1))
-    write_doc(numbers(args.out, times))
+        for name in names:  # written after each sweep, so an interrupted grid keeps the times of what ran
+            times.update(run_sweeps(args.out, args.local, (name,)))
+            times_path.write_text(json.dumps(times, indent=1))
+    for grid in ("original", "extended"):  # the sections of the grids this command ran or studied
+        if set(GRIDS[grid]) & set(names):
+            write_doc(grid, numbers(args.out, times, GRIDS[grid]))
     print(f"docs/study.md written from {args.out}")
 
 
