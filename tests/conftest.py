@@ -131,6 +131,7 @@ QUICK = {
     "cli": ["tests/test_cli.py::test_json_output_is_the_contract",
             "tests/test_bad_input.py::test_usage_errors_are_one_line[no argument]",
             "tests/test_bad_input.py::test_messages_with_newlines_are_folded"],
+    "analysis.calibration": ["tests/test_study_calibration.py::test_fig6_wilcoxon_holds_its_level_under_permutation"],
 }
 #: The checks of the repository itself, in the tier too.
 QUICK_ALSO = ["tests/test_architecture.py", "tests/test_dependencies.py", "tests/test_standalone.py"]

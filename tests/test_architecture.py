@@ -205,7 +205,7 @@ INNER_LAYERS = {
         ("run",),
     ),
     "analysis": (
-        ("data", "fronts", "geometry", "indicators", "placement", "stats"),
+        ("data", "fronts", "geometry", "indicators", "placement", "stats", "calibration"),
         ("animation", "archive", "claims"),
         ("figures", "study"),
         ("report",),

@@ -582,12 +582,19 @@ def study(
                                      help="random brachiators drawn for the null model (0: skip it)"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="where to write the study [default: SWEEP_DIR/study]"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
+    measure: str = typer.Option("paper", "--measure", metavar="NAME", help="periodicity measure: paper, steady, "
+                                "scaled (docs/study.md)"),
+    calibration_samples: int = typer.Option(300, "--calibration-samples", metavar="N",
+                                            help="null studies per test for the calibration (0: skip it)"),
 ) -> None:
-    """Which readings reproduce which claims: hold rates per cell, factor effects (docs/study.md)."""
-    from .analysis.study import StudyError, read_sweep_runs, write_study
+    """Which readings reproduce which claims: calibrated tests across runs, hold rates (docs/study.md)."""
+    from .analysis.study import StudyError, check_measure, read_sweep_runs, summary_of, write_study
     from .runs import RunFolderError
 
     try:
+        check_measure(measure)
+        if not 0 <= calibration_samples <= 100_000:
+            raise InputError(f"--calibration-samples must lie within [0, 100000], got {calibration_samples}")
         if not 0 <= null_samples <= 1_000_000:
             raise InputError(f"--null-samples must lie within [0, 1000000], got {null_samples}")
         try:
@@ -597,10 +604,13 @@ def study(
         n = len(read_sweep_runs(sweep_dir).finished)
         done = []
         with _Progress("study", n, quiet=quiet) as progress:
-            page = write_study(sweep_dir, out=out, null_samples=null_samples,
+            page = write_study(sweep_dir, out=out, null_samples=null_samples, measure=measure,
+                               calibration_samples=calibration_samples,
                                on_run=lambda name: (done.append(name), progress.set(len(done), name)))
     except (InputError, StudyError, RunFolderError) as e:
         fail(str(e))
+    for line in summary_of(page.parent):
+        print(line)
     print(f"study: {page}")
 
 

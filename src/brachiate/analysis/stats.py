@@ -119,3 +119,280 @@ def block_bootstrap_ci(x, y, statistic, *, resamples: int = 1000, seed: int = 0,
         return float("nan"), float("nan")
     lo, hi = np.percentile(values, [50 * (1 - level), 50 * (1 + level)])
     return float(lo), float(hi)
+
+
+# --- per-run statistics and the tests across runs (docs/study.md, Pre-registration) ---------------------
+
+
+def pearson(x, y) -> float:
+    """Pearson's r of the finite pairs (NaN for fewer than 3, or a constant series)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3:
+        return float("nan")
+    xc, yc = x[ok] - x[ok].mean(), y[ok] - y[ok].mean()
+    den = float(np.sqrt((xc * xc).sum() * (yc * yc).sum()))
+    return float((xc * yc).sum() / den) if den > 0 else float("nan")
+
+
+def spearman(x, y) -> float:
+    """Spearman's ρ of the finite pairs (NaN for fewer than 3, or a constant series)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3:
+        return float("nan")
+    return pearson(stats.rankdata(x[ok]), stats.rankdata(y[ok]))
+
+
+def kendall(x, y) -> float:
+    """Kendall's τ-b of the finite pairs (NaN for fewer than 3, or a constant series)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
+        return float("nan")
+    return float(stats.kendalltau(x[ok], y[ok]).statistic)
+
+
+def partial_spearman(x, y, given) -> float:
+    """Spearman's partial correlation of x and y given `given`: Pearson's r of the residuals of the ranks
+    of x and of y, each regressed on the ranks of `given` (finite triples only)."""
+    x, y, g = (np.asarray(v, float) for v in (x, y, given))
+    ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(g)
+    if ok.sum() < 4:
+        return float("nan")
+    rx, ry, rg = (stats.rankdata(v[ok]) for v in (x, y, g))
+    A = np.column_stack([np.ones(rg.size), rg])
+
+    def resid(v):
+        return v - A @ np.linalg.lstsq(A, v, rcond=None)[0]
+
+    return pearson(resid(rx), resid(ry))
+
+
+def rowwise_kendall_b(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Kendall's τ-b of every row pair (ties corrected as scipy's kendalltau; NaN where a row is constant)."""
+    x, y = np.atleast_2d(np.asarray(x, float)), np.atleast_2d(np.asarray(y, float))
+    n = x.shape[1]
+    i, j = np.triu_indices(n, 1)
+    s = np.zeros(x.shape[0])
+    tx = np.zeros(x.shape[0])
+    ty = np.zeros(x.shape[0])
+    for lo in range(0, i.size, 2048):
+        sx = np.sign(x[:, j[lo:lo + 2048]] - x[:, i[lo:lo + 2048]])
+        sy = np.sign(y[:, j[lo:lo + 2048]] - y[:, i[lo:lo + 2048]])
+        s += (sx * sy).sum(axis=1)
+        tx += (sx != 0).sum(axis=1)
+        ty += (sy != 0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where((tx > 0) & (ty > 0), s / np.sqrt(tx * ty), np.nan)
+
+
+def rowwise_kendall(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Kendall's τ-a of each row of `y` against the common, strictly increasing `t` (a trend over
+    generations): Σ sign(y_j − y_i) over i < j, over n(n−1)/2. Vectorised over the rows for calibration."""
+    y = np.atleast_2d(np.asarray(y, float))
+    n = y.shape[1]
+    i, j = np.triu_indices(n, 1)
+    s = np.zeros(y.shape[0])
+    for lo in range(0, i.size, 4096):  # bounded memory
+        s += np.sign(y[:, j[lo:lo + 4096]] - y[:, i[lo:lo + 4096]]).sum(axis=1)
+    return s / (n * (n - 1) / 2)
+
+
+def lag1(x) -> float:
+    """The lag-1 autocorrelation of a series (its finite points; NaN for fewer than 3 or a constant one)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size < 3 or np.ptp(x) == 0:
+        return float("nan")
+    c = x - x.mean()
+    return float((c[1:] * c[:-1]).sum() / (c * c).sum())
+
+
+def fisher_z(rs) -> dict:
+    """Per-run correlations combined across independent runs: tanh of the mean Fisher z, with a t interval
+    over the runs (valid whatever the dependence within a run, which per-run p-values are not)."""
+    r = np.asarray([x for x in rs if np.isfinite(x)], float)
+    r = np.clip(r, -0.999999, 0.999999)
+    if r.size < 2:
+        return {"runs": int(r.size), "r": float(r[0]) if r.size else float("nan"),
+                "ci_low": float("nan"), "ci_high": float("nan")}
+    z = np.arctanh(r)
+    half = stats.t.ppf(0.975, z.size - 1) * z.std(ddof=1) / np.sqrt(z.size)
+    return {"runs": int(r.size), "r": float(np.tanh(z.mean())), "ci_low": float(np.tanh(z.mean() - half)),
+            "ci_high": float(np.tanh(z.mean() + half))}
+
+
+def mann_whitney(a, b, alternative: str = "greater") -> float:
+    """Mann-Whitney U's p of the runs' statistics `a` against `b` (scipy; finite values only; NaN with
+    fewer than 2 on either side)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if a.size < 2 or b.size < 2:
+        return float("nan")
+    return float(stats.mannwhitneyu(a, b, alternative=alternative).pvalue)
+
+
+def brunner_munzel(a, b, alternative: str = "greater") -> float:
+    """Brunner-Munzel's p that P(a > b) differs from ½ in the stated direction (scipy; finite values; NaN with
+    fewer than 2 on either side): the two-group test across runs that does not assume equal spread. With
+    no overlap at all its variance estimate is 0: p is then the exact permutation p of complete
+    separation."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if a.size < 2 or b.size < 2:
+        return float("nan")
+    import warnings
+
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        p = float(stats.brunnermunzel(a, b, alternative=alternative).pvalue)
+    if not np.isfinite(p):
+        from math import comb
+
+        sep = 1 / comb(a.size + b.size, a.size)
+        lo, hi = a.min() > b.max(), a.max() < b.min()
+        if alternative == "greater":
+            p = sep if lo else 1.0
+        elif alternative == "less":
+            p = sep if hi else 1.0
+        else:
+            p = 2 * sep if (lo or hi) else 1.0
+    return p
+
+
+def sign_test(values, centre: float = 0.0, alternative: str = "greater") -> float:
+    """The sign test's p that the runs' statistic exceeds `centre` (ties with it dropped; exact binomial,
+    scipy). NaN with no untied value."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v) & (v != centre)]
+    if v.size == 0:
+        return float("nan")
+    return float(stats.binomtest(int((v > centre).sum()), int(v.size), 0.5, alternative=alternative).pvalue)
+
+
+def wilcoxon(values, alternative: str = "greater") -> float:
+    """Wilcoxon's signed-rank p that the runs' statistic is centred above 0 (scipy; finite values; NaN
+    with fewer than 3)."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if v.size < 3 or not np.any(v != 0):
+        return float("nan")
+    return float(stats.wilcoxon(v, alternative=alternative).pvalue)
+
+
+def holm(ps) -> np.ndarray:
+    """Holm-adjusted p-values (statsmodels); NaN entries stay NaN and are not counted in the family."""
+    from statsmodels.stats.multitest import multipletests
+
+    ps = np.asarray(ps, float)
+    out = np.full(ps.size, np.nan)
+    ok = np.isfinite(ps)
+    if ok.any():
+        out[ok] = multipletests(ps[ok], method="holm")[1]
+    return out
+
+
+def distinct_rows(X) -> np.ndarray:
+    """Indices of the first occurrence of each distinct row of `X` (bitwise-identical rows count once), in
+    order of first occurrence."""
+    X = np.ascontiguousarray(np.asarray(X, float))
+    if X.shape[0] == 0:
+        return np.zeros(0, int)
+    _, first = np.unique(X.view(np.dtype((np.void, X.dtype.itemsize * X.shape[1]))).ravel(),
+                         return_index=True)
+    return np.sort(first)
+
+
+def matched_auc(p, d, pool_p, pool_d, *, k: int = 20, band: float = 2.5) -> tuple[float, int]:
+    """The per-run effect of beats_chance: for each (distinct) evolved brachiator of periodicity `p` and
+    distance `d`, the fraction of its `k` distance-nearest random brachiators (`pool_*`) it exceeds in P
+    (ties count ½), averaged over the evolved ones that have their `k` matches within ±`band` metres.
+    Returns (AUC, evolved brachiators matched); AUC is NaN with none. Under the null (P independent of
+    evolution given D) its expectation is ½."""
+    p, d = np.asarray(p, float), np.asarray(d, float)
+    pool_p, pool_d = np.asarray(pool_p, float), np.asarray(pool_d, float)
+    if pool_d.size < k or p.size == 0:
+        return float("nan"), 0
+    order = np.argsort(pool_d, kind="stable")
+    sd, sp = pool_d[order], pool_p[order]
+    ok = np.isfinite(p) & np.isfinite(d)
+    p, d = p[ok], d[ok]
+    j = np.searchsorted(sd, d)
+    cand = np.clip(j[:, None] + np.arange(-k, k)[None, :], 0, sd.size - 1)  # the k nearest lie among these
+    gap = np.abs(sd[cand] - d[:, None])
+    gap = np.where(np.diff(cand, axis=1, prepend=-1) == 0, np.inf, gap)  # clipped repeats count once
+    near = np.take_along_axis(cand, np.argsort(gap, axis=1, kind="stable")[:, :k], axis=1)
+    far = np.abs(sd[near] - d[:, None]).max(axis=1)
+    use = far <= band
+    if not use.any():
+        return float("nan"), 0
+    q = sp[near[use]]
+    pi = p[use][:, None]
+    auc = np.mean(pi > q, axis=1) + 0.5 * np.mean(pi == q, axis=1)
+    return float(auc.mean()), int(use.sum())
+
+
+# --- null series of the same shape and dependence (calibration) -----------------------------------------
+
+
+def ar1_fit(x) -> tuple[float, float, float]:
+    """(mean, φ, innovation sd) of an AR(1) fitted to a series by its lag-1 autocorrelation (φ clipped to
+    [0, 0.999]: the fits are used to draw stationary surrogates)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    phi = lag1(x)
+    phi = 0.0 if not np.isfinite(phi) else float(np.clip(phi, 0.0, 0.999))
+    sd = float(x.std()) if x.size else 0.0
+    return float(x.mean()) if x.size else 0.0, phi, sd * np.sqrt(1 - phi * phi)
+
+
+def ar1_series(rng: np.random.Generator, n: int, length: int, phi, sd=1.0, mean=0.0) -> np.ndarray:
+    """`n` stationary AR(1) series of `length` (φ and sd per series or common)."""
+    phi = np.broadcast_to(np.asarray(phi, float), (n,))
+    sd = np.broadcast_to(np.asarray(sd, float), (n,))
+    e = rng.standard_normal((n, length)) * sd[:, None]
+    x = np.empty((n, length))
+    x[:, 0] = e[:, 0] / np.sqrt(np.maximum(1 - phi * phi, 1e-6))
+    for t in range(1, length):
+        x[:, t] = phi * x[:, t - 1] + e[:, t]
+    return x + np.broadcast_to(np.asarray(mean, float), (n,))[:, None]
+
+
+def random_walks(rng: np.random.Generator, n: int, length: int) -> np.ndarray:
+    """`n` driftless Gaussian random walks of `length`."""
+    return np.cumsum(rng.standard_normal((n, length)), axis=1)
+
+
+def phase_surrogates(rng: np.random.Generator, x, n: int) -> np.ndarray:
+    """`n` phase-randomised surrogates of the series `x`: its Fourier amplitudes (so its autocorrelation)
+    kept, the phases drawn uniformly (Theiler et al. 1992)."""
+    x = np.asarray(x, float)
+    f = np.fft.rfft(x - x.mean())
+    ph = rng.uniform(0, 2 * np.pi, size=(n, f.size))
+    ph[:, 0] = 0
+    if x.size % 2 == 0:
+        ph[:, -1] = 0
+    return np.fft.irfft(np.abs(f) * np.exp(1j * ph), n=x.size) + x.mean()
+
+
+def rowwise_pearson(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Pearson's r of every row pair (NaN where a row is constant)."""
+    return _rowwise_pearson(np.asarray(x, float), np.asarray(y, float))
+
+
+def surrogate_p(x, y, *, resamples: int = 999, seed: int = 0) -> float:
+    """A within-run test of r(x, y) > 0 for two autocorrelated series: the fraction of pairs of independent
+    AR(1) surrogates, each fitted to one series, whose r reaches the observed (one-sided, (k + 1)/(B + 1)).
+    Secondary only, and only where calibration says it holds its level (`brachiate.analysis.calibration`)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    r = pearson(x[ok], y[ok])
+    if not np.isfinite(r):
+        return float("nan")
+    rng = np.random.default_rng(seed)
+    (_, px, _), (_, py, _) = ar1_fit(x[ok]), ar1_fit(y[ok])
+    sx = ar1_series(rng, resamples, int(ok.sum()), px)
+    sy = ar1_series(rng, resamples, int(ok.sum()), py)
+    null = rowwise_pearson(sx, sy)
+    return float((np.sum(null >= r) + 1) / (resamples + 1))

@@ -1,30 +1,34 @@
-"""A sweep's robustness study: which readings of the paper reproduce which of its claims, and how often.
+"""A sweep's study: every declared claim (brachiate.analysis.claims.REGISTRY) on every run, and the tests
+across runs that decide them (docs/study.md, Pre-registration).
 
-`write_study(sweep_dir)` reads every finished run of a sweep (its
-``sweep.parquet`` names them, with their grid values), measures each claim
-on each run, and writes ``SWEEP_DIR/study/``:
+`write_study(sweep_dir)` reads every finished run of a sweep (its ``sweep.parquet`` names them, with their
+grid values), reads each claim on each run, and writes ``SWEEP_DIR/study/``:
 
-- ``claims_by_run.parquet``: run, cell (the grid values but the seed), claim,
-  value, holds;
-- ``claims_by_cell.parquet``: cell, claim, runs, holds, rate, and the Wilson
-  95% interval of the rate over the cell's seeds (statsmodels);
-- ``effects.parquet``: for each grid factor and claim, each pair of the
-  factor's levels compared by Fisher's exact test on the pooled hold counts
-  (scipy), the p-values Holm-corrected over the whole table (statsmodels);
-- ``emergence.parquet``: per cell, the per-run correlations of fig. 5 (all
-  brachiators and movers only) combined across seeds by Fisher's z;
-- ``study.md`` and ``study.html``: all of it, and the runs that failed or
-  did not finish, by name.
+- ``claims_by_run.parquet``: run, cell (the grid values but the seed), claim, value, holds, testable;
+- ``claims_by_cell.parquet``: cell, claim, runs, testable, holds, rate over the testable runs, and its
+  Wilson 95% interval (statsmodels);
+- ``runs.parquet``: run, cell, simulations counted and distinct genomes simulated (individuals.parquet);
+- ``tests.parquet``: each cell's tests across runs (the claim's declared tests: against the sweep's neutral
+  control where it has one, one-sample otherwise), with the test's calibrated false-positive rate beside
+  its p-value, Holm-corrected within the primary family and within each secondary one;
+- ``calibration.parquet``: every test's false-positive rate at its α on null data of the sweep's shape
+  and dependence (brachiate.analysis.calibration): claim, test, role, alpha, null, samples,
+  false_positive_rate; a test over TOLERANCE × α is flagged and decides nothing;
+- ``effects.parquet``: Fisher's exact test of each factor's pairs of levels on the pooled hold counts
+  (descriptive rules, Holm over the table; secondary);
+- ``emergence.parquet``: per cell, the correlations combined across seeds by Fisher's z;
+- ``study.md`` and ``study.html``: all of it, and the runs that failed or did not finish, by name.
 
-The claims and their null models are stated in docs/study.md. Each run is
-one independent sample (its seed); the statistics across runs treat them so,
-and nothing here assumes the generations of one run independent.
+Each run is one independent sample (its seed); nothing here assumes the generations of a run, or the
+members of a generation, independent. `compare` runs the pre-registered primary family across sweeps (the
+arms and their controls live in different sweeps).
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,37 +36,48 @@ import numpy as np
 import pyarrow as pa
 
 from .. import runs
-from ..genome import GENE_NAMES, random_population
-from ..periodicity import variants
+from ..genome import GENE_NAMES, KNOTS, split
+from ..periodicity import VARIANTS, variants
 from ..simulation import evaluate
-from .claims import SHOWCASE, periodic_long_fraction
+from . import calibration as cal
+from . import stats
+from .claims import BAND, REGISTRY, Context, Reading, beats_chance_reading
 from .data import RunData, load_run
-from .stats import block_bootstrap_ci
 
 STUDY = "study"
-#: Claims measured on every run: key -> what it reads (docs/study.md says why each threshold).
-CLAIMS = {
-    "fig3": "first generation's failure fraction within [0.35, 0.65]",
-    "fig4": "≥ 90% of the most periodic quarter of the last generation reach half the longest distance",
-    "fig5": "r(mean distance, mean periodicity) over generations ≥ 0.7",
-    "fig5_movers": "fig5 over movers (D > 0) only: r ≥ 0.7 and its block-bootstrap 95% interval above 0",
-    "trend": "Kendall τ of mean periodicity (movers) against generation > 0, block-bootstrap 95% interval above 0",
-    "fig6": "r(periodicity, efficiency) in the last generation ≥ 0.7 (finite pairs)",
-    "fig6_steady": "fig6 with the steady periodicity (last 20 swings)",
-    "fig6_scaled": "fig6 with the scaled periodicity (each coordinate over its bound width)",
-    "fig2": f"a 60-swing brachiator of the last generation with D ≥ {SHOWCASE[0]:.0f} m and η ≥ {SHOWCASE[1]} m/J",
-    "improves": "the last generation's longest 60-swing distance exceeds the first generation's by ≥ 10%",
-    "not_collapsed": "the last generation has not collapsed (≥ 3 brachiators reach half its longest distance)",
-    "beats_chance": "the last generation's 60-swing brachiators are more periodic than distance-matched random "
-                    "60-swing brachiators (one-sided Mann-Whitney p < 0.05)",
-}
-STRONG = 0.7
+ALPHA = 0.05
 #: Random first-generation brachiators drawn for the null model of `beats_chance`, per distinct model.
 NULL_SAMPLES = 20_000
+#: Null studies drawn per test by the calibration of `brachiate study` (benchmarks and studies run more).
+CALIBRATION_SAMPLES = 300
+#: The grid key of the selection control and its levels (the neutral one is the null of fig5 and trend).
+OBJECTIVE, NEUTRAL, DISTANCE = "selection.objective", "neutral", "distance"
 
 
 class StudyError(ValueError):
-    """A folder that is not a sweep, or a sweep with nothing to study."""
+    """A folder that is not a sweep, a sweep with nothing to study, or an unknown setting of the study."""
+
+
+class _Readings(Mapping):
+    """The declared claims, key -> how a run is read: a live view of the registry."""
+
+    def __getitem__(self, key):
+        return REGISTRY[key].reading
+
+    def __iter__(self):
+        return iter(REGISTRY)
+
+    def __len__(self):
+        return len(REGISTRY)
+
+
+CLAIMS = _Readings()
+
+
+def check_measure(measure: str) -> None:
+    """An unknown periodicity measure is a StudyError naming the allowed ones."""
+    if measure not in VARIANTS:
+        raise StudyError(f"unknown measure {measure!r} (allowed: {', '.join(VARIANTS)})")
 
 
 @dataclass(frozen=True)
@@ -106,111 +121,125 @@ def cell_of(values: dict, factors: list[str]) -> str:
     return ", ".join(f"{k}={values[k]}" for k in factors) or "all"
 
 
+# --- the random pool of beats_chance --------------------------------------------------------------------
+
+
+def genomes_from_uniforms(u: np.ndarray, bounds) -> np.ndarray:
+    """The first-population genome that `random_population` makes from its uniform draws `u` (one row a
+    genome: the start's coordinates, then each motor's value, slope and KNOTS − 1 turbulences): the map
+    that lets the pool be sampled conditionally (subset simulation) without leaving that distribution."""
+    u = np.atleast_2d(np.asarray(u, float))
+    lo, hi = split(bounds.lower).start, split(bounds.upper).start
+    ns = lo.shape[0]
+    out = [lo + (hi - lo) * u[:, :ns]]
+    t = bounds.torque_max
+    for m in range(2):
+        w = u[:, ns + m * (KNOTS + 1): ns + (m + 1) * (KNOTS + 1)]
+        curves = np.empty((u.shape[0], KNOTS))
+        value = -t + 2 * t * w[:, 0]
+        slope = -bounds.walk_slope * t + 2 * bounds.walk_slope * t * w[:, 1]
+        curves[:, 0] = value
+        for k in range(1, KNOTS):
+            turb = -bounds.walk_turbulence * t + 2 * bounds.walk_turbulence * t * w[:, 1 + k]
+            slope = slope + turb
+            value = value + slope
+            over = np.abs(value) > t
+            value = np.clip(value, -t, t)
+            slope = np.where(over, -slope, slope)
+            curves[:, k] = value
+        out.append(curves)
+    return np.hstack(out)
+
+
+def uniform_width(bounds) -> int:
+    """How many uniform draws make one first-population genome."""
+    return split(bounds.lower).start.shape[0] + 2 * (KNOTS + 1)
+
+
+def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: float | None = None,
+              level_samples: int = 2000, max_levels: int = 12, measure: str = "paper") -> dict[str, np.ndarray]:
+    """Random first-generation brachiators (the run's own first-population distribution) that complete their
+    swings: their distance and periodicity (`measure`'s too, and the draw's `level`). The null model of
+    `beats_chance`: what survivorship alone gives, with no evolution.
+
+    With `cover` (m), the pool is extended toward long brachiators, which plain draws almost never reach,
+    by subset simulation (Au & Beck 2001): the draws above a level seed Markov chains in the space of the
+    normal scores of the uniform draws (preconditioned Crank-Nicolson proposals, which keep that
+    distribution), each step kept only if it completes its swings above the level, until the level passes
+    `cover` or `max_levels`. Within any distance band the chains' states are distributed as the first
+    population restricted to that band (their repeats are part of that weighting and are kept), so an
+    evolved brachiator is matched with random ones of its own distance however long it is."""
+    from scipy.special import ndtr, ndtri
+
+    rng = np.random.default_rng(seed)
+    width = uniform_width(config.genome)
+
+    def simulate(u):
+        m = evaluate(genomes_from_uniforms(u, config.genome), body=config.body, settings=config.simulation)
+        ok = m["stop_reason"] == "complete"
+        return np.where(ok, m["distance"], -1.0), m["periodicity"], ok
+
+    U = rng.random((samples, width)) if samples else np.zeros((0, width))
+    f, P, ok = simulate(U) if samples else (np.zeros(0), np.zeros(0), np.zeros(0, bool))
+    keep_u, keep_f, keep_p, keep_level = [U[ok]], [f[ok]], [P[ok]], [np.zeros(int(ok.sum()), int)]
+    level, z, fz = 0, ndtri(np.clip(U, 1e-12, 1 - 1e-12)), f
+    rho = 0.8
+    while cover is not None and samples and level < max_levels:
+        threshold = float(np.quantile(fz, 0.9))
+        if threshold <= 0:
+            threshold = float(fz[fz > 0].min()) if (fz > 0).any() else math.inf
+        if not math.isfinite(threshold) or threshold >= cover:
+            break
+        seeds = np.flatnonzero(fz >= threshold)
+        steps = max(1, -(-level_samples // seeds.size))
+        cz, cf, cp = z[seeds], fz[seeds], np.full(seeds.size, np.nan)
+        states_z, states_f, states_p = [], [], []
+        accepted = 0
+        for _ in range(steps):
+            prop = rho * cz + math.sqrt(1 - rho * rho) * rng.standard_normal(cz.shape)
+            pf, pp, _ = simulate(ndtr(prop))
+            take = pf >= threshold
+            accepted += int(take.sum())
+            cz, cf, cp = np.where(take[:, None], prop, cz), np.where(take, pf, cf), np.where(take, pp, cp)
+            states_z.append(cz.copy()), states_f.append(cf.copy()), states_p.append(cp.copy())
+        level += 1
+        z, fz = np.vstack(states_z), np.concatenate(states_f)
+        pz = np.concatenate(states_p)
+        fresh = np.isfinite(pz)  # a seed that never moved has no periodicity of its own here: its draw has one
+        keep_u.append(ndtr(z[fresh])), keep_f.append(fz[fresh]), keep_p.append(pz[fresh])
+        keep_level.append(np.full(int(fresh.sum()), level))
+        rate = accepted / (steps * seeds.size)
+        rho = min(0.98, rho + 0.05) if rate < 0.2 else (max(0.5, rho - 0.05) if rate > 0.5 else rho)
+    pool = {"distance": np.concatenate(keep_f), "periodicity": np.concatenate(keep_p),
+            "level": np.concatenate(keep_level)}
+    if measure != "paper":
+        v = variants(genomes_from_uniforms(np.vstack(keep_u), config.genome), body=config.body,
+                     settings=config.simulation)
+        pool[measure] = v[measure]
+        pool["periodicity"] = v[measure]
+    return pool
+
+
 # --- the claims of one run ------------------------------------------------------------------------------
 
 
-def _generation_means(run: RunData, movers: bool) -> tuple[np.ndarray, np.ndarray]:
-    d, p, g = run.individuals["distance"], run.individuals["periodicity"], run.individuals["generation"]
-    md, mp = [], []
-    for k in range(run.last_generation + 1):
-        rows = (g == k) & ((d > 0) if movers else True) & np.isfinite(p)
-        md.append(d[rows].mean() if rows.any() else np.nan)
-        mp.append(p[rows].mean() if rows.any() else np.nan)
-    return np.asarray(md), np.asarray(mp)
+def run_claims(run: RunData, pool: dict[str, np.ndarray] | None = None, *,
+               measure: str = "paper") -> dict[str, tuple[float, bool]]:
+    """Every declared claim on one run: its measured value and whether its descriptive rule holds."""
+    from .claims import measure_run
+
+    return {k: (r.value, r.holds) for k, r in measure_run(run, pool=pool, measure=measure).items()}
 
 
-def _pearson(x, y) -> float:
-    """Pearson's r of the finite pairs (NaN for fewer than 3, or a constant series)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 3:
-        return float("nan")
-    xc, yc = x[ok] - x[ok].mean(), y[ok] - y[ok].mean()
-    den = math.sqrt(float((xc * xc).sum() * (yc * yc).sum()))
-    return float((xc * yc).sum() / den) if den > 0 else float("nan")
+def distinct_genomes(run: RunData) -> int:
+    """How many distinct genomes the run simulated (bitwise-identical genes counted once)."""
+    X = np.column_stack([run.individuals[g] for g in GENE_NAMES])
+    return int(stats.distinct_rows(X).size)
 
 
-def _kendall(x, y) -> float:
-    from scipy import stats
-
-    ok = np.isfinite(x) & np.isfinite(y)
-    if ok.sum() < 3 or np.ptp(y[ok]) == 0:
-        return float("nan")
-    return float(stats.kendalltau(x[ok], y[ok]).statistic)
-
-
-def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0) -> dict[str, np.ndarray]:
-    """Random first-generation brachiators (the run's own first-population distribution) that complete
-    60 swings: their distance and periodicity. The null model of `beats_chance`: what survivorship alone
-    gives, with no evolution."""
-    X = random_population(np.random.default_rng(seed), samples, config.genome)
-    m = evaluate(X, body=config.body, settings=config.simulation)
-    ok = m["stop_reason"] == "complete"
-    return {"distance": m["distance"][ok], "periodicity": m["periodicity"][ok]}
-
-
-def beats_chance(run: RunData, pool: dict[str, np.ndarray]) -> tuple[float, bool]:
-    """One-sided Mann-Whitney p of 'evolved 60-swing brachiators are more periodic than random ones of the
-    same distance'; each evolved one is matched with the random 60-swing brachiator nearest in distance."""
-    from scipy import stats
-
-    last = run.generation(-1)
-    ok = last["stop_reason"] == "complete"
-    if ok.sum() < 3 or pool["distance"].size < 3:
-        return float("nan"), False
-    order = np.argsort(pool["distance"], kind="stable")
-    pd_, pp = pool["distance"][order], pool["periodicity"][order]
-    d = last["distance"][ok]
-    j = np.clip(np.searchsorted(pd_, d), 1, pd_.size - 1)
-    j = np.where(np.abs(pd_[j - 1] - d) <= np.abs(pd_[j] - d), j - 1, j)
-    p = stats.mannwhitneyu(last["periodicity"][ok], pp[j], alternative="greater").pvalue
-    return float(p), bool(p < 0.05)
-
-
-def run_claims(run: RunData, pool: dict[str, np.ndarray] | None = None) -> dict[str, tuple[float, bool]]:
-    """Every claim of `CLAIMS` on one run: its measured value and whether it holds."""
-    out: dict[str, tuple[float, bool]] = {}
-    g0, last = run.generation(0), run.generation(-1)
-    fail = float(np.mean(g0["distance"] == 0))
-    out["fig3"] = (fail, 0.35 <= fail <= 0.65)
-    plong = periodic_long_fraction(run)
-    out["fig4"] = (plong, plong >= 0.9)
-    gen = run.generations
-    r5 = _pearson(gen["mean_distance"], gen["mean_periodicity"])
-    out["fig5"] = (r5, bool(np.isfinite(r5) and r5 >= STRONG))
-    md, mp = _generation_means(run, movers=True)
-    r5m = _pearson(md, mp)
-    lo5, _ = block_bootstrap_ci(md, mp, _pearson)
-    out["fig5_movers"] = (r5m, bool(np.isfinite(r5m) and r5m >= STRONG and lo5 > 0))
-    g = np.arange(md.size, dtype=float)
-    tau = _kendall(g, mp)
-    lo_t, _ = block_bootstrap_ci(g, mp, _kendall)
-    out["trend"] = (tau, bool(np.isfinite(tau) and tau > 0 and lo_t > 0))
-    r6 = _pearson(last["periodicity"], last["efficiency"])
-    out["fig6"] = (r6, bool(np.isfinite(r6) and r6 >= STRONG))
-    movers = last["distance"] > 0
-    if movers.sum() >= 3:
-        X = np.column_stack([last[name] for name in GENE_NAMES])[movers]
-        v = variants(X, body=run.config.body, settings=run.config.simulation)
-        for key, name in (("fig6_steady", "steady"), ("fig6_scaled", "scaled")):
-            r = _pearson(v[name], last["efficiency"][movers])
-            out[key] = (r, bool(np.isfinite(r) and r >= STRONG))
-    else:
-        out["fig6_steady"] = out["fig6_scaled"] = (float("nan"), False)
-    complete = last["stop_reason"] == "complete"
-    ok = complete & (last["distance"] >= SHOWCASE[0]) & (last["efficiency"] >= SHOWCASE[1])
-    best = float(last["distance"][complete].max()) if complete.any() else 0.0
-    out["fig2"] = (best, bool(ok.any()))
-    first_complete = g0["stop_reason"] == "complete"
-    first = float(g0["distance"][first_complete].max()) if first_complete.any() else 0.0
-    out["improves"] = (best - first, best >= 1.1 * first and best > 0)
-    d = last["distance"]
-    reach = int((d >= 0.5 * d.max()).sum()) if d.size and d.max() > 0 else 0
-    out["not_collapsed"] = (float(reach), reach >= 3)
-    out["beats_chance"] = beats_chance(run, pool) if pool is not None else (float("nan"), False)
-    return out
-
-
+def _model_key(run: RunData) -> str:
+    return json.dumps([run.config.body.to_dict(), run.config.genome.to_dict(), run.config.simulation.to_dict()],
+                      sort_keys=True)
 
 
 # --- across runs ----------------------------------------------------------------------------------------
@@ -227,15 +256,18 @@ def wilson(holds: int, n: int) -> tuple[float, float]:
 
 
 def by_cell(by_run: list[dict]) -> list[dict]:
-    """One row per cell and claim: runs, holds, rate and its Wilson interval."""
-    groups: dict[tuple[str, str], list[bool]] = {}
+    """One row per cell and claim: runs, testable runs, holds, the rate over the testable runs and its Wilson
+    interval (an untestable run is neither a success nor a failure)."""
+    groups: dict[tuple[str, str], list[tuple[bool, bool]]] = {}
     for r in by_run:
-        groups.setdefault((r["cell"], r["claim"]), []).append(r["holds"])
+        groups.setdefault((r["cell"], r["claim"]), []).append((r["holds"], r.get("testable", True)))
     out = []
     for (cell, claim), hs in groups.items():
-        lo, hi = wilson(sum(hs), len(hs))
-        out.append({"cell": cell, "claim": claim, "runs": len(hs), "holds": int(sum(hs)),
-                    "rate": sum(hs) / len(hs), "ci_low": lo, "ci_high": hi})
+        tested = [h for h, t in hs if t]
+        n, k = len(tested), int(sum(tested))
+        lo, hi = wilson(k, n)
+        out.append({"cell": cell, "claim": claim, "runs": len(hs), "testable": n, "holds": k,
+                    "rate": k / n if n else float("nan"), "ci_low": lo, "ci_high": hi})
     return out
 
 
@@ -251,7 +283,8 @@ def effects(by_run: list[dict], values: dict[str, dict], factors: list[str]) -> 
         for claim in dict.fromkeys(r["claim"] for r in by_run):
             counts = {}
             for lv in levels:
-                hs = [r["holds"] for r in by_run if r["claim"] == claim and values[r["run"]][f] == lv]
+                hs = [r["holds"] for r in by_run if r["claim"] == claim and values[r["run"]][f] == lv
+                      and r.get("testable", True)]
                 counts[lv] = (sum(hs), len(hs))
             for i, a in enumerate(levels):
                 for b in levels[i + 1:]:
@@ -270,64 +303,292 @@ def effects(by_run: list[dict], values: dict[str, dict], factors: list[str]) -> 
 
 
 def fisher_z(rs) -> dict:
-    """Per-run correlations combined across independent seeds: tanh of the mean Fisher z, with a t
-    interval over the runs (valid whatever the autocorrelation within a run, which the per-run p-values
-    are not)."""
-    from scipy import stats
+    """Per-run correlations combined across independent seeds (`brachiate.analysis.stats.fisher_z`)."""
+    return stats.fisher_z(rs)
 
-    r = np.asarray([x for x in rs if np.isfinite(x)], float)
-    r = np.clip(r, -0.999999, 0.999999)
-    if r.size < 2:
-        return {"runs": int(r.size), "r": float(r[0]) if r.size else float("nan"),
-                "ci_low": float("nan"), "ci_high": float("nan")}
-    z = np.arctanh(r)
-    half = stats.t.ppf(0.975, z.size - 1) * z.std(ddof=1) / math.sqrt(z.size)
-    return {"runs": int(r.size), "r": float(np.tanh(z.mean())), "ci_low": float(np.tanh(z.mean() - half)),
-            "ci_high": float(np.tanh(z.mean() + half))}
+
+def neutral_cells(values: dict[str, dict]) -> set[str]:
+    """The cells (names) of a sweep's neutral control: `selection.objective` = neutral."""
+    return {cell for cell, v in values.items() if str(v.get(OBJECTIVE, "")) == NEUTRAL}
+
+
+def _statistic(rows: list[dict]) -> np.ndarray:
+    return np.array([r["value"] for r in rows if r.get("testable", True) and np.isfinite(r["value"])], float)
+
+
+def _z(values: np.ndarray) -> np.ndarray:
+    return np.arctanh(np.clip(values, -0.999999, 0.999999))
+
+
+def run_test(key: str, arm: list[dict], reference: list[dict] | None = None) -> float:
+    """The p-value of test `key` (a brachiate.analysis.calibration key) on an arm's per-run rows (and the
+    reference arm's, for the two-group tests); NaN where it cannot be run."""
+    a = _statistic(arm)
+    if key == cal.SIGN_AUC:
+        return stats.sign_test(a, 0.5)
+    if key == cal.SIGN_TAU:
+        return stats.sign_test(a, 0.0)
+    if key == cal.WILCOXON_Z:
+        return stats.wilcoxon(_z(a))
+    if reference is None:
+        return float("nan")
+    b = _statistic(reference)
+    if key == cal.BM_NEUTRAL:
+        return stats.brunner_munzel(a, b, "greater")
+    if key == cal.MW_NEUTRAL:
+        return stats.mann_whitney(a, b, "greater")
+    if key == cal.BM_SELECTION:
+        return stats.brunner_munzel(a, b, "two-sided")
+    raise KeyError(key)
+
+
+def _effect(claim: str, rows: list[dict]) -> dict:
+    v = _statistic(rows)
+    out = {"median": float(np.median(v)) if v.size else float("nan"), "combined": float("nan"),
+           "ci_low": float("nan"), "ci_high": float("nan")}
+    if REGISTRY[claim].correlation:
+        f = stats.fisher_z(v)
+        out.update(combined=f["r"], ci_low=f["ci_low"], ci_high=f["ci_high"])
+    return out
+
+
+def _verdict(p_holm: float, flagged: bool | None, testable: int) -> str:
+    if testable == 0:
+        return "untestable"
+    if not np.isfinite(p_holm):
+        return "not run (no reference runs)"
+    if flagged is None:
+        return "not calibrated"
+    if flagged:
+        return "test flagged: no verdict"
+    return "rejects the null" if p_holm < ALPHA else "does not reject the null"
+
+
+def holm_families(rows: list[dict]) -> None:
+    """Holm-adjust `p` in place: the primary rows together (the pre-registered family), each secondary
+    (claim, test) together."""
+    fams: dict[tuple, list[int]] = {}
+    for i, r in enumerate(rows):
+        fam = ("primary",) if r["role"] == "primary" else ("secondary", r["claim"], r["test"])
+        r["family"] = " / ".join(fam)
+        fams.setdefault(fam, []).append(i)
+    for idx in fams.values():
+        adj = stats.holm([rows[i]["p"] for i in idx])
+        for i, q in zip(idx, adj, strict=True):
+            rows[i]["p_holm"] = float(q)
+
+
+def _attach_calibration(rows: list[dict], calibration: list[dict]) -> None:
+    for r in rows:
+        w = cal.worst(calibration, r["claim"] if r["claim"] in {t.claim for t in cal.TESTS} else
+                      _base_claim(r["claim"]), r["test"])
+        r["false_positive_rate"] = w["false_positive_rate"] if w else float("nan")
+        r["calibration_null"] = w["null"] if w else ""
+        flagged = None if w is None else bool(w["flagged"])
+        r["verdict"] = _verdict(r["p_holm"], flagged, r["testable"])
+
+
+def _base_claim(claim: str) -> str:
+    """The calibrated claim whose test a variant reading shares (fig6_steady's is fig6's)."""
+    for base in ("fig5", "trend", "fig6", "beats_chance"):
+        if claim.startswith(base):
+            return base
+    return claim
+
+
+def tests_of(by_run: list[dict], cell_values: dict[str, dict], calibration: list[dict],
+             reference_rows: list[dict] | None = None) -> list[dict]:
+    """Every cell's declared tests across runs: one-sample tests on the cell's runs, the two-group tests
+    against the neutral control (this sweep's neutral cell, or `reference_rows`: another sweep's), the
+    selection levels against each other; Holm over the families; each test's calibrated rate beside it."""
+    neutral = neutral_cells(cell_values)
+    by = {}
+    for r in by_run:
+        by.setdefault((r["cell"], r["claim"]), []).append(r)
+    ref_by = {}
+    for r in reference_rows or []:
+        ref_by.setdefault(r["claim"], []).append(r)
+    rows = []
+    for cell in dict.fromkeys(r["cell"] for r in by_run):
+        if cell in neutral:
+            continue
+        for claim, d in REGISTRY.items():
+            arm = by.get((cell, claim), [])
+            for t in d.tests:
+                ref, ref_name = None, ""
+                if t.reference == NEUTRAL:
+                    if neutral:
+                        ref_name = sorted(neutral)[0]
+                        ref = by.get((ref_name, claim), [])
+                    elif claim in ref_by:
+                        ref_name, ref = "the neutral control (another sweep)", ref_by[claim]
+                testable = int(_statistic(arm).size)
+                rows.append({"cell": cell, "claim": claim, "test": t.key, "role": t.role, "reference": ref_name,
+                             "runs": len(arm), "testable": testable, "untestable": len(arm) - testable,
+                             **_effect(claim, arm), "p": run_test(t.key, arm, ref) if (ref is not None or
+                                                                                       t.reference is None)
+                             else float("nan")})
+    levels = sorted({str(v.get(OBJECTIVE)) for v in cell_values.values() if OBJECTIVE in v})
+    for i, a in enumerate(levels):  # the selection levels' beats_chance against each other (secondary here)
+        for b in levels[i + 1:]:
+            ca = [c for c, v in cell_values.items() if str(v.get(OBJECTIVE)) == a]
+            cb = [c for c, v in cell_values.items() if str(v.get(OBJECTIVE)) == b]
+            arm = [r for c in ca for r in by.get((c, "beats_chance"), [])]
+            other = [r for c in cb for r in by.get((c, "beats_chance"), [])]
+            rows.append({"cell": f"{OBJECTIVE}={a} against {b}", "claim": "selection", "test": cal.BM_SELECTION,
+                         "role": "secondary", "reference": f"{OBJECTIVE}={b}", "runs": len(arm),
+                         "testable": int(_statistic(arm).size), "untestable": len(arm) - int(_statistic(arm).size),
+                         **_effect("beats_chance", arm), "p": run_test(cal.BM_SELECTION, arm, other)})
+    holm_families(rows)
+    _attach_calibration(rows, calibration)
+    return rows
 
 
 # --- the study folder -----------------------------------------------------------------------------------
 
 
-def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None) -> dict:
+def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None, measure: str = "paper",
+          calibration_samples: int = CALIBRATION_SAMPLES, reference_rows: list[dict] | None = None) -> dict:
     """Every table of the study of the sweep in `folder` (nothing written)."""
+    check_measure(measure)
+    if not 0 <= calibration_samples <= 100_000:
+        raise StudyError(f"calibration samples must lie within [0, 100000], got {calibration_samples}")
     sweep = read_sweep_runs(folder)
-    by_run, pools = [], {}
+    by_run, run_rows, pending, series, last, configs = [], [], {}, [], [], {}
+    cell_values = {}
     for name, values in sweep.finished.items():
         run = load_run(sweep.folder / name)
-        key = json.dumps([run.config.body.to_dict(), run.config.genome.to_dict(), run.config.simulation.to_dict()],
-                         sort_keys=True)  # one null pool per model and search box
-        if null_samples and key not in pools:
-            pools[key] = null_pool(run.config, samples=null_samples)
+        ctx = Context(run, None, measure)
         cell = cell_of(values, sweep.factors)
-        for claim, (value, holds) in run_claims(run, pools.get(key)).items():
-            by_run.append({"run": name, "cell": cell, "claim": claim, "value": float(value), "holds": bool(holds)})
+        cell_values[cell] = values
+        for claim, d in REGISTRY.items():
+            if d.needs_pool:
+                continue
+            r = d.measure(ctx)
+            by_run.append({"run": name, "cell": cell, "claim": claim, "value": float(r.value), "holds": bool(r.holds),
+                           "testable": bool(r.testable)})
+        rows = ctx.distinct_complete()
+        key = _model_key(run)
+        configs.setdefault(key, run.config)
+        pending[name] = (cell, key, ctx.periodicity(rows), run.individuals["distance"][rows])
+        series.append(ctx.means(False))
+        last.append((ctx.periodicity(rows), run.individuals["efficiency"][rows]))
+        run_rows.append({"run": name, "cell": cell, "simulations": int(run.individuals["generation"].size),
+                         "distinct": distinct_genomes(run)})
         if on_run is not None:
             on_run(name)
+    pools = {}
+    if null_samples:
+        for key, config in configs.items():
+            cover = max((float(np.max(d)) for _, k, _, d in pending.values() if k == key and len(d)), default=0.0)
+            pools[key] = null_pool(config, samples=null_samples, cover=cover + BAND, measure=measure)
+    for name, (cell, key, p, d) in pending.items():
+        for claim, dcl in REGISTRY.items():
+            if dcl.needs_pool:
+                r: Reading = beats_chance_reading(p, d, pools.get(key))
+                by_run.append({"run": name, "cell": cell, "claim": claim, "value": float(r.value),
+                               "holds": bool(r.holds), "testable": bool(r.testable)})
+    calibration = cal.calibrate(samples=calibration_samples, series=series,
+                                pool=next(iter(pools.values()), None), last=last) if calibration_samples else []
+    tests = tests_of(by_run, cell_values, calibration, reference_rows)
     cells = by_cell(by_run)
     eff = effects(by_run, sweep.finished, sweep.factors)
     emergence = []
     for cell in dict.fromkeys(r["cell"] for r in by_run):
-        for claim in ("fig5", "fig5_movers", "fig6"):
-            z = fisher_z([r["value"] for r in by_run if r["cell"] == cell and r["claim"] == claim])
-            emergence.append({"cell": cell, "claim": claim, **z})
-    return {"sweep": sweep, "by_run": by_run, "by_cell": cells, "effects": eff, "emergence": emergence}
+        for claim, d in REGISTRY.items():
+            if d.correlation:
+                z = fisher_z([r["value"] for r in by_run if r["cell"] == cell and r["claim"] == claim
+                              and r["testable"]])
+                emergence.append({"cell": cell, "claim": claim, **z})
+    pool_rows = [{"model": i, "random_brachiators": int(p["distance"].size),
+                  "longest": float(p["distance"].max()) if p["distance"].size else float("nan"),
+                  "levels": int(p["level"].max()) if p["level"].size else 0} for i, p in enumerate(pools.values())]
+    return {"sweep": sweep, "by_run": by_run, "by_cell": cells, "effects": eff, "emergence": emergence,
+            "runs": run_rows, "tests": tests, "calibration": calibration, "pools": pool_rows, "measure": measure}
 
 
 def write_study(folder: str | Path, *, out: str | Path | None = None, null_samples: int = NULL_SAMPLES,
-                on_run=None) -> Path:
+                on_run=None, measure: str = "paper", calibration_samples: int = CALIBRATION_SAMPLES,
+                reference_rows: list[dict] | None = None) -> Path:
     """Write the study of the sweep in `folder` into `out` (default SWEEP_DIR/study/; the module docstring
     says what it holds); its study.md's path. The sweep is only read, so a sweep shared read-only is studied
     with an `out` elsewhere. Nothing is written before every run has been read and checked."""
-    s = study(folder, null_samples=null_samples, on_run=on_run)
+    s = study(folder, null_samples=null_samples, on_run=on_run, measure=measure,
+              calibration_samples=calibration_samples, reference_rows=reference_rows)
     out = Path(folder) / STUDY if out is None else Path(out)
     runs.make_dirs(out)
-    for name, rows in (("claims_by_run", s["by_run"]), ("claims_by_cell", s["by_cell"]),
-                       ("effects", s["effects"]), ("emergence", s["emergence"])):
-        runs.write_parquet(out / f"{name}.parquet", pa.Table.from_pylist(rows))
+    for name in ("by_run", "by_cell", "effects", "emergence", "runs", "tests", "calibration"):
+        file = {"by_run": "claims_by_run", "by_cell": "claims_by_cell"}.get(name, name)
+        rows = s[name]
+        if rows:
+            runs.write_parquet(out / f"{file}.parquet", pa.Table.from_pylist(rows))
     runs.atomic_write(out / "study.md", markdown(s).encode())
     runs.atomic_write(out / "study.html", html(s).encode())
     return out / "study.md"
+
+
+def summary_lines(s: dict) -> list[str]:
+    """The tests with their calibrated rates, one line each (what `brachiate study` prints)."""
+    out = []
+    for t in s["tests"]:
+        fpr = t["false_positive_rate"]
+        out.append(f"{t['cell']} | {t['claim']} | {t['test']} ({t['role']}) | testable {t['testable']}/{t['runs']} | "
+                   f"p = {_fmt(t['p'], 3)}, Holm {_fmt(t['p_holm'], 3)} | false-positive rate "
+                   f"{_fmt(fpr, 3)} at α = {cal.test_of(_calibrated_claim(t), t['test']).alpha} | {t['verdict']}")
+    return out
+
+
+def summary_of(study_dir: str | Path) -> list[str]:
+    """`summary_lines` of a written study (its tests.parquet; none if it has no test)."""
+    path = Path(study_dir) / "tests.parquet"
+    return summary_lines({"tests": runs.read_table(path).to_pylist()}) if path.is_file() else []
+
+
+def _calibrated_claim(t: dict) -> str:
+    return t["claim"] if t["claim"] == "selection" else _base_claim(t["claim"])
+
+
+# --- across sweeps: the pre-registered primary family ---------------------------------------------------
+
+
+def read_by_run(study_dir: str | Path) -> list[dict]:
+    """A study's claims_by_run.parquet (one sweep's `write_study`)."""
+    path = Path(study_dir) / "claims_by_run.parquet"
+    if not path.is_file():
+        raise StudyError(f"{path}: no such table (run `brachiate study` on the sweep first)")
+    return runs.read_table(path).to_pylist()
+
+
+def compare(arms: dict[str, list[dict]], neutral: list[dict], *, distance: list[dict] | None = None,
+            selection_arm: str | None = None, calibration: list[dict] | None = None) -> list[dict]:
+    """The pre-registered primary family (docs/study.md, Pre-registration): for each primary arm (label ->
+    its runs' claims_by_run rows), its primary tests (fig5 and trend against the `neutral` control's rows,
+    beats_chance and fig6 one-sample), and the selection contrast (`selection_arm`'s beats_chance AUC
+    against the `distance` control's); Holm over the whole family; the calibrated rates beside."""
+    rows = []
+    for label, arm_rows in arms.items():
+        for claim, d in REGISTRY.items():
+            for t in d.tests:
+                if t.role != "primary":
+                    continue
+                arm = [r for r in arm_rows if r["claim"] == claim]
+                ref = [r for r in neutral if r["claim"] == claim] if t.reference == NEUTRAL else None
+                testable = int(_statistic(arm).size)
+                rows.append({"cell": label, "claim": claim, "test": t.key, "role": "primary",
+                             "reference": "neutral" if ref is not None else "", "runs": len(arm),
+                             "testable": testable, "untestable": len(arm) - testable, **_effect(claim, arm),
+                             "p": run_test(t.key, arm, ref)})
+    if distance is not None and selection_arm in arms:
+        arm = [r for r in arms[selection_arm] if r["claim"] == "beats_chance"]
+        ref = [r for r in distance if r["claim"] == "beats_chance"]
+        testable = int(_statistic(arm).size)
+        rows.append({"cell": f"{selection_arm} against distance", "claim": "selection", "test": cal.BM_SELECTION,
+                     "role": "primary", "reference": "distance", "runs": len(arm), "testable": testable,
+                     "untestable": len(arm) - testable, **_effect("beats_chance", arm),
+                     "p": run_test(cal.BM_SELECTION, arm, ref)})
+    holm_families(rows)
+    _attach_calibration(rows, calibration or [])
+    return rows
 
 
 def _fmt(x: float, nd: int = 2) -> str:
@@ -341,21 +602,63 @@ def _matrix(s: dict) -> tuple[list[str], list[str], dict]:
     return cells, claims, at
 
 
+def tests_markdown(tests: list[dict]) -> list[str]:
+    """The tests across runs as a markdown table, each with its calibrated false-positive rate."""
+    out = ["| cell | claim | test | role | testable / runs | median | combined [95%] | p | p (Holm) | "
+           "false-positive rate | verdict |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for t in tests:
+        comb = (f"{_fmt(t['combined'])} [{_fmt(t['ci_low'])}, {_fmt(t['ci_high'])}]"
+                if np.isfinite(t["combined"]) else "—")
+        out.append(f"| {t['cell']} | {t['claim']} | {t['test']} | {t['role']} | {t['testable']}/{t['runs']} | "
+                   f"{_fmt(t['median'])} | {comb} | {_p(t['p'])} | {_p(t['p_holm'])} | "
+                   f"{_fmt(t['false_positive_rate'], 3)} | {t['verdict']} |")
+    return out
+
+
+def calibration_markdown(rows: list[dict]) -> list[str]:
+    out = ["| claim | test | role | α | null | samples | false-positive rate [95%] | |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['claim']} | {r['test']} | {r['role']} | {r['alpha']} | {r['null']} | {r['samples']} | "
+                   f"{r['false_positive_rate']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] | "
+                   f"{'**over 1.5 α: not used**' if r['flagged'] else ''} |")
+    return out
+
+
+def _p(p: float) -> str:
+    return "—" if p is None or not np.isfinite(p) else f"{p:.2g}"
+
+
 def markdown(s: dict) -> str:
     sweep: SweepRuns = s["sweep"]
     cells, claims, at = _matrix(s)
     lines = [f"# Study of {sweep.folder.name}", "",
              f"{len(sweep.finished)} finished runs in {len(cells)} cells "
-             f"(factors: {', '.join(sweep.factors) or 'none'}; seeds within a cell are independent samples).",
-             ""]
+             f"(factors: {', '.join(sweep.factors) or 'none'}; seeds within a cell are independent samples); "
+             f"periodicity measure: {s.get('measure', 'paper')}.", ""]
     if sweep.failed:
         lines += [f"Not studied ({len(sweep.failed)}, failed or unfinished): "
                   + ", ".join(f"{k} ({v})" for k, v in sweep.failed.items()), ""]
-    lines += ["## Claims", ""] + [f"- **{k}**: {v}" for k, v in CLAIMS.items() if k in claims] + [""]
-    lines += ["## Hold rates (Wilson 95% intervals)", "", "| cell | " + " | ".join(claims) + " |",
-              "|---|" + "---|" * len(claims)]
+    lines += ["## Claims", ""] + [f"- **{k}** ({REGISTRY[k].role}): {v}" for k, v in CLAIMS.items() if k in claims]
+    lines += ["", "## Tests across runs (the run is the unit; each test's calibrated false-positive rate beside it)",
+              ""]
+    lines += tests_markdown(s.get("tests", [])) if s.get("tests") else ["No test could be run."]
+    lines += ["", "## Simulations: counted and distinct", "", "| cell | runs | simulations (median) | "
+              "distinct genomes (median) |", "|---|---|---|---|"]
     for c in cells:
-        row = [f"{at[c, k]['holds']}/{at[c, k]['runs']} [{_fmt(at[c, k]['ci_low'])}, {_fmt(at[c, k]['ci_high'])}]"
+        rr = [r for r in s.get("runs", []) if r["cell"] == c]
+        if rr:
+            lines.append(f"| {c} | {len(rr)} | {np.median([r['simulations'] for r in rr]):.0f} | "
+                         f"{np.median([r['distinct'] for r in rr]):.0f} |")
+    for p in s.get("pools", []):
+        lines += ["", f"Random pool of beats_chance (model {p['model']}): {p['random_brachiators']} random 60-swing "
+                  f"brachiators, the longest {p['longest']:.1f} m, {p['levels']} levels of subset simulation."]
+    lines += ["", "## Hold rates of the descriptive rules (over the testable runs; Wilson 95% intervals)", "",
+              "| cell | " + " | ".join(claims) + " |", "|---|" + "---|" * len(claims)]
+    for c in cells:
+        row = [f"{at[c, k]['holds']}/{at[c, k]['testable']} [{_fmt(at[c, k]['ci_low'])}, "
+               f"{_fmt(at[c, k]['ci_high'])}]" + (f" ({at[c, k]['runs'] - at[c, k]['testable']} untestable)"
+                                                  if at[c, k]["runs"] > at[c, k]["testable"] else "")
                for k in claims]
         lines.append(f"| {c} | " + " | ".join(row) + " |")
     lines += ["", "## Correlations combined across seeds (Fisher z, t interval over runs)", "",
@@ -364,8 +667,8 @@ def markdown(s: dict) -> str:
         lines.append(f"| {e['cell']} | {e['claim']} | {e['runs']} | {_fmt(e['r'])} | "
                      f"[{_fmt(e['ci_low'])}, {_fmt(e['ci_high'])}] |")
     sig = [e for e in s["effects"] if np.isfinite(e["p_holm"]) and e["p_holm"] < 0.05]
-    lines += ["", "## Effects of the factors (Fisher's exact test, Holm-corrected over all "
-              f"{len(s['effects'])} comparisons)", ""]
+    lines += ["", "## Effects of the factors on the hold rates (secondary; Fisher's exact test, Holm-corrected "
+              f"over all {len(s['effects'])} comparisons)", ""]
     if not sig:
         lines.append("No factor changes any claim's hold rate at Holm-corrected p < 0.05.")
     else:
@@ -374,6 +677,9 @@ def markdown(s: dict) -> str:
         for e in sig:
             lines.append(f"| {e['factor']} | {e['claim']} | {e['level_a']} | {e['holds_a']}/{e['runs_a']} | "
                          f"{e['level_b']} | {e['holds_b']}/{e['runs_b']} | {e['p_holm']:.2g} |")
+    if s.get("calibration"):
+        lines += ["", "## Calibration: each test's false-positive rate on null data of this sweep's shape", ""]
+        lines += calibration_markdown(s["calibration"])
     return "\n".join(lines) + "\n"
 
 
@@ -383,7 +689,8 @@ padding:4px 8px;text-align:center}td.c{text-align:left}</style></head><body>
 <h1>{{ title }}</h1><p>{{ summary }}</p>
 <table><tr><th>cell</th>{% for k in claims %}<th title="{{ about[k] }}">{{ k }}</th>{% endfor %}</tr>
 {% for c in cells %}<tr><td class="c">{{ c }}</td>{% for k in claims %}{% set r = at[(c, k)] %}
-<td style="background:{{ colour(r.rate) }}" title="{{ r.holds }}/{{ r.runs }}">{{ "%.2f"|format(r.rate) }}<br>
+<td style="background:{{ colour(r.rate) }}" title="{{ r.holds }}/{{ r.testable }} ({{ r.runs }} runs)">
+{{ "%.2f"|format(r.rate) }}<br>
 <small>[{{ "%.2f"|format(r.ci_low) }}, {{ "%.2f"|format(r.ci_high) }}]</small></td>{% endfor %}</tr>{% endfor %}
 </table><p>Rate of runs in which each claim holds, with Wilson 95% intervals; hover a column for its reading.</p>
 {% if failed %}<p>Not studied: {{ failed }}</p>{% endif %}</body></html>
@@ -391,7 +698,9 @@ padding:4px 8px;text-align:center}td.c{text-align:left}</style></head><body>
 
 
 def _colour(rate: float) -> str:
-    # white (0) to green (1); a pale red tint where the claim never holds
+    # white (0) to green (1); a pale red tint where the claim never holds; grey where no run was testable
+    if not np.isfinite(rate):
+        return "#dddddd"
     if rate == 0:
         return "#f6d5d5"
     g = int(255 - 120 * rate)

@@ -1,0 +1,125 @@
+"""Each test of the study calibrated on small null data (a rate that could fail), and beats_chance on
+hand-made populations: duplicates counted once, untestable runs, the pool's subset simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from brachiate.analysis import calibration as cal
+from brachiate.analysis import stats
+from brachiate.analysis.claims import beats_chance_reading
+from brachiate.analysis.study import by_cell, genomes_from_uniforms, uniform_width
+from brachiate.genome import KNOTS, GenomeBounds, random_population
+
+
+def _rate(rows, claim, test, null):
+    (r,) = [r for r in rows if r["claim"] == claim and r["test"] == test and r["null"] == null]
+    return r
+
+
+def test_the_old_trend_interval_is_anti_conservative_and_the_new_test_holds_its_level():
+    rng = np.random.default_rng(cal.SEED)
+    old = cal.per_run(cal.BLOCK, cal.walks, samples=60, rng=rng, resamples=100)
+    t = cal.test_of("trend", cal.BLOCK)
+    assert old.mean() > cal.TOLERANCE * t.alpha  # far above its 2.5% on driftless random walks
+    assert cal.row(t, "random walks", old)["flagged"]
+    new = cal.two_groups("trend", cal.walks, samples=300, rng=rng)
+    primary = cal.row(cal.test_of("trend", cal.BM_NEUTRAL), "random walks", new[cal.BM_NEUTRAL])
+    assert primary["false_positive_rate"] <= cal.TOLERANCE * cal.ALPHA and not primary["flagged"]
+    signs = cal.sign_of_tau(cal.walks, samples=300, rng=rng)
+    assert signs.mean() <= cal.TOLERANCE * cal.ALPHA
+
+
+def test_fig5_naive_p_and_threshold_pass_by_chance_the_neutral_comparison_does_not():
+    rng = np.random.default_rng(cal.SEED + 1)
+    naive = cal.per_run(cal.NAIVE, cal.walks, samples=300, rng=rng)
+    assert naive.mean() > 10 * 0.01  # scipy's p < 0.01 on two independent random walks
+    strong = cal.per_run(cal.THRESHOLD, cal.walks, samples=300, rng=rng)
+    assert strong.mean() > 0.05  # r >= 0.7 by chance alone
+    res = cal.two_groups("fig5", cal.walks, samples=300, rng=rng)
+    assert res[cal.BM_NEUTRAL].mean() <= cal.TOLERANCE * cal.ALPHA
+    mixed = cal.two_groups("fig5", cal.ar1(0.5), samples=300, rng=rng, other=cal.ar1(0.95))
+    assert mixed[cal.BM_NEUTRAL].mean() <= cal.TOLERANCE * cal.ALPHA  # spread differs, centre does not
+
+
+def _pool(rng, n=3000):
+    d = rng.uniform(15, 100, n)
+    return {"distance": d, "periodicity": 0.2 * d + rng.normal(0, 5, n)}
+
+
+def test_beats_chance_holds_its_level_on_distinct_genomes_the_members_test_does_not():
+    rng = np.random.default_rng(cal.SEED + 2)
+    res = cal.beats_chance(_pool(rng), samples=30, rng=rng, runs=20)
+    assert res[cal.SIGN_AUC].mean() <= cal.TOLERANCE * cal.ALPHA
+    assert res[cal.MW_MEMBERS].mean() > cal.TOLERANCE * cal.ALPHA  # relatives counted as independent
+
+
+def test_fig6_wilcoxon_holds_its_level_under_permutation():
+    rng = np.random.default_rng(cal.SEED + 3)
+    last = [(rng.normal(size=m), rng.normal(size=m)) for m in rng.integers(5, 30, 40)]
+    rejects = cal.fig6(last, samples=400, rng=rng)
+    assert rejects.mean() <= cal.TOLERANCE * cal.ALPHA
+
+
+def test_calibrate_writes_every_test_and_flags_the_bad_ones():
+    rng = np.random.default_rng(0)
+    series = [(np.cumsum(rng.normal(size=53)), np.cumsum(rng.normal(size=53))) for _ in range(10)]
+    rows = cal.calibrate(samples=20, per_run_samples=20, series=series, pool=_pool(rng), last=None, runs=10)
+    assert {"claim", "test", "alpha", "null", "samples", "false_positive_rate"} <= set(rows[0])
+    keys = {(r["claim"], r["test"]) for r in rows}
+    assert ("fig5", cal.BM_NEUTRAL) in keys and ("beats_chance", cal.SIGN_AUC) in keys
+    assert _rate(rows, "fig5", cal.NAIVE, "random walks")["flagged"]
+    assert cal.worst(rows, "fig5", cal.BM_NEUTRAL)["samples"] == 20
+
+
+def test_beats_chance_counts_duplicates_once_and_reports_untestable_runs():
+    rng = np.random.default_rng(4)
+    pool = _pool(rng)
+    # a run whose last generation is 3 genomes, each 30 times: 3 distinct, all more periodic than chance
+    d = np.repeat([40.0, 50.0, 60.0], 30)
+    p = 0.2 * d + 30
+    first = stats.distinct_rows(np.column_stack([d, p]))
+    assert first.tolist() == [0, 30, 60]
+    r = beats_chance_reading(p[first], d[first], pool)
+    assert r.testable and r.value == 1.0 and r.holds and "3 of 3" in r.note
+    # two distinct brachiators, or three beyond the pool's range: untestable, not a failure
+    two = beats_chance_reading(np.array([20.0, 21.0]), np.array([40.0, 50.0]), pool)
+    far = beats_chance_reading(np.array([50.0, 51.0, 52.0]), np.array([150.0, 151.0, 152.0]), pool)
+    assert not two.testable and not far.testable and "fewer than 3" in far.note
+    rows = [{"cell": "c", "claim": "beats_chance", "holds": x.holds, "testable": x.testable} for x in (r, two, far)]
+    (cell,) = by_cell(rows)
+    assert cell["runs"] == 3 and cell["testable"] == 1 and cell["rate"] == 1.0
+    assert stats.sign_test([r.value, np.nan, np.nan], 0.5) == pytest.approx(0.5)
+
+
+def test_the_pool_draws_are_the_first_population_distribution():
+    bounds = GenomeBounds()
+    n = 50
+    ns = 3
+    rng = np.random.default_rng(7)
+    u = np.empty((n, uniform_width(bounds)))
+    u[:, :ns] = rng.random((n, ns))
+    for m in range(2):
+        for k in range(KNOTS + 1):
+            u[:, ns + m * (KNOTS + 1) + k] = rng.random(n)
+    np.testing.assert_allclose(genomes_from_uniforms(u, bounds), random_population(np.random.default_rng(7), n, bounds),
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_matched_auc_is_a_half_on_null_data_and_one_above_every_match():
+    rng = np.random.default_rng(5)
+    pool = _pool(rng, 20000)
+    d = rng.uniform(30, 80, 400)
+    auc, m = stats.matched_auc(0.2 * d + rng.normal(0, 5, 400), d, pool["periodicity"], pool["distance"])
+    assert m == 400 and abs(auc - 0.5) < 0.05
+    auc, _ = stats.matched_auc(np.full(3, 1e9), np.array([30.0, 50.0, 70.0]), pool["periodicity"], pool["distance"])
+    assert auc == 1.0
+
+
+def test_brunner_munzel_on_separated_groups_is_the_exact_permutation_p():
+    from math import comb
+
+    p = stats.brunner_munzel(np.arange(5.0) + 10, np.arange(5.0))
+    assert p == pytest.approx(1 / comb(10, 5))
+    assert stats.brunner_munzel(np.arange(5.0), np.arange(5.0) + 10) == 1.0
