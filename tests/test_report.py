@@ -14,7 +14,7 @@ import pytest
 import brachiate
 from brachiate.analysis import figures
 from brachiate.analysis.animation import frame_rows
-from brachiate.analysis.claims import claims, correlations, periodic_long_fraction
+from brachiate.analysis.claims import REGISTRY, claims, correlations, periodic_long_fraction
 from brachiate.analysis.data import load_run
 from brachiate.analysis.report import player_data, write_report
 from brachiate.evolution import preset
@@ -117,7 +117,7 @@ def test_report_files(report):
                          for g in gaits)
     assert (out / "periodicity_vs_multiplier.png").is_file()
     table = json.loads((out / "claims.json").read_text())
-    assert [c["key"] for c in table] == ["fig3", "fig4", "fig5", "fig6", "fig2"]
+    assert [c["key"] for c in table] == list(REGISTRY)
     page = report.read_text()
     assert "http://" not in page and "https://" not in page and "<link" not in page
 
@@ -154,17 +154,17 @@ def test_periodic_long_fraction_on_a_hand_made_generation(two_runs):
 def test_several_runs_pool_the_correlations(two_runs, tmp_path):
     runs = [load_run(p) for p in two_runs]
     corr = correlations(runs, bootstrap=200)
-    assert set(corr["fig5"]) == {"seed1", "seed2", "pooled"}
-    pooled = corr["fig5"]["pooled"]
-    assert pooled["n"] == 12
-    lo, hi = pooled["pearson_ci"]
-    assert lo <= pooled["pearson"] <= hi
+    assert set(corr["fig5"]) == {"seed1", "seed2", "across runs"}  # Fisher z over runs, no pooled points
+    across = corr["fig5"]["across runs"]
+    assert across["n"] == 2
+    lo, hi = across["pearson_ci"]
+    assert lo <= across["pearson"] <= hi
     table = claims(runs, corr)
     assert all(len(c.per_run) == 2 for c in table)
     page = write_report(two_runs, tmp_path / "both", animation_seconds=1.0)
     assert (tmp_path / "both" / "seed1" / "fig5_mean_periodicity_vs_mean_distance.png").is_file()
     assert (tmp_path / "both" / "seed2" / "history.svg").is_file()
-    assert "pooled" in page.read_text()
+    assert "across runs" in page.read_text()
 
 
 def test_report_cli_bad_input(cli, tmp_path):

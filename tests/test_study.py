@@ -15,7 +15,7 @@ import brachiate
 from brachiate import sweep
 from brachiate.analysis import study
 from brachiate.analysis.stats import block_bootstrap_ci, block_length
-from brachiate.genome import GenomeBounds, random_population
+from brachiate.genome import GENE_NAMES, GenomeBounds, random_population
 from brachiate.periodicity import from_states, states_of
 
 
@@ -93,7 +93,7 @@ def test_the_paper_variant_of_periodicity_is_the_measure():
 
 
 def test_claims_by_run_agree_with_the_run_folders_own_tables(swept):
-    out = study.write_study(swept, null_samples=500)
+    out = study.write_study(swept, null_samples=500, calibration_samples=20)
     by_run = pq.read_table(swept / "study" / "claims_by_run.parquet").to_pylist()
     assert {r["claim"] for r in by_run} == set(study.CLAIMS)
     for name in {r["run"] for r in by_run}:
@@ -113,7 +113,17 @@ def test_claims_by_run_agree_with_the_run_folders_own_tables(swept):
         assert mine["fig5"]["value"] == pytest.approx(r5)
     cells = pq.read_table(swept / "study" / "claims_by_cell.parquet").to_pylist()
     assert {c["cell"] for c in cells} == {"stable_rule=literal", "stable_rule=complete"}
-    assert all(c["runs"] == 2 and c["ci_low"] <= c["rate"] <= c["ci_high"] for c in cells)
+    assert all(c["runs"] == 2 and (c["testable"] == 0 or c["ci_low"] <= c["rate"] <= c["ci_high"]) for c in cells)
+    counted = pq.read_table(swept / "study" / "runs.parquet").to_pylist()
+    for r in counted:  # distinct simulations beside counted ones, from the run's own table
+        ind = pq.read_table(swept / r["run"] / "individuals.parquet").to_pandas()
+        genes = ind[list(GENE_NAMES)]
+        assert r["simulations"] == len(ind) and r["distinct"] == len(genes.drop_duplicates())
+    calib = pq.read_table(swept / "study" / "calibration.parquet").to_pylist()
+    assert {"claim", "test", "alpha", "null", "samples", "false_positive_rate"} <= set(calib[0])
+    tests = pq.read_table(swept / "study" / "tests.parquet").to_pylist()
+    assert {(t["claim"], t["test"]) for t in tests} >= {("fig6", "wilcoxon_fisher_z"), ("trend", "sign_test_tau")}
+    assert all("false_positive_rate" in t for t in tests)
     assert out.read_text().startswith("# Study of s")
     assert "<table>" in (swept / "study" / "study.html").read_text()
 
@@ -126,7 +136,7 @@ def test_failed_runs_are_named_not_dropped(swept, tmp_path):
     t = pq.read_table(copy / "sweep.parquet").to_pylist()
     t[0]["status"], t[0]["error"] = "failed", "RunFolderError: boom"
     pq.write_table(pa.Table.from_pylist(t), copy / "sweep.parquet")
-    text = study.write_study(copy, null_samples=0).read_text()
+    text = study.write_study(copy, null_samples=0, calibration_samples=0).read_text()
     assert f"{t[0]['run']} (failed: RunFolderError: boom)" in text and "3 finished runs" in text
 
 
@@ -163,3 +173,37 @@ def test_a_finished_sweep_gets_its_report_on_request(cli, swept, tmp_path):
     doc = json.loads(r.stdout)
     assert doc["report"] == str(copy / "report" / "report.html") and len(doc["runs"]) == 4
     assert (copy / "report" / "report.html").is_file()
+
+
+def test_an_unknown_measure_is_one_line_before_anything_runs(cli, tmp_path):
+    r = subprocess.run([cli, "study", str(tmp_path / "nowhere"), "--measure", "wobbly", "--quiet"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1, r.stderr
+    assert "unknown measure 'wobbly'" in r.stderr and "paper, steady, scaled" in r.stderr
+    r = subprocess.run([cli, "study", str(tmp_path / "nowhere"), "--calibration-samples", "-1", "--quiet"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--calibration-samples" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_a_claim_declared_once_reaches_the_report_and_the_study(swept, monkeypatch):
+    from brachiate.analysis import claims as claims_module
+    from brachiate.analysis.data import load_run
+
+    registry = dict(claims_module.REGISTRY)
+    monkeypatch.setattr(claims_module, "REGISTRY", registry)
+    monkeypatch.setattr(study, "REGISTRY", registry)
+    claims_module.declare(claims_module.Declaration(
+        "longest_start", "(a claim declared for this test)", "the first generation's longest distance",
+        lambda c: claims_module.Reading(float(c.run.generation(0)["distance"].max()), True)))
+    assert "longest_start" in study.CLAIMS
+    name = sorted(p.name for p in swept.iterdir() if (p / "best.json").is_file())[0]
+    run = load_run(swept / name)
+    (row,) = [c for c in claims_module.claims([run]) if c.key == "longest_start"]
+    assert row.verdict == "holds"
+    s = study.study(swept, null_samples=0, calibration_samples=0)
+    mine = [r for r in s["by_run"] if r["claim"] == "longest_start"]
+    assert {r["run"] for r in mine} == set(s["sweep"].finished)
+    (here,) = [r for r in mine if r["run"] == name]
+    assert here["value"] == pytest.approx(float(run.generation(0)["distance"].max())) and here["holds"]
+    with pytest.raises(ValueError, match="declared twice"):
+        claims_module.declare(registry["fig3"])

@@ -309,9 +309,10 @@ def calibrate(*, samples: int = 1000, seed: int = SEED, runs: int = RUNS, length
     rng = np.random.default_rng(seed)
     per = per_run_samples or samples
     nulls: list[tuple[str, Pairs]] = [("random walks", walks), ("AR(1) φ = 0.8", ar1(0.8))]
-    if series:
-        nulls += [("AR(1) fits of the sweep's runs", fitted(series)),
-                  ("joint phase surrogates of the sweep's runs", joint_phase(series))]
+    usable = [(x, y) for x, y in series or [] if len(x) >= 8 and np.all(np.isfinite(x)) and np.all(np.isfinite(y))]
+    if usable:  # the sweep's own runs, when they are long enough to be fitted
+        nulls += [("AR(1) fits of the sweep's runs", fitted(usable)),
+                  ("joint phase surrogates of the sweep's runs", joint_phase(usable))]
     rows = []
     for claim in ("fig5", "trend"):
         cases = [(name, pairs, None) for name, pairs in nulls]

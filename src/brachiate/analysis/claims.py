@@ -58,23 +58,25 @@ class Context:
 
     def periodicity(self, rows: np.ndarray) -> np.ndarray:
         """The periodicity (of `measure`) of the individuals at `rows` (indices into individuals)."""
-        ind = self.run.individuals
         if self.measure == "paper":
-            return ind["periodicity"][rows]
-        return self.variant(self.measure)[rows]
+            return self.run.individuals["periodicity"][rows]
+        return self.variant(self.measure, rows)
 
-    def variant(self, name: str) -> np.ndarray:
-        """Every individual's periodicity by variant `name`, re-simulating each distinct genome once."""
-        key = ("variant", name)
-        if key not in self.cache:
-            ind = self.run.individuals
-            X = np.ascontiguousarray(np.column_stack([ind[g] for g in GENE_NAMES]))
-            _, first, inverse = np.unique(X.view(np.dtype((np.void, X.dtype.itemsize * X.shape[1]))).ravel(),
-                                          return_index=True, return_inverse=True)
-            v = variants(X[first], body=self.run.config.body, settings=self.run.config.simulation)
-            for n in VARIANTS:
-                self.cache[("variant", n)] = v[n][inverse.ravel()]
-        return self.cache[key]
+    def variant(self, name: str, rows: np.ndarray) -> np.ndarray:
+        """The periodicity by variant `name` of the individuals at `rows`, re-simulating each distinct genome
+        not yet simulated once (every variant of it is kept)."""
+        ind = self.run.individuals
+        rows = np.asarray(rows, int)
+        X = np.ascontiguousarray(np.column_stack([ind[g][rows] for g in GENE_NAMES]))
+        keys = [x.tobytes() for x in X]
+        known = self.cache.setdefault("variants", {})
+        todo = list(dict.fromkeys(k for k in keys if k not in known))
+        if todo:
+            where = {k: i for i, k in reversed(list(enumerate(keys)))}
+            v = variants(X[[where[k] for k in todo]], body=self.run.config.body, settings=self.run.config.simulation)
+            for j, k in enumerate(todo):
+                known[k] = {n: float(v[n][j]) for n in VARIANTS}
+        return np.array([known[k][name] for k in keys], float)
 
     def generation_rows(self, g: int) -> np.ndarray:
         gen = self.run.individuals["generation"]
@@ -205,7 +207,7 @@ def _trend(movers: bool):
 
 def _fig6_primary(c: Context, name: str | None = None) -> Reading:
     rows = c.distinct_complete()
-    p = c.periodicity(rows) if name is None else c.variant(name)[rows]
+    p = c.periodicity(rows) if name is None else c.variant(name, rows)
     eta = c.run.individuals["efficiency"][rows]
     ok = np.isfinite(p) & np.isfinite(eta)
     if ok.sum() < MIN_FIG6:
@@ -433,6 +435,6 @@ def claims(runs: list[RunData], corr: dict | None = None, *, pool: dict | None =
     out = []
     for key, d in REGISTRY.items():
         readings = [p[key] for p in per]
-        out.append(Claim(key, d.paper, d.reading, _measured(d, readings), tuple(x.holds for x in readings),
-                         tuple(x.testable for x in readings)))
+        out.append(Claim(key, d.paper, d.reading, _measured(d, readings), tuple(bool(x.holds) for x in readings),
+                         tuple(bool(x.testable) for x in readings)))
     return out

@@ -157,7 +157,8 @@ def uniform_width(bounds) -> int:
 
 
 def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: float | None = None,
-              level_samples: int = 2000, max_levels: int = 12, measure: str = "paper") -> dict[str, np.ndarray]:
+              level_samples: int | None = None, max_levels: int = 12,
+              measure: str = "paper") -> dict[str, np.ndarray]:
     """Random first-generation brachiators (the run's own first-population distribution) that complete their
     swings: their distance and periodicity (`measure`'s too, and the draw's `level`). The null model of
     `beats_chance`: what survivorship alone gives, with no evolution.
@@ -173,6 +174,7 @@ def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: floa
 
     rng = np.random.default_rng(seed)
     width = uniform_width(config.genome)
+    level_samples = level_samples or max(100, min(2000, samples // 5))
 
     def simulate(u):
         m = evaluate(genomes_from_uniforms(u, config.genome), body=config.body, settings=config.simulation)

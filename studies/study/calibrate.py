@@ -1,0 +1,156 @@
+"""The study's full calibration (docs/study.md, Calibration): every test's false-positive rate at its α on null
+data of the study's shape, written to results/study/calibration/ and docs/study.md.
+
+    .venv/bin/python -m studies.study.calibrate                       # generic nulls and the random pool
+    .venv/bin/python -m studies.study.calibrate --sweep runs/study/controls --random runs/study/random
+    .venv/bin/python -m studies.study.calibrate --samples 2000 --pool 20000
+
+Besides `brachiate.analysis.calibration.calibrate` (random walks, AR(1) series, arms of different
+dependence, and, with --sweep, AR(1) fits and joint phase surrogates of those runs; label permutations of
+the random pool for beats_chance; permutations of η for fig6), it measures beats_chance on random-search
+runs (--random): every generation of a random-search run holds fresh draws from the first-population
+distribution, independent of the other generations', so each generation's fresh 60-swing brachiators are
+one null run; disjoint groups of 30 such null runs are null studies, sign-tested as the study's arms are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from brachiate import runs
+from brachiate.docsection import write_section
+
+ROOT = Path(__file__).resolve().parents[2]
+SECTION = "calibration"  # of docs/study.md
+
+
+def _sweep_data(folder: Path):
+    """Each finished run's (mean D, mean P) series and its last generation's distinct 60-swing (P, η)."""
+    from brachiate.analysis.claims import Context
+    from brachiate.analysis.data import load_run
+    from brachiate.analysis.study import read_sweep_runs
+
+    series, last, config = [], [], None
+    for name in read_sweep_runs(folder).finished:
+        run = load_run(folder / name)
+        c = Context(run)
+        series.append(c.means(False))
+        rows = c.distinct_complete()
+        last.append((run.individuals["periodicity"][rows], run.individuals["efficiency"][rows]))
+        config = config or run.config
+    return series, last, config
+
+
+def random_search_nulls(folder: Path, pool: dict, *, runs_per_study: int = 30) -> tuple[list[float], np.ndarray]:
+    """beats_chance on random-search runs: per generation, the distinct fresh (origin random) 60-swing
+    brachiators against the pool; the per-generation AUCs, and the sign test's rejections at α over disjoint
+    groups of `runs_per_study` testable generations."""
+    from brachiate.analysis import calibration as cal
+    from brachiate.analysis import stats
+    from brachiate.analysis.claims import beats_chance_reading
+    from brachiate.analysis.data import load_run
+    from brachiate.analysis.study import read_sweep_runs
+    from brachiate.genome import GENE_NAMES
+
+    aucs = []
+    for name in read_sweep_runs(folder).finished:
+        run = load_run(folder / name)
+        if run.config.algorithm != "random":
+            continue
+        ind = run.individuals
+        for g in np.unique(ind["generation"]):
+            rows = np.flatnonzero((ind["generation"] == g) & (ind["origin"] == "random")
+                                  & (ind["stop_reason"] == "complete"))
+            rows = rows[stats.distinct_rows(np.column_stack([ind[k][rows] for k in GENE_NAMES]))]
+            r = beats_chance_reading(ind["periodicity"][rows], ind["distance"][rows], pool)
+            if r.testable:
+                aucs.append(r.value)
+    a = np.random.default_rng(cal.SEED).permutation(np.asarray(aucs))
+    groups = a[: a.size // runs_per_study * runs_per_study].reshape(-1, runs_per_study)
+    return aucs, np.array([stats.sign_test(g, 0.5) < cal.ALPHA for g in groups])
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main() -> None:
+    from brachiate.analysis import calibration as cal
+    from brachiate.analysis.study import calibration_markdown, null_pool
+    from brachiate.evolution.config import preset
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--samples", type=int, default=1000, help="null studies per test")
+    parser.add_argument("--pool", type=int, default=20_000, help="random brachiators drawn for the pool")
+    parser.add_argument("--cover", type=float, default=165.0, help="extend the pool to this distance (m)")
+    parser.add_argument("--sweep", type=Path, action="append", default=[], help="a sweep whose runs' series "
+                        "give the fitted and phase-surrogate nulls (repeatable)")
+    parser.add_argument("--random", type=Path, help="a sweep of random-search runs (beats_chance's null)")
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "study" / "calibration")
+    parser.add_argument("--no-doc", action="store_true", help="do not write docs/study.md")
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    series, last = [], []
+    for folder in args.sweep:
+        s, la, _ = _sweep_data(folder)
+        series += s
+        last += la
+    config = preset("paper")
+    pool = null_pool(config, samples=args.pool, cover=args.cover)
+    print(f"pool: {pool['distance'].size} random 60-swing brachiators up to {pool['distance'].max():.1f} m, "
+          f"{int(pool['level'].max())} levels", flush=True)
+    if not last:  # fig6's permutation null needs (P, η) pairs: the pool's own, in groups of a generation's size
+        rng = np.random.default_rng(cal.SEED)
+        from brachiate.genome import random_population
+        from brachiate.simulation import evaluate
+
+        m = evaluate(random_population(rng, 3000, config.genome), body=config.body, settings=config.simulation)
+        ok = np.flatnonzero(m["stop_reason"] == "complete")
+        last = [(m["periodicity"][ok[i:i + 15]], m["efficiency"][ok[i:i + 15]]) for i in range(0, ok.size - 15, 15)]
+    rows = cal.calibrate(samples=args.samples, series=series or None, pool=pool, last=last)
+    print(f"calibrated {len(rows)} tests and nulls in {time.perf_counter() - t0:.0f} s", flush=True)
+    random_note = ""
+    if args.random is not None:
+        aucs, rejects = random_search_nulls(args.random, pool)
+        rows.append(cal.row(cal.test_of("beats_chance", cal.SIGN_AUC),
+                            f"random-search generations ({len(aucs)} testable null runs, groups of 30)", rejects))
+        random_note = (f"On random-search runs ({args.random.name}), {len(aucs)} generations had at least 3 distinct "
+                       f"fresh 60-swing brachiators matched; their AUC has median {np.median(aucs):.3f} and "
+                       f"exceeds 0.5 in {np.mean(np.asarray(aucs) > 0.5):.1%} of them.")
+    wall = time.perf_counter() - t0
+    runs.make_dirs(args.out)
+    runs.write_parquet(args.out / "calibration.parquet", pa.Table.from_pylist(rows))
+    command = "python -m studies.study.calibrate " + " ".join(
+        [f"--samples {args.samples}", f"--pool {args.pool}"] + [f"--sweep {s}" for s in args.sweep]
+        + ([f"--random {args.random}"] if args.random else []))
+    (args.out / "provenance.json").write_text(json.dumps({
+        "command": command, "commit": _commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "wall_s": round(wall, 1), "pool": int(pool["distance"].size), "pool_longest": float(pool["distance"].max()),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores"}, indent=1) + "\n")
+    text = ["", f"Written by `{command}` (commit {_commit()}, {time.strftime('%Y-%m-%d')}, {wall:.0f} s of wall "
+            "time on the shared 2-core machine); the table is results/study/calibration/calibration.parquet. "
+            f"Random pool: {pool['distance'].size} random 60-swing brachiators (±1 N·m), the longest "
+            f"{pool['distance'].max():.1f} m. A rate over 1.5 α is marked: that test decides nothing.", ""]
+    text += calibration_markdown(rows) + [""]
+    if random_note:
+        text += [random_note, ""]
+    if not args.no_doc:
+        write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(text), missing="error")
+    print("\n".join(text))
+
+
+if __name__ == "__main__":
+    main()
