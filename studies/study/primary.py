@@ -23,6 +23,7 @@ from brachiate.docsection import write_section
 
 ROOT = Path(__file__).resolve().parents[2]
 SECTION = "study-primary"  # of docs/study.md
+EARLIER = "study-earlier"  # of docs/study.md: secondary readings of the earlier sweeps' stored statistics
 _GA = "stable_rule={}, genome.torque_max=1.0, mutation.kind=none"
 #: The primary arms: label -> (sweep, cell), as the pre-registration lists them.
 ARMS = {
@@ -43,6 +44,37 @@ def _rows(out: Path, where: tuple[str, str]) -> list[dict] | None:
     if not path.is_file():
         return None
     return [r for r in runs.read_table(path).to_pylist() if r["cell"] == where[1]] or None
+
+
+def earlier(results: Path = ROOT / "results" / "study") -> list[str]:
+    """The trend's secondary test (sign test of the per-run τ against 0, Holm over the cells) on the earlier
+    sweeps' stored per-run statistics (their claims_by_run.parquet, where `trend` is the movers' τ)."""
+    import numpy as np
+
+    from brachiate.analysis import stats
+
+    rows = []
+    for sweep in ("readings", "long"):
+        path = results / sweep / "claims_by_run.parquet"
+        if not path.is_file():
+            continue
+        by_run = [r for r in runs.read_table(path).to_pylist() if r["claim"] == "trend"]
+        for cell in dict.fromkeys(r["cell"] for r in by_run):
+            v = np.array([r["value"] for r in by_run if r["cell"] == cell], float)
+            v = v[np.isfinite(v)]
+            rows.append({"sweep": sweep, "cell": cell, "runs": int(v.size), "positive": int((v > 0).sum()),
+                         "median": float(np.median(v)), "p": stats.sign_test(v, 0.0)})
+    for r, q in zip(rows, stats.holm([r["p"] for r in rows]), strict=True):
+        r["p_holm"] = float(q)
+    out = ["", "Written by `python -m studies.study.primary` from results/study/readings/ and results/study/long/ "
+           "(their claims_by_run.parquet, where the trend's value is Kendall τ of the movers' mean P). Secondary "
+           "and exploratory: a sign test of τ > 0 asks whether mean P rises, not whether selection makes it rise "
+           "(the primary test compares with the neutral control, which these sweeps lack). Holm over the "
+           f"{len(rows)} cells.", "", "| sweep | cell | runs with τ > 0 | median τ | p (sign test) | p (Holm) |",
+           "|---|---|---|---|---|---|"]
+    out += [f"| {r['sweep']} | {r['cell']} | {r['positive']}/{r['runs']} | {r['median']:.2f} | {r['p']:.2g} | "
+            f"{r['p_holm']:.2g} |" for r in rows]
+    return out + [""]
 
 
 def main() -> None:
@@ -75,9 +107,11 @@ def main() -> None:
         (kept / "provenance.json").write_text(json.dumps({
             "command": "python -m studies.study.primary", "arms": {k: list(v) for k, v in ARMS.items()},
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}, indent=1) + "\n")
+    before = earlier()
     if not args.no_doc:
         write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(lines), missing="error")
-    print("\n".join(lines))
+        write_section(ROOT / "docs" / "study.md", EARLIER, "\n".join(before), missing="error")
+    print("\n".join(lines + before))
 
 
 if __name__ == "__main__":

@@ -211,7 +211,10 @@ def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: floa
         keep_u.append(ndtr(z[fresh])), keep_f.append(fz[fresh]), keep_p.append(pz[fresh])
         keep_level.append(np.full(int(fresh.sum()), level))
         rate = accepted / (steps * seeds.size)
-        rho = min(0.98, rho + 0.05) if rate < 0.2 else (max(0.5, rho - 0.05) if rate > 0.5 else rho)
+        if rate < 0.2:  # smaller steps where the level is hard to stay above; larger where it is easy
+            rho = 1 - (1 - rho) / 2
+        elif rate > 0.5:
+            rho = max(0.5, 1 - (1 - rho) * 1.5)
     pool = {"distance": np.concatenate(keep_f), "periodicity": np.concatenate(keep_p),
             "level": np.concatenate(keep_level)}
     if measure != "paper":
