@@ -123,3 +123,31 @@ def test_brunner_munzel_on_separated_groups_is_the_exact_permutation_p():
     p = stats.brunner_munzel(np.arange(5.0) + 10, np.arange(5.0))
     assert p == pytest.approx(1 / comb(10, 5))
     assert stats.brunner_munzel(np.arange(5.0), np.arange(5.0) + 10) == 1.0
+
+
+def test_the_arms_are_tested_against_the_neutral_cell_and_holm_runs_over_the_primary_family():
+    from brachiate.analysis.study import compare, tests_of
+
+    values = {"selection.objective=paper": {"selection.objective": "paper"},
+              "selection.objective=neutral": {"selection.objective": "neutral"}}
+    rows = []
+    for cell, shift in (("selection.objective=paper", 0.6), ("selection.objective=neutral", 0.0)):
+        for i in range(20):
+            rows.append({"run": f"{cell}{i}", "cell": cell, "claim": "fig5", "holds": False, "testable": True,
+                         "value": float(np.tanh(shift + 0.02 * i))})
+    calibration = [cal.row(cal.test_of("fig5", cal.BM_NEUTRAL), "walks", np.zeros(100, bool))]
+    tests = tests_of(rows, values, calibration)
+    (t,) = [r for r in tests if r["claim"] == "fig5" and r["test"] == cal.BM_NEUTRAL]
+    assert t["cell"] == "selection.objective=paper" and t["reference"] == "selection.objective=neutral"
+    assert t["p"] < 1e-6 and t["verdict"] == "rejects the null" and t["false_positive_rate"] == 0.0
+    assert not [r for r in tests if r["cell"] == "selection.objective=neutral"]
+    arm = [dict(r, cell="a") for r in rows if r["cell"].endswith("paper")]
+    neutral = [r for r in rows if r["cell"].endswith("neutral")]
+    fam = compare({"a": arm, "b": neutral}, neutral, calibration=calibration)
+    primary = [r for r in fam if r["claim"] == "fig5"]
+    assert len(primary) == 2 and all(r["family"] == "primary" for r in fam)
+    # Holm over the whole primary family: the adjusted p is at least the raw one
+    assert all(r["p_holm"] >= r["p"] for r in fam if np.isfinite(r["p"]))
+    flagged = [cal.row(cal.test_of("fig5", cal.BM_NEUTRAL), "walks", np.ones(100, bool))]
+    (t,) = [r for r in tests_of(rows, values, flagged) if r["test"] == cal.BM_NEUTRAL and r["claim"] == "fig5"]
+    assert t["verdict"] == "test flagged: no verdict"
