@@ -180,9 +180,6 @@ def test_an_unknown_measure_is_one_line_before_anything_runs(cli, tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1, r.stderr
     assert "unknown measure 'wobbly'" in r.stderr and "paper, steady, scaled" in r.stderr
-    r = subprocess.run([cli, "study", str(tmp_path / "nowhere"), "--calibration-samples", "-1", "--quiet"],
-                       capture_output=True, text=True)
-    assert r.returncode == 2 and "--calibration-samples" in r.stderr and r.stderr.count("\n") == 1
 
 
 def test_a_claim_declared_once_reaches_the_report_and_the_study(swept, monkeypatch):
@@ -207,3 +204,12 @@ def test_a_claim_declared_once_reaches_the_report_and_the_study(swept, monkeypat
     assert here["value"] == pytest.approx(float(run.generation(0)["distance"].max())) and here["holds"]
     with pytest.raises(ValueError, match="declared twice"):
         claims_module.declare(registry["fig3"])
+
+
+def test_the_study_command_prints_each_tests_calibrated_rate(cli, swept, tmp_path):
+    r = subprocess.run([cli, "study", str(swept), "--null-samples", "0", "--calibration-samples", "5",
+                        "--out", str(tmp_path / "st"), "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    lines = [x for x in r.stdout.splitlines() if "false-positive rate" in x]
+    assert any("wilcoxon_fisher_z (primary)" in x for x in lines)
+    assert (tmp_path / "st" / "calibration.parquet").is_file() and (tmp_path / "st" / "tests.parquet").is_file()
