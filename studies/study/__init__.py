@@ -65,14 +65,19 @@ def run_sweeps(out: Path, local: int, names=SWEEPS) -> dict:
     return times
 
 
+def _held(r: dict) -> str:
+    """Holds over the testable runs, its Wilson interval, and the untestable runs counted beside."""
+    n = r.get("testable", r["runs"])
+    text = f"{r['holds']}/{n} [{r['ci_low']:.2f}, {r['ci_high']:.2f}]" if n else "untestable"
+    return text + (f" ({r['runs'] - n} untestable)" if n and r["runs"] > n else "")
+
+
 def _table(rows: list[dict], claims: list[str]) -> list[str]:
     cells = list(dict.fromkeys(r["cell"] for r in rows))
     at = {(r["cell"], r["claim"]): r for r in rows}
     out = ["| cell | " + " | ".join(claims) + " |", "|---|" + "---|" * len(claims)]
     for c in cells:
-        out.append(f"| {c} | " + " | ".join(
-            f"{at[c, k]['holds']}/{at[c, k]['runs']} [{at[c, k]['ci_low']:.2f}, {at[c, k]['ci_high']:.2f}]"
-            if (c, k) in at else "—" for k in claims) + " |")
+        out.append(f"| {c} | " + " | ".join(_held(at[c, k]) if (c, k) in at else "—" for k in claims) + " |")
     return out
 
 
@@ -102,7 +107,7 @@ def numbers(out: Path, times: dict, names=SWEEPS) -> str:
         kept = ROOT / "results" / "study" / name  # the tables, committed
         kept.mkdir(parents=True, exist_ok=True)
         for f in ("claims_by_run.parquet", "claims_by_cell.parquet", "effects.parquet", "emergence.parquet",
-                  "study.html"):
+                  "tests.parquet", "calibration.parquet", "runs.parquet", "study.html"):
             if (folder / "study" / f).is_file():
                 shutil.copyfile(folder / "study" / f, kept / f)
         shutil.copyfile(folder / "sweep.parquet", kept / "sweep.parquet")  # the per-run final measures
