@@ -84,7 +84,11 @@ def main() -> None:
     parser.add_argument("--evolved", type=Path, action="append", default=[], help="sweeps whose last generations' "
                         "distinct 60-swing brachiators are the evolved group (repeatable)")
     parser.add_argument("--no-doc", action="store_true")
+    parser.add_argument("--doc-only", action="store_true", help="rewrite the section from front.json, run nothing")
     args = parser.parse_args()
+    if args.doc_only:
+        rewrite_doc()
+        return
     t0 = time.perf_counter()
     gaits = json.loads((ROOT / "results" / "fronts" / "gaits.json").read_text())
     m = gaits["members"]["torque_max_1"]
@@ -100,34 +104,61 @@ def main() -> None:
     out = ROOT / "results" / "study" / "front"
     out.mkdir(parents=True, exist_ok=True)
     wall = time.perf_counter() - t0
-    doc = {"command": "python -m studies.study.front " + " ".join(f"--evolved {e}" for e in args.evolved),
+    doc = {"command": ("python -m studies.study.front " + " ".join(f"--evolved {e}" for e in args.evolved)).strip(),
            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "wall_s": round(wall, 1),
-           "pool": int(pool["distance"].size), "pool_longest": float(pool["distance"].max()), "bands": table,
-           "front_vs_random_auc": auc, "front_members_matched": matched, "front_members": int(front["distance"].size),
-           "stability": stab}
+           "groups": names_of(groups), "pool": int(pool["distance"].size),
+           "pool_longest": float(pool["distance"].max()),
+           "bands": table, "front_vs_random_auc": auc, "front_members_matched": matched,
+           "front_members": int(front["distance"].size), "stability": stab}
     (out / "front.json").write_text(json.dumps(doc, indent=1) + "\n")
-    names = list(groups)
-    lines = ["", f"Written by `{doc['command'].strip()}` ({time.strftime('%Y-%m-%d')}, {wall:.0f} s); "
+    lines = doc_lines(doc)
+    if not args.no_doc:
+        write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(lines), missing="error")
+    print("\n".join(lines))
+
+
+def names_of(groups: dict) -> list[str]:
+    return list(groups)
+
+
+def doc_lines(doc: dict) -> list[str]:
+    """docs/study.md's section from front.json's content."""
+    names = doc.get("groups") or [k[:-2] for k in doc["bands"][0] if k.endswith("_n")]
+    lines = ["", f"Written by `{doc['command']}` ({doc['written'][:10]}, {doc['wall_s']:.0f} s); "
              "results/study/front/front.json. Front: the ±1 N·m reference front's members (results/fronts); "
              f"random: {doc['pool']} random 60-swing brachiators, the longest {doc['pool_longest']:.1f} m. "
              "Median P (count) per distance band:", "",
              "| band | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for r in table:
+    for r in doc["bands"]:
         lines.append(f"| {r['band']} | " + " | ".join(
             f"{r[f'{n}_median_P']:.1f} ({r[f'{n}_n']})" if r[f"{n}_n"] else "— (0)" for n in names) + " |")
+    stab, m = doc["stability"], doc["front_members_matched"]
     mt = stab["most_efficient"]
-    lines += ["", f"Distance-matched (20 random within ±2.5 m each), {matched} of {doc['front_members']} front "
-              f"members have random matches; their AUC against them is {auc:.2f} (0.5: no more periodic than "
-              "random brachiators of the same distance). Members beyond the pool's reach are not compared.",
-              "", f"Stability: {stab['stable']} of {stab['gaits']} front gaits' fixed points are stable; among "
+    if m:
+        lines += ["", f"Distance-matched (20 random within ±2.5 m each), {m} of {doc['front_members']} front members "
+                  f"have random matches; their AUC against them is {doc['front_vs_random_auc']:.2f} (0.5: no more "
+                  "periodic than random brachiators of the same distance). Members beyond the pool's reach are not "
+                  "compared."]
+    else:
+        lines += ["", f"None of the {doc['front_members']} front members has 20 random matches within ±2.5 m: "
+                  "the front's members lie either below the shortest random 60-swing brachiator (the "
+                  "efficiency experts, a few metres) or beyond the longest one, even with the pool extended by "
+                  "subset simulation; whether the front is more periodic than chance at its own distance cannot "
+                  "be measured this way, and the comparison of the front with random brachiators in "
+                  "docs/optimisers.md is not distance-matched."]
+    lines += ["", f"Stability: {stab['stable']} of {stab['gaits']} front gaits' fixed points are stable; among "
               "the most efficient " + ", ".join(f"{n}: {k} stable" for n, k in
                                                 stab["stable_among_most_efficient"].items())
               + f". The most efficient ({mt['efficiency']:.2f} m/J) has spectral radius "
               f"{mt['spectral_radius']:.2f} ({'stable' if mt['stable'] else 'unstable'}); Spearman ρ(η, |λ|max) "
-              f"= {stab['spearman_eta_radius']:.2f}.", ""]
-    if not args.no_doc:
-        write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(lines), missing="error")
-    print("\n".join(lines))
+              f"= {stab['spearman_eta_radius']:.2f} (the more efficient, the less stable).", ""]
+    return lines
+
+
+def rewrite_doc() -> None:
+    """The section again from results/study/front/front.json, nothing recomputed."""
+    doc = json.loads((ROOT / "results" / "study" / "front" / "front.json").read_text())
+    write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(doc_lines(doc)), missing="error")
 
 
 if __name__ == "__main__":
