@@ -77,6 +77,35 @@ def earlier(results: Path = ROOT / "results" / "study") -> list[str]:
     return out + [""]
 
 
+DRY = "study-dry-run"  # of docs/study.md
+
+
+def dry_run(calib: Path = ROOT / "runs" / "calib") -> list[str]:
+    """The primary family's tests on the calibration seeds (10000-10019; exploratory, not the verdict): the
+    paper's GA and random search (studies/study/calibration_random.toml) against the neutral runs
+    (calibration_neutral.toml), each sweep studied first by `brachiate study`."""
+    import numpy as np
+
+    from brachiate.analysis.study import compare, read_by_run, tests_markdown
+
+    sweep, neutral = read_by_run(calib / "sweep" / "study"), read_by_run(calib / "neutral" / "study")
+    arms = {f"{label} (seeds 10000-10019)": [r for r in sweep if r["cell"] == f"algorithm={name}"]
+            for label, name in (("GA paper", "paper"), ("random search", "random"))}
+    cal = runs.read_table(ROOT / "results" / "study" / "calibration" / "calibration.parquet").to_pylist()
+    rows = compare(arms, neutral, calibration=cal)
+
+    def med(claim):
+        v = np.array([r["value"] for r in neutral if r["claim"] == claim and r["testable"]], float)
+        return f"{np.median(v):.2f} ({int((v > 0.5 if claim == 'beats_chance' else v > 0).sum())} of {v.size} above " \
+               f"{'0.5' if claim == 'beats_chance' else '0'})"
+    return ["", "Written by `python -m studies.study.primary --dry-run` after `brachiate study runs/calib/neutral "
+            "--null-samples 10000 --calibration-samples 100` and the same for runs/calib/sweep. Exploratory: 20 runs "
+            "an arm on the calibration seeds, a check of the pipeline and of what the tests mean, not a verdict.",
+            "", *tests_markdown(rows), "",
+            f"The neutral runs themselves: fig5 r median {med('fig5')}, trend τ median {med('trend')}, "
+            f"beats_chance AUC median {med('beats_chance')}.", ""]
+
+
 def main() -> None:
     from brachiate.analysis.study import compare, tests_markdown
 
@@ -85,7 +114,14 @@ def main() -> None:
     parser.add_argument("--calibration", type=Path, default=ROOT / "results" / "study" / "calibration"
                         / "calibration.parquet", help="the full calibration's table")
     parser.add_argument("--no-doc", action="store_true")
+    parser.add_argument("--dry-run", action="store_true", help="the family on the calibration seeds (runs/calib)")
     args = parser.parse_args()
+    if args.dry_run:
+        lines = dry_run()
+        if not args.no_doc:
+            write_section(ROOT / "docs" / "study.md", DRY, "\n".join(lines), missing="error")
+        print("\n".join(lines))
+        return
     arms = {label: rows for label, where in ARMS.items() if (rows := _rows(args.out, where))}
     neutral, distance = _rows(args.out, NEUTRAL), _rows(args.out, DISTANCE)
     calibration = runs.read_table(args.calibration).to_pylist() if args.calibration.is_file() else []
