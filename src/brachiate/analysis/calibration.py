@@ -215,7 +215,8 @@ def per_run(test_key: str, pairs: Pairs, *, samples: int, rng, length: int = LEN
             starts = rng.integers(0, length - b + 1, size=(resamples, -(-length // b)))
             idx = (starts[:, :, None] + np.arange(b)).reshape(resamples, -1)[:, :length]
             tau = stats.rowwise_kendall_b(g[idx], y[i][idx])
-            out.append(np.percentile(tau[np.isfinite(tau)], 2.5) > 0)
+            tau = tau[np.isfinite(tau)]
+            out.append(bool(tau.size) and np.percentile(tau, 2.5) > 0)
         return np.array(out)
     raise KeyError(test_key)
 
@@ -282,6 +283,8 @@ def fig6(last: list[tuple[np.ndarray, np.ndarray]], *, samples: int, rng, runs: 
         ok = np.isfinite(a) & np.isfinite(b)
         if ok.sum() >= 5 and np.ptp(a[ok]) > 0 and np.ptp(b[ok]) > 0:
             ranks.append((sps.rankdata(a[ok]), sps.rankdata(b[ok])))
+    if not ranks:
+        return np.zeros(0, bool)
     pick = rng.integers(0, len(ranks), (samples, runs))
     z = np.empty((samples, runs))
     for i, (ra, rb) in enumerate(ranks):  # every draw of run i at once: η's ranks permuted within the run
@@ -337,9 +340,9 @@ def calibrate(*, samples: int = 1000, seed: int = SEED, runs: int = RUNS, length
         if earlier:
             rows.append(row(test_of("beats_chance", MW_MEMBERS), null + ", 90 members of 20 distinct",
                             res[MW_MEMBERS]))
-    if last:
-        rows.append(row(test_of("fig6", WILCOXON_Z), "η permuted within each run",
-                        fig6(last, samples=samples, rng=rng, runs=runs)))
+    rejects = fig6(last, samples=samples, rng=rng, runs=runs) if last else np.zeros(0, bool)
+    if rejects.size:
+        rows.append(row(test_of("fig6", WILCOXON_Z), "η permuted within each run", rejects))
     return rows
 
 

@@ -493,7 +493,10 @@ def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None, 
                 r: Reading = beats_chance_reading(p, d, pools.get(key))
                 by_run.append({"run": name, "cell": cell, "claim": claim, "value": float(r.value),
                                "holds": bool(r.holds), "testable": bool(r.testable)})
-    calibration = cal.calibrate(samples=calibration_samples, series=series,
+    # null studies of this sweep's shape: its runs' length and its cells' number of runs
+    length = max(4, int(np.median([len(x) for x, _ in series])))
+    per_cell = max(2, int(np.median([sum(r["cell"] == c for r in run_rows) for c in cell_values])))
+    calibration = cal.calibrate(samples=calibration_samples, series=series, runs=per_cell, length=length,
                                 pool=next(iter(pools.values()), None), last=last) if calibration_samples else []
     tests = tests_of(by_run, cell_values, calibration, reference_rows)
     cells = by_cell(by_run)
