@@ -136,6 +136,7 @@ QUICK = {
     "orbit_periodicity": ["tests/test_periodicity_gait.py::"
                           + "test_projecting_a_front_gaits_start_onto_its_fixed_point_leaves_its_efficiency"],
     "evolution.illumination": ["tests/test_frontier.py::test_map_elites_is_deterministic_given_its_seed"],
+    "analysis.calibration": ["tests/test_study_calibration.py::test_fig6_wilcoxon_holds_its_level_under_permutation"],
 }
 #: The checks of the repository itself, in the tier too.
 QUICK_ALSO = ["tests/test_architecture.py", "tests/test_dependencies.py", "tests/test_standalone.py"]

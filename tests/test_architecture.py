@@ -205,7 +205,7 @@ INNER_LAYERS = {
         ("run",),
     ),
     "analysis": (
-        ("data", "fronts", "geometry", "indicators", "linked", "placement", "stats"),
+        ("data", "fronts", "geometry", "indicators", "linked", "placement", "stats", "calibration"),
         ("animation", "archive", "claims"),
         ("figures", "study"),
         ("report", "explore"),
