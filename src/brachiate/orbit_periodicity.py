@@ -66,7 +66,7 @@ class GaitReading:
 def with_start(genome, start) -> np.ndarray:
     """The genome with its start (α0, θ0, ω0) replaced by `start`, torques unchanged."""
     g = np.array(as_genome(genome), dtype=float)
-    g[:3] = np.asarray(start, dtype=float)
+    split(g).start[...] = np.asarray(start, dtype=float)
     return g
 
 
