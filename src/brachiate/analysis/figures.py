@@ -17,11 +17,14 @@ with nothing to draw is not drawn: its builder returns None, and
 
 from __future__ import annotations
 
+import re
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from . import placement
 from .data import RunData
@@ -81,9 +84,10 @@ def _drawable(x, y) -> bool:
 
 
 def _corr_text(c) -> str:
+    """The correlations of a figure's points, as a description: no p-value, since the points of a run are
+    not independent (fig. 5's are one a generation of one population); the claims table tests the claims."""
     return (
-        f"Pearson r = {c.pearson:.3f} (p = {c.pearson_p:.2g})\n"
-        f"Spearman ρ = {c.spearman:.3f} (p = {c.spearman_p:.2g})\nn = {c.n}"
+        f"Pearson r = {c.pearson:.3f}, Spearman ρ = {c.spearman:.3f}\nn = {c.n}"
         + (f", {c.excluded} non-finite left out" if c.excluded else "")
     )
 
@@ -119,11 +123,19 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
     x0, x1 = float(xs.min()) - 0.25, float(xs.max()) + 0.25
     holds = np.array([float(tr.hold[0])] + [g.x for g in res.grabs])
     y0, y1 = -2.0 * body.arm_length - 0.15, 0.3
-    margins = (0.75, 0.85, 0.1, 0.6)  # the legend in the bottom margin
-    panel = (1.7 * frames - margins[0] - margins[2]) / (frames + 0.08 * (frames - 1))  # each panel's width
-    fig = placement.new_figure((1.7 * frames, margins[1] + margins[3] + panel * (y1 - y0) / (x1 - x0)), margins=margins)
-    fig.subplots_adjust(wspace=0.08)
-    axes = np.atleast_1d(fig.subplots(1, frames, sharey=True))
+    margins = (0.8, 0.95, 0.15, 0.6)  # the legend in the bottom margin
+    cols = min(frames, 4)
+    rows_ = -(-frames // cols)
+    wgap, hgap = 0.08, 0.5  # between panels: a fraction of a panel's width; [inch] for the x label and title
+    panel = (placement.WIDE - margins[0] - margins[2]) / (cols + wgap * (cols - 1))  # each panel's width
+    height = panel * (y1 - y0) / (x1 - x0)
+    fig = placement.new_figure((placement.WIDE, margins[1] + margins[3] + rows_ * height + (rows_ - 1) * hgap),
+                               margins=margins)
+    fig.subplots_adjust(wspace=wgap, hspace=hgap / height)
+    axes = np.atleast_1d(fig.subplots(rows_, cols, sharey=True, sharex=False)).ravel()
+    for ax in axes[frames:]:
+        ax.set_visible(False)
+    axes = axes[:frames]
     for j, ax in enumerate(axes):
         h, s, f, p = (pts[n][j] for n in ("hand", "shoulder", "free_hand", "hip"))
         ax.axhline(0.0, color="0.3", lw=3)
@@ -136,15 +148,17 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
-        ax.set_title(f"t = {times[j] - times[0]:.2f} s", fontsize=9)
-        ax.set_xlabel("x [m]")
-    axes[0].set_ylabel("height [m] (ceiling at 0)")
+        ax.set_title(f"t = {times[j] - times[0]:.2f} s")
+        if j >= frames - cols:
+            ax.set_xlabel("x [m]")
+        if j % cols == 0:
+            ax.set_ylabel("height [m]")
     handles = axes[-1].get_lines()[1:4]
-    fig.legend(handles, [h.get_label() for h in handles], loc="lower center", ncols=3, fontsize=8,
+    fig.legend(handles, [h.get_label() for h in handles] , loc="lower center", ncols=4,
                bbox_to_anchor=(0.5, 0.0))
     fig.suptitle(
         f"Fig. 2 — swing {k + 1} of {res.swings} of the best brachiator ({res.distance:.1f} m, "
-        f"{res.efficiency:.3g} m/J); ▼ handholds"
+        f"{res.efficiency:.3g} m/J); ▼ handholds, ceiling at 0"
     )
     return placement.finish(fig)
 
@@ -158,7 +172,7 @@ def pareto_chart(run: RunData, generation: int = 0) -> Figure | None:
     d, e, rank = g["distance"], g["efficiency"], g["rank"]
     if not _drawable(d, e):
         return None
-    fig = placement.new_figure((6.4, 4.6), margins=placement.ONE_AXES)
+    fig = placement.new_figure(placement.ONE, margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     other = rank > 2
     n_inf = scatter_with_inf(ax, d, e, gid="points", color="0.6", s=14, label="other")
@@ -178,7 +192,7 @@ def pareto_chart(run: RunData, generation: int = 0) -> Figure | None:
     if n_inf:
         note += f"\n{n_inf} with η = +∞ ({INF_NOTE})"
     placement.note(ax, note)
-    placement.legend(ax, fontsize=8)
+    placement.legend(ax, fontsize=placement.SMALL)
     return placement.finish(fig)
 
 
@@ -188,7 +202,7 @@ def _last_generation_scatter(run: RunData, x: str, y: str, *, xlabel: str, ylabe
     g = run.generation(-1)
     if not _drawable(g[x], g[y]):
         return None
-    fig = placement.new_figure((6.4, 4.6), margins=placement.ONE_AXES)
+    fig = placement.new_figure(placement.ONE, margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     n_inf = scatter_with_inf(ax, g[x], g[y], gid="points", color=color, s=18)
     c = correlate(g[x], g[y])
@@ -221,7 +235,7 @@ def mean_periodicity_vs_mean_distance(run: RunData) -> Figure | None:
     data = fig5_data(run)
     if not _drawable(data["mean_distance"], data["mean_periodicity"]):
         return None
-    fig = placement.new_figure((6.4, 4.6))  # constrained: its colour bar beside the axes, and a note outside if need be
+    fig = placement.new_figure(placement.ONE)  # constrained: its colour bar beside the axes, a note outside
     ax = fig.add_subplot()
     col = ax.scatter(data["mean_distance"], data["mean_periodicity"], c=data["generation"], cmap="viridis", s=24)
     col.set_gid("points")
@@ -249,14 +263,14 @@ def history(run: RunData) -> Figure | None:
     g = gen["generation"]
     if not len(g):
         return None
-    fig = placement.new_figure((12, 4), margins=(0.7, 0.55, 0.15, 0.6))
-    fig.subplots_adjust(wspace=0.28)  # room for the tick labels and label of the next panel's y axis
+    fig = placement.new_figure((placement.WIDE, 4.2), margins=(0.75, 0.6, 0.15, 0.6))
+    fig.subplots_adjust(wspace=0.4)  # room for the tick labels and label of the next panel's y axis
     ax1, ax2, ax3 = fig.subplots(1, 3)
     ax1.plot(g, gen["max_distance"], label="best", color="C3")
     ax1.plot(g, gen["mean_distance"], label="mean", color="C0")
     ax1.set_xlabel("generation")
     ax1.set_ylabel("distance [m]")
-    placement.legend(ax1, fontsize=8)
+    placement.legend(ax1, fontsize=placement.SMALL)
     ax1.set_title("distance")
     best_e = gen["max_efficiency"].astype(float)
     fin = np.isfinite(best_e)
@@ -269,7 +283,7 @@ def history(run: RunData) -> Figure | None:
         placement.note(ax2, f"{int((~fin).sum())} generations with best η = +∞ ({INF_NOTE})")
     ax2.set_xlabel("generation")
     ax2.set_ylabel("efficiency [m/J]")
-    placement.legend(ax2, fontsize=8)
+    placement.legend(ax2, fontsize=placement.SMALL)
     _title(ax2, "efficiency")
     shown = list(range(0, run.last_generation + 1, 10))
     if shown[-1] != run.last_generation:
@@ -284,7 +298,7 @@ def history(run: RunData) -> Figure | None:
     ax3.set_yscale("log")
     ax3.set_xlabel("distance D [m]")
     ax3.set_ylabel("efficiency η [m/J] (log)")
-    placement.legend(ax3, fontsize=7)
+    placement.legend(ax3, fontsize=placement.SMALL)
     ax3.set_title("first front every ten generations")
     fig.suptitle(f"History of {run.name}: {run.config.algorithm}, preset {run.config.preset}, seed {run.config.seed}")
     return placement.finish(fig)
@@ -332,7 +346,7 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     settings = run.config.simulation
     knots = settings.knot_dt * np.arange(N_KNOTS)
     t_end = max(settings.swing_time_max, knots[-1])
-    fig = placement.new_figure((11, 4), margins=(0.75, 0.55, 0.15, 0.6))
+    fig = placement.new_figure((placement.WIDE, 4.2), margins=(0.8, 0.6, 0.15, 0.6))
     fig.subplots_adjust(wspace=0.06)
     axes = fig.subplots(1, 2, sharey=True)
     for j, b in enumerate(best):
@@ -350,7 +364,7 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
         ax.set_xlabel("swing time t [s] (knots ●)")
         ax.set_title(f"motor {motor} ({what} against the torso)")
     axes[0].set_ylabel("torque τ [N·m]")
-    placement.legend(axes[0], fontsize=7)
+    placement.legend(axes[0], fontsize=placement.SMALL)
     fig.suptitle(f"Torque curves of the best brachiators of {run.name}, generation {run.last_generation}")
     return placement.finish(fig)
 
@@ -371,9 +385,10 @@ def return_map(run: RunData) -> Figure | None:
     if not fp.converged:  # the run is far from any: search from its start and its grab states
         search = fixed_points_of(run.best["genome"], body=body, settings=settings)
         fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
-    fig = placement.new_figure((13, 4), margins=(0.75, 0.55, 0.7, 0.6))  # the colour bar right of the last panel
-    fig.subplots_adjust(wspace=0.32)
-    axes = fig.subplots(1, 3)
+    # the distance to s* over the whole width above, the two projections of the grab states below
+    fig = placement.new_figure((placement.WIDE, 7.4), margins=(0.8, 0.6, 0.75, 0.6))
+    grid = fig.add_gridspec(2, 3, width_ratios=(1, 1, 0.04), height_ratios=(0.8, 1), hspace=0.42, wspace=0.28)
+    axes = [fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])]
     k = np.arange(1, len(states) + 1)
     names = ("α [rad]", "θ [rad]", "ω [rad/s]")
     for ax, (a, b) in zip(axes[1:], ((0, 1), (1, 2)), strict=True):
@@ -384,23 +399,23 @@ def return_map(run: RunData) -> Figure | None:
             star = ax.scatter([fp.state[a]], [fp.state[b]], marker="*", s=160, color="C3", zorder=3,
                               edgecolors="k", linewidths=0.5, label="fixed point s*")
             star.set_gid("fixed_point")
-            placement.legend(ax, fontsize=8)
+        ax.xaxis.set_major_locator(MaxNLocator(5))  # tick labels of a few digits each, apart
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])
-        ax.set_title(f"{names[b].split()[0]} against {names[a].split()[0]} at each grab")
-    fig.colorbar(sc, ax=axes[1:], label="swing", fraction=0.05, pad=0.02)
+        ax.set_title(f"{names[b].split()[0]} against {names[a].split()[0]} at each grab"
+                     + (" (★ s*)" if fp is not None else ""))
+    fig.colorbar(sc, cax=fig.add_subplot(grid[1, 2]), label="swing")
     ax = axes[0]
     if fp is not None:
         dist = np.linalg.norm(states - fp.state, axis=1)
         (line,) = ax.semilogy(k, np.maximum(dist, 1e-16), "o-", ms=3, lw=1, color="C0")
         line.set_gid("distance_to_fixed_point")
         ax.set_ylabel("‖s_k − s*‖ (log)")
-        ax.set_title("distance to the fixed point")
         mu = fp.multipliers[np.argmax(np.abs(fp.multipliers))] if fp.multipliers.size else complex("nan")
         turn = abs(float(np.degrees(np.angle(mu))))
-        placement.note(ax, f"s* = ({fp.state[0]:.4f}, {fp.state[1]:.4f}, {fp.state[2]:.4f})\n"
-                  f"max |μ| = {fp.spectral_radius:.3f} ({'stable' if fp.stable else 'unstable'}), "
-                  f"{turn:.0f}° a swing\nlast state {dist[-1]:.3g} from s*")
+        ax.set_title(f"distance to the fixed point s* = ({fp.state[0]:.4f}, {fp.state[1]:.4f}, {fp.state[2]:.4f}): "
+                     f"max |μ| = {fp.spectral_radius:.3f} ({'stable' if fp.stable else 'unstable'}), {turn:.0f}° a "
+                     f"swing; last state {dist[-1]:.3g} from s*")
     else:
         step = np.linalg.norm(np.diff(states, axis=0), axis=1)
         (line,) = ax.semilogy(k[1:], np.maximum(step, 1e-16), "o-", ms=3, lw=1, color="C0")
@@ -421,7 +436,7 @@ def hypervolume_per_generation(run_list: list[RunData], *, groups: dict[str, str
     curves = [(r, g, h) for r, g, h in curves if np.isfinite(h).any()]
     if not curves:
         return None
-    fig = placement.new_figure((7.5, 4.6), margins=placement.ONE_AXES)
+    fig = placement.new_figure(placement.ONE, margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     keys = [groups.get(r.name, r.name) if groups else r.name for r, _, _ in curves]
     order = list(dict.fromkeys(keys))
@@ -434,11 +449,11 @@ def hypervolume_per_generation(run_list: list[RunData], *, groups: dict[str, str
         line.set_gid(f"hv_{r.name}")
         labelled.add(key)
     ax.set_xlabel("generation")
-    ax.set_ylabel("hypervolume (hypervolume_u)")
+    ax.set_ylabel("hypervolume (area in the unit square)")
     ax.set_ylim(0.0, max(float(np.nanmax(h)) for _, _, h in curves) * 1.08 or 1.0)
     ax.set_title(f"Hypervolume per generation, {len(curves)} run{'s' if len(curves) > 1 else ''}")
     if groups is not None or len(curves) <= 10:
-        placement.legend(ax, fontsize=7, title="group" if groups else None)
+        placement.legend(ax, fontsize=placement.SMALL, title="group" if groups else None)
     return placement.finish(fig)
 
 
@@ -448,7 +463,7 @@ def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
     ok = [r for r in rows if r["converged"]]
     if not ok:
         return None
-    fig = placement.new_figure((6.4, 4.6), margins=placement.ONE_AXES)
+    fig = placement.new_figure(placement.ONE, margins=placement.ONE_AXES)
     ax = fig.add_subplot()
     x = np.array([r["spectral_radius"] for r in ok])
     y = np.array([r["periodicity"] for r in ok])
@@ -458,12 +473,11 @@ def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
     b = ax.scatter(x[~stable], y[~stable], color="C3", marker="x", s=30, label="unstable gait")
     b.set_gid("unstable")
     ax.axvline(1.0, color="0.5", ls="--", lw=1, gid="guide_unit_circle")
-    placement.legend(ax, fontsize=8)
-    c = correlate(x, y)
-    note = f"Spearman ρ = {c.spearman:.3f} (p = {c.spearman_p:.2g}), n = {c.n}"
+    placement.legend(ax, fontsize=placement.SMALL)
+    note = f"{len(ok)} brachiators"
     failed = len(rows) - len(ok)
     if failed:
-        note += f"\n{failed} of {len(rows)} without a fixed point (not drawn)"
+        note += f"; {failed} of {len(rows)} without a fixed point (not drawn)"
     placement.note(ax, note)
     if np.all(x > 0):
         ax.set_xscale("log")
@@ -473,38 +487,191 @@ def periodicity_vs_multiplier(rows: list[dict]) -> Figure | None:
     return placement.finish(fig)
 
 
-# -- what the report draws ------------------------------------------------------------------------
+# -- the registry: every figure declared once -----------------------------------------------------
 
 
 @dataclass(frozen=True)
 class FigureSpec:
-    """One figure the report draws for each run: its file name, its builder, and the one line the report
-    shows instead when the builder returns None (nothing to draw)."""
+    """One figure, declared once (`declare`): read by the report (its order, its caption) and by
+    `brachiate figures` (`write_figures`).
 
-    key: str
-    draw: Callable[[RunData], Figure | None]
-    empty: str
+    `name`: its file name (without suffix). `caption`: one sentence saying what it shows, the report's
+    caption under it. `order`: its place in the report, the paper's figures first, in the paper's order.
+    `draw`: its builder, from one `RunData` (`scope` "run") or from the list of the report's runs
+    (`scope` "runs"); it returns None where there is nothing to draw, and the report then shows `empty`
+    (why, one line) instead. `claims`: the keys of the paper's claims it shows (analysis.claims).
+    """
+
+    name: str
+    caption: str
+    order: int
+    draw: Callable
+    claims: tuple[str, ...] = ()
+    empty: str = "nothing to draw"
+    scope: str = "run"
+
+    @property
+    def key(self) -> str:
+        """The figure's name (its file name), as the report's code has called it."""
+        return self.name
 
 
-RUN_FIGURES: tuple[FigureSpec, ...] = (
-    FigureSpec("fig2_filmstrip", filmstrip, "the best brachiator has no trajectory"),
-    FigureSpec("fig3_pareto_first_generation", pareto_chart, "the first generation has no measured brachiator"),
-    FigureSpec("fig4_periodicity_vs_distance", periodicity_vs_distance,
-               "no brachiator of the last generation has both a distance and a periodicity"),
-    FigureSpec("fig5_mean_periodicity_vs_mean_distance", mean_periodicity_vs_mean_distance,
-               "no generation has a finite mean distance and mean periodicity"),
-    FigureSpec("fig6_efficiency_vs_periodicity", efficiency_vs_periodicity,
-               "no brachiator of the last generation has both a periodicity and an efficiency"),
-    FigureSpec("history", history, "the run has no generation"),
-    FigureSpec("torque_curves", torque_curves, "the last generation has no brachiator"),
-    FigureSpec("return_map", return_map, "the best brachiator makes fewer than 2 grabs: no return map"),
-)
+#: Every figure, by name, in the order declared; `registered` gives them in the report's order.
+REGISTRY: dict[str, FigureSpec] = {}
+SCOPES = ("run", "runs")
 
-#: The builders by key (what `RUN_FIGURES` holds, as a mapping).
-FIGURES: dict[str, Callable[[RunData], Figure | None]] = {s.key: s.draw for s in RUN_FIGURES}
 
-#: The figures across the report's runs: key, and the line shown when there is nothing to draw.
-HYPERVOLUME = FigureSpec("hypervolume_per_generation", hypervolume_per_generation,
-                         "no run's generations.parquet has hypervolume_u")
-PERIODICITY_VS_MULTIPLIER = FigureSpec("periodicity_vs_multiplier", periodicity_vs_multiplier,
-                                       "no brachiator's fixed point was found: nothing to draw")
+def declare(spec: FigureSpec) -> FigureSpec:
+    """Add `spec` to `REGISTRY` (ValueError for a name or an order already declared, or a caption that is not
+    one sentence); return it."""
+    if spec.name in REGISTRY:
+        raise ValueError(f"figure {spec.name!r} is declared twice")
+    if spec.scope not in SCOPES:
+        raise ValueError(f"figure {spec.name!r}: scope must be one of {', '.join(SCOPES)}, got {spec.scope!r}")
+    if any(s.order == spec.order for s in REGISTRY.values()):
+        raise ValueError(f"figure {spec.name!r}: order {spec.order} is another figure's")
+    if not spec.caption.endswith(".") or re.search(r"(?<!Fig)\. ", spec.caption):
+        raise ValueError(f"figure {spec.name!r}: the caption must be one sentence ending in a full stop")
+    REGISTRY[spec.name] = spec
+    return spec
+
+
+def registered(scope: str | None = None) -> list[FigureSpec]:
+    """The declared figures in the report's order (`order`), those of one `scope` only if given."""
+    return sorted((s for s in REGISTRY.values() if scope in (None, s.scope)), key=lambda s: s.order)
+
+
+_GAITS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+#: How many of a run's longest distinct brachiators the periodic-gait analysis takes (the report's table too).
+GAITS_PER_RUN = 10
+
+
+def gaits_of(run: RunData, top: int = GAITS_PER_RUN) -> list[dict]:
+    """`return_map.evolved_gaits(run, top=top)`, computed once per run object (the report's table and its
+    figure read the same rows)."""
+    from ..return_map import evolved_gaits
+
+    held = _GAITS.setdefault(run, {})
+    if top not in held:
+        held[top] = evolved_gaits(run, top=top)
+    return held[top]
+
+
+#: Below this many brachiators with a fixed point, the periodicity against their multiplier is not drawn.
+GAITS_MIN = 3
+
+
+def periodicity_vs_multiplier_of_run(run: RunData) -> Figure | None:
+    """`periodicity_vs_multiplier` of the run's longest distinct brachiators (`gaits_of`); None below
+    `GAITS_MIN` of them with a fixed point."""
+    rows = gaits_of(run)
+    if sum(bool(r["converged"]) for r in rows) < GAITS_MIN:
+        return None
+    return periodicity_vs_multiplier(rows)
+
+
+FILMSTRIP = declare(FigureSpec(
+    "fig2_filmstrip", "Fig. 2: eight evenly spaced moments of one swing of the run's best brachiator, from grab to "
+    "grab, on the same stretch of ceiling with its handholds marked.", 10, filmstrip, ("fig2",),
+    "the best brachiator has no trajectory"))
+PARETO = declare(FigureSpec(
+    "fig3_pareto_first_generation", "Fig. 3: distance against efficiency of every brachiator of the first "
+    "generation, its first two Pareto fronts marked.", 20, pareto_chart, ("fig3",),
+    "the first generation has no measured brachiator"))
+PERIODICITY_VS_DISTANCE = declare(FigureSpec(
+    "fig4_periodicity_vs_distance", "Fig. 4: periodicity against distance of every brachiator of the last "
+    "generation.", 30, periodicity_vs_distance, ("fig4",),
+    "no brachiator of the last generation has both a distance and a periodicity"))
+MEANS = declare(FigureSpec(
+    "fig5_mean_periodicity_vs_mean_distance", "Fig. 5: the population's mean periodicity against its mean distance, "
+    "one point a generation, coloured by generation.", 40, mean_periodicity_vs_mean_distance, ("fig5",),
+    "no generation has a finite mean distance and mean periodicity"))
+EFFICIENCY_VS_PERIODICITY = declare(FigureSpec(
+    "fig6_efficiency_vs_periodicity", "Fig. 6: efficiency against periodicity of every brachiator of the last "
+    "generation.", 50, efficiency_vs_periodicity, ("fig6",),
+    "no brachiator of the last generation has both a periodicity and an efficiency"))
+HISTORY = declare(FigureSpec(
+    "history", "The best and mean distance and efficiency of each generation, and the first Pareto front every "
+    "ten generations.", 60, history, (), "the run has no generation"))
+HYPERVOLUME = declare(FigureSpec(
+    "hypervolume_per_generation", "The hypervolume of each run's population per generation: the area its "
+    "points dominate once distance is divided by the ceiling and efficiency η mapped to η/(η + 1 m/J).", 70,
+    hypervolume_per_generation, (), "no run's generations.parquet has hypervolume_u", scope="runs"))
+TORQUES = declare(FigureSpec(
+    "torque_curves", "The torques of motors A and B over a swing, as the model applies them, of up to four "
+    "brachiators spread along the last generation's first front.", 80, torque_curves, (),
+    "the last generation has no brachiator"))
+RETURN_MAP = declare(FigureSpec(
+    "return_map", "The best brachiator's grab states swing after swing, and how far each is from the nearest fixed "
+    "point of its swing map.", 90, return_map, (), "the best brachiator makes fewer than 2 grabs: no return map"))
+PERIODICITY_VS_MULTIPLIER = declare(FigureSpec(
+    "periodicity_vs_multiplier", "The paper's periodicity of the run's longest distinct brachiators against the "
+    "largest Floquet multiplier of the periodic gait each is nearest.", 100, periodicity_vs_multiplier_of_run, (),
+    f"fewer than {GAITS_MIN} of the longest brachiators have a fixed point: too few to draw"))
+
+#: The figures drawn from one run, in the report's order.
+RUN_FIGURES: tuple[FigureSpec, ...] = tuple(registered("run"))
+
+#: The builders by name (what `RUN_FIGURES` holds, as a mapping).
+FIGURES: dict[str, Callable[[RunData], Figure | None]] = {s.name: s.draw for s in RUN_FIGURES}
+
+
+# -- the paper's figures on demand (`brachiate figures`) -----------------------------------------
+
+#: The resolutions `write_figures` accepts [dots per inch].
+DPI_RANGE = (50, 1200)
+
+
+class FigureError(ValueError):
+    """Figures that cannot be written as asked: an unknown format, or a resolution out of `DPI_RANGE`."""
+
+
+def check_figure_options(*, fmt: str, dpi) -> None:
+    """FigureError unless `fmt` is one of placement.FORMATS and `dpi` a whole number within `DPI_RANGE`."""
+    if fmt not in placement.FORMATS:
+        raise FigureError(f"unknown figure format {fmt!r} (known: {', '.join(placement.FORMATS)})")
+    if isinstance(dpi, bool) or not isinstance(dpi, (int, np.integer)) or not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise FigureError(f"dpi must be a whole number within [{DPI_RANGE[0]}, {DPI_RANGE[1]}], got {dpi!r}")
+
+
+def write_figures(run_dir, out=None, *, fmt: str = "png", dpi: int = placement.PRINT_DPI,
+                  on_figure=None) -> list:
+    """Write every figure of the registry (`registered`, in its order) of the run in `run_dir` as OUT/NAME.FMT,
+    at `dpi` for the pixels of a PNG (and the images inside an SVG or PDF); return the files written.
+
+    `out`: default RUN_DIR/figures for a finished run (an unfinished run's folder is its run's alone: give
+    `out`). A figure with nothing to draw is left out (`on_figure(name, None)` says so, as it names each figure
+    written with its path). FigureError for a bad format or dpi, RunFolderError for a folder that is not a run
+    or an `out` that is not a folder, before anything is written.
+    """
+    from pathlib import Path
+
+    from .. import runs
+    from ..evolution.run import is_finished
+    from .data import load
+
+    check_figure_options(fmt=fmt, dpi=dpi)
+    folder = Path(run_dir)
+    run = load(folder)
+    if out is None:
+        if not is_finished(folder):
+            raise runs.RunFolderError(f"{folder}: the run is not finished, and its folder is its run's alone; "
+                                      "give the figures another folder (--out)")
+        out = folder / "figures"
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise runs.RunFolderError(f"{out}: exists and is not a folder")
+    runs.make_dirs(out)
+    written = []
+    for spec in registered():
+        fig = spec.draw(run if spec.scope == "run" else [run])
+        if fig is None:
+            if on_figure is not None:
+                on_figure(spec.name, None)
+            continue
+        path = out / f"{spec.name}.{fmt}"
+        placement.save(fig, path.with_suffix(""), formats=(fmt,), dpi=dpi)
+        written.append(path)
+        if on_figure is not None:
+            on_figure(spec.name, path)
+    return written

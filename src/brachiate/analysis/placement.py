@@ -8,7 +8,7 @@ annotation, else outside the axes, right of them. `annotation_overlaps`
 checks a finished figure with the renderer's extents: every text box and
 legend against the data artists' points in display coordinates (a line
 sampled along its length, clipped to its axes by Liang–Barsky). `save`
-writes PNG and SVG with the same bytes for the same figure.
+writes PNG, SVG or PDF with the same bytes for the same figure.
 
 What `finish` is to place is kept here, by figure (a weak registry: a figure
 that is dropped leaves nothing behind), not on the figure object.
@@ -35,8 +35,18 @@ from matplotlib.transforms import Bbox, ScaledTranslation
 
 from .. import runs
 
-#: Every figure's resolution: its PNG is written at it, and its extents are measured at it.
-DPI = 200
+#: Every figure's resolution on screen: the report's PNGs are written at it, shown at their natural size (a CSS
+#: pixel is 1/96 inch, so a 10 pt label is 10 pt on the page), and a figure's extents are measured at it.
+DPI = 96
+#: The resolution of `brachiate figures` unless told (`--dpi`): a paper's.
+PRINT_DPI = 300
+#: The two widths of every figure [inch]: one axes (`ONE`, with its height), and several side by side (`WIDE`).
+ONE = (6.4, 4.4)
+WIDE = 11.0
+#: The font size of notes, legends and the smaller labels [pt]; the rest is matplotlib's 10 pt.
+SMALL = 9
+#: The formats a figure is saved in (`save`).
+FORMATS = ("png", "svg", "pdf")
 
 
 def new_figure(figsize: tuple[float, float], *, margins: tuple[float, float, float, float] | None = None) -> Figure:
@@ -55,19 +65,25 @@ def new_figure(figsize: tuple[float, float], *, margins: tuple[float, float, flo
 ONE_AXES = (0.85, 0.6, 0.2, 0.45)
 
 
-def save(fig: Figure, base: Path) -> bytes:
-    """Write `fig` as base.png (at `DPI`) and base.svg, atomically; return the PNG bytes.
+_METADATA = {"png": None, "svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}}
 
-    The same figure gives the same bytes: the SVG has no date and a fixed hash salt.
+
+def save(fig: Figure, base: Path, *, formats: tuple[str, ...] = ("png",), dpi: float = DPI) -> bytes:
+    """Write `fig` as base.EXT for each of `formats` (`FORMATS`), atomically, its pixels at `dpi`; return the
+    bytes of the first.
+
+    The same figure gives the same bytes: the SVG and PDF have no date, the SVG a fixed hash salt.
     """
-    out = {}
-    for ext in ("png", "svg"):
+    out = []
+    for ext in formats:
+        if ext not in FORMATS:
+            raise ValueError(f"unknown figure format {ext!r} (known: {', '.join(FORMATS)})")
         buf = io.BytesIO()
         with rc_context({"svg.hashsalt": "brachiate"}):
-            fig.savefig(buf, format=ext, dpi=DPI, metadata={"Date": None} if ext == "svg" else None)
-        out[ext] = buf.getvalue()
-        runs.atomic_write(base.with_suffix(f".{ext}"), out[ext])
-    return out["png"]
+            fig.savefig(buf, format=ext, dpi=dpi, metadata=_METADATA[ext])
+        out.append(buf.getvalue())
+        runs.atomic_write(base.with_suffix(f".{ext}"), out[-1])
+    return out[0]
 
 
 # -- annotations where the data is not ------------------------------------------------------------
@@ -98,7 +114,7 @@ def _placeable(ax, artist) -> None:
 
 def note(ax, text: str) -> Text:
     """A boxed note in `ax`, placed by `finish` where it covers no data."""
-    t = ax.text(1.0, 1.0, text, transform=ax.transAxes, fontsize=8, multialignment="left",
+    t = ax.text(1.0, 1.0, text, transform=ax.transAxes, fontsize=SMALL, multialignment="left",
                 bbox={"boxstyle": "round", "fc": "white", "ec": "0.8", "alpha": 0.9})
     t.set_gid("note")
     _put(ax, t, 0)  # inside from the start, so the first layout makes no room for it outside

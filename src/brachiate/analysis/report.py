@@ -1,10 +1,13 @@
-"""The report: figures (PNG and SVG), the animation, the claims table and one self-contained report.html.
+"""The report: the figures at screen resolution, the claims table and one self-contained report.html.
 
 `write_report([run_dir, ...], out)` reads each run folder's tables, draws
-the figures from them, re-simulates each best brachiator for the filmstrip,
-the animation and the player, and measures the paper's claims. report.html
-loads nothing from the network: images are embedded, and the player draws the
-best brachiator on a canvas from trajectory data embedded in the page.
+the figures of the registry (`figures.registered`: their order and captions)
+from them as PNGs at `placement.DPI`, shown at their natural size, re-simulates
+each best brachiator for the filmstrip and the player, and measures the paper's
+claims. report.html loads nothing from the network: images are embedded, and the
+player draws the best brachiator on a canvas from trajectory data embedded in
+the page. The same figures at a paper's resolution, in PNG, SVG or PDF, are
+`write_figures`' (`brachiate figures`).
 """
 
 from __future__ import annotations
@@ -44,17 +47,20 @@ PLAYER_FPS = 25.0
 REFRESH_S = 10
 
 
-def _png_svg(fig, base: Path) -> bytes:
-    """Save `fig` as base.png (at placement.DPI) and base.svg; return the PNG bytes."""
+def _png(fig, base: Path) -> bytes:
+    """Save `fig` as base.png at the screen's resolution (placement.DPI); return its bytes."""
     return placement.save(fig, base)
 
 
-def _image(spec: figures.FigureSpec, fig, base: Path) -> tuple[str, str | None, str | None]:
-    """(key, the PNG in base64, None) for a drawn figure, saved beside the report; (key, None, why) for one
-    with nothing to draw, which is not written."""
+def _image(spec: figures.FigureSpec, fig, base: Path) -> dict:
+    """What the page shows of a figure: its name, caption, and PNG in base64 with its size in pixels, saved
+    beside the report; for one with nothing to draw (`fig` None, no file written), ``png`` None and why."""
+    img = {"name": spec.name, "caption": spec.caption, "png": None, "width": None, "height": None, "empty": None}
     if fig is None:
-        return spec.key, None, spec.empty
-    return spec.key, base64.b64encode(_png_svg(fig, base)).decode(), None
+        return {**img, "empty": spec.empty}
+    png = _png(fig, base)
+    width, height = fig.canvas.get_width_height()
+    return {**img, "png": base64.b64encode(png).decode(), "width": width, "height": height}
 
 
 def player_data(run: RunData, *, fps: float = PLAYER_FPS) -> dict:
@@ -197,14 +203,18 @@ def check_open_files(needed: int = OPEN_FILES) -> None:
 
 
 def write_report(
-    run_dirs, out: str | Path | None = None, *, animation_seconds: float = 10.0, gaits_per_run: int = 10,
-    video: bool = False, video_fps: float = 25.0, video_width: int = 960,
+    run_dirs, out: str | Path | None = None, *, animation_seconds: float | None = None,
+    gaits_per_run: int = figures.GAITS_PER_RUN, video: bool = False, video_fps: float = 25.0, video_width: int = 960,
+    on_step=None,
 ) -> Path:
     """Write the report of one or more runs into `out` (default: RUN_DIR/report for one run); return report.html.
 
-    `video`: also best.mp4, the best brachiator's whole run at `video_width` px and `video_fps` (imageio-ffmpeg's
-    ffmpeg; AnimationError without it, before anything is written).
+    The page's player is the animation. `animation_seconds`: also best.gif, the first seconds of the best
+    brachiator at `GIF_WIDTH` px (None: no GIF). `video`: also best.mp4, the best brachiator's whole run at
+    `video_width` px and `video_fps` (imageio-ffmpeg's ffmpeg; AnimationError without it, before anything is
+    written). `on_step(text)`, if given, is told each step as it starts (the command prints them on stderr).
     """
+    step = on_step or (lambda text: None)
     if video:
         check_options(fps=video_fps, width=video_width, seconds=None, fmt="mp4")
     check_open_files()
@@ -212,14 +222,15 @@ def write_report(
     if not folders:
         raise ValueError("no run folder given")
     names = _unique_names(folders)
+    step(f"reading {len(folders)} run{'s' if len(folders) > 1 else ''}")
     data = [dataclasses.replace(load(f), label=n) for f, n in zip(folders, names, strict=True)]
     if out is None:
         out = default_out(folders)
     out = _named(Path(out))  # `--out .` is the folder it names
     for f, run in zip(folders, data, strict=True):
-        if run.progress is not None and _inside(out, f):
+        if run.progress is not None and _inside(out, f) and not _same(out, f / "report"):
             raise runs.RunFolderError(f"{f}: the run is not finished, and its folder is its run's alone while it "
-                                      f"may be running; write its report outside it (--out)")
+                                      f"may be running (but RUN_DIR/report); write its report there or outside it")
     _check_out(out, runs_in=folders)
     differ = pooled_differences(data)
     note = None
@@ -229,19 +240,24 @@ def write_report(
         warnings.warn(note, PooledRunsWarning, stacklevel=2)
     with _replacing(out) as tmp:
         _write(data, names, tmp, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
-               video=(video_fps, video_width) if video else None, note=note)
+               video=(video_fps, video_width) if video else None, note=note, step=step)
     return out / "report.html"
 
 
+def _same(a: Path, b: Path) -> bool:
+    return os.path.abspath(a) == os.path.abspath(b)
+
+
 def watch(folder: str | Path, out: str | Path | None = None, *, interval: float = 2.0,
-          animation_seconds: float = 10.0, sleep=time.sleep):
+          animation_seconds: float | None = None, sleep=time.sleep):
     """Write the report of the run in `folder` each time it commits a generation, until it finishes.
 
     Yields ``(event, detail)``: ``("report", ...)`` after each report, ``("finished", ...)`` at the end.
     A run already finished yields "finished" at once and writes nothing (`write_report` does). The
-    report goes to `out`, default RUN_DIR-report beside the folder, also for the last one: the run's
-    folder, and RUN_DIR/report that `brachiate evolve` writes at its end, are never touched. Nothing
-    is locked; the run's commit record (checkpoint/state.json) is only read, every `interval` seconds.
+    report goes to `out`, default RUN_DIR/report, where `brachiate evolve` writes its own at its end:
+    the rest of the run's folder is never touched, and a report there is replaced whole, in one step
+    (`_replacing`), so the run's and this one never mix. Nothing is locked; the run's commit record
+    (checkpoint/state.json) is only read, every `interval` seconds.
     """
     from ..evolution.checkpoint import read_state
     from ..evolution.run import load_config
@@ -251,8 +267,7 @@ def watch(folder: str | Path, out: str | Path | None = None, *, interval: float 
     if is_finished(folder):
         yield "finished", f"{folder}: the run is finished; `brachiate report {folder}` writes its report"
         return
-    f = _named(folder)
-    out = Path(out) if out is not None else f.parent / f"{f.name}-report"
+    out = Path(out) if out is not None else folder / "report"
     last = None
     while True:
         state = read_state(folder)
@@ -268,15 +283,12 @@ def watch(folder: str | Path, out: str | Path | None = None, *, interval: float 
 
 
 def default_out(folders: list[Path]) -> Path:
-    """Where a report goes without `--out`: RUN_DIR/report for one finished run, RUN_DIR-report beside an
-    unfinished one (its folder is written by its run alone: docs/report.md, "A run in progress"), and
-    report beside the folders of several runs."""
+    """Where a report goes without `--out`: RUN_DIR/report for one run, finished or not (the one place in a
+    run's folder that is not its run's alone: docs/report.md, "A run in progress"), and report beside the
+    folders of several runs."""
     if len(folders) > 1:
         return _named(folders[0]).parent / "report"
-    if is_finished(folders[0]):
-        return folders[0] / "report"
-    f = _named(folders[0])
-    return f.parent / f"{f.name}-report"
+    return folders[0] / "report"
 
 
 def _inside(path: Path, folder: Path) -> bool:
@@ -531,12 +543,19 @@ def _alive(pid: int) -> bool:
 _PENDING = None
 
 
-def _draw_figures(data: list[RunData], names: list[str], out: Path) -> list:
-    """The run figures of each run, drawn and saved: per run, its images."""
+#: The run figures drawn beside the forked ones, in this process: those that read what this process computes
+#: anyway (the periodic gaits), so that it is computed once.
+HERE = ("periodicity_vs_multiplier",)
+
+
+def _draw_figures(data: list[RunData], names: list[str], out: Path, *, here: bool = False) -> list[dict]:
+    """The run figures of each run (those of `HERE` if `here`, else the others), drawn and saved: per run, its
+    images by figure name."""
     per_run = []
     for run, name in zip(data, names, strict=True):
         where = out if len(data) == 1 else out / name
-        per_run.append([_image(spec, spec.draw(run), where / spec.key) for spec in figures.RUN_FIGURES])
+        per_run.append({spec.name: _image(spec, spec.draw(run), where / spec.name) for spec in figures.RUN_FIGURES
+                        if (spec.name in HERE) == here})
     return per_run
 
 
@@ -599,19 +618,28 @@ def _figures_beside(data: list[RunData], names: list[str], out: Path):
         receive.close()
 
 
-def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float, gaits_per_run: int,
-           video: tuple[float, int] | None = None, note: str | None = None) -> None:
+#: The width of the report's best.gif [px], when it is asked for (`animation_seconds`): its text readable.
+GIF_WIDTH = 640
+
+
+def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float | None, gaits_per_run: int,
+           video: tuple[float, int] | None = None, note: str | None = None, step=lambda text: None) -> None:
     """Every file of the report, into the (new, empty) folder `out`."""
+    for r in data:
+        _ = r.best_result  # simulated once, before the fork: both processes draw it
+    step("drawing the figures")
     with _figures_beside(data, names, out) as drawn:
         _write_rest(data, names, out, drawn, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
-                    video=video, note=note)
+                    video=video, note=note, step=step)
 
 
-def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, video, note) -> None:
+def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, video, note, step) -> None:
     best_run = max(data, key=lambda r: r.best_result.distance)
-    anim_files = animate(best_run, out / "best", seconds=animation_seconds)
-    gif64 = base64.b64encode(anim_files[0].read_bytes()).decode()
+    if animation_seconds is not None:
+        step(f"best.gif ({animation_seconds:g} s)")
+        animate(best_run, out / "best", seconds=animation_seconds, width=GIF_WIDTH)
     if video is not None:
+        step("best.mp4 (the whole run)")
         animate(best_run, out / "best", seconds=None, fps=video[0], width=video[1], formats=("mp4",))
 
     corr = correlations(data)
@@ -622,78 +650,88 @@ def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, vi
     measures = [_best_measures(r) for r in data]
     runs.write_json(out / "best_measures.json", json_safe(measures))
 
-    from ..return_map import evolved_gaits
-
-    gaits = [row for r in data for row in evolved_gaits(r, top=gaits_per_run)]
+    step("periodic gaits (fixed points of the swing map)")
+    gaits = [row for r in data for row in figures.gaits_of(r, top=gaits_per_run)]
     runs.write_json(out / "periodic.json", json_safe(gaits))
-    pm = figures.PERIODICITY_VS_MULTIPLIER
-    gait_image = _image(pm, pm.draw(gaits), out / pm.key)
-
+    here = _draw_figures(data, names, out, here=True)
     player = [player_data(r) for r in data]
-    hv = figures.HYPERVOLUME  # here, not with the run figures: the two processes' shares are then about even
-    overview = [_image(hv, hv.draw(data), out / hv.key)]
-    per_run = drawn()
+    # the figures of the runs together: here, not with the run figures, so the two processes' shares are about even
+    together = {spec.name: _image(spec, spec.draw(data), out / spec.name) for spec in figures.registered("runs")}
+    per_run = [{**a, **b} for a, b in zip(drawn(), here, strict=True)]
     sections = [(name, run, imgs) for name, run, imgs in zip(names, data, per_run, strict=True)]
-    page = _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note)
+    step("report.html")
+    page = _html(sections, measures, table, corr, player, names, gaits, together, note, scatter=linked_scatter(data),
+                 gaits_per_run=gaits_per_run)
     runs.atomic_write(out / "report.html", page.encode())
 
 
+def linked_scatter(data: list[RunData]):
+    """The hook of the linked scatter (every brachiator of the runs; a click plays it): its HTML fragment,
+    from `brachiate.analysis.linked.report_fragment(data)` where that module is installed, else None (the
+    page then has no such section). The fragment is placed as it is (it is the module's to escape)."""
+    try:
+        from . import linked
+    except ImportError:
+        return None
+    import markupsafe
+
+    html = linked.report_fragment(data)
+    return None if html is None else markupsafe.Markup(html)
+
+
 def _corr_rows(corr: dict) -> list[dict]:
+    """The correlations as descriptions of each run's points (r, ρ, n): no p-value and no interval, since a
+    run's points are not independent (fig. 5's are one a generation of one population); the claims table
+    holds the test of each claim."""
     rows = []
-    for fig, label in (("fig5", "mean periodicity ~ mean distance"), ("fig6", "efficiency ~ periodicity")):
+    for fig, label in (("fig5", "mean periodicity ~ mean distance, one point a generation"),
+                       ("fig6", "efficiency ~ periodicity, the last generation")):
         for name, c in corr[fig].items():
-            rows.append(
-                {
-                    "figure": fig,
-                    "pair": label,
-                    "run": name,
-                    "n": c["n"],
-                    "Pearson r": c["pearson"],
-                    "r 95% CI": f"[{value(c['pearson_ci'][0])}, {value(c['pearson_ci'][1])}]",
-                    "p": c["pearson_p"],
-                    "Spearman ρ": c["spearman"],
-                    "ρ 95% CI": f"[{value(c['spearman_ci'][0])}, {value(c['spearman_ci'][1])}]",
-                    "p (ρ)": c["spearman_p"],
-                }
-            )
+            rows.append({"figure": fig, "pair": label, "run": name, "n": c["n"], "Pearson r": c["pearson"],
+                         "Spearman ρ": c["spearman"]})
     return rows
 
 
+#: The periodic-gait table's columns: (heading, key of evolved_gaits' row); the rest is in periodic.json.
+GAIT_COLUMNS = (
+    ("run", "run"), ("brachiator", "index"), ("distance [m]", "distance"), ("periodicity P", "periodicity"),
+    ("max |μ|", "spectral_radius"), ("stable", "stable"), ("turn per swing [°]", "rotation_deg"),
+    ("last grab state → s*", "last_state_distance"), ("settled on s*", "settled"),
+    ("most periodic at period k", "best_period"),
+)
+
+
 def _gait_rows(gaits: list[dict]) -> list[dict]:
-    out = []
-    for g in gaits:
-        ok = g["converged"]
-        mults = ", ".join(f"{re:.3f}{im:+.3f}i" if abs(im) > 0 else f"{re:.3f}" for re, im in g["multipliers"])
-        out.append({
-            "run": g["run"], "index": g["index"], "distance": g["distance"], "periodicity": g["periodicity"],
-            "nearest fixed point s* (α, θ, ω)": ", ".join(f"{v:.5f}" for v in g["fixed_point"]) if ok else None,
-            "residual": g["residual"] if ok else None, "multipliers": mults if ok else None,
-            "max |μ|": g["spectral_radius"] if ok else None, "turn per swing [°]": g["rotation_deg"] if ok else None,
-            "stable": g["stable"] if ok else None, "start → s*": g["start_distance"],
-            "last state → s*": g["last_state_distance"], "settled on s*": g["settled"] if ok else None,
-            "most periodic at period k": g["best_period"], "periodicity at k": g["periodicity_best_period"],
-            "period-k orbit (α, θ, ω)": (", ".join(f"{v:.5f}" for v in g["orbit_state"])
-                                         if g["orbit_state"] is not None else None),
-        })
-    return out
+    """One row a brachiator whose nearest fixed point was found (the others are counted, not listed)."""
+    return [{head: g[key] for head, key in GAIT_COLUMNS} for g in gaits if g["converged"]]
 
 
-def _html(sections, measures, table, corr, player, gif64, names, gaits, gait_image, overview, note=None) -> str:
-    claims_cols = ["claim", "the paper", "read as", "measured", "holds"]
+def _html(sections, measures, table, corr, player, names, gaits, together, note=None, scatter=None,
+          gaits_per_run=figures.GAITS_PER_RUN) -> str:
+    claims_cols = ["claim", "the paper's words", "read as", "measured", "holds"]
     claims_rows = [dict(zip(claims_cols, (c.key, c.paper, c.reading, c.measured, c.verdict), strict=True))
                    for c in table]
     unfinished = [(name, run.progress) for name, run, _ in sections if run.progress is not None]
     progress = "; ".join(f"{name + ': ' if len(sections) > 1 else ''}in progress: generation {g} of {n}"
                          for name, (g, n) in unfinished)
+    sizes = sorted({(run.config.population, run.config.generations) for _, run, _ in sections})
+    gait_rows = _gait_rows(gaits)
+    one = len(sections) == 1  # one run: every figure in the registry's order; several: each run's, then theirs
+    run_sections = []
+    for name, run, imgs in sections:
+        shown_here = [{**imgs, **together}[s.name] for s in figures.registered(None if one else "run")]
+        run_sections.append({"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,
+                             "seed": run.config.seed, "population": run.config.population,
+                             "generations": run.config.generations, "images": shown_here})
     return render(
         "run.html",
         title=f"brachiate report: {', '.join(names)}", refresh=REFRESH_S if unfinished else None,
         progress=progress + (" (committed generations; this page reloads itself every "
                              f"{REFRESH_S} s, `brachiate watch` rewrites it)" if unfinished else ""), names=names,
-        claims_rows=claims_rows, claims_cols=claims_cols, measures=measures, measure_cols=list(measures[0]),
-        corr_rows=_corr_rows(corr), gait_rows=_gait_rows(gaits), gait_image=gait_image, overview=overview, gif=gif64,
-        sections=[{"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,
-                   "seed": run.config.seed, "population": run.config.population,
-                   "generations": run.config.generations, "images": imgs} for name, run, imgs in sections],
-        player=json_safe(player), pooled_note=note,
+        claims_rows=claims_rows, claims_cols=claims_cols, sizes=", ".join(f"{p} × {g}" for p, g in sizes),
+        measures=measures, measure_cols=list(measures[0]),
+        corr_rows=_corr_rows(corr), gait_rows=gait_rows, gait_cols=[h for h, _ in GAIT_COLUMNS],
+        gaits_left_out=len(gaits) - len(gait_rows), gaits_total=len(gaits), gaits_per_run=gaits_per_run,
+        together=[] if one else [together[s.name] for s in figures.registered("runs")], sections=run_sections,
+        player=json_safe(player), pooled_note=note, scatter=scatter,
     )
