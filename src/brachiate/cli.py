@@ -315,9 +315,10 @@ def report(
     run_dirs: list[str] = typer.Argument(..., metavar="RUN_DIR...",
                                          help="one or more run folders (finished or not), or one sweep folder"),
     out: str = typer.Option(None, "--out", metavar="DIR",
-                            help="default: RUN_DIR/report (a finished run), RUN_DIR-report beside an unfinished "
-                                 "one, SWEEP_DIR/report (SWEEP_DIR-report while the sweep runs), else beside the runs"),
-    animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
+                            help="default: RUN_DIR/report (a run, finished or not), SWEEP_DIR/report "
+                                 "(SWEEP_DIR-report while the sweep runs), else beside the runs"),
+    animation_seconds: float = typer.Option(None, "--animation-seconds",
+                                            help="also best.gif, the first seconds of the best brachiator [s]"),
     video: bool = typer.Option(False, "--video", help="also best.mp4: the whole run (needs brachiate[video])"),
     video_fps: float = typer.Option(25.0, "--video-fps", help="frames per second of best.mp4"),
     video_width: int = typer.Option(960, "--video-width", help="width of best.mp4 [px], a multiple of 4"),
@@ -360,7 +361,7 @@ def report(
 
 def _report(run_dirs, out, *, animation_seconds, video, video_fps, video_width, run_figures, write_report):
     """The report command's work: a sweep's comparison, or the report of the runs; (report.html, the runs)."""
-    if not animation_seconds > 0:
+    if animation_seconds is not None and not animation_seconds > 0:
         raise InputError(f"--animation-seconds must be > 0, got {animation_seconds}")
     if len(run_dirs) == 1 and (Path(run_dirs[0]) / "sweep.parquet").is_file():  # a sweep: its comparison
         from .analysis.study import StudyError, read_sweep_runs
@@ -369,21 +370,23 @@ def _report(run_dirs, out, *, animation_seconds, video, video_fps, video_width, 
         try:
             swept = read_sweep_runs(run_dirs[0])
             run_dirs = [str(Path(run_dirs[0]) / name) for name in swept.finished]
-            page = write_sweep_report(swept.folder, out, run_figures=run_figures)
+            page = write_sweep_report(swept.folder, out, run_figures=run_figures, on_step=_say("report"))
         except StudyError as e:
             raise InputError(str(e)) from None
     elif not run_figures:
         raise InputError("--no-run-figures is for a sweep folder's report (a run's report is its figures)")
     else:
         page = write_report(run_dirs, out, animation_seconds=animation_seconds, video=video,  # every folder
-                            video_fps=video_fps, video_width=video_width)  # read first
+                            video_fps=video_fps, video_width=video_width,  # read first
+                            on_step=_say("report"))
     return page, run_dirs
 
 
 @app.command()
 def animate(
     run_dir: str = typer.Argument(..., metavar="RUN_DIR", help="a finished run folder"),
-    out: str = typer.Option(None, "--out", metavar="FILE.mp4|FILE.gif", help="default: RUN_DIR/best.mp4"),
+    out: str = typer.Option(None, "--out", metavar="FILE.mp4|FILE.gif",
+                            help="default: RUN_DIR/report/best.mp4, kept there by later reports"),
     fps: float = typer.Option(25.0, "--fps", help="frames per second"),
     width: int = typer.Option(960, "--width", help="frame width [px], a multiple of 4; the height is half"),
     seconds: float = typer.Option(None, "--seconds", help="only the first seconds of the run (default: all of it)"),
@@ -394,7 +397,14 @@ def animate(
     from .analysis.data import load_run
     from .runs import RunFolderError
 
-    path = Path(out) if out is not None else Path(run_dir) / "best.mp4"
+    path = Path(out) if out is not None else Path(run_dir) / "report" / "best.mp4"
+    shown = []  # the tenths of the frames said so far
+
+    def frame(done: int, total: int) -> None:
+        if done * 10 // total > len(shown) or done == total:
+            shown.append(done)
+            print(f"animate: frame {done:,} of {total:,}", file=sys.stderr, flush=True)
+
     try:
         fmt = path.suffix.lower().lstrip(".")
         if fmt not in ("mp4", "gif"):
@@ -402,8 +412,13 @@ def animate(
         from .analysis.animation import check_options
 
         check_options(fps=fps, width=width, seconds=seconds, fmt=fmt)  # before the run is read
+        print(f"animate: simulating the best brachiator of {run_dir}", file=sys.stderr, flush=True)
         (written,) = draw(load_run(run_dir), path.parent / path.stem, fps=fps, seconds=seconds, width=width,
-                          formats=(fmt,))
+                          formats=(fmt,), on_frame=frame)
+        if out is None:
+            from .analysis.report import keep
+
+            keep(written)
     except (InputError, RunFolderError, AnimationError) as e:
         fail(str(e))
     print(f"animation: {written}")
@@ -412,19 +427,20 @@ def animate(
 @app.command()
 def watch(
     run_dir: str = typer.Argument(..., metavar="RUN_DIR", help="a run folder, running or not"),
-    out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR-report beside the run folder"),
+    out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR/report"),
     interval: float = typer.Option(2.0, "--interval", help="seconds between looks at the run's commit record"),
-    animation_seconds: float = typer.Option(10.0, "--animation-seconds", help="length of the GIF [s]"),
+    animation_seconds: float = typer.Option(None, "--animation-seconds",
+                                            help="also best.gif, the first seconds of the best brachiator [s]"),
 ) -> None:
     """Rewrite the report of a run as its generations commit, until it finishes (Ctrl-C: exit status 130).
 
-    Reads only what the run commits and writes beside its folder, never into it (docs/report.md)."""
+    Reads only what the run commits and writes RUN_DIR/report, nothing else of its folder (docs/report.md)."""
     from .analysis.report import watch as run_watch
     from .runs import Interrupted, RunFolderError, signals_interrupt
 
     if not (interval > 0 and math.isfinite(interval)):
         fail(f"--interval must be a number of seconds > 0, got {interval}")
-    if not animation_seconds > 0:
+    if animation_seconds is not None and not animation_seconds > 0:
         fail(f"--animation-seconds must be > 0, got {animation_seconds}")
     try:
         with signals_interrupt():
@@ -463,6 +479,7 @@ def sweep(
         points = read_sweep(sweep_file)
         folder = Path(out) if out is not None else Path("runs") / Path(sweep_file).stem
         check_folder(folder)
+        points = sweep_mod.folder_names(points, folder)  # an old sweep's runs keep their folders' names
         check_configs(points, folder)  # a changed sweep file is refused, finished or not
         _check_scheduler(scheduler)
         status = {p.name: run_status(folder / p.name) for p in points}
@@ -498,12 +515,17 @@ def sweep(
         from .analysis.sweep_report import write_sweep_report
 
         try:
-            page = write_sweep_report(folder, folder / "report")
+            page = write_sweep_report(folder, folder / "report", on_step=_say("report"))
             print(f"report: {page}")
         except (RunFolderError, StudyError) as e:
             fail(str(e))
     if errors:
         raise typer.Exit(1)
+
+
+def _say(command: str):
+    """A function printing a long step's name on stderr as it starts, as ``COMMAND: STEP``."""
+    return lambda step: print(f"{command}: {step}", file=sys.stderr, flush=True)
 
 
 def _stderr_console():
@@ -686,6 +708,8 @@ def passive(
         body_obj = get_body(body)
     except BodyError as e:
         fail(str(e))
+    print(f"passive: Newton from each of {len(per.PASSIVE_ALPHAS) * len(per.PASSIVE_THETAS) * len(per.PASSIVE_OMEGAS)}"
+          " starts of an α × θ × ω grid; this takes a while", file=sys.stderr, flush=True)
     res = per.passive_search(body=body_obj)
     if as_json:
         print(json.dumps(json_safe(res), allow_nan=False))
@@ -697,6 +721,10 @@ def passive(
     if res["smallest_residual_at"]:
         rows.append(("  at (α, θ, ω)", ", ".join(f"{x:.6g}" for x in res["smallest_residual_at"]), ""))
     _print_table(f"passive gaits, body {body}", rows)
+    if not res["fixed_points"]:
+        print("passive: none found: with zero torque, energy is lost at every grab, so a passive gait exists only "
+              "as the limit of a lossless grab (docs/periodic.md); `brachiate periodic GENOME.json` finds the gait "
+              "of a genome's torques", file=sys.stderr)
 
 
 @app.command()
@@ -803,7 +831,7 @@ def _print_run(result) -> None:
         ("its swings", f"{best['swings']}", ""),
         ("60-swing brachiators", f"{last['complete']}", ""),
         ("best efficiency of those", f"{last['best_complete_efficiency']:.4g}", "m/J"),
-        ("hypervolume", f"{last['hypervolume']:.4f}", "1"),
+        ("hypervolume", f"{last['hypervolume']:.4f}", "of the unit square"),
     )
     _print_table(f"{result.folder}: {cfg.algorithm}, preset {cfg.preset}, seed {cfg.seed}", rows)
 

@@ -27,6 +27,7 @@ file system every worker sees (docs/cluster.md).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import os
@@ -50,11 +51,13 @@ from .evolution.config import (
 
 @dataclass(frozen=True)
 class Point:
-    """One run of a sweep: its name (its folder), its grid values and its resolved config."""
+    """One run of a sweep: its name (its folder), its grid values and its resolved config; `old_name`, the
+    name a sweep gave it before names said ``key=value`` (`folder_names` reads old sweeps' folders by it)."""
 
     name: str
     values: dict
     config: EvolveConfig
+    old_name: str | None = None
 
 
 def _grid_target(key: str, source: str) -> tuple[str | None, str]:
@@ -122,9 +125,22 @@ def read_sweep(path: str | Path) -> list[Point]:
         where = f"{source} (run {', '.join(f'{k} = {v}' for k, v in values.items())})"
         config = resolve_doc(point_doc, where)
         check_settings_belong(point_doc, config, where)  # a grid may change the algorithm per run
-        name = f"{i:03d}-" + "-".join(f"{k.split('.')[-1]}{_slug(v)}" for k, v in values.items())
-        points.append(Point(name=name, values=values, config=config))
+        name = f"{i:03d}-" + "-".join(f"{k.split('.')[-1]}={_slug(v)}" for k, v in values.items())
+        old = f"{i:03d}-" + "-".join(f"{k.split('.')[-1]}{_slug(v)}" for k, v in values.items())
+        points.append(Point(name=name, values=values, config=config, old_name=old))
     return points
+
+
+def folder_names(points: list[Point], folder: Path) -> list[Point]:
+    """The points with the names their folders have in `folder`: a sweep written before names said
+    ``key=value`` (``000-seed0-stable_ruleliteral``, a run folder of that name there and none of the new names)
+    keeps its names for every run, so it resumes and reads as it was; else the new names
+    (``000-seed=0-stable_rule=literal``)."""
+    folder = Path(folder)
+    renamed = [p for p in points if p.old_name and p.old_name != p.name]
+    old = (any((folder / p.old_name).is_dir() for p in renamed)
+           and not any((folder / p.name).exists() for p in renamed))
+    return [dataclasses.replace(p, name=p.old_name) if old and p in renamed else p for p in points]
 
 
 def run_status(folder: Path) -> str:
@@ -223,6 +239,7 @@ def run(points: list[Point], folder: Path, *, cluster=None, on_progress=None, po
     is still pending; every run folder stays finished or resumable.
     """
     check_folder(folder)
+    points = folder_names(points, folder)
     runs.create_folder(folder)
     with runs.FolderLock(folder):
         for p in runs.leftovers(folder):  # of an interrupted sweep.parquet write

@@ -119,6 +119,7 @@ def _write_mp4(frames, shape: tuple[int, int], fps: float, path: Path) -> None:
         for f in frames:
             writer.send(np.ascontiguousarray(f))
         writer.close()
+        os.chmod(tmp, 0o666 & ~runs._umask())  # as every file written is (mkstemp makes it 0600)
         runs.file_op("rename", path)
         os.replace(tmp, path)
     finally:
@@ -126,14 +127,15 @@ def _write_mp4(frames, shape: tuple[int, int], fps: float, path: Path) -> None:
             os.unlink(tmp)
 
 
-def animate(run: RunData, out: Path, *, fps: float = 15.0, seconds: float | None = 10.0, width: int = 360,
-            formats: tuple[str, ...] = ("gif",)) -> list[Path]:
+def animate(run: RunData, out: Path, *, fps: float = 15.0, seconds: float | None = 10.0, width: int = 640,
+            formats: tuple[str, ...] = ("gif",), on_frame=None) -> list[Path]:
     """Write ``OUT.gif`` and/or ``OUT.mp4`` (`formats`; `out` is the path without the suffix) of the best
     brachiator; return the files written.
 
     `seconds`: the first seconds of the run, None for all of it. `width`: the frame's width in pixels (the
     height is half); the defaults are the report's preview GIF. AnimationError for options that cannot be
-    made, MP4 without imageio-ffmpeg included, before anything is drawn.
+    made, MP4 without imageio-ffmpeg included, before anything is drawn. `on_frame(done, total)`, if given, is
+    told of each frame drawn (the command's progress).
 
     The camera holds still on the current handhold through a swing and moves
     on with each grab, so within a swing only the body and the caption are
@@ -199,6 +201,8 @@ def animate(run: RunData, out: Path, *, fps: float = 15.0, seconds: float | None
                 canvas.restore_region(background)
             for artist in moving:
                 ax.draw_artist(artist)
+            if on_frame is not None:
+                on_frame(i + 1, len(rows))
             frame = np.asarray(canvas.buffer_rgba())[:, :, :3]
             if frame.shape[:2] != shape:  # a dpi that rounds the canvas by a pixel: cut or pad it to size
                 padded = np.full((*shape, 3), 255, dtype=np.uint8)

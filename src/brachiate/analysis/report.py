@@ -181,7 +181,7 @@ def render(template: str, **context) -> str:
 
 
 def claims_markdown(table) -> str:
-    lines = ["| claim | the paper | read as | measured | holds |", "|---|---|---|---|---|"]
+    lines = ["| claim | the paper's words | read as | measured | holds |", "|---|---|---|---|---|"]
     for c in table:
         lines.append(f"| {c.key} | {c.paper} | {c.reading} | {c.measured} | {c.verdict} |")
     return "\n".join(lines) + "\n"
@@ -327,13 +327,50 @@ def _tree(folder: Path) -> tuple[list[str], list[str], list[str]]:
     return sorted(files), sorted(dirs), sorted(others)
 
 
-def write_manifest(folder: Path) -> None:
-    """Write `folder`'s MANIFEST: every file in it, with its SHA-256 (the report's last file)."""
+def write_manifest(folder: Path, *, kept=()) -> None:
+    """Write `folder`'s MANIFEST: every file in it, with its SHA-256 (the report's last file); `kept`: those of
+    them that `brachiate animate` wrote, which a new report of the folder carries over (`KEPT`)."""
     files, _, others = _tree(folder)
     if others:  # pragma: no cover - a report writes plain files only
         raise RuntimeError(f"{folder}: {others[0]} is not a plain file")
     runs.write_json(folder / MANIFEST, {"written_by": "brachiate report",
-                                        "files": {f: _digest(folder / f) for f in files if f != MANIFEST}})
+                                        "files": {f: _digest(folder / f) for f in files if f != MANIFEST},
+                                        KEPT: sorted(kept)})
+
+
+#: The manifest's list of the files `brachiate animate` put into a report folder (`keep`): a new report of the
+#: folder carries them over, unchanged, rather than removing them with the old report.
+KEPT = "kept"
+
+
+def _kept(folder: Path) -> list[str]:
+    """The files of report folder `folder` that its manifest lists as kept and that are still as written."""
+    try:
+        doc = json.loads((folder / MANIFEST).read_bytes())
+        names, files = doc.get(KEPT, []), doc["files"]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return []
+    return [n for n in names if isinstance(n, str) and "/" not in n and n not in (MANIFEST, "")
+            and (folder / n).is_file() and not (folder / n).is_symlink() and files.get(n) == _digest(folder / n)]
+
+
+def keep(path: str | Path) -> None:
+    """Add the file at `path`, which `brachiate animate` wrote into a report folder (RUN_DIR/report), to that
+    folder's manifest as kept, so that a new report of the folder keeps it (and a folder holding only it is
+    still a report folder); the folder is made a report folder with this one file if it had no manifest."""
+    path = Path(path)
+    folder = path.parent
+    try:
+        doc = json.loads((folder / MANIFEST).read_bytes())
+        files, kept = dict(doc["files"]), list(doc.get(KEPT, []))
+    except FileNotFoundError:
+        files, kept = {}, []
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise runs.RunFolderError(f"{folder / MANIFEST}: damaged ({e}); remove the folder or write its report "
+                                  "anew") from None
+    files[path.name] = _digest(path)
+    runs.write_json(folder / MANIFEST, {"written_by": "brachiate report", "files": files,
+                                        KEPT: sorted(set(kept) | {path.name})})
 
 
 def _not_a_report(folder: Path) -> str | None:
@@ -435,7 +472,13 @@ def _replacing(out: Path):
     try:
         os.chmod(tmp, 0o777 & ~runs._umask())
         yield tmp
-        write_manifest(tmp)
+        carried = [n for n in _kept(out) if not (tmp / n).exists()] if out.is_dir() else []
+        for n in carried:  # what `brachiate animate` put there: into the new report, unchanged
+            try:
+                os.link(out / n, tmp / n)
+            except OSError:
+                shutil.copy2(out / n, tmp / n)
+        write_manifest(tmp, kept=carried)
         if out.is_dir():
             runs.file_op("rename", out)
             if _exchange(tmp, out):

@@ -14,8 +14,10 @@ when it ends):
   quartiles; the same by cell (every combination of the factors) when there
   are several; then every run's measures, with links to its figures;
 - ``groups.json``: those tables; ``runs.json``: each run's measures;
-- ``runs/NAME/``: each run's figures (PNG and SVG), linked from the page
-  rather than stacked in it.
+- ``runs/NAME/``: each run's figures (PNG at the screen's resolution; `brachiate figures RUN_DIR` writes
+  them for a paper), linked from the page rather than stacked in it;
+- ``hypervolume_by_FACTOR.png`` (``hypervolume_by_cell.png`` for the cells);
+- a link to the study's page, ``SWEEP_DIR/study/study.html``, where `brachiate study` has written it.
 
 Each run is one independent sample; nothing here pools the generations of
 one run. The claims by cell, with their tests, are `brachiate study`'s
@@ -25,6 +27,8 @@ one run. The claims by cell, with their tests, are `brachiate study`'s
 from __future__ import annotations
 
 import base64
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -135,7 +139,7 @@ def hypervolume_figure(curves: dict[str, dict], *, factor: str, column: str):
         band = ax.fill_between(c["generation"], c["q25"], c["q75"], color=f"C{i % 10}", alpha=0.2, lw=0)
         band.set_gid(f"band:{k}")
     ax.set_xlabel("generation")
-    ax.set_ylabel(column)
+    ax.set_ylabel(f"{column} (area in the unit square)")
     ax.set_title(f"{column} per generation by {factor}: median, band between the quartiles", fontsize=9)
     placement.legend(ax, fontsize=8)
     return placement.finish(fig)
@@ -158,14 +162,16 @@ def sweep_running(folder: Path) -> bool:
     return False
 
 
-def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run_figures: bool = True) -> Path:
+def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run_figures: bool = True,
+                       on_step=None) -> Path:
     """Write the report of the sweep in `folder` into `out` (default SWEEP_DIR/report; SWEEP_DIR-report beside
     it while the sweep still runs, as SWEEP_DIR/report is the sweep's own at its end); return its report.html.
     An `out` inside a sweep still running is refused (RunFolderError).
 
     StudyError if `folder` is not a sweep or has no finished run; RunFolderError if a run folder is damaged
-    (every run is read before anything is written).
+    (every run is read before anything is written). `on_step(text)`, if given, is told each step as it starts.
     """
+    step = on_step or (lambda text: None)
     from .report import _check_out, _inside, _named, _replacing, check_open_files
     from .study import read_sweep_runs
 
@@ -181,16 +187,27 @@ def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run
                                   f"{folder / 'report'} when it ends); leave out --out (the report then goes "
                                   "beside the sweep's folder) or choose a folder outside it")
     names = list(swept.finished)
+    step(f"reading {len(names)} runs")
     data = {n: load_run(folder / n) for n in names}
     gens = {n: _generations(folder / n) for n in names}
     _check_out(out, runs_in=[folder / n for n in names])
+    study = folder / "study" / "study.html"
     with _replacing(out) as tmp:
-        _write(swept, data, gens, tmp, run_figures=run_figures)
+        _write(swept, data, gens, tmp, run_figures=run_figures, step=step,
+               study=(Path(os.path.relpath(study, out)).as_posix(), study.is_file()))
     return out / "report.html"
 
 
-def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *, run_figures: bool) -> None:
-    from .report import _named, _png_svg, render, shown
+def figure_name(factor: str, factors: list[str]) -> str:
+    """The file name of the hypervolume figure by `factor` (a grid key, "all", or the cells): named for it."""
+    if len(factors) > 1 and factor == ", ".join(factors):
+        return "hypervolume_by_cell"
+    return "hypervolume_by_" + (re.sub(r"[^A-Za-z0-9.+-]+", "_", factor).strip("_") or "factor")
+
+
+def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *, run_figures: bool,
+           step=lambda text: None, study: tuple[str, bool] = ("../study/study.html", False)) -> None:
+    from .report import _named, _png, render, shown
 
     names = list(data)
     values = swept.finished  # name -> grid values (strings)
@@ -203,12 +220,15 @@ def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *,
     if len(factors) > 1:
         by.append((", ".join(factors), lambda n: ", ".join(str(values[n][f]) for f in factors)))
     sections, doc = [], []
-    for i, (factor, key_of) in enumerate(by):
+    for factor, key_of in by:
         rows = group_rows(names, measures, key_of)
         hv = hypervolume_curves(names, curves, key_of)
-        png = _png_svg(hypervolume_figure(hv, factor=factor, column=column), out / f"hypervolume_by_{i}")
+        fig = hypervolume_figure(hv, factor=factor, column=column)
+        name = figure_name(factor, factors)
+        png = _png(fig, out / name)
+        w, h = fig.canvas.get_width_height()
         sections.append({"factor": factor, "rows": rows, "figure": base64.b64encode(png).decode(),
-                         "figure_file": f"hypervolume_by_{i}"})
+                         "figure_file": name, "width": w, "height": h})
         doc.append({"factor": factor, "groups": rows,
                     "hypervolume": {k: {"column": column, **{q: c[q].tolist() for q in ("median", "q25", "q75")}}
                                     for k, c in hv.items()}})
@@ -217,14 +237,15 @@ def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *,
     runs.write_json(out / "runs.json", json_safe(run_rows))
 
     links = {}
-    for n in names:
+    for k, n in enumerate(names):
         links[n] = []
         if run_figures:
-            for key, draw in figures.FIGURES.items():
-                fig = draw(data[n])
+            step(f"figures of run {k + 1} of {len(names)} ({n})")
+            for spec in figures.RUN_FIGURES:
+                fig = spec.draw(data[n])
                 if fig is not None:  # nothing to draw: no file, no link
-                    _png_svg(fig, out / "runs" / n / key)
-                    links[n].append((key, f"runs/{n}/{key}.png", f"runs/{n}/{key}.svg"))
+                    _png(fig, out / "runs" / n / spec.name)
+                    links[n].append((spec.name, spec.caption, f"runs/{n}/{spec.name}.png"))
 
     grid = {k: sorted({str(v[k]) for v in values.values()}) for k in next(iter(values.values()))}
     page = render(
@@ -234,6 +255,6 @@ def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *,
         grid=", ".join(f"{k} × {len(v)}" for k, v in grid.items()),
         factors=factors, sections=sections, measures=MEASURES, column=column,
         run_cols=["run", *[k for k in grid], *MEASURES], run_rows=run_rows, links=links,
-        failed=swept.failed, bootstrap=BOOTSTRAP,
+        failed=swept.failed, bootstrap=BOOTSTRAP, study=study, folder=shown(str(swept.folder)),
     )
     runs.atomic_write(out / "report.html", page.encode())
