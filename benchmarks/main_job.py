@@ -76,7 +76,8 @@ def _timed(cmd: list[str]) -> dict:
 
 def stages(folder: Path) -> dict:
     """Where the job's time goes, one stage after the other in this one process (`--stages DIR`): imports, the
-    evolution, and every part of the report, each figure's drawing and its PNG and SVG apart."""
+    evolution, and every part of the report as it makes them, each figure's drawing and its PNG (at the screen's
+    resolution, placement.DPI) apart."""
     import io
     import shutil
 
@@ -94,27 +95,22 @@ def stages(folder: Path) -> dict:
     shutil.rmtree(folder, ignore_errors=True)
     evolve(preset("paper"), out=folder)
     lap("evolve (paper, seed 0)")
-    from brachiate.analysis import animation, data, figures
+    from brachiate.analysis import data, figures, placement
     from brachiate.analysis.claims import claims, correlations
-    from brachiate.return_map import evolved_gaits
     lap("import the report (matplotlib, scipy.stats, jinja2)")
     run = data.load_run(folder)
     _ = run.best_result
     lap("read the run, simulate its best")
-    animation.animate(run, folder / "preview", seconds=10.0)
-    lap("preview animation (10 s GIF)")
     claims([run], correlations([run]))
     lap("claims and correlations")
-    gaits = evolved_gaits(run, top=10)
+    figures.gaits_of(run)
     lap("periodic gaits (fixed points, orbits)")
-    specs = [(s, run) for s in figures.RUN_FIGURES] + [(figures.PERIODICITY_VS_MULTIPLIER, gaits),
-                                                       (figures.HYPERVOLUME, [run])]
-    for spec, arg in specs:
-        fig = spec.draw(arg)
-        lap(f"figure {spec.key}: draw")
-        for ext in ("png", "svg"):
-            fig.savefig(io.BytesIO(), format=ext, dpi=figures.DPI)
-            lap(f"figure {spec.key}: {ext}")
+    for spec in figures.registered():
+        fig = spec.draw(run if spec.scope == "run" else [run])
+        lap(f"figure {spec.name}: draw")
+        if fig is not None:
+            fig.savefig(io.BytesIO(), format="png", dpi=placement.DPI)
+            lap(f"figure {spec.name}: png")
     return out
 
 
@@ -144,6 +140,9 @@ def measure(repeats: int) -> dict:
         "report_alone": report,
         "main_job_median_s": statistics.median(r["wall_s"] for r in job),
         "report_alone_median_s": statistics.median(r["wall_s"] for r in report),
+        # the CPU the command's processes used (all of them, both cores): less disturbed by other processes
+        "main_job_cpu_median_s": statistics.median(r["cpu_s"] for r in job),
+        "report_alone_cpu_median_s": statistics.median(r["cpu_s"] for r in report),
         "load_average_max": max(max(r["load_before"], r["load_after"]) for r in job + report),
         # what other processes took of the cores while the commands ran (CPU seconds a second of wall time)
         "others_share_max": max((r["others_cpu_s"] or 0.0) / r["wall_s"] for r in job + report),
@@ -157,9 +156,10 @@ def measure(repeats: int) -> dict:
 def line(doc: dict) -> str:
     loaded = doc["others_share_max"] > 0.1  # other processes took more than a tenth of a core meanwhile
     return (f"{MARK} Main job warm (`python -m benchmarks.main_job`, {doc['date']}, {doc['machine']}, commit "
-            f"{doc['commit']}): evolve and report {doc['main_job_median_s']:.1f} s, the report alone "
-            f"{doc['report_alone_median_s']:.1f} s (medians of {doc['repeats']}); other processes used up to "
-            f"{doc['others_share_max']:.2f} of a core meanwhile" + (
+            f"{doc['commit']}): evolve and report {doc['main_job_median_s']:.1f} s "
+            f"({doc['main_job_cpu_median_s']:.1f} s of CPU), the report alone {doc['report_alone_median_s']:.1f} s "
+            f"({doc['report_alone_cpu_median_s']:.1f} s of CPU; medians of {doc['repeats']}); other processes used "
+            f"up to {doc['others_share_max']:.2f} of a core meanwhile" + (
                 " — the cores were shared, so these are not the job's own times" if loaded else "") + ". "
             f"Its stages one after the other (results/performance/main_job.json, `stages_s`): the report's sum to "
             f"{doc['report_one_core_s']:.1f} s of one core, so even spread over all {os.cpu_count()} without loss "

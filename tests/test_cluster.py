@@ -116,8 +116,8 @@ def sweep_cmd(cli, sweep_file, out, *extra):
 def test_sweep_file_grid_and_errors(tmp_path):
     f = write_sweep(tmp_path / "s.toml")
     points = read_sweep(f)
-    assert [p.name for p in points] == ["000-seed0-arm_length0.92", "001-seed0-arm_length1.37",
-                                        "002-seed1-arm_length0.92", "003-seed1-arm_length1.37"]
+    assert [p.name for p in points] == ["000-seed=0-arm_length=0.92", "001-seed=0-arm_length=1.37",
+                                        "002-seed=1-arm_length=0.92", "003-seed=1-arm_length=1.37"]
     assert [(p.config.seed, p.config.body.arm_length) for p in points] == [(0, 0.92), (0, 1.37), (1, 0.92),
                                                                            (1, 1.37)]
     assert all(p.config.generations == 3 and p.config.mutation.kind == "gaussian" for p in points)

@@ -150,10 +150,12 @@ def test_an_omitted_figure_is_one_line_in_the_report(tmp_path):
     from brachiate.analysis.report import _image, environment
 
     img = _image(figures.PERIODICITY_VS_MULTIPLIER, None, tmp_path / "x")
-    assert img == ("periodicity_vs_multiplier", None, figures.PERIODICITY_VS_MULTIPLIER.empty)
+    assert img["name"] == "periodicity_vs_multiplier" and img["png"] is None
+    assert img["empty"] == figures.PERIODICITY_VS_MULTIPLIER.empty
     assert not list(tmp_path.iterdir())
     html = environment().from_string('{% from "_macros.html" import image %}{{ image(img) }}').render(img=img)
-    assert html.count("\n") == 0 and "not drawn" in html and "<img" not in html
+    assert html.count("\n") == 0 and "Not drawn" in html and "<img" not in html
+    assert figures.PERIODICITY_VS_MULTIPLIER.caption in html
 
 
 def test_torque_curves_are_the_genomes_knots(run, drawn):
@@ -196,16 +198,16 @@ def test_hypervolume_per_generation_is_generations_parquets_curve(run, drawn):
     assert placement.annotation_overlaps(fig) == []
 
 
-def test_png_at_200_dpi_beside_its_svg(drawn, tmp_path):
+def test_png_at_a_papers_dpi_beside_its_svg(drawn, tmp_path):
     fig = drawn["fig3_pareto_first_generation"]
-    png = placement.save(fig, tmp_path / "fig3")
+    png = placement.save(fig, tmp_path / "fig3", formats=("png", "svg"), dpi=200)
     assert png == (tmp_path / "fig3.png").read_bytes()
     im = Image.open(tmp_path / "fig3.png")
-    assert round(im.info["dpi"][0]) >= 200
+    assert round(im.info["dpi"][0]) == 200
     svg = (tmp_path / "fig3.svg").read_text()
     width_pt = float(re.search(r'<svg[^>]* width="([\d.]+)pt"', svg).group(1))
     assert im.width == pytest.approx(width_pt / 72 * 200, abs=1)
-    assert placement.save(fig, tmp_path / "again") == png  # the same figure, the same bytes
+    assert placement.save(fig, tmp_path / "again", formats=("png", "svg"), dpi=200) == png  # the same bytes
 
 
 def _short(run):
@@ -285,8 +287,7 @@ def test_the_main_jobs_report_draws_every_figure_and_the_whole_run_as_mp4(main_j
     keys = [s.key for s in figures.RUN_FIGURES] + [figures.HYPERVOLUME.key, figures.PERIODICITY_VS_MULTIPLIER.key]
     for key in keys:
         png = Image.open(out / f"{key}.png")
-        assert png.width >= 1000 and round(png.info["dpi"][0]) >= 200, key
-        assert (out / f"{key}.svg").stat().st_size > 1000, key
+        assert png.width >= 600 and round(png.info["dpi"][0]) == placement.DPI, key  # the screen's
     html = page.read_text()
     assert "not drawn" not in html and html.count('<img alt="') >= len(keys)
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "best.mp4"))

@@ -109,8 +109,8 @@ def test_report_files(report):
     out = report.parent
     for name in figures.FIGURES:
         assert (out / f"{name}.png").stat().st_size > 1000
-        assert (out / f"{name}.svg").read_text().lstrip().startswith("<?xml")
-    assert (out / "best.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+        assert not (out / f"{name}.svg").exists()  # the paper's formats are `brachiate figures`'
+    assert (out / "best.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")  # asked for: animation_seconds
     assert not (out / "best.mp4").exists()  # only with --video (tests/test_figures.py)
     gaits = json.loads((out / "periodic.json").read_text())
     assert gaits and all(set(g) >= {"fixed_point", "multipliers", "spectral_radius", "stable", "periodicity"}

@@ -1,5 +1,5 @@
-"""The report of a run in progress: read from its committed generations, written beside its
-folder and never into it, marked "in progress", reloading itself; `brachiate watch` rewrites it until the
+"""The report of a run in progress: read from its committed generations, written into RUN_DIR/report and
+nowhere else of its folder, marked "in progress", reloading itself; `brachiate watch` rewrites it until the
 run finishes."""
 
 from __future__ import annotations
@@ -23,9 +23,10 @@ ARGS = ["--preset", "default", "--population", "12", "--generations", "6", "--se
 CRASH_AT = "18"
 
 
-def tree(folder: Path) -> dict[str, bytes | None]:
+def tree(folder: Path, *, report: bool = True) -> dict[str, bytes | None]:
+    """Every path under `folder` with its bytes; without RUN_DIR/report if not `report`."""
     return {p.relative_to(folder).as_posix(): (p.read_bytes() if p.is_file() else None)
-            for p in sorted(folder.rglob("*"))}
+            for p in sorted(folder.rglob("*")) if report or p.relative_to(folder).parts[0] != "report"}
 
 
 @pytest.fixture()
@@ -46,8 +47,8 @@ def test_an_interrupted_run_is_reported_from_its_committed_generations(cli, half
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     page = Path(json.loads(r.stdout)["report"])
-    assert page == half_run.parent / "half-report" / "report.html"  # beside the run folder, not in it
-    assert tree(half_run) == before, "the run folder was changed"
+    assert page == half_run / "report" / "report.html"  # RUN_DIR/report, as for a finished run
+    assert tree(half_run, report=False) == before, "the run folder was changed"
     html = page.read_text()
     assert "in progress: generation 3 of 6" in html and '<meta http-equiv="refresh"' in html
     measures = json.loads((page.parent / "best_measures.json").read_text())
@@ -63,9 +64,9 @@ def test_an_interrupted_run_is_reported_from_its_committed_generations(cli, half
     assert run.best_result.distance == pytest.approx(last["distance"].max(), rel=1e-12)
 
 
-def test_the_report_of_an_unfinished_run_is_not_written_into_it(cli, half_run):
+def test_the_report_of_an_unfinished_run_goes_nowhere_else_in_it(cli, half_run):
     before = tree(half_run)
-    r = subprocess.run([cli, "report", str(half_run), "--out", str(half_run / "report")],
+    r = subprocess.run([cli, "report", str(half_run), "--out", str(half_run / "checkpoint" / "report")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not finished" in r.stderr, r.stderr
     assert tree(half_run) == before
@@ -77,16 +78,15 @@ def test_watch_writes_the_report_as_generations_commit_until_the_run_ends(half_r
     def go_on(_):
         brachiate.resume(half_run)
 
-    out = tmp_path / "live"
+    out = half_run / "report"  # the default: the run resumes with it there
     events = []
-    for event, _detail in watch(half_run, out, animation_seconds=0.5, sleep=go_on):
+    for event, _detail in watch(half_run, animation_seconds=0.5, sleep=go_on):
         events.append(event)
         if len(events) == 1:
             assert "in progress: generation 3 of 6" in (out / "report.html").read_text()
     assert events == ["report", "report", "finished"]
     html = (out / "report.html").read_text()
     assert "in progress" not in html and 'http-equiv="refresh"' not in html
-    assert not (half_run / "report").exists()
     again = write_report([half_run], tmp_path / "after", animation_seconds=0.5)
     assert again.read_bytes() == (out / "report.html").read_bytes()
 
@@ -105,7 +105,7 @@ def test_watch_on_a_finished_run_returns_at_once(cli, tmp_path):
 def test_watch_stops_on_ctrl_c_with_130(cli, half_run):
     p = subprocess.Popen([cli, "watch", str(half_run), "--interval", "0.2", "--animation-seconds", "0.5"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    page = half_run.parent / "half-report" / "report.html"
+    page = half_run / "report" / "report.html"
     deadline = time.monotonic() + 180
     while not page.is_file() and time.monotonic() < deadline and p.poll() is None:
         time.sleep(0.2)

@@ -41,7 +41,7 @@ def test_figures_drawn_in_a_forked_process_give_the_same_bytes_as_serial(tmp_pat
     report_mod.write_report(runs, tmp_path / "serial", animation_seconds=1.0)
     assert _children_cpu() == before
     forked, serial = _digests(tmp_path / "forked"), _digests(tmp_path / "serial")
-    assert any(k.endswith(".svg") for k in serial) and any("/" in k and k.endswith(".png") for k in serial)
+    assert any(k.endswith(".png") for k in serial) and any("/" in k and k.endswith(".png") for k in serial)
     assert forked == serial
 
 

@@ -5,6 +5,7 @@ bootstrap intervals and its hypervolume per generation, per-run figures behind l
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -40,7 +41,7 @@ def test_groups_hold_each_values_runs_medians_and_intervals(swept, report):
     rows = {r["group"]: r for r in groups[0]["groups"]}
     assert set(rows) == {"0.92", "1.37"} and all(r["runs"] == 3 for r in rows.values())
     for level, row in rows.items():
-        folders = sorted(p for p in swept.iterdir() if p.is_dir() and p.name.endswith(f"arm_length{level}"))
+        folders = sorted(p for p in swept.iterdir() if p.is_dir() and p.name.endswith(f"arm_length={level}"))
         assert len(folders) == 3
         last = [pq.read_table(p / "generations.parquet").to_pylist()[-1] for p in folders]
         for key in ("max_distance", "hypervolume_u"):
@@ -69,15 +70,20 @@ def test_groups_hold_each_values_runs_medians_and_intervals(swept, report):
         assert np.allclose(curve["q25"], np.percentile(hv, 25, axis=0), rtol=1e-12)
 
 
-def test_the_page_is_short_and_links_its_per_run_figures(report):
+def test_the_page_is_short_and_links_its_per_run_figures(swept, report):
     html = report.read_text()
     title = re.search(r"<title>(.*)</title>", html).group(1)
     assert title == "Sweep grid: 6 runs"
     assert html.count("<img") == 1  # the hypervolume figure; the runs' figures are linked, not embedded
     assert html.count("<details>") == 6
     links = re.findall(r'href="([^"]+)"', html)
-    assert len(links) >= 6 * 2 * 5
+    study = Path(os.path.relpath(swept / "study" / "study.html", report.parent)).as_posix()  # where `brachiate
+    # study` writes its page (not run here)
+    assert study in links and "brachiate study" in html
+    links = [link for link in links if link != study]
+    assert len(links) >= 6 * 5  # a PNG a figure, run by run
     assert all((report.parent / link).is_file() for link in links)
+    assert (report.parent / "hypervolume_by_arm_length.png").is_file()  # named for its factor
     assert "http://" not in html and "https://" not in html
 
 

@@ -5,7 +5,8 @@
 Runs the main job (`brachiate evolve --preset paper`, its report included) and a small sweep (the example
 sweep's factors, docs/examples/sweep.toml, at 2 seeds and 30 x 12), reports it (`brachiate report SWEEP_DIR`),
 opens both pages in Debian's chromium (/usr/bin/chromium, driven by Playwright) at 1280 px wide, and writes
-the top of each page as a 256-colour PNG: report_main_job.png and report_sweep.png. Takes a few minutes.
+the top of each page as a 256-colour PNG: report_main_job.png and report_sweep.png, and the main job's figures
+with their captions, from the "Figures" heading down: report_figures.png. Takes a few minutes.
 """
 
 from __future__ import annotations
@@ -36,8 +37,9 @@ def _cli() -> str:
     return str(here) if here.is_file() else "brachiate"
 
 
-def shoot(page_file: Path, png: Path, *, play: bool = False) -> None:
-    """The top `HEIGHT` px of `page_file` at `WIDTH` px, as a 256-colour PNG."""
+def shoot(page_file: Path, png: Path, *, play: bool = False, at: str | None = None, height: int = HEIGHT) -> None:
+    """`height` px of `page_file` at `WIDTH` px, from its top or from the element `at` (a CSS selector), as a
+    256-colour PNG."""
     from PIL import Image
     from playwright.sync_api import sync_playwright
 
@@ -49,7 +51,11 @@ def shoot(page_file: Path, png: Path, *, play: bool = False) -> None:
             if play:  # a frame of the player mid-swing, not its first
                 page.wait_for_function("window.brachiatePlayer !== undefined")
                 page.eval_on_selector("#scrub", "e => { e.value = '60'; e.dispatchEvent(new Event('input')); }")
-            page.screenshot(path=str(png), clip={"x": 0, "y": 0, "width": WIDTH, "height": HEIGHT})
+            top = 0
+            if at is not None:
+                page.set_viewport_size({"width": WIDTH, "height": height})
+                top = page.eval_on_selector(at, "e => e.getBoundingClientRect().top + window.scrollY")
+            page.screenshot(path=str(png), clip={"x": 0, "y": top, "width": WIDTH, "height": height}, full_page=True)
         finally:
             browser.close()
     Image.open(png).convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(png, optimize=True)
@@ -69,12 +75,14 @@ def main(argv=None) -> None:
         tmp = Path(tmp)
         subprocess.run([cli, "evolve", "--preset", "paper", "--out", str(tmp / "paper"), "--quiet"], check=True,
                        stdout=subprocess.DEVNULL)
-        shoot(tmp / "paper" / "report" / "report.html", args.out / "report_main_job.png", play=True)
+        page = tmp / "paper" / "report" / "report.html"
+        shoot(page, args.out / "report_main_job.png", play=True)
+        shoot(page, args.out / "report_figures.png", at="h2:has(+ figure), h2 + figure", height=2400)
         (tmp / "sweep.toml").write_text(SWEEP)
         sweep.run(sweep.read_sweep(tmp / "sweep.toml"), tmp / "example")
         subprocess.run([cli, "report", str(tmp / "example")], check=True, stdout=subprocess.DEVNULL)
         shoot(tmp / "example" / "report" / "report.html", args.out / "report_sweep.png")
-    for name in ("report_main_job.png", "report_sweep.png"):
+    for name in ("report_main_job.png", "report_figures.png", "report_sweep.png"):
         f = args.out / name
         print(f"{f}: {f.stat().st_size / 1024:.0f} KiB")
 

@@ -12,7 +12,7 @@ No annotation hides data: notes and legends are declared with
 `placement.note` and `placement.legend` and placed by `placement.finish`
 where they cover no data (`placement` says how, and checks it). A figure
 with nothing to draw is not drawn: its builder returns None, and
-`RUN_FIGURES` says why in one line.
+its declaration (`declare`) says why in one line.
 """
 
 from __future__ import annotations
@@ -386,7 +386,7 @@ def return_map(run: RunData) -> Figure | None:
         search = fixed_points_of(run.best["genome"], body=body, settings=settings)
         fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
     # the distance to s* over the whole width above, the two projections of the grab states below
-    fig = placement.new_figure((placement.WIDE, 7.4), margins=(0.8, 0.6, 0.75, 0.6))
+    fig = placement.new_figure((placement.WIDE, 7.6), margins=(0.8, 0.6, 0.75, 0.8))
     grid = fig.add_gridspec(2, 3, width_ratios=(1, 1, 0.04), height_ratios=(0.8, 1), hspace=0.42, wspace=0.28)
     axes = [fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])]
     k = np.arange(1, len(states) + 1)
@@ -413,7 +413,7 @@ def return_map(run: RunData) -> Figure | None:
         ax.set_ylabel("‖s_k − s*‖ (log)")
         mu = fp.multipliers[np.argmax(np.abs(fp.multipliers))] if fp.multipliers.size else complex("nan")
         turn = abs(float(np.degrees(np.angle(mu))))
-        ax.set_title(f"distance to the fixed point s* = ({fp.state[0]:.4f}, {fp.state[1]:.4f}, {fp.state[2]:.4f}): "
+        ax.set_title(f"distance to the fixed point s* = ({fp.state[0]:.4f}, {fp.state[1]:.4f}, {fp.state[2]:.4f})\n"
                      f"max |μ| = {fp.spectral_radius:.3f} ({'stable' if fp.stable else 'unstable'}), {turn:.0f}° a "
                      f"swing; last state {dist[-1]:.3g} from s*")
     else:

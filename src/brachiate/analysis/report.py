@@ -597,7 +597,7 @@ def _draw_figures(data: list[RunData], names: list[str], out: Path, *, here: boo
     per_run = []
     for run, name in zip(data, names, strict=True):
         where = out if len(data) == 1 else out / name
-        per_run.append({spec.name: _image(spec, spec.draw(run), where / spec.name) for spec in figures.RUN_FIGURES
+        per_run.append({spec.name: _image(spec, spec.draw(run), where / spec.name) for spec in figures.registered("run")
                         if (spec.name in HERE) == here})
     return per_run
 

@@ -241,7 +241,7 @@ def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *,
         links[n] = []
         if run_figures:
             step(f"figures of run {k + 1} of {len(names)} ({n})")
-            for spec in figures.RUN_FIGURES:
+            for spec in figures.registered("run"):
                 fig = spec.draw(data[n])
                 if fig is not None:  # nothing to draw: no file, no link
                     _png(fig, out / "runs" / n / spec.name)
