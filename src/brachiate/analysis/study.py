@@ -385,7 +385,8 @@ padding:4px 8px;text-align:center}td.c{text-align:left}</style></head><body>
 {% for c in cells %}<tr><td class="c">{{ c }}</td>{% for k in claims %}{% set r = at[(c, k)] %}
 <td style="background:{{ colour(r.rate) }}" title="{{ r.holds }}/{{ r.runs }}">{{ "%.2f"|format(r.rate) }}<br>
 <small>[{{ "%.2f"|format(r.ci_low) }}, {{ "%.2f"|format(r.ci_high) }}]</small></td>{% endfor %}</tr>{% endfor %}
-</table><p>Rate of runs in which each claim holds, with Wilson 95% intervals; hover a column for its reading.</p>
+</table><p>Rate of runs in which each claim holds, with Wilson 95% intervals. The columns:</p>
+<dl>{% for k in claims %}<dt><b>{{ k }}</b></dt><dd>{{ about[k] }}</dd>{% endfor %}</dl>
 {% if failed %}<p>Not studied: {{ failed }}</p>{% endif %}</body></html>
 """
 
