@@ -301,7 +301,7 @@ def evolve(
     if not no_report:
         from .analysis.report import write_report
 
-        page = write_report([folder])
+        page = write_report([folder], on_step=None if quiet else _say("report"))
     if as_json:
         print(json.dumps(json_safe(run_summary(result, page)), allow_nan=False))
         return
