@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import markupsafe
 import numpy as np
 import pytest
 from PIL import Image
@@ -155,7 +156,7 @@ def test_an_omitted_figure_is_one_line_in_the_report(tmp_path):
     assert not list(tmp_path.iterdir())
     html = environment().from_string('{% from "_macros.html" import image %}{{ image(img) }}').render(img=img)
     assert html.count("\n") == 0 and "Not drawn" in html and "<img" not in html
-    assert figures.PERIODICITY_VS_MULTIPLIER.caption in html
+    assert str(markupsafe.escape(figures.PERIODICITY_VS_MULTIPLIER.caption)) in html
 
 
 def test_torque_curves_are_the_genomes_knots(run, drawn):
