@@ -163,7 +163,7 @@ def test_several_runs_pool_the_correlations(two_runs, tmp_path):
     assert all(len(c.per_run) == 2 for c in table)
     page = write_report(two_runs, tmp_path / "both", animation_seconds=1.0)
     assert (tmp_path / "both" / "seed1" / "fig5_mean_periodicity_vs_mean_distance.png").is_file()
-    assert (tmp_path / "both" / "seed2" / "history.svg").is_file()
+    assert (tmp_path / "both" / "seed2" / "history.png").is_file()
     assert "pooled" in page.read_text()
 
 

@@ -222,7 +222,6 @@ def write_report(
     if not folders:
         raise ValueError("no run folder given")
     names = _unique_names(folders)
-    step(f"reading {len(folders)} run{'s' if len(folders) > 1 else ''}")
     data = [dataclasses.replace(load(f), label=n) for f, n in zip(folders, names, strict=True)]
     if out is None:
         out = default_out(folders)
@@ -668,6 +667,7 @@ GIF_WIDTH = 640
 def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float | None, gaits_per_run: int,
            video: tuple[float, int] | None = None, note: str | None = None, step=lambda text: None) -> None:
     """Every file of the report, into the (new, empty) folder `out`."""
+    step(f"simulating the best brachiator{'s' if len(data) > 1 else ''}")  # every folder read and checked by now
     for r in data:
         _ = r.best_result  # simulated once, before the fork: both processes draw it
     step("drawing the figures")

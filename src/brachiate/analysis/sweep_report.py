@@ -187,7 +187,6 @@ def write_sweep_report(folder: str | Path, out: str | Path | None = None, *, run
                                   f"{folder / 'report'} when it ends); leave out --out (the report then goes "
                                   "beside the sweep's folder) or choose a folder outside it")
     names = list(swept.finished)
-    step(f"reading {len(names)} runs")
     data = {n: load_run(folder / n) for n in names}
     gens = {n: _generations(folder / n) for n in names}
     _check_out(out, runs_in=[folder / n for n in names])
@@ -210,6 +209,7 @@ def _write(swept, data: dict[str, RunData], gens: dict[str, dict], out: Path, *,
     from .report import _named, _png, render, shown
 
     names = list(data)
+    step(f"comparing {len(names)} runs by grid value")
     values = swept.finished  # name -> grid values (strings)
     factors = swept.factors
     measures = {n: run_measures(data[n], gens[n]) for n in names}
