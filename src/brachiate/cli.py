@@ -412,9 +412,10 @@ def animate(
         from .analysis.animation import check_options
 
         check_options(fps=fps, width=width, seconds=seconds, fmt=fmt)  # before the run is read
+        run = load_run(run_dir)
         print(f"animate: simulating the best brachiator of {run_dir}", file=sys.stderr, flush=True)
-        (written,) = draw(load_run(run_dir), path.parent / path.stem, fps=fps, seconds=seconds, width=width,
-                          formats=(fmt,), on_frame=frame)
+        (written,) = draw(run, path.parent / path.stem, fps=fps, seconds=seconds, width=width, formats=(fmt,),
+                          on_frame=frame)
         if out is None:
             from .analysis.report import keep
 
