@@ -49,7 +49,7 @@ def test_an_error_while_drawing_in_the_child_reaches_the_caller(tmp_path, monkey
     cfg = dataclasses.replace(preset("default"), population=12, generations=3, seed=0)
     brachiate.evolve(cfg, out=tmp_path / "run")
 
-    def broken(*_):
+    def broken(*_, **__):
         raise RuntimeError("figure broke")
 
     monkeypatch.setattr(report_mod, "_draw_figures", broken)
