@@ -181,6 +181,11 @@ def _figure_worker(proc: subprocess.Popen, timeout: float = 120) -> int | None:
 
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: the report draws its figures itself")
+def _said(err: str) -> list[str]:
+    """The lines of a report's stderr but its progress ("report: STEP", one a step)."""
+    return [line for line in err.splitlines() if not line.startswith("report: ")]
+
+
 @pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM", "SIGHUP", "SIGINT"])
 def test_a_stopped_report_leaves_no_process_and_its_old_report(cli, tmp_path, run_a, old_report, sig):
     out = tmp_path / "rep"
@@ -208,7 +213,8 @@ def test_a_stopped_report_leaves_no_process_and_its_old_report(cli, tmp_path, ru
         assert proc.returncode == -number
     else:
         assert proc.returncode == 128 + number, err
-        assert err.count("\n") == 1 and err.startswith(f"brachiate: report stopped by {sig}; "), err
+        said = _said(err)  # what it says beside its progress lines
+        assert len(said) == 1 and said[0].startswith(f"brachiate: report stopped by {sig}; "), err
     after = tree(tmp_path)
     if sig != "SIGKILL":  # stopped by a signal: nothing left behind, the old report as it was
         assert after == before
@@ -324,7 +330,7 @@ def test_a_run_path_that_is_not_utf8_is_shown_with_a_replacement_character(poole
 def test_pooling_runs_of_other_settings_warns_in_one_line_and_in_the_report(pooled):
     r, out = pooled
     assert r.returncode == 0, r.stderr[-2000:]
-    (line,) = r.stderr.splitlines()
+    (line,) = _said(r.stderr)
     assert line.startswith("brachiate: warning: the runs pooled here differ in settings other than the seed: ")
     named = line.split(": ", 3)[3].split(";")[0].split(", ")
     assert {"preset", "population", "generations"} <= set(named) and "seed" not in named, named
