@@ -585,9 +585,10 @@ def _alive(pid: int) -> bool:
 _PENDING = None
 
 
-#: The run figures drawn beside the forked ones, in this process: those that read what this process computes
-#: anyway (the periodic gaits), so that it is computed once.
-HERE = ("periodicity_vs_multiplier",)
+#: The run figures drawn beside the forked ones, in this process: the one that reads what this process computes
+#: anyway (the periodic gaits), so that it is computed once, and one more, so that the two processes' shares are
+#: about even.
+HERE = ("periodicity_vs_multiplier", "history")
 
 
 def _draw_figures(data: list[RunData], names: list[str], out: Path, *, here: bool = False) -> list[dict]:
