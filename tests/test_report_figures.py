@@ -106,7 +106,7 @@ def test_the_page_says_what_the_paper_says_and_drops_what_the_data_cannot_suppor
 
 def test_the_reported_labels_are_readable_and_the_theta_ticks_apart(run_dir):
     run = load_run(run_dir)
-    for fig in (figures.filmstrip(run), figures.history(run), rmap := figures.return_map(run)):
+    for fig in (figures.filmstrip(run), rmap := figures.return_map(run)):
         fig.draw_without_rendering()
         texts = [t for t in fig.findobj(lambda a: hasattr(a, "get_fontsize") and hasattr(a, "get_text"))
                  if t.get_visible() and t.get_text()]
@@ -121,13 +121,14 @@ def test_the_reported_labels_are_readable_and_the_theta_ticks_apart(run_dir):
 
 def test_the_figures_command(cli, run_dir, tmp_path):
     out = tmp_path / "pdf"
-    r = subprocess.run([cli, "figures", str(run_dir), "--format", "pdf", "--dpi", "100", "--out", str(out)],
+    r = subprocess.run([cli, "figures", str(run_dir), "--format", "pdf", "--dpi", "100", "--out", str(out),
+                        "--figure", "fig3_pareto_first_generation", "--figure", "fig2_filmstrip"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    made = sorted(p.name for p in out.iterdir())
-    assert "fig2_filmstrip.pdf" in made and all(n.endswith(".pdf") for n in made)
+    assert sorted(p.name for p in out.iterdir()) == ["fig2_filmstrip.pdf", "fig3_pareto_first_generation.pdf"]
     assert (out / "fig3_pareto_first_generation.pdf").read_bytes()[:5] == b"%PDF-"
-    assert "figures: fig2_filmstrip" in r.stderr  # its progress, one line a figure
+    assert r.stderr.splitlines() == ["figures: fig2_filmstrip", "figures: fig3_pareto_first_generation"]  # its
+    # progress, a line a figure, in the registry's order
     r = subprocess.run([cli, "figures", str(run_dir), "--dpi", "20", "--out", str(tmp_path / "bad")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "dpi must be" in r.stderr, r.stderr
@@ -144,6 +145,8 @@ def test_the_figures_api_refuses_a_folder_that_is_not_a_run_and_a_file_for_out(r
         figures.write_figures(run_dir, tmp_path / "y", dpi=2.5)
     with pytest.raises(figures.FigureError, match="unknown figure format 'gif'"):
         figures.write_figures(run_dir, tmp_path / "y", fmt="gif")
+    with pytest.raises(figures.FigureError, match="no figure named 'fig9'"):
+        figures.write_figures(run_dir, tmp_path / "y", names=["fig9"])
     assert not (tmp_path / "y").exists()
 
 

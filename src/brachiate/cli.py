@@ -768,13 +768,14 @@ def figures(
     fmt: str = typer.Option("png", "--format", metavar="png|svg|pdf", help="the figures' file format"),
     dpi: int = typer.Option(300, "--dpi", help="resolution of a PNG (and of the pictures in an SVG or PDF)"),
     out: str = typer.Option(None, "--out", metavar="DIR", help="default: RUN_DIR/figures (a finished run)"),
+    only: list[str] = typer.Option(None, "--figure", metavar="NAME", help="only this figure (repeatable)"),
 ) -> None:
     """The paper's figures and the run's others at publication quality, one file each (docs/report.md)."""
     from .analysis.figures import FigureError, write_figures
     from .runs import RunFolderError
 
     try:
-        written = write_figures(run_dir, out, fmt=fmt, dpi=dpi, on_figure=lambda name, path: print(
+        written = write_figures(run_dir, out, fmt=fmt, dpi=dpi, names=only, on_figure=lambda name, path: print(
             f"figures: {name}" + ("" if path else ": nothing to draw, left out"), file=sys.stderr, flush=True))
     except (FigureError, RunFolderError) as e:
         fail(str(e))

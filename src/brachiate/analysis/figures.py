@@ -634,14 +634,15 @@ def check_figure_options(*, fmt: str, dpi) -> None:
         raise FigureError(f"dpi must be a whole number within [{DPI_RANGE[0]}, {DPI_RANGE[1]}], got {dpi!r}")
 
 
-def write_figures(run_dir, out=None, *, fmt: str = "png", dpi: int = placement.PRINT_DPI,
+def write_figures(run_dir, out=None, *, fmt: str = "png", dpi: int = placement.PRINT_DPI, names=None,
                   on_figure=None) -> list:
     """Write every figure of the registry (`registered`, in its order) of the run in `run_dir` as OUT/NAME.FMT,
     at `dpi` for the pixels of a PNG (and the images inside an SVG or PDF); return the files written.
 
     `out`: default RUN_DIR/figures for a finished run (an unfinished run's folder is its run's alone: give
-    `out`). A figure with nothing to draw is left out (`on_figure(name, None)` says so, as it names each figure
-    written with its path). FigureError for a bad format or dpi, RunFolderError for a folder that is not a run
+    `out`). `names`: only those figures (in the registry's order), FigureError for a name not declared. A
+    figure with nothing to draw is left out (`on_figure(name, None)` says so, as it names each figure written
+    with its path). FigureError for a bad format or dpi, RunFolderError for a folder that is not a run
     or an `out` that is not a folder, before anything is written.
     """
     from pathlib import Path
@@ -651,6 +652,9 @@ def write_figures(run_dir, out=None, *, fmt: str = "png", dpi: int = placement.P
     from .data import load
 
     check_figure_options(fmt=fmt, dpi=dpi)
+    unknown = sorted(set(names or ()) - set(REGISTRY))
+    if unknown:
+        raise FigureError(f"no figure named {unknown[0]!r} (known: {', '.join(s.name for s in registered())})")
     folder = Path(run_dir)
     run = load(folder)
     if out is None:
@@ -664,6 +668,8 @@ def write_figures(run_dir, out=None, *, fmt: str = "png", dpi: int = placement.P
     runs.make_dirs(out)
     written = []
     for spec in registered():
+        if names and spec.name not in names:
+            continue
         fig = spec.draw(run if spec.scope == "run" else [run])
         if fig is None:
             if on_figure is not None:
