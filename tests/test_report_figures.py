@@ -127,8 +127,7 @@ def test_the_figures_command(cli, run_dir, tmp_path):
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in out.iterdir()) == ["fig2_filmstrip.pdf", "fig3_pareto_first_generation.pdf"]
     assert (out / "fig3_pareto_first_generation.pdf").read_bytes()[:5] == b"%PDF-"
-    assert r.stderr.splitlines() == ["figures: fig2_filmstrip", "figures: fig3_pareto_first_generation"]  # its
-    # progress, a line a figure, in the registry's order
+    assert r.stderr == ""  # its progress goes to a terminal only; captured, stderr holds only what went wrong
     r = subprocess.run([cli, "figures", str(run_dir), "--dpi", "20", "--out", str(tmp_path / "bad")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "dpi must be" in r.stderr, r.stderr

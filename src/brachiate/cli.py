@@ -399,11 +399,12 @@ def animate(
 
     path = Path(out) if out is not None else Path(run_dir) / "report" / "best.mp4"
     shown = []  # the tenths of the frames said so far
+    say = _say("animate")
 
     def frame(done: int, total: int) -> None:
-        if done * 10 // total > len(shown) or done == total:
+        if say is not None and (done * 10 // total > len(shown) or done == total):
             shown.append(done)
-            print(f"animate: frame {done:,} of {total:,}", file=sys.stderr, flush=True)
+            say(f"frame {done:,} of {total:,}")
 
     try:
         fmt = path.suffix.lower().lstrip(".")
@@ -413,7 +414,8 @@ def animate(
 
         check_options(fps=fps, width=width, seconds=seconds, fmt=fmt)  # before the run is read
         run = load_run(run_dir)
-        print(f"animate: simulating the best brachiator of {run_dir}", file=sys.stderr, flush=True)
+        if say is not None:
+            say(f"simulating the best brachiator of {run_dir}")
         (written,) = draw(run, path.parent / path.stem, fps=fps, seconds=seconds, width=width, formats=(fmt,),
                           on_frame=frame)
         if out is None:
@@ -525,7 +527,10 @@ def sweep(
 
 
 def _say(command: str):
-    """A function printing a long step's name on stderr as it starts, as ``COMMAND: STEP``."""
+    """A function printing a long step's name on stderr as it starts, as ``COMMAND: STEP``, where stderr is a
+    terminal; else None (piped or captured, stderr holds only what went wrong, in one line)."""
+    if not sys.stderr.isatty():
+        return None
     return lambda step: print(f"{command}: {step}", file=sys.stderr, flush=True)
 
 
@@ -709,8 +714,10 @@ def passive(
         body_obj = get_body(body)
     except BodyError as e:
         fail(str(e))
-    print(f"passive: Newton from each of {len(per.PASSIVE_ALPHAS) * len(per.PASSIVE_THETAS) * len(per.PASSIVE_OMEGAS)}"
-          " starts of an α × θ × ω grid; this takes a while", file=sys.stderr, flush=True)
+    say = _say("passive")
+    if say is not None:
+        say(f"Newton from each of {len(per.PASSIVE_ALPHAS) * len(per.PASSIVE_THETAS) * len(per.PASSIVE_OMEGAS)} "
+            "starts of an α × θ × ω grid; this takes a while")
     res = per.passive_search(body=body_obj)
     if as_json:
         print(json.dumps(json_safe(res), allow_nan=False))
@@ -774,9 +781,16 @@ def figures(
     from .analysis.figures import FigureError, write_figures
     from .runs import RunFolderError
 
+    say = _say("figures")
+
+    def told(name: str, path) -> None:
+        if path is None:  # said wherever stderr goes: a figure asked for is not there
+            print(f"figures: {name}: nothing to draw, left out", file=sys.stderr, flush=True)
+        elif say is not None:
+            say(name)
+
     try:
-        written = write_figures(run_dir, out, fmt=fmt, dpi=dpi, names=only, on_figure=lambda name, path: print(
-            f"figures: {name}" + ("" if path else ": nothing to draw, left out"), file=sys.stderr, flush=True))
+        written = write_figures(run_dir, out, fmt=fmt, dpi=dpi, names=only, on_figure=told)
     except (FigureError, RunFolderError) as e:
         fail(str(e))
     print(f"figures: {len(written)} in {Path(written[0]).parent if written else out}")
