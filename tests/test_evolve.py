@@ -318,7 +318,7 @@ GOLDEN = {  # computed with be4e0ba, the last commit before the readings
 @pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random"])
 def test_the_default_readings_give_the_runs_of_before(algorithm):
     run = brachiate.evolve(small(algorithm=algorithm))
-    assert _digest(run.individuals) == GOLDEN[algorithm]
+    assert _digest(run.individuals.drop_columns(["steps"])) == GOLDEN[algorithm]  # the columns of before
 
 
 @pytest.mark.parametrize("changes", [

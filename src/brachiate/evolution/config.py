@@ -32,7 +32,7 @@ from .operators import CROSSOVERS, MUTATIONS
 #: The sections every algorithm reads; each of the others is read by the algorithms that declare it
 #: (their ``settings``, `evolution.registry`), and a config that sets one for another algorithm is refused
 #: (`check_settings_belong`). [selection] energy is read by every algorithm (what "efficiency" is).
-SHARED_SECTIONS = ("body", "simulation", "genome", "hypervolume")
+SHARED_SECTIONS = ("body", "simulation", "genome", "hypervolume", "budget")
 
 
 def algorithm_names() -> tuple[str, ...]:
@@ -153,6 +153,36 @@ class EpsCMA:
         "unit": "", "doc": "none | complete (a genome short of its swings is infeasible)"})
 
 
+BUDGET_UNITS = ("simulations", "distinct", "steps")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What a run's budget counts (docs/optimisers.md, "A fair budget"). ``simulations`` (the default): the
+    generations' evaluations, ``population + (generations - 1) x (population - 2)``, duplicates included, as
+    the paper counts them: the run is its generations. ``distinct``: the run ends after the generation in
+    which ``simulations`` distinct genomes have been simulated (a genome simulated before in the run is not
+    counted again); ``generations`` is then the most it may run. ``steps``: the run ends after the generation
+    in which its RK4 steps (of every evaluation, and of whatever else its algorithm integrates) reach
+    ``steps``; `PAPER_STEPS` is the paper's budget in steps."""
+
+    unit: str = field(default="simulations", metadata={"unit": "", "doc": " | ".join(BUDGET_UNITS)})
+    simulations: int = field(default=0, metadata={
+        "unit": "1", "doc": "0: the generations' own count; distinct: the distinct genomes to simulate"})
+    steps: int = field(default=0, metadata={"unit": "1", "doc": "unit steps: the RK4 steps to spend (> 0)"})
+
+
+#: The paper's budget in RK4 steps: the median over seeds 0-9 of the steps of a run of the paper preset
+#: (5,196 simulations at dt = 2 ms; docs/optimisers.md, "A fair budget", which gives the spread).
+PAPER_STEPS = 0
+
+
+def planned_simulations(population: int, generations: int) -> int:
+    """The evaluations of a run of `generations` generations: the first population, then population - 2 a
+    generation (the two elites, or survivors, are not simulated again)."""
+    return population + (generations - 1) * (population - 2)
+
+
 @dataclass(frozen=True)
 class Hypervolume:
     """How the (distance, efficiency) front is measured (docs/evolution.md)."""
@@ -180,6 +210,7 @@ class EvolveConfig:
     nsga2: NSGA2 = field(default_factory=NSGA2)
     epscma: EpsCMA = field(default_factory=EpsCMA)
     hypervolume: Hypervolume = field(default_factory=Hypervolume)
+    budget: Budget = field(default_factory=Budget)
     #: re-simulate the final population at dt/4 and take best.json from the confirmed (evolve --confirm-dt)
     confirm_dt: bool = False
 
@@ -203,7 +234,7 @@ class EvolveConfig:
         out: dict = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "confirm_dt" and not v:
+            if (f.name == "confirm_dt" and not v) or (f.name == "budget" and v == Budget()):
                 continue  # left out when off, so that config.toml stays as it was before the setting
             if dataclasses.is_dataclass(v):
                 out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
@@ -222,6 +253,7 @@ SECTIONS = {
     "nsga2": NSGA2,
     "epscma": EpsCMA,
     "hypervolume": Hypervolume,
+    "budget": Budget,
 }
 TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations", "confirm_dt")
 #: Keys a config.toml written by a run may hold beyond the settings.
@@ -375,7 +407,36 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError("algorithm epscma needs the cma package: pip install 'cma>=4,<5' (or brachiate[study])")
     if config.hypervolume.efficiency_cap <= 0:
         raise ConfigError(f"[hypervolume] efficiency_cap must be > 0, got {config.hypervolume.efficiency_cap}")
+    check_budget(config)
     return config
+
+
+def check_budget(config: EvolveConfig) -> None:
+    """ConfigError for a ``[budget]`` that is out of range or contradicts the run's simulation budget."""
+    b = config.budget
+    if b.unit not in BUDGET_UNITS:
+        raise ConfigError(f"[budget] unit must be one of {', '.join(BUDGET_UNITS)}, got {b.unit!r}")
+    planned = planned_simulations(config.population, config.generations)
+    if b.simulations < 0:
+        raise ConfigError(f"[budget] simulations must be >= 0 (0: the generations' own {planned:,}), got "
+                          f"{b.simulations:,}")
+    if b.unit != "steps" and b.steps != 0:
+        raise ConfigError(f"[budget] steps changes nothing: it is read only with [budget] unit steps, and unit is "
+                          f"{b.unit!r}")
+    if b.unit == "steps" and b.steps <= 0:
+        raise ConfigError(f"[budget] steps must be a positive integer with unit steps, got {b.steps:,}")
+    if b.unit == "distinct":
+        if b.simulations > planned:
+            raise ConfigError(f"[budget] simulations {b.simulations:,} contradicts the simulation budget: "
+                              f"{config.generations:,} generations of {config.population:,} simulate at most "
+                              f"{planned:,}")
+        return
+    if b.simulations not in (0, planned):
+        raise ConfigError(f"[budget] simulations {b.simulations:,} contradicts the simulation budget: "
+                          f"{config.generations:,} generations of {config.population:,} are {planned:,} simulations")
+    if b.unit == "steps" and b.simulations and b.steps < b.simulations:
+        raise ConfigError(f"[budget] steps {b.steps:,} contradicts the simulation budget given with it: each of its "
+                          f"{b.simulations:,} simulations takes at least one step")
 
 
 def read_toml(path: str | Path) -> dict:

@@ -22,6 +22,8 @@ Example::
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 from pymoo.core.problem import Problem
 
@@ -45,6 +47,10 @@ MEASURES = (
     "stop_reason",
     "sim_time",
 )
+#: What each simulation cost, beside its measures: its RK4 steps, root-finding included (individuals.parquet's
+#: ``steps``; the step budget, `config.Budget`). Individuals carry both (`CARRIED`).
+COSTS = ("steps",)
+CARRIED = MEASURES + COSTS
 
 
 def selected_efficiency(m: dict[str, np.ndarray], energy: str = "paper") -> np.ndarray:
@@ -92,6 +98,11 @@ class BrachiationProblem(Problem):
         self.energy = energy
         self.normalised = bool(normalised)
         self.evaluations = 0
+        #: RK4 steps of every evaluation asked for (looked up or not, as `evaluations` counts), and of whatever
+        #: else an algorithm integrates (it adds its own); the genomes simulated for the first time in the run
+        self.steps = 0
+        self.distinct = 0
+        self._seen: set[bytes] = set()  # digests of every genome measured (`distinct`)
         self._memo: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}  # genome bytes -> (measures, row)
         # where the simulations run: `evaluate` here, or e.g. brachiate.cluster.DaskEvaluator
         self.evaluator = evaluator or evaluate
@@ -110,6 +121,7 @@ class BrachiationProblem(Problem):
         """
         X = np.asarray(X, dtype=float)
         self.evaluations += len(X)
+        self.note(X)
         keys = [row.tobytes() for row in X]
         new: dict[bytes, int] = {}
         for i, key in enumerate(keys):
@@ -118,13 +130,26 @@ class BrachiationProblem(Problem):
         if len(new) == len(keys):  # nothing to look up: the evaluator's own arrays
             m = self.evaluator(X, body=self.body, settings=self.settings)
             self._remember(keys, m)
-            return m
-        if new:
-            rows = np.fromiter(new.values(), dtype=np.int64, count=len(new))
-            self._remember(list(new), self.evaluator(X[rows], body=self.body, settings=self.settings))
-        refs = [self._memo[key] for key in keys]
-        first = refs[0][0]
-        return {name: np.array([m[name][j] for m, j in refs], dtype=first[name].dtype) for name in first}
+        else:
+            if new:
+                rows = np.fromiter(new.values(), dtype=np.int64, count=len(new))
+                self._remember(list(new), self.evaluator(X[rows], body=self.body, settings=self.settings))
+            refs = [self._memo[key] for key in keys]
+            first = refs[0][0]
+            m = {name: np.array([m[name][j] for m, j in refs], dtype=first[name].dtype) for name in first}
+        self.steps += int(np.sum(m["steps"]))
+        return m
+
+    def note(self, X: np.ndarray) -> int:
+        """Count the rows of X that this problem has not measured (nor been told of) before in `distinct`, and
+        remember them; how many there were. A resumed run is told its committed genomes."""
+        before = self.distinct
+        for row in np.asarray(X, dtype=float):
+            key = hashlib.blake2b(row.tobytes(), digest_size=16).digest()
+            if key not in self._seen:
+                self._seen.add(key)
+                self.distinct += 1
+        return self.distinct - before
 
     def _remember(self, keys: list[bytes], m: dict[str, np.ndarray]) -> None:
         if len(self._memo) + len(keys) > MEMO_ROWS:
@@ -145,5 +170,5 @@ class BrachiationProblem(Problem):
     def _evaluate(self, X, out, *args, **kwargs):
         m = self.measure(np.asarray(X, dtype=float))
         out["F"] = self.objectives(m)
-        for name in MEASURES:
+        for name in CARRIED:
             out[name] = m[name]

@@ -26,11 +26,12 @@ import pyarrow as pa
 import tomli_w
 
 from .. import runs
+from ..genome import GENE_NAMES
 from ..runs import json_safe
 from . import checkpoint, hv
 from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
-from .config import ConfigError, EvolveConfig, check_settings_read, from_dict
+from .config import ConfigError, EvolveConfig, check_settings_read, from_dict, planned_simulations
 from .confirm import confirm
 from .problem import BrachiationProblem
 from .selection import front_ranks, longest
@@ -108,6 +109,17 @@ def _summary(generation: int, pop: Population, prev: Population | None, archive:
     row["hypervolume_u_all"] = hypervolume_u(archive[:, 0], archive[:, 1], config)
     row.update(diagnosis(pop, prev, config))
     return row
+
+
+def spent(config: EvolveConfig, problem: BrachiationProblem) -> bool:
+    """Whether the run's ``[budget]`` ends it after the generation just run (`config.Budget`): never for the
+    unit simulations, whose budget is the generations themselves."""
+    b = config.budget
+    if b.unit == "distinct":
+        return problem.distinct >= (b.simulations or planned_simulations(config.population, config.generations))
+    if b.unit == "steps":
+        return problem.steps >= b.steps
+    return False
 
 
 def diagnosis(pop: Population, prev: Population | None, config: EvolveConfig) -> dict:
@@ -209,6 +221,11 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
     rows = [] if start is None else start.rows
     prev = None if start is None else _take_up(algo, start, writer.folder)
     first = 0 if start is None else start.done + 1
+    if start is not None:  # the budget's tallies as committed, and the genomes measured so far
+        problem.steps = int(rows[-1].get("steps", 0))
+        for h in history:
+            problem.note(np.column_stack([np.asarray(h[g], dtype=float) for g in GENE_NAMES]))
+        problem.distinct = int(rows[-1].get("distinct_evaluations", problem.distinct))
     archive = np.zeros((0, 2))
     for h in history:  # resumed: the front of everything simulated before
         archive = archive_front(archive, h["distance"], h["efficiency"])
@@ -218,16 +235,20 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
         history.append(columns(g, pop))
         archive = archive_front(archive, pop.measures["distance"], pop.measures["efficiency"])
         rows.append(_summary(g, pop, prev if g > 0 else None, archive, problem.evaluations, config))
+        rows[-1].update(steps=problem.steps, distinct_evaluations=problem.distinct)
         writer.generation(g, rows[-1], pop, problem.evaluations)
         if on_generation is not None:
             on_generation(rows[-1])
         prev = pop
+        if spent(config, problem):
+            break
+    last = len(rows) - 1
     confirmed, front = (None, None)
     if config.confirm_dt:
-        confirmed, front = confirm_front(prev, config.generations - 1, config)
-    best = best_record(prev, config.generations - 1, config, confirmed)
+        confirmed, front = confirm_front(prev, last, config)
+    best = best_record(prev, last, config, confirmed)
     individuals = table(history, INDIVIDUAL_SCHEMA)
-    writer.finish(config.generations - 1, individuals, rows, best, problem.evaluations, front=front)
+    writer.finish(last, individuals, rows, best, problem.evaluations, front=front)
     return EvolveRun(config=config, folder=writer.folder, individuals=individuals,
                      generations=generations_table(rows), best=best)
 

@@ -13,7 +13,7 @@ import pyarrow as pa
 
 from ..genome import GENE_NAMES
 from .algorithms import Population
-from .problem import MEASURES
+from .problem import CARRIED, MEASURES
 
 INDIVIDUAL_SCHEMA = pa.schema(
     [("generation", pa.int32()), ("index", pa.int32())]
@@ -35,6 +35,7 @@ INDIVIDUAL_SCHEMA = pa.schema(
         ("parent_a", pa.int32()),
         ("parent_b", pa.int32()),
         ("born", pa.int32()),
+        ("steps", pa.int64()),
     ]
 )
 #: The checkpoint's columns of algorithm state: what each pymoo algorithm's mating or survival reads back.
@@ -71,6 +72,7 @@ def columns(generation: int, pop: Population, *, extra: bool = False) -> dict[st
         parent_a=pop.parent_a,
         parent_b=pop.parent_b,
         born=pop.born,
+        steps=np.asarray(pop.measures["steps"]).astype(np.int64),
     )
     if extra:
         cols.update(pop.extra)
@@ -94,7 +96,7 @@ def population(cols: dict[str, np.ndarray]) -> Population:
         X=np.column_stack([np.asarray(cols[g], dtype=float) for g in GENE_NAMES]),
         measures={
             k: (np.asarray(cols[k], dtype=object) if k == "stop_reason" else np.asarray(cols[k]))
-            for k in MEASURES
+            for k in CARRIED
         },
         origin=np.asarray(cols["origin"], dtype=object),
         parent_a=np.asarray(cols["parent_a"], dtype=np.int64),
@@ -105,7 +107,8 @@ def population(cols: dict[str, np.ndarray]) -> Population:
         elite=np.asarray(cols["elite"], dtype=bool),
         extra={k: np.asarray(cols[k]) for k in EXTRA_SCHEMA if k in cols},
     )
-    pop.measures["swings"] = pop.measures["swings"].astype(np.int64)
+    for k in ("swings", "steps"):
+        pop.measures[k] = pop.measures[k].astype(np.int64)
     return pop
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from ...genome import random_population
 from .. import registry
 from ..config import EvolveConfig
-from ..problem import MEASURES, BrachiationProblem, selected_efficiency
+from ..problem import CARRIED, BrachiationProblem, selected_efficiency
 from ..selection import breeding_pool, elites, front_ranks
 
 N_ELITES = 2
@@ -76,7 +76,7 @@ def _take(measures: dict[str, np.ndarray], idx) -> dict[str, np.ndarray]:
 
 
 def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    return {k: np.concatenate([p[k] for p in parts]) for k in MEASURES}
+    return {k: np.concatenate([p[k] for p in parts]) for k in CARRIED}
 
 
 class Algorithm:
@@ -128,7 +128,7 @@ class Algorithm:
 
 
 def _trim(m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    return {k: m[k] for k in MEASURES}
+    return {k: m[k] for k in CARRIED}
 
 
 def survivors(distance: np.ndarray, efficiency: np.ndarray, n: int) -> np.ndarray:

@@ -8,7 +8,7 @@ import numpy as np
 
 from ...genome import random_population
 from .. import pymoo_adapter
-from ..problem import MEASURES
+from ..problem import CARRIED
 from .base import Algorithm, Population
 
 
@@ -55,7 +55,7 @@ class PymooAlgorithm(Algorithm):
                 extra[f"{self.name}_{attr}"] = np.asarray(v, dtype=np.int64 if attr == "rank" else float)
         pop = Population(
             X=np.asarray(p.get("X"), dtype=float),
-            measures={k: np.asarray(p.get(k)) for k in MEASURES},
+            measures={k: np.asarray(p.get(k)) for k in CARRIED},
             origin=np.where(born == generation, "offspring", "survivor").astype(object),
             parent_a=np.full(n, -1),
             parent_b=np.full(n, -1),
@@ -76,10 +76,10 @@ class PymooAlgorithm(Algorithm):
 
     def restore(self, pop: Population, generation: int, history: list[Population] | None = None) -> None:
         self.algo = self._algorithm(pop.X)
-        attributes = {**{k: pop.measures[k] for k in MEASURES}, "born": pop.born}
+        attributes = {**{k: pop.measures[k] for k in CARRIED}, "born": pop.born}
         for attr in self.STATE:
             if f"{self.name}_{attr}" in pop.extra:
                 attributes[attr] = pop.extra[f"{self.name}_{attr}"]
         pymoo_adapter.restore(self.algo, self.problem, X=pop.X, F=self.problem.objectives(pop.measures),
-                              attributes=attributes, measures=MEASURES, generation=generation,
+                              attributes=attributes, measures=CARRIED, generation=generation,
                               evaluations=self.problem.evaluations, algorithm_attributes=self._set_state(pop.state))

@@ -1,0 +1,110 @@
+"""The budget's units (docs/optimisers.md, "A fair budget"): the steps of every individual, counted against a
+hand count; the run's tallies of steps and distinct genomes; a run that ends on its step budget; bad budgets
+refused by the installed command in one line."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+
+import numpy as np
+import pytest
+
+import brachiate
+from brachiate.evolution import preset
+from brachiate.evolution.config import Budget, ConfigError, planned_simulations
+from brachiate.simulation import Settings, evaluate
+
+
+def small(name="default", **changes):
+    return dataclasses.replace(preset(name), population=20, generations=5, seed=3, **changes)
+
+
+def test_the_step_counter_against_a_hand_count():
+    """Hand counts: a run that is already over at t = 0 takes no step; a first swing that never grabs takes
+    swing_time_max / dt steps, whatever dt; and `evaluate`'s steps are what the problem adds up."""
+    G = np.zeros((3, 25))
+    G[0, :3] = [0.5, 1.6, 0.0]  # the torso beyond the vertical at t = 0: inverted at once
+    G[1, :3] = [0.0, 0.0, 0.0]  # the arms together, at rest, no torque: it hangs until the swing times out
+    G[2, :3] = [0.5, 0.0, 0.0]  # a passive swing that never reaches the next handhold
+    for settings, timeout in ((Settings(), 2.0 / 2e-3), (Settings(dt=1e-3), 2.0 / 1e-3),
+                              (Settings(swing_time_max=0.6), 0.6 / 2e-3)):
+        m = evaluate(G, settings=settings)
+        assert list(m["stop_reason"]) == ["inverted", "timeout", "timeout"]
+        assert m["steps"].tolist() == [0, timeout, timeout]
+
+
+def test_every_individual_has_its_steps_and_the_run_adds_them_up():
+    """generations.parquet's steps are the steps of every evaluation asked for (the two elites are copied,
+    not evaluated), and distinct_evaluations the distinct genomes among them."""
+    run = brachiate.evolve(small("paper"))  # no mutation: children equal to a parent come back
+    ind = run.individuals.to_pydict()
+    rows = run.generations.to_pylist()
+    steps = np.asarray(ind["steps"])
+    assert steps.dtype == np.int64 and (steps >= 0).all() and steps.max() > 0
+    evaluated = np.asarray(ind["origin"], dtype=object) != "elite"
+    gen = np.asarray(ind["generation"])
+    for row in rows:
+        assert row["steps"] == steps[evaluated & (gen <= row["generation"])].sum()
+    genes = np.column_stack([ind[g] for g in brachiate.genome.GENE_NAMES])
+    distinct = len(np.unique(genes[evaluated], axis=0))
+    assert rows[-1]["distinct_evaluations"] == distinct < rows[-1]["evaluations"]
+    # and each individual's steps are its genome's
+    assert (evaluate(genes[:20])["steps"] == steps[:20]).all()
+
+
+def test_a_step_budget_ends_the_run_after_the_generation_that_spends_it(tmp_path):
+    base = small()
+    whole = brachiate.evolve(base).generations.to_pylist()
+    budget = whole[1]["steps"] + 1  # reached within generation 2
+    run = brachiate.evolve(dataclasses.replace(base, budget=Budget(unit="steps", steps=budget)),
+                           out=tmp_path / "run")
+    rows = run.generations.to_pylist()
+    assert len(rows) == 3 and rows[-1]["steps"] >= budget > rows[-2]["steps"]
+    assert [r["steps"] for r in rows] == [r["steps"] for r in whole[:3]]  # the same run, cut short
+    assert run.best["generation"] == 2
+    assert brachiate.resume(tmp_path / "run").best == run.best  # finished: read back
+
+
+def test_a_distinct_budget_runs_until_that_many_genomes_are_new():
+    base = dataclasses.replace(small("paper"), generations=12)
+    target = planned_simulations(20, 5)
+    run = brachiate.evolve(dataclasses.replace(base, budget=Budget(unit="distinct", simulations=target)))
+    rows = run.generations.to_pylist()
+    assert rows[-1]["distinct_evaluations"] >= target > rows[-2]["distinct_evaluations"]
+    assert rows[-1]["evaluations"] > target  # the duplicates were asked for, and not counted
+
+
+def test_the_default_budget_leaves_config_toml_as_it_was():
+    from brachiate.evolution.run import config_toml
+
+    assert b"[budget]" not in config_toml(small())
+    assert b"[budget]" in config_toml(small(budget=Budget(unit="steps", steps=10**6)))
+
+
+def test_the_api_refuses_a_budget_that_contradicts_the_simulations():
+    with pytest.raises(ConfigError, match="contradicts"):
+        small(budget=Budget(unit="steps", steps=10, simulations=planned_simulations(20, 5)))
+    with pytest.raises(ConfigError, match="contradicts"):
+        small(budget=Budget(unit="steps", steps=10**6, simulations=500))
+    with pytest.raises(ConfigError, match="positive integer"):
+        small(budget=Budget(unit="steps"))
+    with pytest.raises(ConfigError, match="changes nothing"):
+        small(budget=Budget(steps=100))
+    with pytest.raises(ConfigError, match="must be an integer"):
+        brachiate.evolution.resolve(assignments=["budget.unit=steps", 'budget.steps="many"'])
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--set", "budget.unit=steps", "--set", "budget.steps=-5"], "positive integer"),
+    (["--set", "budget.unit=steps", "--set", "budget.steps=2.5"], "must be an integer"),
+    (["--set", "budget.unit=steps", "--set", "budget.steps=100", "--set", "budget.simulations=5196"], "contradicts"),
+])
+def test_a_bad_step_budget_is_one_line_and_exit_2(cli, tmp_path, args, says):
+    r = subprocess.run([cli, "evolve", "--out", "run", *args], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=60, check=False)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("brachiate: error: "), r.stderr
+    assert "[budget]" in r.stderr
+    assert says in r.stderr
+    assert not (tmp_path / "run").exists()
