@@ -16,6 +16,9 @@ stable when all have modulus below 1.
   their 60th grab state lies within a tolerance of s*.
 - `continuation`: a fixed point followed while a body parameter changes.
 - `passive_search`: fixed points of the zero-torque map from a grid of starts.
+- `swing_map` and `project_starts`: the map and Newton batched over a population, in the CPU lanes: each
+  genome's start moved onto its torques' fixed point (when one lies inside the bounds), and the RK4 steps
+  that cost, for the optimisers that search the torques alone (docs/optimisers.md, "The start from the orbit").
 
 The map is evaluated by `brachiate.simulate` with one swing, so every grab is
 located inside the RK4 step and P is smooth to near rounding (docs/periodic.md).
@@ -27,13 +30,17 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
+from numba import njit
 
+from . import dynamics as dyn
+from . import lanes
 from .body import Body, get_body
-from .genome import split
+from .genome import GenomeBounds, split
 from .genome import torques as torques_of
 from .periodicity import lagged_periodicity
-from .simulation import Settings, as_genome, simulate
+from .simulation import Settings, as_genome, as_population, simulate
 
 
 @dataclass(frozen=True)
@@ -539,3 +546,184 @@ def evolved_gaits(run, *, top: int = 10, kmax: int = 6) -> list[dict]:
         if len(rows) == top:
             break
     return rows
+
+
+# --- the map and Newton's method batched over a population, in the CPU lanes -----------------------------------
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _swing_lanes(genomes, k, s, results, states, first, every, z, rows, grab, no_traj):
+    """`lanes.run_lanes` for one-swing runs (s's max_swings = 1) that also keeps each row's grab: its state
+    (α, θ, ω⁺) into `states` (left as it is where the swing fails). `grab` is one (1, G_SIZE) row of work
+    space: a lane's grab writes it, and finishes the lane, within the slow step that finds it."""
+    c, L, dt, du, spk, steps_max = lanes._loop_constants(k, s)
+    stride = np.int64(lanes.LANES)
+    n_rows = genomes.shape[0]
+    every = np.int64(every)
+    nxt = np.int64(first)
+    active = np.int64(0)
+    while True:
+        while active < lanes.LANES and nxt < n_rows:
+            i = nxt
+            nxt += every
+            lanes.init_lane(z, active, stride, genomes[i], k, s, no_traj, results[i])
+            if z[lanes.Z.LIVE * lanes.LANES + active] != 0.0:
+                rows[active] = i
+                active += 1
+        if active == 0:
+            return
+        lanes.vector_step(z, active, c, L, dt, du, spk, steps_max)
+        for j in range(active):
+            if z[lanes.Z.FLAG * lanes.LANES + j] != 0.0:
+                i = rows[j]
+                grab[0, 0] = np.nan
+                lanes.slow_step(z, j, stride, genomes[i], k, s, grab, no_traj, results[i])
+                if grab[0, 0] == grab[0, 0]:
+                    states[i, 0] = grab[0, 2]
+                    states[i, 1] = grab[0, 3]
+                    states[i, 2] = grab[0, 4]
+        j = 0
+        while j < active:
+            if z[lanes.Z.LIVE * lanes.LANES + j] != 0.0:
+                j += 1
+                continue
+            active -= 1
+            if j < active:
+                for f in range(lanes.Z_SIZE):
+                    z[f * lanes.LANES + j] = z[f * lanes.LANES + active]
+                rows[j] = rows[active]
+
+
+@dataclass(frozen=True)
+class Swings:
+    """One application of the return map to every row of a population (`swing_map`)."""
+
+    ok: np.ndarray  # (N,) the swing ended with a grab
+    states: np.ndarray  # (N, 3) s' = (α, θ, ω⁺) at the grab; NaN where the swing failed
+    steps: np.ndarray  # (N,) RK4 steps each swing took, root-finding included
+    distance: np.ndarray  # (N,) [m]
+    energy: np.ndarray  # (N,) [J] motor energy to the grab
+
+
+def swing_map(starts, torques, *, body: str | Body = "paper", settings: Settings | None = None) -> Swings:
+    """P(s) for every row: one swing from each start (N, 3) under its torques (N, 22), in the CPU lanes on
+    this machine's threads; the same numbers as `swing`, row by row (each lane's arithmetic is its own)."""
+    settings = dataclasses.replace(settings or Settings(), max_swings=1)
+    genomes = as_population(np.column_stack([np.asarray(starts, float).reshape(-1, 3),
+                                             np.asarray(torques, float).reshape(-1, 22)]))
+    n = genomes.shape[0]
+    results = np.zeros((n, dyn.R_SIZE))
+    states = np.full((n, 3), np.nan)
+    if n:
+        lanes.warm_up()
+        k, s = dyn.model_constants(get_body(body)), settings.vector(0)
+        groups = max(1, min(numba.get_num_threads(), n // lanes.LANES + 1))
+
+        def rows_of(first: int) -> None:
+            _swing_lanes(genomes, k, s, results, states, first, groups, np.zeros(lanes.WORK_SIZE),
+                         np.zeros(lanes.LANES, dtype=np.int64), np.zeros((1, dyn.G_SIZE)), np.zeros((0, dyn.T_SIZE)))
+
+        if groups == 1:
+            rows_of(0)
+        else:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=groups) as pool:
+                for done in [pool.submit(rows_of, j) for j in range(groups)]:
+                    done.result()
+    ok = results[:, dyn.R_STOP].astype(np.int64) == dyn.STOP_COMPLETE
+    states[~ok] = np.nan
+    return Swings(ok=ok, states=states, steps=results[:, dyn.R_STEPS].astype(np.int64),
+                  distance=results[:, dyn.R_DISTANCE].copy(), energy=results[:, dyn.R_ENERGY].copy())
+
+
+@dataclass(frozen=True)
+class Projection:
+    """Each genome's start moved onto its torques' fixed point (`project_starts`)."""
+
+    genomes: np.ndarray  # (N, 25): the start replaced by the fixed point where `moved`, else as given
+    moved: np.ndarray  # (N,) a fixed point inside the start's bounds was found, residual <= tol
+    residual: np.ndarray  # (N,) ‖P(s) − s‖₂ at the last iterate (inf where its swing failed)
+    iterations: np.ndarray  # (N,) Newton iterations taken
+    swings: np.ndarray  # (N,) one-swing maps evaluated for the genome
+    steps: np.ndarray  # (N,) their RK4 steps, all of them
+
+    @property
+    def total_steps(self) -> int:
+        return int(self.steps.sum())
+
+
+def project_starts(genomes, *, body: str | Body = "paper", settings: Settings | None = None,
+                   bounds: GenomeBounds | None = None, tol: float = 1e-11, max_iter: int = 8,
+                   step: float = 1e-6, halvings: int = 3) -> Projection:
+    """Newton's method on P(s) − s for every genome at once, from its own start, under its own torques.
+
+    Each iteration evaluates the map at the iterate and at ± `step` (relative, as `jacobian`) along each
+    coordinate: 7 swings a genome, batched (`swing_map`); a Newton step that does not lower the residual is
+    halved, up to `halvings` times, else that genome stops ("no progress"). A genome whose iterate reaches
+    `tol` inside the bounds of the start (`GenomeBounds` α0, θ0, ω0) is given it as its start; every other
+    genome keeps its own. Every swing's steps are counted (`Projection.steps`), the failed ones too.
+    """
+    G = as_population(genomes).copy()
+    bounds = bounds or GenomeBounds()
+    n = len(G)
+    T = G[:, 3:]
+    x = G[:, :3].copy()
+    steps = np.zeros(n, dtype=np.int64)
+    swings = np.zeros(n, dtype=np.int64)
+    iterations = np.zeros(n, dtype=np.int64)
+
+    def P(rows, points, reps=1):
+        out = swing_map(points, np.repeat(T[rows], reps, axis=0) if reps > 1 else T[rows], body=body,
+                        settings=settings)
+        per = out.steps.reshape(-1, reps).sum(axis=1)
+        np.add.at(steps, rows, per)
+        np.add.at(swings, rows, reps)
+        return out.states
+
+    f = P(np.arange(n), x) - x
+    norm = np.linalg.norm(f, axis=1)
+    norm[~np.isfinite(norm)] = np.inf
+    live = np.isfinite(norm) & (norm > tol)
+    eye = np.eye(3)
+    for _ in range(max_iter):
+        rows = np.flatnonzero(live)
+        if not rows.size:
+            break
+        iterations[rows] += 1
+        h = step * np.maximum(1.0, np.abs(x[rows]))  # (m, 3)
+        pts = np.repeat(x[rows], 6, axis=0).reshape(-1, 6, 3)
+        for j in range(3):
+            pts[:, 2 * j, j] += h[:, j]
+            pts[:, 2 * j + 1, j] -= h[:, j]
+        Y = P(rows, pts.reshape(-1, 3), reps=6).reshape(-1, 6, 3)
+        J = np.stack([(Y[:, 2 * j] - Y[:, 2 * j + 1]) / (2 * h[:, j:j + 1]) for j in range(3)], axis=2) - eye
+        good = np.isfinite(J).all(axis=(1, 2))
+        d = np.zeros((rows.size, 3))
+        for r in np.flatnonzero(good):
+            try:
+                d[r] = np.linalg.solve(J[r], -f[rows[r]])
+            except np.linalg.LinAlgError:
+                good[r] = False
+        live[rows[~good]] = False
+        rows, d = rows[good], d[good]
+        lam = np.ones(rows.size)
+        waiting = np.ones(rows.size, dtype=bool)
+        for _ in range(halvings + 1):
+            w = np.flatnonzero(waiting)
+            if not w.size:
+                break
+            cand = x[rows[w]] + lam[w, None] * d[w]
+            fc = P(rows[w], cand) - cand
+            nc = np.linalg.norm(fc, axis=1)
+            better = np.isfinite(nc) & (nc < norm[rows[w]])
+            acc = w[better]
+            x[rows[acc]], f[rows[acc]], norm[rows[acc]] = cand[better], fc[better], nc[better]
+            waiting[acc] = False
+            lam[w[~better]] *= 0.5
+        live[rows[waiting]] = False  # no progress
+        live &= norm > tol
+    lo, hi = bounds.lower[:3], bounds.upper[:3]
+    moved = (norm <= tol) & np.all((x >= lo) & (x <= hi), axis=1)
+    G[moved, :3] = x[moved]
+    return Projection(genomes=G, moved=moved, residual=norm, iterations=iterations, swings=swings, steps=steps)
