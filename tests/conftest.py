@@ -131,6 +131,8 @@ QUICK = {
     "cli": ["tests/test_cli.py::test_json_output_is_the_contract",
             "tests/test_bad_input.py::test_usage_errors_are_one_line[no argument]",
             "tests/test_bad_input.py::test_messages_with_newlines_are_folded"],
+    "evolution.algorithms.orbitcma": [
+        "tests/test_orbit.py::test_orbitcma_end_to_end_its_genomes_start_on_their_orbits_and_its_steps_count_the_projection"],
 }
 #: The checks of the repository itself, in the tier too.
 QUICK_ALSO = ["tests/test_architecture.py", "tests/test_dependencies.py", "tests/test_standalone.py"]

@@ -74,6 +74,9 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
     return {
         "seed": seed,
         "evaluations": run.evaluations,
+        "distinct": run.generations.column("distinct_evaluations")[-1].as_py(),
+        "steps": run.generations.column("steps")[-1].as_py(),
+        "generations": run.generations.num_rows,
         "wall_s": round(wall, 1),
         "front": int(front.sum()),
         "front_unconfirmed": int((front & ~ok).sum()),

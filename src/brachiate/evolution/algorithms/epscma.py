@@ -134,6 +134,11 @@ class EpsCMAAlgorithm(Algorithm):
         r = max(1, n // self.config.epscma.popsize)
         return [n // r + (1 if i < n % r else 0) for i in range(r)]
 
+    def _place(self, X: np.ndarray, generation: int, at: int, *, replay: bool) -> np.ndarray:
+        """The genomes a round simulates for its asks X (rows `at`.. of the generation's asks): X itself; a
+        subclass may move them (``orbitcma`` projects their starts onto the orbit)."""
+        return X
+
     def _generation(self, prev: Population, generation: int, rng: np.random.Generator, told=None):
         """One generation's rounds of ask and tell; with `told` (a replay), its fitness instead of simulating."""
         s = self.config.epscma
@@ -146,7 +151,7 @@ class EpsCMAAlgorithm(Algorithm):
         X_all, m_all, f_all, at = [], [], [], 0
         for n in self._rounds():
             U = np.asarray(self.es.ask(n), dtype=float)
-            X = self.lower + U * (self.upper - self.lower)
+            X = self._place(self.lower + U * (self.upper - self.lower), generation, at, replay=told is not None)
             if told is None:
                 m = _trim(self.problem.measure(X))
                 f = self.fitness(objective, m)

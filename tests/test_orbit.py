@@ -1,0 +1,96 @@
+"""The start from the orbit: the batched return map and Newton (`return_map.swing_map`, `project_starts`) and
+the algorithm that uses them (``orbitcma``): the same map as the scalar path, fixed points that are fixed,
+every step counted, the run deterministic and resumable to the same bytes after a real SIGKILL."""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+
+import numpy as np
+import pytest
+
+import brachiate
+from brachiate.evolution import preset
+from brachiate.genome import GENE_NAMES, GenomeBounds, random_population
+from brachiate.return_map import fixed_point, project_starts, swing, swing_map
+
+X = random_population(np.random.default_rng(0), 64, GenomeBounds())
+
+
+def test_the_batched_map_is_the_scalar_map_bit_for_bit():
+    out = swing_map(X[:12, :3], X[:12, 3:])
+    assert out.ok.any() and not out.ok.all()
+    for i in range(12):
+        sw = swing(X[i, :3], X[i, 3:])
+        assert sw.ok == out.ok[i]
+        if sw.ok:
+            assert np.array_equal(sw.state, out.states[i]) and sw.distance == out.distance[i]
+        else:
+            assert np.isnan(out.states[i]).all()
+
+
+def test_projected_starts_are_fixed_points_inside_the_bounds_and_every_swing_is_counted():
+    pr = project_starts(X)
+    moved = np.flatnonzero(pr.moved)
+    assert 3 <= moved.size < len(X)
+    s = pr.genomes[moved, :3]
+    after = swing_map(s, X[moved, 3:])
+    assert after.ok.all() and np.abs(after.states - s).max() < 1e-9  # P(s*) = s*
+    lo, hi = GenomeBounds().lower[:3], GenomeBounds().upper[:3]
+    assert ((s >= lo) & (s <= hi)).all()
+    assert np.array_equal(pr.genomes[:, 3:], X[:, 3:])  # the torques are left alone
+    assert np.array_equal(pr.genomes[~pr.moved], X[~pr.moved])  # and so are the starts not moved
+    # the scalar Newton finds the same point from the same start
+    i = moved[0]
+    assert np.allclose(fixed_point(X[i, 3:], X[i, :3]).state, pr.genomes[i, :3], atol=1e-9)
+    # steps: one map at the start, six for each Jacobian, one or more for each line search
+    assert (pr.swings >= 1).all() and (pr.swings[pr.iterations > 0] >= 1 + 7 * pr.iterations[pr.iterations > 0]).all()
+    one = swing_map(X[:, :3], X[:, 3:])
+    assert (pr.steps[pr.iterations == 0] == one.steps[pr.iterations == 0]).all()
+    assert (pr.steps >= one.steps).all()
+
+
+def test_a_fixed_point_outside_the_bounds_leaves_the_genome_as_it_was():
+    pr = project_starts(X)
+    i = int(np.flatnonzero(pr.moved)[0])
+    a = pr.genomes[i, 0]
+    narrow = GenomeBounds(alpha0=(0.05, a - 1e-3) if a > 0.06 else (a + 1e-3, 1.55))
+    again = project_starts(X[i:i + 1], bounds=narrow)
+    assert not again.moved[0] and np.array_equal(again.genomes[0], X[i])
+    assert again.steps[0] == pr.steps[i]  # the work was done all the same, and counted
+
+
+def small(**changes):
+    """A short run of short brachiators (10 swings), so that the test costs little."""
+    base = preset("best")
+    return dataclasses.replace(base, algorithm="orbitcma", population=16, generations=4, seed=5,
+                               simulation=dataclasses.replace(base.simulation, max_swings=10), **changes)
+
+
+def test_orbitcma_end_to_end_its_genomes_start_on_their_orbits_and_its_steps_count_the_projection():
+    run = brachiate.evolve(small())
+    twin = brachiate.evolve(small())
+    assert run.individuals.equals(twin.individuals) and run.generations.equals(twin.generations)  # deterministic
+    ind = run.individuals.to_pydict()
+    G = np.column_stack([ind[g] for g in GENE_NAMES])
+    gen = np.asarray(ind["generation"])
+    first = G[gen == 0]
+    out = swing_map(first[:, :3], first[:, 3:])
+    on_orbit = out.ok & (np.abs(out.states - first[:, :3]).max(axis=1) < 1e-9)
+    assert on_orbit.any()  # some of the first population were moved onto their fixed points
+    rows = run.generations.to_pylist()
+    eps = brachiate.evolve(dataclasses.replace(small(), algorithm="epscma")).generations.to_pylist()
+    assert [r["evaluations"] for r in rows] == [r["evaluations"] for r in eps]  # the same simulations
+    simulated = np.asarray(ind["steps"])[(gen == 0)].sum()
+    assert rows[0]["steps"] > simulated  # and the projection's steps besides
+
+
+@pytest.mark.slow
+def test_orbitcma_killed_for_real_resumes_to_the_same_bytes(cli, tmp_path):
+    from tests.test_crash import _kill_and_resume
+
+    args = ["--preset", "best", "--algorithm", "orbitcma", "--population", "12", "--generations", "8", "--seed", "3",
+            "--set", "simulation.max_swings=10"]
+    landed = _kill_and_resume(cli, tmp_path, args, 1, random.Random(7), anywhere=0.0)
+    assert len(landed) == 1
