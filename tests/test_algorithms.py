@@ -193,7 +193,7 @@ def test_a_runs_own_config_toml_can_be_given_again(tmp_path, algorithm):
 
 
 def test_an_unknown_algorithm_is_refused_with_the_allowed_ones():
-    with pytest.raises(ConfigError, match="algorithm must be one of paper, .*moead, epscma, got 'cmaes'"):
+    with pytest.raises(ConfigError, match="algorithm must be one of paper, .*moead, epscma, orbitcma, got 'cmaes'"):
         resolve(overrides={"algorithm": "cmaes"})
 
 

@@ -198,7 +198,7 @@ INNER_LAYERS = {
         ("algorithms.base",),
         ("algorithms.pymoo_base", "algorithms.paper", "algorithms.epscma"),
         ("algorithms.nsga2", "algorithms.smsemoa", "algorithms.agemoea2", "algorithms.moead",
-         "algorithms.random_search"),
+         "algorithms.random_search", "algorithms.orbitcma"),
         ("algorithms",),
         ("tables",),
         ("checkpoint",),

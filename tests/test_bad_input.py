@@ -83,7 +83,7 @@ CONFIGS = {
                                        "nsga2, smsemoa, agemoea2, moead"),
     "epscma step": ('algorithm = "epscma"\n[epscma]\nsigma0 = 2.0\n', "[epscma] sigma0 must lie within (0, 1]"),
     "an unknown algorithm": ('algorithm = "cmaes"\n', "algorithm must be one of paper, nsga2, random, smsemoa, "
-                             "agemoea2, moead, epscma, got 'cmaes'"),
+                             "agemoea2, moead, epscma, orbitcma, got 'cmaes'"),
 }
 
 

@@ -63,14 +63,15 @@ print("crash", ",".join(crash.ALGORITHMS))
 
 
 def test_the_registry_is_the_config_s_list_in_its_order():
-    assert registry.names() == ALGORITHMS == ("paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma")
+    assert registry.names() == ALGORITHMS == ("paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma",
+                                                "orbitcma")
     for name, cls in registry.classes().items():
         assert cls.name == name and cls.__module__.startswith("brachiate.evolution.algorithms."), cls
 
 
 def test_each_section_s_owners_come_from_the_declarations():
     assert ALGORITHM_SETTINGS == {"selection": ("paper", "random"), "crossover": ("paper",), "mutation": ("paper",),
-                                  "nsga2": ("nsga2", "smsemoa", "agemoea2", "moead"), "epscma": ("epscma",)}
+                                  "nsga2": ("nsga2", "smsemoa", "agemoea2", "moead"), "epscma": ("epscma", "orbitcma")}
 
 
 def test_the_nsga2_section_s_documents_name_the_algorithms_that_read_it():
@@ -133,13 +134,13 @@ def test_one_new_module_makes_an_algorithm_everywhere(tmp_path, cli):
     r = subprocess.run([cli, "evolve", "--help"], capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     out = " ".join(r.stdout.split())
-    assert "--algorithm <paper|nsga2|dummy|random|smsemoa|agemoea2|moead|epscma>" in out, out
+    assert "--algorithm <paper|nsga2|dummy|random|smsemoa|agemoea2|moead|epscma|orbitcma>" in out, out
 
     r = subprocess.run([sys.executable, "-c", PROBE, str(src), str(ROOT / "tests" / "test_crash.py")],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     lines = dict(line.split(" ", 1) for line in r.stdout.splitlines())
-    assert lines["algorithms"] == "paper,nsga2,dummy,random,smsemoa,agemoea2,moead,epscma"
+    assert lines["algorithms"] == "paper,nsga2,dummy,random,smsemoa,agemoea2,moead,epscma,orbitcma"
     assert lines["config"] == "dummy"
     assert lines["set"] == "dummy 0.5"
     assert lines["refused"] == ("--set: [mutation] rate does not belong to algorithm 'dummy'; "
