@@ -12,8 +12,11 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
   of docs/optimisers.md), its members confirmed at dt/4 first (`brachiate.evolution.confirm.confirm`), the
   unconfirmed left out;
 - the longest confirmed 60-swing brachiator, and the longest confirmed 60-swing one at η >= 2 m/J;
-- the goal: on every seed a confirmed 60-swing brachiator of >= 160 m at >= 2 m/J, and a median
-  hypervolume fraction >= 0.9.
+- the goal: on every seed a confirmed 60-swing brachiator of >= 160 m at >= 5 m/J (the efficient gait
+  family of the reference front), and a median hypervolume fraction >= 0.9;
+- what each run cost: simulations, distinct genomes and RK4 steps (docs/optimisers.md, "A fair budget").
+
+Seeds 100-102 are the tuning seeds of the algorithm settings (docs/optimisers.md); measure on others.
 
 `--set KEY=VALUE` changes the preset as `brachiate evolve --set` does (e.g. to measure a variant). The gibbon
 arm (the body `gibbon`, arm 0.92 m), against its own reference front and 99% of its 110.4 m ceiling:
@@ -43,7 +46,7 @@ from brachiate.genome import GENE_NAMES
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = ROOT / "results" / "fronts" / "torque_max_1.parquet"
 DATA = ROOT / "results" / "best_preset"
-GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 2.0, 0.9
+GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 5.0, 0.9
 
 
 def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GOAL_D,
@@ -118,14 +121,16 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
         f"at >= {goal_eta:g} m/J: {summary['seeds_at_goal']} of {len(results)}. Goal reached: "
         f"{'yes' if summary['goal_reached'] else 'no'}.",
         "",
-        f"| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | longest 60-swing at η >= {goal_eta:g} [m] | "
-        f"best η at D >= {goal_d:g} m [m/J] | front (unconfirmed) | wall [s] |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        f"| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | best η at D >= {goal_d:g} m [m/J] | goal | "
+        "front (unconfirmed) | simulations | distinct genomes | RK4 steps [10^6] | wall [s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in results:
+        steps = f"{r['steps'] / 1e6:.1f}" if "steps" in r else "not counted"
         lines.append(f"| {r['seed']} | {r['hypervolume_fraction']:.3f} | {r['longest_60']:.2f} "
-                     f"({r['longest_60_eta']:.2f}) | {r['longest_60_at_2']:.2f} | {r['best_eta_at_160']:.2f} | "
-                     f"{r['front']} ({r['front_unconfirmed']}) | {r['wall_s']:.0f} |")
+                     f"({r['longest_60_eta']:.2f}) | {r['best_eta_at_160']:.2f} | {'yes' if r['goal'] else 'no'} | "
+                     f"{r['front']} ({r['front_unconfirmed']}) | {r['evaluations']:,} | {r.get('distinct', '–')} | "
+                     f"{steps} | {r['wall_s']:.0f} |")
     lines += ["", "Wall times are on a shared, loaded machine: not timings.", ""]
     out.with_suffix(".md").write_text("\n".join(lines))
 
@@ -147,16 +152,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rescore", action="store_true",
                    help="run nothing: measure OUT.json's runs against the reference front again (a run's own "
                         "hypervolume does not depend on it) and rewrite OUT.md and its JSON")
+    p.add_argument("--merge", action="append", default=[], metavar="FILE.json",
+                   help="run nothing: merge the runs of these JSON files of this study (seeds run in several "
+                        "processes), rescored as --rescore does")
     a = p.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
     ref = load_front(a.reference)
     ref_hv = indicators.hypervolume(ref.columns["distance"], ref.columns["efficiency"],
                                     indicators.distance_ceiling(ref.body, ref.settings))
-    if a.rescore:
-        old = json.loads((a.data / f"{a.out.name}.json").read_text())
-        results = [{**r, "hypervolume_fraction": r["hypervolume"] / ref_hv} for r in old["runs"]]
-        command = old["command"].split(" (rescored")[0] + f" (rescored against {_name(a.reference)} by --rescore)"
-        write(a.out, a.data, results, old["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
+    if a.rescore or a.merge:
+        parts = [json.loads(Path(f).read_text()) for f in a.merge] or [json.loads((a.data / f"{a.out.name}.json")
+                                                                                  .read_text())]
+        results = sorted([{**r, "hypervolume_fraction": r["hypervolume"] / ref_hv,
+                           "goal": r["best_eta_at_160"] >= a.goal_eta and r["longest_60"] >= a.goal_distance}
+                          for old in parts for r in old["runs"]], key=lambda r: r["seed"])
+        commands = " and ".join(f"`{old['command'].split(' (rescored')[0]}`" for old in parts)
+        command = (commands.strip("`") if len(parts) == 1 else f"{commands}, merged") + \
+            f" (rescored against {_name(a.reference)} at >= {a.goal_distance:g} m, >= {a.goal_eta:g} m/J by --rescore)"
+        write(a.out, a.data, results, parts[0]["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
         return 0
     results = []
     for seed in seeds:

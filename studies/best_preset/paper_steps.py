@@ -2,6 +2,8 @@
 distinct genomes (writes results/best_preset/paper_steps.json; the median is `config.PAPER_STEPS`).
 
     nice -n 10 .venv/bin/python -m studies.best_preset.paper_steps            # seeds 0..9
+    nice -n 10 .venv/bin/python -m studies.best_preset.paper_steps --preset default --set algorithm=nsga2 \
+        --out results/best_preset/steps_nsga2.json                              # another arm's steps
 """
 
 from __future__ import annotations
@@ -25,12 +27,13 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default=",".join(map(str, range(10))))
     ap.add_argument("--preset", default="paper")
+    ap.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     rows = []
     for seed in (int(s) for s in args.seeds.split(",")):
         t0 = time.time()
-        run = brachiate.evolve(resolve(preset_name=args.preset, overrides={"seed": seed}))
+        run = brachiate.evolve(resolve(preset_name=args.preset, overrides={"seed": seed}, assignments=args.assignments))
         last = run.generations.to_pylist()[-1]
         rows.append({"seed": seed, "simulations": last["evaluations"], "distinct": last["distinct_evaluations"],
                      "steps": last["steps"], "wall_s": round(time.time() - t0, 1)})
@@ -38,7 +41,8 @@ def main(argv: list[str] | None = None) -> None:
     steps = [r["steps"] for r in rows]
     commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     doc = {"command": "python -m studies.best_preset.paper_steps " + " ".join(argv or sys.argv[1:]),
-           "commit": commit, "preset": args.preset, "runs": rows, "median_steps": int(statistics.median(steps)),
+           "commit": commit, "preset": args.preset, "settings": args.assignments, "runs": rows,
+           "median_steps": int(statistics.median(steps)),
            "min_steps": min(steps), "max_steps": max(steps)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=1) + "\n")
