@@ -35,8 +35,9 @@ def test_the_step_counter_against_a_hand_count():
 
 
 def test_every_individual_has_its_steps_and_the_run_adds_them_up():
-    """generations.parquet's steps are the steps of every evaluation asked for (the two elites are copied,
-    not evaluated), and distinct_evaluations the distinct genomes among them."""
+    """generations.parquet's distinct_evaluations are the distinct genomes among the evaluations (the two
+    elites are copied, not evaluated), and its steps the steps of their simulations: a genome asked for again
+    is not counted twice."""
     run = brachiate.evolve(small("paper"))  # no mutation: children equal to a parent come back
     ind = run.individuals.to_pydict()
     rows = run.generations.to_pylist()
@@ -44,11 +45,13 @@ def test_every_individual_has_its_steps_and_the_run_adds_them_up():
     assert steps.dtype == np.int64 and (steps >= 0).all() and steps.max() > 0
     evaluated = np.asarray(ind["origin"], dtype=object) != "elite"
     gen = np.asarray(ind["generation"])
-    for row in rows:
-        assert row["steps"] == steps[evaluated & (gen <= row["generation"])].sum()
     genes = np.column_stack([ind[g] for g in brachiate.genome.GENE_NAMES])
-    distinct = len(np.unique(genes[evaluated], axis=0))
-    assert rows[-1]["distinct_evaluations"] == distinct < rows[-1]["evaluations"]
+    for row in rows:
+        upto = evaluated & (gen <= row["generation"])
+        _, first = np.unique(genes[upto], axis=0, return_index=True)
+        assert row["distinct_evaluations"] == len(first) and row["steps"] == steps[upto][first].sum()
+    assert rows[-1]["distinct_evaluations"] < rows[-1]["evaluations"]
+    assert rows[-1]["steps"] < steps[evaluated].sum()  # the duplicates' steps were not counted
     # and each individual's steps are its genome's
     assert (evaluate(genes[:20])["steps"] == steps[:20]).all()
 

@@ -163,8 +163,8 @@ class Budget:
     the paper counts them: the run is its generations. ``distinct``: the run ends after the generation in
     which ``simulations`` distinct genomes have been simulated (a genome simulated before in the run is not
     counted again); ``generations`` is then the most it may run. ``steps``: the run ends after the generation
-    in which its RK4 steps (of every evaluation, and of whatever else its algorithm integrates) reach
-    ``steps``; `PAPER_STEPS` is the paper's budget in steps."""
+    in which its RK4 steps (of its distinct genomes' simulations, and of whatever else its algorithm
+    integrates) reach ``steps``; `PAPER_STEPS` is the paper's budget in steps."""
 
     unit: str = field(default="simulations", metadata={"unit": "", "doc": " | ".join(BUDGET_UNITS)})
     simulations: int = field(default=0, metadata={

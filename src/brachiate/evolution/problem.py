@@ -98,8 +98,9 @@ class BrachiationProblem(Problem):
         self.energy = energy
         self.normalised = bool(normalised)
         self.evaluations = 0
-        #: RK4 steps of every evaluation asked for (looked up or not, as `evaluations` counts), and of whatever
-        #: else an algorithm integrates (it adds its own); the genomes simulated for the first time in the run
+        #: The work the run has done: the genomes simulated for the first time in the run (`distinct`; one
+        #: simulated before is looked up, or simulated again to the same bits, and not counted) and the RK4
+        #: steps of their simulations, with those of whatever else an algorithm integrates (it adds its own)
         self.steps = 0
         self.distinct = 0
         self._seen: set[bytes] = set()  # digests of every genome measured (`distinct`)
@@ -121,7 +122,7 @@ class BrachiationProblem(Problem):
         """
         X = np.asarray(X, dtype=float)
         self.evaluations += len(X)
-        self.note(X)
+        new_rows = self.note(X)
         keys = [row.tobytes() for row in X]
         new: dict[bytes, int] = {}
         for i, key in enumerate(keys):
@@ -137,19 +138,20 @@ class BrachiationProblem(Problem):
             refs = [self._memo[key] for key in keys]
             first = refs[0][0]
             m = {name: np.array([m[name][j] for m, j in refs], dtype=first[name].dtype) for name in first}
-        self.steps += int(np.sum(m["steps"]))
+        self.steps += int(np.sum(m["steps"][new_rows]))
         return m
 
-    def note(self, X: np.ndarray) -> int:
+    def note(self, X: np.ndarray) -> np.ndarray:
         """Count the rows of X that this problem has not measured (nor been told of) before in `distinct`, and
-        remember them; how many there were. A resumed run is told its committed genomes."""
-        before = self.distinct
-        for row in np.asarray(X, dtype=float):
+        remember them; a mask of those rows. A resumed run is told its committed genomes."""
+        first = np.zeros(len(X), dtype=bool)
+        for i, row in enumerate(np.asarray(X, dtype=float)):
             key = hashlib.blake2b(row.tobytes(), digest_size=16).digest()
             if key not in self._seen:
                 self._seen.add(key)
-                self.distinct += 1
-        return self.distinct - before
+                first[i] = True
+        self.distinct += int(first.sum())
+        return first
 
     def _remember(self, keys: list[bytes], m: dict[str, np.ndarray]) -> None:
         if len(self._memo) + len(keys) > MEMO_ROWS:
