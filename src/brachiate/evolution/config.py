@@ -174,7 +174,7 @@ class Budget:
 
 #: The paper's budget in RK4 steps: the median over seeds 0-9 of the steps of a run of the paper preset
 #: (5,196 simulations at dt = 2 ms; docs/optimisers.md, "A fair budget", which gives the spread).
-PAPER_STEPS = 15_787_040
+PAPER_STEPS = 6_082_002
 
 
 def planned_simulations(population: int, generations: int) -> int:
