@@ -80,8 +80,7 @@ def test_orbitcma_end_to_end_its_genomes_start_on_their_orbits_and_its_steps_cou
     on_orbit = out.ok & (np.abs(out.states - first[:, :3]).max(axis=1) < 1e-9)
     assert on_orbit.any()  # some of the first population were moved onto their fixed points
     rows = run.generations.to_pylist()
-    eps = brachiate.evolve(dataclasses.replace(small(), algorithm="epscma")).generations.to_pylist()
-    assert [r["evaluations"] for r in rows] == [r["evaluations"] for r in eps]  # the same simulations
+    assert [r["evaluations"] for r in rows] == [16 + g * 14 for g in range(4)]  # epscma's simulations
     simulated = np.asarray(ind["steps"])[(gen == 0)].sum()
     assert rows[0]["steps"] > simulated  # and the projection's steps besides
 
