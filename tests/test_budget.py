@@ -68,6 +68,16 @@ def test_a_step_budget_ends_the_run_after_the_generation_that_spends_it(tmp_path
     assert run.best["generation"] == 2
     assert brachiate.resume(tmp_path / "run").best == run.best  # finished: read back
 
+    def stop_after_the_budget(row):  # killed between the generation that spends it and the end
+        if row["generation"] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        brachiate.evolve(run.config, out=tmp_path / "cut", on_generation=stop_after_the_budget)
+    brachiate.resume(tmp_path / "cut")
+    for name in ("config.toml", "individuals.parquet", "generations.parquet", "best.json"):
+        assert (tmp_path / "cut" / name).read_bytes() == (tmp_path / "run" / name).read_bytes(), name
+
 
 def test_a_distinct_budget_runs_until_that_many_genomes_are_new():
     base = dataclasses.replace(small("paper"), generations=12)

@@ -230,6 +230,8 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
     for h in history:  # resumed: the front of everything simulated before
         archive = archive_front(archive, h["distance"], h["efficiency"])
     for g in range(first, config.generations):
+        if g > 0 and spent(config, problem):  # checked before each generation: a resume may find it spent
+            break
         rng = generation_rng(config.seed, g)
         pop = algo.first(rng) if g == 0 else algo.next(prev, g, rng)
         history.append(columns(g, pop))
@@ -240,8 +242,6 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
         if on_generation is not None:
             on_generation(rows[-1])
         prev = pop
-        if spent(config, problem):
-            break
     last = len(rows) - 1
     confirmed, front = (None, None)
     if config.confirm_dt:
