@@ -9,8 +9,9 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
 
 - the non-dominated front's hypervolume as a fraction of the reference front's
   (results/fronts/torque_max_1.parquet; `brachiate.analysis.indicators.hypervolume`, on the normalised square
-  of docs/optimisers.md), its members confirmed at dt/4 first (`brachiate.evolution.confirm.confirm`), the
-  unconfirmed left out;
+  of docs/optimisers.md), its members confirmed at dt/4 first (`brachiate.evolution.confirm.confirm`): a
+  member that fails is dropped and the front taken again, until all of it holds ("front (unconfirmed)": the
+  members of the final front, and those of the first front that failed);
 - the longest confirmed 60-swing brachiator, and the longest confirmed 60-swing one at η >= 2 m/J;
 - the goal: on every seed a confirmed 60-swing brachiator of >= 160 m at >= 5 m/J (the efficient gait
   family of the reference front), and a median hypervolume fraction >= 0.9;
@@ -62,13 +63,23 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
     d, e = d[idx], e[idx]
     stop = np.asarray(ind["stop_reason"], dtype=object)[idx]
     swings = np.asarray(ind["swings"])[idx]
-    # confirm the archive's front and every 60-swing candidate for the goals (the rest cannot matter)
-    front = nondominated(d, e)
-    want = front | ((stop == "complete") & ((d >= goal_d) | (e >= goal_eta)))
-    rows = np.flatnonzero(want)
-    m = {"distance": d[rows], "swings": swings[rows], "stop_reason": stop[rows]}
+    # confirm every 60-swing candidate for the goals, and the front: a front member that fails at dt/4 is
+    # dropped and the front taken again among the rest, until every member of it holds
     ok = np.zeros(len(d), dtype=bool)
-    ok[rows] = confirm(X[rows], body=config.body, settings=config.simulation, measures=m)["confirmed"]
+    checked = np.zeros(len(d), dtype=bool)
+    want = (stop == "complete") & ((d >= goal_d) | (e >= goal_eta))
+    first_front = nondominated(d, e)
+    while True:
+        alive = np.flatnonzero(~checked | ok)
+        front = np.zeros(len(d), dtype=bool)
+        front[alive] = nondominated(d[alive], e[alive])
+        rows = np.flatnonzero((front | want) & ~checked)
+        if not rows.size:
+            break
+        m = {"distance": d[rows], "swings": swings[rows], "stop_reason": stop[rows]}
+        ok[rows] = confirm(X[rows], body=config.body, settings=config.simulation, measures=m)["confirmed"]
+        checked[rows] = True
+        want[:] = False
     ceiling = config.distance_ceiling
     cf = front & ok
     hv = indicators.hypervolume(d[cf], e[cf], ceiling)
@@ -81,8 +92,8 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
         "steps": run.generations.column("steps")[-1].as_py(),
         "generations": run.generations.num_rows,
         "wall_s": round(wall, 1),
-        "front": int(front.sum()),
-        "front_unconfirmed": int((front & ~ok).sum()),
+        "front": int(cf.sum()),
+        "front_unconfirmed": int((first_front & checked & ~ok).sum()),
         "hypervolume": hv,
         "hypervolume_fraction": hv / ref_hv,
         "longest_60": float(d[complete].max()) if complete.any() else 0.0,
