@@ -121,3 +121,42 @@ def test_a_bad_step_budget_is_one_line_and_exit_2(cli, tmp_path, args, says):
     assert "[budget]" in r.stderr
     assert says in r.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_a_run_folder_written_before_the_steps_column_resumes_and_is_read(tmp_path):
+    """Its parts lack `steps` (and their summaries the tallies): they read as -1, not counted."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from brachiate import runs
+    from brachiate.analysis.data import load_run
+    from brachiate.evolution.checkpoint import SUMMARY_KEY
+
+    def stop_at_2(row):
+        if row["generation"] == 2:
+            raise KeyboardInterrupt
+
+    old = tmp_path / "old"
+    with pytest.raises(KeyboardInterrupt):
+        brachiate.evolve(small(), out=old, on_generation=stop_at_2)
+    state_path = old / runs.CHECKPOINT_STATE
+    state = json.loads(state_path.read_text())
+    for path in sorted((old / "checkpoint" / "populations").glob("*.parquet")):
+        name = path.relative_to(old).as_posix()
+        t = pq.read_table(path)
+        meta = dict(t.schema.metadata)
+        row = json.loads(meta[SUMMARY_KEY])
+        meta[SUMMARY_KEY] = json.dumps({k: v for k, v in row.items()
+                                        if k not in ("steps", "distinct_evaluations")}).encode()
+        data = runs.write_parquet(path, t.drop_columns(["steps"]).replace_schema_metadata(meta))
+        if name in state["files"]:
+            state["files"][name] = runs.sha256(data)
+    state_path.write_text(json.dumps(state))
+    run = brachiate.resume(old)
+    steps = np.asarray(run.individuals.column("steps"))
+    gen = np.asarray(run.individuals.column("generation"))
+    simulated = np.asarray(run.individuals.column("origin")) != "elite"  # an elite keeps its measures
+    assert (steps[gen <= 2] == -1).all() and (steps[(gen > 2) & simulated] >= 0).all()
+    assert [r["steps"] for r in run.generations.to_pylist()][:3] == [-1, -1, -1]
+    assert load_run(old).individuals["steps"].shape == steps.shape

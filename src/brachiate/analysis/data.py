@@ -12,7 +12,7 @@ import numpy as np
 from .. import runs
 from ..evolution.config import ConfigError, EvolveConfig
 from ..evolution.run import load_config
-from ..evolution.tables import INDIVIDUAL_SCHEMA, generations_table, numpy_columns
+from ..evolution.tables import INDIVIDUAL_SCHEMA, generations_table, holds_individuals, numpy_columns
 from ..simulation import GenomeError, Result, as_genome, simulate
 
 #: Trajectory sampling for drawing: every 5 RK4 steps (10 ms at the default step).
@@ -136,10 +136,10 @@ def load_committed(folder: str | Path, *, tries: int = 3) -> RunData:
     rows = []
     for g, t in enumerate(parts):
         summary = (t.schema.metadata or {}).get(checkpoint.SUMMARY_KEY)
-        if summary is None or t.schema.names[: len(INDIVIDUAL_SCHEMA)] != INDIVIDUAL_SCHEMA.names:
+        if summary is None or not holds_individuals(t.schema):
             raise runs.RunFolderError(f"{folder}: {runs.part('populations', g)} is not a generation's population")
         rows.append(json.loads(summary))
-    cols = [numpy_columns(t.select(INDIVIDUAL_SCHEMA.names)) for t in parts]
+    cols = [{k: c[k] for k in INDIVIDUAL_SCHEMA.names} for c in map(numpy_columns, parts)]
     individuals = {k: np.concatenate([c[k] for c in cols]) for k in INDIVIDUAL_SCHEMA.names}
     generations = numpy_columns(generations_table(rows))
     last = cols[-1]

@@ -30,7 +30,7 @@ import pyarrow as pa
 from .. import runs
 from .algorithms import Population, rng_state
 from .config import EvolveConfig
-from .tables import EXTRA_SCHEMA, INDIVIDUAL_SCHEMA, columns, generations_table, numpy_columns, table
+from .tables import EXTRA_SCHEMA, INDIVIDUAL_SCHEMA, columns, generations_table, holds_individuals, numpy_columns, table
 
 FINAL_FILES = (runs.INDIVIDUALS, runs.GENERATIONS, runs.BEST)
 FRONT = runs.FRONT
@@ -152,7 +152,7 @@ def read(folder: Path, state: dict, config: EvolveConfig) -> Committed:
         part = committed_table(folder, name, files)
         cols = numpy_columns(part)
         summary = (part.schema.metadata or {}).get(SUMMARY_KEY)
-        if (part.schema.names[: len(INDIVIDUAL_SCHEMA)] != INDIVIDUAL_SCHEMA.names or summary is None
+        if (not holds_individuals(part.schema) or summary is None
                 or len(cols["index"]) != config.population or not (cols["generation"] == g).all()):
             raise runs.RunFolderError(f"{folder}: {name} is not generation {g}'s population of {config.population}")
         try:

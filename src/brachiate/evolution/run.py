@@ -222,10 +222,15 @@ def _run(config, writer, start: Committed | None, problem, algo, on_generation) 
     prev = None if start is None else _take_up(algo, start, writer.folder)
     first = 0 if start is None else start.done + 1
     if start is not None:  # the budget's tallies as committed, and the genomes measured so far
-        problem.steps = int(rows[-1].get("steps", 0))
+        counted = "steps" in rows[-1]  # else committed before the tallies: -1, not counted
+        for r in rows:
+            r.setdefault("steps", -1)
+            r.setdefault("distinct_evaluations", -1)
+        problem.steps = max(0, int(rows[-1]["steps"]))
         for h in history:
             problem.note(np.column_stack([np.asarray(h[g], dtype=float) for g in GENE_NAMES]))
-        problem.distinct = int(rows[-1].get("distinct_evaluations", problem.distinct))
+        if counted:
+            problem.distinct = int(rows[-1]["distinct_evaluations"])
     archive = np.zeros((0, 2))
     for h in history:  # resumed: the front of everything simulated before
         archive = archive_front(archive, h["distance"], h["efficiency"])

@@ -112,7 +112,21 @@ def population(cols: dict[str, np.ndarray]) -> Population:
     return pop
 
 
+#: The columns of INDIVIDUAL_SCHEMA added after the first format-2 releases, and what a table written before
+#: them reads as: -1, not counted (CHANGELOG.md, "Run-folder formats").
+ADDED = {"steps": -1}
+
+
+def holds_individuals(schema: pa.Schema) -> bool:
+    """Whether a table's columns begin with INDIVIDUAL_SCHEMA's, or with those of before `ADDED`."""
+    names = schema.names
+    return (names[: len(INDIVIDUAL_SCHEMA)] == INDIVIDUAL_SCHEMA.names
+            or names[: len(INDIVIDUAL_SCHEMA) - len(ADDED)] == [n for n in INDIVIDUAL_SCHEMA.names if n not in ADDED])
+
+
 def numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
+    """A table's columns as numpy arrays (strings as objects); a table of individuals written before `ADDED`
+    gains those columns at their value for "not counted"."""
     out = {}
     for name in table.column_names:
         col = table.column(name)
@@ -120,6 +134,9 @@ def numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
             out[name] = np.array(col.to_pylist(), dtype=object)
         else:
             out[name] = col.to_numpy()
+    if "born" in out and "generation" in out:
+        for name, value in ADDED.items():
+            out.setdefault(name, np.full(table.num_rows, value, dtype=np.int64))
     return out
 
 
