@@ -199,10 +199,11 @@ def test_an_unknown_algorithm_is_refused_with_the_allowed_ones():
 
 # --- the preset best -------------------------------------------------------------------------------------
 
-def test_the_preset_best_is_epscma_at_the_papers_budget():
+def test_the_preset_best_is_orbitcma_at_the_papers_budget():
     best = preset("best")
     assert "best" in PRESET_NAMES
-    assert (best.algorithm, best.population, best.generations) == ("epscma", 100, 53)
+    assert (best.algorithm, best.population, best.generations) == ("orbitcma", 100, 53)
+    assert best.epscma.distance_share == 0.2  # measured better (docs/optimisers.md, The start from the orbit)
     assert best.genome == preset("default").genome  # the default torque bound, ±1 N m
     assert best.body == preset("default").body and best.simulation == preset("default").simulation
     assert best.population + (best.generations - 1) * (best.population - 2) == 5196

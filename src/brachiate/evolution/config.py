@@ -260,15 +260,17 @@ TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations", "confirm
 INFO_SECTIONS = ("versions",)
 
 PRESET_NAMES = ("paper", "default", "gibbon", "best")
-#: The preset ``best``'s algorithm settings: the strongest measured at the paper's budget (docs/optimisers.md,
-#: Algorithms; docs/best_preset.md): epscma's defaults with "completes its swings" as a constraint.
-BEST = EpsCMA(constraint="complete")
+#: The preset ``best``'s algorithm and settings: the strongest measured at the paper's budget of simulations
+#: (docs/optimisers.md, "The start from the orbit"; docs/best_preset.md): orbitcma, epscma's settings with
+#: "completes its swings" as a constraint and a fifth of the generations on distance alone.
+BEST_ALGORITHM = "orbitcma"
+BEST = EpsCMA(constraint="complete", distance_share=0.2)
 
 
 def preset(name: str) -> EvolveConfig:
     """The named preset's config."""
     if name == "best":
-        return EvolveConfig(preset="best", algorithm="epscma", epscma=BEST)
+        return EvolveConfig(preset="best", algorithm=BEST_ALGORITHM, epscma=BEST)
     if name == "paper":
         return EvolveConfig(preset="paper")
     if name == "default":
