@@ -177,8 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         results = sorted([{**r, "hypervolume_fraction": r["hypervolume"] / ref_hv,
                            "goal": r["best_eta_at_160"] >= a.goal_eta and r["longest_60"] >= a.goal_distance}
                           for old in parts for r in old["runs"]], key=lambda r: r["seed"])
-        commands = " and ".join(f"`{old['command'].split(' (rescored')[0]}`" for old in parts)
-        command = (commands.strip("`") if len(parts) == 1 else f"{commands}, merged") + \
+        commands = " and ".join(old["command"].split(" (rescored")[0] for old in parts)
+        command = (commands if len(parts) == 1 else f"{commands}, merged") + \
             f" (rescored against {_name(a.reference)} at >= {a.goal_distance:g} m, >= {a.goal_eta:g} m/J by --rescore)"
         write(a.out, a.data, results, parts[0]["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
         return 0
