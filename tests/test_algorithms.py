@@ -260,8 +260,10 @@ def test_epscma_without_cma_installed_is_a_config_error_naming_the_package(monke
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "cma" else real(name, *a))
-    with pytest.raises(ConfigError, match="algorithm epscma needs the cma package"):
+    with pytest.raises(ConfigError, match="algorithm orbitcma needs the cma package"):
         preset("best")
+    with pytest.raises(ConfigError, match="algorithm epscma needs the cma package"):
+        dataclasses.replace(preset("default"), algorithm="epscma")
     assert preset("default").algorithm == "paper"  # the others need no cma
 
 

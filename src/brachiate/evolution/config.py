@@ -404,9 +404,11 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"[epscma] bottom and top must satisfy 0 < bottom <= top <= 1, got {c.bottom:g}, {c.top:g}")
     if c.constraint not in CONSTRAINTS:
         raise ConfigError(f"[epscma] constraint must be one of {', '.join(CONSTRAINTS)}, got {c.constraint!r}")
-    if config.algorithm == "epscma" and importlib.util.find_spec("cma") is None:
-        # an optional dependency (the study extra), as `make run` needs none of it
-        raise ConfigError("algorithm epscma needs the cma package: pip install 'cma>=4,<5' (or brachiate[study])")
+    if "epscma" in algorithm_settings() and config.algorithm in algorithm_settings()["epscma"] \
+            and importlib.util.find_spec("cma") is None:
+        # an optional dependency (the study extra), as `make run` needs none; every CMA-ES algorithm reads [epscma]
+        raise ConfigError(f"algorithm {config.algorithm} needs the cma package: pip install 'cma>=4,<5' "
+                          "(or brachiate[study])")
     if config.hypervolume.efficiency_cap <= 0:
         raise ConfigError(f"[hypervolume] efficiency_cap must be > 0, got {config.hypervolume.efficiency_cap}")
     check_budget(config)

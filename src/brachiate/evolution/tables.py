@@ -72,7 +72,7 @@ def columns(generation: int, pop: Population, *, extra: bool = False) -> dict[st
         parent_a=pop.parent_a,
         parent_b=pop.parent_b,
         born=pop.born,
-        steps=np.asarray(pop.measures["steps"]).astype(np.int64),
+        steps=np.asarray(pop.measures.get("steps", np.full(n, ADDED["steps"]))).astype(np.int64),  # -1: not counted
     )
     if extra:
         cols.update(pop.extra)
