@@ -494,7 +494,7 @@ def evolved_gaits(run, *, top: int = 10, kmax: int = 6) -> list[dict]:
     run is most periodic, with that periodicity; and, for k > 1, the periodic
     orbit of that period found from the run's last state.
     """
-    from ..genome import GENE_NAMES
+    from .genome import GENE_NAMES
 
     g = run.generation(-1)
     order = np.argsort(-g["distance"], kind="stable")
