@@ -137,6 +137,8 @@ QUICK = {
                           + "test_projecting_a_front_gaits_start_onto_its_fixed_point_leaves_its_efficiency"],
     "evolution.illumination": ["tests/test_frontier.py::test_map_elites_is_deterministic_given_its_seed"],
     "analysis.calibration": ["tests/test_study_calibration.py::test_fig6_wilcoxon_holds_its_level_under_permutation"],
+    "evolution.algorithms.orbitcma": [
+        "tests/test_orbit.py::test_orbitcma_end_to_end_its_genomes_start_on_their_orbits_and_its_steps_count_the_projection"],
 }
 #: The checks of the repository itself, in the tier too.
 QUICK_ALSO = ["tests/test_architecture.py", "tests/test_dependencies.py", "tests/test_standalone.py"]

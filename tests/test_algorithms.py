@@ -193,16 +193,17 @@ def test_a_runs_own_config_toml_can_be_given_again(tmp_path, algorithm):
 
 
 def test_an_unknown_algorithm_is_refused_with_the_allowed_ones():
-    with pytest.raises(ConfigError, match="algorithm must be one of paper, .*moead, epscma, got 'cmaes'"):
+    with pytest.raises(ConfigError, match="algorithm must be one of paper, .*moead, epscma, orbitcma, got 'cmaes'"):
         resolve(overrides={"algorithm": "cmaes"})
 
 
 # --- the preset best -------------------------------------------------------------------------------------
 
-def test_the_preset_best_is_epscma_at_the_papers_budget():
+def test_the_preset_best_is_orbitcma_at_the_papers_budget():
     best = preset("best")
     assert "best" in PRESET_NAMES
-    assert (best.algorithm, best.population, best.generations) == ("epscma", 100, 53)
+    assert (best.algorithm, best.population, best.generations) == ("orbitcma", 100, 53)
+    assert best.epscma.distance_share == 0.2  # measured better (docs/optimisers.md, The start from the orbit)
     assert best.genome == preset("default").genome  # the default torque bound, ±1 N m
     assert best.body == preset("default").body and best.simulation == preset("default").simulation
     assert best.population + (best.generations - 1) * (best.population - 2) == 5196
@@ -259,8 +260,10 @@ def test_epscma_without_cma_installed_is_a_config_error_naming_the_package(monke
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "cma" else real(name, *a))
-    with pytest.raises(ConfigError, match="algorithm epscma needs the cma package"):
+    with pytest.raises(ConfigError, match="algorithm orbitcma needs the cma package"):
         preset("best")
+    with pytest.raises(ConfigError, match="algorithm epscma needs the cma package"):
+        dataclasses.replace(preset("default"), algorithm="epscma")
     assert preset("default").algorithm == "paper"  # the others need no cma
 
 

@@ -32,7 +32,7 @@ from .operators import CROSSOVERS, MUTATIONS
 #: The sections every algorithm reads; each of the others is read by the algorithms that declare it
 #: (their ``settings``, `evolution.registry`), and a config that sets one for another algorithm is refused
 #: (`check_settings_belong`). [selection] energy is read by every algorithm (what "efficiency" is).
-SHARED_SECTIONS = ("body", "simulation", "genome", "hypervolume")
+SHARED_SECTIONS = ("body", "simulation", "genome", "hypervolume", "budget")
 
 
 def algorithm_names() -> tuple[str, ...]:
@@ -182,6 +182,36 @@ class EpsCMA:
             raise ConfigError(f"[epscma] constraint must be one of {', '.join(CONSTRAINTS)}, got {self.constraint!r}")
 
 
+BUDGET_UNITS = ("simulations", "distinct", "steps")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What a run's budget counts (docs/optimisers.md, "A fair budget"). ``simulations`` (the default): the
+    generations' evaluations, ``population + (generations - 1) x (population - 2)``, duplicates included, as
+    the paper counts them: the run is its generations. ``distinct``: the run ends after the generation in
+    which ``simulations`` distinct genomes have been simulated (a genome simulated before in the run is not
+    counted again); ``generations`` is then the most it may run. ``steps``: the run ends after the generation
+    in which its RK4 steps (of its distinct genomes' simulations, and of whatever else its algorithm
+    integrates) reach ``steps``; `PAPER_STEPS` is the paper's budget in steps."""
+
+    unit: str = field(default="simulations", metadata={"unit": "", "doc": " | ".join(BUDGET_UNITS)})
+    simulations: int = field(default=0, metadata={
+        "unit": "1", "doc": "0: the generations' own count; distinct: the distinct genomes to simulate"})
+    steps: int = field(default=0, metadata={"unit": "1", "doc": "unit steps: the RK4 steps to spend (> 0)"})
+
+
+#: The paper's budget in RK4 steps: the median over seeds 0-9 of the steps of a run of the paper preset
+#: (5,196 simulations at dt = 2 ms; docs/optimisers.md, "A fair budget", which gives the spread).
+PAPER_STEPS = 6_082_002
+
+
+def planned_simulations(population: int, generations: int) -> int:
+    """The evaluations of a run of `generations` generations: the first population, then population - 2 a
+    generation (the two elites, or survivors, are not simulated again)."""
+    return population + (generations - 1) * (population - 2)
+
+
 @dataclass(frozen=True)
 class Hypervolume:
     """How the (distance, efficiency) front is measured (docs/evolution.md)."""
@@ -209,6 +239,7 @@ class EvolveConfig:
     nsga2: NSGA2 = field(default_factory=NSGA2)
     epscma: EpsCMA = field(default_factory=EpsCMA)
     hypervolume: Hypervolume = field(default_factory=Hypervolume)
+    budget: Budget = field(default_factory=Budget)
     #: re-simulate the final population at dt/4 and take best.json from the confirmed (evolve --confirm-dt)
     confirm_dt: bool = False
 
@@ -232,7 +263,7 @@ class EvolveConfig:
         out: dict = {}
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "confirm_dt" and not v:
+            if (f.name == "confirm_dt" and not v) or (f.name == "budget" and v == Budget()):
                 continue  # left out when off, so that config.toml stays as it was before the setting
             if dataclasses.is_dataclass(v):
                 out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
@@ -250,15 +281,17 @@ TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations", "confirm
 INFO_SECTIONS = ("versions",)
 
 PRESET_NAMES = ("paper", "default", "gibbon", "best")
-#: The preset ``best``'s algorithm settings: the strongest measured at the paper's budget (docs/optimisers.md,
-#: Algorithms; docs/best_preset.md): epscma's defaults with "completes its swings" as a constraint.
-BEST = EpsCMA(constraint="complete")
+#: The preset ``best``'s algorithm and settings: the strongest measured at the paper's budget of simulations
+#: (docs/optimisers.md, "The start from the orbit"; docs/best_preset.md): orbitcma, epscma's settings with
+#: "completes its swings" as a constraint and a fifth of the generations on distance alone.
+BEST_ALGORITHM = "orbitcma"
+BEST = EpsCMA(constraint="complete", distance_share=0.2)
 
 
 def preset(name: str) -> EvolveConfig:
     """The named preset's config."""
     if name == "best":
-        return EvolveConfig(preset="best", algorithm="epscma", epscma=BEST)
+        return EvolveConfig(preset="best", algorithm=BEST_ALGORITHM, epscma=BEST)
     if name == "paper":
         return EvolveConfig(preset="paper")
     if name == "default":
@@ -378,12 +411,43 @@ def validate(config: EvolveConfig) -> EvolveConfig:
         raise ConfigError(f"[mutation] scale must lie within [0, 1] (of the bound width), got {m.scale:g}")
     for name in ALGORITHM_OPTIONS:  # the algorithms' own sections check their options themselves
         getattr(config, name).check_options()
-    if config.algorithm == "epscma" and importlib.util.find_spec("cma") is None:
-        # an optional dependency (the study extra), as `make run` needs none of it
-        raise ConfigError("algorithm epscma needs the cma package: pip install 'cma>=4,<5' (or brachiate[study])")
+    if "epscma" in algorithm_settings() and config.algorithm in algorithm_settings()["epscma"] \
+            and importlib.util.find_spec("cma") is None:
+        # an optional dependency (the study extra), as `make run` needs none; every CMA-ES algorithm reads [epscma]
+        raise ConfigError(f"algorithm {config.algorithm} needs the cma package: pip install 'cma>=4,<5' "
+                          "(or brachiate[study])")
     if config.hypervolume.efficiency_cap <= 0:
         raise ConfigError(f"[hypervolume] efficiency_cap must be > 0, got {config.hypervolume.efficiency_cap}")
+    check_budget(config)
     return config
+
+
+def check_budget(config: EvolveConfig) -> None:
+    """ConfigError for a ``[budget]`` that is out of range or contradicts the run's simulation budget."""
+    b = config.budget
+    if b.unit not in BUDGET_UNITS:
+        raise ConfigError(f"[budget] unit must be one of {', '.join(BUDGET_UNITS)}, got {b.unit!r}")
+    planned = planned_simulations(config.population, config.generations)
+    if b.simulations < 0:
+        raise ConfigError(f"[budget] simulations must be >= 0 (0: the generations' own {planned:,}), got "
+                          f"{b.simulations:,}")
+    if b.unit != "steps" and b.steps != 0:
+        raise ConfigError(f"[budget] steps changes nothing: it is read only with [budget] unit steps, and unit is "
+                          f"{b.unit!r}")
+    if b.unit == "steps" and b.steps <= 0:
+        raise ConfigError(f"[budget] steps must be a positive integer with unit steps, got {b.steps:,}")
+    if b.unit == "distinct":
+        if b.simulations > planned:
+            raise ConfigError(f"[budget] simulations {b.simulations:,} contradicts the simulation budget: "
+                              f"{config.generations:,} generations of {config.population:,} simulate at most "
+                              f"{planned:,}")
+        return
+    if b.simulations not in (0, planned):
+        raise ConfigError(f"[budget] simulations {b.simulations:,} contradicts the simulation budget: "
+                          f"{config.generations:,} generations of {config.population:,} are {planned:,} simulations")
+    if b.unit == "steps" and b.simulations and b.steps < b.simulations:
+        raise ConfigError(f"[budget] steps {b.steps:,} contradicts the simulation budget given with it: each of its "
+                          f"{b.simulations:,} simulations takes at least one step")
 
 
 def read_toml(path: str | Path) -> dict:

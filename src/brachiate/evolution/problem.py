@@ -22,6 +22,8 @@ Example::
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 from pymoo.core.problem import Problem
 
@@ -37,6 +39,10 @@ MEMO_ROWS = 200_000
 #: The measures stored on every pymoo individual and kept by a run, by their contract names: those that
 #: `simulation.MEASURES` declares ``stored``.
 MEASURES = tuple(m.name for m in SIMULATION_MEASURES if m.stored)
+#: What each simulation cost, beside its measures: its RK4 steps, root-finding included (individuals.parquet's
+#: ``steps``; the step budget, `config.Budget`). Individuals carry both (`CARRIED`).
+COSTS = ("steps",)
+CARRIED = MEASURES + COSTS
 
 
 def selected_efficiency(m: dict[str, np.ndarray], energy: str = "paper") -> np.ndarray:
@@ -84,6 +90,12 @@ class BrachiationProblem(Problem):
         self.energy = energy
         self.normalised = bool(normalised)
         self.evaluations = 0
+        #: The work the run has done: the genomes simulated for the first time in the run (`distinct`; one
+        #: simulated before is looked up, or simulated again to the same bits, and not counted) and the RK4
+        #: steps of their simulations, with those of whatever else an algorithm integrates (it adds its own)
+        self.steps = 0
+        self.distinct = 0
+        self._seen: set[bytes] = set()  # digests of every genome measured (`distinct`)
         self._memo: dict[bytes, tuple[dict[str, np.ndarray], int]] = {}  # genome bytes -> (measures, row)
         # where the simulations run: `evaluate` here, or e.g. brachiate.cluster.DaskEvaluator
         self.evaluator = evaluator or evaluate
@@ -102,6 +114,7 @@ class BrachiationProblem(Problem):
         """
         X = np.asarray(X, dtype=float)
         self.evaluations += len(X)
+        new_rows = self.note(X)
         keys = [row.tobytes() for row in X]
         new: dict[bytes, int] = {}
         for i, key in enumerate(keys):
@@ -110,13 +123,27 @@ class BrachiationProblem(Problem):
         if len(new) == len(keys):  # nothing to look up: the evaluator's own arrays
             m = self.evaluator(X, body=self.body, settings=self.settings)
             self._remember(keys, m)
-            return m
-        if new:
-            rows = np.fromiter(new.values(), dtype=np.int64, count=len(new))
-            self._remember(list(new), self.evaluator(X[rows], body=self.body, settings=self.settings))
-        refs = [self._memo[key] for key in keys]
-        first = refs[0][0]
-        return {name: np.array([m[name][j] for m, j in refs], dtype=first[name].dtype) for name in first}
+        else:
+            if new:
+                rows = np.fromiter(new.values(), dtype=np.int64, count=len(new))
+                self._remember(list(new), self.evaluator(X[rows], body=self.body, settings=self.settings))
+            refs = [self._memo[key] for key in keys]
+            first = refs[0][0]
+            m = {name: np.array([m[name][j] for m, j in refs], dtype=first[name].dtype) for name in first}
+        self.steps += int(np.sum(m["steps"][new_rows]))
+        return m
+
+    def note(self, X: np.ndarray) -> np.ndarray:
+        """Count the rows of X that this problem has not measured (nor been told of) before in `distinct`, and
+        remember them; a mask of those rows. A resumed run is told its committed genomes."""
+        first = np.zeros(len(X), dtype=bool)
+        for i, row in enumerate(np.asarray(X, dtype=float)):
+            key = hashlib.blake2b(row.tobytes(), digest_size=16).digest()
+            if key not in self._seen:
+                self._seen.add(key)
+                first[i] = True
+        self.distinct += int(first.sum())
+        return first
 
     def _remember(self, keys: list[bytes], m: dict[str, np.ndarray]) -> None:
         if len(self._memo) + len(keys) > MEMO_ROWS:
@@ -137,5 +164,5 @@ class BrachiationProblem(Problem):
     def _evaluate(self, X, out, *args, **kwargs):
         m = self.measure(np.asarray(X, dtype=float))
         out["F"] = self.objectives(m)
-        for name in MEASURES:
+        for name in CARRIED:
             out[name] = m[name]

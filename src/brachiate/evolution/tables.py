@@ -42,6 +42,7 @@ INDIVIDUAL_SCHEMA = pa.schema(
         ("parent_a", pa.int32()),
         ("parent_b", pa.int32()),
         ("born", pa.int32()),
+        ("steps", pa.int64()),
     ]
 )
 #: The checkpoint's columns of algorithm state: what each pymoo algorithm's mating or survival reads back.
@@ -78,6 +79,7 @@ def columns(generation: int, pop: Population, *, extra: bool = False) -> dict[st
         parent_a=pop.parent_a,
         parent_b=pop.parent_b,
         born=pop.born,
+        steps=np.asarray(pop.measures.get("steps", np.full(n, ADDED["steps"]))).astype(np.int64),  # -1: not counted
     )
     if extra:
         cols.update(pop.extra)
@@ -107,10 +109,25 @@ def population(cols: dict[str, np.ndarray]) -> Population:
         elite=np.asarray(cols["elite"], dtype=bool),
         extra={k: np.asarray(cols[k]) for k in EXTRA_SCHEMA if k in cols},
     )
+    pop.measures["steps"] = np.asarray(cols["steps"]).astype(np.int64)
     return pop
 
 
+#: The columns of INDIVIDUAL_SCHEMA added after the first format-2 releases, and what a table written before
+#: them reads as: -1, not counted (CHANGELOG.md, "Run-folder formats").
+ADDED = {"steps": -1}
+
+
+def holds_individuals(schema: pa.Schema) -> bool:
+    """Whether a table's columns begin with INDIVIDUAL_SCHEMA's, or with those of before `ADDED`."""
+    names = schema.names
+    return (names[: len(INDIVIDUAL_SCHEMA)] == INDIVIDUAL_SCHEMA.names
+            or names[: len(INDIVIDUAL_SCHEMA) - len(ADDED)] == [n for n in INDIVIDUAL_SCHEMA.names if n not in ADDED])
+
+
 def numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
+    """A table's columns as numpy arrays (strings as objects); a table of individuals written before `ADDED`
+    gains those columns at their value for "not counted"."""
     out = {}
     for name in table.column_names:
         col = table.column(name)
@@ -118,6 +135,9 @@ def numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
             out[name] = np.array(col.to_pylist(), dtype=object)
         else:
             out[name] = runs.numpy_array(col)
+    if "born" in out and "generation" in out:
+        for name, value in ADDED.items():
+            out.setdefault(name, np.full(table.num_rows, value, dtype=np.int64))
     return out
 
 
