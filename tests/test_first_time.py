@@ -18,7 +18,10 @@ every path its comment marks with ``→`` and every path it prints as ``report: 
 subcommand needs an example in the README, and a new example in the README is tested by being there.
 
 ``watch`` follows a run until the run is finished; the README's ``watch`` line names a finished run, so
-it says so and returns at once (a run in progress is tests/test_report_live.py's).
+it says so and returns at once (a run in progress is tests/test_report_live.py's). ``explore`` serves
+until it is stopped: its line must print its address, serve its page there, and end on Ctrl-C (SIGINT)
+with the shell's status for it, 130, and one line, as every command stopped by a signal does (its views
+are tests/test_explore.py's).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import os
 import re
 import resource
 import shlex
+import signal
 import subprocess
 import sys
 import time
@@ -129,8 +133,45 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+#: What ``brachiate explore`` prints once it serves.
+SERVING = re.compile(r"^explore: (?P<url>http://127\.0\.0\.1:\d+/)")
+
+
+def run_server(line: Line, *, cwd: Path, env: dict) -> subprocess.CompletedProcess:
+    """A command that serves until stopped (``explore``): started, its page fetched from the address it
+    prints, then stopped with SIGINT (Ctrl-C); what it printed and its status, as `subprocess.run` gives."""
+    import urllib.request
+
+    proc = subprocess.Popen(line.args, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            stdin=subprocess.DEVNULL, text=True)
+    out = []
+    try:
+        for text in proc.stdout:  # the address is its first line; a command that fails ends the loop
+            out.append(text)
+            if m := SERVING.match(text):
+                with urllib.request.urlopen(m["url"], timeout=TIMEOUT_S) as page:
+                    if page.status != 200 or b"<html" not in page.read(4096).lower():
+                        line.problems.append(f"served no page at {m['url']}")
+                break
+        else:
+            line.problems.append("never printed its address")
+    finally:
+        proc.send_signal(signal.SIGINT)
+        rest, err = proc.communicate(timeout=TIMEOUT_S)
+    return subprocess.CompletedProcess(line.args, proc.returncode, "".join(out) + rest, err)
+
+
 def run_line(line: Line, *, cwd: Path, env: dict) -> None:
     start, cpu = time.monotonic(), _children_cpu()
+    if line.args[1:2] == ["explore"]:
+        r = run_server(line, cwd=cwd, env=env)
+        line.seconds, line.cpu_seconds = time.monotonic() - start, _children_cpu() - cpu
+        line.returncode, line.stdout, line.stderr = r.returncode, r.stdout, r.stderr
+        if r.returncode != 130 or r.stderr.strip() != "brachiate: stopped by SIGINT":
+            line.problems.append(f"exit status {r.returncode} on Ctrl-C, stderr {r.stderr.strip()[-200:]!r}")
+        if "Traceback (most recent call last)" in r.stderr:
+            line.problems.append("printed a traceback")
+        return
     try:
         r = subprocess.run(line.args, cwd=cwd, env=env, capture_output=True, text=True, timeout=TIMEOUT_S,
                            stdin=subprocess.DEVNULL)
