@@ -204,7 +204,7 @@ def test_every_place_that_names_the_measures_agrees_with_their_declaration():
     stored = [m.name for m in MEASURES if m.stored]
     assert list(problem.MEASURES) == stored
     schema = tables.INDIVIDUAL_SCHEMA
-    assert [n for n in schema.names if n in names] == stored
+    assert [n for n in schema.names if n in names] == stored + list(problem.COSTS)  # costs: after the columns
     assert all(schema.field(m.name).type == tables.COLUMN_TYPES[m.dtype] for m in MEASURES if m.stored)
 
 
