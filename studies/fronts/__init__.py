@@ -4,6 +4,11 @@
     .venv/bin/python -m studies.fronts --torque-max 2 --seeds 2026,2027   # the paper body at ±2 N·m only
     .venv/bin/python -m studies.fronts --body gibbon --budget 150000
     .venv/bin/python -m studies.fronts --figure             # docs/images/front_periodicity.* from the stored fronts
+    .venv/bin/python -m studies.fronts regenerate [--dry-run] [--only NAME] [--out DIR]
+                                          # every part of every front in order, those stored skipped
+
+`regenerate` (module `regenerate`, the parts declared in `plan.PARTS`) is the one command that remakes the
+stored fronts: the commands below are what each part runs.
 
 Without --torque-max and --body it computes the paper body at ±1 and ±2 N·m
 and the gibbon arm at ±1 N·m (results/fronts/README.md has the commands that
@@ -43,7 +48,8 @@ every .json there. --reuse reads a seed's part instead of searching again
 approximate (a run stops at the end of the generation that spends its share).
 
 The modules: `search` (one search: the schedule, the objective, the waves), `parts` (the parts and
-their merge), `readme` (results/fronts/README.md), `periodicity` (`--figure`).
+their merge), `readme` (results/fronts/README.md), `periodicity` (`--figure`), `plan` (the parts in order, what is
+done, the HV by part) and `regenerate` (the one command).
 """
 
 from __future__ import annotations
@@ -83,6 +89,11 @@ IMAGES = DOCS / "images"
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["regenerate"]:
+        from .regenerate import main as regenerate
+
+        return regenerate(argv[1:])
     p = argparse.ArgumentParser(
         prog="python -m studies.fronts",
         description="Compute reference fronts of (distance, efficiency) inside the search bounds "

@@ -23,16 +23,13 @@ from brachiate.evolution.tables import CONFIRM_SCHEMA
 from brachiate.simulation import Settings
 from studies import git_commit
 
+from .plan import compare, name_of
 from .readme import write_readme
 from .search import POLISH_WAVES, _schedule, search
 
 FRONTS = (("paper", 1.0), ("paper", 2.0), ("gibbon", 1.0))
 #: Efficiency of the paper's showcase brachiator (figure 2: 160 m at 0.26 m/J), to compare the fronts with.
 SHOWCASE = (160.0, 0.26)
-
-def name_of(body: str, torque_max: float) -> str:
-    t = f"{torque_max:g}"
-    return f"torque_max_{t}" if body == "paper" else f"{body}_torque_max_{t}"
 
 def summary(d, e, complete, ceiling) -> dict:
     d, e, complete = np.asarray(d, float), np.asarray(e, float), np.asarray(complete, bool)
@@ -78,8 +75,7 @@ def search_part(body: str, torque_max: float, budget: int, seed: int, out: Path,
     want = {"seed": seed, "budget": budget, **_schedule()}
     if reuse and path.exists():
         f = load_front(path)
-        got = {k: f.metadata.get(k) for k in want}
-        if json.loads(json.dumps(got)) != json.loads(json.dumps(want)):
+        if compare(f.metadata, want)[0]:  # an argument it does not record (made before it was) is not compared
             raise SystemExit(f"{path}: made with another budget or schedule; remove it or leave out --reuse")
         print(f"  seed {seed}: reused {path.name} ({len(f)} members)", flush=True)
         return _part_of(path, json.loads(side.read_text()))
@@ -144,12 +140,16 @@ def optimiser_part(arm: str, budget: str, seed: int, out: Path) -> dict:
     return r
 
 
-def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path, front_args: str = "") -> dict:
+def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path, front_args: str = "",
+                from_parts: list[str] | None = None) -> dict:
     """A polish (`--polish SEED`): POLISH_WAVES from the non-dominated members of every stored part of this
-    front (searches, optimiser runs, parts of a smaller bound), as seeds/<name>_polish_seed<seed>.parquet."""
+    front (searches, optimiser runs, parts of a smaller bound), as seeds/<name>_polish_seed<seed>.parquet;
+    with `from_parts`, of those parts only (`regenerate`: the parts declared before it)."""
     name = name_of(body, torque_max)
     path = out / "seeds" / f"{name}_polish_seed{seed}.parquet"
     parts = other_parts(body, torque_max, out, [path.name])
+    if from_parts is not None:
+        parts = [p for p in parts if p["part"] in from_parts]
     if not parts:
         raise SystemExit(f"{name}: no stored part to polish (compute the front first)")
     X = np.vstack([p["X"] for p in parts])
