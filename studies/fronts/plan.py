@@ -23,7 +23,9 @@ from brachiate.analysis import indicators
 from brachiate.analysis.fronts import METADATA_KEY, nondominated
 
 #: A part that moves its front's hypervolume by more than this fraction (of the HV before it), when it is
-#: the last part merged, leaves the front "not yet a reference".
+#: the last part merged or the last independent one (a search or an optimiser run: a polish starts from the
+#: parts before it, so it refines the families found and finds no new one), leaves the front "not yet a
+#: reference".
 HV_TOLERANCE = 0.01
 
 
@@ -185,8 +187,19 @@ def hv_by_part(parts: list[tuple[str, np.ndarray, np.ndarray]], ceiling: float) 
     return rows
 
 
-def is_reference(rows: list[dict], tolerance: float = HV_TOLERANCE) -> bool:
-    """False when the last part merged moved the HV by more than `tolerance` of the HV before it (or the
-    front has one part only: nothing has tested it)."""
-    last = rows[-1]["relative"] if rows else None
-    return last is not None and abs(last) <= tolerance
+def verdict(rows: list[dict], independent: set[str], tolerance: float = HV_TOLERANCE) -> tuple[bool, str]:
+    """(whether the front is a reference, why): not when the last part, or the last of the parts named in
+    `independent`, moved the HV by more than `tolerance` of the HV before it, or when that part is the first
+    one (nothing independent came after the first search)."""
+    if not rows:
+        return False, "no part"
+    checks = [("the last part", rows[-1])]
+    last_free = [r for r in rows if r["part"] in independent]
+    if last_free and last_free[-1] is not rows[-1]:
+        checks.append(("the last search or optimiser run", last_free[-1]))
+    for what, r in checks:
+        if r["relative"] is None:
+            return False, f"{what}, `{r['part']}`, is the first: no other search has tested it"
+        if abs(r["relative"]) > tolerance:
+            return False, f"{what}, `{r['part']}`, moved the HV by {r['relative']:+.2%}"
+    return True, " and ".join(f"{what}, `{r['part']}`, moved the HV by {r['relative']:+.2%}" for what, r in checks)

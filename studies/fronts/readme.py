@@ -5,11 +5,49 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from brachiate.analysis import indicators
 from brachiate.analysis.fronts import load_front
+
+from .plan import FRONT_ARGS, HV_TOLERANCE, PARTS, hv_by_part, name_of, verdict
 
 
 def _fmt(v, digits=3):
     return "–" if v is None else f"{v:.{digits}f}"
+
+
+def hv_section(out: Path, parts=PARTS) -> list[str]:
+    """The README's "HV by part": for each front, its HV after each stored part is added, in the order
+    merged (plan.PARTS), and whether the last part moved it by more than HV_TOLERANCE."""
+    lines = ["## HV by part, in the order merged", "",
+             "The front's hypervolume (`brachiate.analysis.indicators.hypervolume`, normalised (D, η)) after",
+             "each part is added to the parts before it, and the increment (as a fraction of the HV before it).",
+             "When the last part, or the last independent one (a search or an optimiser run; a polish starts",
+             "from the parts before it, so it refines the gait families found and finds no new one), moved the",
+             f"HV by more than {HV_TOLERANCE:.0%} of the HV before it, the front is **not yet a reference**: a",
+             "further search may well move it again. The table is computed from the stored parts",
+             "(`studies.fronts.readme.hv_section`), no search run again.", ""]
+    loaded = {}
+    for body, t, *_ in FRONT_ARGS:
+        mine = [q for q in parts if q.in_front(body, t) and (out / "seeds" / f"{q.name}.parquet").exists()]
+        if not mine:
+            continue
+        data, ceiling = [], None
+        for q in mine:
+            if q.name not in loaded:
+                loaded[q.name] = load_front(out / "seeds" / f"{q.name}.parquet")
+            f = loaded[q.name]
+            ceiling = indicators.distance_ceiling(f.body, f.settings)
+            data.append((q.name, f.columns["distance"], f.columns["efficiency"]))
+        rows = hv_by_part(data, ceiling)
+        ok, why = verdict(rows, {q.name for q in mine if q.kind != "polish"})
+        lines += [f"`{name_of(body, t)}`: {'a reference' if ok else '**not yet a reference**'} ({why}).", "",
+                  "| part | members | HV after it | increment | relative |",
+                  "| --- | --- | --- | --- | --- |"]
+        for r in rows:
+            rel = "–" if r["relative"] is None else f"{r['relative']:+.2%}"
+            lines.append(f"| `{r['part']}` | {r['members']} | {r['hv']:.4f} | {r['increment']:+.4f} | {rel} |")
+        lines.append("")
+    return lines
 
 
 def write_readme(out: Path) -> None:
@@ -25,6 +63,13 @@ def write_readme(out: Path) -> None:
         "and `method`, the objective and wave that found it; its metadata (`brachiate.front`) holds the",
         "body, settings, bounds and provenance. `<name>.json` holds the same provenance with the wall",
         "time and a summary. This page is rewritten from the .json files by every run.",
+        "",
+        "To make them all again, or only what is missing: `python -m studies.fronts regenerate` (every part",
+        "below in the order declared in `studies/fronts/plan.py`, `PARTS`; a part stored with its arguments",
+        "is skipped, one without its .json is made again from its start; then every front is merged and",
+        "this page rewritten). `--dry-run` prints the plan and the simulations it would cost; `--only NAME`",
+        "does one front (its parts) or one part. The commands in the tables are those that made the stored",
+        "parts (`benchmarks.fronts` was the study's name then).",
         "",
         "| front | command | budget | simulated | wall time | rejected at dt/4 | members (60-swing) |"
         " longest 60-swing [m] | its η [m/J] |",
@@ -83,6 +128,7 @@ def write_readme(out: Path) -> None:
             notes.append(f"- `seeds/{part.stem}`: {note}")
     if notes:
         lines += ["", "Notes on the parts:", ""] + notes
+    lines += [""] + hv_section(out)[:-1]
     lines += [
         "",
         "The wall times are of a 2-core machine shared with other work; the fronts themselves do not",
