@@ -335,3 +335,95 @@ def test_the_fronts_search_and_epscma_minimise_one_objective():
         theirs = algo.fitness(("distance", 0.0) if level is None else ("level", level), m)
         assert np.array_equal(ours, theirs)
         assert np.array_equal(ours, _the_old_fronts_objective(level, d, e, c))
+
+
+def _fake_part(out: Path, part, meta: dict, *, sidecar: bool = True) -> None:
+    """A stored part as the plan reads it: a parquet file carrying only the part's metadata, and its .json."""
+    (out / "seeds").mkdir(parents=True, exist_ok=True)
+    path = out / "seeds" / f"{part.name}.parquet"
+    table = pa.table({"x": [1.0]}).replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
+    pq.write_table(table, path)
+    if sidecar:
+        path.with_suffix(".json").write_text(json.dumps({"evaluations": 1, "wall_s": 1.0}))
+
+
+def test_the_regenerate_plan_knows_done_missing_interrupted_and_changed_parts(tmp_path):
+    from studies.fronts.plan import Part, expected, format_plan, from_parts, plan
+
+    parts = (Part("search", "paper", 1.0, 1, 100), Part("search", "paper", 1.0, 2, 100),
+             Part("search", "paper", 2.0, 1, 300), Part("polish", "paper", 1.0, 1, 50),
+             Part("polish", "paper", 2.0, 1, 70), Part("search", "gibbon", 1.0, 1, 90),
+             Part("polish", "gibbon", 1.0, 1, 40))
+    done, interrupted, changed, p1, p2, g, gp = parts
+    _fake_part(tmp_path, done, expected(done, parts))
+    _fake_part(tmp_path, interrupted, expected(interrupted, parts), sidecar=False)
+    _fake_part(tmp_path, changed, {**expected(changed, parts), "budget": 301})
+    _fake_part(tmp_path, p1, expected(p1, parts))  # starts from `interrupted`, made again: changed
+    _fake_part(tmp_path, g, {k: v for k, v in expected(g, parts).items() if k != "waves"})
+    _fake_part(tmp_path, gp, expected(gp, parts))
+    assert from_parts(p2, parts) == sorted(f"{q.name}.parquet" for q in (done, interrupted, changed, p1))
+    steps = {s.part.name: s for s in plan(tmp_path, parts)}
+    assert steps[done.name].state == "done" and steps[done.name].why == ""
+    assert steps[interrupted.name].state == "to do" and "interrupted" in steps[interrupted.name].why
+    assert steps[changed.name].state == "changed" and "budget" in steps[changed.name].why
+    assert steps[p1.name].state == "changed" and interrupted.name in steps[p1.name].why
+    assert steps[p2.name].state == "to do"
+    assert steps[g.name].state == "done" and steps[g.name].why == "waves not recorded"
+    assert steps[gp.name].state == "done"  # another body's parts are not its starts
+    text = format_plan(list(steps.values()))
+    assert f"4 of {len(parts)} parts to make, about {100 + 300 + 50 + 70} simulations" in text
+
+
+def test_hv_by_part_and_the_one_percent_rule_on_hand_made_fronts():
+    from studies.fronts.plan import hv_by_part, verdict
+
+    c = 100.0
+    a = ("a", np.array([50.0, 80.0]), np.array([2.0, 0.5]))
+    b = ("b", np.array([90.0]), np.array([0.5]))  # moves the front
+    dominated = ("p", np.array([40.0]), np.array([1.0]))
+    rows = hv_by_part([a, b, dominated], c)
+    indicators = brachiate.analysis.indicators
+    hv_a = indicators.hypervolume(a[1], a[2], c)
+    hv_ab = indicators.hypervolume(np.r_[a[1], b[1]], np.r_[a[2], b[2]], c)
+    assert [r["part"] for r in rows] == ["a", "b", "p"] and [r["members"] for r in rows] == [2, 1, 1]
+    assert rows[0]["hv"] == pytest.approx(hv_a) and rows[0]["relative"] is None
+    assert rows[1]["increment"] == pytest.approx(hv_ab - hv_a) and rows[1]["relative"] > 0.01
+    assert rows[2]["increment"] == pytest.approx(0.0) and rows[2]["hv"] == pytest.approx(hv_ab)
+    # the last part adds nothing, but the last search (b) moved the HV by more than 1%: not yet a reference
+    ok, why = verdict(rows, {"a", "b"})
+    assert not ok and "`b`" in why
+    assert verdict(rows, {"a"})[0] is False  # the last search is the first part: nothing has tested it
+    small = ("s", np.array([91.0]), np.array([0.45]))  # a sliver beyond b: a move under 1%
+    rows = hv_by_part([a, b, small], c)
+    assert 0 < rows[2]["relative"] < 0.01
+    assert verdict(rows, {"a", "b", "s"})[0] is True
+    assert verdict(hv_by_part([a], c), {"a"})[0] is False
+
+
+def test_regenerate_dry_run_plans_every_part_and_runs_none(tmp_path, capsys):
+    from studies.fronts import main
+    from studies.fronts.plan import PARTS
+
+    assert main(["regenerate", "--dry-run", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert f"{len(PARTS)} of {len(PARTS)} parts to make, about {sum(p.budget for p in PARTS)} simulations" in out
+    assert all(p.name in out for p in PARTS) and list(tmp_path.iterdir()) == []
+
+
+def test_the_stored_fronts_need_no_part_made_again():
+    from studies.fronts.plan import plan
+
+    assert [s.part.name for s in plan(FRONTS) if s.todo] == []
+
+
+def test_regenerate_refuses_an_unknown_only_in_one_line():
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root / "src"), str(root)])}
+    p = subprocess.run([sys.executable, "-m", "studies.fronts", "regenerate", "--only", "torque_max_3", "--dry-run"],
+                       capture_output=True, text=True, env=env, cwd=root)
+    assert p.returncode == 2 and p.stdout == ""
+    assert p.stderr.count("\n") == 1 and "error: --only 'torque_max_3'" in p.stderr and "Traceback" not in p.stderr
