@@ -348,7 +348,7 @@ def _fake_part(out: Path, part, meta: dict, *, sidecar: bool = True) -> None:
 
 
 def test_the_regenerate_plan_knows_done_missing_interrupted_and_changed_parts(tmp_path):
-    from studies.fronts.plan import Part, expected, format_plan, from_parts, plan
+    from studies.fronts.plan import Part, expected, format_plan, from_parts, plan, undeclared
 
     parts = (Part("search", "paper", 1.0, 1, 100), Part("search", "paper", 1.0, 2, 100),
              Part("search", "paper", 2.0, 1, 300), Part("polish", "paper", 1.0, 1, 50),
@@ -370,7 +370,10 @@ def test_the_regenerate_plan_knows_done_missing_interrupted_and_changed_parts(tm
     assert steps[p2.name].state == "to do"
     assert steps[g.name].state == "done" and steps[g.name].why == "waves not recorded"
     assert steps[gp.name].state == "done"  # another body's parts are not its starts
-    text = format_plan(list(steps.values()))
+    _fake_part(tmp_path, Part("search", "paper", 1.0, 9, 1), {})
+    assert undeclared(tmp_path, parts) == ["torque_max_1_seed9.parquet"]
+    text = format_plan(list(steps.values()), undeclared(tmp_path, parts))
+    assert "not declared in PARTS (merged, never made): torque_max_1_seed9.parquet" in text
     assert f"4 of {len(parts)} parts to make, about {100 + 300 + 50 + 70} simulations" in text
 
 
@@ -411,9 +414,9 @@ def test_regenerate_dry_run_plans_every_part_and_runs_none(tmp_path, capsys):
 
 
 def test_the_stored_fronts_need_no_part_made_again():
-    from studies.fronts.plan import plan
+    from studies.fronts.plan import plan, undeclared
 
-    assert [s.part.name for s in plan(FRONTS) if s.todo] == []
+    assert [s.part.name for s in plan(FRONTS) if s.todo] == [] and undeclared(FRONTS) == []
 
 
 def test_regenerate_refuses_an_unknown_only_in_one_line():

@@ -161,13 +161,22 @@ def plan(out: Path, parts=PARTS) -> list[Step]:
     return steps
 
 
-def format_plan(steps: list[Step]) -> str:
+def undeclared(out: Path, parts=PARTS) -> list[str]:
+    """Stored parts that PARTS does not declare: the merge takes them (`parts.other_parts` reads every part
+    of a front), but regenerate does not make them and the HV by part leaves them out."""
+    names = {f"{q.name}.parquet" for q in parts}
+    return sorted(p.name for p in (out / "seeds").glob("*.parquet") if p.name not in names)
+
+
+def format_plan(steps: list[Step], extra: list[str] = ()) -> str:
     lines = [f"{'part':36} {'state':8} {'simulations':>11}  note"]
     for s in steps:
         lines.append(f"{s.part.name:36} {s.state:8} {s.part.budget if s.todo else 0:>11}  {s.why}")
     todo = sum(s.part.budget for s in steps if s.todo)
     lines.append(f"{sum(s.todo for s in steps)} of {len(steps)} parts to make, about {todo} simulations; "
                  "then every front merged from its parts and results/fronts/README.md rewritten")
+    if extra:
+        lines.append(f"stored but not declared in PARTS (merged, never made): {', '.join(extra)}")
     return "\n".join(lines)
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from brachiate.analysis import indicators
 from brachiate.analysis.fronts import load_front
 
-from .plan import FRONT_ARGS, HV_TOLERANCE, PARTS, hv_by_part, name_of, verdict
+from .plan import FRONT_ARGS, HV_TOLERANCE, PARTS, hv_by_part, name_of, undeclared, verdict
 
 
 def _fmt(v, digits=3):
@@ -47,6 +47,10 @@ def hv_section(out: Path, parts=PARTS) -> list[str]:
             rel = "–" if r["relative"] is None else f"{r['relative']:+.2%}"
             lines.append(f"| `{r['part']}` | {r['members']} | {r['hv']:.4f} | {r['increment']:+.4f} | {rel} |")
         lines.append("")
+    extra = undeclared(out, parts) if (out / "seeds").is_dir() else []
+    if extra:
+        lines += [f"Stored parts not declared in `PARTS` (merged into their fronts, left out of these tables): "
+                  f"{', '.join(extra)}.", ""]
     return lines
 
 

@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .plan import FRONT_ARGS, PARTS, format_plan, from_parts, name_of, plan
+from .plan import FRONT_ARGS, PARTS, format_plan, from_parts, name_of, plan, undeclared
 
 PROG = "python -m studies.fronts regenerate"
 
@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: error: {a.out / 'seeds'} is not a folder", file=sys.stderr)
         return 2
     steps = [s for s in plan(a.out) if s.part in todo_parts]
-    print(format_plan(steps), flush=True)
+    print(format_plan(steps, undeclared(a.out) if (a.out / "seeds").is_dir() else []), flush=True)
     if a.dry_run:
         return 0
     from .parts import run_front
