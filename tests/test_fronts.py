@@ -430,3 +430,24 @@ def test_regenerate_refuses_an_unknown_only_in_one_line():
                        capture_output=True, text=True, env=env, cwd=root)
     assert p.returncode == 2 and p.stdout == ""
     assert p.stderr.count("\n") == 1 and "error: --only 'torque_max_3'" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_regenerate_makes_only_the_parts_to_do_in_order_then_merges(tmp_path, monkeypatch):
+    from studies.fronts import main, parts
+    from studies.fronts.plan import PARTS, expected, from_parts
+
+    for q in PARTS[:5]:  # the searches are stored: only what follows them is made
+        _fake_part(tmp_path, q, expected(q))
+    made, merged = [], []
+    monkeypatch.setattr(parts, "search_part", lambda *a, **k: made.append(("search", a)))
+    monkeypatch.setattr(parts, "optimiser_part", lambda arm, budget, seed, out: made.append((arm, budget, seed)))
+    monkeypatch.setattr(parts, "polish_part", lambda body, t, budget, seed, out, args, from_parts: made.append(
+        (f"{body} {t:g} polish {seed}", from_parts)))
+    monkeypatch.setattr(parts, "run_front", lambda body, t, budget, seeds, out, reuse: merged.append(
+        (body, t, budget, tuple(seeds), reuse)))
+    assert main(["regenerate", "--out", str(tmp_path)]) == 0
+    assert made[0] == ("nsga2", "10x", 1)
+    assert [m[0] for m in made[1:]] == [f"{q.body} {q.torque_max:g} polish {q.seed}" for q in PARTS[6:]]
+    assert [m[1] for m in made[1:]] == [from_parts(q) for q in PARTS[6:]]
+    assert merged == [("paper", 1.0, 250_000, (2026, 2027), True), ("paper", 2.0, 250_000, (2026, 2027), True),
+                      ("gibbon", 1.0, 150_000, (2026,), True)]
