@@ -12,7 +12,9 @@ The sweeps, one TOML file each in studies/study/, in the order they run:
   long.toml (the literal reading over 300 generations);
 - the extended grid (``--grid extended``), in priority order: the controls
   (controls.toml: selection on distance alone and no selection; random.toml:
-  random search), the strong optimisers at the paper's budget
+  random search), the paper's arms they are the controls of (paper_arms.toml:
+  the readings sweep's ±1 N·m, no-mutation cells again, so that their run
+  folders are there), the strong optimisers at the paper's budget
   (optimisers.toml: nsga2 and epscma; best.toml), the sensitivity cells
   (sensitivity.toml: max_swings; sensitivity_time.toml: the swing-time
   limit), and the optimisers at ten times the budget (optimisers_10x.toml,
@@ -21,7 +23,11 @@ The sweeps, one TOML file each in studies/study/, in the order they run:
 They are resumable like any sweep: run the command again to finish an
 interrupted one; a sweep stopped part-way is studied as far as it got.
 The numbers in docs/study.md between the `study:begin` and `study:end`
-markers are written by this command and by nothing else.
+markers (the original grid) and between `study-extended:begin` and
+`study-extended:end` (the extended grid) are written by this command and by
+nothing else; the tables of each sweep, with its sweep.parquet and a
+provenance.json (command, sweep file, commit, times), are kept in
+results/study/NAME/.
 """
 
 from __future__ import annotations
@@ -40,8 +46,8 @@ from brachiate.docsection import write_section
 
 ROOT = Path(__file__).resolve().parents[2]
 ORIGINAL = ("readings", "long")
-EXTENDED = ("controls", "random", "optimisers", "best", "sensitivity", "sensitivity_time", "optimisers_10x",
-            "best_10x")
+EXTENDED = ("controls", "random", "paper_arms", "optimisers", "best", "sensitivity", "sensitivity_time",
+            "optimisers_10x", "best_10x")
 SWEEPS = ORIGINAL + EXTENDED
 GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
 #: The sections of docs/study.md that each grid's numbers go in (between `NAME:begin` and `NAME:end`).
