@@ -62,11 +62,12 @@ def run_sweeps(out: Path, local: int, names=SWEEPS) -> dict:
     for name in names:
         points = sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
         before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
-        t = time.perf_counter()
+        t, commit, started = time.perf_counter(), _commit(), time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         outcome = sweep.run(points, out / name, cluster=lambda: client(local=local))
         times[name] = {"runs": len(points), "finished": len(outcome.finals), "failed": len(outcome.errors),
                        "wall_s": time.perf_counter() - t, "ran": len(outcome.finals) - before,
-                       "commit": _commit(), "ended": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+                       "commit": commit, "started": started,
+                       "ended": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
         print(name, times[name], flush=True)
     return times
 
