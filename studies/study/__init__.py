@@ -54,22 +54,61 @@ GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
 SECTIONS = {"original": "study", "extended": "study-extended"}
 
 
-def run_sweeps(out: Path, local: int, names=SWEEPS) -> dict:
+#: Sweeps that run together, in rounds of ROUND more seeds each: a grid stopped part-way then has every one of
+#: them at about the same number of seeds, where one after the other would leave the last with none.
+TOGETHER = (("optimisers", "best"), ("optimisers_10x", "best_10x"))
+ROUND = 10
+
+
+def _points(name: str):
+    from brachiate import sweep
+
+    return sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
+
+
+def schedule(names) -> list[tuple[str, int | None]]:
+    """(sweep, its first N seeds, None for all) in the order they run: each sweep whole, in `names`' order, but
+    the sweeps of a TOGETHER group, which take turns, ROUND more seeds at a turn."""
+    out: list[tuple[str, int | None]] = []
+    placed: set[str] = set()
+    for name in names:
+        if name in placed:
+            continue
+        group = [g for g in next((g for g in TOGETHER if name in g), (name,)) if g in names]
+        placed.update(group)
+        if len(group) == 1:
+            out.append((name, None))
+            continue
+        most = max(len({p.config.seed for p in _points(g)}) for g in group)
+        out += [(g, k) for k in range(ROUND, most + ROUND, ROUND) for g in group]
+    return out
+
+
+def run_sweep(out: Path, local: int, name: str, seeds: int | None, times: dict) -> None:
+    """Run (or finish) the sweep `name`'s runs of its first `seeds` seeds; its times in `times[name]`, summed over
+    the turns, kept even when interrupted."""
     from brachiate import sweep
     from brachiate.cluster import client
 
-    times = {}
-    for name in names:
-        points = sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
-        before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
-        t, commit, started = time.perf_counter(), _commit(), time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        outcome = sweep.run(points, out / name, cluster=lambda: client(local=local))
-        times[name] = {"runs": len(points), "finished": len(outcome.finals), "failed": len(outcome.errors),
-                       "wall_s": time.perf_counter() - t, "ran": len(outcome.finals) - before,
-                       "commit": commit, "started": started,
-                       "ended": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        print(name, times[name], flush=True)
-    return times
+    points = _points(name)
+    if seeds is not None:
+        first = list(dict.fromkeys(p.config.seed for p in points))[:seeds]
+        points = [p for p in points if p.config.seed in first]  # sweep.parquet lists these: every turn's so far
+    before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
+    t, commit = time.perf_counter(), _commit()
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    kept = times.setdefault(name, {"wall_s": 0.0, "ran": 0, "started": stamp, "commits": []})
+    try:
+        sweep.run(points, out / name, cluster=lambda: client(local=local))
+    finally:
+        after = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
+        every = _points(name)
+        kept.update(runs=len(every), finished=sum(sweep.run_status(out / name / p.name) == "finished" for p in every),
+                    wall_s=kept["wall_s"] + time.perf_counter() - t, ran=kept["ran"] + after - before,
+                    ended=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+        if commit not in kept.setdefault("commits", []):
+            kept["commits"].append(commit)
+        print(name, seeds, kept, flush=True)
 
 
 def _table(rows: list[dict], claims: list[str]) -> list[str]:
@@ -126,8 +165,8 @@ def numbers(out: Path, times: dict, names=SWEEPS) -> str:
         lines += [f"### {name}", ""]
         ran = t.get("ran", t["finished"]) if t else 0
         lines.append(f"{done} of {len(sweep_rows)} runs finished"
-                     + (f"; the last invocation ran {ran} of them in {t['wall_s']:.0f} s of wall time "
-                        f"({60 * ran / t['wall_s']:.1f} runs a minute)" if t and t["wall_s"] > 0 else "")
+                     + (f"; this command ran {ran} of them in {t['wall_s']:.0f} s of wall time, summed over its "
+                        f"invocations ({60 * ran / t['wall_s']:.1f} runs a minute)" if t and t["wall_s"] > 0 else "")
                      + f"; study {study_s:.0f} s.")
         unfinished = [r["run"] for r in sweep_rows if r["status"] != "finished"]
         if unfinished:
@@ -172,8 +211,11 @@ def main() -> None:
     times = json.loads(times_path.read_text()) if times_path.is_file() else {}
     if not args.no_run:
         args.out.mkdir(parents=True, exist_ok=True)
-        for name in names:  # written after each sweep, so an interrupted grid keeps the times of what ran
-            times.update(run_sweeps(args.out, args.local, (name,)))
+        try:
+            for name, seeds in schedule(names):
+                run_sweep(args.out, args.local, name, seeds, times)
+                times_path.write_text(json.dumps(times, indent=1))
+        finally:  # an interrupted grid keeps the times of what ran
             times_path.write_text(json.dumps(times, indent=1))
     for grid in ("original", "extended"):  # the sections of the grids this command ran or studied
         if set(GRIDS[grid]) & set(names):
