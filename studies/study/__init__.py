@@ -37,12 +37,12 @@ import json
 import os
 import platform
 import shutil
-import subprocess
 import time
 from pathlib import Path
 
 from brachiate import runs
 from brachiate.docsection import write_section
+from studies import git_commit
 
 ROOT = Path(__file__).resolve().parents[2]
 ORIGINAL = ("readings", "long")
@@ -95,7 +95,7 @@ def run_sweep(out: Path, local: int, name: str, seeds: int | None, times: dict) 
         first = list(dict.fromkeys(p.config.seed for p in points))[:seeds]
         points = [p for p in points if p.config.seed in first]  # sweep.parquet lists these: every turn's so far
     before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
-    t, commit = time.perf_counter(), _commit()
+    t, commit = time.perf_counter(), git_commit()
     stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     kept = times.setdefault(name, {"wall_s": 0.0, "ran": 0, "started": stamp, "commits": []})
     try:
@@ -122,14 +122,6 @@ def _table(rows: list[dict], claims: list[str]) -> list[str]:
     return out
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              timeout=30).stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
 def numbers(out: Path, times: dict, names=SWEEPS) -> str:
     from brachiate.analysis import study
 
@@ -154,7 +146,7 @@ def numbers(out: Path, times: dict, names=SWEEPS) -> str:
         shutil.copyfile(folder / "sweep.parquet", kept / "sweep.parquet")  # the per-run final measures
         (kept / "provenance.json").write_text(json.dumps({
             "command": "python -m studies.study", "sweep_file": f"studies/study/{name}.toml",
-            "commit": _commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "commit": git_commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "run_times": times.get(name), "study_s": round(study_s, 1)}, indent=1) + "\n")
         by_cell = runs.read_table(folder / "study" / "claims_by_cell.parquet").to_pylist()
         effects = runs.read_table(folder / "study" / "effects.parquet").to_pylist()
