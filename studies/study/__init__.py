@@ -186,6 +186,59 @@ def numbers(out: Path, times: dict, names=SWEEPS) -> str:
     return "\n".join(lines)
 
 
+def _status_line(name: str, folder: Path, times: dict) -> list[str]:
+    rows = runs.read_table(folder / "sweep.parquet").to_pylist()
+    done = sum(r["status"] == "finished" for r in rows)
+    t = times.get(name)
+    ran = t.get("ran", 0) if t else 0
+    return [f"- `{name}` ({len(_points(name))} runs in studies/study/{name}.toml): {done} finished"
+            + (f"; this command ran {ran} of them in {t['wall_s']:.0f} s of wall time, summed over its invocations "
+               f"({60 * ran / t['wall_s']:.1f} runs a minute, nice'd, `--local 2`)" if t and t["wall_s"] > 0 else "")
+            + "."]
+
+
+def extended_numbers(out: Path, times: dict, *, claims: bool = False) -> str:
+    """The extended grid's section: each sweep's state, and the per-run statistics of `studies.study.per_run`
+    (kept in results/study/extended/); with `claims`, each sweep's study of the earlier claims as well
+    (`numbers`: brachiate.analysis.study, which simulates its random pool)."""
+    import warnings
+
+    from studies.study import per_run
+
+    lines = ["", f"Written by `python -m studies.study --grid extended` on {time.strftime('%Y-%m-%d %H:%M')} UTC "
+             f"(commit {git_commit()[:7]}; {platform.machine()}, {os.cpu_count()} cores).", "", "Sweeps:", ""]
+    for name in EXTENDED:
+        folder = out / name
+        if not (folder / "sweep.parquet").is_file():
+            lines.append(f"- `{name}` ({len(_points(name))} runs in studies/study/{name}.toml): not run.")
+            continue
+        lines += _status_line(name, folder, times)
+        kept = ROOT / "results" / "study" / name
+        kept.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(folder / "sweep.parquet", kept / "sweep.parquet")  # the per-run final measures
+        (kept / "provenance.json").write_text(json.dumps({
+            "command": "python -m studies.study --grid extended", "sweep_file": f"studies/study/{name}.toml",
+            "commit": git_commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "run_times": times.get(name)}, indent=1) + "\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # scipy on arms of one or two runs: their p are NaN
+        rows = per_run.collect(out)
+        if rows:
+            kept = ROOT / "results" / "study" / "extended"
+            kept.mkdir(parents=True, exist_ok=True)
+            import pyarrow as pa
+
+            runs.write_parquet(kept / "per_run.parquet", pa.Table.from_pylist(rows))
+            summary = per_run.tests(rows)
+            (kept / "per_arm.json").write_text(json.dumps(summary, indent=1) + "\n")
+            lines += ["", "Per-run statistics (`studies.study.per_run`; one row a run in "
+                      "results/study/extended/per_run.parquet), medians over each arm's runs:", "",
+                      per_run.markdown(summary)]
+    if claims:
+        lines.append(numbers(out, times, tuple(n for n in EXTENDED if (out / n / "sweep.parquet").is_file())))
+    return "\n".join(lines) + "\n"
+
+
 def write_doc(grid: str, text: str) -> None:
     write_section(ROOT / "docs" / "study.md", SECTIONS[grid], text, missing="error")
 
@@ -197,6 +250,8 @@ def main() -> None:
     parser.add_argument("--no-run", action="store_true", help="only study the sweep folders already there")
     parser.add_argument("--grid", choices=sorted(GRIDS), default="all", help="which sweeps (the docstring)")
     parser.add_argument("--sweeps", nargs="+", choices=SWEEPS, help="these sweeps only, in this order")
+    parser.add_argument("--claims", action="store_true",
+                        help="the extended grid's sweeps studied for the earlier claims too (slow: random pools)")
     args = parser.parse_args()
     names = tuple(args.sweeps) if args.sweeps else GRIDS[args.grid]
     times_path = args.out / "times.json"
@@ -209,9 +264,10 @@ def main() -> None:
                 times_path.write_text(json.dumps(times, indent=1))
         finally:  # an interrupted grid keeps the times of what ran
             times_path.write_text(json.dumps(times, indent=1))
-    for grid in ("original", "extended"):  # the sections of the grids this command ran or studied
-        if set(GRIDS[grid]) & set(names):
-            write_doc(grid, numbers(args.out, times, GRIDS[grid]))
+    if set(ORIGINAL) & set(names):
+        write_doc("original", numbers(args.out, times, ORIGINAL))
+    if set(EXTENDED) & set(names):
+        write_doc("extended", extended_numbers(args.out, times, claims=args.claims))
     print(f"docs/study.md written from {args.out}")
 
 

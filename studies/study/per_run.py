@@ -112,6 +112,8 @@ def tests(rows: list[dict], null_arm: str = "controls: objective=neutral") -> li
         z = np.array([r["fig6_z"] for r in mine if np.isfinite(r["fig6_z"])])
         row["fig6_testable"] = int(z.size)
         row["fig6_rho_of_mean_z"] = float(np.tanh(z.mean())) if z.size else math.nan
+        rho = np.array([r["fig6_rho"] for r in mine if np.isfinite(r["fig6_rho"])])
+        row["fig6_rho_median"] = float(np.median(rho)) if rho.size else math.nan
         row["fig6_p"] = float(stats.wilcoxon(z, alternative="greater").pvalue) if z.size >= 5 else math.nan
         for k in ("complete_distinct", "longest_complete_m", "median_p_complete_distinct", "distinct_genomes"):
             v = np.array([r[k] for r in mine], float)
@@ -126,13 +128,13 @@ def markdown(summary: list[dict]) -> str:
         return "–" if not np.isfinite(x) else (f"{x:.{nd}g}" if abs(x) < 0.01 and x != 0 else f"{x:.{nd}f}")
 
     lines = ["| arm | runs | emergence z, median | p vs neutral | trend τ, median | p vs neutral | "
-             "fig6 ρ (mean z) | testable | p (z > 0) | distinct 60-swing, median | longest 60-swing [m], median | "
+             "fig6 ρ, median | testable | p (z > 0) | distinct 60-swing, median | longest 60-swing [m], median | "
              "median P of distinct 60-swing, median | collapsed |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
         lines.append(
             f"| {s['arm']} | {s['runs']} | {f(s['emergence_z_median'])} | {f(s['emergence_z_p_vs_neutral'], 2)} | "
-            f"{f(s['trend_tau_median'])} | {f(s['trend_tau_p_vs_neutral'], 2)} | {f(s['fig6_rho_of_mean_z'])} | "
+            f"{f(s['trend_tau_median'])} | {f(s['trend_tau_p_vs_neutral'], 2)} | {f(s['fig6_rho_median'])} | "
             f"{s['fig6_testable']} | {f(s['fig6_p'], 2)} | {f(s['complete_distinct_median'], 0)} | "
             f"{f(s['longest_complete_m_median'], 1)} | {f(s['median_p_complete_distinct_median'])} | "
             f"{s['collapsed']}/{s['runs']} |")
