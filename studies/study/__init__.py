@@ -18,7 +18,9 @@ The sweeps, one TOML file each in studies/study/, in the order they run:
   (optimisers.toml: nsga2 and epscma; best.toml), the sensitivity cells
   (sensitivity.toml: max_swings; sensitivity_time.toml: the swing-time
   limit), and the optimisers at ten times the budget (optimisers_10x.toml,
-  best_10x.toml). Each file's comment says its seeds and why.
+  best_10x.toml). Each file's comment says its seeds and why. The six
+  primary arms (paper_arms' three readings, optimisers' two, best) take
+  turns ten seeds at a time, and so do the two 10× files (`TOGETHER`).
 
 They are resumable like any sweep: run the command again to finish an
 interrupted one; a sweep stopped part-way is studied as far as it got.
@@ -56,7 +58,7 @@ SECTIONS = {"original": "study", "extended": "study-extended"}
 
 #: Sweeps that run together, in rounds of ROUND more seeds each: a grid stopped part-way then has every one of
 #: them at about the same number of seeds, where one after the other would leave the last with none.
-TOGETHER = (("optimisers", "best"), ("optimisers_10x", "best_10x"))
+TOGETHER = (("paper_arms", "optimisers", "best"), ("optimisers_10x", "best_10x"))
 ROUND = 10
 
 
@@ -84,9 +86,9 @@ def schedule(names) -> list[tuple[str, int | None]]:
     return out
 
 
-def run_sweep(out: Path, local: int, name: str, seeds: int | None, times: dict) -> None:
+def run_sweep(out: Path, local: int, name: str, seeds: int | None, times: dict, commit: str) -> None:
     """Run (or finish) the sweep `name`'s runs of its first `seeds` seeds; its times in `times[name]`, summed over
-    the turns, kept even when interrupted."""
+    the turns, kept even when interrupted; `commit`: the checkout's when this command started, the code it runs."""
     from brachiate import sweep
     from brachiate.cluster import client
 
@@ -95,7 +97,7 @@ def run_sweep(out: Path, local: int, name: str, seeds: int | None, times: dict) 
         first = list(dict.fromkeys(p.config.seed for p in points))[:seeds]
         points = [p for p in points if p.config.seed in first]  # sweep.parquet lists these: every turn's so far
     before = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
-    t, commit = time.perf_counter(), git_commit()
+    t = time.perf_counter()
     stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     kept = times.setdefault(name, {"wall_s": 0.0, "ran": 0, "started": stamp, "commits": []})
     try:
@@ -258,9 +260,10 @@ def main() -> None:
     times = json.loads(times_path.read_text()) if times_path.is_file() else {}
     if not args.no_run:
         args.out.mkdir(parents=True, exist_ok=True)
+        commit = git_commit()
         try:
             for name, seeds in schedule(names):
-                run_sweep(args.out, args.local, name, seeds, times)
+                run_sweep(args.out, args.local, name, seeds, times, commit)
                 times_path.write_text(json.dumps(times, indent=1))
         finally:  # an interrupted grid keeps the times of what ran
             times_path.write_text(json.dumps(times, indent=1))
