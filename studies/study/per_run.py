@@ -92,6 +92,32 @@ def collect(out: Path) -> list[dict]:
     return rows
 
 
+STORED = ROOT / "results" / "study" / "readings" / "claims_by_run.parquet"
+
+
+def stored_paper_arms(rerun: list[dict]) -> tuple[list[dict], int, int]:
+    """The readings sweep's stored fig5 r of the primary paper arms (±1 N·m, no mutation, seeds 0-29) as
+    emergence rows (the same statistic: Pearson r of the generation means), and how many of the paper_arms
+    reruns agree with them to 1e-9 out of how many were compared."""
+    if not STORED.is_file():
+        return [], 0, 0
+    rows, stored = [], {}
+    for r in runs.read_table(STORED).to_pylist():
+        cell = dict(kv.split("=", 1) for kv in r["cell"].split(", "))
+        if r["claim"] != "fig5" or cell.get("genome.torque_max") != "1.0" or cell.get("mutation.kind") != "none":
+            continue
+        seed = int(r["run"].split("-seed")[1].split("-")[0])
+        stored[cell["stable_rule"], seed] = r["value"]
+        rows.append({"sweep": "readings", "arm": f"readings (stored): stable_rule={cell['stable_rule']}",
+                     "seed": seed, "run": r["run"], "emergence_r": r["value"], "emergence_z": _z(r["value"]),
+                     "trend_tau": math.nan, "fig6_rho": math.nan, "fig6_z": math.nan, "complete": math.nan,
+                     "complete_distinct": math.nan, "distinct_genomes": math.nan, "longest_complete_m": math.nan,
+                     "median_p_complete_distinct": math.nan, "collapsed": math.nan})
+    compared = [(r, stored.get((r["arm"].split("=")[-1], r["seed"]))) for r in rerun if r["sweep"] == "paper_arms"]
+    agree = sum(v is not None and abs(v - r["emergence_r"]) < 1e-9 for r, v in compared)
+    return rows, agree, len(compared)
+
+
 def tests(rows: list[dict], null_arm: str = "controls: objective=neutral") -> list[dict]:
     """Per arm: the medians and the pre-registered one-sided tests (docstring); NaN where undefined."""
     arms = list(dict.fromkeys(r["arm"] for r in rows))
@@ -118,7 +144,8 @@ def tests(rows: list[dict], null_arm: str = "controls: objective=neutral") -> li
         for k in ("complete_distinct", "longest_complete_m", "median_p_complete_distinct", "distinct_genomes"):
             v = np.array([r[k] for r in mine], float)
             row[f"{k}_median"] = float(np.nanmedian(v)) if np.isfinite(v).any() else math.nan
-        row["collapsed"] = int(sum(r["collapsed"] for r in mine))
+        c = np.array([r["collapsed"] for r in mine], float)
+        row["collapsed"] = int(c.sum()) if np.isfinite(c).all() else math.nan
         out.append(row)
     return out
 
@@ -132,12 +159,13 @@ def markdown(summary: list[dict]) -> str:
              "median P of distinct 60-swing, median | collapsed |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
+        collapsed = "–" if not np.isfinite(s["collapsed"]) else f"{s['collapsed']}/{s['runs']}"
         lines.append(
             f"| {s['arm']} | {s['runs']} | {f(s['emergence_z_median'])} | {f(s['emergence_z_p_vs_neutral'], 2)} | "
             f"{f(s['trend_tau_median'])} | {f(s['trend_tau_p_vs_neutral'], 2)} | {f(s['fig6_rho_median'])} | "
             f"{s['fig6_testable']} | {f(s['fig6_p'], 2)} | {f(s['complete_distinct_median'], 0)} | "
             f"{f(s['longest_complete_m_median'], 1)} | {f(s['median_p_complete_distinct_median'])} | "
-            f"{s['collapsed']}/{s['runs']} |")
+            f"{collapsed} |")
     return "\n".join(lines)
 
 
@@ -154,7 +182,9 @@ def main() -> None:
     import pyarrow as pa
 
     runs.write_parquet(kept / "per_run.parquet", pa.Table.from_pylist(rows))
-    summary = tests(rows)
+    stored, agree, compared = stored_paper_arms(rows)
+    summary = tests(rows + stored)
+    print(f"{agree} of {compared} paper_arms reruns reproduce the readings sweep's stored fig5 r")
     (kept / "per_arm.json").write_text(json.dumps(summary, indent=1) + "\n")
     print(markdown(summary))
 
