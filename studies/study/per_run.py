@@ -135,6 +135,10 @@ def tests(rows: list[dict], null_arm: str = "controls: objective=neutral") -> li
             if arm != null_arm and x.size >= 2 and null[k].size >= 2:
                 p = float(stats.brunnermunzel(x, null[k], alternative="greater").pvalue)
             row[f"{k}_p_vs_neutral"] = p
+        tau = np.array([r["trend_tau"] for r in mine if np.isfinite(r["trend_tau"])])
+        row["trend_positive"] = int((tau > 0).sum())  # the secondary sign test of tau against 0
+        row["trend_sign_p"] = (float(stats.binomtest(int((tau > 0).sum()), int((tau != 0).sum()), 0.5,
+                                                     alternative="greater").pvalue) if (tau != 0).any() else math.nan)
         z = np.array([r["fig6_z"] for r in mine if np.isfinite(r["fig6_z"])])
         row["fig6_testable"] = int(z.size)
         row["fig6_rho_of_mean_z"] = float(np.tanh(z.mean())) if z.size else math.nan
@@ -154,15 +158,18 @@ def markdown(summary: list[dict]) -> str:
     def f(x, nd=2):
         return "–" if not np.isfinite(x) else (f"{x:.{nd}g}" if abs(x) < 0.01 and x != 0 else f"{x:.{nd}f}")
 
-    lines = ["| arm | runs | emergence z, median | p vs neutral | trend τ, median | p vs neutral | "
+    lines = ["| arm | runs | emergence z, median | p vs neutral | trend τ, median | p vs neutral | τ > 0 (sign p) | "
              "fig6 ρ, median | testable | p (z > 0) | distinct 60-swing, median | longest 60-swing [m], median | "
              "median P of distinct 60-swing, median | collapsed |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
         collapsed = "–" if not np.isfinite(s["collapsed"]) else f"{s['collapsed']}/{s['runs']}"
+        trend = ("–" if not s["trend_tau_testable"] else
+                 f"{s['trend_positive']}/{s['trend_tau_testable']} ({f(s['trend_sign_p'], 2)})")
         lines.append(
             f"| {s['arm']} | {s['runs']} | {f(s['emergence_z_median'])} | {f(s['emergence_z_p_vs_neutral'], 2)} | "
-            f"{f(s['trend_tau_median'])} | {f(s['trend_tau_p_vs_neutral'], 2)} | {f(s['fig6_rho_median'])} | "
+            f"{f(s['trend_tau_median'])} | {f(s['trend_tau_p_vs_neutral'], 2)} | "
+            f"{trend} | {f(s['fig6_rho_median'])} | "
             f"{s['fig6_testable']} | {f(s['fig6_p'], 2)} | {f(s['complete_distinct_median'], 0)} | "
             f"{f(s['longest_complete_m_median'], 1)} | {f(s['median_p_complete_distinct_median'])} | "
             f"{collapsed} |")
