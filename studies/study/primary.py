@@ -23,12 +23,13 @@ from brachiate.docsection import write_section
 
 ROOT = Path(__file__).resolve().parents[2]
 SECTION = "study-primary"  # of docs/study.md
-_GA = "stable_rule={}, genome.torque_max=1.0, mutation.kind=none"
-#: The primary arms: label -> (sweep, cell), as the pre-registration lists them.
+_GA = "stable_rule={}"
+#: The primary arms: label -> (sweep, cell), as the pre-registration lists them. The GA arms are the readings
+#: sweep's ±1 N·m, no-mutation cells, run again by studies/study/paper_arms.toml (whose folders are kept).
 ARMS = {
-    "GA literal": ("readings", _GA.format("literal")),
-    "GA complete": ("readings", _GA.format("complete")),
-    "GA reserve": ("readings", _GA.format("reserve")),
+    "GA literal": ("paper_arms", _GA.format("literal")),
+    "GA complete": ("paper_arms", _GA.format("complete")),
+    "GA reserve": ("paper_arms", _GA.format("reserve")),
     "nsga2": ("optimisers", "algorithm=nsga2"),
     "epscma": ("optimisers", "algorithm=epscma"),
     "best": ("best", "all"),
