@@ -280,7 +280,7 @@ def test_a_changed_sweep_file_is_refused_when_every_run_has_finished(cli, tmp_pa
     before = snapshot(out)
     f.write_text(f.read_text().replace(*change))
     err = one_line_error(subprocess.run(sweep_cmd(cli, f, out, "--local", "1"), capture_output=True, text=True))
-    assert "000-seed950: holds a run with other settings than this sweep's" in err
+    assert "000-seed=950: holds a run with other settings than this sweep's" in err
     assert change[0].split()[0] in err  # names the setting that differs
     assert snapshot(out) == before
 

@@ -33,7 +33,7 @@ from .algorithms import Population, generation_rng, make_algorithm
 from .checkpoint import Committed
 from .config import ConfigError, EvolveConfig, check_settings_read, from_dict, planned_simulations
 from .confirm import confirm
-from .problem import BrachiationProblem
+from .problem import MEASURES, BrachiationProblem
 from .selection import front_ranks, longest
 from .tables import FRONT_SCHEMA, INDIVIDUAL_SCHEMA, columns, generations_table, population, table
 
@@ -172,9 +172,10 @@ def best_record(pop: Population, generation: int, config: EvolveConfig, confirme
         i = int(rows[longest(d[rows], e[rows])])
     else:
         i = longest(d, e)
-    # Typed as individuals.parquet types them (NSGA-II's pymoo population holds swings as floats).
+    # Typed as individuals.parquet types them (NSGA-II's pymoo population holds swings as floats); the
+    # measures only, as `simulate --json` gives them: what a simulation cost (problem.COSTS) is the tables'.
     measures = {k: (int(v[i]) if k == "swings" else v[i].item() if hasattr(v[i], "item") else v[i])
-                for k, v in pop.measures.items()}
+                for k, v in pop.measures.items() if k in MEASURES}
     record = {
         "genome": [float(x) for x in pop.X[i]],
         "generation": generation,
