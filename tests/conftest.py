@@ -240,3 +240,16 @@ def pytest_configure(config):
             config.issue_config_time_warning(pytest.PytestWarning(
                 "numba's cache could not be warmed before the workers started (each worker compiles): "
                 + ("timed out" if r is None else r.stderr.strip()[-500:])), stacklevel=2)
+
+
+@pytest.fixture
+def procs():
+    """Processes a test starts (Dask schedulers and workers: tests/test_cluster.py `Processes`), each in its
+    own session, all killed at the end; shared by the cluster tests and the cold-sweep tests."""
+    from .test_cluster import Processes
+
+    ps = Processes()
+    try:
+        yield ps
+    finally:
+        ps.stop()

@@ -58,15 +58,6 @@ class Processes:
             p.wait(timeout=30)
 
 
-@pytest.fixture
-def procs():
-    ps = Processes()
-    try:
-        yield ps
-    finally:
-        ps.stop()
-
-
 def start_cluster(procs: Processes, workers: int = 2):
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"

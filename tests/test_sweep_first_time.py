@@ -19,16 +19,7 @@ import time
 
 import pytest
 
-from .test_cluster import DASK, Processes, free_port
-
-
-@pytest.fixture
-def procs():
-    ps = Processes()
-    try:
-        yield ps
-    finally:
-        ps.stop()
+from .test_cluster import DASK, free_port
 
 
 def _cached_kernels(cache) -> list:
