@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import brachiate
 
@@ -142,21 +143,54 @@ def test_the_helper_dies_with_its_parent(tmp_path):
             parent.kill()
 
 
-def test_the_helper_can_be_switched_off(tmp_path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold"), BRACHIATE_JIT_HELPER="0")
-    code = ("import brachiate, threading, time, pathlib, os\n"
-            "seen = []\n"
-            "def look():\n"
-            "    while True:\n"
-            "        me = os.getpid()\n"
-            "        seen.extend(pathlib.Path(f'/proc/{me}/task/{me}/children').read_text().split())\n"
-            "        time.sleep(0.01)\n"
-            "threading.Thread(target=look, daemon=True).start()\n"
-            "brachiate.simulate([0.5] + [0.0] * 24)\n"
-            "print(len(seen))\n")
-    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.strip() == "0", "a child process was started"
+#: A module of two small cached kernels, prepared by jitcache as brachiate.lanes is: the helper's switch is tested on
+#: it, so that the test compiles two tiny functions, not the physics, twice.
+TINY_KERNELS = """
+import numba
+from numba import types
+from brachiate import jitcache
+
+@numba.njit(cache=True)
+def here(x):
+    return x + 1.0
+
+@numba.njit(cache=True)
+def there(x):
+    return x * 2.0
+
+SIGNATURES = {"here": (types.float64,), "there": (types.float64,)}
+jitcache.key_on_sources(globals(), [__file__])
+"""
+WATCHED_PREPARE = (
+    "import os, pathlib, threading, time, sys\n"
+    "sys.path.insert(0, sys.argv[1])\n"
+    "from brachiate import jitcache\n"
+    "import tinykernels\n"
+    "seen = []\n"
+    "def look():\n"
+    "    me = os.getpid()\n"
+    "    while True:\n"
+    "        seen.extend(pathlib.Path(f'/proc/{me}/task/{me}/children').read_text().split())\n"
+    "        time.sleep(0.001)\n"
+    "threading.Thread(target=look, daemon=True).start()\n"
+    "jitcache.prepare('tinykernels', here=('here',), helper=('there',))\n"
+    "assert tinykernels.there(2.0) == 4.0 and tinykernels.here(2.0) == 3.0\n"
+    "print(len(set(seen)))\n")
+
+
+@pytest.mark.parametrize("switch, children", [("0", "0"), ("1", "1")])
+def test_the_helper_can_be_switched_off(tmp_path, switch, children):
+    """BRACHIATE_JIT_HELPER=0 starts no child on a cold cache; with it on, the same cold start starts one (so the
+    watch would see a helper)."""
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("one CPU: jitcache never starts a helper")
+    (tmp_path / "tinykernels.py").write_text(TINY_KERNELS)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold"), BRACHIATE_JIT_HELPER=switch,
+               PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    r = subprocess.run([sys.executable, "-c", WATCHED_PREPARE, str(tmp_path)], env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.strip() == children, f"{r.stdout.strip()} children started, BRACHIATE_JIT_HELPER={switch}"
 
 
 def test_jitcache_knows_numba_not_the_simulator():
@@ -177,8 +211,6 @@ def test_jitcache_knows_numba_not_the_simulator():
 
 
 def test_a_numba_whose_internals_were_not_checked_is_refused_loudly():
-    import pytest
-
     from brachiate import jitcache
 
     jitcache.check_numba_version()  # the installed one is known to work
