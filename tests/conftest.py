@@ -179,7 +179,7 @@ def _quick(config, items) -> None:
 #: fill in around them instead of one long test running alone at the end.
 LONG = [
     "tests/test_first_time.py",  # one group (below): every README command in a fresh clone, cold caches
-    "tests/test_crash.py::test_sigkill_at_30_random_moments",
+    "tests/test_crash.py::test_sigkill_at_random_moments",
     "tests/test_crash.py::test_a_crash_before_any_file_operation_resumes_to_the_same_bytes",
     "tests/test_crash.py::test_sigkill_in_the_middle_of_each_new_algorithms_run",
     "tests/test_jitcache.py::test_an_edit_of_the_physics_reaches_the_cached_lanes",

@@ -104,7 +104,8 @@ def test_a_crash_before_any_file_operation_resumes_to_the_same_bytes(tmp_path, a
 
 def test_a_crash_anywhere_in_a_sweep_resumes_to_the_same_bytes(tmp_path):
     f = tmp_path / "s.toml"
-    f.write_text('preset = "default"\npopulation = 8\ngenerations = 2\n[grid]\nseed = [1, 2]\n'
+    # two runs of two algorithms: every kind of a sweep's file operation (its runs' and its own table's), not 4 runs
+    f.write_text('preset = "default"\npopulation = 8\ngenerations = 2\nseed = 1\n[grid]\n'
                  'algorithm = ["paper", "nsga2"]\n')
     points = sweep.read_sweep(f)
     whole = tmp_path / "whole"
@@ -204,12 +205,13 @@ def _kill_and_resume(cli, tmp_path: Path, run_args: list[str], kills_wanted: int
 
 
 @pytest.mark.slow
-def test_sigkill_at_30_random_moments(cli, tmp_path):
-    """Real SIGKILLs: each at a random moment of a process that starts or resumes the same run."""
-    landed = _kill_and_resume(cli, tmp_path, KILL_ARGS, 30, random.Random(15), anywhere=0.2)
+def test_sigkill_at_random_moments(cli, tmp_path):
+    """Real SIGKILLs: each at a random moment of a process that starts or resumes the same run. Twelve: every file
+    operation is a crash point already (injected, above); these check that a real kill lands in no gap between."""
+    landed = _kill_and_resume(cli, tmp_path, KILL_ARGS, 12, random.Random(15), anywhere=0.2)
     # the rest landed in start-up (None) or after the end was committed (finished): crash points too
-    assert sum(1 for s in landed if s is not None and not s[1]) >= 15, landed
-    print(f"30 SIGKILLs, landed at (generation, finished): {landed}")
+    assert sum(1 for s in landed if s is not None and not s[1]) >= 6, landed
+    print(f"12 SIGKILLs, landed at (generation, finished): {landed}")
 
 
 @pytest.mark.slow
@@ -229,6 +231,25 @@ def _state(folder: Path):
         return json.loads((folder / "checkpoint/state.json").read_text())
     except (FileNotFoundError, NotADirectoryError, json.JSONDecodeError):
         return None
+
+
+def test_a_signal_that_code_inside_swallowed_still_stops_the_block():
+    """A library that catches everything (a Dask client's wait, say) may swallow the exception that Ctrl-C raised in
+    it; the block raises it again as it ends, so that the command still stops with 130 instead of finishing."""
+    before = signal.getsignal(signal.SIGINT)
+    reached = False
+    with pytest.raises(runs.Interrupted) as caught:
+        with runs.signals_interrupt():
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)  # the handler raises here, at once
+            except BaseException:  # noqa: BLE001 - what such a library does
+                pass
+            reached = True
+    assert reached and caught.value.signum == signal.SIGINT and caught.value.exit_status == 130
+    assert signal.getsignal(signal.SIGINT) is before
+    with runs.signals_interrupt():  # no signal: nothing raised
+        pass
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
