@@ -605,7 +605,8 @@ def _holder(path: Path) -> str:
 
 @contextlib.contextmanager
 def signals_interrupt():
-    """Within this block SIGINT and SIGTERM raise `Interrupted` (in the main thread only; else no change).
+    """Within this block SIGINT and SIGTERM raise `Interrupted` (in the main thread only; else no change). A
+    signal whose exception the code inside swallowed is raised again as the block ends: a stop is never lost.
 
     The commit protocol makes every point of a run a safe one to stop at, so
     the exception may come anywhere: what it abandons is uncommitted.
@@ -616,7 +617,10 @@ def signals_interrupt():
         yield
         return
 
+    received = []
+
     def handler(signum, frame):
+        received.append(signum)
         raise Interrupted(signum)
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -625,6 +629,8 @@ def signals_interrupt():
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+    if received:  # raised inside code that swallowed it (a library's ``except BaseException``): still a stop
+        raise Interrupted(received[0])
 
 
 def remove_tree(path: Path) -> None:
