@@ -132,6 +132,7 @@ QUICK = {
             "tests/test_bad_input.py::test_usage_errors_are_one_line[no argument]",
             "tests/test_bad_input.py::test_messages_with_newlines_are_folded"],
     "analysis.linked": ["tests/test_explore.py::test_the_notebook_shows_the_same_fragment"],
+    "analysis.charts": ["tests/test_report_figures.py::test_the_pages_charts_plot_the_runs_tables"],
     "analysis.explore": ["tests/test_explore.py::test_a_run_view_follows_a_run_and_knows_a_changed_one"],
     "orbit_periodicity": ["tests/test_periodicity_gait.py::"
                           + "test_projecting_a_front_gaits_start_onto_its_fixed_point_leaves_its_efficiency"],
@@ -190,7 +191,7 @@ LONG = [
     "tests/test_jitcache.py::test_the_helper_can_be_switched_off",
     "tests/test_cluster.py::test_interrupted_sweep_completes_when_run_again",
     "tests/test_crash.py::test_sigint_and_sigterm_stop_the_run_resumably",
-    "tests/test_report_parallel.py::test_figures_drawn_in_a_forked_process_give_the_same_bytes_as_serial",
+    "tests/test_report_parallel.py::test_gaits_found_in_a_forked_process_give_the_same_bytes_as_serial",
     "tests/test_crash.py::test_damaged_folders_are_one_line_errors",
 ]
 #: Test files whose module-scoped fixtures are runs or reports that take long to make: each goes whole to one worker

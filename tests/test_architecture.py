@@ -207,7 +207,7 @@ INNER_LAYERS = {
     "analysis": (
         ("data", "fronts", "geometry", "indicators", "linked", "placement", "stats", "calibration"),
         ("animation", "archive", "claims"),
-        ("figures", "study"),
+        ("figures", "charts", "study"),
         ("report", "explore"),
         ("sweep_report",),
     ),

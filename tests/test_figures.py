@@ -285,12 +285,13 @@ def test_the_main_jobs_report_draws_every_figure_and_the_whole_run_as_mp4(main_j
     page = write_report([main_job], tmp_path / "report", animation_seconds=1.0, video=True, video_fps=2,
                         video_width=160)
     out = page.parent
+    from brachiate.analysis.charts import page_charts
+
     keys = [s.name for s in figures.registered()]
-    for key in keys:
-        png = Image.open(out / f"{key}.png")
-        assert png.width >= 600 and round(png.info["dpi"][0]) == placement.DPI, key  # the screen's
     html = page.read_text()
-    assert "Not drawn" not in html and html.count('<img alt="') >= len(keys)
+    drawn = page_charts(html)  # every figure, drawn by the page (no image file)
+    assert "Not drawn" not in html and set(drawn) == set(keys)
+    assert all(c["width"] >= 600 for (c,) in drawn.values()) and not list(out.glob("*.png"))
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "best.mp4"))
     duration = float(run.best_result.trajectory.t[-1])
     assert duration > 60 and frames == int(np.floor(duration * 2 + 1e-9)) + 1  # the whole run, not 10 s

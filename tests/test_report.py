@@ -14,6 +14,7 @@ import pytest
 import brachiate
 from brachiate.analysis import figures
 from brachiate.analysis.animation import frame_rows
+from brachiate.analysis.charts import page_charts
 from brachiate.analysis.claims import REGISTRY, claims, correlations, periodic_long_fraction
 from brachiate.analysis.data import load_run
 from brachiate.analysis.report import player_data, write_report
@@ -107,15 +108,16 @@ def test_animation_frames_follow_the_trajectory_in_time():
 
 def test_report_files(report):
     out = report.parent
-    for name in figures.FIGURES:
-        assert (out / f"{name}.png").stat().st_size > 1000
-        assert not (out / f"{name}.svg").exists()  # the paper's formats are `brachiate figures`'
+    drawn = page_charts(report.read_text())
+    for name in figures.FIGURES:  # drawn by the page, from its data: no image file at all
+        assert name in drawn or f'id="{name}"' in report.read_text(), name
+        assert not (out / f"{name}.png").exists() and not (out / f"{name}.svg").exists()
     assert (out / "best.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")  # asked for: animation_seconds
     assert not (out / "best.mp4").exists()  # only with --video (tests/test_figures.py)
     gaits = json.loads((out / "periodic.json").read_text())
     assert gaits and all(set(g) >= {"fixed_point", "multipliers", "spectral_radius", "stable", "periodicity"}
                          for g in gaits)
-    assert (out / "periodicity_vs_multiplier.png").is_file()
+    assert "periodicity_vs_multiplier" in drawn
     table = json.loads((out / "claims.json").read_text())
     assert [c["key"] for c in table] == list(REGISTRY)
     page = report.read_text()
@@ -162,8 +164,11 @@ def test_several_runs_pool_the_correlations(two_runs, tmp_path):
     table = claims(runs, corr)
     assert all(len(c.per_run) == 2 for c in table)
     page = write_report(two_runs, tmp_path / "both", animation_seconds=1.0)
-    assert (tmp_path / "both" / "seed1" / "fig5_mean_periodicity_vs_mean_distance.png").is_file()
-    assert (tmp_path / "both" / "seed2" / "history.png").is_file()
+    drawn = page_charts(page.read_text())  # each run's figures, drawn by the page from that run's tables
+    assert [c["panels"][0]["series"][0]["x"] for c in drawn["fig5_mean_periodicity_vs_mean_distance"]] == [
+        [float(f"{v:.6g}") for v in r.generations["mean_distance"]] for r in runs]
+    assert [c["title"] for c in drawn["history"]] == [f"History of {r.name}: {r.config.algorithm}, preset "
+                                                      f"{r.config.preset}, seed {r.config.seed}" for r in runs]
     assert "across runs" in page.read_text()
 
 

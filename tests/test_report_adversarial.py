@@ -324,7 +324,10 @@ def test_a_run_path_that_is_not_utf8_is_shown_with_a_replacement_character(poole
     assert r.returncode == 0, r.stderr[-2000:]
     page = (out / "report.html").read_text(encoding="utf-8")
     assert "run\ufffd" in page
-    assert (out / "run\ufffd" / "history.png").is_file()  # the run's figures, under the name shown
+    from brachiate.analysis.charts import page_charts
+
+    titles = [c["title"] for c in page_charts(page)["history"]]  # the run's figures, under the name shown
+    assert any(t.startswith("History of run\ufffd:") for t in titles), titles
 
 
 def test_pooling_runs_of_other_settings_warns_in_one_line_and_in_the_report(pooled):

@@ -12,6 +12,7 @@ import subprocess
 from pathlib import Path
 
 import markupsafe
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -78,17 +79,26 @@ def test_the_report_shows_every_figure_in_the_registrys_order_with_its_caption(p
     assert "Animation</h2>" not in html and html.count("<canvas") == 1  # one player, no GIF beside it
 
 
-def test_the_figures_are_at_the_screens_resolution_and_shown_at_their_natural_size(page):
+def test_the_report_draws_its_figures_in_the_page_at_the_figures_widths(page):
+    """Every figure with a chart is drawn by the page, from data it embeds, one of two widths (a one-axes figure's
+    and a wide one's, as `brachiate figures` draws them at 96 dpi); the rest (the test's own figure) is a PNG at
+    the screen's resolution, shown at its natural size; no SVG file, no GIF, unless asked."""
+    from brachiate.analysis import charts
+
     html = page.read_text()
-    widths = {round(placement.ONE[0] * placement.DPI), round(placement.WIDE * placement.DPI)}
-    for spec in figures.registered():
-        path = page.parent / f"{spec.name}.png"
-        if not path.is_file():
-            continue
-        im = Image.open(path)
-        assert round(im.info["dpi"][0]) == placement.DPI and im.width in widths, (spec.name, im.size)
-        tag = re.search(rf'<figure id="{spec.name}"><img [^>]*width="(\d+)" height="(\d+)"', html)
-        assert tag and (int(tag.group(1)), int(tag.group(2))) == im.size, spec.name
+    drawn = charts.page_charts(html)
+    assert set(charts.CHARTS) <= {s.name for s in figures.registered()} and set(drawn) <= set(charts.CHARTS)
+    for name in set(charts.CHARTS) - set(drawn):  # nothing to draw: one line says why
+        assert f'<p class="omitted" id="{name}">' in html, name
+    widths = {charts.ONE, charts.WIDE}
+    assert {round(placement.ONE[0] * placement.DPI), round(placement.WIDE * placement.DPI)} == widths
+    for name, (chart,) in drawn.items():
+        assert chart["width"] in widths and chart["height"] > 100 and chart["panels"], name
+    assert not (page.parent / "history.png").exists()
+    im = Image.open(page.parent / f"{PROBE.name}.png")  # a figure without a chart: matplotlib's PNG
+    assert round(im.info["dpi"][0]) == placement.DPI and im.width in widths
+    tag = re.search(rf'<figure id="{PROBE.name}"><img [^>]*width="(\d+)" height="(\d+)"', html)
+    assert tag and (int(tag.group(1)), int(tag.group(2))) == im.size
     assert not list(page.parent.glob("*.svg")) and not (page.parent / "best.gif").exists()
 
 
@@ -182,3 +192,62 @@ def test_sweep_runs_are_named_key_equals_value_and_old_sweeps_keep_their_names(t
         "000-seed0-stable_ruleliteral", "001-seed0-stable_rulecomplete"]
     assert figure_name("stable_rule", ["seed", "stable_rule"]) == "hypervolume_by_stable_rule"
     assert figure_name("seed, stable_rule", ["seed", "stable_rule"]) == "hypervolume_by_cell"
+
+
+def test_the_pages_charts_plot_the_runs_tables(run_dir, page):
+    """What the page draws is the tables' data: fig. 3's points and fronts are the first generation's, fig. 4's
+    the last generation's finite pairs, fig. 5's the generation means, the filmstrip's handholds best.json's grabs."""
+    from brachiate.analysis.charts import page_charts, series
+
+    run = load_run(run_dir)
+    drawn = {k: v[0] for k, v in page_charts(page.read_text()).items()}
+    six = lambda v: [float(f"{x:.6g}") for x in v]  # noqa: E731 - the page's 6 significant digits
+    g0 = run.generation(0)
+    (points,) = series(drawn["fig3_pareto_first_generation"], "points")
+    inf = series(drawn["fig3_pareto_first_generation"], "points_inf")
+    finite = np.isfinite(g0["efficiency"])
+    assert points["x"] == six(g0["distance"][finite]) and points["y"] == six(g0["efficiency"][finite])
+    assert len(points["x"]) + sum(len(s["x"]) for s in inf) == len(g0["distance"])
+    (front,) = series(drawn["fig3_pareto_first_generation"], "front1")
+    sel = (g0["rank"] == 1) & finite
+    assert sorted(front["x"]) == sorted(six(g0["distance"][sel]))
+    last = run.generation(-1)
+    (p4,) = series(drawn["fig4_periodicity_vs_distance"], "points")
+    ok = np.isfinite(last["distance"]) & np.isfinite(last["periodicity"])
+    assert p4["x"] == six(last["distance"][ok]) and p4["y"] == six(last["periodicity"][ok])
+    (p5,) = series(drawn["fig5_mean_periodicity_vs_mean_distance"], "points")
+    assert p5["x"] == six(run.generations["mean_distance"]) and p5["c"] == six(run.generations["generation"])
+    holds = np.array([0.0] + [g.x for g in run.best_result.grabs])
+    for s in series(drawn["fig2_filmstrip"], "handholds"):
+        assert s["x"] and set(s["x"]) <= set(six(holds))
+
+
+def test_the_page_draws_each_chart_as_svg_in_a_real_browser(page):
+    """Debian's chromium: every chart becomes an SVG of its size, each series as many markers as points, with no
+    error and no request."""
+    from playwright.sync_api import sync_playwright
+
+    from brachiate.analysis.charts import page_charts, series
+
+    drawn = {k: v[0] for k, v in page_charts(page.read_text()).items()}
+    errors, requests = [], []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=["--no-sandbox", "--disable-gpu"])
+        try:
+            tab = browser.new_context(bypass_csp=True).new_page()
+            tab.on("pageerror", lambda e: errors.append(str(e)))
+            tab.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            tab.on("request", lambda r: requests.append(r.url))
+            tab.goto(page.resolve().as_uri())
+            sizes = tab.evaluate("""[...document.querySelectorAll('figure[data-chart] > svg')].map(
+                s => [s.parentElement.id, +s.getAttribute('width'), +s.getAttribute('height')])""")
+            count = tab.evaluate("""id => document.querySelector('#fig4_periodicity_vs_distance g[data-id="points"]')
+                .childElementCount""", None)
+        finally:
+            browser.close()
+    assert not errors, errors
+    assert [u for u in requests if not u.startswith("data:")] == [page.resolve().as_uri()]
+    assert sorted(n for n, _, _ in sizes) == sorted(drawn)
+    assert all((w, h) == (drawn[n]["width"], drawn[n]["height"]) for n, w, h in sizes)
+    (p4,) = series(drawn["fig4_periodicity_vs_distance"], "points")
+    assert count == len(p4["x"]) > 0

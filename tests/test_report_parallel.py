@@ -1,5 +1,5 @@
-"""The report's figures drawn in a forked process while the animation, claims and gaits are made
-(docs/report.md): the same files, byte for byte, as drawn one after another in one process."""
+"""The report's periodic gaits found in a forked process while the claims, the charts and the page are made
+(docs/report.md): the same files, byte for byte, as made one after another in one process."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ def _children_cpu() -> float:
 
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: the report is drawn in one process")
-def test_figures_drawn_in_a_forked_process_give_the_same_bytes_as_serial(tmp_path, monkeypatch):
+def test_gaits_found_in_a_forked_process_give_the_same_bytes_as_serial(tmp_path, monkeypatch):
     runs = []
     for seed in (1, 2):  # two runs: per-run subfolders as well as the overview
         cfg = dataclasses.replace(preset("default"), population=16, generations=4, seed=seed)
@@ -35,24 +35,24 @@ def test_figures_drawn_in_a_forked_process_give_the_same_bytes_as_serial(tmp_pat
         runs.append(tmp_path / f"seed{seed}")
     before = _children_cpu()
     report_mod.write_report(runs, tmp_path / "forked", animation_seconds=1.0)
-    assert _children_cpu() > before  # the figures were drawn by a child process
+    assert _children_cpu() > before  # the gaits were found by a child process
     monkeypatch.setenv("BRACHIATE_REPORT_SERIAL", "1")
     before = _children_cpu()
     report_mod.write_report(runs, tmp_path / "serial", animation_seconds=1.0)
     assert _children_cpu() == before
     forked, serial = _digests(tmp_path / "forked"), _digests(tmp_path / "serial")
-    assert any(k.endswith(".png") for k in serial) and any("/" in k and k.endswith(".png") for k in serial)
+    assert "periodic.json" in serial and "report.html" in serial
     assert forked == serial
 
 
-def test_an_error_while_drawing_in_the_child_reaches_the_caller(tmp_path, monkeypatch):
+def test_an_error_in_the_child_reaches_the_caller(tmp_path, monkeypatch):
     cfg = dataclasses.replace(preset("default"), population=12, generations=3, seed=0)
     brachiate.evolve(cfg, out=tmp_path / "run")
 
     def broken(*_, **__):
-        raise RuntimeError("figure broke")
+        raise RuntimeError("gaits broke")
 
-    monkeypatch.setattr(report_mod, "_draw_figures", broken)
-    with pytest.raises(RuntimeError, match="figure broke"):
+    monkeypatch.setattr(report_mod, "_find_gaits", broken)
+    with pytest.raises(RuntimeError, match="gaits broke"):
         report_mod.write_report([tmp_path / "run"], tmp_path / "rep", animation_seconds=1.0)
     assert not (tmp_path / "rep").exists()  # nothing half-written left

@@ -17,8 +17,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from PIL import Image
 
 from .. import runs
@@ -152,6 +150,9 @@ def animate(run: RunData, out: Path, *, fps: float = 15.0, seconds: float | None
     pts = stick_points(tr.hold, tr.phi_s, tr.theta, tr.phi_f, body.arm_length, body.torso_length)
     holds = np.array([float(tr.hold[0])] + [g.x for g in res.grabs])
     dpi = width / FIGSIZE[0]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # here: the report's player needs none of it
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=FIGSIZE, dpi=dpi)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_axes((0.1, 0.17, 0.88, 0.73))  # fixed: a layout engine would rerun every frame

@@ -17,19 +17,38 @@ its declaration (`declare`) says why in one line.
 
 from __future__ import annotations
 
+import importlib.util
 import re
+import sys
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
 
-from . import placement
 from .data import RunData
 from .geometry import stick_points
 from .stats import correlate
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
+def _lazy(name: str):
+    """Module `name`, imported on its first use (importlib's LazyLoader): the registry and the figures' data are
+    read without matplotlib (the report draws its figures in the browser, `charts`), which only drawing imports."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.find_spec(name)
+    spec.loader = importlib.util.LazyLoader(spec.loader)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+placement = _lazy(f"{__package__}.placement")
 
 INF_NOTE = "▲ at the edge: +∞"
 
@@ -399,6 +418,8 @@ def return_map(run: RunData) -> Figure | None:
             star = ax.scatter([fp.state[a]], [fp.state[b]], marker="*", s=160, color="C3", zorder=3,
                               edgecolors="k", linewidths=0.5, label="fixed point s*")
             star.set_gid("fixed_point")
+        from matplotlib.ticker import MaxNLocator
+
         ax.xaxis.set_major_locator(MaxNLocator(5))  # tick labels of a few digits each, apart
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])
@@ -557,6 +578,11 @@ def gaits_of(run: RunData, top: int = GAITS_PER_RUN) -> list[dict]:
     return held[top]
 
 
+def remember_gaits(run: RunData, top: int, rows: list[dict]) -> None:
+    """Keep `rows` as `gaits_of(run, top)`: the gaits found for this run elsewhere (the report's forked process)."""
+    _GAITS.setdefault(run, {})[top] = rows
+
+
 #: Below this many brachiators with a fixed point, the periodicity against their multiplier is not drawn.
 GAITS_MIN = 3
 
@@ -634,7 +660,11 @@ def check_figure_options(*, fmt: str, dpi) -> None:
         raise FigureError(f"dpi must be a whole number within [{DPI_RANGE[0]}, {DPI_RANGE[1]}], got {dpi!r}")
 
 
-def write_figures(run_dir, out=None, *, fmt: str = "png", dpi: int = placement.PRINT_DPI, names=None,
+#: The resolution of `write_figures` unless told [dots per inch] (placement.PRINT_DPI: a paper's).
+PRINT_DPI = 300
+
+
+def write_figures(run_dir, out=None, *, fmt: str = "png", dpi: int = PRINT_DPI, names=None,
                   on_figure=None) -> list:
     """Write every figure of the registry (`registered`, in its order) of the run in `run_dir` as OUT/NAME.FMT,
     at `dpi` for the pixels of a PNG (and the images inside an SVG or PDF); return the files written.

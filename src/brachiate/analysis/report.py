@@ -37,9 +37,7 @@ from ..children import die_with_parent
 from ..evolution.run import is_finished
 from ..limits import raise_open_file_limit
 from ..runs import json_safe
-from . import figures, placement
-from .animation import animate, check_options, frame_rows
-from .claims import claims, correlations
+from . import figures
 from .data import RunData, load
 
 PLAYER_FPS = 25.0
@@ -49,7 +47,7 @@ REFRESH_S = 10
 
 def _png(fig, base: Path) -> bytes:
     """Save `fig` as base.png at the screen's resolution (placement.DPI); return its bytes."""
-    return placement.save(fig, base)
+    return figures.placement.save(fig, base)
 
 
 def _image(spec: figures.FigureSpec, fig, base: Path) -> dict:
@@ -65,6 +63,8 @@ def _image(spec: figures.FigureSpec, fig, base: Path) -> dict:
 
 def player_data(run: RunData, *, fps: float = PLAYER_FPS) -> dict:
     """The best brachiator's motion for the HTML player: samples at `fps`, the body, the handholds."""
+    from .animation import frame_rows
+
     res = run.best_result
     tr = res.trajectory
     rows = frame_rows(tr.t, fps=fps, seconds=float(tr.t[-1]))
@@ -216,6 +216,8 @@ def write_report(
     """
     step = on_step or (lambda text: None)
     if video:
+        from .animation import check_options
+
         check_options(fps=video_fps, width=video_width, seconds=None, fmt="mp4")
     check_open_files()
     folders = [Path(d) for d in run_dirs]
@@ -581,78 +583,69 @@ def _alive(pid: int) -> bool:
     return True
 
 
-#: The figures' work handed to a forked process (`_forked`): set just before the fork, which inherits it.
+#: The periodic gaits' work handed to a forked process (`_forked`): set just before the fork, which inherits it.
 _PENDING = None
 
 
-#: The run figures drawn beside the forked ones, in this process: the one that reads what this process computes
-#: anyway (the periodic gaits), so that it is computed once, and one more, so that the two processes' shares are
-#: about even.
-HERE = ("periodicity_vs_multiplier", "history")
-
-
-def _draw_figures(data: list[RunData], names: list[str], out: Path, *, here: bool = False) -> list[dict]:
-    """The run figures of each run (those of `HERE` if `here`, else the others), drawn and saved: per run, its
-    images by figure name."""
-    per_run = []
-    for run, name in zip(data, names, strict=True):
-        where = out if len(data) == 1 else out / name
-        per_run.append({spec.name: _image(spec, spec.draw(run), where / spec.name) for spec in figures.registered("run")
-                        if (spec.name in HERE) == here})
-    return per_run
+def _find_gaits(data: list[RunData], top: int) -> list[list[dict]]:
+    """Each run's periodic gaits (`figures.gaits_of`: the fixed points of its longest distinct brachiators)."""
+    return [figures.gaits_of(r, top=top) for r in data]
 
 
 def _forked(conn, parent: int) -> None:
-    """The forked process: draw `_PENDING`'s figures and send back ("ok", images) or ("error", exception)."""
+    """The forked process: find `_PENDING`'s gaits and send back ("ok", rows) or ("error", exception)."""
     die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; it kills this process as it stops
     os.environ.pop("BRACHIATE_CRASH_AT", None)  # crash points count the report's own operations (runs.file_op):
-    # this process writes only into the new folder, which a crash of the report leaves unfinished anyway
+    # this process writes nothing
     try:
-        result = ("ok", _draw_figures(*_PENDING))
+        result = ("ok", _find_gaits(*_PENDING))
     except BaseException as e:  # noqa: BLE001 - every error is the caller's, raised there
         result = ("error", e)
     try:
         conn.send(result)
     except Exception as e:  # noqa: BLE001 - an exception that does not pickle
-        conn.send(("error", RuntimeError(f"drawing the figures failed: {type(result[1]).__name__}: {e}")))
+        conn.send(("error", RuntimeError(f"finding the periodic gaits failed: {type(result[1]).__name__}: {e}")))
     conn.close()
 
 
 @contextlib.contextmanager
-def _figures_beside(data: list[RunData], names: list[str], out: Path):
-    """Yield a function that returns `_draw_figures(data, names, out)`; on a machine of 2 cores or more with
-    fork, the run figures are drawn meanwhile in a forked process (the same code on the same state: the same
-    bytes), while this one makes the animation, the claims, the gaits and the overview; else drawn when asked,
-    here. The forked process ends with this one (`die_with_parent`), and is killed if this block is left by
-    an exception (a signal too)."""
+def _gaits_beside(data: list[RunData], top: int):
+    """Yield a function that returns `_find_gaits(data, top)`; on a machine of 2 cores or more with fork, the
+    gaits (the fixed points, the report's longest step) are found meanwhile in a forked process (the same code on
+    the same state: the same rows), while this one imports the statistics and makes the claims, the charts,
+    the linked scatter and the page; else found when asked, here. The forked process ends with this one
+    (`die_with_parent`), and is killed if this block is left by an exception (a signal too)."""
     global _PENDING
     import multiprocessing
 
     if (os.cpu_count() or 1) < 2 or "fork" not in multiprocessing.get_all_start_methods() or \
             os.environ.get("BRACHIATE_REPORT_SERIAL"):
-        yield lambda: _draw_figures(data, names, out)
+        yield lambda: _find_gaits(data, top)
         return
     ctx = multiprocessing.get_context("fork")
-    _PENDING = (data, names, out)
+    _PENDING = (data, top)
     receive, send = ctx.Pipe(duplex=False)
     worker = ctx.Process(target=_forked, args=(send, os.getpid()), daemon=True)
     try:
         worker.start()
         send.close()
 
-        def drawn():
+        def found():
             try:
                 kind, value = receive.recv()
             except EOFError:
                 worker.join()
-                raise RuntimeError(f"the process drawing the figures died (exit status {worker.exitcode})") from None
+                raise RuntimeError(f"the process finding the periodic gaits died (exit status {worker.exitcode})") \
+                    from None
             worker.join()
             if kind == "error":
                 raise value
+            for run, rows in zip(data, value, strict=True):  # what the gaits' figure reads (`figures.gaits_of`)
+                figures.remember_gaits(run, top, rows)
             return value
 
-        yield drawn
+        yield found
     finally:
         _PENDING = None
         if worker.pid is not None and worker.is_alive():
@@ -664,25 +657,57 @@ def _figures_beside(data: list[RunData], names: list[str], out: Path):
 #: The width of the report's best.gif [px], when it is asked for (`animation_seconds`): its text readable.
 GIF_WIDTH = 640
 
+#: The figure that reads the periodic gaits: drawn once they are found (`_gaits_beside`).
+AFTER_GAITS = ("periodicity_vs_multiplier",)
+
+
+def _figure(spec: figures.FigureSpec, data, base: Path) -> dict:
+    """What the page shows of a figure: its chart, drawn by the page (`charts`), where it has one; else its PNG
+    at the screen's resolution (`_image`, matplotlib), saved beside the report."""
+    from . import charts
+
+    if spec.name not in charts.CHARTS:
+        return _image(spec, spec.draw(data), base)
+    chart = charts.chart(spec.name, data)
+    return {"name": spec.name, "caption": spec.caption, "png": None, "width": None, "height": None,
+            "chart": json_safe(chart), "empty": None if chart is not None else spec.empty}
+
+
+def _run_figures(data: list[RunData], names: list[str], out: Path, *, after_gaits: bool) -> list[dict]:
+    """The run figures of each run (those of `AFTER_GAITS` if `after_gaits`, else the others): per run, its
+    figures by name."""
+    per_run = []
+    for run, name in zip(data, names, strict=True):
+        where = out if len(data) == 1 else out / name
+        per_run.append({spec.name: _figure(spec, run, where / spec.name) for spec in figures.registered("run")
+                        if (spec.name in AFTER_GAITS) == after_gaits})
+    return per_run
+
 
 def _write(data: list[RunData], names: list[str], out: Path, *, animation_seconds: float | None, gaits_per_run: int,
            video: tuple[float, int] | None = None, note: str | None = None, step=lambda text: None) -> None:
     """Every file of the report, into the (new, empty) folder `out`."""
     step(f"simulating the best brachiator{'s' if len(data) > 1 else ''}")  # every folder read and checked by now
     for r in data:
-        _ = r.best_result  # simulated once, before the fork: both processes draw it
-    step("drawing the figures")
-    with _figures_beside(data, names, out) as drawn:
-        _write_rest(data, names, out, drawn, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
+        _ = r.best_result  # simulated once, before the fork: both processes read it
+    step("periodic gaits (fixed points of the swing map), the claims and the figures")
+    with _gaits_beside(data, gaits_per_run) as found:
+        _write_rest(data, names, out, found, animation_seconds=animation_seconds, gaits_per_run=gaits_per_run,
                     video=video, note=note, step=step)
 
 
-def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, video, note, step) -> None:
+def _write_rest(data, names, out, found, *, animation_seconds, gaits_per_run, video, note, step) -> None:
+    from .claims import claims, correlations
+
     best_run = max(data, key=lambda r: r.best_result.distance)
     if animation_seconds is not None:
+        from .animation import animate
+
         step(f"best.gif ({animation_seconds:g} s)")
         animate(best_run, out / "best", seconds=animation_seconds, width=GIF_WIDTH)
     if video is not None:
+        from .animation import animate
+
         step("best.mp4 (the whole run)")
         animate(best_run, out / "best", seconds=None, fps=video[0], width=video[1], formats=("mp4",))
 
@@ -694,17 +719,18 @@ def _write_rest(data, names, out, drawn, *, animation_seconds, gaits_per_run, vi
     measures = [_best_measures(r) for r in data]
     runs.write_json(out / "best_measures.json", json_safe(measures))
 
-    step("periodic gaits (fixed points of the swing map)")
-    gaits = [row for r in data for row in figures.gaits_of(r, top=gaits_per_run)]
-    runs.write_json(out / "periodic.json", json_safe(gaits))
-    here = _draw_figures(data, names, out, here=True)
+    before = _run_figures(data, names, out, after_gaits=False)
     player = [player_data(r) for r in data]
-    # the figures of the runs together: here, not with the run figures, so the two processes' shares are about even
-    together = {spec.name: _image(spec, spec.draw(data), out / spec.name) for spec in figures.registered("runs")}
-    per_run = [{**a, **b} for a, b in zip(drawn(), here, strict=True)]
+    # the figures of the runs together (one, from the runs' tables)
+    together = {spec.name: _figure(spec, data, out / spec.name) for spec in figures.registered("runs")}
+    scatter = linked_scatter(data)
+    gaits = [row for rows in found() for row in rows]
+    runs.write_json(out / "periodic.json", json_safe(gaits))
+    after = _run_figures(data, names, out, after_gaits=True)
+    per_run = [{**a, **b} for a, b in zip(before, after, strict=True)]
     sections = [(name, run, imgs) for name, run, imgs in zip(names, data, per_run, strict=True)]
     step("report.html")
-    page = _html(sections, measures, table, corr, player, names, gaits, together, note, scatter=linked_scatter(data),
+    page = _html(sections, measures, table, corr, player, names, gaits, together, note, scatter=scatter,
                  gaits_per_run=gaits_per_run)
     runs.atomic_write(out / "report.html", page.encode())
 
@@ -767,8 +793,13 @@ def _html(sections, measures, table, corr, player, names, gaits, together, note=
         run_sections.append({"name": name, "algorithm": run.config.algorithm, "preset": run.config.preset,
                              "seed": run.config.seed, "population": run.config.population,
                              "generations": run.config.generations, "images": shown_here})
+    charts = {}
+    for img in [i for section in run_sections for i in section["images"]] + list(together.values()):
+        if img.get("chart") is not None and "key" not in img:
+            img["key"] = str(len(charts))
+            charts[img["key"]] = img["chart"]
     return render(
-        "run.html",
+        "run.html", charts=charts,
         title=f"brachiate report: {', '.join(names)}", refresh=REFRESH_S if unfinished else None,
         progress=progress + (" (committed generations; this page reloads itself every "
                              f"{REFRESH_S} s, `brachiate watch` rewrites it)" if unfinished else ""), names=names,

@@ -5,7 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+
+
+def _scipy():
+    """scipy.stats, imported when a statistic first needs it (its import is a large part of a report's)."""
+    from scipy import stats
+
+    return stats
 
 
 @dataclass(frozen=True)
@@ -37,8 +43,8 @@ class Correlation:
 def _coefficients(x, y):
     if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return float("nan"), float("nan"), float("nan"), float("nan")
-    p = stats.pearsonr(x, y)
-    s = stats.spearmanr(x, y)
+    p = _scipy().pearsonr(x, y)
+    s = _scipy().spearmanr(x, y)
     return float(p.statistic), float(p.pvalue), float(s.statistic), float(s.pvalue)
 
 
@@ -77,7 +83,7 @@ def correlate(x, y, *, bootstrap: int = 0, seed: int = 0) -> Correlation:
         bx, by = xf[idx], yf[idx]
         r_ci = _percentiles(_rowwise_pearson(bx, by))
         rho_ci = _percentiles(
-            _rowwise_pearson(stats.rankdata(bx, axis=1), stats.rankdata(by, axis=1))
+            _rowwise_pearson(_scipy().rankdata(bx, axis=1), _scipy().rankdata(by, axis=1))
         )
     return Correlation(
         n=int(xf.size),
@@ -141,7 +147,7 @@ def spearman(x, y) -> float:
     ok = np.isfinite(x) & np.isfinite(y)
     if ok.sum() < 3:
         return float("nan")
-    return pearson(stats.rankdata(x[ok]), stats.rankdata(y[ok]))
+    return pearson(_scipy().rankdata(x[ok]), _scipy().rankdata(y[ok]))
 
 
 def kendall(x, y) -> float:
@@ -150,7 +156,7 @@ def kendall(x, y) -> float:
     ok = np.isfinite(x) & np.isfinite(y)
     if ok.sum() < 3 or np.ptp(x[ok]) == 0 or np.ptp(y[ok]) == 0:
         return float("nan")
-    return float(stats.kendalltau(x[ok], y[ok]).statistic)
+    return float(_scipy().kendalltau(x[ok], y[ok]).statistic)
 
 
 def partial_spearman(x, y, given) -> float:
@@ -160,7 +166,7 @@ def partial_spearman(x, y, given) -> float:
     ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(g)
     if ok.sum() < 4:
         return float("nan")
-    rx, ry, rg = (stats.rankdata(v[ok]) for v in (x, y, g))
+    rx, ry, rg = (_scipy().rankdata(v[ok]) for v in (x, y, g))
     A = np.column_stack([np.ones(rg.size), rg])
 
     def resid(v):
@@ -218,7 +224,7 @@ def fisher_z(rs) -> dict:
         return {"runs": int(r.size), "r": float(r[0]) if r.size else float("nan"),
                 "ci_low": float("nan"), "ci_high": float("nan")}
     z = np.arctanh(r)
-    half = stats.t.ppf(0.975, z.size - 1) * z.std(ddof=1) / np.sqrt(z.size)
+    half = _scipy().t.ppf(0.975, z.size - 1) * z.std(ddof=1) / np.sqrt(z.size)
     return {"runs": int(r.size), "r": float(np.tanh(z.mean())), "ci_low": float(np.tanh(z.mean() - half)),
             "ci_high": float(np.tanh(z.mean() + half))}
 
@@ -230,7 +236,7 @@ def mann_whitney(a, b, alternative: str = "greater") -> float:
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
     if a.size < 2 or b.size < 2:
         return float("nan")
-    return float(stats.mannwhitneyu(a, b, alternative=alternative).pvalue)
+    return float(_scipy().mannwhitneyu(a, b, alternative=alternative).pvalue)
 
 
 def brunner_munzel(a, b, alternative: str = "greater") -> float:
@@ -246,7 +252,7 @@ def brunner_munzel(a, b, alternative: str = "greater") -> float:
 
     with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        p = float(stats.brunnermunzel(a, b, alternative=alternative).pvalue)
+        p = float(_scipy().brunnermunzel(a, b, alternative=alternative).pvalue)
     if not np.isfinite(p):
         from math import comb
 
@@ -268,7 +274,7 @@ def sign_test(values, centre: float = 0.0, alternative: str = "greater") -> floa
     v = v[np.isfinite(v) & (v != centre)]
     if v.size == 0:
         return float("nan")
-    return float(stats.binomtest(int((v > centre).sum()), int(v.size), 0.5, alternative=alternative).pvalue)
+    return float(_scipy().binomtest(int((v > centre).sum()), int(v.size), 0.5, alternative=alternative).pvalue)
 
 
 def wilcoxon(values, alternative: str = "greater") -> float:
@@ -278,7 +284,7 @@ def wilcoxon(values, alternative: str = "greater") -> float:
     v = v[np.isfinite(v)]
     if v.size < 3 or not np.any(v != 0):
         return float("nan")
-    return float(stats.wilcoxon(v, alternative=alternative).pvalue)
+    return float(_scipy().wilcoxon(v, alternative=alternative).pvalue)
 
 
 def holm(ps) -> np.ndarray:
