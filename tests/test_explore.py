@@ -241,6 +241,22 @@ def test_the_notebook_shows_the_same_fragment(stopped_run):
     assert run_fragment(run) == run_fragment(load(stopped_run))  # the report's: the same run, the same bytes
 
 
+def test_what_evolve_returns_shows_its_folders_fragment_in_a_notebook(tmp_path):
+    """`brachiate.evolve(...)` in a notebook: the run's linked scatter, the same bytes as its folder read back
+    gives (but its own id), and in memory, with no folder, named for its preset and seed."""
+    from brachiate.analysis.data import RunData, load
+    from brachiate.analysis.linked import run_fragment
+
+    cfg = dataclasses.replace(preset("default"), population=8, generations=2, seed=4)
+    done = brachiate.evolve(cfg, out=tmp_path / "run")
+    html = done._repr_html_()
+    assert html.startswith('<div class="brachiate-linked"') and "window.brachiateLinked.mount" in html
+    assert run_fragment(RunData.of(done), uid="x") == run_fragment(load(tmp_path / "run"), uid="x")
+    in_memory = brachiate.evolve(cfg)
+    assert in_memory.folder is None and RunData.of(in_memory).name == "default-seed4"
+    assert '{"name":"default-seed4",' in in_memory._repr_html_()
+
+
 def test_a_run_view_follows_a_run_and_knows_a_changed_one(stopped_run, finished_run, tmp_path):
     from brachiate.analysis.explore import RunView
 

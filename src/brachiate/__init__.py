@@ -40,6 +40,19 @@ from .simulation import (  # noqa: E402
     simulate,
 )
 
+
+
+def _notebook_view(run: EvolveRun) -> str:
+    """`EvolveRun._repr_html_`: the run's linked scatter (`RunData._repr_html_`), the analysis imported then."""
+    from .analysis.data import RunData
+
+    return RunData.of(run)._repr_html_()
+
+
+from .evolution import run as _evolution_run  # noqa: E402
+
+_evolution_run.HTML_VIEW = _notebook_view
+
 try:  # one source for the version: pyproject.toml, as installed
     __version__ = _metadata.version("brachiate")
 except _metadata.PackageNotFoundError:  # imported from a source tree that was never installed

@@ -236,9 +236,9 @@ def hypervolume(run_list: list[RunData]) -> dict | None:
     series = [_series("line", g, h, id=f"hv_{r.name}", color=f"C{j % 10}" if few else "C0",
                       label=r.name if few else None) for j, (r, g, h) in enumerate(curves)]
     top = max(float(np.nanmax(h)) for _, _, h in curves) * 1.08 or 1.0
-    return _chart([_panel(series, title=f"Hypervolume per generation, {len(curves)} run{'s' if len(curves) > 1 else ''}",
-                          xlabel="generation", ylabel="hypervolume (area in the unit square)", ylim=[0.0, top],
-                          legend=few)])
+    title = f"Hypervolume per generation, {len(curves)} run{'s' if len(curves) > 1 else ''}"
+    return _chart([_panel(series, title=title, xlabel="generation", ylabel="hypervolume (area in the unit square)",
+                          ylim=[0.0, top], legend=few)])
 
 
 def torque_curves(run: RunData, *, most: int = 4) -> dict | None:

@@ -62,6 +62,17 @@ class RunData:
 
         return run_fragment(self, uid=f"bl{uuid.uuid4().hex[:12]}")
 
+    @classmethod
+    def of(cls, run) -> RunData:
+        """What `brachiate.evolve` returned (an `EvolveRun`, in memory) as the run data its folder would read
+        back: its tables' columns, its config and best brachiator; named for its folder, or for its preset and
+        seed when it has none."""
+        individuals = numpy_columns(run.individuals)
+        generations = numpy_columns(run.generations)
+        folder = Path(run.folder) if run.folder is not None else Path(f"{run.config.preset}-seed{run.config.seed}")
+        return cls(folder=folder, config=run.config, individuals={k: individuals[k] for k in INDIVIDUAL_SCHEMA.names},
+                   generations=generations, best=dict(run.best))
+
     @cached_property
     def best_result(self) -> Result:
         """`simulate(best.json, record=True)`: the source of the filmstrip, animation and player."""

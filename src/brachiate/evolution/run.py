@@ -57,6 +57,16 @@ class EvolveRun:
     def evaluations(self) -> int:
         return int(self.generations.column("evaluations")[-1].as_py())
 
+    def _repr_html_(self) -> str | None:
+        """In a notebook: the run's linked scatter, as its folder's `RunData` shows it (docs/explore.md), drawn by
+        `HTML_VIEW`, which the package sets (this layer may not import the analysis); None where it is unset."""
+        return None if HTML_VIEW is None else HTML_VIEW(self)
+
+
+#: How a notebook shows an `EvolveRun` (a function of the run giving an HTML fragment): set by brachiate/__init__.py
+#: to the linked scatter of `analysis.linked` (the same fragment as `RunData._repr_html_`).
+HTML_VIEW: Callable[[EvolveRun], str] | None = None
+
 
 def hypervolume(distance, efficiency, config: EvolveConfig) -> float:
     """The run tables' ``hypervolume``: the area the (distance, efficiency) points dominate on the capped
