@@ -15,6 +15,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import brachiate
@@ -197,6 +198,49 @@ def test_the_explorer_in_a_real_browser(cli, stopped_run, browser, tmp_path):
     assert not errors, errors
     assert requests and all(u.startswith(url) or u.startswith("data:") for u in requests), requests
     assert "Traceback" not in log, log
+
+
+def test_a_drag_over_the_scatter_lists_the_brachiators_inside_it(cli, finished_run, browser):
+    """A drag over a region of the (D, η) plot selects exactly the table's individuals inside it, lists them (the
+    longest first), and a click on a listed row shows that brachiator in the player."""
+    table = _table(finished_run)
+    d, e = table["distance"], table["efficiency"]
+    region = [float(np.quantile(d[d > 0], 0.3)), float(d.max()) * 0.9, 0.0, float(np.quantile(e[np.isfinite(e)], 0.8))]
+    proc, url = _start(cli, finished_run)
+    errors = []
+    try:
+        page = browser.new_context(bypass_csp=True).new_page()
+        page.on("pageerror", lambda ex: errors.append(str(ex)))
+        page.goto(url)
+        page.wait_for_function("Object.keys(window.brachiateLinked.views).length === 1")
+        view = "Object.values(window.brachiateLinked.views)[0]"
+        corners = page.evaluate(f"""([d0, d1, e0, e1]) => {{
+            const s = {view}.scatters()[0], b = s.svg.getBoundingClientRect(), k = b.width / s.svg.viewBox.baseVal.width;
+            return [b.left + k * s.X(d0), b.top + k * s.Y(e1), b.left + k * s.X(d1), b.top + k * s.Y(e0)];
+        }}""", region)
+        page.mouse.move(corners[0], corners[1])
+        page.mouse.down()
+        page.mouse.move((corners[0] + corners[2]) / 2, (corners[1] + corners[3]) / 2, steps=3)
+        page.mouse.move(corners[2], corners[3], steps=3)
+        page.mouse.up()
+        brush = page.evaluate(f"{view}.state.brush")
+        (d0, d1), (e0, e1) = brush["distance"], brush["y"]
+        assert brush["plot"] == "bl-de" and np.allclose([d0, d1, e0, e1], region, rtol=0, atol=0.02 * region[1])
+        inside = np.flatnonzero((d >= d0) & (d <= d1) & (e >= e0) & (e <= e1))
+        assert sorted(brush["rows"]) == inside.tolist() and 0 < len(inside) < len(d)
+        assert page.locator(".bl-count").inner_text().startswith(f"{len(inside)} brachiator")
+        listed = [int(r) for r in page.locator("table.bl-picked tbody tr").evaluate_all(
+            "rows => rows.map(r => r.dataset.row)")]
+        assert len(listed) == min(20, len(inside)) and listed[0] == int(inside[np.argmax(d[inside])])
+        page.locator("table.bl-picked tbody tr").nth(1 if len(listed) > 1 else 0).click()
+        page.wait_for_selector("canvas.bl-player")
+        row = listed[1 if len(listed) > 1 else 0]
+        assert page.evaluate(f"{view}.state.shown.row") == row
+        assert float(page.locator(".bl-distance").get_attribute("data-value")) == d[row]
+        page.close()
+    finally:
+        _stop(proc)
+    assert not errors, errors
 
 
 def test_report_html_animates_any_front_member_with_no_request(finished_run, browser, tmp_path):

@@ -81,7 +81,9 @@
     el("svg:text", { x: (m.l + w - m.r) / 2, y: h - 4, "text-anchor": "middle", class: "bl-label" }, axes, xlabel);
     el("svg:text", { x: 12, y: (m.t + h - m.b) / 2, "text-anchor": "middle", class: "bl-label",
                      transform: `rotate(-90 12 ${(m.t + h - m.b) / 2})` }, axes, ylabel);
-    return { svg, body, X, Y, m, w, h, top: m.t };
+    const Xinv = px => xr[0] + (px - m.l) / (w - m.l - m.r) * (xr[1] - xr[0]);
+    const Yinv = py => yr[0] + (h - m.b - py) / (h - m.t - m.b) * (yr[1] - yr[0]);
+    return { svg, body, X, Y, Xinv, Yinv, m, w, h, top: m.t };
   }
 
   function decode(b) {
@@ -100,7 +102,7 @@
     const api = data.api || null;
     const state = { selected: null, shown: null, generation: data.last_generation, upTo: true, frame: 0,
                     time: 0, playing: false, last: null, version: data.version || null, status: "" };
-    const view = { state, select, data: () => data };
+    const view = { state, select, data: () => data, scatters: () => scatters, brushRows: () => picked.slice() };
     window.brachiateLinked.views[uid] = view;
 
     el("div", { class: "bl-notice" }, root, data.notice || "");
@@ -120,6 +122,9 @@
     const legend = el("span", { class: "bl-legend" }, controls);
     const hover = el("div", { class: "bl-hover" }, root, "\u00a0");
     const views = el("div", { class: "bl-views" }, root);
+    const selection = el("div", { class: "bl-selection" }, root);
+    el("p", { class: "bl-hint" }, selection, "Drag over a region of either plot to list the brachiators in it.");
+    let picked = [];
     const detail = el("div", { class: "bl-detail" }, root);
     el("p", { class: "bl-hint" }, detail, "Click a point to see that brachiator.");
     let scatters = [];
@@ -154,7 +159,37 @@
                                           class: data.embedded && data.embedded[i] ? "pt pt-embedded" : "pt" }, g);
         }
         const ring = el("svg:circle", { class: "bl-ring", r: 7, cx: -99, cy: -99 }, pl.svg);
+        const band = el("svg:rect", { class: "bl-brush", x: 0, y: 0, width: 0, height: 0, visibility: "hidden" }, pl.svg);
+        let drag = null, dragged = false;
+        const at = ev => {  // the event's point in the plot's own units (its viewBox), however the page scales it
+          const b = pl.svg.getBoundingClientRect();
+          return [(ev.clientX - b.left) * pl.w / b.width, (ev.clientY - b.top) * pl.h / b.height];
+        };
+        pl.svg.addEventListener("mousedown", ev => {
+          if (ev.button !== 0) return;
+          drag = at(ev); dragged = false;
+          ev.preventDefault();
+        });
+        pl.svg.addEventListener("mousemove", ev => {
+          if (!drag) return;
+          const [x, y] = at(ev);
+          if (Math.abs(x - drag[0]) + Math.abs(y - drag[1]) > 4) dragged = true;
+          band.setAttribute("x", Math.min(x, drag[0])); band.setAttribute("y", Math.min(y, drag[1]));
+          band.setAttribute("width", Math.abs(x - drag[0])); band.setAttribute("height", Math.abs(y - drag[1]));
+          band.setAttribute("visibility", dragged ? "visible" : "hidden");
+        });
+        window.addEventListener("mouseup", ev => {
+          if (!drag) return;
+          const [x, y] = at(ev), start = drag;
+          drag = null;
+          if (!dragged) return;  // a click: the point under it is selected (below)
+          const d = [pl.Xinv(Math.min(x, start[0])), pl.Xinv(Math.max(x, start[0]))];
+          const v = [pl.Yinv(Math.max(y, start[1])), pl.Yinv(Math.min(y, start[1]))];
+          const inf = Math.min(y, start[1]) <= pl.top - 6 && Math.max(y, start[1]) >= pl.top - 6;  // y = +inf's row
+          brush(cls, d, v, inf, yl);
+        });
         pl.svg.addEventListener("click", ev => {
+          if (dragged) { dragged = false; return; }  // the end of a drag, not a click
           const row = ev.target.getAttribute && ev.target.getAttribute("data-row");
           if (row !== null && row !== undefined) select(Number(row));
         });
@@ -165,7 +200,7 @@
           hover.textContent = `generation ${p.generation[i]}, individual ${p.index[i]}: D ${fmt(D[i])} m, ` +
             `η ${fmt(E[i], 4)} m/J, P ${fmt(P[i])}, front ${p.rank[i]}`;
         });
-        return { circles, ring, X: pl.X, Y: Yc, Yv };
+        return { cls, circles, ring, band, X: pl.X, Y: Yc, Yv, svg: pl.svg };
       });
       fitLabel.style.display = data.reference ? "" : "none";
       legend.textContent = "";
@@ -192,6 +227,44 @@
         });
       }
     }
+    // A region of one plot: the points shown (the generation slider's) whose D and y lie in it, listed; the list's
+    // rows select (and play) their brachiator.
+    const LISTED = 20;
+    function brush(cls, d, v, inf, ylabel) {
+      const p = data.points, D = p.distance.map(num);
+      const Y = (cls === "bl-de" ? p.efficiency : p.periodicity).map(num);
+      const plotted = scatters.find(s => s.cls === cls);
+      picked = [];
+      for (let i = 0; i < D.length; i++) {
+        const c = plotted.circles[i];
+        if (!c || c.style.display === "none") continue;
+        const yIn = Y[i] === Infinity ? inf : (Y[i] >= v[0] && Y[i] <= v[1]);
+        if (D[i] >= d[0] && D[i] <= d[1] && yIn) picked.push(i);
+      }
+      state.brush = { plot: cls, distance: d, y: v, rows: picked.slice() };
+      for (const s of scatters) s.circles.forEach((c, i) => c && c.classList.remove("pt-picked"));
+      for (const s of scatters) for (const i of picked) if (s.circles[i]) s.circles[i].classList.add("pt-picked");
+      selection.textContent = "";
+      const name = ylabel.split(" ")[0];
+      el("p", { class: "bl-count" }, selection,
+         `${picked.length} brachiator${picked.length === 1 ? "" : "s"} selected (distance ${fmt(d[0])} to ${fmt(d[1])} m, ` +
+         `${name} ${fmt(v[0], 4)} to ${fmt(v[1], 4)}${inf ? " and +inf" : ""})` +
+         (picked.length > LISTED ? `; the ${LISTED} longest listed` : "") + (picked.length ? "; click a row to see it" : ""));
+      if (!picked.length) return;
+      const order = picked.slice().sort((a, b) => (D[b] - D[a]) || (a - b)).slice(0, LISTED);
+      const table = el("table", { class: "bl-picked" }, selection);
+      const head = el("tr", {}, el("thead", {}, table));
+      for (const c of ["row", "generation", "individual", "distance [m]", "efficiency [m/J]", "periodicity", "front"]) el("th", {}, head, c);
+      const body = el("tbody", {}, table);
+      for (const i of order) {
+        const tr = el("tr", { "data-row": i }, body);
+        for (const v of [i, p.generation[i], p.index[i], fmt(p.distance[i]), fmt(p.efficiency[i], 4), fmt(p.periodicity[i]), p.rank[i]]) {
+          el("td", {}, tr, String(v));
+        }
+        tr.addEventListener("click", () => select(i));
+      }
+    }
+
     slider.addEventListener("input", () => {
       state.generation = Number(slider.value);
       state.followLast = state.generation === data.last_generation;
