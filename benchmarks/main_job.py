@@ -3,6 +3,7 @@
 and its line in docs/performance.md).
 
     .venv/bin/python -m benchmarks.main_job [--repeats 5] [--no-write]
+    .venv/bin/python -m benchmarks.main_job --baseline REV [--repeats 3]   # before and after, interleaved
 
 One untimed run first (the JIT cache and the page cache warm), then `--repeats` fresh processes of the whole
 job (`make run`'s command: evolve, then the report, into a new folder each) and of `brachiate report` alone on
@@ -76,9 +77,8 @@ def _timed(cmd: list[str]) -> dict:
 
 def stages(folder: Path) -> dict:
     """Where the job's time goes, one stage after the other in this one process (`--stages DIR`): imports, the
-    evolution, and every part of the report as it makes them, each figure's drawing and its PNG (at the screen's
-    resolution, placement.DPI) apart."""
-    import io
+    evolution, and every part of the report as it makes them: the claims (scipy.stats imported), the periodic
+    gaits, each figure's chart (drawn by the page: data here), the linked scatter and the page."""
     import shutil
 
     t = [time.perf_counter()]
@@ -95,22 +95,23 @@ def stages(folder: Path) -> dict:
     shutil.rmtree(folder, ignore_errors=True)
     evolve(preset("paper"), out=folder)
     lap("evolve (paper, seed 0)")
-    from brachiate.analysis import data, figures, placement
-    from brachiate.analysis.claims import claims, correlations
-    lap("import the report (matplotlib, scipy.stats, jinja2)")
+    from brachiate.analysis import charts, data, figures, report
+    lap("import the report (jinja2 at first use)")
     run = data.load_run(folder)
     _ = run.best_result
     lap("read the run, simulate its best")
+    from brachiate.analysis.claims import claims, correlations
     claims([run], correlations([run]))
-    lap("claims and correlations")
+    lap("claims and correlations (scipy.stats imported)")
     figures.gaits_of(run)
     lap("periodic gaits (fixed points, orbits)")
     for spec in figures.registered():
-        fig = spec.draw(run if spec.scope == "run" else [run])
-        lap(f"figure {spec.name}: draw")
-        if fig is not None:
-            fig.savefig(io.BytesIO(), format="png", dpi=placement.DPI)
-            lap(f"figure {spec.name}: png")
+        charts.chart(spec.name, run if spec.scope == "run" else [run])
+        lap(f"chart {spec.name}")
+    report.linked_scatter([run])
+    lap("the linked scatter (each generation's front simulated)")
+    report.environment().get_template("run.html")
+    lap("the page's template (jinja2)")
     return out
 
 
@@ -153,6 +154,51 @@ def measure(repeats: int) -> dict:
     }
 
 
+def against(baseline: str, repeats: int) -> dict:
+    """The main job and the report alone, of the baseline commit `baseline` (its source tree by `git archive`,
+    run with this venv's packages) and of the working tree, in turn, `repeats` rounds: a burst of load on the
+    shared machine hits both alike. Each side's minimum over the rounds (the least disturbed), with the load
+    average around each command; printed, and written to results/performance/main_job_against.json."""
+    import tarfile
+
+    rev = subprocess.run(["git", "rev-parse", "--short", baseline], cwd=ROOT, check=True, capture_output=True,
+                         text=True).stdout.strip()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        archive = subprocess.run(["git", "archive", rev, "src"], cwd=ROOT, check=True, capture_output=True).stdout
+        import io
+
+        with tarfile.open(fileobj=io.BytesIO(archive)) as t:
+            t.extractall(tmp / "base", filter="data")
+        trees = {"baseline": tmp / "base" / "src", "working tree": ROOT / "src"}
+
+        def cmd(tree: str, *args: str) -> list[str]:
+            return ["env", f"PYTHONPATH={trees[tree]}", sys.executable, "-m", "brachiate", *args]
+
+        for tree in trees:  # untimed: the JIT caches and the page cache warm, each tree's run to report
+            subprocess.run(cmd(tree, "evolve", "--preset", "paper", "--out", str(tmp / f"{tree}-warm"), "--quiet"),
+                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        out: dict = {t: {"main_job": [], "report_alone": []} for t in trees}
+        for i in range(repeats):
+            for tree in (list(trees) if i % 2 == 0 else list(trees)[::-1]):
+                out[tree]["main_job"].append(_timed(cmd(tree, "evolve", "--preset", "paper", "--out",
+                                                        str(tmp / f"{tree}-{i}"), "--quiet")))
+                out[tree]["report_alone"].append(_timed(cmd(tree, "report", str(tmp / f"{tree}-warm"), "--out",
+                                                            str(tmp / f"{tree}-report{i}"))))
+    doc = {"command": f"python -m benchmarks.main_job --baseline {baseline} --repeats {repeats}",
+           "date": time.strftime("%Y-%m-%d %H:%M"), "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+           "baseline": rev, "working tree": _commit(), "rounds": out}
+    for tree in trees:
+        for what in ("main_job", "report_alone"):
+            rows = out[tree][what]
+            doc[f"{tree}: {what} min wall [s]"] = min(r["wall_s"] for r in rows)
+            doc[f"{tree}: {what} min CPU [s]"] = min(r["cpu_s"] for r in rows)
+    loads = [r[k] for t in trees for w in ("main_job", "report_alone") for r in out[t][w]
+             for k in ("load_before", "load_after")]
+    doc["load_average"] = [min(loads), max(loads)]
+    return doc
+
+
 def line(doc: dict) -> str:
     loaded = doc["others_share_max"] > 0.1  # other processes took more than a tenth of a core meanwhile
     return (f"{MARK} Main job warm (`python -m benchmarks.main_job`, {doc['date']}, {doc['machine']}, commit "
@@ -182,10 +228,17 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-write", action="store_true", help="print the JSON, write nothing")
+    ap.add_argument("--baseline", metavar="REV", help="time a baseline commit and the working tree in turn")
     ap.add_argument("--stages", type=Path, metavar="DIR", help=argparse.SUPPRESS)  # the stage timing's process
     args = ap.parse_args(argv)
     if args.stages is not None:
         print(json.dumps(stages(args.stages)))
+        return
+    if args.baseline is not None:
+        doc = against(args.baseline, args.repeats)
+        print(json.dumps({k: v for k, v in doc.items() if k != "rounds"}, indent=2))
+        (RESULTS / "main_job_against.json").parent.mkdir(parents=True, exist_ok=True)
+        (RESULTS / "main_job_against.json").write_text(json.dumps(doc, indent=2) + "\n")
         return
     doc = measure(args.repeats)
     print(json.dumps(doc, indent=2))

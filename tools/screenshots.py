@@ -7,7 +7,8 @@ sweep's factors, docs/examples/sweep.toml, at 2 seeds and 30 x 12), reports it (
 opens both pages in Debian's chromium (/usr/bin/chromium, driven by Playwright) at 1280 px wide, and writes
 the top of each page as a 256-colour PNG: report_main_job.png and report_sweep.png, and the main job's figures
 with their captions, from the "Figures" heading down: report_figures.png; then `brachiate explore` on both, with
-the main job's longest brachiator clicked: explore_run.png and explore_sweep.png. Takes a few minutes.
+the main job's longest brachiators selected by a drag and the longest of them clicked in the list: explore_run.png
+and explore_sweep.png. `--no-sweep`: the main job's pictures only. Takes a few minutes.
 """
 
 from __future__ import annotations
@@ -81,9 +82,18 @@ def explore_shots(run_dir: Path, sweep_dir: Path | None, out: Path) -> list[Path
                     page.goto(url)
                     if name == "explore_run.png":
                         page.wait_for_function("Object.keys(window.brachiateLinked.views).length === 1")
-                        row = page.evaluate("(() => { const d = Object.values(window.brachiateLinked.views)[0]"
-                                            ".data().points.distance; return d.indexOf(Math.max(...d)); })()")
-                        page.locator(f'svg.bl-de circle[data-row="{row}"]').click(force=True)
+                        # a drag over the longest brachiators of (D, eta): their list; its first row, the longest
+                        box = page.evaluate("""(() => {
+                            const v = Object.values(window.brachiateLinked.views)[0], s = v.scatters()[0];
+                            const d = v.data().points.distance.filter(Number.isFinite), top = Math.max(...d);
+                            const b = s.svg.getBoundingClientRect();
+                            return [b.left + s.X(0.6 * top), b.top + 20, b.left + s.X(1.02 * top), b.bottom - 40];
+                        })()""")
+                        page.mouse.move(box[0], box[1])
+                        page.mouse.down()
+                        page.mouse.move(box[2], box[3], steps=4)
+                        page.mouse.up()
+                        page.locator("table.bl-picked tbody tr").first.click()
                         page.wait_for_selector("canvas.bl-player")
                         page.eval_on_selector(".bl-scrub",
                                               "e => { e.value = '40'; e.dispatchEvent(new Event('input')); }")
@@ -106,6 +116,7 @@ def explore_shots(run_dir: Path, sweep_dir: Path | None, out: Path) -> list[Path
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "images")
+    ap.add_argument("--no-sweep", action="store_true", help="the main job's pictures only")
     args = ap.parse_args(argv)
     if not CHROMIUM.is_file():
         sys.exit(f"{CHROMIUM} is needed (apt-get install chromium)")
@@ -120,13 +131,14 @@ def main(argv=None) -> None:
         page = tmp / "paper" / "report" / "report.html"
         shoot(page, args.out / "report_main_job.png", play=True)
         shoot(page, args.out / "report_figures.png", at="h2:has(+ figure), h2 + figure", height=2400)
-        (tmp / "sweep.toml").write_text(SWEEP)
-        sweep.run(sweep.read_sweep(tmp / "sweep.toml"), tmp / "example")
-        subprocess.run([cli, "report", str(tmp / "example")], check=True, stdout=subprocess.DEVNULL)
-        shoot(tmp / "example" / "report" / "report.html", args.out / "report_sweep.png")
-        explore_shots(tmp / "paper", tmp / "example", args.out)
-    for name in ("report_main_job.png", "report_figures.png", "report_sweep.png", "explore_run.png",
-                 "explore_sweep.png"):
+        if not args.no_sweep:
+            (tmp / "sweep.toml").write_text(SWEEP)
+            sweep.run(sweep.read_sweep(tmp / "sweep.toml"), tmp / "example")
+            subprocess.run([cli, "report", str(tmp / "example")], check=True, stdout=subprocess.DEVNULL)
+            shoot(tmp / "example" / "report" / "report.html", args.out / "report_sweep.png")
+        explore_shots(tmp / "paper", None if args.no_sweep else tmp / "example", args.out)
+    names = ["report_main_job.png", "report_figures.png", "explore_run.png"]
+    for name in names + ([] if args.no_sweep else ["report_sweep.png", "explore_sweep.png"]):
         f = args.out / name
         print(f"{f}: {f.stat().st_size / 1024:.0f} KiB")
 
