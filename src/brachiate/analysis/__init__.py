@@ -3,7 +3,8 @@
 - `data`: a run folder read back (`load_run`), the best brachiator re-simulated;
 - `geometry`: where the hands, shoulder and hip are (docs/model.md, Coordinates), for drawing;
 - `stats`: correlations with p-values and bootstrap intervals;
-- `figures`: the paper's figures 2-6 and the history, drawn from the tables;
+- `figures`: the paper's figures 2-6 and the history, drawn from the tables (matplotlib: `brachiate figures`);
+- `charts`: the same figures as data, which report.html draws as SVG;
 - `animation`: the best brachiator as a GIF (and an MP4 when ffmpeg is there);
 - `claims`: the paper's claims (docs/model.md, What the paper reports), measured, with a computed verdict;
 - `report`: the report folder and its self-contained report.html (imported when `write_report` is first asked for);
@@ -15,8 +16,9 @@ from .data import RunData, load_run
 
 
 def __getattr__(name: str):
-    """`write_report`, imported when it is first asked for: the report's figures bring in matplotlib and
-    scipy.stats, which a reader of the run (`brachiate explore`, a notebook) does not need."""
+    """`write_report`, imported when it is first asked for: the report's claims bring in scipy.stats (and a
+    figure without a chart, matplotlib), which a reader of the run (`brachiate explore`, a notebook) does not
+    need."""
     if name == "write_report":
         from .report import write_report
 

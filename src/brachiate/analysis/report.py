@@ -1,13 +1,14 @@
-"""The report: the figures at screen resolution, the claims table and one self-contained report.html.
+"""The report: the figures drawn by the page, the claims table and one self-contained report.html.
 
-`write_report([run_dir, ...], out)` reads each run folder's tables, draws
-the figures of the registry (`figures.registered`: their order and captions)
-from them as PNGs at `placement.DPI`, shown at their natural size, re-simulates
-each best brachiator for the filmstrip and the player, and measures the paper's
-claims. report.html loads nothing from the network: images are embedded, and the
-player draws the best brachiator on a canvas from trajectory data embedded in
-the page. The same figures at a paper's resolution, in PNG, SVG or PDF, are
-`write_figures`' (`brachiate figures`).
+`write_report([run_dir, ...], out)` reads each run folder's tables, gives
+each figure of the registry (`figures.registered`: their order and captions)
+as a chart (`charts`: the data it plots, which the page's script draws as
+SVG; a figure without a chart is a PNG at `placement.DPI`), re-simulates each
+best brachiator for the filmstrip and the player, finds the periodic gaits
+(in a forked process, meanwhile) and measures the paper's claims. report.html
+loads nothing from the network: the charts' data, the player's trajectory and
+their scripts are in the page. The same figures at a paper's resolution, in
+PNG, SVG or PDF, are `write_figures`' (`brachiate figures`), by matplotlib.
 """
 
 from __future__ import annotations
