@@ -215,7 +215,8 @@ def test_a_drag_over_the_scatter_lists_the_brachiators_inside_it(cli, finished_r
         page.wait_for_function("Object.keys(window.brachiateLinked.views).length === 1")
         view = "Object.values(window.brachiateLinked.views)[0]"
         corners = page.evaluate(f"""([d0, d1, e0, e1]) => {{
-            const s = {view}.scatters()[0], b = s.svg.getBoundingClientRect(), k = b.width / s.svg.viewBox.baseVal.width;
+            const s = {view}.scatters()[0], b = s.svg.getBoundingClientRect();
+            const k = b.width / s.svg.viewBox.baseVal.width;
             return [b.left + k * s.X(d0), b.top + k * s.Y(e1), b.left + k * s.X(d1), b.top + k * s.Y(e0)];
         }}""", region)
         page.mouse.move(corners[0], corners[1])

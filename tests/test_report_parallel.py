@@ -42,6 +42,10 @@ def test_gaits_found_in_a_forked_process_give_the_same_bytes_as_serial(tmp_path,
     assert _children_cpu() == before
     forked, serial = _digests(tmp_path / "forked"), _digests(tmp_path / "serial")
     assert "periodic.json" in serial and "report.html" in serial
+    a, b = ((tmp_path / k / "report.html").read_text() for k in ("forked", "serial"))
+    at = next((i for i, (x, y) in enumerate(zip(a, b, strict=False)) if x != y), None)
+    where = None if at is None else (a[max(0, at - 200):at + 200], b[max(0, at - 200):at + 200])
+    assert at is None and len(a) == len(b), where  # where the pages differ, if they do
     assert forked == serial
 
 

@@ -41,7 +41,6 @@ from .simulation import (  # noqa: E402
 )
 
 
-
 def _notebook_view(run: EvolveRun) -> str:
     """`EvolveRun._repr_html_`: the run's linked scatter (`RunData._repr_html_`), the analysis imported then."""
     from .analysis.data import RunData

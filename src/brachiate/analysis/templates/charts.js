@@ -117,13 +117,13 @@
     });
   }
 
-  function drawPanel(svg, panel, box, side) {
+  function drawPanel(svg, panel, box, layout) {  // layout: notes `beside` the axes or under them; `left` margin
     const notes = [panel.note, panel.legend ? legendItems(panel) : null];
     const legend = notes[1] && notes[1].length ? notes[1] : null;
     const noteLines = panel.note ? wrap(panel.note, 200).length : 0;
-    const right = (side && (panel.note || legend) ? 175 : 14) + (panel.colorbar ? 58 : 0);
-    const below = side ? 0 : (legend ? 15 * legend.length + 4 : 0) + (noteLines ? 14 * noteLines + 4 : 0);
-    const m = { l: panel.ylabel ? 64 : 48, r: right, t: panel.title ? 24 : 10, b: (panel.xlabel ? 44 : 28) + below };
+    const right = (layout.beside && (panel.note || legend) ? 175 : 14) + (panel.colorbar ? 58 : 0);
+    const below = layout.beside ? 0 : (legend ? 15 * legend.length + 4 : 0) + (noteLines ? 14 * noteLines + 4 : 0);
+    const m = { l: layout.left || (panel.ylabel ? 64 : 48), r: right, t: panel.title ? 24 : 10, b: (panel.xlabel ? 44 : 28) + below };
     let pw = box.w - m.l - m.r, ph = box.h - m.t - m.b;
     const xlog = panel.xscale === "log", ylog = panel.yscale === "log";
     const xs = [], ys = [];
@@ -146,7 +146,7 @@
     const g = el("g", { class: "panel" }, svg);
     el("rect", { x: left, y: top, width: pw, height: ph, fill: "#fff", stroke: "#333", "stroke-width": 0.8 }, g);
     const axis = el("g", { "font-size": 11, fill: "#222" }, g);
-    for (const [v, label] of (xlog ? logTicks(x0, x1) : linearTicks(x0, x1, Math.max(3, Math.round(pw / 90))))) {
+    for (const [v, label] of (xlog ? logTicks(x0, x1) : linearTicks(x0, x1, Math.max(5, Math.round(pw / 90))))) {
       el("line", { x1: X(v), x2: X(v), y1: top + ph, y2: top + ph + 4, stroke: "#333" }, axis);
       el("text", { x: X(v), y: top + ph + 16, "text-anchor": "middle" }, axis, label);
     }
@@ -197,13 +197,14 @@
       const cx = bx + 30, cy = top + ph / 2;
       el("text", { x: cx, y: cy, "text-anchor": "middle", "font-size": 11, transform: `rotate(90 ${cx} ${cy})` }, cb, panel.colorbar);
     }
-    const nx = side ? left + pw + (panel.colorbar ? 72 : 12) : left, nyBase = side ? top + 12 : top + ph + (panel.xlabel ? 52 : 34);
+    const nx = layout.beside ? left + pw + (panel.colorbar ? 72 : 12) : left;
+    const nyBase = layout.beside ? top + 12 : top + ph + (panel.xlabel ? 52 : 34);
     let ny = nyBase;
     if (legend) {
       drawLegend(el("g", { class: "legend" }, g), legend, nx, ny, false);
       ny += 15 * legend.length + 6;
     }
-    if (panel.note) lines(el("g", { class: "note", fill: "#333" }, g), panel.note, nx, ny + 2, {}, 10.5, side ? 28 : 200);
+    if (panel.note) lines(el("g", { class: "note", fill: "#333" }, g), panel.note, nx, ny + 2, {}, 10.5, layout.beside ? 28 : 200);
   }
 
   function draw(figure, chart) {
@@ -222,8 +223,10 @@
     });
     if (row.length) rows.push(row);
     const cw = chart.width / cols, ch = (chart.height - head - foot) / rows.length;
+    // one panel: its notes and legend beside it; several: under each, every panel's y axis at one margin
+    const layout = { beside: cols === 1, left: cols > 1 && chart.panels.some(p => p.ylabel) ? 64 : 0 };
     rows.forEach((r, k) => r.forEach(([p, at, span]) =>
-      drawPanel(svg, p, { x: at * cw, y: head + k * ch, w: span * cw, h: ch }, cols === 1)));
+      drawPanel(svg, p, { x: at * cw, y: head + k * ch, w: span * cw, h: ch }, layout)));
     if (chart.legend) {
       const items = chart.legend.map(it => ({ ...it, kind: "line" }));
       const widthOf = items.reduce((a, it) => a + 40 + 6.5 * it.label.length, 0);
