@@ -196,7 +196,8 @@ def test_sweep_runs_are_named_key_equals_value_and_old_sweeps_keep_their_names(t
 
 def test_the_pages_charts_plot_the_runs_tables(run_dir, page):
     """What the page draws is the tables' data: fig. 3's points and fronts are the first generation's, fig. 4's
-    the last generation's finite pairs, fig. 5's the generation means, the filmstrip's handholds best.json's grabs."""
+    the last generation's finite pairs, fig. 5's the generation means, the filmstrip's handholds best.json's grabs,
+    the torque curves the genomes' knots, the return map the best brachiator's grab states."""
     from brachiate.analysis.charts import page_charts, series
 
     run = load_run(run_dir)
@@ -220,6 +221,17 @@ def test_the_pages_charts_plot_the_runs_tables(run_dir, page):
     holds = np.array([0.0] + [g.x for g in run.best_result.grabs])
     for s in series(drawn["fig2_filmstrip"], "handholds"):
         assert s["x"] and set(s["x"]) <= set(six(holds))
+    knots = six(run.config.simulation.knot_dt * np.arange(11))
+    best = figures.best_brachiators(run)
+    for b in best:  # the torque curves: each brachiator's knots, zero after the last
+        for motor, genes in (("A", slice(3, 14)), ("B", slice(14, 25))):
+            (k,) = series(drawn["torque_curves"], f"knots_{motor}_{b['index']}")
+            assert k["x"] == knots and k["y"] == six(b["genome"][genes])
+            (line,) = series(drawn["torque_curves"], f"torque_{motor}_{b['index']}")
+            assert line["y"][-1] == 0.0 and line["x"][-1] == run.config.simulation.swing_time_max
+    states = np.array([[g.alpha, g.theta, g.omega] for g in run.best_result.grabs])
+    (ab, tw) = series(drawn["return_map"], "grab_states")  # the grab states, in both projections
+    assert ab["x"] == six(states[:, 0]) and ab["y"] == tw["x"] == six(states[:, 1]) and tw["y"] == six(states[:, 2])
 
 
 def test_the_page_draws_each_chart_as_svg_in_a_real_browser(page):
