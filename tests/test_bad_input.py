@@ -317,8 +317,11 @@ def test_report_replaces_an_old_one_whole_and_names_dotdot_runs_safely(cli, tmp_
                        check=False, cwd=tmp_path / "run" / "inside", capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert (out / "report.html").read_text() != "old" and not (out / "stale.png").exists()
-    # each run in a subfolder named after the folder itself, inside --out: `..` is "run", not out/..
-    assert (out / "run" / "history.png").is_file() and (out / "run2" / "history.png").is_file()
+    # each run named after the folder itself: `..` is "run", not out/.. (and nothing written outside --out)
+    from brachiate.analysis.charts import page_charts
+
+    titles = [c["title"] for c in page_charts((out / "report.html").read_text())["history"]]
+    assert [t.split(":")[0] for t in titles] == ["History of run", "History of run2"], titles
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([elsewhere.name, "out", "run", "run2"])
     assert {p.name for p in (tmp_path / "run").iterdir()} == {p.name for p in small_run.iterdir()} | {"inside"}
     assert rep._unique_names([Path("/")]) == ["run"]

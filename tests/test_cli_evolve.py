@@ -122,7 +122,7 @@ def test_evolve_writes_the_run_and_shows_progress(cli, tmp_path):
     r = run(cli, "--preset", "gibbon", "--algorithm", "nsga2", "--population", "12", "--generations", "3",
             "--seed", "1", "--out", str(out), report=True)
     assert r.returncode == 0, r.stderr
-    assert (out / "report" / "report.html").is_file() and (out / "report" / "fig2_filmstrip.png").is_file()
+    assert 'data-chart="0"' in (out / "report" / "report.html").read_text()  # its figures, drawn by the page
     assert "gen" in r.stderr and "3/3" in r.stderr and "60-swing" in r.stderr  # progress on stderr
     assert "gen" not in r.stdout.split("\n")[0] and "report:" in r.stdout
     cfg = tomllib.loads((out / "config.toml").read_text())
