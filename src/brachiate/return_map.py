@@ -738,3 +738,66 @@ def project_starts(genomes, *, body: str | Body = "paper", settings: Settings | 
     moved = (norm <= tol) & np.all((x >= lo) & (x <= hi), axis=1)
     G[moved, :3] = x[moved]
     return Projection(genomes=G, moved=moved, residual=norm, iterations=iterations, swings=swings, steps=steps)
+
+
+@dataclass(frozen=True)
+class StartOrbits:
+    """Each genome's fixed point reached by Newton from its own start, and its multipliers (`start_orbits`)."""
+
+    found: np.ndarray  # (N,) a fixed point inside the start's bounds was found (`Projection.moved`)
+    states: np.ndarray  # (N, 3) s*; NaN where none was found
+    multipliers: np.ndarray  # (N, 3) complex eigenvalues of DP(s*), by decreasing modulus; NaN where none
+    spectral_radius: np.ndarray  # (N,) max |μ|; NaN where no fixed point was found or its Jacobian failed
+
+
+def start_orbits(genomes, *, body: str | Body = "paper", settings: Settings | None = None,
+                 bounds: GenomeBounds | None = None, starts=None, tol: float = 1e-11, max_iter: int = 8,
+                 step: float = 1e-6) -> StartOrbits:
+    """The one-swing map's fixed point of every genome's torques, reached by Newton from its own start, or
+    from `starts` (N, 3) where given (`project_starts`, batched), and its Floquet multipliers: the
+    eigenvalues of DP(s*) by central differences at `step` (relative, as `jacobian`), its 6 swings a genome
+    batched in `swing_map`. A genome without a fixed point inside the bounds of the start, or whose Jacobian
+    needs a failed swing, has NaN: no stability to read."""
+    G = as_population(genomes)
+    if starts is not None:
+        G = np.column_stack([np.asarray(starts, float).reshape(-1, 3), G[:, 3:]])
+    proj = project_starts(G, body=body, settings=settings, bounds=bounds, tol=tol, max_iter=max_iter,
+                          step=step)
+    n = len(proj.genomes)
+    states = np.full((n, 3), np.nan)
+    mult = np.full((n, 3), np.nan, dtype=complex)
+    rows = np.flatnonzero(proj.moved)
+    if rows.size:
+        x = proj.genomes[rows, :3]
+        h = step * np.maximum(1.0, np.abs(x))
+        pts = np.repeat(x, 6, axis=0).reshape(-1, 6, 3)
+        for j in range(3):
+            pts[:, 2 * j, j] += h[:, j]
+            pts[:, 2 * j + 1, j] -= h[:, j]
+        Y = swing_map(pts.reshape(-1, 3), np.repeat(proj.genomes[rows, 3:], 6, axis=0), body=body,
+                      settings=settings).states.reshape(-1, 6, 3)
+        J = np.stack([(Y[:, 2 * j] - Y[:, 2 * j + 1]) / (2 * h[:, j:j + 1]) for j in range(3)], axis=2)
+        good = np.isfinite(J).all(axis=(1, 2))
+        ev = np.linalg.eigvals(np.where(good[:, None, None], J, 0.0))
+        ev = np.take_along_axis(ev, np.argsort(-np.abs(ev), axis=1, kind="stable"), axis=1)
+        states[rows[good]] = x[good]
+        mult[rows[good]] = ev[good]
+    rho = np.max(np.abs(mult), axis=1)
+    return StartOrbits(found=np.isfinite(rho), states=states, multipliers=mult, spectral_radius=rho)
+
+
+def last_grab_states(genomes, *, body: str | Body = "paper", settings: Settings | None = None) -> np.ndarray:
+    """Each genome's last grab state (α, θ, ω⁺) of up to ``settings.max_swings`` swings from its start, by the
+    map iterated in `swing_map` (batched); its start where the first swing fails."""
+    G = as_population(genomes)
+    settings = settings or Settings()
+    x = G[:, :3].copy()
+    live = np.ones(len(G), dtype=bool)
+    for _ in range(settings.max_swings):
+        rows = np.flatnonzero(live)
+        if not rows.size:
+            break
+        out = swing_map(x[rows], G[rows, 3:], body=body, settings=settings)
+        x[rows[out.ok]] = out.states[out.ok]
+        live[rows[~out.ok]] = False
+    return x

@@ -14,23 +14,42 @@ from brachiate.evolution.confirm import confirm
 from brachiate.evolution.illumination import Grid, Illumination
 from brachiate.evolution.problem import MEASURES
 from brachiate.periodicity import from_states
-from brachiate.return_map import best_period
+from brachiate.return_map import best_period, last_grab_states, start_orbits
 
 #: The periodicity measures a cap can apply to: the paper's (from the genome's start, over every swing), the
 #: steady variant (the last 20 steps: the gait as it runs, not as it starts) and ``period``, the paper's
 #: formula at the lag k <= 4 where the run is most periodic (`brachiate.return_map.best_period`), which
 #: reads a period-2 gait as periodic where the paper's measure (k = 1) does not.
-MEASURE_NAMES = ("paper", "steady", "period")
+#: ``spectral_radius`` is no periodicity but the stability of the gait: ρ = max |μ| of the multipliers of the
+#: torques' one-swing fixed point reached from the genome's start (`brachiate.return_map.start_orbits`),
+#: NaN where none lies in the bounds (infeasible under any finite cap).
+MEASURE_NAMES = ("paper", "steady", "period", "spectral_radius")
+STABILITY = "spectral_radius"
 POPSIZE = 24
 SIGMA0 = 0.01
 CONFIRM_BATCH = 8
 
 
-def periodicity_of(X: np.ndarray, m: dict, measure: str, body, settings) -> np.ndarray:
+def periodicity_of(X: np.ndarray, m: dict, measure: str, body, settings, bounds=None) -> np.ndarray:
     """The periodicity `measure` of each genome: the paper's from its measures, the others from its grab
-    states (simulated again; a run without a swing has 0)."""
+    states (simulated again; a run without a swing has 0). For ``spectral_radius``, ρ of each genome whose
+    run has at least half the swings (a shorter one is below every band the frontier uses: NaN, as is a
+    genome without a fixed point in `bounds`): of the fixed point Newton reaches from the run's last grab
+    state (the one the run ends near: a torque genome may have a stable and an unstable one side by side),
+    else of the one it reaches from the genome's start."""
     if measure == "paper":
         return np.asarray(m["periodicity"], float)
+    if measure == STABILITY:
+        out = np.full(len(X), np.nan)
+        rows = np.flatnonzero(np.asarray(m["swings"]) >= settings.max_swings // 2)
+        if rows.size:  # the fixed point the run ends near, else the one its start leads to
+            last = last_grab_states(X[rows], body=body, settings=settings)
+            rho = start_orbits(X[rows], body=body, settings=settings, bounds=bounds, starts=last).spectral_radius
+            miss = np.flatnonzero(np.isnan(rho))
+            if miss.size:
+                rho[miss] = start_orbits(X[rows[miss]], body=body, settings=settings, bounds=bounds).spectral_radius
+            out[rows] = rho
+        return out
     out = np.zeros(len(X))
     for i in np.flatnonzero(np.asarray(m["swings"]) > 0):
         r = brachiate.simulate(X[i], body=body, settings=settings)
@@ -66,9 +85,17 @@ def _cma(x0, seed: int, sigma: float):
     return cma.CMAEvolutionStrategy(np.clip(x0, 0.0, 1.0), sigma, opts)
 
 
-def fitness(d, e, p, band: float, cap: float, ceiling: float) -> np.ndarray:
-    """The capped ε-constraint objective (maximise η subject to D >= band × C and P <= cap)."""
+def fitness(d, e, p, band: float, cap: float, ceiling: float, measure: str = "paper") -> np.ndarray:
+    """The capped ε-constraint objective (maximise η subject to D >= band × C and P <= cap; for the
+    ``spectral_radius`` measure, ρ <= cap)."""
+    if measure == STABILITY:
+        return eps_constraint_fitness(("level", band), d, e, ceiling, spectral_radius=p, spectral_radius_cap=cap)
     return eps_constraint_fitness(("level", band), d, e, ceiling, periodicity=p, periodicity_cap=cap)
+
+
+def within(p, cap: float) -> np.ndarray:
+    """P <= cap; with no cap (+inf), every genome, NaN (no fixed point) included."""
+    return np.ones(np.shape(p), dtype=bool) if not np.isfinite(cap) else np.asarray(p) <= cap
 
 
 def eps_part(start, *, measure: str, bands, caps, seed: int, budget: int, body, settings, bounds,
@@ -84,7 +111,7 @@ def eps_part(start, *, measure: str, bands, caps, seed: int, budget: int, body, 
             if not np.isfinite(cap):
                 continue  # no cap: the reference front's best is in the pool already
             X, m, p = pool.arrays()
-            f = fitness(m["distance"], m["efficiency"], p, band, cap, ceiling)
+            f = fitness(m["distance"], m["efficiency"], p, band, cap, ceiling, measure)
             x0 = (X[int(np.argmin(f))] - lo) / span
             key = int(np.random.SeedSequence(seed, spawn_key=(bi, ci)).generate_state(1)[0])
             es, spent, t = _cma(x0, key, sigma), 0, time.perf_counter()
@@ -95,12 +122,12 @@ def eps_part(start, *, measure: str, bands, caps, seed: int, budget: int, body, 
                 U = np.asarray(es.ask())
                 Xg = np.clip(lo + U * span, lo, hi)
                 mg = brachiate.evaluate(Xg, body=body, settings=settings)
-                pg = periodicity_of(Xg, mg, measure, body, settings)
-                es.tell(list(U), list(fitness(mg["distance"], mg["efficiency"], pg, band, cap, ceiling)))
+                pg = periodicity_of(Xg, mg, measure, body, settings, bounds)
+                es.tell(list(U), list(fitness(mg["distance"], mg["efficiency"], pg, band, cap, ceiling, measure)))
                 pool.add(Xg, mg, pg)
                 spent += len(Xg)
             X, m, p = pool.arrays()
-            ok = (m["distance"] >= band * ceiling) & (p <= cap)
+            ok = (m["distance"] >= band * ceiling) & within(p, cap)
             log(f"    eps {measure} seed {seed}: D >= {band:g} C, P <= {cap:g}: {spent} simulated in "
                 f"{time.perf_counter() - t:.0f} s; best feasible η {m['efficiency'][ok].max() if ok.any() else 0:.4f}")
     return pool
@@ -127,7 +154,17 @@ def me_part(start, *, measure: str, seed: int, budget: int, body, settings, boun
     pool = Pool()
     pool.add(X, m, np.array([cache[x.tobytes()] for x in X]))
     log(f"    map-elites {measure} seed {seed}: {il.evaluations} simulated, {il.archive.stats.num_elites} cells")
-    return pool
+    return pool, il.elites()
+
+
+def confirmed_elites(elites, *, body, settings) -> dict:
+    """The MAP-Elites archive's elites that hold at dt/4 (`brachiate.evolution.confirm.confirm`), with their
+    measures and confirm columns: what `brachiate.analysis.fronts.write_front` stores (a reject is dropped)."""
+    X, m = elites
+    c = confirm(X, body, settings, measures=m)
+    ok = np.asarray(c["confirmed"], bool)
+    return {"X": X[ok], "measures": {k: np.asarray(m[k])[ok] for k in MEASURES},
+            "confirmed": {k: np.asarray(v)[ok] for k, v in c.items()}, "rejected": int((~ok).sum())}
 
 
 def best_points(pool: Pool, *, bands, caps, body, settings, ceiling: float) -> dict:
@@ -144,7 +181,7 @@ def best_points(pool: Pool, *, bands, caps, body, settings, ceiling: float) -> d
     out = {}
     for band in bands:
         for cap in caps:
-            ok = (m["distance"] >= band * ceiling) & (p <= cap)
+            ok = (m["distance"] >= band * ceiling) & within(p, cap)
             order = np.flatnonzero(ok)[np.argsort(-m["efficiency"][ok], kind="stable")]
             found = None
             while found is None:

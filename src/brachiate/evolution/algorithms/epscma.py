@@ -41,6 +41,17 @@ def check_periodicity_cap(cap) -> float:
     return c
 
 
+def check_spectral_radius_cap(cap) -> float:
+    """`cap` as a float, or ValueError naming it and the range (a number > 0; +inf is no cap)."""
+    try:
+        c = float(cap)
+    except (TypeError, ValueError):
+        c = float("nan")
+    if isinstance(cap, bool) or not c > 0:  # NaN fails this too
+        raise ValueError(f"spectral radius cap {cap!r} is out of range: it must be a number > 0 (inf: no cap)")
+    return c
+
+
 def cap_excess(periodicity, cap: float) -> np.ndarray:
     """How far each periodicity lies above `cap`, as log10(P / cap) (0 at or below it; NaN or +inf P, and
     anything above, count as CAP_EXCESS_MAX)."""
@@ -52,7 +63,8 @@ def cap_excess(periodicity, cap: float) -> np.ndarray:
 
 def eps_constraint_fitness(objective: tuple[str, float | None], distance, efficiency, ceiling: float, *,
                            penalty: np.ndarray | None = None, periodicity=None,
-                           periodicity_cap: float | None = None) -> np.ndarray:
+                           periodicity_cap: float | None = None, spectral_radius=None,
+                           spectral_radius_cap: float | None = None) -> np.ndarray:
     """The ε-constraint objective CMA-ES minimises, for `objective` = (kind, level); u = the normalised
     efficiency η/(η+1) of `normalise`:
 
@@ -69,6 +81,11 @@ def eps_constraint_fitness(objective: tuple[str, float | None], distance, effici
     measure the cap applies to) adds the constraint P <= cap: its excess `cap_excess` (log10(P / cap),
     0 when it holds) times CAP_WEIGHT is added like `penalty`, and a genome above the cap is never feasible (the
     periodicity–efficiency frontier, studies/frontier).
+
+    `spectral_radius_cap` (a number > 0; +inf or None: no cap) with `spectral_radius` (per genome: ρ = max |μ|
+    of the multipliers of its torques' one-swing fixed point, NaN where it has none in the bounds, as
+    `brachiate.return_map.start_orbits` gives) adds the constraint ρ <= cap the same way: `cap_excess` of ρ
+    times CAP_WEIGHT, and a genome without a fixed point (NaN) counts as the largest excess, never feasible.
     """
     kind, level = objective
     c = ceiling
@@ -80,6 +97,11 @@ def eps_constraint_fitness(objective: tuple[str, float | None], distance, effici
         if periodicity is None:
             raise ValueError("a periodicity cap needs the periodicity of every genome (periodicity=)")
         penalty = penalty + CAP_WEIGHT * cap_excess(np.asarray(periodicity, float).reshape(len(d)), cap)
+    if spectral_radius_cap is not None:
+        cap = check_spectral_radius_cap(spectral_radius_cap)
+        if spectral_radius is None:
+            raise ValueError("a spectral radius cap needs the spectral radius of every genome (spectral_radius=)")
+        penalty = penalty + CAP_WEIGHT * cap_excess(np.asarray(spectral_radius, float).reshape(len(d)), cap)
     if kind == "distance":
         return -d / c - 1e-3 * u + penalty
     if kind == "product":
