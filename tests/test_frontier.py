@@ -139,3 +139,85 @@ def test_the_study_command_refuses_a_cap_or_band_out_of_range_in_one_line(args, 
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0] and lines[0].startswith("python -m studies.frontier: error:")
     assert not (tmp_path / "o").exists() and not (tmp_path / "w").exists()
+
+
+# --- the cap on the spectral radius of the gait's fixed point ----------------------------------------------
+
+# A efficient but unstable (ρ 1.2), B and C stable, the most efficient of all without a fixed point (NaN)
+D4 = np.array([0.99, 0.95, 0.92, 0.98]) * C
+ETA4 = np.array([8.8, 6.0, 2.0, 9.5])
+RHO4 = np.array([1.2, 0.8, 0.45, np.nan])
+
+
+def test_the_stability_cap_binds_where_the_best_is_unstable():
+    def best_rho(cap):
+        return int(np.argmin(eps_constraint_fitness(("level", 0.9), D4, ETA4, C, spectral_radius=RHO4,
+                                                    spectral_radius_cap=cap)))
+
+    assert best_rho(math.inf) == 3  # no cap: the most efficient, fixed point or not
+    assert best_rho(1.0) == 1 and best_rho(0.9) == 1 and best_rho(0.5) == 2
+    f = eps_constraint_fitness(("level", 0.9), D4, ETA4, C, spectral_radius=RHO4, spectral_radius_cap=0.9)
+    assert f[1] < f[2] < 0 < 1 < f[0] < f[3]  # above the cap below every feasible one; no fixed point lowest
+    # the periodicity cap and the stability cap together: both must hold
+    g = eps_constraint_fitness(("level", 0.9), D4, ETA4, C, periodicity=np.array([500.0, 500.0, 5.0, 5.0]),
+                               periodicity_cap=100.0, spectral_radius=RHO4, spectral_radius_cap=0.9)
+    assert int(np.argmin(g)) == 2 and (g[[0, 1, 3]] > 1).all()
+
+
+def test_without_a_stability_cap_the_objective_is_unchanged_to_the_bit():
+    for kind in (("distance", None), ("product", None), ("level", 0.95)):
+        a = eps_constraint_fitness(kind, D4, ETA4, C)
+        b = eps_constraint_fitness(kind, D4, ETA4, C, spectral_radius=RHO4)
+        assert a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("cap", [0.0, -1.0, float("nan"), "one", True])
+def test_a_stability_cap_out_of_range_names_the_value_and_its_range(cap):
+    from brachiate.evolution.algorithms.epscma import check_spectral_radius_cap
+
+    with pytest.raises(ValueError, match=r"spectral radius cap .* is out of range: it must be a number > 0"):
+        check_spectral_radius_cap(cap)
+    with pytest.raises(ValueError, match="spectral radius cap"):
+        eps_constraint_fitness(("level", 0.9), D4, ETA4, C, spectral_radius=RHO4, spectral_radius_cap=cap)
+    with pytest.raises(ValueError, match="spectral_radius="):
+        eps_constraint_fitness(("level", 0.9), D4, ETA4, C, spectral_radius_cap=0.9)
+
+
+def test_the_study_refuses_a_stability_cap_out_of_range_in_one_line(tmp_path, capsys):
+    from studies.frontier import main
+
+    rc = main(["--measures", "spectral_radius", "--caps", "inf,1.5,-0.5", "--work", str(tmp_path / "w"),
+               "--out", str(tmp_path / "o")])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1
+    assert "spectral radius cap -0.5 is out of range: it must be a number > 0" in lines[0]
+    assert not (tmp_path / "o").exists() and not (tmp_path / "w").exists()
+
+
+def test_map_elites_elites_round_trip_in_the_reference_fronts_format(tmp_path):
+    """Elites confirmed at dt/4, kept in a part's JSON, written as a front file: load_front reads them back
+    with their genomes, measures, confirm columns and the part they came from."""
+    import json
+    from types import SimpleNamespace
+
+    from studies.frontier import elites_doc, write_elites
+    from studies.frontier.search import confirmed_elites
+
+    import brachiate
+    from brachiate.analysis.fronts import load_front
+
+    ref = load_front(ROOT / "results" / "fronts" / "torque_max_1.parquet")
+    X = ref.X[[0, 3, 6, 9]]  # short runs: cheap to confirm
+    m = brachiate.evaluate(X, body=ref.body, settings=ref.settings)
+    e = confirmed_elites((X, m), body=ref.body, settings=ref.settings)
+    assert len(e["X"]) + e["rejected"] == 4 and len(e["X"]) >= 1
+    part = json.loads(json.dumps({"spec": {"measure": "paper", "seed": 7}, "elites": elites_doc(e)}))
+    args = SimpleNamespace(front="torque_max_1", out=tmp_path, table="t")
+    path = write_elites([part], args, {"command": "test", "commit": "none"})
+    back = load_front(path)
+    order = np.lexsort((-e["measures"]["efficiency"], e["measures"]["distance"]))
+    assert back.X.tobytes() == e["X"][order].tobytes()
+    for k in ("distance", "efficiency", "periodicity", "swings"):
+        assert np.array_equal(back.measures[k], np.asarray(e["measures"][k])[order])
+    assert list(back.columns["method"]) == ["map-elites paper s7"] * len(e["X"])
+    assert back.columns["confirmed"].all() and back.metadata["parts"][0]["elites"] == len(e["X"])

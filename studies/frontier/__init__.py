@@ -190,9 +190,7 @@ def run_part(method: str, measure: str, seed: int, args, front, ceiling: float) 
     doc = {"spec": spec, "simulated": simulated, "wall_s": time.perf_counter() - t, "rows": json_safe(rows)}
     if method == "map-elites":
         e = confirmed_elites(elites, body=front.body, settings=front.settings)
-        doc["elites"] = json_safe({"X": e["X"].tolist(), "measures": {k: v.tolist() for k, v in e["measures"].items()},
-                                   "confirmed": {k: v.tolist() for k, v in e["confirmed"].items()},
-                                   "rejected": e["rejected"]})
+        doc["elites"] = elites_doc(e)
         doc["wall_s"] = time.perf_counter() - t
         log(f"  {name}: {len(e['X'])} elites hold at dt/4, {e['rejected']} do not")
     args.work.mkdir(parents=True, exist_ok=True)
@@ -201,6 +199,14 @@ def run_part(method: str, measure: str, seed: int, args, front, ceiling: float) 
     tmp.replace(path)
     log(f"  {name}: {simulated} simulated in {doc['wall_s']:.0f} s")
     return doc
+
+
+def elites_doc(e: dict) -> dict:
+    """The confirmed elites of `search.confirmed_elites` as a part's JSON keeps them (`write_elites` reads it)."""
+    from brachiate.runs import json_safe
+
+    return json_safe({"X": e["X"].tolist(), "measures": {k: v.tolist() for k, v in e["measures"].items()},
+                      "confirmed": {k: v.tolist() for k, v in e["confirmed"].items()}, "rejected": e["rejected"]})
 
 
 def _unsafe(v):
