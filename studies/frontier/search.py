@@ -128,7 +128,8 @@ def eps_part(start, *, measure: str, bands, caps, seed: int, budget: int, body, 
                 spent += len(Xg)
             X, m, p = pool.arrays()
             ok = (m["distance"] >= band * ceiling) & within(p, cap)
-            log(f"    eps {measure} seed {seed}: D >= {band:g} C, P <= {cap:g}: {spent} simulated in "
+            sym = "ρ" if measure == STABILITY else "P"
+            log(f"    eps {measure} seed {seed}: D >= {band:g} C, {sym} <= {cap:g}: {spent} simulated in "
                 f"{time.perf_counter() - t:.0f} s; best feasible η {m['efficiency'][ok].max() if ok.any() else 0:.4f}")
     return pool
 
