@@ -387,6 +387,9 @@ def main(argv=None) -> int:
                     help="only frontier.parquet and .json again from the parts stored, then the figure")
     ap.add_argument("--interventions", action="store_true",
                     help="only the interventions (studies/frontier/interventions.py): interventions.json")
+    ap.add_argument("--reads", metavar="TABLE", default=None,
+                    help="only the best brachiators of results/frontier/TABLE.parquet read through their orbits "
+                         "(studies/frontier/reads.py): TABLE_reads.json")
     ap.add_argument("--projected-only", action="store_true",
                     help="with --interventions: only the projection of the frontier's low-P brachiators again")
     args = ap.parse_args(argv)
@@ -421,6 +424,16 @@ def main(argv=None) -> int:
             raise BadInput(f"budgets {args.budget}, {args.me_budget} are out of range: at least 48 simulations")
         if args.figure:
             log(f"wrote {figure(args.out / f'{args.table}.parquet', image_of(args))}")
+            if args.out == OUT:
+                write_tables()
+            return 0
+        if args.reads is not None:
+            if args.reads not in TABLES or not (args.out / f"{args.reads}.parquet").exists():
+                raise BadInput(f"table {args.reads!r} is not one of those stored in {args.out}: "
+                               f"{', '.join(t for t in TABLES if (args.out / f'{t}.parquet').exists())}")
+            from .reads import run as reads
+
+            log(f"wrote {reads(args.out / f'{args.reads}.parquet', args.out, log)}")
             if args.out == OUT:
                 write_tables()
             return 0
@@ -501,9 +514,14 @@ TABLES = {"frontier": "frontier-table", "stability": "stability-table", "gibbon"
 def write_tables(out: Path = OUT, page: Path = ROOT / "docs" / "periodicity.md") -> None:
     from brachiate.docsection import write_section
 
+    from .reads import markdown
+
     for table, section in TABLES.items():
         if (out / f"{table}.parquet").exists():
             write_section(page, section, frontier_table(out / f"{table}.parquet"), missing="skip")
+        if (out / f"{table}_reads.json").exists():
+            write_section(page, f"{section.removesuffix('-table')}-reads",
+                          markdown(json.loads((out / f"{table}_reads.json").read_text())), missing="skip")
     if (out / "interventions.json").exists():
         from .interventions import figure as intervention_figure
         from .interventions import tables

@@ -1,0 +1,96 @@
+"""The best brachiators of a frontier table read through their torques' orbits.
+
+    .venv/bin/python -m studies.frontier --reads stability     # results/frontier/stability_reads.json
+    .venv/bin/python -m studies.frontier --reads gibbon
+
+For every distinct genome a table (results/frontier/<table>.parquet) names as the best of a (search, seed,
+band, cap) point: `brachiate.orbit_periodicity.read_gait` (the best lag k <= 4 and its periodicity, the
+steady P, the orbit of that period, its multipliers' spectral radius, whether the run follows it, the run
+from the projected start) and, for the stability cap, whether the run ends on the fixed point the cap read
+(the last grab state within SETTLED of it: a gait that a perturbation of its start would not end). The
+Markdown table has a row a (seed, cap) at the table's highest band.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: A run has settled on a fixed point when its last grab state lies this close to it.
+SETTLED = 1e-3
+
+
+def run(table: Path, out: Path, log) -> Path:
+    import pyarrow.parquet as pq
+
+    import brachiate
+    from brachiate.analysis.fronts import load_front
+    from brachiate.genome import GENE_NAMES
+    from brachiate.orbit_periodicity import read_gait
+    from brachiate.return_map import last_grab_states, start_orbits
+    from brachiate.runs import json_safe
+
+    from .. import git_commit
+    from . import ROOT
+
+    t0 = time.perf_counter()
+    meta = json.loads(table.with_suffix(".json").read_text())
+    front = load_front(ROOT / "results" / "fronts" / f"{meta['front']}.parquet")
+    t = pq.read_table(table).to_pandas()
+    t = t[t["found"]]
+    top = t["band"].max()
+    t = t[t["band"] == top]
+    X = t[list(GENE_NAMES)].to_numpy(float)
+    uniq, inv = np.unique(X, axis=0, return_inverse=True)
+    log(f"  reads of {table.name}: {len(uniq)} distinct genomes at D >= {top:g} C")
+    reads = [read_gait(x, body=front.body, settings=front.settings).to_dict() for x in uniq]
+    last = last_grab_states(uniq, body=front.body, settings=front.settings)
+    orbit = start_orbits(uniq, body=front.body, settings=front.settings, bounds=front.bounds, starts=last)
+    settled = np.linalg.norm(last - orbit.states, axis=1) <= SETTLED  # NaN (no fixed point): False
+    m = brachiate.evaluate(uniq, body=front.body, settings=front.settings)
+    rows = []
+    for (_, r), j in zip(t.iterrows(), inv.reshape(-1), strict=True):
+        rows.append({"method": r["method"], "measure": r["measure"], "start": r.get("start", "front"),
+                     "seed": int(r["seed"]), "band": float(r["band"]), "cap": float(r["periodicity_cap"]),
+                     "efficiency": float(r["efficiency"]), "paper": float(r["periodicity"]),
+                     "capped": float(r["periodicity_measure"]), "swings": int(m["swings"][j]),
+                     "last_to_fixed_point": float(np.linalg.norm(last[j] - orbit.states[j])),
+                     "settled": bool(settled[j]), "rho_end": float(orbit.spectral_radius[j]),
+                     **{f"gait_{k}": v for k, v in reads[j].items()}})
+    doc = {"command": f"python -m studies.frontier --reads {table.stem}", "commit": git_commit(),
+           "table": table.name, "band": float(top), "genomes": len(uniq), "wall_s": time.perf_counter() - t0,
+           "rows": json_safe(rows)}
+    path = out / f"{table.stem}_reads.json"
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+def _f(v, nd=3) -> str:
+    v = float(v)
+    if not math.isfinite(v):
+        return "—"
+    return f"{v:.{nd}g}" if abs(v) < 1e4 else f"{v:.2e}"
+
+
+def markdown(doc: dict) -> str:
+    """A row a (search, start, seed, cap) at the table's highest band."""
+    lines = ["| search | seed | cap | η | paper's P | steady P | best lag k (its periodicity) | orbit (period) | ρ "
+             "| stable | run within 1e-3 of it (fraction) | ends on the capped fixed point | run from s*: swings, η |",
+             "|" + " --- |" * 13]
+    rows = sorted(doc["rows"], key=lambda r: (r["method"], r["start"], -float(r["cap"]), r["seed"]))
+    for r in rows:
+        cap = float(r["cap"])
+        search = r["method"] if r["start"] == "front" else f"{r['method']}, {r['start']} start"
+        orbit = f"yes ({r['gait_orbit_period']})" if r["gait_orbit_converged"] else "no"
+        lines.append(
+            f"| {search} | {r['seed']} | {'none' if not math.isfinite(cap) else f'{cap:g}'} | "
+            f"{float(r['efficiency']):.3f} | {_f(r['gait_paper'])} | {_f(r['gait_steady'])} | "
+            f"{r['gait_best_period']} ({_f(r['gait_best_period_periodicity'])}) | {orbit} | "
+            f"{_f(r['gait_spectral_radius'])} | {'yes' if r['gait_stable'] else 'no'} | "
+            f"{_f(r['gait_within'], 2)} | {'yes' if r['settled'] else 'no'} (ρ {_f(r['rho_end'])}) | "
+            f"{r['gait_projected_swings']}, {_f(r['gait_projected_efficiency'])} |")
+    return "\n".join(lines)
