@@ -8,6 +8,7 @@
     .venv/bin/python -m studies.frontier --table stability --measures spectral_radius --methods eps
     .venv/bin/python -m studies.frontier --table gibbon --front gibbon_torque_max_1 --methods eps
     .venv/bin/python -m studies.frontier --table random_start --start random --methods eps
+    .venv/bin/python -m studies.frontier --table seed_fronts --start torque_max_1_seed2026 --seeds 1 --methods eps
     .venv/bin/python -m studies.frontier --table elites --methods map-elites   # + elites_archive.parquet (the elites)
 
 For each distance band D >= b × C (C = 2 L × 60, the ceiling) and each cap P <= c of a periodicity
@@ -64,6 +65,8 @@ BANDS = (0.6, 0.9, 0.97)
 CAPS = (math.inf, 300.0, 100.0, 30.0, 10.0, 3.0)
 RHO_CAPS = (math.inf, 1.0, 0.9, 0.5)
 STARTS = ("front", "random")
+#: One search's own confirmed front (studies/fronts, `search`): a start not merged with the other seeds'.
+SEED_FRONTS = ROOT / "results" / "fronts" / "seeds"
 SEEDS = (1, 2, 3)
 BUDGET = 1000  # simulations a (band, cap) point of the ε-constraint search
 ME_BUDGET = 8000  # simulations a MAP-Elites run
@@ -122,6 +125,10 @@ def _start(front, seed: int, measure: str, start: str = "front"):
     from .search import periodicity_of
 
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(99,)))
+    if start not in STARTS:  # one search's own front (results/fronts/seeds/), not the merged reference front
+        from brachiate.analysis.fronts import load_front
+
+        front = _Pool(load_front(SEED_FRONTS / f"{start}.parquet"), front)
     if start == "random":  # as many genomes as the front's pool, none of them the front's
         X = random_population(rng, len(front.X) + RANDOM_START, front.bounds)
         m = brachiate.evaluate(X, body=front.body, settings=front.settings)
@@ -132,6 +139,18 @@ def _start(front, seed: int, measure: str, start: str = "front"):
         X = np.vstack([front.X, R])
         m = {k: np.concatenate([np.asarray(front.measures[k]), np.asarray(mr[k])]) for k in front.measures}
     return X, m, periodicity_of(X, m, measure, front.body, front.settings, front.bounds)
+
+
+class _Pool:
+    """The members of one search's front as the start pool, with the reference front's body, settings and
+    bounds (a seed front's own are the same; checked)."""
+
+    def __init__(self, seeds, ref) -> None:
+        if (seeds.body, seeds.settings) != (ref.body, ref.settings) or \
+                seeds.bounds.to_dict() != ref.bounds.to_dict():
+            raise BadInput("the seed front's body, settings or bounds are not the reference front's")
+        self.X, self.measures = seeds.X, seeds.measures
+        self.body, self.settings, self.bounds = ref.body, ref.settings, ref.bounds
 
 
 def _row(best) -> dict:
@@ -378,7 +397,8 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=int, default=BUDGET)
     ap.add_argument("--me-budget", type=int, default=ME_BUDGET)
     ap.add_argument("--start", default="front", help="the pool the searches start from: front (its members and "
-                    "random genomes) or random (random genomes only)")
+                    "random genomes), random (random genomes only) or NAME, the members of one search's front "
+                    "results/fronts/seeds/NAME.parquet and random genomes")
     ap.add_argument("--table", default="frontier", help="the table's name: results/frontier/<table>.parquet")
     ap.add_argument("--work", type=Path, default=WORK, help="where the parts are kept (resumable)")
     ap.add_argument("--out", type=Path, default=OUT)
@@ -408,8 +428,9 @@ def main(argv=None) -> int:
                                      _check_rho_cap)
         else:
             args.caps = parse_floats(args.caps or ",".join(f"{c:g}" for c in CAPS), "periodicity cap", _check_cap)
-        if args.start not in STARTS:
-            raise BadInput(f"start {args.start!r} is not one of {', '.join(STARTS)}")
+        if args.start not in STARTS and not (SEED_FRONTS / f"{args.start}.parquet").is_file():
+            raise BadInput(f"start {args.start!r} is not one of {', '.join(STARTS)} nor a front of "
+                           f"{SEED_FRONTS.relative_to(ROOT)}")
         if not args.table.replace("_", "").isalnum():
             raise BadInput(f"table {args.table!r} is not a name of letters, digits and _")
         methods = args.methods.split(",")
@@ -508,7 +529,7 @@ def frontier_table(path: Path = OUT / "frontier.parquet") -> str:
 
 #: The tables of results/frontier/ and the section of docs/periodicity.md each fills.
 TABLES = {"frontier": "frontier-table", "stability": "stability-table", "gibbon": "gibbon-table",
-          "random_start": "random-start-table", "elites": "elites-table"}
+          "random_start": "random-start-table", "seed_fronts": "seed-fronts-table", "elites": "elites-table"}
 
 
 def write_tables(out: Path = OUT, page: Path = ROOT / "docs" / "periodicity.md") -> None:
