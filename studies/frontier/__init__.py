@@ -535,7 +535,7 @@ TABLES = {"frontier": "frontier-table", "stability": "stability-table", "gibbon"
 def write_tables(out: Path = OUT, page: Path = ROOT / "docs" / "periodicity.md") -> None:
     from brachiate.docsection import write_section
 
-    from .reads import markdown
+    from .reads import components_markdown, markdown
 
     for table, section in TABLES.items():
         if (out / f"{table}.parquet").exists():
@@ -543,6 +543,10 @@ def write_tables(out: Path = OUT, page: Path = ROOT / "docs" / "periodicity.md")
         if (out / f"{table}_reads.json").exists():
             write_section(page, f"{section.removesuffix('-table')}-reads",
                           markdown(json.loads((out / f"{table}_reads.json").read_text())), missing="skip")
+            if table == "gibbon":
+                write_section(page, "gibbon-components",
+                              components_markdown(json.loads((out / f"{table}_reads.json").read_text())),
+                              missing="skip")
     if (out / "interventions.json").exists():
         from .interventions import figure as intervention_figure
         from .interventions import tables

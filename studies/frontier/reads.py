@@ -9,6 +9,10 @@ steady P, the orbit of that period, its multipliers' spectral radius, whether th
 from the projected start) and, for the stability cap, whether the run ends on the fixed point the cap read
 (the last grab state within SETTLED of it: a gait that a perturbation of its start would not end). The
 Markdown table has a row a (seed, cap) at the table's highest band.
+
+For the gibbon's table, `components` also reads the grab states of every 60-swing member at D >= 0.97 C of
+the gibbon's and the paper body's reference fronts: which of α, θ, ω⁺ the paper's sum Σ‖s_k − s_{k−1}‖
+is made of, and the angular velocity at the grab.
 """
 
 from __future__ import annotations
@@ -64,9 +68,53 @@ def run(table: Path, out: Path, log) -> Path:
     doc = {"command": f"python -m studies.frontier --reads {table.stem}", "commit": git_commit(),
            "table": table.name, "band": float(top), "genomes": len(uniq), "wall_s": time.perf_counter() - t0,
            "rows": json_safe(rows)}
+    if meta["front"].startswith("gibbon"):
+        doc["components"] = json_safe([components(n, 0.97) for n in (meta["front"], "torque_max_1")])
+        doc["wall_s"] = time.perf_counter() - t0
     path = out / f"{table.stem}_reads.json"
     path.write_text(json.dumps(doc, indent=1) + "\n")
     return path
+
+
+def components(name: str, band: float) -> dict:
+    """The grab states of the 60-swing members of results/fronts/<name>.parquet at D >= band × C: the median
+    over members of each component's mean |s_k − s_{k−1}| (k = 1) and |s_k − s_{k−2}| (k = 2), of |ω⁺|,
+    of the paper's P and of ω⁺'s share of Σ‖s_k − s_{k−1}‖ (‖·‖ summed by component as |Δα|+|Δθ|+|Δω|)."""
+    import brachiate
+    from brachiate.analysis.fronts import load_front
+    from brachiate.analysis.indicators import distance_ceiling
+
+    from . import ROOT
+
+    f = load_front(ROOT / "results" / "fronts" / f"{name}.parquet")
+    c = distance_ceiling(f.body, f.settings)
+    rows = np.flatnonzero((f.measures["distance"] >= band * c) & (f.measures["stop_reason"] == "complete"))
+    lag1, lag2, omega, share = [], [], [], []
+    for i in rows:
+        r = brachiate.simulate(f.X[i], body=f.body, settings=f.settings)
+        S = np.vstack([f.X[i, :3]] + [[g.alpha, g.theta, g.omega] for g in r.grabs])
+        d1, d2 = np.abs(np.diff(S, axis=0)), np.abs(S[2:] - S[:-2])
+        lag1.append(d1.mean(axis=0))
+        lag2.append(d2.mean(axis=0))
+        omega.append(np.median(np.abs(S[1:, 2])))
+        share.append(d1[:, 2].sum() / d1.sum())
+    med = np.median
+    return {"front": name, "band": band, "members": int(rows.size), "arm_length": f.body.arm_length,
+            "lag1": med(np.array(lag1), axis=0).tolist(), "lag2": med(np.array(lag2), axis=0).tolist(),
+            "omega_grab": float(med(omega)), "omega_share": float(med(share)),
+            "paper": float(med(f.measures["periodicity"][rows])),
+            "efficiency_max": float(f.measures["efficiency"][rows].max())}
+
+
+def components_markdown(doc: dict) -> str:
+    lines = ["| front (60-swing, D ≥ 0.97 C) | members | median paper's P | median mean \\|Δα\\|, \\|Δθ\\|, "
+             "\\|Δω⁺\\| a swing (lag 1) | the same at lag 2 | ω⁺'s share of the sum | median \\|ω⁺\\| at the "
+             "grab [rad/s] | η_max |", "|" + " --- |" * 8]
+    for c in doc.get("components", []):
+        lines.append(f"| {c['front']} (L = {c['arm_length']:g} m) | {c['members']} | {_f(c['paper'])} | "
+                     + ", ".join(f"{v:.4f}" for v in c["lag1"]) + " | " + ", ".join(f"{v:.4f}" for v in c["lag2"])
+                     + f" | {c['omega_share']:.2f} | {c['omega_grab']:.3f} | {c['efficiency_max']:.3f} |")
+    return "\n".join(lines)
 
 
 def _f(v, nd=3) -> str:
