@@ -318,8 +318,9 @@ def _runs(t):
 
 def figure(path: Path = OUT / "frontier.parquet", out: Path = IMAGE) -> Path:
     """η_max against the cap, a panel a (search, measure), a curve a band; the elites of the table's
-    MAP-Elites parts (<table>_archive.parquet, read back with `load_front`), where there are any, as
-    dots at their own (P, η) in the panels of MAP-Elites on the paper's measure."""
+    MAP-Elites parts (<table>_archive.parquet, else those of the elites pass, elites_archive.parquet, read
+    back with `load_front`), where there are any, as dots at their own (P, η) in the panels of MAP-Elites
+    on the paper's measure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -329,6 +330,8 @@ def figure(path: Path = OUT / "frontier.parquet", out: Path = IMAGE) -> Path:
     t = _runs(pq.read_table(path).to_pandas())
     elites = None
     archive = path.with_name(f"{path.stem}_archive.parquet")
+    if not archive.exists():  # the elites pass's (``--table elites``) for a table without its own
+        archive = path.with_name("elites_archive.parquet")
     if archive.exists():
         from brachiate.analysis.fronts import load_front
         from brachiate.analysis.indicators import distance_ceiling

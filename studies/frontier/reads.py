@@ -8,7 +8,7 @@ band, cap) point: `brachiate.orbit_periodicity.read_gait` (the best lag k <= 4 a
 steady P, the orbit of that period, its multipliers' spectral radius, whether the run follows it, the run
 from the projected start) and, for the stability cap, whether the run ends on the fixed point the cap read
 (the last grab state within SETTLED of it: a gait that a perturbation of its start would not end). The
-Markdown table has a row a (seed, cap) at the table's highest band.
+Markdown table has a row a distinct brachiator at the table's highest band.
 
 For the gibbon's table, `components` also reads the grab states of every 60-swing member at D >= 0.97 C of
 the gibbon's and the paper body's reference fronts: which of α, θ, ω⁺ the paper's sum Σ‖s_k − s_{k−1}‖
@@ -125,20 +125,28 @@ def _f(v, nd=3) -> str:
 
 
 def markdown(doc: dict) -> str:
-    """A row a (search, start, seed, cap) at the table's highest band."""
-    lines = ["| search | seed | cap | η | paper's P | steady P | best lag k (its periodicity) | orbit (period) | ρ "
-             "| stable | run within 1e-3 of it (fraction) | ends on the capped fixed point | run from s*: swings, η |",
-             "|" + " --- |" * 13]
-    rows = sorted(doc["rows"], key=lambda r: (r["method"], r["start"], -float(r["cap"]), r["seed"]))
-    for r in rows:
-        cap = float(r["cap"])
+    """A row a distinct brachiator at the table's highest band, with the (seed: caps) points it is the best of."""
+    lines = ["| search | best at (seed: caps) | η | paper's P | steady P | best lag k (its periodicity) "
+             "| orbit (period) | ρ | stable | run within 1e-3 of it (fraction) "
+             "| ends on the capped fixed point (its ρ) | run from s*: swings, η |", "|" + " --- |" * 12]
+    groups: dict = {}
+    for r in doc["rows"]:
+        key = (r["method"], r["start"], float(r["efficiency"]), float(r["gait_paper"]))
+        groups.setdefault(key, []).append(r)
+    for key in sorted(groups, key=lambda k: (k[0], k[1], -k[2])):
+        rs = groups[key]
+        r = rs[0]
+        seeds: dict = {}
+        for q in rs:
+            cap = float(q["cap"])
+            seeds.setdefault(q["seed"], []).append("none" if not math.isfinite(cap) else f"{cap:g}")
+        at = "; ".join(f"{s}: {', '.join(c)}" for s, c in sorted(seeds.items()))
         search = r["method"] if r["start"] == "front" else f"{r['method']}, {r['start']} start"
         orbit = f"yes ({r['gait_orbit_period']})" if r["gait_orbit_converged"] else "no"
         lines.append(
-            f"| {search} | {r['seed']} | {'none' if not math.isfinite(cap) else f'{cap:g}'} | "
-            f"{float(r['efficiency']):.3f} | {_f(r['gait_paper'])} | {_f(r['gait_steady'])} | "
+            f"| {search} | {at} | {float(r['efficiency']):.3f} | {_f(r['gait_paper'])} | {_f(r['gait_steady'])} | "
             f"{r['gait_best_period']} ({_f(r['gait_best_period_periodicity'])}) | {orbit} | "
             f"{_f(r['gait_spectral_radius'])} | {'yes' if r['gait_stable'] else 'no'} | "
-            f"{_f(r['gait_within'], 2)} | {'yes' if r['settled'] else 'no'} (ρ {_f(r['rho_end'])}) | "
+            f"{_f(r['gait_within'], 2)} | {'yes' if r['settled'] else 'no'} ({_f(r['rho_end'])}) | "
             f"{r['gait_projected_swings']}, {_f(r['gait_projected_efficiency'])} |")
     return "\n".join(lines)
