@@ -381,7 +381,8 @@ def figure(path: Path = OUT / "frontier.parquet", out: Path = IMAGE) -> Path:
         ax.legend(fontsize=7, loc="upper left")
     for r in range(len(methods)):
         axes[r][0].set_ylabel("η_max [m/J]")
-    fig.suptitle("η_max: median over seeds (band: their range); a seed that found none counts as 0", fontsize=9)
+    fig.suptitle("η_max: median over seeds (band: their range);" + (" " if len(measures) > 1 else "\n")
+                 + "a seed that found none counts as 0", fontsize=9)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
