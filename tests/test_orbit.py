@@ -93,3 +93,27 @@ def test_orbitcma_killed_for_real_resumes_to_the_same_bytes(cli, tmp_path):
             "--set", "simulation.max_swings=10"]
     landed = _kill_and_resume(cli, tmp_path, args, 1, random.Random(7), anywhere=0.0)
     assert len(landed) == 1
+
+
+def test_start_orbits_multipliers_are_the_scalar_fixed_points_and_nan_without_one():
+    """The batched fixed point and multipliers (`start_orbits`, the stability cap's ρ) are those of the scalar
+    Newton (`fixed_point`) where one is found in the bounds; a genome without one has NaN, never a number."""
+    from brachiate.return_map import last_grab_states, start_orbits
+
+    o = start_orbits(X[:16])
+    assert o.found.any() and not o.found.all()
+    assert np.isnan(o.spectral_radius[~o.found]).all() and np.isnan(o.states[~o.found]).all()
+    for i in np.flatnonzero(o.found)[:1]:
+        fp = fixed_point(X[i, 3:], o.states[i])
+        assert fp.converged and np.abs(fp.state - o.states[i]).max() < 1e-9
+        assert abs(fp.spectral_radius - o.spectral_radius[i]) < 1e-6
+    # Newton from given starts: from the fixed points themselves, the same fixed points
+    again = start_orbits(X[:16], starts=np.where(o.found[:, None], o.states, X[:16, :3]))
+    assert np.allclose(again.spectral_radius[o.found], o.spectral_radius[o.found], rtol=1e-6)
+    # the last grab state is the run's
+    short = brachiate.evaluate(X[:4])["swings"]
+    last = last_grab_states(X[:4])
+    for i in range(4):
+        r = brachiate.simulate(X[i])
+        want = X[i, :3] if short[i] == 0 else [r.grabs[-1].alpha, r.grabs[-1].theta, r.grabs[-1].omega]
+        assert np.allclose(last[i], want, atol=1e-12)
