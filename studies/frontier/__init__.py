@@ -206,7 +206,8 @@ def run_part(method: str, measure: str, seed: int, args, front, ceiling: float) 
     rows = [{"method": method, "measure": measure, "start": args.start, "seed": seed, "band": b,
              "band_distance": b * ceiling, "periodicity_cap": c, **_row(best[(b, c)])}
             for b in args.bands for c in args.caps]
-    doc = {"spec": spec, "simulated": simulated, "wall_s": time.perf_counter() - t, "rows": json_safe(rows)}
+    doc = {"spec": spec, "simulated": simulated, "wall_s": time.perf_counter() - t, "rows": json_safe(rows),
+           "command": "python -m studies.frontier " + " ".join(sys.argv[1:])}
     if method == "map-elites":
         e = confirmed_elites(elites, body=front.body, settings=front.settings)
         doc["elites"] = elites_doc(e)
@@ -272,7 +273,8 @@ def write_frontier(docs: list[dict], args, wall: float) -> Path:
     meta = {"command": "python -m studies.frontier " + " ".join(sys.argv[1:]), "commit": git_commit(),
             "front": args.front, "bands": list(args.bands), "caps": [str(c) for c in args.caps],
             "wall_s_this_command": wall,
-            "parts": [{**d["spec"], "simulated": d["simulated"], "wall_s": d["wall_s"]} for d in docs]}
+            "parts": [{**d["spec"], "simulated": d["simulated"], "wall_s": d["wall_s"],
+                       **({"command": d["command"]} if "command" in d else {})} for d in docs]}
     (out / f"{args.table}.json").write_text(json.dumps(meta, indent=1) + "\n")
     write_elites(docs, args, meta)
     return path
