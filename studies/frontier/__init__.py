@@ -456,8 +456,9 @@ def main(argv=None) -> int:
             return 0
         if args.reads is not None:
             if args.reads not in TABLES or not (args.out / f"{args.reads}.parquet").exists():
+                stored = [t for t in TABLES if (args.out / f"{t}.parquet").exists()]
                 raise BadInput(f"table {args.reads!r} is not one of those stored in {args.out}: "
-                               f"{', '.join(t for t in TABLES if (args.out / f'{t}.parquet').exists())}")
+                               f"{', '.join(stored) or '(none)'}")
             from .reads import run as reads
 
             log(f"wrote {reads(args.out / f'{args.reads}.parquet', args.out, log)}")
