@@ -116,15 +116,7 @@ QUICK = {
     "evolution.hv": ["tests/test_hypervolume.py"],
     "evolution.algorithms.base": [
         "tests/test_algorithms.py::test_survivors_fill_by_rank_and_thin_the_split_front_along_distance"],
-    "evolution.algorithms.paper": ["tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[paper]"],
-    "evolution.algorithms.random_search": [
-        "tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[random]"],
     "evolution.algorithms.pymoo_base": ["tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[nsga2]"],
-    "evolution.algorithms.nsga2": ["tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[nsga2]"],
-    "evolution.algorithms.smsemoa": ["tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[smsemoa]"],
-    "evolution.algorithms.agemoea2": ["tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[agemoea2]"],
-    "evolution.algorithms.moead": ["tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[moead]"],
-    "evolution.algorithms.epscma": ["tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing[epscma]"],
     "analysis.archive": ["tests/test_fronts.py::test_a_part_from_an_optimiser_run_is_that_runs_confirmed_front"],
     "analysis.placement": [
         "tests/test_figures.py::test_placement_keeps_what_it_places_off_the_figure_and_forgets_a_dropped_figure"],
@@ -153,10 +145,20 @@ def package_modules() -> set[str]:
     return names
 
 
+def algorithm_tests() -> dict[str, list[str]]:
+    """The quick test of each module that declares an algorithm, where QUICK names none: its run resumed
+    (tests/test_evolve.py, every algorithm of the registry), so that a new algorithm is one new module."""
+    from brachiate.evolution import registry
+
+    test = "tests/test_evolve.py::test_resuming_a_finished_run_changes_nothing"
+    return {cls.__module__.removeprefix("brachiate."): [f"{test}[{name}]"] for name, cls in registry.classes().items()}
+
+
 def _quick(config, items) -> None:
-    """Mark the tests QUICK names; fail if a module has no entry, or, when the whole suite is collected, if an entry
-    names no test."""
-    prefixes = [p for tests in QUICK.values() for p in tests] + QUICK_ALSO
+    """Mark the tests QUICK names (and `algorithm_tests`); fail if a module has no entry, or, when the whole suite
+    is collected, if an entry names no test."""
+    quick = {**algorithm_tests(), **QUICK}
+    prefixes = [p for tests in quick.values() for p in tests] + QUICK_ALSO
     matched = set()
     for item in items:
         hit = {p for p in prefixes if item.nodeid.startswith(p)}
@@ -164,9 +166,9 @@ def _quick(config, items) -> None:
             item.add_marker(pytest.mark.quick)
             matched |= hit
     problems = [f"{'brachiate.' + m if m else 'the package brachiate'} has no test in conftest.QUICK"
-                for m in sorted(package_modules() - QUICK.keys())]
+                for m in sorted(package_modules() - quick.keys())]
     problems += [f"conftest.QUICK names brachiate.{m}, which is no module"
-                 for m in sorted(QUICK.keys() - package_modules())]
+                 for m in sorted(quick.keys() - package_modules())]
     here = config.invocation_params.dir
     if any((here / a.partition("::")[0]).resolve() in (ROOT, ROOT / "tests") for a in config.args):
         problems += [f"conftest.QUICK names {p}, which is no test" for p in prefixes if p not in matched]

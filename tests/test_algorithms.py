@@ -14,7 +14,8 @@ import pytest
 import brachiate
 from brachiate.evolution import ConfigError, preset, resolve
 from brachiate.evolution.algorithms import ALGORITHM_CLASSES, EpsCMAAlgorithm, Population, survivors
-from brachiate.evolution.config import ALGORITHMS, PRESET_NAMES, EpsCMA
+from brachiate.evolution.algorithms.epscma import EpsCMA
+from brachiate.evolution.config import ALGORITHMS, PRESET_NAMES
 from brachiate.evolution.problem import MEASURES
 from brachiate.evolution.run import best_record, confirm_front
 from brachiate.runs import RunFolderError

@@ -196,9 +196,7 @@ INNER_LAYERS = {
         ("registry", "operators", "problem", "pymoo_adapter", "selection", "confirm"),
         ("config", "hv", "illumination"),
         ("algorithms.base",),
-        ("algorithms.pymoo_base", "algorithms.paper", "algorithms.epscma"),
-        ("algorithms.nsga2", "algorithms.smsemoa", "algorithms.agemoea2", "algorithms.moead",
-         "algorithms.random_search", "algorithms.orbitcma"),
+        ("algorithms.*",),  # each algorithm's module (one may build on another: no cycle, test_no_import_cycle)
         ("algorithms",),
         ("tables",),
         ("checkpoint",),
@@ -216,7 +214,8 @@ INNER_LAYERS = {
 
 def _inner_layer(package: str, name: str) -> int:
     for i, names in enumerate(INNER_LAYERS[package]):
-        if name in names:
+        if name in names or any(n.endswith(".*") and name.startswith(n[:-1]) and name.count(".") == n.count(".")
+                                for n in names):
             return i
     raise AssertionError(f"module {package}.{name} has no layer in INNER_LAYERS of tests/test_architecture.py")
 
@@ -235,6 +234,8 @@ def test_imports_inside_a_subpackage_run_one_way(package):
 
 def test_the_inner_layer_check_finds_an_upward_import():
     assert _inner_layer("evolution", "run") > _inner_layer("evolution", "checkpoint")
+    assert _inner_layer("evolution", "algorithms.base") < _inner_layer("evolution", "algorithms.a_new_one") \
+        == _inner_layer("evolution", "algorithms.epscma") < _inner_layer("evolution", "algorithms")
     assert "evolution.checkpoint" in imports("evolution.run")  # allowed: downward
     with pytest.raises(AssertionError, match="no layer"):
         _inner_layer("analysis", "no_such_module")

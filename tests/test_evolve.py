@@ -16,7 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import brachiate
-from brachiate.evolution import EvolveConfig, hypervolume, load_config, preset
+from brachiate.evolution import EvolveConfig, hypervolume, load_config, preset, registry
 from brachiate.evolution.algorithms import PaperAlgorithm, generation_rng
 from brachiate.evolution.problem import BrachiationProblem
 from brachiate.genome import GENE_NAMES
@@ -185,7 +185,8 @@ def test_resuming_a_run_stopped_while_clearing_its_parts_clears_them(tmp_path):
     assert (tmp_path / "run/individuals.parquet").read_bytes() == before
 
 
-@pytest.mark.parametrize("algorithm", ["paper", "nsga2", "random", "smsemoa", "agemoea2", "moead", "epscma"])
+#: orbitcma is resumed after a real kill in tests/test_orbit.py (its Newton projection makes a run slow).
+@pytest.mark.parametrize("algorithm", [name for name in registry.names() if name != "orbitcma"])
 def test_resuming_a_finished_run_changes_nothing(tmp_path, algorithm):
     run = brachiate.evolve(small(algorithm=algorithm), out=tmp_path / "run")
     before = {p: p.read_bytes() for p in (tmp_path / "run").rglob("*") if p.is_file()}

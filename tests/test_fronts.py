@@ -320,7 +320,7 @@ def test_the_fronts_search_and_epscma_minimise_one_objective():
 
     from brachiate.evolution import preset
     from brachiate.evolution.algorithms import EpsCMAAlgorithm
-    from brachiate.evolution.config import EpsCMA
+    from brachiate.evolution.algorithms.epscma import EpsCMA
 
     config = dataclasses.replace(preset("best"), epscma=EpsCMA(constraint="none"))
     algo = EpsCMAAlgorithm(config, brachiate.BrachiationProblem())

@@ -28,7 +28,7 @@ import numpy as np
 import brachiate
 from brachiate.evolution import preset
 from brachiate.evolution.algorithms import generation_rng
-from brachiate.evolution.config import EpsCMA
+from brachiate.evolution.algorithms.epscma import EpsCMA
 from brachiate.evolution.hv import hypervolume, normalise
 from brachiate.genome import random_population
 

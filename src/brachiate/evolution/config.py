@@ -27,6 +27,7 @@ from ..body import PRESETS as BODY_PRESETS
 from ..body import Body, BodyError
 from ..genome import BoundsError, GenomeBounds
 from ..simulation import Settings, SettingsError
+from . import registry
 from .operators import CROSSOVERS, MUTATIONS
 
 #: The sections every algorithm reads; each of the others is read by the algorithms that declare it
@@ -37,15 +38,11 @@ SHARED_SECTIONS = ("body", "simulation", "genome", "hypervolume", "budget")
 
 def algorithm_names() -> tuple[str, ...]:
     """Every algorithm's name, in the declared order: the registry's (`evolution.registry`)."""
-    from . import registry
-
     return registry.names()
 
 
 def algorithm_settings() -> dict[str, tuple[str, ...]]:
     """Each section that only some algorithms read (in `SECTIONS`'s order): the algorithms that declare it."""
-    from . import registry
-
     classes = registry.classes()
     for name, cls in classes.items():
         wrong = [s for s in cls.settings if s not in SECTIONS or s in SHARED_SECTIONS]
@@ -124,64 +121,6 @@ class Mutation:
     scale: float = field(default=0.05, metadata={"unit": "1", "doc": "step s.d. as a fraction of the gene's bounds"})
 
 
-@dataclass(frozen=True)
-class NSGA2:
-    """The ``[nsga2]`` section: the operators of the pymoo algorithms (pymoo's defaults), SBX crossover and
-    polynomial mutation. It configures nsga2, smsemoa, agemoea2 and moead: every algorithm whose class
-    declares it in its ``settings`` (`algorithm_settings`). It is named for the first of them, and keeps that
-    name because every run's config.toml holds it."""
-
-    crossover_prob: float = field(default=0.9, metadata={"unit": "1", "doc": "SBX probability per pair"})
-    crossover_eta: float = field(default=15.0, metadata={"unit": "1", "doc": "SBX distribution index"})
-    mutation_eta: float = field(default=20.0, metadata={"unit": "1", "doc": "polynomial mutation index"})
-
-    def check_options(self) -> None:
-        """ConfigError for an option out of its range (`validate` asks every section that has this method)."""
-        if not 0.0 <= self.crossover_prob <= 1.0:
-            raise ConfigError(f"[nsga2] crossover_prob must be within [0, 1], got {self.crossover_prob}")
-        if self.crossover_eta <= 0 or self.mutation_eta <= 0:
-            raise ConfigError("[nsga2] crossover_eta and mutation_eta must be > 0")
-
-
-CONSTRAINTS = ("none", "complete")
-
-
-@dataclass(frozen=True)
-class EpsCMA:
-    """ε-constraint CMA-ES restarts (algorithm epscma; evolution/algorithms/epscma.py, docs/optimisers.md)."""
-
-    popsize: int = field(default=14, metadata={"unit": "1", "doc": "genomes per CMA-ES iteration (λ)"})
-    sigma0: float = field(default=0.3, metadata={"unit": "1", "doc": "first step, as a fraction of each bound"})
-    sigma_restart: float = field(default=0.05, metadata={"unit": "1", "doc": "step of each restart"})
-    distance_share: float = field(default=0.5, metadata={
-        "unit": "1", "doc": "share of the generations that maximise distance alone, first"})
-    product_share: float = field(default=0.0, metadata={
-        "unit": "1", "doc": "share of the generations that maximise D/C x eta/(eta + 1 m/J), next"})
-    levels: int = field(default=4, metadata={"unit": "1", "doc": "distance levels of the ε ladder"})
-    bottom: float = field(default=0.9, metadata={"unit": "1", "doc": "lowest level, a fraction of 2 L x swings"})
-    top: float = field(default=0.985, metadata={"unit": "1", "doc": "highest level, a fraction of 2 L x swings"})
-    constraint: str = field(default="none", metadata={
-        "unit": "", "doc": "none | complete (a genome short of its swings is infeasible)"})
-
-    def check_options(self) -> None:
-        """ConfigError for an option out of its range (`validate` asks every section that has this method)."""
-        if not 2 <= self.popsize <= 10_000:
-            raise ConfigError(f"[epscma] popsize must lie within [2, 10000], got {self.popsize}")
-        for key in ("sigma0", "sigma_restart"):
-            if not 0.0 < getattr(self, key) <= 1.0:
-                raise ConfigError(f"[epscma] {key} must lie within (0, 1], got {getattr(self, key):g}")
-        for key in ("distance_share", "product_share"):
-            if not 0.0 <= getattr(self, key) <= 1.0:
-                raise ConfigError(f"[epscma] {key} must lie within [0, 1], got {getattr(self, key):g}")
-        if not 1 <= self.levels <= 1000:
-            raise ConfigError(f"[epscma] levels must lie within [1, 1000], got {self.levels}")
-        if not 0.0 < self.bottom <= self.top <= 1.0:
-            raise ConfigError(f"[epscma] bottom and top must satisfy 0 < bottom <= top <= 1, got {self.bottom:g}, "
-                              f"{self.top:g}")
-        if self.constraint not in CONSTRAINTS:
-            raise ConfigError(f"[epscma] constraint must be one of {', '.join(CONSTRAINTS)}, got {self.constraint!r}")
-
-
 BUDGET_UNITS = ("simulations", "distinct", "steps")
 
 
@@ -221,27 +160,12 @@ class Hypervolume:
     )
 
 
-@dataclass(frozen=True)
-class EvolveConfig:
-    """Everything that decides an evolution run; the same config and seed give the same run."""
+class _EvolveConfig:
+    """Everything that decides an evolution run; the same config and seed give the same run.
 
-    preset: str = "paper"
-    algorithm: str = "paper"
-    seed: int = 0
-    population: int = 100
-    generations: int = 53
-    body: Body = field(default_factory=Body)
-    simulation: Settings = field(default_factory=Settings)
-    genome: GenomeBounds = field(default_factory=GenomeBounds)
-    selection: Selection = field(default_factory=Selection)
-    crossover: Crossover = field(default_factory=Crossover)
-    mutation: Mutation = field(default_factory=Mutation)
-    nsga2: NSGA2 = field(default_factory=NSGA2)
-    epscma: EpsCMA = field(default_factory=EpsCMA)
-    hypervolume: Hypervolume = field(default_factory=Hypervolume)
-    budget: Budget = field(default_factory=Budget)
-    #: re-simulate the final population at dt/4 and take best.json from the confirmed (evolve --confirm-dt)
-    confirm_dt: bool = False
+    Its fields, in the order of config.toml: the top-level keys, the sections every reading shares, the
+    algorithms' own sections (`evolution.registry.sections`: nsga2, epscma, and whatever a new algorithm's
+    module brings), then hypervolume, budget and confirm_dt (`EvolveConfig`, made from `FIELDS`)."""
 
     def __post_init__(self) -> None:
         validate(self)  # a config out of range is never made, so the API refuses it as the CLI does
@@ -272,10 +196,39 @@ class EvolveConfig:
         return out
 
 
+def _section(kind: type) -> tuple:
+    return (kind, field(default_factory=kind))
+
+
+#: EvolveConfig's fields, by name: (type, default), in the order of config.toml; the algorithms' own
+#: sections, from their declarations, between the shared ones and [hypervolume].
+FIELDS = {
+    "preset": (str, "paper"),
+    "algorithm": (str, "paper"),
+    "seed": (int, 0),
+    "population": (int, 100),
+    "generations": (int, 53),
+    "body": _section(Body),
+    "simulation": _section(Settings),
+    "genome": _section(GenomeBounds),
+    "selection": _section(Selection),
+    "crossover": _section(Crossover),
+    "mutation": _section(Mutation),
+    **{name: _section(kind) for name, kind in registry.sections().items()},
+    "hypervolume": _section(Hypervolume),
+    "budget": _section(Budget),
+    #: re-simulate the final population at dt/4 and take best.json from the confirmed (evolve --confirm-dt)
+    "confirm_dt": (bool, False),
+}
+EvolveConfig = dataclasses.make_dataclass("EvolveConfig", [(name, *spec) for name, spec in FIELDS.items()],
+                                          bases=(_EvolveConfig,), frozen=True)
+EvolveConfig.__module__, EvolveConfig.__doc__ = __name__, _EvolveConfig.__doc__
+
+
 #: The sections of a config, by name, in the order of config.toml: the fields of EvolveConfig that are one.
 SECTIONS = {f.name: f.default_factory for f in fields(EvolveConfig) if f.default_factory is not dataclasses.MISSING}
-#: The sections of algorithms' own options (NSGA2, EpsCMA): those whose class checks its options (``check_options``).
-ALGORITHM_OPTIONS = tuple(name for name, cls in SECTIONS.items() if callable(getattr(cls, "check_options", None)))
+#: The sections of algorithms' own options (nsga2, epscma): those their modules declare (`registry.sections`).
+ALGORITHM_OPTIONS = tuple(registry.sections())
 TOP_KEYS = ("preset", "algorithm", "seed", "population", "generations", "confirm_dt")
 #: Keys a config.toml written by a run may hold beyond the settings.
 INFO_SECTIONS = ("versions",)
@@ -285,13 +238,13 @@ PRESET_NAMES = ("paper", "default", "gibbon", "best")
 #: (docs/optimisers.md, "The start from the orbit"; docs/best_preset.md): orbitcma, epscma's settings with
 #: "completes its swings" as a constraint and a fifth of the generations on distance alone.
 BEST_ALGORITHM = "orbitcma"
-BEST = EpsCMA(constraint="complete", distance_share=0.2)
+BEST = {"epscma": {"constraint": "complete", "distance_share": 0.2}}
 
 
 def preset(name: str) -> EvolveConfig:
     """The named preset's config."""
     if name == "best":
-        return EvolveConfig(preset="best", algorithm=BEST_ALGORITHM, epscma=BEST)
+        return _apply(EvolveConfig(preset="best", algorithm=BEST_ALGORITHM), BEST, "preset best")
     if name == "paper":
         return EvolveConfig(preset="paper")
     if name == "default":
@@ -410,12 +363,13 @@ def validate(config: EvolveConfig) -> EvolveConfig:
     if not 0.0 <= m.scale <= 1.0:
         raise ConfigError(f"[mutation] scale must lie within [0, 1] (of the bound width), got {m.scale:g}")
     for name in ALGORITHM_OPTIONS:  # the algorithms' own sections check their options themselves
-        getattr(config, name).check_options()
-    if "epscma" in algorithm_settings() and config.algorithm in algorithm_settings()["epscma"] \
-            and importlib.util.find_spec("cma") is None:
-        # an optional dependency (the study extra), as `make run` needs none; every CMA-ES algorithm reads [epscma]
-        raise ConfigError(f"algorithm {config.algorithm} needs the cma package: pip install 'cma>=4,<5' "
-                          "(or brachiate[study])")
+        try:
+            getattr(config, name).check_options()
+        except ValueError as e:
+            raise ConfigError(f"[{name}] {e}") from None
+    for module, install in registry.classes()[config.algorithm].needs.items():
+        if importlib.util.find_spec(module) is None:  # an optional dependency (cma: the study extra; `make run`)
+            raise ConfigError(f"algorithm {config.algorithm} needs the {module} package: pip install {install}")
     if config.hypervolume.efficiency_cap <= 0:
         raise ConfigError(f"[hypervolume] efficiency_cap must be > 0, got {config.hypervolume.efficiency_cap}")
     check_budget(config)

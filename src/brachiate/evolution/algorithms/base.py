@@ -10,14 +10,17 @@ checkpoint is plain data.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ...genome import random_population
 from .. import registry
-from ..config import EvolveConfig
 from ..problem import CARRIED, BrachiationProblem, selected_efficiency
 from ..selection import breeding_pool, elites, front_ranks
+
+if TYPE_CHECKING:  # config asks the registry for the algorithms' options when it is imported
+    from ..config import EvolveConfig
 
 N_ELITES = 2
 
@@ -84,7 +87,8 @@ class Algorithm:
 
     A concrete algorithm declares, as class attributes, what the registry (`evolution.registry`) builds every
     list of the algorithms from: ``name``, ``order`` and ``settings`` (the sections of the config it reads
-    beyond the shared ones); and how the run treats it: ``keeps_elites`` (the paper's two elites, copied
+    beyond the shared ones), with ``options`` (the sections it brings, each a frozen dataclass) and ``needs``
+    (the optional packages it imports); and how the run treats it: ``keeps_elites`` (the paper's two elites, copied
     unchanged, and a breeding pool; False where the population is what survives) and ``normalised``
     (whether it sees the normalised objectives, `BrachiationProblem.normalised`).
     """
@@ -92,6 +96,8 @@ class Algorithm:
     name: str = ""
     order: int = 0
     settings: tuple[str, ...] = ()
+    options: dict[str, type] = {}
+    needs: dict[str, str] = {}
     keeps_elites: bool = True
     #: sees the normalised objectives (distance / ceiling, η / (η + 1 m/J)): its hypervolume contributions,
     #: normalisation or decomposition must not see the 1e6 m/J that stands in for +inf

@@ -4,12 +4,55 @@ Algorithms); and its objective, `eps_constraint_fitness`, which the reference fr
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..config import EvolveConfig
 from ..problem import BrachiationProblem, normalise, selected_efficiency
 from ..registry import register
 from .base import N_ELITES, Algorithm, Population, _concat, _take, _trim, generation_rng, survivors
+
+if TYPE_CHECKING:  # config asks the registry for this module's options when it is imported
+    from ..config import EvolveConfig
+
+#: The values of ``[epscma] constraint``.
+CONSTRAINTS = ("none", "complete")
+
+
+@dataclass(frozen=True)
+class EpsCMA:
+    """The ``[epscma]`` section: ε-constraint CMA-ES restarts (algorithms epscma and orbitcma; docs/optimisers.md)."""
+
+    popsize: int = field(default=14, metadata={"unit": "1", "doc": "genomes per CMA-ES iteration (λ)"})
+    sigma0: float = field(default=0.3, metadata={"unit": "1", "doc": "first step, as a fraction of each bound"})
+    sigma_restart: float = field(default=0.05, metadata={"unit": "1", "doc": "step of each restart"})
+    distance_share: float = field(default=0.5, metadata={
+        "unit": "1", "doc": "share of the generations that maximise distance alone, first"})
+    product_share: float = field(default=0.0, metadata={
+        "unit": "1", "doc": "share of the generations that maximise D/C x eta/(eta + 1 m/J), next"})
+    levels: int = field(default=4, metadata={"unit": "1", "doc": "distance levels of the ε ladder"})
+    bottom: float = field(default=0.9, metadata={"unit": "1", "doc": "lowest level, a fraction of 2 L x swings"})
+    top: float = field(default=0.985, metadata={"unit": "1", "doc": "highest level, a fraction of 2 L x swings"})
+    constraint: str = field(default="none", metadata={
+        "unit": "", "doc": "none | complete (a genome short of its swings is infeasible)"})
+
+    def check_options(self) -> None:
+        """ValueError naming the option out of its range (`config.validate` adds the section's name)."""
+        if not 2 <= self.popsize <= 10_000:
+            raise ValueError(f"popsize must lie within [2, 10000], got {self.popsize}")
+        for key in ("sigma0", "sigma_restart"):
+            if not 0.0 < getattr(self, key) <= 1.0:
+                raise ValueError(f"{key} must lie within (0, 1], got {getattr(self, key):g}")
+        for key in ("distance_share", "product_share"):
+            if not 0.0 <= getattr(self, key) <= 1.0:
+                raise ValueError(f"{key} must lie within [0, 1], got {getattr(self, key):g}")
+        if not 1 <= self.levels <= 1000:
+            raise ValueError(f"levels must lie within [1, 1000], got {self.levels}")
+        if not 0.0 < self.bottom <= self.top <= 1.0:
+            raise ValueError(f"bottom and top must satisfy 0 < bottom <= top <= 1, got {self.bottom:g}, {self.top:g}")
+        if self.constraint not in CONSTRAINTS:
+            raise ValueError(f"constraint must be one of {', '.join(CONSTRAINTS)}, got {self.constraint!r}")
 
 
 class _Normal:
@@ -121,6 +164,8 @@ class EpsCMAAlgorithm(Algorithm):
     name = "epscma"
     order = 70
     settings = ("epscma",)
+    options = {"epscma": EpsCMA}
+    needs = {"cma": "'cma>=4,<5' (or brachiate[study])"}
     keeps_elites = False
 
     def __init__(self, config: EvolveConfig, problem: BrachiationProblem) -> None:

@@ -4,12 +4,33 @@ Not an algorithm itself: each pymoo algorithm is a module beside this one."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from ...genome import random_population
 from .. import pymoo_adapter
 from ..problem import CARRIED
 from .base import Algorithm, Population
+
+
+@dataclass(frozen=True)
+class NSGA2:
+    """The ``[nsga2]`` section: the operators of the pymoo algorithms (pymoo's defaults), SBX crossover and
+    polynomial mutation. It configures nsga2, smsemoa, agemoea2 and moead: every algorithm whose class
+    declares it in its ``settings`` (`config.algorithm_settings`). It is named for the first of them, and keeps
+    that name because every run's config.toml holds it."""
+
+    crossover_prob: float = field(default=0.9, metadata={"unit": "1", "doc": "SBX probability per pair"})
+    crossover_eta: float = field(default=15.0, metadata={"unit": "1", "doc": "SBX distribution index"})
+    mutation_eta: float = field(default=20.0, metadata={"unit": "1", "doc": "polynomial mutation index"})
+
+    def check_options(self) -> None:
+        """ValueError naming the option out of its range (`config.validate` adds the section's name)."""
+        if not 0.0 <= self.crossover_prob <= 1.0:
+            raise ValueError(f"crossover_prob must be within [0, 1], got {self.crossover_prob}")
+        if self.crossover_eta <= 0 or self.mutation_eta <= 0:
+            raise ValueError("crossover_eta and mutation_eta must be > 0")
 
 
 class PymooAlgorithm(Algorithm):
@@ -21,6 +42,7 @@ class PymooAlgorithm(Algorithm):
     """
 
     settings = ("nsga2",)
+    options = {"nsga2": NSGA2}
     keeps_elites = False
     STATE: tuple[str, ...] = ("rank", "crowding")
 
