@@ -220,11 +220,32 @@ def test_report_html_animates_any_front_member_with_no_request(finished_run, bro
     row = page.evaluate(f"{view}.selected")
     assert table["rank"][row] == 1
     assert float(page.locator(".bl-distance").get_attribute("data-value")) == table["distance"][row]
+    still = page.evaluate("document.querySelector('canvas.bl-player').toDataURL()")
     page.click(".bl-play")
     page.wait_for_function(f"{view}.frame > 3", timeout=10000)
+    assert page.evaluate("document.querySelector('canvas.bl-player').toDataURL()") != still  # brachiator.js drew
     page.close()
     assert not errors, errors
     assert [u for u in requests if not u.startswith("data:")] == [url], requests
+
+
+def test_the_brachiator_is_drawn_by_one_script_in_both_players():
+    """templates/brachiator.js draws the brachiator: inline in the linked view's fragment (the explorer, the
+    notebook, the report's scatter) and included by Jinja2 in the report's player; no other template draws it."""
+    from brachiate.analysis import linked, report
+
+    templates = Path(linked.__file__).parent / "templates"
+    drawing = (templates / "brachiator.js").read_text(encoding="utf-8")
+    assert "window.brachiateDraw = " in drawing
+    assert report.environment().get_template("brachiator.js").render() == drawing  # included as it is
+    assert '<script>{% include "brachiator.js" %}</script>' in (templates / "run.html").read_text(encoding="utf-8")
+    assert drawing in linked.fragment({"name": "x"})
+    for p in templates.iterdir():
+        if p.name != "brachiator.js":
+            text = p.read_text(encoding="utf-8")
+            assert "Math.sin(" not in text and ".arc(" not in text and "getContext" not in text, p.name
+    for name in ("linked.js", "run.html"):
+        assert "window.brachiateDraw(canvas, {" in (templates / name).read_text(encoding="utf-8"), name
 
 
 def test_the_notebook_shows_the_same_fragment(stopped_run):

@@ -9,7 +9,8 @@ One HTML fragment (markup, its data as JSON, and its script, all inline) serves 
   `REPORT_BUDGET` bytes, so that a click animates any of them with no server and no request;
 - a notebook (`RunData._repr_html_`) shows the report's fragment inline.
 
-The fragment loads nothing: its script is `templates/linked.js` of this package, its style
+The fragment loads nothing: its script is `templates/linked.js` of this package (which draws the brachiator
+with `templates/brachiator.js`, as the report's player does), its style
 `templates/linked.css`, both inline. This module reads no run folder (it takes a run's columns), so
 that `analysis.data` can use it.
 """
@@ -178,7 +179,7 @@ def fragment(data: dict, *, uid: str | None = None) -> str:
         f'<div class="brachiate-linked" id="{uid}"></div>\n'
         f'<style>{_asset("linked.css")}</style>\n'
         f'<script type="application/json" id="{uid}-data">{text}</script>\n'
-        f'<script>{_asset("linked.js")}\nwindow.brachiateLinked.mount("{uid}");</script>\n'
+        f'<script>{_asset("brachiator.js")}\n{_asset("linked.js")}\nwindow.brachiateLinked.mount("{uid}");</script>\n'
     )
 
 

@@ -252,34 +252,13 @@
       const speed = el("select", { class: "bl-speed" }, bar);
       for (const s of [0.25, 0.5, 1, 2, 4]) { const o = el("option", { value: s }, speed, `${s}×`); if (s === 1) o.selected = true; }
       state.speed = 1;
-      const ctx = canvas.getContext("2d");
-      const L = b.body.arm_length, l = b.body.torso_length;
       function draw() {
         const i = state.frame, sw = tr.swing[i], h = b.handholds[sw];
-        const ps = tr.phi_s[i], th = tr.theta[i], pf = tr.phi_f[i];
-        const sx = h + L * Math.sin(ps), sy = -L * Math.cos(ps);
-        const fx = sx - L * Math.sin(pf), fy = sy + L * Math.cos(pf);
-        const px = sx + l * Math.sin(th), py = sy - l * Math.cos(th);
-        const scale = canvas.height / (2 * L + 0.6), cx = canvas.width / 2, top = 0.3 * scale;
-        const X = x => cx + (x - h) * scale, Y = y => top - y * scale;
-        ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, canvas.width, canvas.height);
-        ctx.strokeStyle = "#555"; ctx.lineWidth = 4;
-        ctx.beginPath(); ctx.moveTo(0, Y(0)); ctx.lineTo(canvas.width, Y(0)); ctx.stroke();
-        ctx.fillStyle = "#000";
-        for (const x of b.handholds) {
-          const u = X(x);
-          if (u < -10 || u > canvas.width + 10) continue;
-          ctx.beginPath(); ctx.moveTo(u - 6, Y(0) + 2); ctx.lineTo(u + 6, Y(0) + 2); ctx.lineTo(u, Y(0) + 12); ctx.fill();
-        }
-        function seg(ax, ay, bx, by, c, w) {
-          ctx.strokeStyle = c; ctx.lineWidth = w; ctx.lineCap = "round";
-          ctx.beginPath(); ctx.moveTo(X(ax), Y(ay)); ctx.lineTo(X(bx), Y(by)); ctx.stroke();
-        }
-        seg(h, 0, sx, sy, "#1f77b4", 5); seg(sx, sy, fx, fy, "#17becf", 5); seg(sx, sy, px, py, "#ff7f0e", 10);
-        ctx.fillStyle = "#000"; ctx.beginPath(); ctx.arc(X(sx), Y(sy), 4, 0, 2 * Math.PI); ctx.fill();
-        ctx.font = "14px monospace";
-        ctx.fillText(`t = ${tr.t[i].toFixed(2)} s   swing ${sw + 1}   distance ${(h - b.handholds[0]).toFixed(2)} m`,
-                     10, canvas.height - 12);
+        window.brachiateDraw(canvas, {
+          arm_length: b.body.arm_length, torso_length: b.body.torso_length, hold: h, phi_s: tr.phi_s[i],
+          theta: tr.theta[i], phi_f: tr.phi_f[i], handholds: b.handholds, follow: "hold",
+          caption: `t = ${tr.t[i].toFixed(2)} s   swing ${sw + 1}   distance ${(h - b.handholds[0]).toFixed(2)} m`,
+        });
         scrub.value = String(i);
         for (const c of cursors) c();
       }
