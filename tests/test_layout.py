@@ -7,6 +7,7 @@ genome through `brachiate.genome.split` and its views, never by a literal offset
 from __future__ import annotations
 
 import ast
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,6 +167,26 @@ def test_each_flat_vector_is_numbered_from_its_declaration(layout, fields, names
     prefix = "STOP" if layout is dyn.Stop else layout.__name__
     for f in layout:
         assert type(getattr(dyn, f"{prefix}_{f.name}")) is int and getattr(dyn, f"{prefix}_{f.name}") == f
+
+
+def test_the_crossings_and_the_grab_and_trajectory_columns_are_numbered_from_their_lists():
+    """The crossings a step locates (dynamics.Crossing: the events, then the kinks) and the columns of a grab
+    record (G) and a trajectory sample (T) are IntEnums of one list of names each; no kernel numbers them by
+    hand (a constant EV_GRAB = 0, a column grabs[i, 2])."""
+    import re
+
+    assert [c.name.lower() for c in dyn.Crossing] == [name for name, _, _ in dyn.CROSSINGS]
+    assert [int(c) for c in dyn.Crossing] == list(range(len(dyn.CROSSINGS)))
+    assert [c.name for c in dyn.Crossing][: dyn.N_EVENTS] == ["GRAB", "INVERTED", "CEILING"]
+    assert all(c.name.startswith("KINK") for c in dyn.Crossing if c >= dyn.N_EVENTS)
+    for layout, names in ((dyn.G, dyn.G_NAMES), (dyn.T, dyn.T_NAMES)):
+        assert tuple(f.name.lower() for f in layout) == names and [int(f) for f in layout] == list(range(len(names)))
+    src = Path(dyn.__file__).parent
+    for name in ("dynamics.py", "lanes.py", "gpu.py", "simulation.py"):
+        text = (src / name).read_text(encoding="utf-8")
+        assert not re.findall(r"^(?:EV|KINK)_[A-Z_]+ = \d", text, re.M), name
+        assert not re.findall(r"\b(?:grabs|traj|rows)\[[^\]\n]*,\s*\d+\]", text), name
+        assert not re.findall(r"\bwhich [!=]= \d", text), name
 
 
 def test_numba_compiles_a_dynamics_offset_as_its_integer():

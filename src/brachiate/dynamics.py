@@ -153,8 +153,12 @@ globals().update({f"{prefix}_{f.name}": int(f) for prefix, layout in (("K", K), 
 # --- one grab record (a row of `grabs`) and one trajectory sample (a row of `traj`) ---------------------------
 G_NAMES = ("t", "x", "alpha", "theta", "omega")  # simulation.Grab's fields
 G_SIZE = len(G_NAMES)
+#: A grab record's columns (``grabs[i, G.ALPHA]``).
+G = IntEnum("G", [(name.upper(), i) for i, name in enumerate(G_NAMES)], module=__name__)
 T_NAMES = ("t", "hold") + Y_NAMES + ("swing",)  # the handhold's x, then the state y
 T_SIZE = len(T_NAMES)
+#: A trajectory sample's columns (``traj[row, T.PHI_S]``).
+T = IntEnum("T", [(name.upper(), i) for i, name in enumerate(T_NAMES)], module=__name__)
 
 _ROOT_ITERS = 80
 _PI = math.pi
@@ -431,38 +435,44 @@ def motor_power(genome, offset, seg, u, w_arm, w_torso):
     return torque(genome, offset, seg, u) * (w_arm - w_torso)
 
 
-# Crossings located inside a step: the events (g crossing from one sign to the
-# other) and the kinks of the energy integrand (a motor's power changing sign).
-EV_GRAB = 0  # free hand height L (cos φf − cos φs): from < 0 to ≥ 0
-EV_INVERTED = 1  # cos θ (hip above shoulder when < 0): from ≥ 0 to < 0
-EV_CEILING = 2  # cos φs (shoulder above ceiling when < 0): from ≥ 0 to < 0
-KINK_A = 3  # motor A's power τA (ω_s − ω_t) changes sign
-KINK_B = 4  # motor B's power τB (ω_f − ω_t) changes sign
+#: The crossings located inside a step, offsets Crossing (``locate_crossing(Crossing.GRAB, …)``): first the
+#: events (their function g crossing from one sign to the other), then the kinks of the energy integrand (a
+#: motor's power changing sign); the unit is g's.
+CROSSINGS = (
+    ("grab", "m", "free hand height L (cos φf − cos φs): from < 0 to ≥ 0"),
+    ("inverted", "1", "cos θ (hip above shoulder when < 0): from ≥ 0 to < 0"),
+    ("ceiling", "1", "cos φs (shoulder above ceiling when < 0): from ≥ 0 to < 0"),
+    ("kink_a", "W", "motor A's power τA (ω_s − ω_t) changes sign"),
+    ("kink_b", "W", "motor B's power τB (ω_f − ω_t) changes sign"),
+)
+Crossing = _layout("Crossing", CROSSINGS)
+#: The events are the crossings before the first kink: Crossing 0, …, N_EVENTS − 1.
+N_EVENTS = int(Crossing.KINK_A)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def event_value(which, L, cp, ct, cf):
     """The event function from the cosines of φs, θ, φf."""
-    if which == EV_GRAB:
+    if which == Crossing.GRAB:
         return L * (cf - cp)
-    if which == EV_INVERTED:
+    if which == Crossing.INVERTED:
         return ct
     return cp
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def event_reached(which, g):
-    if which == EV_GRAB:
+    if which == Crossing.GRAB:
         return g >= 0.0
     return g < 0.0
 
 
 @njit(cache=True, error_model="numpy")
 def _crossing_value(which, k, genome, n, spk, dt, h, y):
-    if which == KINK_A or which == KINK_B:
+    if which == Crossing.KINK_A or which == Crossing.KINK_B:
         seg = n // spk
         u = (n - seg * spk) / spk + (h / dt) / spk
-        if which == KINK_A:
+        if which == Crossing.KINK_A:
             return motor_power(genome, Gene.A0, seg, u, y[3], y[4])
         return motor_power(genome, Gene.B0, seg, u, y[5], y[4])
     return event_value(which, k[K.L], math.cos(y[0]), math.cos(y[1]), math.cos(y[2]))
@@ -480,7 +490,7 @@ def locate_crossing(which, k, genome, n, spk, dt, h, y, trig, g0, g1):
     1e-15 dt; kinks, which only split the energy quadrature (an error δ in
     the kink costs O(δ²) energy), to 1e-8 dt.
     """
-    kink = which == KINK_A or which == KINK_B
+    kink = which == Crossing.KINK_A or which == Crossing.KINK_B
     tol = (1e-8 if kink else 1e-15) * dt
     a = 0.0
     b = h
@@ -554,10 +564,10 @@ def _energy_across_kinks(k, genome, n, spk, dt, h, y, trig, y1, kinks, powers):
     c2 = h
     # np.int64(...): a plain integer, not a literal, so locate_crossing is compiled once for all events
     if kink_a:
-        c1, e = locate_crossing(np.int64(KINK_A), k, genome, n, spk, dt, h, y, trig, pa0, pa1)
+        c1, e = locate_crossing(np.int64(Crossing.KINK_A), k, genome, n, spk, dt, h, y, trig, pa0, pa1)
         evals += e
     if kink_b:
-        c2, e = locate_crossing(np.int64(KINK_B), k, genome, n, spk, dt, h, y, trig, pb0, pb1)
+        c2, e = locate_crossing(np.int64(Crossing.KINK_B), k, genome, n, spk, dt, h, y, trig, pb0, pb1)
         evals += e
     if c2 < c1:
         c1, c2 = c2, c1

@@ -61,16 +61,17 @@ from numba import njit, types
 from . import dynamics as dyn
 from . import jitcache
 from .dynamics import (
-    EV_CEILING,
-    EV_GRAB,
-    EV_INVERTED,
     G_SIZE,
+    N_EVENTS,
     T_SIZE,
+    Crossing,
+    G,
     Gene,
     K,
     R,
     S,
     Stop,
+    T,
     select,
 )
 
@@ -231,7 +232,7 @@ def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
 
     below = below_f != 0.0
     _, cp1, _, ct1, _, cf1 = trig1
-    g1 = L * (cf1 - cp1)  # dyn.event_value(EV_GRAB, …)
+    g1 = L * (cf1 - cp1)  # dyn.event_value(Crossing.GRAB, …)
     event = (below & (g1 >= 0.0)) | (ct1 < 0.0) | (cp1 < 0.0)
     # dyn.step_energy's test: a motor's power changed sign over the step (rates: y[3] ωs, y[4] ωt, y[5] ωf)
     kink = (((ta0 * (y[3] - y[4])) * (ta2 * (y1[3] - y1[4])) < 0.0)
@@ -267,16 +268,16 @@ def _record(traj, row, t, hold, y, swing):
     """Row `row` of the trajectory (dyn.T_NAMES) from time t, the handhold's x and state y, if there is room;
     returns the next row."""
     if row < traj.shape[0]:
-        traj[row, 0] = t
-        traj[row, 1] = hold
-        traj[row, 2] = y[0]
-        traj[row, 3] = y[1]
-        traj[row, 4] = y[2]
-        traj[row, 5] = y[3]
-        traj[row, 6] = y[4]
-        traj[row, 7] = y[5]
-        traj[row, 8] = y[6]
-        traj[row, 9] = swing
+        traj[row, T.T] = t
+        traj[row, T.HOLD] = hold
+        traj[row, T.PHI_S] = y[0]
+        traj[row, T.THETA] = y[1]
+        traj[row, T.PHI_F] = y[2]
+        traj[row, T.W_S] = y[3]
+        traj[row, T.W_T] = y[4]
+        traj[row, T.W_F] = y[5]
+        traj[row, T.ENERGY] = y[6]
+        traj[row, T.SWING] = swing
         return row + 1
     return row
 
@@ -365,7 +366,7 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     z[Z.CT * stride + j] = ct
     z[Z.SF * stride + j] = sf
     z[Z.CF * stride + j] = cf
-    z[Z.BELOW * stride + j] = 1.0 if dyn.event_value(EV_GRAB, k[K.L], cp, ct, cf) < 0.0 else 0.0
+    z[Z.BELOW * stride + j] = 1.0 if dyn.event_value(Crossing.GRAB, k[K.L], cp, ct, cf) < 0.0 else 0.0
     _set_torque_line(z, j, stride, genome, np.int64(0))
     if steps_max <= 0:
         _finish(z, j, stride, result, np.int64(Stop.TIMEOUT), t_start)
@@ -448,7 +449,7 @@ def _plain_step(z, j, stride, genome, s, traj, result, L, y1, trig1, evals):
     rec_every = np.int64(s[S.RECORD_EVERY])
     n = np.int64(z[Z.N * stride + j]) + 1
     _, cp1, _, _, _, cf1 = trig1
-    below = (z[Z.BELOW * stride + j] != 0.0) | (L * (cf1 - cp1) < 0.0)  # dyn.event_value(EV_GRAB, …) < 0
+    below = (z[Z.BELOW * stride + j] != 0.0) | (L * (cf1 - cp1) < 0.0)  # dyn.event_value(Crossing.GRAB, …) < 0
     z[Z.STEPS * stride + j] += evals
     _put_state(z, j, stride, 0, y1, trig1)
     z[Z.BELOW * stride + j] = select(below, 1.0, 0.0)
@@ -490,25 +491,25 @@ def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
-    """Which event (dyn.EV_*) the step from y to the end with sines and cosines trig1 reaches first, and the
-    step length to it. Counts the root finder's RK4 steps in Z.STEPS."""
+    """Which event (a `dyn.Crossing` below N_EVENTS) the step from y to the end with sines and cosines trig1
+    reaches first, and the step length to it. Counts the root finder's RK4 steps in Z.STEPS."""
     below = z[Z.BELOW * stride + j] != 0.0
     L = k[K.L]
     _, cp, _, ct, _, cf = trig
     _, cp1, _, ct1, _, cf1 = trig1
     best = -1
     h_best = 2.0 * dt
-    for which in range(3):
+    for which in range(N_EVENTS):
         g1 = dyn.event_value(which, L, cp1, ct1, cf1)
         if not dyn.event_reached(which, g1):
             continue
-        if which == EV_GRAB and not below:
+        if which == Crossing.GRAB and not below:
             continue
         g0 = dyn.event_value(which, L, cp, ct, cf)
         h_ev, ev = dyn.locate_crossing(which, k, genome, n, spk, dt, dt, y, trig, g0, g1)
         z[Z.STEPS * stride + j] += ev
         # Ties go to the stops, which come after the grab in this order.
-        if h_ev < h_best or (h_ev == h_best and which != EV_GRAB):
+        if h_ev < h_best or (h_ev == h_best and which != Crossing.GRAB):
             h_best = h_ev
             best = which
     return best, h_best
@@ -518,9 +519,9 @@ def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
 def _stop_of(which, y_ev):
     """The stop (a `dyn.Stop`) that event `which` at state y_ev is, or -1 for a grab: a grab whose pose is
     inverted or over the ceiling is that stop instead. Branch-free (selects), as it is inlined."""
-    grab = which == EV_GRAB
-    inverted = (which == EV_INVERTED) | (grab & (math.cos(y_ev[1]) < 0.0))
-    ceiling = (which == EV_CEILING) | (grab & (not (math.cos(y_ev[1]) < 0.0)) & (math.cos(y_ev[0]) < 0.0))
+    grab = which == Crossing.GRAB
+    inverted = (which == Crossing.INVERTED) | (grab & (math.cos(y_ev[1]) < 0.0))
+    ceiling = (which == Crossing.CEILING) | (grab & (not (math.cos(y_ev[1]) < 0.0)) & (math.cos(y_ev[0]) < 0.0))
     return select(inverted, np.int64(Stop.INVERTED), select(ceiling, np.int64(Stop.CEILING), np.int64(-1)))
 
 
@@ -542,11 +543,11 @@ def _grab(z, j, stride, genome, k, s, grabs, traj, result, y_ev, t_ev):
     swings = np.int64(z[Z.SWINGS * stride + j]) + 1
     _add_to_periodicity(z, j, stride, alpha, th, wt)
     if swings - 1 < grabs.shape[0]:
-        grabs[swings - 1, 0] = t_ev
-        grabs[swings - 1, 1] = x_new
-        grabs[swings - 1, 2] = alpha
-        grabs[swings - 1, 3] = th
-        grabs[swings - 1, 4] = wt
+        grabs[swings - 1, G.T] = t_ev
+        grabs[swings - 1, G.X] = x_new
+        grabs[swings - 1, G.ALPHA] = alpha
+        grabs[swings - 1, G.THETA] = th
+        grabs[swings - 1, G.OMEGA] = wt
     z[Z.HOLD * stride + j] = x_new
     z[Z.SWINGS * stride + j] = swings
     z[Z.E_GRAB * stride + j] = en

@@ -386,16 +386,16 @@ def _result(g, body, settings, r, grabs, traj) -> Result:
     if traj is not None:
         rows = traj[: int(r[dyn.R.TRAJ_ROWS])]
         trajectory = Trajectory(
-            t=rows[:, 0].copy(),
-            hold=rows[:, 1].copy(),
-            phi_s=rows[:, 2].copy(),
-            theta=rows[:, 3].copy(),
-            phi_f=rows[:, 4].copy(),
-            omega_s=rows[:, 5].copy(),
-            omega_t=rows[:, 6].copy(),
-            omega_f=rows[:, 7].copy(),
-            energy=rows[:, 8].copy(),
-            swing=rows[:, 9].astype(np.int64),
+            t=rows[:, dyn.T.T].copy(),
+            hold=rows[:, dyn.T.HOLD].copy(),
+            phi_s=rows[:, dyn.T.PHI_S].copy(),
+            theta=rows[:, dyn.T.THETA].copy(),
+            phi_f=rows[:, dyn.T.PHI_F].copy(),
+            omega_s=rows[:, dyn.T.W_S].copy(),
+            omega_t=rows[:, dyn.T.W_T].copy(),
+            omega_f=rows[:, dyn.T.W_F].copy(),
+            energy=rows[:, dyn.T.ENERGY].copy(),
+            swing=rows[:, dyn.T.SWING].astype(np.int64),
         )
     row = _measures(r[None, :], body)
     return Result(
