@@ -98,3 +98,26 @@ def test_projecting_a_front_gaits_start_onto_its_fixed_point_leaves_its_efficien
     assert r.projected_periodicity > 1e6 * r.paper
     assert r.projected_efficiency == pytest.approx(c["efficiency"][i], rel=1e-3)
     assert not r.follows and 0 < r.within < 1  # the genome's own run drifts off its unstable orbit
+
+
+def test_an_orbit_s_points_are_one_run_of_its_swings_with_the_bits_of_the_return_map(monkeypatch):
+    """`_orbit_points` takes the k points of a period-k orbit from one run of k − 1 swings (`grab_states`),
+    which gives the same bits as k − 1 swings of the return map P, each started from the last grab state."""
+    from brachiate import return_map
+    from brachiate.analysis.fronts import load_front
+    from brachiate.genome import split, torques
+    from brachiate.orbit_periodicity import _orbit_points
+
+    f = load_front(ROOT / "results" / "fronts" / "torque_max_1.parquet")
+    c = f.columns
+    g = f.X[int(np.flatnonzero(c["complete"])[np.argmax(c["efficiency"][c["complete"]])])]
+    x, tq, k = split(g).start, torques(g), 4
+    chained = [np.asarray(x, float)]
+    for _ in range(k - 1):
+        chained.append(return_map.swing(chained[-1], tq, body=f.body, settings=f.settings).state)
+    runs = []
+    simulate = return_map.simulate
+    monkeypatch.setattr(return_map, "simulate", lambda *a, **kw: runs.append(1) or simulate(*a, **kw))
+    points = _orbit_points(x, k, tq, f.body, f.settings)
+    assert np.array_equal(points, np.vstack(chained)) and len(runs) == 1
+    assert np.array_equal(_orbit_points(x, 1, tq, f.body, f.settings), [x])

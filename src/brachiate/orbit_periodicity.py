@@ -27,7 +27,7 @@ from .body import Body, get_body
 from .genome import split
 from .genome import torques as torques_of
 from .periodicity import STEADY_K, follows_orbit, from_states, orbit_periodicity
-from .return_map import SwingFailed, best_period, fixed_points_of, periodic_orbit, swing
+from .return_map import SwingFailed, best_period, fixed_points_of, grab_states, periodic_orbit
 from .simulation import Settings, as_genome, simulate
 
 #: The longest period looked for.
@@ -76,14 +76,16 @@ def _states(run, start) -> np.ndarray:
 
 
 def _orbit_points(x, k: int, torques, body, settings) -> np.ndarray:
-    """o_0 = x, o_{i+1} = P(o_i): the k grab states of a period-k orbit through x."""
-    pts = [np.asarray(x, float)]
-    for _ in range(k - 1):
-        out = swing(pts[-1], torques, body=body, settings=settings)
-        if not out.ok:
-            raise SwingFailed(out.stop_reason)
-        pts.append(out.state)
-    return np.vstack(pts)
+    """o_0 = x, o_{i+1} = P(o_i): the k grab states of a period-k orbit through x, from one run of k − 1
+    swings (`grab_states`: the same bits as k − 1 swings of P, each from the last grab state); SwingFailed
+    if the run stops before."""
+    x = np.asarray(x, float)
+    if k == 1:
+        return x[None, :]
+    grabs = grab_states(x, torques, body=body, settings=settings, swings=k - 1)
+    if len(grabs) < k - 1:
+        raise SwingFailed(f"the run from the orbit's point stopped after {len(grabs)} of {k - 1} swings")
+    return np.vstack([x, grabs])
 
 
 def read_gait(genome, *, body: str | Body = "paper", settings: Settings | None = None, kmax: int = KMAX,
