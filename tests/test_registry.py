@@ -218,3 +218,20 @@ def test_an_algorithm_s_own_options_are_checked_by_their_section():
             options.check_options()
         with pytest.raises(ConfigError, match=rf"^\[{section}\] {key} must"):
             EvolveConfig(**{section: options})
+
+
+def test_the_checkpoint_s_state_columns_come_from_the_algorithms_declarations():
+    """A pymoo algorithm's checkpoint keeps the attributes of its class's STATE as columns NAME_ATTRIBUTE
+    (`state_columns`), and the checkpoint's schema of them is built from the registry, not from a list of
+    names; an algorithm that keeps no column adds none."""
+    import numpy as np
+    import pyarrow as pa
+
+    from brachiate.evolution.tables import EXTRA_SCHEMA
+
+    assert EXTRA_SCHEMA == {"nsga2_rank": pa.int64(), "nsga2_crowding": pa.float64(), "smsemoa_rank": pa.int64(),
+                            "agemoea2_rank": pa.int64(), "agemoea2_crowding": pa.float64()}
+    for name, cls in registry.classes().items():
+        assert set(cls.state_columns()) == {f"{name}_{a}" for a in getattr(cls, "STATE", ())}, name
+    assert registry.classes()["moead"].state_columns() == {} == registry.classes()["paper"].state_columns()
+    assert registry.classes()["nsga2"].state_columns()["nsga2_crowding"] is np.float64

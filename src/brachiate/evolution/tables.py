@@ -15,7 +15,7 @@ from .. import runs
 from ..genome import GENE_NAMES
 from ..simulation import MEASURES as SIMULATION_MEASURES
 from ..simulation import Measure
-from .algorithms import Population
+from .algorithms import ALGORITHM_CLASSES, Population
 from .problem import MEASURES
 
 #: How a stored measure is held in memory, by its dtype: integers as int64, strings as objects.
@@ -45,9 +45,10 @@ INDIVIDUAL_SCHEMA = pa.schema(
         ("steps", pa.int64()),
     ]
 )
-#: The checkpoint's columns of algorithm state: what each pymoo algorithm's mating or survival reads back.
-EXTRA_SCHEMA = {f"{name}_{attr}": t for name in ("nsga2", "smsemoa", "agemoea2")
-                for attr, t in (("rank", pa.int64()), ("crowding", pa.float64()))}
+#: The checkpoint's columns of algorithm state (what a pymoo algorithm's mating or survival reads back): each
+#: algorithm's `state_columns`, in the registry's order.
+EXTRA_SCHEMA = {name: pa.from_numpy_dtype(t) for cls in ALGORITHM_CLASSES.values()
+                for name, t in cls.state_columns().items()}
 
 #: The columns of a check at dt/4 (`brachiate.evolution.confirm.confirm`; `confirmed`: the same swings, stop
 #: reason and distance), in front.parquet and in the reference fronts (`brachiate.analysis.fronts`).

@@ -107,6 +107,12 @@ class Algorithm:
         self.config = config
         self.problem = problem
 
+    @classmethod
+    def state_columns(cls) -> dict[str, type]:
+        """The columns of its population (`Population.extra`, by name, each its numpy type) that hold the state
+        it needs to resume, which the checkpoint keeps (`tables.EXTRA_SCHEMA`); none by default."""
+        return {}
+
     def _select(self, pop: Population) -> Population:
         return _select(pop, self.config, self.keeps_elites)
 

@@ -33,6 +33,10 @@ class NSGA2:
             raise ValueError("crossover_eta and mutation_eta must be > 0")
 
 
+#: The types of the individual attributes a pymoo algorithm's checkpoint may keep (`PymooAlgorithm.STATE`).
+STATE_TYPES = {"rank": np.int64, "crowding": np.float64}
+
+
 class PymooAlgorithm(Algorithm):
     """A pymoo algorithm driven one generation at a time (ask and tell, through `pymoo_adapter`).
 
@@ -45,6 +49,11 @@ class PymooAlgorithm(Algorithm):
     options = {"nsga2": NSGA2}
     keeps_elites = False
     STATE: tuple[str, ...] = ("rank", "crowding")
+
+    @classmethod
+    def state_columns(cls) -> dict[str, type]:
+        """The checkpoint's columns of this algorithm's state, ``{name}_{attribute}`` for each of `STATE`."""
+        return {f"{cls.name}_{attr}": STATE_TYPES[attr] for attr in cls.STATE}
 
     def _make(self, X0: np.ndarray, crossover, mutation):
         raise NotImplementedError
@@ -74,7 +83,7 @@ class PymooAlgorithm(Algorithm):
         for attr in self.STATE:
             v = p.get(attr)
             if v is not None and all(x is not None for x in v):
-                extra[f"{self.name}_{attr}"] = np.asarray(v, dtype=np.int64 if attr == "rank" else float)
+                extra[f"{self.name}_{attr}"] = np.asarray(v, dtype=STATE_TYPES[attr])
         pop = Population(
             X=np.asarray(p.get("X"), dtype=float),
             measures={k: np.asarray(p.get(k)) for k in CARRIED},
