@@ -239,3 +239,16 @@ def test_the_inner_layer_check_finds_an_upward_import():
     assert "evolution.checkpoint" in imports("evolution.run")  # allowed: downward
     with pytest.raises(AssertionError, match="no layer"):
         _inner_layer("analysis", "no_such_module")
+
+
+def test_the_architecture_page_says_once_where_each_kind_of_change_goes():
+    """docs/architecture.md, "Where a change goes": one entry for each kind of change (an algorithm, a claim,
+    a measure, a figure, a study, a stop rule), and no second entry for one elsewhere on the page."""
+    import re
+
+    page = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    where = page.partition("## Where a change goes")[2].partition("\n## ")[0]
+    entries = re.findall(r"^- \*\*A new ([a-z ]+?)\*\*", where, re.M)
+    everywhere = re.findall(r"^- \*\*A new ([a-z ]+?)\*\*", page, re.M)
+    for kind in ("algorithm", "claim of the paper", "measure", "figure", "study", "stop rule"):
+        assert entries.count(kind) == 1 == everywhere.count(kind), (kind, entries, everywhere)
