@@ -55,7 +55,7 @@ def algorithm_settings() -> dict[str, tuple[str, ...]]:
 
 def __getattr__(name: str):
     """``ALGORITHMS`` (`algorithm_names`) and ``ALGORITHM_SETTINGS`` (`algorithm_settings`), built from the
-    algorithms' declarations when first asked for, as the algorithms import this module."""
+    algorithms' declarations each time they are asked for (the registry's, whatever has been declared since)."""
     if name == "ALGORITHMS":
         return algorithm_names()
     if name == "ALGORITHM_SETTINGS":
