@@ -4,12 +4,37 @@ Not an algorithm itself: each pymoo algorithm is a module beside this one."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from ...genome import random_population
 from .. import pymoo_adapter
 from ..problem import CARRIED
 from .base import Algorithm, Population
+
+
+@dataclass(frozen=True)
+class NSGA2:
+    """The ``[nsga2]`` section: the operators of the pymoo algorithms (pymoo's defaults), SBX crossover and
+    polynomial mutation. It configures nsga2, smsemoa, agemoea2 and moead: every algorithm whose class
+    declares it in its ``settings`` (`config.algorithm_settings`). It is named for the first of them, and keeps
+    that name because every run's config.toml holds it."""
+
+    crossover_prob: float = field(default=0.9, metadata={"unit": "1", "doc": "SBX probability per pair"})
+    crossover_eta: float = field(default=15.0, metadata={"unit": "1", "doc": "SBX distribution index"})
+    mutation_eta: float = field(default=20.0, metadata={"unit": "1", "doc": "polynomial mutation index"})
+
+    def check_options(self) -> None:
+        """ValueError naming the option out of its range (`config.validate` adds the section's name)."""
+        if not 0.0 <= self.crossover_prob <= 1.0:
+            raise ValueError(f"crossover_prob must be within [0, 1], got {self.crossover_prob}")
+        if self.crossover_eta <= 0 or self.mutation_eta <= 0:
+            raise ValueError("crossover_eta and mutation_eta must be > 0")
+
+
+#: The types of the individual attributes a pymoo algorithm's checkpoint may keep (`PymooAlgorithm.STATE`).
+STATE_TYPES = {"rank": np.int64, "crowding": np.float64}
 
 
 class PymooAlgorithm(Algorithm):
@@ -21,8 +46,14 @@ class PymooAlgorithm(Algorithm):
     """
 
     settings = ("nsga2",)
+    options = {"nsga2": NSGA2}
     keeps_elites = False
     STATE: tuple[str, ...] = ("rank", "crowding")
+
+    @classmethod
+    def state_columns(cls) -> dict[str, type]:
+        """The checkpoint's columns of this algorithm's state, ``{name}_{attribute}`` for each of `STATE`."""
+        return {f"{cls.name}_{attr}": STATE_TYPES[attr] for attr in cls.STATE}
 
     def _make(self, X0: np.ndarray, crossover, mutation):
         raise NotImplementedError
@@ -52,7 +83,7 @@ class PymooAlgorithm(Algorithm):
         for attr in self.STATE:
             v = p.get(attr)
             if v is not None and all(x is not None for x in v):
-                extra[f"{self.name}_{attr}"] = np.asarray(v, dtype=np.int64 if attr == "rank" else float)
+                extra[f"{self.name}_{attr}"] = np.asarray(v, dtype=STATE_TYPES[attr])
         pop = Population(
             X=np.asarray(p.get("X"), dtype=float),
             measures={k: np.asarray(p.get(k)) for k in CARRIED},
