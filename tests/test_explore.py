@@ -288,7 +288,8 @@ def test_the_brachiator_is_drawn_by_one_script_in_both_players():
     for p in templates.iterdir():
         if p.name != "brachiator.js":
             text = p.read_text(encoding="utf-8")
-            assert "Math.sin(" not in text and ".arc(" not in text and "getContext" not in text, p.name
+            # a canvas drawn (charts.js draws SVG, its markers with Math.sin: not the brachiator)
+            assert ".arc(" not in text and "getContext" not in text, p.name
     for name in ("linked.js", "run.html"):
         assert "window.brachiateDraw(canvas, {" in (templates / name).read_text(encoding="utf-8"), name
 
