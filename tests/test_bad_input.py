@@ -333,7 +333,7 @@ def test_a_report_that_fails_midway_leaves_nothing(small_run, tmp_path, monkeypa
     def boom(*a, **k):
         raise RuntimeError("crash while drawing")
 
-    monkeypatch.setattr(rep, "animate", boom)
+    monkeypatch.setattr(rep, "linked_scatter", boom)  # after the claims are written, before the page
     with pytest.raises(RuntimeError):
         rep.write_report([small_run], tmp_path / "rep", animation_seconds=0.5)
     assert list(tmp_path.iterdir()) == []
