@@ -213,7 +213,9 @@ def _rank(item) -> int:
 
 def pytest_collection_modifyitems(config, items):
     _quick(config, items)
-    if getattr(config.option, "numprocesses", None):
+    # On several workers: each worker collects, and the controller schedules what they collected, so the order and
+    # the groups are made on the workers (where config.option.numprocesses is not set; workerinput is).
+    if getattr(config.option, "numprocesses", None) or hasattr(config, "workerinput"):
         items.sort(key=_rank)  # stable: the others keep their order
         for item in items:
             path = item.nodeid.partition("::")[0]
