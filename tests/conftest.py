@@ -8,6 +8,7 @@ covering every module as modules and tests come and go.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import subprocess
@@ -15,6 +16,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from . import forked_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
@@ -32,8 +35,7 @@ def vectors() -> dict:
     return load_vectors()
 
 
-@pytest.fixture(scope="session")
-def cli() -> str:
+def installed_cli() -> str:
     """The installed `brachiate` command, beside the running interpreter."""
     exe = Path(sys.executable).with_name("brachiate")
     if exe.is_file():
@@ -42,6 +44,13 @@ def cli() -> str:
     if not found:
         raise FileNotFoundError("the brachiate command is not installed (run `make install`)")
     return found
+
+
+@pytest.fixture(scope="session")
+def cli() -> str:
+    """The installed `brachiate` command: ``subprocess.run([cli, ...])`` runs it in a child forked from the test
+    process (tests/forked_cli.py says when, and when it runs as written instead)."""
+    return installed_cli()
 
 
 def number(v) -> float:
@@ -236,6 +245,10 @@ brachiate.evaluate(np.array([g, g]))
 
 
 def pytest_configure(config):
+    config.addinivalue_line("markers", "real_cli: run this test's brachiate commands as written, not forked "
+                            "(tests/forked_cli.py)")
+    with contextlib.suppress(FileNotFoundError):
+        forked_cli.install(installed_cli())  # unless BRACHIATE_TEST_REAL_CLI=1
     if getattr(config, "workerinput", None) is None and getattr(config.option, "numprocesses", None):
         try:
             r = subprocess.run([sys.executable, "-c", WARM_UP], capture_output=True, text=True, timeout=900)
@@ -258,3 +271,16 @@ def procs():
         yield ps
     finally:
         ps.stop()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    """A test marked real_cli runs its commands as written."""
+    real = item.get_closest_marker("real_cli") is not None
+    if real:
+        forked_cli.enabled(False)
+    try:
+        yield
+    finally:
+        if real:
+            forked_cli.enabled(True)
