@@ -48,8 +48,8 @@ from studies import git_commit
 
 ROOT = Path(__file__).resolve().parents[2]
 ORIGINAL = ("readings", "long")
-EXTENDED = ("controls", "random", "paper_arms", "optimisers", "best", "sensitivity", "sensitivity_time",
-            "optimisers_10x", "best_10x")
+EXTENDED = ("controls", "random", "paper_arms", "optimisers", "best", "orbitcma", "sensitivity",
+            "sensitivity_time", "optimisers_10x", "best_10x")
 SWEEPS = ORIGINAL + EXTENDED
 GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
 #: The sections of docs/study.md that each grid's numbers go in (between `NAME:begin` and `NAME:end`).
@@ -58,14 +58,17 @@ SECTIONS = {"original": "study", "extended": "study-extended"}
 
 #: Sweeps that run together, in rounds of ROUND more seeds each: a grid stopped part-way then has every one of
 #: them at about the same number of seeds, where one after the other would leave the last with none.
-TOGETHER = (("paper_arms", "optimisers", "best"), ("optimisers_10x", "best_10x"))
+TOGETHER = (("paper_arms", "optimisers", "best", "orbitcma"), ("sensitivity", "sensitivity_time"),
+            ("optimisers_10x", "best_10x"))
 ROUND = 10
 
 
-def _points(name: str):
+def _points(name: str, out: Path | None = None):
+    """The sweep `name`'s points, named as their folders in `out / name` are (`sweep.folder_names`)."""
     from brachiate import sweep
 
-    return sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
+    points = sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
+    return sweep.folder_names(points, out / name) if out is not None else points
 
 
 def schedule(names) -> list[tuple[str, int | None]]:
@@ -92,7 +95,7 @@ def run_sweep(out: Path, local: int, name: str, seeds: int | None, times: dict, 
     from brachiate import sweep
     from brachiate.cluster import client
 
-    points = _points(name)
+    points = _points(name, out)
     if seeds is not None:
         first = list(dict.fromkeys(p.config.seed for p in points))[:seeds]
         points = [p for p in points if p.config.seed in first]  # sweep.parquet lists these: every turn's so far
@@ -104,7 +107,7 @@ def run_sweep(out: Path, local: int, name: str, seeds: int | None, times: dict, 
         sweep.run(points, out / name, cluster=lambda: client(local=local))
     finally:
         after = sum(sweep.run_status(out / name / p.name) == "finished" for p in points)
-        every = _points(name)
+        every = _points(name, out)
         kept.update(runs=len(every), finished=sum(sweep.run_status(out / name / p.name) == "finished" for p in every),
                     wall_s=kept["wall_s"] + time.perf_counter() - t, ran=kept["ran"] + after - before,
                     ended=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
