@@ -1,9 +1,24 @@
-"""The reproduction study (docs/study.md): run its sweeps, study them, and write the numbers into docs/study.md.
+"""The reproduction study (docs/study.md): one command runs its sweeps, studies them, runs the primary analysis
+and writes the numbers into docs/study.md.
 
-    .venv/bin/python -m studies.study                   # run (or finish) every sweep, then study them
+    .venv/bin/python -m studies.study                   # run (or finish) every sweep, study them, write the page
     .venv/bin/python -m studies.study --grid extended   # only the controls, optimisers and sensitivity cells
+    .venv/bin/python -m studies.study --grid extended --dry-run   # print the steps it would take, do nothing
     .venv/bin/python -m studies.study --sweeps controls random --no-run   # study what is there, run nothing
     .venv/bin/python -m studies.study --out DIR --local N
+
+The steps (`plan`), in order:
+
+1. *run*: each sweep's runs not yet finished (`run_sweep`, resumable), in `schedule`'s order;
+2. *study*: `brachiate study` of each sweep (`brachiate.analysis.study.write_study` into SWEEP_DIR/study/),
+   and of the sweeps of `MEASURES` again under each secondary periodicity measure (into
+   SWEEP_DIR/study-MEASURE/); a study whose stamp (the runs finished, the measure, the samples, the
+   analysis code) matches is up to date and skipped (`--restudy`: never skipped). Its tables are kept in
+   results/study/NAME/ (results/study/NAME/MEASURE/ for a measure's);
+3. *primary*: the pre-registered family and the secondary families (`studies.study.primary.analyse`),
+   into results/study/primary/ and docs/study.md's study-primary, study-earlier and study-sensitivity
+   sections;
+4. *write*: docs/study.md's study (the original grid) and study-extended sections.
 
 The sweeps, one TOML file each in studies/study/, in the order they run:
 
@@ -15,19 +30,20 @@ The sweeps, one TOML file each in studies/study/, in the order they run:
   random search), the paper's arms they are the controls of (paper_arms.toml:
   the readings sweep's ±1 N·m, no-mutation cells again, so that their run
   folders are there), the strong optimisers at the paper's budget
-  (optimisers.toml: nsga2 and epscma; best.toml), the sensitivity cells
+  (optimisers.toml: nsga2 and epscma; best.toml: the preset best as it was,
+  epscma; orbitcma.toml: the preset best as it is now), the sensitivity cells
   (sensitivity.toml: max_swings; sensitivity_time.toml: the swing-time
   limit), and the optimisers at ten times the budget (optimisers_10x.toml,
-  best_10x.toml). Each file's comment says its seeds and why. The six
-  primary arms (paper_arms' three readings, optimisers' two, best) take
-  turns ten seeds at a time, and so do the two 10× files (`TOGETHER`).
+  best_10x.toml). Each file's comment says its seeds and why. The seven
+  primary arms (paper_arms' three readings, optimisers' two, best, orbitcma)
+  take turns ten seeds at a time, and so do the two sensitivity files and
+  the two 10× files (`TOGETHER`).
 
 They are resumable like any sweep: run the command again to finish an
 interrupted one; a sweep stopped part-way is studied as far as it got.
-The numbers in docs/study.md between the `study:begin` and `study:end`
-markers (the original grid) and between `study-extended:begin` and
-`study-extended:end` (the extended grid) are written by this command and by
-nothing else; the tables of each sweep, with its sweep.parquet and a
+The numbers in docs/study.md between the `NAME:begin` and `NAME:end`
+markers of the sections above are written by this command and by nothing
+else; the tables of each sweep, with its sweep.parquet and a
 provenance.json (command, sweep file, commit, times), are kept in
 results/study/NAME/.
 """
@@ -35,11 +51,14 @@ results/study/NAME/.
 from __future__ import annotations
 
 import argparse
+import functools
+import hashlib
 import json
 import os
 import platform
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from brachiate import runs
@@ -56,6 +75,137 @@ GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
 SECTIONS = {"original": "study", "extended": "study-extended"}
 
 
+#: The sweeps studied again under each secondary periodicity measure (docs/study.md, the amendment: the
+#: sensitivity family's measure cells read the `complete` arm, and the neutral control under the same measure).
+MEASURES = {"controls": ("steady", "scaled"), "paper_arms": ("steady", "scaled")}
+#: The code a study's numbers depend on: a change to it makes every study out of date (`stamp`).
+ANALYSIS = ("src/brachiate/analysis/claims.py", "src/brachiate/analysis/study.py",
+            "src/brachiate/analysis/calibration.py", "src/brachiate/analysis/stats.py", "src/brachiate/periodicity.py")
+STUDY = "study"
+#: The sweep whose `neutral` cell is the reference of the other sweeps' tests against the neutral control.
+CONTROLS = "controls"
+STUDY_TABLES = ("claims_by_run.parquet", "claims_by_cell.parquet", "effects.parquet", "emergence.parquet",
+                "tests.parquet", "calibration.parquet", "runs.parquet", "study.html")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of the command (`plan`): run a sweep's first `seeds` seeds (None: all), study a sweep under a
+    measure, the primary analysis, or write the page's sections; `note`: why it would be skipped."""
+
+    kind: str  # run | study | primary | write
+    name: str = ""
+    seeds: int | None = None
+    measure: str = "paper"
+    note: str = ""
+
+    def describe(self, out: Path) -> str:
+        if self.kind == "run":
+            return (f"run     {self.name}: " + ("every seed" if self.seeds is None else f"its first {self.seeds} seeds")
+                    + f" (studies/study/{self.name}.toml into {out / self.name})")
+        if self.kind == "study":
+            flag = "" if self.measure == "paper" else f" --measure {self.measure}"
+            return (f"study   brachiate study{flag} {out / self.name} --out {study_dir(out, self.name, self.measure)}"
+                    + (f"  [{self.note}]" if self.note else ""))
+        if self.kind == "primary":
+            return f"primary python -m studies.study.primary --out {out}  (sections study-primary, study-earlier, " \
+                   "study-sensitivity)"
+        return f"write   docs/study.md sections {self.name}"
+
+
+def study_dir(out: Path, name: str, measure: str = "paper") -> Path:
+    return out / name / (STUDY if measure == "paper" else f"{STUDY}-{measure}")
+
+
+def _analysis_hash() -> str:
+    h = hashlib.sha256()
+    for f in ANALYSIS:
+        h.update((ROOT / f).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def stamp(out: Path, name: str, measure: str, null_samples: int, calibration_samples: int) -> dict:
+    """What a study of sweep `name` under `measure` depends on: its finished runs, the samples, the code."""
+    rows = runs.read_table(out / name / "sweep.parquet").to_pylist()
+    return {"finished": sorted(r["run"] for r in rows if r["status"] == "finished"), "measure": measure,
+            "null_samples": null_samples, "calibration_samples": calibration_samples, "analysis": _analysis_hash()}
+
+
+def _read_stamp(folder: Path) -> dict:
+    path = folder / "stamp.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def up_to_date(out: Path, name: str, measure: str, null_samples: int, calibration_samples: int) -> bool:
+    if not (out / name / "sweep.parquet").is_file():
+        return False
+    kept = _read_stamp(study_dir(out, name, measure))
+    kept.pop("wall_s", None)
+    kept.pop("written", None)
+    return kept == stamp(out, name, measure, null_samples, calibration_samples)
+
+
+def plan(out: Path, names, *, run: bool = True, restudy: bool = False, null_samples: int = 20_000,
+         calibration_samples: int = 300) -> list[Step]:
+    """The command's steps, in order (module docstring). A sweep neither run here nor there is not studied;
+    a study already up to date carries the note that it will be skipped (unless the runs change it)."""
+    steps = [Step("run", name, seeds) for name, seeds in schedule(names)] if run else []
+    studied = [n for n in names if run or (out / n / "sweep.parquet").is_file()]
+    # the controls first: their neutral cell is every other sweep's reference
+    order = sorted(studied, key=lambda n: n != CONTROLS)
+    pairs = [(n, "paper") for n in order]
+    pairs += [(n, m) for m in ("steady", "scaled") for n in order if m in MEASURES.get(n, ())]
+    for n, m in pairs:
+        fresh = not restudy and up_to_date(out, n, m, null_samples, calibration_samples)
+        steps.append(Step("study", n, measure=m, note="up to date now: skipped unless the runs change it"
+                          if fresh else ""))
+    if set(EXTENDED) & set(names):
+        steps.append(Step("primary"))
+    sections = [SECTIONS[g] for g in ("original", "extended") if set(GRIDS[g]) & set(names)]
+    steps.append(Step("write", ", ".join(sections)))
+    return steps
+
+
+def study_sweep(out: Path, name: str, measure: str, *, null_samples: int, calibration_samples: int,
+                restudy: bool = False) -> bool:
+    """`brachiate study` of sweep `name` under `measure` unless up to date (True: studied); its tables into
+    results/study/NAME/ (NAME/MEASURE/ for a secondary measure), with the stamp and the wall time."""
+    from brachiate.analysis import study
+
+    if not (out / name / "sweep.parquet").is_file():
+        print(f"study {name}: not run, nothing to study", flush=True)
+        return False
+    if not restudy and up_to_date(out, name, measure, null_samples, calibration_samples):
+        print(f"study {name} ({measure}): up to date", flush=True)
+        return False
+    where = study_dir(out, name, measure)
+    reference = None
+    if name != CONTROLS and (ref := study_dir(out, CONTROLS, measure) / "claims_by_run.parquet").is_file():
+        reference = [r for r in runs.read_table(ref).to_pylist() if r["cell"] == f"{study.OBJECTIVE}=neutral"]
+    t0 = time.perf_counter()
+    study.write_study(out / name, out=where, null_samples=null_samples, measure=measure,
+                      calibration_samples=calibration_samples, reference_rows=reference or None)
+    wall = time.perf_counter() - t0
+    kept_stamp = {**stamp(out, name, measure, null_samples, calibration_samples), "wall_s": round(wall, 1),
+                  "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    (where / "stamp.json").write_text(json.dumps(kept_stamp, indent=1) + "\n")
+    kept = ROOT / "results" / "study" / name / ("" if measure == "paper" else measure)
+    kept.mkdir(parents=True, exist_ok=True)
+    tables = STUDY_TABLES if measure == "paper" else ("claims_by_run.parquet", "tests.parquet")
+    for f in tables:
+        if (where / f).is_file():
+            shutil.copyfile(where / f, kept / f)
+    flag = "" if measure == "paper" else f" --measure {measure}"
+    (kept / "study_provenance.json").write_text(json.dumps({
+        "command": f"python -m studies.study (brachiate study{flag} {out / name})", "null_samples": null_samples,
+        "calibration_samples": calibration_samples, "reference": f"{CONTROLS}'s neutral cell" if reference else None,
+        "commit": git_commit()[:7], "wall_s": round(wall, 1),
+        "load_average": open("/proc/loadavg").read().split()[:3] if Path("/proc/loadavg").is_file() else None},
+        indent=1) + "\n")
+    print(f"study {name} ({measure}): {wall:.0f} s", flush=True)
+    return True
+
+
 #: Sweeps that run together, in rounds of ROUND more seeds each: a grid stopped part-way then has every one of
 #: them at about the same number of seeds, where one after the other would leave the last with none.
 TOGETHER = (("paper_arms", "optimisers", "best", "orbitcma"), ("sensitivity", "sensitivity_time"),
@@ -63,11 +213,18 @@ TOGETHER = (("paper_arms", "optimisers", "best", "orbitcma"), ("sensitivity", "s
 ROUND = 10
 
 
-def _points(name: str, out: Path | None = None):
+@functools.cache
+def _read_points(name: str) -> tuple:
+    from brachiate import sweep
+
+    return tuple(sweep.read_sweep(Path(__file__).with_name(f"{name}.toml")))
+
+
+def _points(name: str, out: Path | None = None) -> list:
     """The sweep `name`'s points, named as their folders in `out / name` are (`sweep.folder_names`)."""
     from brachiate import sweep
 
-    points = sweep.read_sweep(Path(__file__).with_name(f"{name}.toml"))
+    points = list(_read_points(name))
     return sweep.folder_names(points, out / name) if out is not None else points
 
 
@@ -144,20 +301,17 @@ def numbers(out: Path, times: dict, names=SWEEPS) -> str:
         if not (folder / "sweep.parquet").is_file():
             lines += [f"### {name}", "", f"Not run (studies/study/{name}.toml).", ""]
             continue
-        t0 = time.perf_counter()
-        study.write_study(folder)
-        study_s = time.perf_counter() - t0
-        kept = ROOT / "results" / "study" / name  # the tables, committed
+        if not (folder / STUDY / "claims_by_cell.parquet").is_file():
+            lines += [f"### {name}", "", "Not studied yet (the command's study step).", ""]
+            continue
+        study_s = _read_stamp(folder / STUDY).get("wall_s", float("nan"))
+        kept = ROOT / "results" / "study" / name
         kept.mkdir(parents=True, exist_ok=True)
-        for f in ("claims_by_run.parquet", "claims_by_cell.parquet", "effects.parquet", "emergence.parquet",
-                  "tests.parquet", "calibration.parquet", "runs.parquet", "study.html"):
-            if (folder / "study" / f).is_file():
-                shutil.copyfile(folder / "study" / f, kept / f)
         shutil.copyfile(folder / "sweep.parquet", kept / "sweep.parquet")  # the per-run final measures
         (kept / "provenance.json").write_text(json.dumps({
             "command": "python -m studies.study", "sweep_file": f"studies/study/{name}.toml",
             "commit": git_commit(), "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "run_times": times.get(name), "study_s": round(study_s, 1)}, indent=1) + "\n")
+            "run_times": times.get(name), "study_s": study_s}, indent=1) + "\n")
         by_cell = runs.read_table(folder / "study" / "claims_by_cell.parquet").to_pylist()
         effects = runs.read_table(folder / "study" / "effects.parquet").to_pylist()
         emergence = runs.read_table(folder / "study" / "emergence.parquet").to_pylist()
@@ -258,34 +412,56 @@ def write_doc(grid: str, text: str) -> None:
     write_section(ROOT / "docs" / "study.md", SECTIONS[grid], text, missing="error")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "study", help="where the sweeps go")
     parser.add_argument("--local", type=int, default=2, help="local Dask workers")
     parser.add_argument("--no-run", action="store_true", help="only study the sweep folders already there")
+    parser.add_argument("--dry-run", action="store_true", help="print the steps it would take; do nothing")
+    parser.add_argument("--restudy", action="store_true", help="study every sweep again, up to date or not")
     parser.add_argument("--grid", choices=sorted(GRIDS), default="all", help="which sweeps (the docstring)")
     parser.add_argument("--sweeps", nargs="+", choices=SWEEPS, help="these sweeps only, in this order")
+    parser.add_argument("--null-samples", type=int, default=20_000, help="brachiate study's random pool")
+    parser.add_argument("--calibration-samples", type=int, default=300, help="brachiate study's null studies a test")
     parser.add_argument("--claims", action="store_true",
-                        help="the extended grid's sweeps studied for the earlier claims too (slow: random pools)")
-    args = parser.parse_args()
+                        help="the extended grid's hold-rate tables in its section too")
+    args = parser.parse_args(argv)
     names = tuple(args.sweeps) if args.sweeps else GRIDS[args.grid]
+    samples = {"null_samples": args.null_samples, "calibration_samples": args.calibration_samples}
+    steps = plan(args.out, names, run=not args.no_run, restudy=args.restudy, **samples)
+    if args.dry_run:
+        print(f"python -m studies.study would take these {len(steps)} steps (nothing is run):")
+        for i, step in enumerate(steps, 1):
+            print(f"{i:3d}. {step.describe(args.out)}")
+        return 0
     times_path = args.out / "times.json"
     times = json.loads(times_path.read_text()) if times_path.is_file() else {}
-    if not args.no_run:
-        args.out.mkdir(parents=True, exist_ok=True)
-        commit = git_commit()
-        try:
-            for name, seeds in schedule(names):
-                run_sweep(args.out, args.local, name, seeds, times, commit)
+    commit = git_commit()
+    for step in steps:
+        t0 = time.perf_counter()
+        print(time.strftime("%H:%M:%S"), step.describe(args.out), "| load", open("/proc/loadavg").read().split()[:3]
+              if Path("/proc/loadavg").is_file() else "", flush=True)
+        if step.kind == "run":
+            args.out.mkdir(parents=True, exist_ok=True)
+            try:
+                run_sweep(args.out, args.local, step.name, step.seeds, times, commit)
+            finally:  # an interrupted grid keeps the times of what ran
                 times_path.write_text(json.dumps(times, indent=1))
-        finally:  # an interrupted grid keeps the times of what ran
-            times_path.write_text(json.dumps(times, indent=1))
-    if set(ORIGINAL) & set(names):
-        write_doc("original", numbers(args.out, times, ORIGINAL))
-    if set(EXTENDED) & set(names):
-        write_doc("extended", extended_numbers(args.out, times, claims=args.claims))
+        elif step.kind == "study":
+            study_sweep(args.out, step.name, step.measure, restudy=args.restudy, **samples)
+        elif step.kind == "primary":
+            from studies.study import primary
+
+            primary.analyse(args.out)
+        else:
+            if set(ORIGINAL) & set(names):
+                write_doc("original", numbers(args.out, times, ORIGINAL))
+            if set(EXTENDED) & set(names):
+                write_doc("extended", extended_numbers(args.out, times, claims=args.claims))
+        print(time.strftime("%H:%M:%S"), f"  done in {time.perf_counter() - t0:.0f} s", flush=True)
     print(f"docs/study.md written from {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -33,15 +33,32 @@ ARMS = {
     "GA reserve": ("paper_arms", _GA.format("reserve")),
     "nsga2": ("optimisers", "algorithm=nsga2"),
     "epscma": ("optimisers", "algorithm=epscma"),
-    "best": ("best", "all"),
+    "best (epscma)": ("best", "all"),  # the preset best as it was when the grid ran (studies/study/best.toml)
+    "orbitcma": ("orbitcma", "all"),  # the preset best as it is now; added by the amendment, before its runs
 }
 NEUTRAL = ("controls", "selection.objective=neutral")
 DISTANCE = ("controls", "selection.objective=distance")
 SELECTION_ARM = "GA literal"
 
 
-def _rows(out: Path, where: tuple[str, str]) -> list[dict] | None:
-    path = out / where[0] / "study" / "claims_by_run.parquet"
+#: The sensitivity family (docs/study.md, the amendment): label -> (sweep, study folder, cell); each cell's
+#: fig5 against the neutral cell of the controls' study in the same folder (the same measure).
+SENSITIVITY = {
+    "complete, max_swings 30": ("sensitivity", "study", "simulation.max_swings=30"),
+    "complete, max_swings 120": ("sensitivity", "study", "simulation.max_swings=120"),
+    "complete, swing_time_max 1.5 s": ("sensitivity_time", "study", "simulation.swing_time_max=1.5"),
+    "complete, swing_time_max 3 s": ("sensitivity_time", "study", "simulation.swing_time_max=3.0"),
+    "complete, measure steady": ("paper_arms", "study-steady", _GA.format("complete")),
+    "complete, measure scaled": ("paper_arms", "study-scaled", _GA.format("complete")),
+}
+#: Fewest runs for a sensitivity cell's verdict (the amendment).
+MIN_RUNS = 10
+SENSITIVITY_SECTION = "study-sensitivity"  # of docs/study.md
+REFERENCE_ARM = "GA complete"  # whose primary verdicts the sensitivity cells are compared with
+
+
+def _rows(out: Path, where: tuple[str, str], folder: str = "study") -> list[dict] | None:
+    path = out / where[0] / folder / "claims_by_run.parquet"
     if not path.is_file():
         return None
     return [r for r in runs.read_table(path).to_pylist() if r["cell"] == where[1]] or None
@@ -107,9 +124,119 @@ def dry_run(calib: Path = ROOT / "runs" / "calib") -> list[str]:
             f"beats_chance AUC median {med('beats_chance')}.", ""]
 
 
-def main() -> None:
+def trend_against_neutral(arms: dict[str, list[dict]], neutral: list[dict], random: list[dict] | None) -> list[str]:
+    """The trend's test as first declared (Brunner-Munzel of τ, arm > neutral), secondary since the amendment,
+    with random search beside as a check of what it measures; Holm over its rows."""
+    import numpy as np
+
+    from brachiate.analysis import calibration as cal
+    from brachiate.analysis import stats
+    from brachiate.analysis.study import run_test
+
+    def tau(rows):
+        return [r for r in rows if r["claim"] == "trend"]
+
+    rows = dict(arms, **({"random search (not an arm)": random} if random else {}))
+    ps = [run_test(cal.BM_NEUTRAL, tau(v), tau(neutral)) for v in rows.values()]
+    adj = stats.holm(ps)
+    out = ["| arm | median τ | runs with τ > 0 | p (arm > neutral) | p (Holm) |", "|---|---|---|---|---|"]
+    for (label, v), p, q in zip(rows.items(), ps, adj, strict=True):
+        t = np.array([r["value"] for r in tau(v) if np.isfinite(r["value"])], float)
+        out.append(f"| {label} | {np.median(t):.2f} | {int((t > 0).sum())}/{t.size} | {p:.2g} | {q:.2g} |")
+    t = np.array([r["value"] for r in tau(neutral) if np.isfinite(r["value"])], float)
+    out.append(f"| neutral control (the reference) | {np.median(t):.2f} | {int((t > 0).sum())}/{t.size} | – | – |")
+    return out
+
+
+def sensitivity(out: Path, family: list[dict], calibration: list[dict]) -> tuple[list[dict], list[str]]:
+    """The sensitivity family (`SENSITIVITY`): each cell's primary tests, Holm over the family, and whether
+    its verdict differs from the `REFERENCE_ARM`'s in the primary family (a flip)."""
     from brachiate.analysis.study import compare, tests_markdown
 
+    arms, missing = {}, []
+    for label, (sweep, folder, cell) in SENSITIVITY.items():
+        rows = _rows(out, (sweep, cell), folder)
+        (arms.__setitem__(label, rows) if rows else missing.append(label))
+    lines = [""]
+    if not arms:
+        return [], lines + ["Not run yet: no sensitivity cell has been studied.", ""]
+    neutral_of = {f: _rows(out, NEUTRAL, f) for f in {v[1] for v in SENSITIVITY.values()}}
+    rows = []
+    for folder in dict.fromkeys(SENSITIVITY[k][1] for k in arms):
+        group = {k: v for k, v in arms.items() if SENSITIVITY[k][1] == folder}
+        if neutral_of.get(folder):
+            rows += compare(group, neutral_of[folder], calibration=calibration)
+    from brachiate.analysis.study import holm_families
+
+    holm_families(rows)  # one family over every cell and claim
+    for r in rows:
+        r["role"] = "secondary (sensitivity)"
+    from brachiate.analysis.study import _attach_calibration
+
+    _attach_calibration(rows, calibration)
+    ref = {r["claim"]: r["verdict"] for r in family if r["cell"] == REFERENCE_ARM}
+    for r in rows:
+        runs_ = r["runs"]
+        if runs_ < MIN_RUNS:
+            r["verdict"] = f"no verdict ({runs_} runs, fewer than {MIN_RUNS})"
+            r["flip"] = ""
+        else:
+            r["flip"] = "flips" if ref.get(r["claim"]) and r["verdict"] != ref[r["claim"]] else "same"
+    lines += tests_markdown(rows)
+    lines += ["", f"Against {REFERENCE_ARM}'s primary verdicts: " + "; ".join(
+        f"{r['cell']} {r['claim']}: {r['flip']}" for r in rows if r["flip"]) + "."]
+    if missing:
+        lines.append(f"Not run or not studied: {', '.join(missing)}.")
+    return rows, lines + [""]
+
+
+def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROOT / "results" / "study" / "calibration"
+            / "calibration.parquet", doc: bool = True) -> list[dict]:
+    """The primary family, the trend's first-declared test, the sensitivity family and the earlier sweeps'
+    sign tests, from the sweeps' studies in `out`; into results/study/primary/ and (with `doc`) docs/study.md."""
+    from brachiate.analysis.study import compare, tests_markdown
+
+    arms = {label: rows for label, where in ARMS.items() if (rows := _rows(out, where))}
+    neutral, distance = _rows(out, NEUTRAL), _rows(out, DISTANCE)
+    random = _rows(out, ("random", "all"))
+    calibration = runs.read_table(calibration_path).to_pylist() if calibration_path.is_file() else []
+    missing = [label for label in ARMS if label not in arms] + (["neutral control"] if neutral is None else [])
+    lines = ["", f"Written by `python -m studies.study` (its primary step, studies/study/primary.py) on "
+             f"{time.strftime('%Y-%m-%d %H:%M')} UTC from {out}; the calibrated rates from results/study/calibration/."]
+    if missing:
+        lines.append(f"Not there (their tests leave the family): {', '.join(missing)}.")
+    if not arms or neutral is None:
+        lines += ["", "Not run yet: the primary arms and the neutral control must be run and studied first.", ""]
+        rows = []
+    else:
+        rows = compare(arms, neutral, distance=distance, selection_arm=SELECTION_ARM, calibration=calibration)
+        n = {label: len([r for r in v if r["claim"] == "trend"]) for label, v in arms.items()}
+        lines += ["", "Runs a primary arm: " + ", ".join(f"{k} {v}" for k, v in n.items()) + ".", ""]
+        lines += tests_markdown(rows) + [""]
+        lines += ["The trend's test as first declared (Brunner–Munzel of τ against the neutral control; secondary "
+                  "since the amendment), random search beside it, Holm over these rows:", ""]
+        lines += trend_against_neutral(arms, neutral, random) + [""]
+    sens_rows, sens_lines = sensitivity(out, rows, calibration) if rows else ([], ["", "Not run yet.", ""])
+    kept = ROOT / "results" / "study" / "primary"
+    if rows:
+        runs.make_dirs(kept)
+        runs.write_parquet(kept / "primary.parquet", pa.Table.from_pylist(rows))
+        if sens_rows:
+            runs.write_parquet(kept / "sensitivity.parquet", pa.Table.from_pylist(sens_rows))
+        (kept / "provenance.json").write_text(json.dumps({
+            "command": "python -m studies.study (its primary step)", "arms": {k: list(v) for k, v in ARMS.items()},
+            "sensitivity": {k: list(v) for k, v in SENSITIVITY.items()},
+            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}, indent=1) + "\n")
+    before = earlier()
+    if doc:
+        write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(lines), missing="error")
+        write_section(ROOT / "docs" / "study.md", EARLIER, "\n".join(before), missing="error")
+        write_section(ROOT / "docs" / "study.md", SENSITIVITY_SECTION, "\n".join(sens_lines), missing="error")
+    print("\n".join(lines + sens_lines + before))
+    return rows
+
+
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "study", help="the sweeps' parent folder")
     parser.add_argument("--calibration", type=Path, default=ROOT / "results" / "study" / "calibration"
@@ -123,32 +250,7 @@ def main() -> None:
             write_section(ROOT / "docs" / "study.md", DRY, "\n".join(lines), missing="error")
         print("\n".join(lines))
         return
-    arms = {label: rows for label, where in ARMS.items() if (rows := _rows(args.out, where))}
-    neutral, distance = _rows(args.out, NEUTRAL), _rows(args.out, DISTANCE)
-    calibration = runs.read_table(args.calibration).to_pylist() if args.calibration.is_file() else []
-    missing = [label for label in ARMS if label not in arms] + (["neutral control"] if neutral is None else [])
-    lines = ["", f"Written by `python -m studies.study.primary` on {time.strftime('%Y-%m-%d')} from {args.out}; "
-             "the calibrated rates from results/study/calibration/."]
-    if missing:
-        lines.append(f"Not there (their tests leave the family): {', '.join(missing)}.")
-    if not arms or neutral is None:
-        lines += ["", "Not run yet: the primary arms and the neutral control must be run and studied first.", ""]
-        rows = []
-    else:
-        rows = compare(arms, neutral, distance=distance, selection_arm=SELECTION_ARM, calibration=calibration)
-        lines += [""] + tests_markdown(rows) + [""]
-    kept = ROOT / "results" / "study" / "primary"
-    if rows:
-        runs.make_dirs(kept)
-        runs.write_parquet(kept / "primary.parquet", pa.Table.from_pylist(rows))
-        (kept / "provenance.json").write_text(json.dumps({
-            "command": "python -m studies.study.primary", "arms": {k: list(v) for k, v in ARMS.items()},
-            "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}, indent=1) + "\n")
-    before = earlier()
-    if not args.no_doc:
-        write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(lines), missing="error")
-        write_section(ROOT / "docs" / "study.md", EARLIER, "\n".join(before), missing="error")
-    print("\n".join(lines + before))
+    analyse(args.out, calibration_path=args.calibration, doc=not args.no_doc)
 
 
 if __name__ == "__main__":

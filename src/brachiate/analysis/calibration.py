@@ -62,15 +62,15 @@ class Test:
 
 TESTS = (
     Test("fig5", BM_NEUTRAL, "primary", ALPHA, "per-run r of the generation means, arm > neutral (Brunner-Munzel)"),
-    Test("trend", BM_NEUTRAL, "primary", ALPHA, "per-run Kendall τ of mean P over generations, arm > neutral "
-                                                "(Brunner-Munzel)"),
+    Test("trend", SIGN_TAU, "primary", ALPHA, "per-run Kendall τ of mean P over generations > 0 (sign test)"),
     Test("beats_chance", SIGN_AUC, "primary", ALPHA, "per-run distance-matched AUC > 0.5 (sign test)"),
     Test("fig6", WILCOXON_Z, "primary", ALPHA, "per-run Fisher z of Spearman ρ(P, η) > 0 (Wilcoxon)"),
     Test("selection", BM_SELECTION, "primary", ALPHA, "per-run AUC, paper selection ≠ distance control "
                                                       "(Brunner-Munzel)"),
     Test("fig5", MW_NEUTRAL, "secondary", ALPHA, "per-run r, arm > neutral (Mann-Whitney)"),
     Test("trend", MW_NEUTRAL, "secondary", ALPHA, "per-run τ, arm > neutral (Mann-Whitney)"),
-    Test("trend", SIGN_TAU, "secondary", ALPHA, "per-run τ > 0 (sign test)"),
+    Test("trend", BM_NEUTRAL, "secondary", ALPHA, "per-run τ, arm > neutral (Brunner-Munzel; the neutral "
+                                                  "control's P falls, docs/study.md)"),
     Test("fig5", SURROGATE, "secondary", ALPHA, "within one run: r against AR(1) surrogates of each series"),
     Test("fig5", NAIVE, "earlier", 0.01, "within one run: scipy's Pearson p < 0.01 (the old run report)"),
     Test("fig5", THRESHOLD, "earlier", ALPHA, "within one run: r ≥ 0.7 (the old hold rule; no nominal α: "

@@ -299,7 +299,10 @@ declare(Declaration(
 declare(Declaration(
     "trend", "Periodicity emerges over the generations.",
     "Kendall τ of the generation mean of P against the generation; holds: τ > 0", _trend(False),
-    _VS_NEUTRAL + (TestSpec(cal.SIGN_TAU, "secondary"),), correlation=True))
+    # the sign test of τ > 0 decides (docs/study.md, the amendment: the neutral control's P falls, so
+    # "arm > neutral" passes for arms whose P does not rise); against neutral is a secondary reading
+    (TestSpec(cal.SIGN_TAU, "primary"),) + _VS_NEUTRAL_SECONDARY + (TestSpec(cal.MW_NEUTRAL, "secondary", "neutral"),),
+    correlation=True))
 declare(Declaration(
     "trend_movers", "(the trend over movers, D > 0)", "trend over movers only; holds: τ > 0", _trend(True),
     _VS_NEUTRAL_SECONDARY + (TestSpec(cal.SIGN_TAU, "secondary"),), correlation=True))

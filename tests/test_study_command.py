@@ -1,0 +1,60 @@
+"""The study's one command (`python -m studies.study`): its plan and its dry run, on folders with no runs."""
+
+from __future__ import annotations
+
+import json
+
+import pyarrow as pa
+from studies import study
+
+from brachiate import runs
+
+
+def _sweep(folder, finished):
+    runs.make_dirs(folder)
+    runs.write_parquet(folder / "sweep.parquet",
+                       pa.Table.from_pylist([{"run": r, "status": "finished"} for r in finished]))
+
+
+def test_the_plan_runs_then_studies_the_controls_first_then_the_primary_analysis_then_the_page(tmp_path):
+    steps = study.plan(tmp_path, study.EXTENDED)
+    kinds = [s.kind for s in steps]
+    # every run step before any study step, and the page written last, after the primary analysis
+    assert kinds == sorted(kinds, key=["run", "study", "primary", "write"].index)
+    assert kinds[-2:] == ["primary", "write"]
+    assert [(s.name, s.seeds) for s in steps if s.kind == "run"] == study.schedule(study.EXTENDED)
+    studied = [(s.name, s.measure) for s in steps if s.kind == "study"]
+    assert studied[0] == ("controls", "paper")  # the neutral reference of every other sweep's tests
+    assert {n for n, m in studied if m == "paper"} == set(study.EXTENDED)
+    assert [x for x in studied if x[1] != "paper"] == [("controls", "steady"), ("paper_arms", "steady"),
+                                                       ("controls", "scaled"), ("paper_arms", "scaled")]
+    assert not any(tmp_path.iterdir())  # planning makes nothing
+
+
+def test_without_runs_only_the_sweeps_that_are_there_are_studied_and_a_matching_stamp_skips_one(tmp_path):
+    _sweep(tmp_path / "controls", ["a", "b"])
+    steps = study.plan(tmp_path, study.EXTENDED, run=False)
+    assert [s.kind for s in steps] == ["study", "study", "study", "primary", "write"]
+    assert not any(s.note for s in steps)
+    where = study.study_dir(tmp_path, "controls")
+    where.mkdir()
+    kept = study.stamp(tmp_path, "controls", "paper", 20_000, 300)
+    (where / "stamp.json").write_text(json.dumps({**kept, "wall_s": 1.0}))
+    steps = study.plan(tmp_path, study.EXTENDED, run=False)
+    (first,) = [s for s in steps if s.kind == "study" and s.measure == "paper"]
+    assert first.note.startswith("up to date")
+    assert not study.plan(tmp_path, study.EXTENDED, run=False, restudy=True)[0].note
+    _sweep(tmp_path / "controls", ["a", "b", "c"])  # a run finished since: out of date
+    assert not study.plan(tmp_path, study.EXTENDED, run=False)[0].note
+
+
+def test_the_dry_run_prints_the_numbered_steps_and_writes_nothing(tmp_path, capsys):
+    page = (study.ROOT / "docs" / "study.md").read_bytes()
+    assert study.main(["--dry-run", "--grid", "extended", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    n = len(study.plan(tmp_path, study.EXTENDED))
+    assert out[0].startswith(f"python -m studies.study would take these {n} steps")
+    assert len(out) == n + 1 and out[1].lstrip().startswith("1. run")
+    assert "brachiate study --measure steady" in "\n".join(out)
+    assert out[-1].split(". ", 1)[1].startswith("write   docs/study.md sections study-extended")
+    assert not any(tmp_path.iterdir()) and (study.ROOT / "docs" / "study.md").read_bytes() == page
