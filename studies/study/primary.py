@@ -85,9 +85,9 @@ def earlier(results: Path = ROOT / "results" / "study") -> list[str]:
     for r, q in zip(rows, stats.holm([r["p"] for r in rows]), strict=True):
         r["p_holm"] = float(q)
     out = ["", "Written by `python -m studies.study.primary` from results/study/readings/ and results/study/long/ "
-           "(their claims_by_run.parquet, where the trend's value is Kendall τ of the movers' mean P). Secondary "
-           "and exploratory: a sign test of τ > 0 asks whether mean P rises, not whether selection makes it rise "
-           "(the primary test compares with the neutral control, which these sweeps lack). Holm over the "
+           "(their claims_by_run.parquet, where the trend's value is Kendall τ of the movers' mean P). Exploratory "
+           "(these sweeps were not pre-registered): the sign test of τ > 0, the trend's primary test since the "
+           "amendment, asks whether mean P rises, not whether selection makes it rise. Holm over the "
            f"{len(rows)} cells.", "", "| sweep | cell | runs with τ > 0 | median τ | p (sign test) | p (Holm) |",
            "|---|---|---|---|---|---|"]
     out += [f"| {r['sweep']} | {r['cell']} | {r['positive']}/{r['runs']} | {r['median']:.2f} | {r['p']:.2g} | "
