@@ -398,9 +398,10 @@ def extended_numbers(out: Path, times: dict, *, claims: bool = False) -> str:
             (kept / "per_arm.json").write_text(json.dumps(summary, indent=1) + "\n")
             lines += ["", "Per-run statistics (`studies.study.per_run`; one row a run in "
                       "results/study/extended/per_run.parquet), medians over each arm's runs; p: the "
-                      "pre-registered one-sided tests, uncorrected (Brunner–Munzel against the `neutral` control "
-                      "for emergence and trend, Wilcoxon signed-rank of z > 0 for fig6). The rows `readings "
-                      "(stored)` are the readings sweep's fig5 r of the same arms at all 30 seeds "
+                      "one-sided tests, uncorrected (Brunner–Munzel against the `neutral` control for emergence and, "
+                      "secondary since the amendment, for the trend; the sign test of τ > 0, the trend's primary "
+                      "test; Wilcoxon signed-rank of z > 0 for fig6). The verdicts are the primary analysis's. "
+                      "The rows `readings (stored)` are the readings sweep's fig5 r of the same arms at all 30 seeds "
                       f"(results/study/readings/claims_by_run.parquet): {agree} of the {compared} paper_arms reruns "
                       "reproduce them to 1e-9.", "", per_run.markdown(summary)]
     if claims:

@@ -34,8 +34,8 @@ from scipy import stats
 from brachiate import runs
 
 ROOT = Path(__file__).resolve().parents[2]
-SWEEP_ORDER = ("controls", "random", "paper_arms", "optimisers", "best", "sensitivity", "sensitivity_time",
-               "optimisers_10x", "best_10x")
+SWEEP_ORDER = ("controls", "random", "paper_arms", "optimisers", "best", "orbitcma", "sensitivity",
+               "sensitivity_time", "optimisers_10x", "best_10x")
 
 
 def _z(r: float) -> float:
@@ -136,7 +136,7 @@ def tests(rows: list[dict], null_arm: str = "controls: objective=neutral") -> li
                 p = float(stats.brunnermunzel(x, null[k], alternative="greater").pvalue)
             row[f"{k}_p_vs_neutral"] = p
         tau = np.array([r["trend_tau"] for r in mine if np.isfinite(r["trend_tau"])])
-        row["trend_positive"] = int((tau > 0).sum())  # the secondary sign test of tau against 0
+        row["trend_positive"] = int((tau > 0).sum())  # the sign test of tau > 0 (the trend's primary test)
         row["trend_sign_p"] = (float(stats.binomtest(int((tau > 0).sum()), int((tau != 0).sum()), 0.5,
                                                      alternative="greater").pvalue) if (tau != 0).any() else math.nan)
         z = np.array([r["fig6_z"] for r in mine if np.isfinite(r["fig6_z"])])
