@@ -58,3 +58,27 @@ def test_the_dry_run_prints_the_numbered_steps_and_writes_nothing(tmp_path, caps
     assert "brachiate study --measure steady" in "\n".join(out)
     assert out[-1].split(". ", 1)[1].startswith("write   docs/study.md sections study-extended")
     assert not any(tmp_path.iterdir()) and (study.ROOT / "docs" / "study.md").read_bytes() == page
+
+
+def test_the_trend_is_decided_by_the_sign_test_so_a_falling_neutral_control_passes_no_flat_arm():
+    """The amendment: an arm whose τ are centred on 0 does not pass because the neutral control's P falls,
+    as it did when the trend was tested against the neutral control (that test is kept as a secondary)."""
+    import numpy as np
+
+    from brachiate.analysis import calibration as cal
+    from brachiate.analysis.claims import REGISTRY
+    from brachiate.analysis.study import compare, run_test
+
+    def rows(values):
+        return [{"run": str(i), "claim": "trend", "holds": v > 0, "testable": True, "value": float(v)}
+                for i, v in enumerate(values)]
+
+    flat = rows(np.tile([-0.2, 0.2], 15) + np.linspace(-0.01, 0.01, 30))
+    falling = rows(-0.5 + np.linspace(-0.1, 0.1, 30))
+    rising = rows(0.3 + np.linspace(-0.1, 0.1, 30))
+    assert [t.key for t in REGISTRY["trend"].tests if t.role == "primary"] == [cal.SIGN_TAU]
+    fam = compare({"flat": flat, "rising": rising}, falling)
+    by = {r["cell"]: r for r in fam if r["claim"] == "trend"}
+    assert by["flat"]["test"] == cal.SIGN_TAU and by["flat"]["p"] > 0.5
+    assert by["rising"]["p"] < 1e-6
+    assert run_test(cal.BM_NEUTRAL, flat, falling) < 1e-6  # what the first-declared test said of the flat arm
