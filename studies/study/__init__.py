@@ -369,7 +369,7 @@ def extended_numbers(out: Path, times: dict, *, claims: bool = False) -> str:
 
     from studies.study import per_run
 
-    lines = ["", f"Written by `python -m studies.study --grid extended` on {time.strftime('%Y-%m-%d %H:%M')} UTC "
+    lines = ["", f"Written by `python -m studies.study` on {time.strftime('%Y-%m-%d %H:%M')} UTC "
              f"(commit {git_commit()[:7]}; {platform.machine()}, {os.cpu_count()} cores).", "", "Sweeps:", ""]
     for name in EXTENDED:
         folder = out / name
