@@ -19,7 +19,8 @@ SRC = ROOT / "src" / "brachiate"
 #: The folders of the laboratory: run on demand, on top of the package.
 LABORATORY = ("studies", "benchmarks", "tools")
 #: The tests that may import the laboratory: the tests of the studies' own science.
-STUDY_TESTS = ("test_fronts.py", "test_front_gaits.py", "test_optimisers_benchmark.py", "test_frontier.py")
+STUDY_TESTS = ("test_fronts.py", "test_front_gaits.py", "test_optimisers_benchmark.py", "test_frontier.py",
+               "test_study_command.py")
 
 #: Each module's layer: a module imports only from its own layer or lower ones (docs/architecture.md).
 LAYERS = (
