@@ -35,12 +35,13 @@ run: $(RUN_STAMP)
 CHROMIUM := /usr/bin/chromium
 
 # The tests on every core (pytest-xdist): tests/conftest.py fills numba's cache before the workers start, starts
-# the longest tests first and keeps each file whose module fixtures are long to make on one worker.
+# the longest tests first and keeps each file whose module fixtures are long to make on one worker. The 25 slowest
+# are listed at the end, so that every run (CI's too) says where the time goes.
 WORKERS ?= auto
 PARALLEL := -n $(WORKERS) --dist loadgroup
 
 test: lint $(CHROMIUM)
-	$(BIN)/python -m pytest -q $(PARALLEL)
+	$(BIN)/python -m pytest -q --durations=25 $(PARALLEL)
 
 # The quick tier, for every change: lint, then the tests marked quick (seconds each, every module of the package:
 # tests/conftest.py QUICK).
