@@ -25,7 +25,7 @@ from studies import git_commit
 
 from .plan import compare, name_of
 from .readme import write_readme
-from .search import POLISH_WAVES, _schedule, search
+from .search import POLISH_WAVES, SHORT_LEVELS, SHORT_WAVES, _schedule, search
 
 FRONTS = (("paper", 1.0), ("paper", 2.0), ("gibbon", 1.0))
 #: Efficiency of the paper's showcase brachiator (figure 2: 160 m at 0.26 m/J), to compare the fronts with.
@@ -168,6 +168,22 @@ def polish_part(body: str, torque_max: float, budget: int, seed: int, out: Path,
     return _write_part(path, r, torque_max, {"command": command, "seed": seed, "budget": budget,
                                              "from_parts": [p["part"] for p in parts],
                                              "polish_waves": _schedule(POLISH_WAVES)["waves"],
+                                             "versions": _versions()}, note)
+
+
+def short_part(body: str, torque_max: float, budget: int, seed: int, out: Path) -> dict:
+    """A search of the short gaits (SHORT_WAVES: the ε rungs below 0.15 C) from its own random start, as
+    seeds/<name>_short_seed<seed>.parquet: independent of every other part."""
+    name = name_of(body, torque_max)
+    path = out / "seeds" / f"{name}_short_seed{seed}.parquet"
+    print(f"{path.name}: the short gaits, budget {budget}, seed {seed}", flush=True)
+    r = search(body, torque_max, budget, seed, log=lambda t: print(t, flush=True), waves=SHORT_WAVES)
+    r["method"] = np.array([f"{m} short s{seed}" for m in r["method"]], dtype=object)
+    command = f"python -m studies.fronts regenerate --only {path.stem}"
+    note = (f"a search of the short gaits (SHORT_WAVES: ε rungs {', '.join(f'{k:g}' for k in SHORT_LEVELS)} C) "
+            f"from its own random start, made by `{command}`")
+    return _write_part(path, r, torque_max, {"command": command, "seed": seed, "budget": budget,
+                                             "short_waves": _schedule(SHORT_WAVES)["waves"],
                                              "versions": _versions()}, note)
 
 

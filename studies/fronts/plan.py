@@ -37,7 +37,8 @@ def name_of(body: str, torque_max: float) -> str:
 @dataclass(frozen=True)
 class Part:
     """One part of the fronts: `kind` "search" (one seed's search), "optimiser" (an optimiser run's
-    confirmed front) or "polish"; `budget` the simulations it is asked for (the plan's estimate)."""
+    confirmed front), "polish" or "short" (a search of the gaits below 0.15 C, `search.SHORT_WAVES`, from its
+    own random start); `budget` the simulations it is asked for (the plan's estimate)."""
 
     kind: str
     body: str
@@ -55,6 +56,8 @@ class Part:
             return f"{base}_seed{self.seed}"
         if self.kind == "optimiser":
             return f"{base}_{self.arm}_{self.budget_name}_seed{self.seed}"
+        if self.kind == "short":
+            return f"{base}_short_seed{self.seed}"
         return f"{base}_polish_seed{self.seed}"
 
     def in_front(self, body: str, torque_max: float) -> bool:
@@ -86,6 +89,7 @@ PARTS = (
     _polish("paper", 2.0, 2, 120_000),
     _polish("paper", 1.0, 3, 120_000),
     _polish("paper", 2.0, 3, 120_000),
+    Part("short", "paper", 1.0, 2028, 150_000),
 )
 #: Each front's own arguments: (body, torque bound, budget a seed, seeds).
 FRONT_ARGS = (("paper", 1.0, 250_000, (2026, 2027)), ("paper", 2.0, 250_000, (2026, 2027)),
@@ -100,8 +104,10 @@ def from_parts(part: Part, parts=PARTS) -> list[str]:
 
 def expected(part: Part, parts=PARTS) -> dict:
     """The arguments a stored part must record to be this part."""
-    from .search import POLISH_WAVES, _schedule
+    from .search import POLISH_WAVES, SHORT_WAVES, _schedule
 
+    if part.kind == "short":
+        return {"seed": part.seed, "budget": part.budget, "short_waves": _schedule(SHORT_WAVES)["waves"]}
     if part.kind == "search":
         s = _schedule()
         return {"seed": part.seed, "budget": part.budget, **s}

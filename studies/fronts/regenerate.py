@@ -34,9 +34,11 @@ def _selected(only: str | None, parts=PARTS):
 
 
 def make_part(part, out: Path, parts=PARTS) -> None:
-    from .parts import optimiser_part, polish_part, search_part
+    from .parts import optimiser_part, polish_part, search_part, short_part
 
-    if part.kind == "search":
+    if part.kind == "short":
+        short_part(part.body, part.torque_max, part.budget, part.seed, out)
+    elif part.kind == "search":
         search_part(part.body, part.torque_max, part.budget, part.seed, out, reuse=False)
     elif part.kind == "optimiser":
         optimiser_part(part.arm, part.budget_name, part.seed, out)

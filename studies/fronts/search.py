@@ -48,6 +48,15 @@ WAVES = (
 POLISH_WAVES = (
     (0.005, {_climb(0.95, 0.9999, 25): 0.4, **{(k,): 0.6 / 6 for k in (0.9, 0.95, 0.98, 0.99, 0.995, 0.9985)}}),
 )
+#: The search of the short gaits (`short_part`): the ε ladder below the first rung of LEVELS, where the other
+#: searches only passed on their way up. Each rung maximises η at D >= the rung; a rung's optimum is a front
+#: member only where it beats the efficiency of every longer gait (about 9 m/J up to the ceiling).
+SHORT_LEVELS = (0.02, 0.035, 0.05, 0.065, 0.08, 0.1, 0.12, 0.14)
+#: wave 0 explores each rung from the random start at the large step; wave 1 refines it at the small one.
+SHORT_WAVES = (
+    (0.3, {(k,): 0.5 / len(SHORT_LEVELS) for k in SHORT_LEVELS}),
+    (0.005, {(k,): 0.5 / len(SHORT_LEVELS) for k in SHORT_LEVELS}),
+)
 POPSIZE = 24
 RANDOM_START = 2000  # genomes of the random first population
 DEFAULT_BUDGET = 250_000

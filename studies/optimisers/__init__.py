@@ -224,6 +224,8 @@ def one_run(arm: str, budget: str, seed: int, front_path: str) -> dict:
         "evaluations": run.evaluations,
         "recorded": int(sum(len(x) for x in rec.X)),
         "distinct": len(X),
+        # RK4 steps of everything the run simulated (orbit projections included): the other unit of its budget
+        "steps": int(run.generations.column("steps")[-1].as_py()),
         "hypervolume_u": hv,
         "hv_fraction": hv / indicators.hypervolume(rd, re_, ceiling),
         "igd_plus": indicators.igd_plus(d[front], e[front], rd, re_, ceiling),
