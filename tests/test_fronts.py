@@ -413,6 +413,22 @@ def test_regenerate_dry_run_plans_every_part_and_runs_none(tmp_path, capsys):
     assert all(p.name in out for p in PARTS) and list(tmp_path.iterdir()) == []
 
 
+def test_regenerate_dry_run_lists_the_short_gaits_part_of_both_paper_fronts(tmp_path, capsys):
+    from studies.fronts import main
+    from studies.fronts.plan import PARTS, expected
+
+    short = [q for q in PARTS if q.kind == "short"]
+    assert [q.name for q in short] == ["torque_max_1_short_seed2028"]
+    assert main(["regenerate", "--dry-run", "--only", short[0].name, "--out", str(tmp_path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split()[:3] == [short[0].name, "to", "do"] and lines[1].split()[3] == str(short[0].budget)
+    assert lines[2].startswith("1 of 1 parts to make") and list(tmp_path.iterdir()) == []
+    # a part of the ±1 and the ±2 N·m paper fronts, not the gibbon's; its own schedule, below the ladder's rungs
+    assert short[0].in_front("paper", 1.0) and short[0].in_front("paper", 2.0) and not short[0].in_front("gibbon", 1.0)
+    levels = [lv for w in expected(short[0])["short_waves"] for c in w["chains"] for lv in c["levels"]]
+    assert levels and max(levels) < 0.15
+
+
 def test_the_stored_fronts_need_no_part_made_again():
     from studies.fronts.plan import plan, undeclared
 
@@ -443,11 +459,16 @@ def test_regenerate_makes_only_the_parts_to_do_in_order_then_merges(tmp_path, mo
     monkeypatch.setattr(parts, "optimiser_part", lambda arm, budget, seed, out: made.append((arm, budget, seed)))
     monkeypatch.setattr(parts, "polish_part", lambda body, t, budget, seed, out, args, from_parts: made.append(
         (f"{body} {t:g} polish {seed}", from_parts)))
+    monkeypatch.setattr(parts, "short_part", lambda body, t, budget, seed, out: made.append(
+        (f"{body} {t:g} short {seed}", budget)))
     monkeypatch.setattr(parts, "run_front", lambda body, t, budget, seeds, out, reuse: merged.append(
         (body, t, budget, tuple(seeds), reuse)))
     assert main(["regenerate", "--out", str(tmp_path)]) == 0
     assert made[0] == ("nsga2", "10x", 1)
-    assert [m[0] for m in made[1:]] == [f"{q.body} {q.torque_max:g} polish {q.seed}" for q in PARTS[6:]]
-    assert [m[1] for m in made[1:]] == [from_parts(q) for q in PARTS[6:]]
+    polishes = [q for q in PARTS[6:] if q.kind == "polish"]
+    assert [m[0] for m in made[1:1 + len(polishes)]] == [f"{q.body} {q.torque_max:g} polish {q.seed}" for q in polishes]
+    assert [m[1] for m in made[1:1 + len(polishes)]] == [from_parts(q) for q in polishes]
+    assert made[1 + len(polishes):] == [(f"{q.body} {q.torque_max:g} short {q.seed}", q.budget)
+                                        for q in PARTS[6:] if q.kind == "short"]
     assert merged == [("paper", 1.0, 250_000, (2026, 2027), True), ("paper", 2.0, 250_000, (2026, 2027), True),
                       ("gibbon", 1.0, 150_000, (2026,), True)]
