@@ -179,3 +179,32 @@ def test_a_run_against_another_reference_front_is_rescored_not_run_again(done, t
     keep = ("longest_complete", "best_efficiency_100", "front", "evaluations", "wall_s")
     assert {k: r[k] for k in keep} == {k: old[k] for k in keep}
     assert bench.cached(cache, "random", BUDGET, 1, sha) == json.loads(json.dumps(r))  # written back
+
+
+def test_a_setting_added_after_a_run_counts_as_the_same_only_at_its_default():
+    default = {"selection": {"fronts": 2, "objective": "paper"}, "new": {"x": 1}}
+    stored = {"selection": {"fronts": 2}}  # made before `objective` and `new` existed
+    same = {"selection": {"fronts": 2, "objective": "paper"}, "new": {"x": 1}}
+    assert bench._added_at_default(stored, same, default) == same
+    other = {"selection": {"fronts": 2, "objective": "distance"}, "new": {"x": 1}}
+    assert bench._added_at_default(stored, other, default) == {"selection": {"fronts": 2}, "new": {"x": 1}}
+    changed = {"selection": {"fronts": 3, "objective": "paper"}}  # a recorded setting is never filled in
+    assert bench._added_at_default(stored, changed, default)["selection"]["fronts"] == 2
+
+
+def test_the_cost_table_gives_both_units_and_the_goal_seed_by_seed():
+    def run(seed, d, e, steps=None):
+        r = {"budget": "paper", "arm": "best", "seed": seed, "evaluations": 5196, "distinct": 5000 + seed,
+             "hv_fraction": 0.5 + seed / 10, "longest_complete": 164.0, "efficiency_of_longest_complete": 1.0,
+             "best_efficiency_100": 2.0, "front": {"distance": d, "efficiency": e}}
+        return r if steps is None else {**r, "steps": steps}
+
+    runs = [run(0, [10.0, 161.0], [9.0, 4.9], 3e8), run(1, [10.0, 162.0], [9.0, 5.1], 2e8),
+            {**run(2, [1.0], [1.0]), "arm": "epscma"}]
+    text = "\n".join(bench.cost_lines(runs, "paper", ["epscma", "best"]))
+    assert "| epscma | 5,196 [5,196, 5,196] | 5,002 [5,002, 5,002] | not counted |" in text
+    assert "| best | 5,196 [5,196, 5,196] | 5,000 [5,000, 5,001] | 250.0 [200.0, 300.0] |" in text
+    assert "| 0 | 0.500 | 164.00 (1.00) | 2.00 | 4.90 | no | 5,196 | 5,000 | 300.0 |" in text
+    assert "| 1 | 0.600 | 164.00 (1.00) | 2.00 | 5.10 | yes |" in text
+    assert "Median HV fraction 0.550 (goal >= 0.9: not reached)" in text and ": 1 of 2 (goal: every seed; not" in text
+    assert "`epscma` at budget" not in text  # no seed-by-seed table for runs that did not count their steps

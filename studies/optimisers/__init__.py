@@ -267,16 +267,34 @@ def _key(config: dict) -> dict:
     return {k: v for k, v in config.items() if not (k in ALGORITHMS and k not in (config.get("algorithm"), "nsga2"))}
 
 
+def _added_at_default(stored: dict, want: dict, default: dict) -> dict:
+    """`stored` with every setting it does not record (added to the config after the run was made) taken from
+    `want` where `want` holds it at its default: a setting is added with the old behaviour as its default, so
+    the run made without it is the run with it at its default. Elsewhere left out, so the keys differ."""
+    out = dict(stored)
+    for k, v in want.items():
+        if k not in stored:
+            if isinstance(default, dict) and k in default and default[k] == v:
+                out[k] = v
+        elif isinstance(v, dict) and isinstance(stored[k], dict):
+            out[k] = _added_at_default(stored[k], v, default.get(k, {}) if isinstance(default, dict) else {})
+    return out
+
+
 def cached(cache: Path, arm: str, budget: str, seed: int, front_sha: str | None) -> dict | None:
     """The cached result of the run, or None if missing, unreadable, or of another config or reference
-    (`front_sha` None: against any reference)."""
+    (`front_sha` None: against any reference). A setting the cached run does not record counts as the same
+    where the run asks for it at its default (`_added_at_default`)."""
+    from brachiate.evolution.config import EvolveConfig
+
     p = cache_path(cache, budget, arm, seed)
     try:
         r = json.loads(p.read_text())
     except (OSError, ValueError):
         return None
     want = _jsonable(run_config(arm, seed, *parse_budget(budget)))
-    if (r.get("harness") != HARNESS_VERSION or _key(r.get("config") or {}) != _key(want)
+    stored = _added_at_default(r.get("config") or {}, want, _jsonable(EvolveConfig()))
+    if (r.get("harness") != HARNESS_VERSION or _key(stored) != _key(want)
             or front_sha is not None and r.get("reference_front_sha256") != front_sha):
         return None
     return r
@@ -489,6 +507,64 @@ def _cell(metric: str, s: dict) -> str:
     return f"{_fmt(metric, s['median'])} [{_fmt(metric, s['ci_low'])}, {_fmt(metric, s['ci_high'])}]"
 
 
+#: The goal of the stronger optimisers (docs/best_preset.md): a 60-swing brachiator of >= 160 m at >= 5 m/J on
+#: every seed, and a median HV fraction >= 0.9.
+GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 5.0, 0.9
+
+
+def cost_lines(runs: list[dict], budget: str, arm_names: list[str]) -> list[str]:
+    """The cost of each arm's runs in both budget units (simulations, RK4 steps) and in distinct genomes, and,
+    for the arms whose runs record their steps, every run seed by seed against the goal."""
+    lines = ["", "Cost per run, in both units of the budget (`[budget] unit`), and the distinct genomes among the "
+             "simulations: median [min, max] over the arm's runs; \"not counted\": runs made before the harness "
+             "recorded steps.", "", "| arm | simulations | distinct genomes | RK4 steps [10^6] |",
+             "| --- | ---: | ---: | ---: |"]
+
+    def span(v, f):
+        return f"{f(float(np.median(v)))} [{f(min(v))}, {f(max(v))}]" if v else "not counted"
+
+    counted = []
+    for a in arm_names:
+        mine = [r for r in runs if r["budget"] == budget and r["arm"] == a]
+        if not mine:
+            continue
+        steps = [r["steps"] for r in mine if r.get("steps") is not None]
+        if steps:
+            counted.append(a)
+        lines.append(f"| {a} | {span([r['evaluations'] for r in mine], '{:,.0f}'.format)} | "
+                     f"{span([r['distinct'] for r in mine], '{:,.0f}'.format)} | "
+                     f"{span([s / 1e6 for s in steps], '{:.1f}'.format)} |")
+    for a in counted:
+        mine = sorted((r for r in runs if r["budget"] == budget and r["arm"] == a), key=lambda r: r["seed"])
+        lines += ["", f"`{a}` at budget {budget}, seed by seed. Goal: on every seed a confirmed 60-swing brachiator "
+                  f"of >= {GOAL_D:g} m at >= {GOAL_ETA:g} m/J, and a median HV fraction >= {GOAL_HV:g}. The column "
+                  f"\"front at >= {GOAL_D:g} m, >= {GOAL_ETA:g} m/J\" is a necessary condition (the run's confirmed "
+                  "front holds such a member; a 60-swing brachiator of the goal would be one or be dominated by one): "
+                  "\"no\" means the goal is not reached on that seed.", "",
+                  f"| seed | HV / reference | longest 60-swing D [m] (its η) | best η, 60-swing D ≥ 100 m [m/J] | "
+                  f"best η of the front at D ≥ {GOAL_D:g} m [m/J] | front at >= {GOAL_D:g} m, >= {GOAL_ETA:g} m/J | "
+                  "simulations | distinct genomes | RK4 steps [10^6] |",
+                  "| ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
+        for r in mine:
+            d = np.array([_num(v) for v in r["front"]["distance"]])
+            e = np.array([_num(v) for v in r["front"]["efficiency"]])
+            at = e[d >= GOAL_D]
+            eff_long = r.get("efficiency_of_longest_complete")
+            steps = f"{r['steps'] / 1e6:.1f}" if r.get("steps") is not None else "not counted"
+            lines.append(f"| {r['seed']} | {r['hv_fraction']:.3f} | {r['longest_complete']:.2f} "
+                         f"({'–' if eff_long is None else f'{eff_long:.2f}'}) | {r['best_efficiency_100']:.2f} | "
+                         f"{f'{at.max():.2f}' if at.size else '–'} | {'yes' if (at >= GOAL_ETA).any() else 'no'} | "
+                         f"{r['evaluations']:,} | {r['distinct']:,} | {steps} |")
+        hv = [r["hv_fraction"] for r in mine]
+        hit = sum(bool((np.array([_num(v) for v in r["front"]["efficiency"]])[
+            np.array([_num(v) for v in r["front"]["distance"]]) >= GOAL_D] >= GOAL_ETA).any()) for r in mine)
+        lines += ["", f"Median HV fraction {float(np.median(hv)):.3f} (goal >= {GOAL_HV:g}: "
+                  f"{'reached' if float(np.median(hv)) >= GOAL_HV else 'not reached'}); seeds whose front holds a "
+                  f"member of >= {GOAL_D:g} m at >= {GOAL_ETA:g} m/J: {hit} of {len(mine)} (goal: every seed; "
+                  f"{'not reached' if hit < len(mine) else 'to be confirmed as 60-swing'})."]
+    return lines + [""]
+
+
 def markdown(result: dict) -> str:
     st, budgets, arm_names = result["stats"], result["budgets"], result["arms"]
     lines = ["", f"Written by `{result['command']}` ({result['date']}, commit {result['commit'][:7]});",
@@ -527,6 +603,7 @@ def markdown(result: dict) -> str:
             rejected = sum(r["rejected_at_dt4"] for r in result["runs"] if r["budget"] == b and r["arm"] == a)
             lines.append(f"| {a} | {n} | " + " | ".join(_cell(m, st[b][m]["medians"][a]) for m in METRICS)
                          + f" | {rejected} |")
+        lines += cost_lines(result["runs"], b, arm_names)
         rej = [r["rejected_at_dt4"] for r in result["runs"] if r["budget"] == b]
         lines += ["", f"Rejected at dt/4: archive-front members that do not hold at the finer step, summed over the "
                   f"arm's runs ({sum(rej)} in all, {max(rej) if rej else 0} at most in one run); the front is taken "
