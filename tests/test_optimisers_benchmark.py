@@ -196,7 +196,8 @@ def test_the_cost_table_gives_both_units_and_the_goal_seed_by_seed():
     def run(seed, d, e, steps=None):
         r = {"budget": "paper", "arm": "best", "seed": seed, "evaluations": 5196, "distinct": 5000 + seed,
              "hv_fraction": 0.5 + seed / 10, "longest_complete": 164.0, "efficiency_of_longest_complete": 1.0,
-             "best_efficiency_100": 2.0, "front": {"distance": d, "efficiency": e}}
+             "best_efficiency_100": 2.0}
+        r["front_best_efficiency_goal"] = bench.front_best({"front": {"distance": d, "efficiency": e}}, 160.0)
         return r if steps is None else {**r, "steps": steps}
 
     runs = [run(0, [10.0, 161.0], [9.0, 4.9], 3e8), run(1, [10.0, 162.0], [9.0, 5.1], 2e8),

@@ -512,6 +512,13 @@ def _cell(metric: str, s: dict) -> str:
 GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 5.0, 0.9
 
 
+def front_best(r: dict, at_least: float) -> float | None:
+    """The best efficiency among the run's confirmed front members of D >= `at_least` (None for none)."""
+    d = np.array([_num(v) for v in r["front"]["distance"]], dtype=float)
+    e = np.array([_num(v) for v in r["front"]["efficiency"]], dtype=float)
+    return float(e[d >= at_least].max()) if (d >= at_least).any() else None
+
+
 def cost_lines(runs: list[dict], budget: str, arm_names: list[str]) -> list[str]:
     """The cost of each arm's runs in both budget units (simulations, RK4 steps) and in distinct genomes, and,
     for the arms whose runs record their steps, every run seed by seed against the goal."""
@@ -546,18 +553,17 @@ def cost_lines(runs: list[dict], budget: str, arm_names: list[str]) -> list[str]
                   "simulations | distinct genomes | RK4 steps [10^6] |",
                   "| ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
         for r in mine:
-            d = np.array([_num(v) for v in r["front"]["distance"]])
-            e = np.array([_num(v) for v in r["front"]["efficiency"]])
-            at = e[d >= GOAL_D]
+            at = r["front_best_efficiency_goal"]
+            met = at is not None and at >= GOAL_ETA
             eff_long = r.get("efficiency_of_longest_complete")
             steps = f"{r['steps'] / 1e6:.1f}" if r.get("steps") is not None else "not counted"
             lines.append(f"| {r['seed']} | {r['hv_fraction']:.3f} | {r['longest_complete']:.2f} "
                          f"({'–' if eff_long is None else f'{eff_long:.2f}'}) | {r['best_efficiency_100']:.2f} | "
-                         f"{f'{at.max():.2f}' if at.size else '–'} | {'yes' if (at >= GOAL_ETA).any() else 'no'} | "
+                         f"{'–' if at is None else f'{at:.2f}'} | {'yes' if met else 'no'} | "
                          f"{r['evaluations']:,} | {r['distinct']:,} | {steps} |")
         hv = [r["hv_fraction"] for r in mine]
-        hit = sum(bool((np.array([_num(v) for v in r["front"]["efficiency"]])[
-            np.array([_num(v) for v in r["front"]["distance"]]) >= GOAL_D] >= GOAL_ETA).any()) for r in mine)
+        hit = sum(r["front_best_efficiency_goal"] is not None and r["front_best_efficiency_goal"] >= GOAL_ETA
+                  for r in mine)
         lines += ["", f"Median HV fraction {float(np.median(hv)):.3f} (goal >= {GOAL_HV:g}: "
                   f"{'reached' if float(np.median(hv)) >= GOAL_HV else 'not reached'}); seeds whose front holds a "
                   f"member of >= {GOAL_D:g} m at >= {GOAL_ETA:g} m/J: {hit} of {len(mine)} (goal: every seed; "
@@ -679,7 +685,8 @@ def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, r
               "bootstrap": {"method": "percentile", "n_resamples": N_RESAMPLES, "confidence": CONFIDENCE,
                             "seed": BOOT_SEED},
               "timing": timing, "aliases": aliases(),
-              "runs": [{k: v for k, v in r.items() if k not in ("front", "config")} for r in rows]}
+              "runs": [{**{k: v for k, v in r.items() if k not in ("front", "config")},
+                        "front_best_efficiency_goal": front_best(r, GOAL_D)} for r in rows]}
     result["stats"] = statistics(rows, budgets, arm_names)
     result["attainment_levels"] = attainment_figure(rows, budgets, arm_names, ref, ceiling, docs / "images")
     from brachiate.runs import json_safe
