@@ -27,6 +27,10 @@ from brachiate.analysis.fronts import METADATA_KEY, nondominated
 #: parts before it, so it refines the families found and finds no new one), leaves the front "not yet a
 #: reference".
 HV_TOLERANCE = 0.01
+#: The kinds of part that are independent searches of the whole front (the "last independent one" above): a
+#: search of the short gaits ("short") is independent too, but tests the front below 0.15 C only, so it is
+#: checked as the last part and never stands for a search of the long gaits.
+WHOLE_RANGE = ("search", "optimiser")
 
 
 def name_of(body: str, torque_max: float) -> str:

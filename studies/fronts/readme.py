@@ -8,7 +8,7 @@ from pathlib import Path
 from brachiate.analysis import indicators
 from brachiate.analysis.fronts import load_front
 
-from .plan import FRONT_ARGS, HV_TOLERANCE, PARTS, hv_by_part, name_of, undeclared, verdict
+from .plan import FRONT_ARGS, HV_TOLERANCE, PARTS, WHOLE_RANGE, hv_by_part, name_of, undeclared, verdict
 
 
 def _fmt(v, digits=3):
@@ -21,8 +21,9 @@ def hv_section(out: Path, parts=PARTS) -> list[str]:
     lines = ["## HV by part, in the order merged", "",
              "The front's hypervolume (`brachiate.analysis.indicators.hypervolume`, normalised (D, η)) after",
              "each part is added to the parts before it, and the increment (as a fraction of the HV before it).",
-             "When the last part, or the last independent one (a search or an optimiser run; a polish starts",
-             "from the parts before it, so it refines the gait families found and finds no new one), moved the",
+             "When the last part, or the last independent one (a search or an optimiser run over the whole range",
+             "of D; a polish starts from the parts before it, so it refines the gait families found and finds no",
+             "new one, and a search of the short gaits tests the front below 0.15 C only), moved the",
              f"HV by more than {HV_TOLERANCE:.0%} of the HV before it, the front is **not yet a reference**: a",
              "further search may well move it again. The table is computed from the stored parts",
              "(`studies.fronts.readme.hv_section`), no search run again.", ""]
@@ -39,7 +40,7 @@ def hv_section(out: Path, parts=PARTS) -> list[str]:
             ceiling = indicators.distance_ceiling(f.body, f.settings)
             data.append((q.name, f.columns["distance"], f.columns["efficiency"]))
         rows = hv_by_part(data, ceiling)
-        ok, why = verdict(rows, {q.name for q in mine if q.kind != "polish"})
+        ok, why = verdict(rows, {q.name for q in mine if q.kind in WHOLE_RANGE})
         lines += [f"`{name_of(body, t)}`: {'a reference' if ok else '**not yet a reference**'} ({why}).", "",
                   "| part | members | HV after it | increment | relative |",
                   "| --- | --- | --- | --- | --- |"]
