@@ -94,6 +94,8 @@ PARTS = (
     _polish("paper", 1.0, 3, 120_000),
     _polish("paper", 2.0, 3, 120_000),
     Part("short", "paper", 1.0, 2028, 150_000),
+    Part("optimiser", "paper", 1.0, 0, 51_942, arm="best", budget_name="10x"),
+    Part("optimiser", "paper", 1.0, 7, 51_942, arm="best", budget_name="10x"),
 )
 #: Each front's own arguments: (body, torque bound, budget a seed, seeds).
 FRONT_ARGS = (("paper", 1.0, 250_000, (2026, 2027)), ("paper", 2.0, 250_000, (2026, 2027)),
