@@ -468,7 +468,8 @@ def test_regenerate_makes_only_the_parts_to_do_in_order_then_merges(tmp_path, mo
     polishes = [q for q in PARTS[6:] if q.kind == "polish"]
     assert [m[0] for m in made[1:1 + len(polishes)]] == [f"{q.body} {q.torque_max:g} polish {q.seed}" for q in polishes]
     assert [m[1] for m in made[1:1 + len(polishes)]] == [from_parts(q) for q in polishes]
-    assert made[1 + len(polishes):] == [(f"{q.body} {q.torque_max:g} short {q.seed}", q.budget)
-                                        for q in PARTS[6:] if q.kind == "short"]
+    later = [(f"{q.body} {q.torque_max:g} short {q.seed}", q.budget) if q.kind == "short"
+             else (q.arm, q.budget_name, q.seed) for q in PARTS[6:] if q.kind != "polish"]
+    assert made[1 + len(polishes):] == later and ("best", "10x", 7) in later
     assert merged == [("paper", 1.0, 250_000, (2026, 2027), True), ("paper", 2.0, 250_000, (2026, 2027), True),
                       ("gibbon", 1.0, 150_000, (2026,), True)]
