@@ -142,9 +142,15 @@ def numpy_columns(table: pa.Table) -> dict[str, np.ndarray]:
     return out
 
 
+#: Generation columns that outgrow 32 bits: the cumulative RK4 steps pass 2^31 within a run (a run of the preset
+#: best at ten times the paper's budget takes about 2.1e9).
+WIDE = ("steps",)
+
+
 def generations_table(rows: list[dict]) -> pa.Table:
     if not rows:
         return pa.table({})
     names = list(rows[0])
-    types = {k: (pa.int32() if isinstance(rows[0][k], int) else pa.float64()) for k in names}
+    types = {k: ((pa.int64() if k in WIDE else pa.int32()) if isinstance(rows[0][k], int) else pa.float64())
+             for k in names}
     return pa.Table.from_arrays([runs.arrow_array([r[k] for r in rows], types[k]) for k in names], names=names)
