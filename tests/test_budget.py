@@ -160,3 +160,14 @@ def test_a_run_folder_written_before_the_steps_column_resumes_and_is_read(tmp_pa
     assert (steps[gen <= 2] == -1).all() and (steps[(gen > 2) & simulated] >= 0).all()
     assert [r["steps"] for r in run.generations.to_pylist()][:3] == [-1, -1, -1]
     assert load_run(old).individuals["steps"].shape == steps.shape
+
+
+def test_the_generations_table_holds_more_steps_than_32_bits():
+    import pyarrow as pa
+
+    from brachiate.evolution.tables import generations_table
+
+    rows = [{"generation": g, "steps": 2_148_014_795 + g, "distinct_evaluations": 5196} for g in range(2)]
+    t = generations_table(rows)  # a long run of the preset best passes 2**31 steps
+    assert t.column("steps").to_pylist() == [2_148_014_795, 2_148_014_796]
+    assert t.schema.field("steps").type == pa.int64() and t.schema.field("generation").type == pa.int32()
