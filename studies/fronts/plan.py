@@ -27,6 +27,10 @@ from brachiate.analysis.fronts import METADATA_KEY, nondominated
 #: parts before it, so it refines the families found and finds no new one), leaves the front "not yet a
 #: reference".
 HV_TOLERANCE = 0.01
+#: The kinds of part that are independent searches of the whole front (the "last independent one" above): a
+#: search of the short gaits ("short") is independent too, but tests the front below 0.15 C only, so it is
+#: checked as the last part and never stands for a search of the long gaits.
+WHOLE_RANGE = ("search", "optimiser")
 
 
 def name_of(body: str, torque_max: float) -> str:
@@ -37,7 +41,8 @@ def name_of(body: str, torque_max: float) -> str:
 @dataclass(frozen=True)
 class Part:
     """One part of the fronts: `kind` "search" (one seed's search), "optimiser" (an optimiser run's
-    confirmed front) or "polish"; `budget` the simulations it is asked for (the plan's estimate)."""
+    confirmed front), "polish" or "short" (a search of the gaits below 0.15 C, `search.SHORT_WAVES`, from its
+    own random start); `budget` the simulations it is asked for (the plan's estimate)."""
 
     kind: str
     body: str
@@ -55,6 +60,8 @@ class Part:
             return f"{base}_seed{self.seed}"
         if self.kind == "optimiser":
             return f"{base}_{self.arm}_{self.budget_name}_seed{self.seed}"
+        if self.kind == "short":
+            return f"{base}_short_seed{self.seed}"
         return f"{base}_polish_seed{self.seed}"
 
     def in_front(self, body: str, torque_max: float) -> bool:
@@ -86,6 +93,9 @@ PARTS = (
     _polish("paper", 2.0, 2, 120_000),
     _polish("paper", 1.0, 3, 120_000),
     _polish("paper", 2.0, 3, 120_000),
+    Part("short", "paper", 1.0, 2028, 150_000),
+    Part("optimiser", "paper", 1.0, 0, 51_942, arm="best", budget_name="10x"),
+    Part("optimiser", "paper", 1.0, 7, 51_942, arm="best", budget_name="10x"),
 )
 #: Each front's own arguments: (body, torque bound, budget a seed, seeds).
 FRONT_ARGS = (("paper", 1.0, 250_000, (2026, 2027)), ("paper", 2.0, 250_000, (2026, 2027)),
@@ -100,8 +110,10 @@ def from_parts(part: Part, parts=PARTS) -> list[str]:
 
 def expected(part: Part, parts=PARTS) -> dict:
     """The arguments a stored part must record to be this part."""
-    from .search import POLISH_WAVES, _schedule
+    from .search import POLISH_WAVES, SHORT_WAVES, _schedule
 
+    if part.kind == "short":
+        return {"seed": part.seed, "budget": part.budget, "short_waves": _schedule(SHORT_WAVES)["waves"]}
     if part.kind == "search":
         s = _schedule()
         return {"seed": part.seed, "budget": part.budget, **s}
