@@ -42,6 +42,9 @@ AS_WRITTEN = {"sweep", "explore", "watch", "--scheduler"}
 #: What subprocess.run may be given here; any other keyword makes the call run as written.
 HANDLED = {"capture_output", "text", "universal_newlines", "encoding", "errors", "cwd", "env", "input", "timeout",
            "check", "stdin", "stdout", "stderr"}
+#: The longest a forked command may take where the call gives no timeout (the longest command of the suite takes
+#: seconds; a fork is not the hang the test would be looking for).
+HANG_S = 900.0
 #: The warnings filters of a fresh interpreter (this module is imported before pytest's per-test filters).
 _FRESH_FILTERS = list(warnings.filters)
 
@@ -92,6 +95,8 @@ def _run(args, *pos, **kwargs):
     if pos or not _forkable(args, kwargs):
         return _real_run(args, *pos, **kwargs)
     _warm()
+    if kwargs.get("timeout") is None:  # a child that inherited a lock held by another thread would wait forever:
+        kwargs["timeout"] = HANG_S    # a failure with a name, not a suite that never ends
     return run(list(map(str, args)), **kwargs)
 
 
