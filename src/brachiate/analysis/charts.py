@@ -16,7 +16,6 @@ from collections.abc import Callable
 import numpy as np
 
 from .data import RunData
-from .geometry import stick_points
 
 #: A CSS pixel is 1/96 inch: the charts are the size of the figures `brachiate figures` draws at 96 dpi.
 PX = 96
@@ -88,25 +87,15 @@ def _drawable(x, y) -> bool:
 
 def filmstrip(run: RunData, *, frames: int = 8) -> dict | None:
     """Fig. 2 (`figures.filmstrip`): evenly spaced moments of the middle swing of the best brachiator."""
-    from .figures import filmstrip_swing
+    from .figures import filmstrip_frames
 
     res = run.best_result
-    tr, body = res.trajectory, run.config.body
-    if len(tr) == 0:
+    strip = filmstrip_frames(run, frames=frames)
+    if strip is None:
         return None
-    k = filmstrip_swing(run)
-    rows = np.flatnonzero(tr.swing == k)
-    if rows.size == 0:
-        rows = np.arange(len(tr))
-    times = np.linspace(tr.t[rows[0]], tr.t[rows[-1]], frames)
-    pick = rows[np.clip(np.searchsorted(tr.t[rows], times), 0, rows.size - 1)]
-    pts = stick_points(tr.hold[pick], tr.phi_s[pick], tr.theta[pick], tr.phi_f[pick], body.arm_length,
-                       body.torso_length)
-    xs = np.concatenate([pts[n][:, 0] for n in pts])
-    xlim = [float(xs.min()) - 0.25, float(xs.max()) + 0.25]
-    ylim = [-2.0 * body.arm_length - 0.15, 0.3]
-    holds = np.array([float(tr.hold[0])] + [g.x for g in res.grabs])
-    holds = holds[(holds >= xlim[0]) & (holds <= xlim[1])]
+    k, times, pts = strip.swing, strip.times, strip.points
+    xlim, ylim = list(strip.xlim), list(strip.ylim)
+    holds = strip.holds[(strip.holds >= xlim[0]) & (strip.holds <= xlim[1])]
     panels = []
     for j in range(frames):
         h, s, f, p = (pts[n][j] for n in ("hand", "shoulder", "free_hand", "hip"))

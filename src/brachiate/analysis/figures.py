@@ -120,16 +120,26 @@ def filmstrip_swing(run: RunData) -> int:
     return max(0, n // 2)
 
 
-def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Figure:
-    """Fig. 2: evenly spaced frames of one swing of the best brachiator, side by side like film.
+@dataclass(frozen=True)
+class FilmstripFrames:
+    """What fig. 2 shows, drawn by matplotlib (`filmstrip`) or by the page (`charts.filmstrip`): the swing,
+    the moments picked in it, the stick points there, the handholds and the extent of the strip."""
 
-    Every panel shows the same stretch of ceiling at the same scale, with the
-    run's handholds (the grabs of `simulate(best.json)`) marked on it; the
-    legend sits below the strip.
-    """
+    swing: int
+    times: np.ndarray  # [s] each frame's moment
+    points: dict  # `geometry.stick_points` at those moments
+    holds: np.ndarray  # [m] the run's handholds (the first hold and every grab)
+    xlim: tuple[float, float]
+    ylim: tuple[float, float]
+
+
+def filmstrip_frames(run: RunData, *, frames: int = 8, swing: int | None = None) -> FilmstripFrames | None:
+    """`frames` evenly spaced moments of one swing of the best brachiator (the middle one by default); None for
+    a run without a trajectory."""
     res = run.best_result
-    tr = res.trajectory
-    body = run.config.body
+    tr, body = res.trajectory, run.config.body
+    if len(tr) == 0:
+        return None
     k = filmstrip_swing(run) if swing is None else swing
     rows = np.flatnonzero(tr.swing == k)
     if rows.size == 0:
@@ -139,9 +149,23 @@ def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Fig
     pts = stick_points(tr.hold[pick], tr.phi_s[pick], tr.theta[pick], tr.phi_f[pick], body.arm_length,
                        body.torso_length)
     xs = np.concatenate([pts[n][:, 0] for n in pts])
-    x0, x1 = float(xs.min()) - 0.25, float(xs.max()) + 0.25
     holds = np.array([float(tr.hold[0])] + [g.x for g in res.grabs])
-    y0, y1 = -2.0 * body.arm_length - 0.15, 0.3
+    return FilmstripFrames(swing=k, times=times, points=pts, holds=holds,
+                           xlim=(float(xs.min()) - 0.25, float(xs.max()) + 0.25),
+                           ylim=(-2.0 * body.arm_length - 0.15, 0.3))
+
+
+def filmstrip(run: RunData, *, frames: int = 8, swing: int | None = None) -> Figure:
+    """Fig. 2: evenly spaced frames of one swing of the best brachiator, side by side like film.
+
+    Every panel shows the same stretch of ceiling at the same scale, with the
+    run's handholds (the grabs of `simulate(best.json)`) marked on it; the
+    legend sits below the strip.
+    """
+    res = run.best_result
+    strip = filmstrip_frames(run, frames=frames, swing=swing)
+    k, times, pts, holds = strip.swing, strip.times, strip.points, strip.holds
+    (x0, x1), (y0, y1) = strip.xlim, strip.ylim
     margins = (0.8, 0.95, 0.15, 0.6)  # the legend in the bottom margin
     cols = min(frames, 4)
     rows_ = -(-frames // cols)
