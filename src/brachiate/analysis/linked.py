@@ -179,7 +179,7 @@ def fragment(data: dict, *, uid: str | None = None) -> str:
         f'<div class="brachiate-linked" id="{uid}"></div>\n'
         f'<style>{_asset("linked.css")}</style>\n'
         f'<script type="application/json" id="{uid}-data">{text}</script>\n'
-        f'<script>{_asset("brachiator.js")}\n{_asset("linked.js")}\nwindow.brachiateLinked.mount("{uid}");</script>\n'
+        f'<script>{_asset("brachiator.js")}\n{_asset("svgkit.js")}\n{_asset("linked.js")}\nwindow.brachiateLinked.mount("{uid}");</script>\n'
     )
 
 

@@ -3,14 +3,9 @@
 // library, no request. Every <figure data-chart="K"> gets the chart K of the JSON in #charts-data; each series is
 // a <g data-id="..."> of its markers or its path, named as the matplotlib figure's artist (`brachiate figures`).
 (function () {
-  const SVG = (() => {  // SVG's namespace, as the HTML parser gives it (the page names no URL)
-    const probe = document.createElement("div");
-    probe.innerHTML = "<svg></svg>";
-    return probe.firstChild.namespaceURI;
-  })();
+  const { SVG, viridis } = window.brachiateSvg;  // svgkit.js
   const TAB10 = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
                  "#17becf"];
-  const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
   const SUP = { "-": "⁻", 0: "⁰", 1: "¹", 2: "²", 3: "³", 4: "⁴", 5: "⁵", 6: "⁶", 7: "⁷", 8: "⁸", 9: "⁹" };
   let clips = 0;
 
@@ -20,11 +15,6 @@
     if (c === "k") return "#000";
     if (/^[01](\.\d+)?$/.test(c)) { const v = Math.round(255 * Number(c)); return `rgb(${v},${v},${v})`; }
     return c;
-  }
-  function viridis(f) {
-    const x = Math.min(1, Math.max(0, f)) * (VIRIDIS.length - 1), i = Math.min(VIRIDIS.length - 2, Math.floor(x));
-    const a = VIRIDIS[i], b = VIRIDIS[i + 1], u = x - i;
-    return `rgb(${a.map((c, k) => Math.round(c + u * (b[k] - c))).join(",")})`;
   }
   function el(tag, attrs, parent, text) {
     const e = document.createElementNS(SVG, tag);

@@ -4,24 +4,14 @@
 // nothing: a brachiator comes from the page's own data (report.html, a notebook) or from the explorer's API.
 (function () {
   if (window.brachiateLinked) return;
-  const SVG = (() => {  // SVG's namespace, as the HTML parser gives it (the page names no URL at all)
-    const probe = document.createElement("div");
-    probe.innerHTML = "<svg></svg>";
-    return probe.firstChild.namespaceURI;
-  })();
+  const { SVG, VIRIDIS, viridis: colour } = window.brachiateSvg;  // svgkit.js
   let clips = 0;
-  const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
 
   function num(v) {
     if (v === "inf") return Infinity;
     if (v === "-inf") return -Infinity;
     if (v === null || v === "nan") return NaN;
     return v;
-  }
-  function colour(f) {
-    const x = Math.min(1, Math.max(0, f)) * (VIRIDIS.length - 1), i = Math.min(VIRIDIS.length - 2, Math.floor(x));
-    const a = VIRIDIS[i], b = VIRIDIS[i + 1], u = x - i;
-    return `rgb(${a.map((c, k) => Math.round(c + u * (b[k] - c))).join(",")})`;
   }
   function el(tag, attrs, parent, text) {
     const e = tag.startsWith("svg:") ? document.createElementNS(SVG, tag.slice(4)) : document.createElement(tag);
