@@ -232,16 +232,13 @@ def hypervolume(run_list: list[RunData]) -> dict | None:
 
 def torque_curves(run: RunData, *, most: int = 4) -> dict | None:
     """Torques A and B over swing time of up to four brachiators along the last generation's first front."""
-    from ..dynamics import N_KNOTS
     from ..genome import split
-    from .figures import best_brachiators
+    from .figures import best_brachiators, knot_times
 
     best = best_brachiators(run, most=most)
     if not best:
         return None
-    settings = run.config.simulation
-    knots = settings.knot_dt * np.arange(N_KNOTS)
-    t_end = max(settings.swing_time_max, knots[-1])
+    knots, t_end = knot_times(run)
     panels = []
     for motor, what in (("A", "support arm"), ("B", "free arm")):
         series = [_series("hline", [], [0.0], color="0.6", width=0.8, id="guide_zero")]
@@ -260,18 +257,13 @@ def torque_curves(run: RunData, *, most: int = 4) -> dict | None:
 
 def return_map(run: RunData) -> dict | None:
     """The best brachiator's grab states swing after swing, and their distance to the nearest fixed point."""
-    from ..genome import torques
-    from ..return_map import fixed_point, fixed_points_of
+    from .figures import grab_states_and_fixed_point
 
-    res = run.best_result
-    states = np.array([[g.alpha, g.theta, g.omega] for g in res.grabs]).reshape(-1, 3)
-    if len(states) < 2:
+    found = grab_states_and_fixed_point(run)
+    if found is None:
         return None
-    body, settings = run.config.body, run.config.simulation
-    fp = fixed_point(torques(np.asarray(run.best["genome"])), states[-1], body=body, settings=settings)
-    if not fp.converged:
-        search = fixed_points_of(run.best["genome"], body=body, settings=settings)
-        fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
+    res = run.best_result
+    states, fp = found
     k = np.arange(1, len(states) + 1)
     if fp is not None:
         dist = np.linalg.norm(states - fp.state, axis=1)

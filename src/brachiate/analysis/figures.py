@@ -373,6 +373,16 @@ def best_brachiators(run: RunData, *, most: int = 4) -> list[dict]:
              "swings": int(g["swings"][distinct[j]])} for j in pick]
 
 
+def knot_times(run: RunData) -> tuple[np.ndarray, float]:
+    """The torque knots' swing times [s] and the end of the swing-time axis (the swing-time limit, or the last
+    knot if later): what the torque curves are drawn over, by matplotlib and by the page."""
+    from ..dynamics import N_KNOTS
+
+    settings = run.config.simulation
+    knots = settings.knot_dt * np.arange(N_KNOTS)
+    return knots, max(settings.swing_time_max, knots[-1])
+
+
 def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     """Torques A (support arm) and B (free arm) over swing time of the best brachiators (the last
     generation's first front, from the longest to the most efficient), knots marked.
@@ -380,15 +390,12 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     Each curve is the motor's torque as the model applies it (docs/model.md, Motors): linear between the
     11 knots, the last knot's value at 1.5 s, zero after it until the swing ends.
     """
-    from ..dynamics import N_KNOTS
     from ..genome import split
 
     best = best_brachiators(run, most=most)
     if not best:
         return None
-    settings = run.config.simulation
-    knots = settings.knot_dt * np.arange(N_KNOTS)
-    t_end = max(settings.swing_time_max, knots[-1])
+    knots, t_end = knot_times(run)
     fig = placement.new_figure((placement.WIDE, 4.2), margins=(0.8, 0.6, 0.15, 0.6))
     fig.subplots_adjust(wspace=0.06)
     axes = fig.subplots(1, 2, sharey=True)
@@ -412,10 +419,10 @@ def torque_curves(run: RunData, *, most: int = 4) -> Figure | None:
     return placement.finish(fig)
 
 
-def return_map(run: RunData) -> Figure | None:
-    """The return map of the best brachiator: its grab states s = (α, θ, ω) swing after swing, joined in
-    order, and the fixed point s* of the swing map its run is nearest (analysis.return_map), with the
-    distance ‖s_k − s*‖ per swing: a stable gait's run spirals in to s*."""
+def grab_states_and_fixed_point(run: RunData):
+    """The best brachiator's grab states (α, θ, ω), one row a swing, and the fixed point of the swing map its
+    run is nearest (Newton from its last grab state, else a search from its start and grab states; None if
+    there is none): (states, fixed point), or None for a run of fewer than two grabs."""
     from ..genome import torques
     from ..return_map import fixed_point, fixed_points_of
 
@@ -428,6 +435,18 @@ def return_map(run: RunData) -> Figure | None:
     if not fp.converged:  # the run is far from any: search from its start and its grab states
         search = fixed_points_of(run.best["genome"], body=body, settings=settings)
         fp = min((f for f, _ in search.found), key=lambda f: np.linalg.norm(f.state - states[-1]), default=None)
+    return states, fp
+
+
+def return_map(run: RunData) -> Figure | None:
+    """The return map of the best brachiator: its grab states s = (α, θ, ω) swing after swing, joined in
+    order, and the fixed point s* of the swing map its run is nearest (analysis.return_map), with the
+    distance ‖s_k − s*‖ per swing: a stable gait's run spirals in to s*."""
+    found = grab_states_and_fixed_point(run)
+    if found is None:
+        return None
+    res = run.best_result
+    states, fp = found
     # the distance to s* over the whole width above, the two projections of the grab states below
     fig = placement.new_figure((placement.WIDE, 7.6), margins=(0.8, 0.6, 0.75, 0.8))
     grid = fig.add_gridspec(2, 3, width_ratios=(1, 1, 0.04), height_ratios=(0.8, 1), hspace=0.42, wspace=0.28)
