@@ -73,26 +73,25 @@ CAP_EXCESS_MAX = 10.0
 CAP_WEIGHT = 0.1
 
 
-def check_periodicity_cap(cap) -> float:
-    """`cap` as a float, or ValueError naming it and the range (a number > 0; +inf is no cap)."""
+def _check_cap(cap, what: str) -> float:
+    """`cap` as a float, or ValueError naming `what`, the value and the range (a number > 0; +inf is no cap)."""
     try:
         c = float(cap)
     except (TypeError, ValueError):
         c = float("nan")
     if isinstance(cap, bool) or not c > 0:  # NaN fails this too
-        raise ValueError(f"periodicity cap {cap!r} is out of range: it must be a number > 0 (inf: no cap)")
+        raise ValueError(f"{what} cap {cap!r} is out of range: it must be a number > 0 (inf: no cap)")
     return c
+
+
+def check_periodicity_cap(cap) -> float:
+    """`cap` as a float, or ValueError naming it and the range (a number > 0; +inf is no cap)."""
+    return _check_cap(cap, "periodicity")
 
 
 def check_spectral_radius_cap(cap) -> float:
     """`cap` as a float, or ValueError naming it and the range (a number > 0; +inf is no cap)."""
-    try:
-        c = float(cap)
-    except (TypeError, ValueError):
-        c = float("nan")
-    if isinstance(cap, bool) or not c > 0:  # NaN fails this too
-        raise ValueError(f"spectral radius cap {cap!r} is out of range: it must be a number > 0 (inf: no cap)")
-    return c
+    return _check_cap(cap, "spectral radius")
 
 
 def cap_excess(periodicity, cap: float) -> np.ndarray:
