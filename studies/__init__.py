@@ -21,3 +21,13 @@ def git_commit() -> str:
                               check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def shown(path: str | Path) -> str:
+    """`path` as results and docs may name it: relative to the repository where it lies inside it; otherwise
+    its last part only, marked as outside (a machine's own folders stay out of committed files)."""
+    path = Path(path).resolve()
+    try:
+        return path.relative_to(ROOT).as_posix()
+    except ValueError:
+        return f"{path.name} (a folder outside the repository)"

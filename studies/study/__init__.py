@@ -63,7 +63,7 @@ from pathlib import Path
 
 from brachiate import runs
 from brachiate.docsection import write_section
-from studies import git_commit
+from studies import git_commit, shown
 
 ROOT = Path(__file__).resolve().parents[2]
 ORIGINAL = ("readings", "long")
@@ -197,7 +197,7 @@ def study_sweep(out: Path, name: str, measure: str, *, null_samples: int, calibr
             shutil.copyfile(where / f, kept / f)
     flag = "" if measure == "paper" else f" --measure {measure}"
     (kept / "study_provenance.json").write_text(json.dumps({
-        "command": f"python -m studies.study (brachiate study{flag} {out / name})", "null_samples": null_samples,
+        "command": f"python -m studies.study (brachiate study{flag} {shown(out / name)})", "null_samples": null_samples,
         "calibration_samples": calibration_samples, "reference": f"{CONTROLS}'s neutral cell" if reference else None,
         "commit": git_commit()[:7], "wall_s": round(wall, 1),
         "load_average": open("/proc/loadavg").read().split()[:3] if Path("/proc/loadavg").is_file() else None},

@@ -20,6 +20,7 @@ import pyarrow as pa
 
 from brachiate import runs
 from brachiate.docsection import write_section
+from studies import shown
 
 ROOT = Path(__file__).resolve().parents[2]
 SECTION = "study-primary"  # of docs/study.md
@@ -202,7 +203,8 @@ def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROO
     calibration = runs.read_table(calibration_path).to_pylist() if calibration_path.is_file() else []
     missing = [label for label in ARMS if label not in arms] + (["neutral control"] if neutral is None else [])
     lines = ["", f"Written by `python -m studies.study` (its primary step, studies/study/primary.py) on "
-             f"{time.strftime('%Y-%m-%d %H:%M')} UTC from {out}; the calibrated rates from results/study/calibration/."]
+             f"{time.strftime('%Y-%m-%d %H:%M')} UTC from {shown(out)}; the calibrated rates from "
+             "results/study/calibration/."]
     if missing:
         lines.append(f"Not there (their tests leave the family): {', '.join(missing)}.")
     if not arms or neutral is None:
