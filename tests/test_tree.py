@@ -123,3 +123,22 @@ def test_no_code_or_prose_refers_to_an_issue_by_number():
             line = text.count("\n", 0, m.start()) + 1
             hits.append(f"{f.relative_to(ROOT)}:{line}: {m.group(0)!r}")
     assert not hits, "an issue number means nothing to a reader; say what the thing is: " + "; ".join(hits)
+
+
+#: A path of one machine: a home, the root's home, or a work folder (a clone elsewhere has none of them).
+MACHINE_PATH = re.compile(r"(?<![\w.])/(?:home|Users|root|work)/[A-Za-z0-9_.-]+")
+
+
+def test_no_tracked_file_names_a_folder_of_one_machine():
+    files = [f for f in tracked(".") if f.is_file() and f.suffix in TEXT_SUFFIXES | {".json", ".js", ".css", ""}]
+    assert len(files) > 100, f"found only {len(files)} files to read"
+    hits = []
+    for f in files:
+        text = f.read_text(encoding="utf-8", errors="replace")
+        for m in MACHINE_PATH.finditer(text):
+            line = text.count("\n", 0, m.start()) + 1
+            hits.append(f"{f.relative_to(ROOT)}:{line}: {m.group(0)}")
+    assert not hits, "a path of this machine means nothing in a clone; name it relative to the repo: " + \
+        "; ".join(hits[:20])
+    machine = "from " + "/".join(["", "work", "wt", "study2", "runs"])  # written so, lest this file hold one itself
+    assert MACHINE_PATH.search(machine) and not MACHINE_PATH.search("docs/work/x.md")
