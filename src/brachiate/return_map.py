@@ -664,6 +664,23 @@ class Projection:
         return int(self.steps.sum())
 
 
+def _central_points(x, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """The 6 points a row of `x` (m, 3) around which central differences take DP: x ± h e_j, h relative to
+    |x| as in `jacobian`; (points (6 m, 3), in the order +e0, −e0, +e1, …, and h (m, 3))."""
+    h = step * np.maximum(1.0, np.abs(x))
+    pts = np.repeat(x, 6, axis=0).reshape(-1, 6, 3)
+    for j in range(3):
+        pts[:, 2 * j, j] += h[:, j]
+        pts[:, 2 * j + 1, j] -= h[:, j]
+    return pts.reshape(-1, 3), h
+
+
+def _central_jacobian(Y, h) -> np.ndarray:
+    """DP of each row (m, 3, 3) from the map's values `Y` (6 m, 3) at `_central_points`."""
+    Y = Y.reshape(-1, 6, 3)
+    return np.stack([(Y[:, 2 * j] - Y[:, 2 * j + 1]) / (2 * h[:, j:j + 1]) for j in range(3)], axis=2)
+
+
 def project_starts(genomes, *, body: str | Body = "paper", settings: Settings | None = None,
                    bounds: GenomeBounds | None = None, tol: float = 1e-11, max_iter: int = 8,
                    step: float = 1e-6, halvings: int = 3) -> Projection:
@@ -702,13 +719,8 @@ def project_starts(genomes, *, body: str | Body = "paper", settings: Settings | 
         if not rows.size:
             break
         iterations[rows] += 1
-        h = step * np.maximum(1.0, np.abs(x[rows]))  # (m, 3)
-        pts = np.repeat(x[rows], 6, axis=0).reshape(-1, 6, 3)
-        for j in range(3):
-            pts[:, 2 * j, j] += h[:, j]
-            pts[:, 2 * j + 1, j] -= h[:, j]
-        Y = P(rows, pts.reshape(-1, 3), reps=6).reshape(-1, 6, 3)
-        J = np.stack([(Y[:, 2 * j] - Y[:, 2 * j + 1]) / (2 * h[:, j:j + 1]) for j in range(3)], axis=2) - eye
+        pts, h = _central_points(x[rows], step)
+        J = _central_jacobian(P(rows, pts, reps=6), h) - eye
         good = np.isfinite(J).all(axis=(1, 2))
         d = np.zeros((rows.size, 3))
         for r in np.flatnonzero(good):
@@ -769,14 +781,9 @@ def start_orbits(genomes, *, body: str | Body = "paper", settings: Settings | No
     rows = np.flatnonzero(proj.moved)
     if rows.size:
         x = proj.genomes[rows, :3]
-        h = step * np.maximum(1.0, np.abs(x))
-        pts = np.repeat(x, 6, axis=0).reshape(-1, 6, 3)
-        for j in range(3):
-            pts[:, 2 * j, j] += h[:, j]
-            pts[:, 2 * j + 1, j] -= h[:, j]
-        Y = swing_map(pts.reshape(-1, 3), np.repeat(proj.genomes[rows, 3:], 6, axis=0), body=body,
-                      settings=settings).states.reshape(-1, 6, 3)
-        J = np.stack([(Y[:, 2 * j] - Y[:, 2 * j + 1]) / (2 * h[:, j:j + 1]) for j in range(3)], axis=2)
+        pts, h = _central_points(x, step)
+        J = _central_jacobian(swing_map(pts, np.repeat(proj.genomes[rows, 3:], 6, axis=0), body=body,
+                                        settings=settings).states, h)
         good = np.isfinite(J).all(axis=(1, 2))
         ev = np.linalg.eigvals(np.where(good[:, None, None], J, 0.0))
         ev = np.take_along_axis(ev, np.argsort(-np.abs(ev), axis=1, kind="stable"), axis=1)
