@@ -113,15 +113,20 @@ def test_the_issue_reference_pattern_finds_references_and_spares_citations():
         assert not ISSUE_REF.search(text.replace("N", "14")), text
 
 
-def test_no_code_or_prose_refers_to_an_issue_by_number():
-    files = [f for under in SOURCE_TREES for f in tracked(under) if f.suffix in TEXT_SUFFIXES and f.is_file()]
-    assert len(files) > 100, f"found only {len(files)} files to read"
+def found_in(files: list[Path], pattern: re.Pattern) -> list[str]:
+    """Every match of `pattern` in `files`, as ``path:line: match``."""
     hits = []
     for f in files:
         text = f.read_text(encoding="utf-8", errors="replace")
-        for m in ISSUE_REF.finditer(text):
-            line = text.count("\n", 0, m.start()) + 1
-            hits.append(f"{f.relative_to(ROOT)}:{line}: {m.group(0)!r}")
+        for m in pattern.finditer(text):
+            hits.append(f"{f.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)!r}")
+    return hits
+
+
+def test_no_code_or_prose_refers_to_an_issue_by_number():
+    files = [f for under in SOURCE_TREES for f in tracked(under) if f.suffix in TEXT_SUFFIXES and f.is_file()]
+    assert len(files) > 100, f"found only {len(files)} files to read"
+    hits = found_in(files, ISSUE_REF)
     assert not hits, "an issue number means nothing to a reader; say what the thing is: " + "; ".join(hits)
 
 
@@ -132,12 +137,7 @@ MACHINE_PATH = re.compile(r"(?<![\w.])/(?:home|Users|root|work)/[A-Za-z0-9_.-]+"
 def test_no_tracked_file_names_a_folder_of_one_machine():
     files = [f for f in tracked(".") if f.is_file() and f.suffix in TEXT_SUFFIXES | {".json", ".js", ".css", ""}]
     assert len(files) > 100, f"found only {len(files)} files to read"
-    hits = []
-    for f in files:
-        text = f.read_text(encoding="utf-8", errors="replace")
-        for m in MACHINE_PATH.finditer(text):
-            line = text.count("\n", 0, m.start()) + 1
-            hits.append(f"{f.relative_to(ROOT)}:{line}: {m.group(0)}")
+    hits = found_in(files, MACHINE_PATH)
     assert not hits, "a path of this machine means nothing in a clone; name it relative to the repo: " + \
         "; ".join(hits[:20])
     machine = "from " + "/".join(["", "work", "wt", "study2", "runs"])  # written so, lest this file hold one itself
