@@ -1,11 +1,19 @@
-"""The preset `best` against the goals set for the stronger optimisers (writes docs/best_preset.md and
-results/best_preset/).
+"""The preset `best` against the goals set for the stronger optimisers (writes a section of docs/best_preset.md
+and results/best_preset/NAME.json).
 
-    nice -n 10 .venv/bin/python -m studies.best_preset                 # seeds 1..10
-    nice -n 10 .venv/bin/python -m studies.best_preset --seeds 1,2,3 --set epscma.constraint=complete
+    nice -n 10 .venv/bin/python -m studies.best_preset --seeds 30,31,32 --name best_preset_30
+    nice -n 10 .venv/bin/python -m studies.best_preset --seeds 30,31 --set budget.unit=steps \
+        --set budget.steps=6082002 --name best_preset_steps          # the paper's budget in RK4 steps
+    nice -n 10 .venv/bin/python -m studies.best_preset --seeds 30,31 --from-runs runs/study/orbitcma \
+        --name best_preset_30                                        # a sweep's finished runs, read back
 
 For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the paper's budget
-(100 × 53: 5196 simulations). Measured on everything the run simulated (its archive):
+(100 × 53: 5196 simulations) unless `--set budget...` says otherwise. With `--from-runs DIR`, nothing is run:
+the finished run of each seed in DIR (a sweep's folder of run folders, as `studies.study` makes them) is read
+back, hash-checked, and refused unless its config is this arm's setting for setting; its individuals.parquet
+holds every individual of every generation, the archive an in-memory run measures (results/best_preset/
+from_runs_check.json: the same measures to the last bit on one seed). Measured on everything the run
+simulated (its archive):
 
 - the non-dominated front's hypervolume as a fraction of the reference front's
   (results/fronts/torque_max_1.parquet; `brachiate.analysis.indicators.hypervolume`, on the normalised square
@@ -15,33 +23,43 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
 - the longest confirmed 60-swing brachiator, and the longest confirmed 60-swing one at η >= 2 m/J;
 - the goal: on every seed a confirmed 60-swing brachiator of >= 160 m at >= 5 m/J (the efficient gait
   family of the reference front), and a median hypervolume fraction >= 0.9;
-- what each run cost: simulations, distinct genomes and RK4 steps (docs/optimisers.md, "A fair budget").
+- what each run cost: generations, simulations, distinct genomes and RK4 steps (docs/optimisers.md, "A fair
+  budget").
 
-Seeds 100-102 are the tuning seeds of the algorithm settings (docs/optimisers.md); measure on others.
+Each arm (`--name NAME`, default OUT's name) is the section NAME of OUT.md (the prose around it is left as
+it is) and results/best_preset/NAME.json, with its provenance (commit, start and end, wall, load average).
+Seeds 1-6 and 100-102 were used for tuning (docs/optimisers.md); measure on others (30-59: the study's
+orbitcma arm, docs/study.md).
 
 `--set KEY=VALUE` changes the preset as `brachiate evolve --set` does (e.g. to measure a variant). The gibbon
-arm (the body `gibbon`, arm 0.92 m), against its own reference front and 99% of its 110.4 m ceiling:
+arm (arm 0.92 m), against its own reference front and 99% of its 110.4 m ceiling:
 
-    nice -n 10 .venv/bin/python -m studies.best_preset --set body.arm_length=0.92 \
-        --reference results/fronts/gibbon_torque_max_1.parquet --goal-distance 109.3 --goal-eta 0 \
-        --out docs/best_preset_gibbon
+    nice -n 10 .venv/bin/python -m studies.best_preset --seeds 30,31 --set body.arm_length=0.92 \
+        --reference results/fronts/gibbon_torque_max_1.parquet --goal-distance 109.3 --goal-eta 2 \
+        --out docs/best_preset_gibbon --name best_preset_gibbon_30
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 
 import brachiate
+import studies
+from brachiate import docsection, runs
 from brachiate.analysis import indicators
 from brachiate.analysis.fronts import load_front, nondominated
 from brachiate.evolution import resolve
 from brachiate.evolution.confirm import confirm
+from brachiate.evolution.run import is_finished, load_config
 from brachiate.genome import GENE_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -51,12 +69,52 @@ GOAL_D, GOAL_ETA, GOAL_HV = 160.0, 5.0, 0.9
 
 
 def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GOAL_D,
-            goal_eta: float = GOAL_ETA) -> dict:
+            goal_eta: float = GOAL_ETA, from_runs: Path | None = None) -> dict:
+    """One seed's run, measured: run here in memory, or, with `from_runs`, the finished run of that seed in the
+    folder `from_runs` read back (its config must be the one this arm asks for; `read_run`)."""
     config = resolve(preset_name="best", overrides={"seed": seed}, assignments=assignments)
     t0 = time.time()
-    run = brachiate.evolve(config)
-    wall = time.time() - t0
-    ind = run.individuals.to_pydict()
+    if from_runs is None:
+        run = brachiate.evolve(config)
+        individuals, generations, wall, source = run.individuals, run.generations, time.time() - t0, None
+    else:
+        folder, individuals, generations = read_run(from_runs, config)
+        wall, source = None, f"{_runs_name(from_runs)}/{folder.name}"
+    out = measure_tables(config, individuals, generations, ref_hv, goal_d, goal_eta)
+    return {"seed": seed, **({"run": source} if source else {}), "evaluations": out.pop("evaluations"),
+            "distinct": out.pop("distinct"), "steps": out.pop("steps"), "generations": out.pop("generations"),
+            "wall_s": None if wall is None else round(wall, 1),
+            **({"measure_wall_s": round(time.time() - t0, 1)} if wall is None else {}), **out}
+
+
+def read_run(folder: Path, config) -> tuple[Path, pa.Table, pa.Table]:
+    """The finished run of `config`'s seed in `folder` (a sweep's folder of runs, each with its config.toml),
+    read as every reader reads a run (`evolution.load_config`: hash-checked): its folder, individuals.parquet
+    and generations.parquet. ValueError unless exactly one finished run there has that seed, and its config is
+    `config`, setting for setting."""
+    found = []
+    for run in sorted(p for p in Path(folder).iterdir() if (p / "config.toml").is_file()):
+        if load_config(run).seed == config.seed:
+            found.append(run)
+    if len(found) != 1:
+        raise ValueError(f"{folder}: {len(found)} runs of seed {config.seed}, not one")
+    run = found[0]
+    theirs = load_config(run)
+    if theirs.to_dict() != config.to_dict():
+        diff = sorted(k for k in config.to_dict() if theirs.to_dict().get(k) != config.to_dict()[k])
+        raise ValueError(f"{run}: not the run this arm asks for (its config differs in {', '.join(diff)})")
+    _, record = runs.open_run(run)
+    if not is_finished(run) or record is None or "files" not in record:
+        raise ValueError(f"{run}: not a finished run")
+    tables = [runs.table_of(runs.read_checked(run, name, record["files"][name]), str(run / name))
+              for name in ("individuals.parquet", "generations.parquet")]
+    return run, *tables
+
+
+def measure_tables(config, individuals: pa.Table, generations: pa.Table, ref_hv: float, goal_d: float = GOAL_D,
+                   goal_eta: float = GOAL_ETA) -> dict:
+    """The measures of one run's tables (every individual of every generation, and the generations)."""
+    ind = individuals.to_pydict()
     X = np.column_stack([ind[g] for g in GENE_NAMES])
     d, e = np.asarray(ind["distance"], float), np.asarray(ind["efficiency"], float)
     X, idx = np.unique(X, axis=0, return_index=True)  # survivors repeat across generations
@@ -86,12 +144,10 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
     complete = (stop == "complete") & ok
     at_goal = complete & (e >= goal_eta)
     return {
-        "seed": seed,
-        "evaluations": run.evaluations,
-        "distinct": run.generations.column("distinct_evaluations")[-1].as_py(),
-        "steps": run.generations.column("steps")[-1].as_py(),
-        "generations": run.generations.num_rows,
-        "wall_s": round(wall, 1),
+        "evaluations": generations.column("evaluations")[-1].as_py(),
+        "distinct": generations.column("distinct_evaluations")[-1].as_py(),
+        "steps": generations.column("steps")[-1].as_py(),
+        "generations": generations.num_rows,
         "front": int(cf.sum()),
         "front_unconfirmed": int((first_front & checked & ~ok).sum()),
         "hypervolume": hv,
@@ -105,11 +161,16 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
 
 
 def write(out: Path, data: Path, results: list[dict], assignments: list[str], ref_hv: float, command: str,
-          reference: Path = REFERENCE, goal_d: float = GOAL_D, goal_eta: float = GOAL_ETA) -> None:
+          reference: Path = REFERENCE, goal_d: float = GOAL_D, goal_eta: float = GOAL_ETA, *, name: str | None = None,
+          provenance: dict | None = None) -> None:
+    """DATA/NAME.json (the runs, the summary and `provenance`), and the section NAME of OUT.md (its table),
+    the rest of the page left as it is (`brachiate.docsection`); NAME is OUT's name unless given."""
+    name = name or out.name
     fractions = [r["hypervolume_fraction"] for r in results]
     summary = {
         "command": command,
         "settings": assignments,
+        **(provenance or {}),
         "reference_hypervolume": ref_hv,
         "median_hypervolume_fraction": statistics.median(fractions),
         "seeds_at_goal": sum(r["goal"] for r in results),
@@ -118,14 +179,16 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
         "runs": results,
     }
     data.mkdir(parents=True, exist_ok=True)
-    (data / f"{out.name}.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (data / f"{name}.json").write_text(json.dumps(summary, indent=1) + "\n")
+    config = resolve(preset_name="best", assignments=assignments)
+    budget = (f"the paper's budget in RK4 steps ({config.budget.steps:,})" if config.budget.unit == "steps"
+              else "the paper's budget")
+    seeds = _seeds([r["seed"] for r in results])
     lines = [
-        "# The preset `best` against the goals",
-        "",
-        f"`{command}` (studies/best_preset): one `--preset best` run a seed at the paper's budget,",
-        "measured on everything it simulated, each front member confirmed at dt/4 first. Goal: on",
-        f"every seed a confirmed 60-swing brachiator of >= {goal_d:g} m at >= {goal_eta:g} m/J, and a median",
-        f"hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {_name(reference)}).",
+        f"`{command}` (studies/best_preset; {_name(data / f'{name}.json')}): one `--preset best` run a seed at "
+        f"{budget}, seeds {seeds}, measured on everything it simulated, each front member confirmed at dt/4 first. "
+        f"Goal: on every seed a confirmed 60-swing brachiator of >= {goal_d:g} m at >= {goal_eta:g} m/J, and a "
+        f"median hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {_name(reference)}).",
         "",
         f"Settings beyond the preset: {', '.join(assignments) or 'none'}. Median hypervolume fraction "
         f"{summary['median_hypervolume_fraction']:.3f}; seeds with a confirmed 60-swing brachiator of >= {goal_d:g} m "
@@ -133,46 +196,91 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
         f"{'yes' if summary['goal_reached'] else 'no'}.",
         "",
         f"| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | best η at D >= {goal_d:g} m [m/J] | goal | "
-        "front (unconfirmed) | simulations | distinct genomes | RK4 steps [10^6] | wall [s] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "front (unconfirmed) | generations | simulations | distinct genomes | RK4 steps [10^6] | wall [s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in results:
         steps = f"{r['steps'] / 1e6:.1f}" if "steps" in r else "not counted"
+        wall = "–" if r.get("wall_s") is None else f"{r['wall_s']:.0f}"
         lines.append(f"| {r['seed']} | {r['hypervolume_fraction']:.3f} | {r['longest_60']:.2f} "
                      f"({r['longest_60_eta']:.2f}) | {r['best_eta_at_160']:.2f} | {'yes' if r['goal'] else 'no'} | "
-                     f"{r['front']} ({r['front_unconfirmed']}) | {r['evaluations']:,} | {r.get('distinct', '–')} | "
-                     f"{steps} | {r['wall_s']:.0f} |")
-    lines += ["", "Wall times are on a shared, loaded machine: not timings.", ""]
-    out.with_suffix(".md").write_text("\n".join(lines))
+                     f"{r['front']} ({r['front_unconfirmed']}) | {r.get('generations', '–')} | {r['evaluations']:,} | "
+                     f"{r.get('distinct', '–')} | {steps} | {wall} |")
+    lines.append("")
+    if any(r.get("wall_s") is None for r in results):
+        lines.append("Wall \"–\": the run was read back from its folder (`--from-runs`), not run here; its folder "
+                     "records no wall time of its own.")
+    lines.append("Wall times are on a shared, loaded machine: not timings.")
+    docsection.write_section(out.with_suffix(".md"), name, "\n".join(lines))
+
+
+def _seeds(seeds: list[int]) -> str:
+    """1,2,3,5 -> "1-3, 5"."""
+    parts, start = [], None
+    for i, s in enumerate(seeds):
+        if start is None:
+            start = s
+        if i + 1 == len(seeds) or seeds[i + 1] != s + 1:
+            parts.append(f"{start}" if start == s else f"{start}-{s}")
+            start = None
+    return ", ".join(parts)
+
+
+def _provenance(started: float, load: tuple) -> dict:
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "src", "studies"], cwd=ROOT,
+                           capture_output=True, text=True).stdout.strip()  # the code that makes the numbers
+    return {"commit": commit + (" (with uncommitted changes to the code)" if dirty else ""),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started)),
+            "ended": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "wall_s": round(time.time() - started, 1), "cpus": os.cpu_count(),
+            "load_average_start": [round(x, 2) for x in load],
+            "load_average_end": [round(x, 2) for x in os.getloadavg()]}
 
 
 def _name(path: Path) -> str:
     path = Path(path).resolve()
-    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else studies.shown(path)
+
+
+def _runs_name(path: Path) -> str:
+    """A folder of runs as results and docs may name it: relative to the repository where it lies inside it,
+    else its last three parts (a study's sweep folder, ``runs/study/NAME`` as `studies.study --out runs/study`
+    makes it), never a machine's own path."""
+    path = Path(path).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else "/".join(path.parts[-3:])
 
 
 def main(argv: list[str] | None = None) -> int:
+    started, load = time.time(), os.getloadavg()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default=",".join(str(s) for s in range(1, 11)), help="comma-separated seeds")
     p.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--out", type=Path, default=ROOT / "docs" / "best_preset", help="OUT.md (and DATA/<its name>.json)")
+    p.add_argument("--out", type=Path, default=ROOT / "docs" / "best_preset",
+                   help="the page OUT.md, whose section NAME gets the table")
+    p.add_argument("--name", default=None, help="the arm's name: its section of OUT.md and DATA/NAME.json "
+                                                "(default: OUT's name)")
     p.add_argument("--data", type=Path, default=DATA, help="the folder of the JSON (default results/best_preset)")
     p.add_argument("--reference", type=Path, default=REFERENCE, help="the reference front to measure against")
     p.add_argument("--goal-distance", type=float, default=GOAL_D, help="the goal's 60-swing distance [m]")
     p.add_argument("--goal-eta", type=float, default=GOAL_ETA, help="the goal's efficiency [m/J]")
+    p.add_argument("--from-runs", type=Path, default=None, metavar="DIR",
+                   help="run nothing: measure the finished runs of these seeds in DIR (a sweep's folder of run "
+                        "folders), each of whose config must be this arm's")
     p.add_argument("--rescore", action="store_true",
-                   help="run nothing: measure OUT.json's runs against the reference front again (a run's own "
-                        "hypervolume does not depend on it) and rewrite OUT.md and its JSON")
+                   help="run nothing: measure NAME.json's runs against the reference front again (a run's own "
+                        "hypervolume does not depend on it) and rewrite its section and its JSON")
     p.add_argument("--merge", action="append", default=[], metavar="FILE.json",
                    help="run nothing: merge the runs of these JSON files of this study (seeds run in several "
                         "processes), rescored as --rescore does")
     a = p.parse_args(argv)
+    name = a.name or a.out.name
     seeds = [int(s) for s in a.seeds.split(",")]
     ref = load_front(a.reference)
     ref_hv = indicators.hypervolume(ref.columns["distance"], ref.columns["efficiency"],
                                     indicators.distance_ceiling(ref.body, ref.settings))
     if a.rescore or a.merge:
-        parts = [json.loads(Path(f).read_text()) for f in a.merge] or [json.loads((a.data / f"{a.out.name}.json")
+        parts = [json.loads(Path(f).read_text()) for f in a.merge] or [json.loads((a.data / f"{name}.json")
                                                                                   .read_text())]
         results = sorted([{**r, "hypervolume_fraction": r["hypervolume"] / ref_hv,
                            "goal": r["best_eta_at_160"] >= a.goal_eta and r["longest_60"] >= a.goal_distance}
@@ -180,16 +288,24 @@ def main(argv: list[str] | None = None) -> int:
         commands = " and ".join(old["command"].split(" (rescored")[0] for old in parts)
         command = (commands if len(parts) == 1 else f"{commands}, merged") + \
             f" (rescored against {_name(a.reference)} at >= {a.goal_distance:g} m, >= {a.goal_eta:g} m/J by --rescore)"
-        write(a.out, a.data, results, parts[0]["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
+        keys = ("commit", "started", "ended", "wall_s", "cpus", "load_average_start", "load_average_end")
+        provenance = {"parts": [{"command": old["command"], **{k: old[k] for k in keys if k in old}} for old in parts]}
+        write(a.out, a.data, results, parts[0]["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta,
+              name=name, provenance=provenance)
         return 0
     results = []
     for seed in seeds:
-        results.append(measure(seed, a.assignments, ref_hv, a.goal_distance, a.goal_eta))
+        results.append(measure(seed, a.assignments, ref_hv, a.goal_distance, a.goal_eta, a.from_runs))
         print(json.dumps(results[-1]), flush=True)
     command = f"python -m studies.best_preset --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.assignments)
     if a.reference != REFERENCE:
         command += f" --reference {_name(a.reference)} --goal-distance {a.goal_distance:g} --goal-eta {a.goal_eta:g}"
-    write(a.out, a.data, results, a.assignments, ref_hv, command, a.reference, a.goal_distance, a.goal_eta)
+    if a.from_runs is not None:
+        command += f" --from-runs {_runs_name(a.from_runs)}"
+    if a.name:
+        command += f" --name {a.name}"
+    write(a.out, a.data, results, a.assignments, ref_hv, command, a.reference, a.goal_distance, a.goal_eta,
+          name=name, provenance=_provenance(started, load))
     return 0
 
 
