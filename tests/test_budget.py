@@ -110,6 +110,8 @@ def test_the_api_refuses_a_budget_that_contradicts_the_simulations():
 
 @pytest.mark.parametrize("args, says", [
     (["--set", "budget.unit=steps", "--set", "budget.steps=-5"], "positive integer"),
+    (["--set", "budget.unit=steps", "--set", "budget.steps=0"], "positive integer"),  # the boundary
+    (["--set", "budget.unit=steps", "--set", "budget.steps=true"], "must be an integer"),  # a bool is no count
     (["--set", "budget.unit=steps", "--set", "budget.steps=2.5"], "must be an integer"),
     (["--set", "budget.unit=steps", "--set", "budget.steps=100", "--set", "budget.simulations=5196"], "contradicts"),
 ])
