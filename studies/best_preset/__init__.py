@@ -226,11 +226,17 @@ def _seeds(seeds: list[int]) -> str:
     return ", ".join(parts)
 
 
-def _provenance(started: float, load: tuple) -> dict:
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+def commit() -> str:
+    """The commit of the code that makes the numbers (src, studies), marked if that code has changes not
+    committed: taken when the study starts, since a commit made while it runs is not the code it ran."""
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "src", "studies"], cwd=ROOT,
-                           capture_output=True, text=True).stdout.strip()  # the code that makes the numbers
-    return {"commit": commit + (" (with uncommitted changes to the code)" if dirty else ""),
+                           capture_output=True, text=True).stdout.strip()
+    return head + (" (with uncommitted changes to the code)" if dirty else "")
+
+
+def _provenance(started: float, load: tuple, code: str) -> dict:
+    return {"commit": code,
             "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started)),
             "ended": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "wall_s": round(time.time() - started, 1), "cpus": os.cpu_count(),
@@ -252,7 +258,7 @@ def _runs_name(path: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    started, load = time.time(), os.getloadavg()
+    started, load, code = time.time(), os.getloadavg(), commit()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default=",".join(str(s) for s in range(1, 11)), help="comma-separated seeds")
     p.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE")
@@ -302,10 +308,12 @@ def main(argv: list[str] | None = None) -> int:
         command += f" --reference {_name(a.reference)} --goal-distance {a.goal_distance:g} --goal-eta {a.goal_eta:g}"
     if a.from_runs is not None:
         command += f" --from-runs {_runs_name(a.from_runs)}"
+    if a.out.resolve() != (ROOT / "docs" / "best_preset").resolve():
+        command += f" --out {_name(a.out)}"
     if a.name:
         command += f" --name {a.name}"
     write(a.out, a.data, results, a.assignments, ref_hv, command, a.reference, a.goal_distance, a.goal_eta,
-          name=name, provenance=_provenance(started, load))
+          name=name, provenance=_provenance(started, load, code))
     return 0
 
 

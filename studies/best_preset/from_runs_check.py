@@ -23,7 +23,7 @@ OUT = bp.DATA / "from_runs_check.json"
 
 
 def main(argv: list[str] | None = None) -> int:
-    started, load = time.time(), os.getloadavg()
+    started, load, code = time.time(), os.getloadavg(), bp.commit()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--from-runs", type=Path, required=True, metavar="DIR")
     ap.add_argument("--seed", type=int, default=30)
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     doc = {
         "command": f"python -m studies.best_preset.from_runs_check --from-runs {bp._runs_name(a.from_runs)} "
                    f"--seed {a.seed}",
-        **bp._provenance(started, load),
+        **bp._provenance(started, load, code),
         "run": f"{bp._runs_name(a.from_runs)}/{folder.name}",
         "in_memory_run_wall_s": round(run_wall, 1),
         "individuals_equal": run.individuals.equals(individuals),
