@@ -301,7 +301,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     results = []
     for seed in seeds:
-        results.append(measure(seed, a.assignments, ref_hv, a.goal_distance, a.goal_eta, a.from_runs))
+        try:
+            results.append(measure(seed, a.assignments, ref_hv, a.goal_distance, a.goal_eta, a.from_runs))
+        except (ValueError, OSError) as e:  # a folder of runs that is not this arm's (RunFolderError included)
+            p.exit(2, f"python -m studies.best_preset: error: {e}\n")
         print(json.dumps(results[-1]), flush=True)
     command = f"python -m studies.best_preset --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.assignments)
     if a.reference != REFERENCE:
