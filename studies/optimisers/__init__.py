@@ -54,6 +54,12 @@ front and the new reference, ``rescored_from`` naming the old one), not run
 again. Runs go to ``--workers``
 processes (2), one numba thread each, with a progress bar on stderr.
 
+**From a sweep** (``--from-sweep ARM=DIR``, repeatable; runs nothing): a sweep's finished runs of ARM
+measured as these runs are, on their individuals tables, beside the cached runs of the untuned arms, into
+the section ``optimisers-disjoint`` of docs/optimisers.md and results/optimisers/disjoint.json
+(`studies.optimisers.sweep` says what is read and what that measure is; ``best_epscma``, the preset
+``best`` as it was, is an arm only there: `PAST_ARMS`).
+
 **Writes**: results/optimisers/comparison.json (every run's row and every
 statistic), docs/images/optimisers_attainment.png (200 dpi) and .svg (the
 median attainment surface of each arm, one panel per budget, against the
@@ -156,11 +162,25 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+#: Arms of a setting no longer in the registry, kept so that runs made of it can be measured (`--from-sweep`,
+#: `--algorithms`): name -> (preset, algorithm, {section: {setting: value}} changed from the preset).
+PAST_ARMS = {
+    # the preset best before it became orbitcma: epscma with "completes its swings" as a constraint
+    "best_epscma": ("best", "epscma", {"epscma": {"distance_share": 0.5}}),
+}
+
+
 def run_config(arm: str, seed: int, population: int, generations: int):
     from brachiate.evolution import preset
 
-    p, a = arms()[arm]
-    return dataclasses.replace(preset(p), algorithm=a, seed=seed, population=population, generations=generations)
+    if arm in PAST_ARMS:
+        p, a, changed = PAST_ARMS[arm]
+    else:
+        (p, a), changed = arms()[arm], {}
+    config = dataclasses.replace(preset(p), algorithm=a, seed=seed, population=population, generations=generations)
+    for section, values in changed.items():
+        config = dataclasses.replace(config, **{section: dataclasses.replace(getattr(config, section), **values)})
+    return config
 
 
 def confirmed_front(X, m, body, settings) -> tuple[np.ndarray, int]:
@@ -188,20 +208,33 @@ def best_confirmed(X, m, rows: np.ndarray, score: np.ndarray, body, settings) ->
 def one_run(arm: str, budget: str, seed: int, front_path: str) -> dict:
     """One run of `arm` on `seed` at `budget`, and its measures against the reference front (a JSON-able dict)."""
     import brachiate
-    from brachiate.analysis import indicators
     from brachiate.analysis.archive import Recorder
-    from brachiate.analysis.fronts import load_front
-    from brachiate.runs import json_safe
 
     population, generations = parse_budget(budget)
     config = run_config(arm, seed, population, generations)
-    ref = load_front(front_path)
-    ceiling = config.distance_ceiling
     rec = Recorder()
     t0 = time.perf_counter()
     run = brachiate.evolve(config, evaluator=rec)
     wall_run = time.perf_counter() - t0
     X, m = rec.archive()
+    out = measure_archive(config, X, m, front_path, arm=arm, budget=budget, evaluations=run.evaluations,
+                          recorded=int(sum(len(x) for x in rec.X)), distinct=len(X),
+                          steps=int(run.generations.column("steps")[-1].as_py()))
+    return {**out, "wall_s": time.perf_counter() - t0, "wall_run_s": wall_run}
+
+
+def measure_archive(config, X, m: dict, front_path: str, *, arm: str, budget: str, evaluations: int, recorded: int,
+                    distinct: int, steps: int | None) -> dict:
+    """The measures of one run's archive `X`, `m` (one row a distinct genome, in the order first seen) against
+    the reference front `front_path`, and what the run cost (a JSON-able dict, `one_run`'s without its wall
+    times): the one measure of an in-memory run and of a sweep's run read back (`studies.optimisers.sweep`)."""
+    import brachiate
+    from brachiate.analysis import indicators
+    from brachiate.analysis.fronts import load_front
+    from brachiate.runs import json_safe
+
+    ref = load_front(front_path)
+    ceiling = config.distance_ceiling
     body, settings = config.body, config.simulation
     front, rejected = confirmed_front(X, m, body, settings)
     d, e = m["distance"], m["efficiency"]
@@ -218,14 +251,14 @@ def one_run(arm: str, budget: str, seed: int, front_path: str) -> dict:
         "preset": config.preset,
         "algorithm": config.algorithm,
         "budget": budget,
-        "population": population,
-        "generations": generations,
-        "seed": seed,
-        "evaluations": run.evaluations,
-        "recorded": int(sum(len(x) for x in rec.X)),
-        "distinct": len(X),
+        "population": config.population,
+        "generations": config.generations,
+        "seed": config.seed,
+        "evaluations": evaluations,
+        "recorded": recorded,
+        "distinct": distinct,
         # RK4 steps of everything the run simulated (orbit projections included): the other unit of its budget
-        "steps": int(run.generations.column("steps")[-1].as_py()),
+        "steps": steps,
         "hypervolume_u": hv,
         "hv_fraction": hv / indicators.hypervolume(rd, re_, ceiling),
         "igd_plus": indicators.igd_plus(d[front], e[front], rd, re_, ceiling),
@@ -237,8 +270,6 @@ def one_run(arm: str, budget: str, seed: int, front_path: str) -> dict:
         "front_size": int(front.size),
         "rejected_at_dt4": rejected,
         "front": {"distance": d[front].tolist(), "efficiency": e[front].tolist()},
-        "wall_s": time.perf_counter() - t0,
-        "wall_run_s": wall_run,
         "config": config.to_dict(),
         "reference_front_sha256": sha256(Path(front_path)),
         # provenance only (not a cache key): the algorithms' code this run imported (their package, one
@@ -519,12 +550,16 @@ def front_best(r: dict, at_least: float) -> float | None:
     return float(e[d >= at_least].max()) if (d >= at_least).any() else None
 
 
+def _count(v) -> str:
+    return "not counted" if v is None else f"{v:,}"
+
+
 def cost_lines(runs: list[dict], budget: str, arm_names: list[str]) -> list[str]:
     """The cost of each arm's runs in both budget units (simulations, RK4 steps) and in distinct genomes, and,
     for the arms whose runs record their steps, every run seed by seed against the goal."""
     lines = ["", "Cost per run, in both units of the budget (`[budget] unit`), and the distinct genomes among the "
              "simulations: median [min, max] over the arm's runs; \"not counted\": runs made before the harness "
-             "recorded steps.", "", "| arm | simulations | distinct genomes | RK4 steps [10^6] |",
+             "(or the run loop) recorded them.", "", "| arm | simulations | distinct genomes | RK4 steps [10^6] |",
              "| --- | ---: | ---: | ---: |"]
 
     def span(v, f):
@@ -539,7 +574,7 @@ def cost_lines(runs: list[dict], budget: str, arm_names: list[str]) -> list[str]
         if steps:
             counted.append(a)
         lines.append(f"| {a} | {span([r['evaluations'] for r in mine], '{:,.0f}'.format)} | "
-                     f"{span([r['distinct'] for r in mine], '{:,.0f}'.format)} | "
+                     f"{span([r['distinct'] for r in mine if r.get('distinct') is not None], '{:,.0f}'.format)} | "
                      f"{span([s / 1e6 for s in steps], '{:.1f}'.format)} |")
     for a in counted:
         mine = sorted((r for r in runs if r["budget"] == budget and r["arm"] == a), key=lambda r: r["seed"])
@@ -560,7 +595,7 @@ def cost_lines(runs: list[dict], budget: str, arm_names: list[str]) -> list[str]
             lines.append(f"| {r['seed']} | {r['hv_fraction']:.3f} | {r['longest_complete']:.2f} "
                          f"({'–' if eff_long is None else f'{eff_long:.2f}'}) | {r['best_efficiency_100']:.2f} | "
                          f"{'–' if at is None else f'{at:.2f}'} | {'yes' if met else 'no'} | "
-                         f"{r['evaluations']:,} | {r['distinct']:,} | {steps} |")
+                         f"{r['evaluations']:,} | {_count(r.get('distinct'))} | {steps} |")
         hv = [r["hv_fraction"] for r in mine]
         hit = sum(r["front_best_efficiency_goal"] is not None and r["front_best_efficiency_goal"] >= GOAL_ETA
                   for r in mine)
@@ -714,7 +749,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--readme", type=Path, default=ROOT / "README.md", help="whose marked table is rewritten")
     parser.add_argument("--front", type=Path, default=FRONT, help="the reference front")
     parser.add_argument("--no-run", action="store_true", help="only report on the runs already in the cache")
+    parser.add_argument("--from-sweep", action="append", default=[], metavar="ARM=DIR",
+                        help="run nothing: measure the finished runs of ARM in the sweep folder DIR (its runs of "
+                             "other algorithms left alone; refused where a run of ARM's algorithm is not ARM's), "
+                             "beside the cached runs of the untuned arms (--algorithms, --seeds, --budgets), and "
+                             "write the section on disjoint seeds (studies/optimisers/sweep.py); repeatable")
+    parser.add_argument("--sweep-cache", type=Path, default=RESULTS / "sweeps", help="the sweep runs' measures")
     args = parser.parse_args(argv)
+    if args.from_sweep:
+        return main_from_sweep(args, argv)
     known = arms()
     names = list(known) if args.algorithms is None else [a.strip() for a in args.algorithms.split(",") if a.strip()]
     unknown = [a for a in names if a not in known]
@@ -748,6 +791,50 @@ def main(argv: list[str] | None = None) -> int:
            readme=args.readme, command=command.strip(), timing=timing)
     print(f"{counts['computed']} run(s) computed, {counts['cached']} read from {args.cache}; "
           f"wrote {args.results / 'comparison.json'}", file=sys.stderr)
+    return 0
+
+
+def main_from_sweep(args, argv) -> int:
+    """``--from-sweep``: the sweeps' runs measured (or read from their cache) beside the cache's runs of the
+    untuned arms, and the section on disjoint seeds written (`studies.optimisers.sweep.report`)."""
+    from studies.optimisers import sweep
+
+    known = {**arms(), **PAST_ARMS}
+    untuned = [a for a in arms() if a not in sweep.TUNED]
+    names = untuned if args.algorithms is None else [a.strip() for a in args.algorithms.split(",") if a.strip()]
+    budgets = [b.strip() for b in args.budgets.split(",") if b.strip()]
+    pairs = []
+    try:
+        for spec in args.from_sweep:
+            arm, eq, folder = spec.partition("=")
+            if not (eq and arm and folder):
+                raise ValueError(f"--from-sweep {spec!r}: expected ARM=DIR")
+            if arm not in known:
+                raise ValueError(f"--from-sweep {spec}: unknown arm {arm}; one of {', '.join(known)}")
+            pairs.append((arm, Path(folder)))
+        unknown = [a for a in names if a not in arms()]
+        if unknown:
+            raise ValueError(f"unknown arm(s) {', '.join(unknown)}; one of {', '.join(arms())}")
+        for b in budgets:
+            parse_budget(b)
+        t0 = time.perf_counter()
+        rows, counts = sweep.measure_all(pairs, args.sweep_cache, args.front, args.workers)
+    except (ValueError, OSError) as e:  # a folder of runs that is not the arm's (RunFolderError included)
+        print(f"python -m studies.optimisers: error: {e}", file=sys.stderr)
+        return 2
+    sha = sha256(args.front)
+    cache_rows = [r for r in (measured(args.cache, a, b, s, args.front, sha) for b in budgets
+                              for s in range(args.seeds) for a in names) if r is not None]
+    budgets = list(dict.fromkeys(b for b in budgets + [r["budget"] for r in rows]  # the budgets the sweeps ran
+                                 if any(r["budget"] == b for r in rows)))
+    command = "python -m studies.optimisers " + " ".join(
+        f"--from-sweep {arm}={sweep.shown(folder)}" for arm, folder in pairs)
+    sweep.report(sweep_rows=rows, cache_rows=cache_rows, budgets=budgets, front=args.front, docs=args.docs,
+                 results=args.results, command=command, counts=counts,
+                 cache_seeds=[r["seed"] for r in cache_rows])
+    print(f"{counts['computed']} sweep run(s) measured, {counts['cached']} read from {args.sweep_cache}, "
+          f"{counts['unfinished']} not finished; {len(cache_rows)} cached run(s) of {', '.join(names)} in "
+          f"{time.perf_counter() - t0:.0f} s; wrote {args.results / 'disjoint.json'}", file=sys.stderr)
     return 0
 
 
