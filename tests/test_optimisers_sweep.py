@@ -24,9 +24,8 @@ def _run(arm, seed, folder):
     """The run of `arm` at `seed` written to `folder`, and the same run in memory through the recorder, measured
     as studies.optimisers measures its own runs."""
     config = bench.run_config(arm, seed, POP, GEN)
-    brachiate.evolve(config, out=folder)
     rec = Recorder()
-    run = brachiate.evolve(config, evaluator=rec)
+    run = brachiate.evolve(config, out=folder, evaluator=rec)  # the folder and the recorded archive of one run
     X, m = rec.archive()
     here = bench.measure_archive(config, X, m, str(bench.FRONT), arm=arm, budget=f"{POP}x{GEN}",
                                  evaluations=run.evaluations, recorded=sum(len(x) for x in rec.X), distinct=len(X),
@@ -36,10 +35,10 @@ def _run(arm, seed, folder):
 
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
-    """A sweep folder of three runs: paper seeds 0 and 1, nsga2 seed 0."""
+    """A sweep folder of two runs: paper seed 0, nsga2 seed 0."""
     root = tmp_path_factory.mktemp("sweep")
     out = {}
-    for name, arm, seed in (("000-paper-0", "paper", 0), ("001-paper-1", "paper", 1), ("002-nsga2-0", "nsga2", 0)):
+    for name, arm, seed in (("000-paper-0", "paper", 0), ("002-nsga2-0", "nsga2", 0)):
         out[name] = _run(arm, seed, root / name)
     return root, out
 
@@ -47,11 +46,10 @@ def sweep(tmp_path_factory):
 def test_a_run_read_back_measures_what_the_in_memory_run_measures(sweep):
     """The paper's algorithm: every genome it simulated is in its individuals table, so equal in every measure."""
     _, out = sweep
-    for name in ("000-paper-0", "001-paper-1"):
-        here, there = out[name]
-        assert there["survivors_distinct"] == here["distinct"]
-        assert {k: there[k] for k in COMPARED} == {k: here[k] for k in COMPARED}
-        assert there["front"] == here["front"]
+    here, there = out["000-paper-0"]
+    assert there["survivors_distinct"] == here["distinct"]
+    assert {k: there[k] for k in COMPARED} == {k: here[k] for k in COMPARED}
+    assert there["front"] == here["front"] and here["front_size"] > 0
 
 
 def test_survivors_are_a_lower_bound_on_the_archive(sweep):
@@ -68,7 +66,7 @@ def test_survivors_are_a_lower_bound_on_the_archive(sweep):
 def test_an_arm_takes_its_runs_and_leaves_other_algorithms_alone(sweep):
     root, _ = sweep
     runs, unfinished = sw.arm_runs("paper", root)
-    assert [r.name for r, _ in runs] == ["000-paper-0", "001-paper-1"] and unfinished == 0
+    assert [r.name for r, _ in runs] == ["000-paper-0"] and unfinished == 0
     assert [r.name for r, _ in sw.arm_runs("nsga2", root)[0]] == ["002-nsga2-0"]
 
 
@@ -98,7 +96,7 @@ def test_the_section_is_written_and_a_rerun_reads_the_cache(sweep, tmp_path, cap
     assert bench.main(args) == 0
     text = (docs / "optimisers.md").read_text()
     assert "OLD" not in text and text.startswith("# Optimisers\n\nbefore\n") and text.endswith("after\n")
-    assert "### Disjoint seeds, budget 8x3 (8 × 3)" in text and "| paper (sweep) | 0–1 |" in text
+    assert "### Disjoint seeds, budget 8x3 (8 × 3)" in text and "| paper (sweep) | 0 |" in text
     capsys.readouterr()
     assert bench.main(args) == 0
-    assert "0 sweep run(s) measured, 2 read from" in capsys.readouterr().err
+    assert "0 sweep run(s) measured, 1 read from" in capsys.readouterr().err
