@@ -260,7 +260,8 @@ def markdown(result: dict) -> str:
              f"{_seeds(result['cache_seeds'])}: none of these arms was tuned (they run at defaults). The tuned "
              "arms (tuning seeds: " + "; ".join(f"{a} {s}" for a, s in TUNED.items()) + ") appear only as "
              "sweep rows here; their runs on seeds 0–9 are in the earlier section above.", ""]
-    lines += ["| arm | its preset, algorithm, settings (a sweep's runs match them) | measured on | budget | seeds | runs |",
+    lines += ["| arm | its preset, algorithm, settings (a sweep's runs match them) | measured on | budget | seeds "
+              "| runs |",
               "| --- | --- | --- | --- | --- | ---: |"]
     for b in budgets:
         for g in groups:
