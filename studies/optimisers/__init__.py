@@ -715,7 +715,8 @@ def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, r
               "machine": {"platform": platform.platform(), "python": platform.python_version()},
               "reference_front": str(front.relative_to(ROOT)) if front.is_relative_to(ROOT) else str(front),
               "reference_front_sha256": sha, "budgets": budgets, "arms": arm_names,
-              "arm_settings": {a: dict(zip(("preset", "algorithm"), arms()[a], strict=True)) for a in arm_names},
+              "arm_settings": {a: {"preset": run_config(a, 0, 100, 53).preset,
+                                   "algorithm": run_config(a, 0, 100, 53).algorithm} for a in arm_names},
               "metrics": {m: {"label": LABELS[m], "larger_is_better": METRICS[m]} for m in METRICS},
               "bootstrap": {"method": "percentile", "n_resamples": N_RESAMPLES, "confidence": CONFIDENCE,
                             "seed": BOOT_SEED},
@@ -738,7 +739,8 @@ def report(*, tasks, cache: Path, front: Path, budgets, arm_names, docs: Path, r
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m studies.optimisers", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1 for every arm (default 10)")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds S .. S+N-1 for every arm (default 10)")
+    parser.add_argument("--first-seed", type=int, default=0, metavar="S", help="the first seed (default 0)")
     parser.add_argument("--budgets", default="paper,10x", help="comma-separated: paper, 10x or PxG (default both)")
     parser.add_argument("--algorithms", default=None,
                         help=f"comma-separated arms (default all: {', '.join(arms())})")
@@ -758,15 +760,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.from_sweep:
         return main_from_sweep(args, argv)
-    known = arms()
-    names = list(known) if args.algorithms is None else [a.strip() for a in args.algorithms.split(",") if a.strip()]
+    known = {**arms(), **PAST_ARMS}  # an arm of the past runs only when named
+    names = list(arms()) if args.algorithms is None else [a.strip() for a in args.algorithms.split(",") if a.strip()]
     unknown = [a for a in names if a not in known]
     budgets = [b.strip() for b in args.budgets.split(",") if b.strip()]
     try:
         if unknown:
             raise ValueError(f"unknown arm(s) {', '.join(unknown)}; one of {', '.join(known)}")
-        if args.seeds < 1:
-            raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+        if args.seeds < 1 or args.first_seed < 0:
+            raise ValueError(f"--seeds must be >= 1 and --first-seed >= 0, got {args.seeds} and {args.first_seed}")
         for b in budgets:
             run_config(names[0], 0, *parse_budget(b))  # a budget out of range is refused before anything runs
         from brachiate.analysis.fronts import load_front
@@ -776,7 +778,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     names = [a for a in known if a in names]  # the registry's order
-    tasks = [(a, b, s) for b in budgets for s in range(args.seeds) for a in names]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    tasks = [(a, b, s) for b in budgets for s in seeds for a in names]
     t0 = time.perf_counter()
     counts = {"runs": len(tasks), "cached": 0, "computed": 0}
     if not args.no_run:
