@@ -298,11 +298,19 @@ def test_the_section_is_written_and_a_rerun_reads_the_cache(sweep, tmp_path, cap
     docs.mkdir()
     begin, end = bench.markers(sw.DISJOINT_SECTION)
     (docs / "optimisers.md").write_text(f"# Optimisers\n\nbefore\n\n{begin}\nOLD\n{end}\n\nafter\n")
+    # the same run made in memory too, into the cache that --from-sweep reads beside the sweep
+    assert bench.main(["--first-seed", "0", "--seeds", "1", "--budgets", f"{POP}x{GEN}", "--algorithms", "paper",
+                       "--cache", str(tmp_path / "memory"), "--docs", str(tmp_path / "elsewhere"),
+                       "--results", str(tmp_path / "elsewhere"), "--readme", str(tmp_path / "README.md"),
+                       "--workers", "1"]) == 0
     args = ["--from-sweep", f"paper={root}", "--sweep-cache", str(tmp_path / "cache"), "--docs", str(docs),
-            "--results", str(tmp_path / "results"), "--cache", str(tmp_path / "none"), "--workers", "1"]
+            "--results", str(tmp_path / "results"), "--cache", str(tmp_path / "memory"), "--workers", "1",
+            "--algorithms", "random"]
     assert bench.main(args) == 0
     text = (docs / "optimisers.md").read_text()
     assert "OLD" not in text and text.startswith("# Optimisers\n\nbefore\n") and text.endswith("after\n")
+    # the paper's algorithm keeps every child: its survivors are its archive, in every measure
+    assert "| paper (sweep) | 8x3 | 0 | " + " | ".join("1 of 1, 0" for _ in bench.METRICS) + " | yes |" in text
     assert "### Disjoint seeds, budget 8x3 (8 × 3)" in text and "| paper (sweep) | 0 |" in text
     capsys.readouterr()
     assert bench.main(args) == 0

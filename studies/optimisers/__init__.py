@@ -828,13 +828,18 @@ def main_from_sweep(args, argv) -> int:
     sha = sha256(args.front)
     cache_rows = [r for r in (measured(args.cache, a, b, s, args.front, sha) for b in budgets
                               for s in range(args.seeds) for a in names) if r is not None]
+    memory = {}  # the sweeps' runs made in memory too (--first-seed): their archives, and their cost
+    for r in rows:
+        m = measured(args.cache, r["arm"], r["budget"], r["seed"], args.front, sha)
+        if m is not None:
+            memory[(r["arm"], r["budget"], r["seed"])] = m
     budgets = list(dict.fromkeys(b for b in budgets + [r["budget"] for r in rows]  # the budgets the sweeps ran
                                  if any(r["budget"] == b for r in rows)))
     command = "python -m studies.optimisers " + " ".join(
         f"--from-sweep {arm}={sweep.shown(folder)}" for arm, folder in pairs)
     sweep.report(sweep_rows=rows, cache_rows=cache_rows, budgets=budgets, front=args.front, docs=args.docs,
                  results=args.results, command=command, counts=counts,
-                 cache_seeds=[r["seed"] for r in cache_rows])
+                 cache_seeds=[r["seed"] for r in cache_rows], memory=memory)
     print(f"{counts['computed']} sweep run(s) measured, {counts['cached']} read from {args.sweep_cache}, "
           f"{counts['unfinished']} not finished; {len(cache_rows)} cached run(s) of {', '.join(names)} in "
           f"{time.perf_counter() - t0:.0f} s; wrote {args.results / 'disjoint.json'}", file=sys.stderr)

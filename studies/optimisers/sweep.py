@@ -273,6 +273,12 @@ def markdown(result: dict) -> str:
                       if r0.get("source") == "sweep" else "archive (run here)")
             lines.append(f"| {g} | {r0['preset']}, {r0['algorithm']}{result['settings'].get(r0['arm'], '')} | "
                          f"{source} | {b} | {_seeds(r['seed'] for r in mine)} | {len(mine)} |")
+    lines += pair_lines(result.get("survivors_against_archive", []))
+    filled = sorted({r["group"] for r in runs_ if r.get("cost_from")})
+    if filled:
+        lines += ["", f"Distinct genomes and RK4 steps of {', '.join(filled)}: their sweeps' runs were made before "
+                  "the run loop counted them, so they are those of the same runs made here in memory (the table "
+                  "above; a run is a function of its config and seed)."]
     if result["counts"]["unfinished"]:
         lines += ["", f"Not yet finished, so left out: {result['counts']['unfinished']} run(s) of the sweeps."]
     lines += ["", "Every measure as in the section above: the front of the runs' genomes, each member confirmed "
@@ -319,9 +325,58 @@ def markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
+def with_memory(sweep_rows: list[dict], memory: dict) -> tuple[list[dict], list[dict]]:
+    """The sweep rows, each with the cost its run loop did not count (``distinct``, ``steps``) taken from the same
+    run made in memory where there is one (`memory`: (arm, budget, seed) -> its `one_run` row; ``cost_from``
+    says so), and the survivors' measures beside the archive's for every such pair."""
+    from studies.optimisers import METRICS
+
+    rows, pairs = [], []
+    for r in sweep_rows:
+        m = memory.get((r["arm"], r["budget"], r["seed"]))
+        if m is None:
+            rows.append(r)
+            continue
+        filled = {k: m[k] for k in ("distinct", "steps") if r.get(k) is None and m.get(k) is not None}
+        rows.append({**r, **filled, **({"cost_from": "in-memory rerun"} if filled else {})})
+        pairs.append({"arm": r["arm"], "budget": r["budget"], "seed": r["seed"], "run": r["run"],
+                      **{f"{k}_survivors": r[k] for k in (*METRICS, "front_size")},
+                      **{f"{k}_archive": m[k] for k in (*METRICS, "front_size")}})
+    return rows, pairs
+
+
+def pair_lines(pairs: list[dict]) -> list[str]:
+    """The survivors' measures against the archive's, per arm and budget: how many runs agree exactly, the
+    largest shortfall, and whether the survivors are ever better (they cannot be)."""
+    from studies.optimisers import LABELS, METRICS, _num
+
+    if not pairs:
+        return []
+    lines = ["", "**The survivors against the archive**, where the same run was also made here in memory "
+             "(`python -m studies.optimisers --first-seed 30 ...`, cached in results/optimisers/results/): for "
+             "each measure, the runs whose survivors' value equals the archive's, and the largest shortfall "
+             "(survivors worse by; 0 where all agree). \"Never better\": no run's survivors beat its archive.",
+             "", "| arm | budget | seeds | " + " | ".join(LABELS[m] for m in METRICS) + " | never better |",
+             "| --- | --- | --- | " + " | ".join("---:" for _ in METRICS) + " | --- |"]
+    for key in dict.fromkeys((p["arm"], p["budget"]) for p in pairs):
+        mine = [p for p in pairs if (p["arm"], p["budget"]) == key]
+        cells, never = [], True
+        for m in METRICS:
+            sign = 1.0 if METRICS[m] else -1.0  # shortfall > 0: the survivors' value is worse
+            short = [sign * (_num(p[f"{m}_archive"]) - _num(p[f"{m}_survivors"])) for p in mine]
+            never &= all(x >= -1e-12 for x in short)
+            same = sum(x == 0 for x in short)
+            cells.append(f"{same} of {len(mine)}, {max(short) + 0.0:.2g}")  # + 0.0: never "-0"
+        lines.append(f"| {key[0]} (sweep) | {key[1]} | {_seeds(p['seed'] for p in mine)} | " + " | ".join(cells)
+                     + f" | {'yes' if never else 'no'} |")
+    return lines + [""]
+
+
 def report(*, sweep_rows: list[dict], cache_rows: list[dict], budgets: list[str], front: Path, docs: Path,
-           results: Path, command: str, counts: dict, cache_seeds: list[int]) -> dict:
-    """The comparison on disjoint seeds: results/optimisers/disjoint.json and the section of docs/optimisers.md."""
+           results: Path, command: str, counts: dict, cache_seeds: list[int], memory: dict | None = None) -> dict:
+    """The comparison on disjoint seeds: results/optimisers/disjoint.json and the section of docs/optimisers.md.
+    `memory`: the same runs made in memory ((arm, budget, seed) -> row), for their cost and the survivors'
+    measures against the archive's (`with_memory`)."""
     import time
 
     from brachiate.docsection import write_section
@@ -329,6 +384,7 @@ def report(*, sweep_rows: list[dict], cache_rows: list[dict], budgets: list[str]
     from studies import git_commit
     from studies.optimisers import GOAL_D, PAST_ARMS, ROOT, front_best, sha256, statistics
 
+    sweep_rows, pairs = with_memory(sweep_rows, memory or {})
     rows = [{**r, "group": label(r)} for r in cache_rows + sweep_rows]
     order = list(dict.fromkeys(label(r) for r in cache_rows)) + sorted(
         {label(r) for r in sweep_rows}, key=lambda g: (g.split(" ")[0] in TUNED, g))  # untuned first
@@ -342,7 +398,7 @@ def report(*, sweep_rows: list[dict], cache_rows: list[dict], budgets: list[str]
               "settings": settings, "counts": counts, "cache_seeds": sorted(set(cache_seeds)),
               "runs": [{**{k: v for k, v in r.items() if k not in ("front", "config")},
                         "front_best_efficiency_goal": front_best(r, GOAL_D)} for r in rows],
-              "stats": stats}
+              "stats": stats, "survivors_against_archive": pairs}
     results.mkdir(parents=True, exist_ok=True)
     (results / "disjoint.json").write_text(json.dumps(json_safe(result), indent=1) + "\n")
     write_section(docs / "optimisers.md", DISJOINT_SECTION, markdown(result),
