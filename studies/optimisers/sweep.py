@@ -274,11 +274,14 @@ def markdown(result: dict) -> str:
             lines.append(f"| {g} | {r0['preset']}, {r0['algorithm']}{result['settings'].get(r0['arm'], '')} | "
                          f"{source} | {b} | {_seeds(r['seed'] for r in mine)} | {len(mine)} |")
     lines += pair_lines(result.get("survivors_against_archive", []))
-    filled = sorted({r["group"] for r in runs_ if r.get("cost_from")})
+    filled = {g: [r["seed"] for r in runs_ if r["group"] == g and r.get("cost_from")] for g in groups}
+    filled = {g: v for g, v in filled.items() if v}
     if filled:
-        lines += ["", f"Distinct genomes and RK4 steps of {', '.join(filled)}: their sweeps' runs were made before "
-                  "the run loop counted them, so they are those of the same runs made here in memory (the table "
-                  "above; a run is a function of its config and seed)."]
+        lines += ["", "Distinct genomes and RK4 steps of " + ", ".join(f"{g} (seeds {_seeds(v)})"
+                                                                   for g, v in filled.items())
+                  + ": their sweeps' runs were made before the run loop counted them, so they are those of the "
+                  "same runs made here in memory (the table above; a run is a function of its config and seed). "
+                  "Their other runs' are \"not counted\", and the cost tables' medians are of the counted runs."]
     if result["counts"]["unfinished"]:
         lines += ["", f"Not yet finished, so left out: {result['counts']['unfinished']} run(s) of the sweeps."]
     lines += ["", "Every measure as in the section above: the front of the runs' genomes, each member confirmed "
