@@ -100,6 +100,7 @@ SETTINGS_VECTOR = (
     ("max_swings", "1", "swings after which the run is complete"),
     ("record_every", "1", "a trajectory sample every this many steps (record=True; 0: none)"),
     ("backward_tol", "m", "a grab must land more than this ahead of the handhold"),
+    ("inversion_stop", "1", "1: a torso turned over stops the run (inverted); 0: it may turn over"),
 )
 S = _layout("S", SETTINGS_VECTOR)
 S_NAMES = tuple(name for name, _, _ in SETTINGS_VECTOR)
@@ -122,7 +123,7 @@ STOPS = (
     ("timeout", "", "a swing lasted longer than swing_time_max"),
     ("backward", "", "a grab landed at or behind the handhold (not backward_tol ahead of it)"),
     ("complete", "", "max_swings swings are done"),
-    ("inverted", "", "the torso turned over, its hip above its shoulder"),
+    ("inverted", "", "the torso turned over, its hip above its shoulder (with the setting inversion_stop)"),
     ("ceiling", "", "the shoulder rose above the ceiling"),
     ("numerical", "", "the state stopped being finite"),
 )

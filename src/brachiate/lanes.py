@@ -201,11 +201,12 @@ def _turned(trig, turn):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
+def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max, inv):
     """The candidate RK4 step of lane j, and its commit where nothing needs `slow_step` (branch-free).
 
     c: dyn.body_terms(k); du = (dt/dt)/spk, the knot-interval fraction of a
-    step; spk and steps_max as floats. The torques at the stages are read off
+    step; spk and steps_max as floats; inv: whether a torso turned over is an
+    event (the setting inversion_stop). The torques at the stages are read off
     the lane's torque line exactly as `dyn.torque` computes them.
     """
     y, trig = _state(z, j, stride, 0)
@@ -233,7 +234,7 @@ def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
     below = below_f != 0.0
     _, cp1, _, ct1, _, cf1 = trig1
     g1 = L * (cf1 - cp1)  # dyn.event_value(Crossing.GRAB, …)
-    event = (below & (g1 >= 0.0)) | (ct1 < 0.0) | (cp1 < 0.0)
+    event = (below & (g1 >= 0.0)) | (inv & (ct1 < 0.0)) | (cp1 < 0.0)
     # dyn.step_energy's test: a motor's power changed sign over the step (rates: y[3] ωs, y[4] ωt, y[5] ωf)
     kink = (((ta0 * (y[3] - y[4])) * (ta2 * (y1[3] - y1[4])) < 0.0)
             | ((tb0 * (y[5] - y[4])) * (tb2 * (y1[5] - y1[4])) < 0.0))
@@ -257,10 +258,10 @@ def candidate_step(z, j, stride, c, L, dt, du, spk, steps_max):
 
 
 @njit(cache=True, error_model="numpy")
-def vector_step(z, active, c, L, dt, du, spk, steps_max):
+def vector_step(z, active, c, L, dt, du, spk, steps_max, inv):
     """`candidate_step` for lanes 0 … active−1 of a LANES-wide z: the loop that vectorizes."""
     for j in range(active):
-        candidate_step(z, j, LANES, c, L, dt, du, spk, steps_max)
+        candidate_step(z, j, LANES, c, L, dt, du, spk, steps_max, inv)
 
 
 @njit(cache=True, error_model="numpy")
@@ -351,7 +352,7 @@ def _start_swing(z, j, stride, genome, k, s, traj, result):
     z[Z.M * stride + j] = 0.0
     if s[S.RECORD_EVERY] > 0:
         _record_lane(z, j, stride, traj, dt)
-    if math.cos(th) < 0.0:
+    if s[S.INVERSION_STOP] != 0.0 and math.cos(th) < 0.0:
         _finish(z, j, stride, result, np.int64(Stop.INVERTED), t_start)
         return
     if math.cos(ps) < 0.0:
@@ -423,7 +424,7 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
     if not _finite7(y1):
         _finish(z, j, stride, result, np.int64(Stop.NUMERICAL), z[Z.T_START * stride + j] + n * dt)
         return
-    if _reaches_event(z[Z.BELOW * stride + j] != 0.0, k[K.L], trig1):
+    if _reaches_event(z[Z.BELOW * stride + j] != 0.0, k[K.L], trig1, s[S.INVERSION_STOP] != 0.0):
         _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
         return
     e1, ev = dyn.step_energy(k, genome, n, spk, dt, dt, y, trig, y1)
@@ -431,11 +432,12 @@ def slow_step(z, j, stride, genome, k, s, grabs, traj, result):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _reaches_event(below, L, trig1):
+def _reaches_event(below, L, trig1, inv):
     """Whether a step ending with sines and cosines trig1 reached an event (dyn.event_reached of each; the
-    grab only once the free hand has been below the ceiling). Branch-free, as it is inlined."""
+    grab only once the free hand has been below the ceiling, the inversion only with `inv`, the setting
+    inversion_stop). Branch-free, as it is inlined."""
     _, cp1, _, ct1, _, cf1 = trig1
-    return (below & (L * (cf1 - cp1) >= 0.0)) | (ct1 < 0.0) | (cp1 < 0.0)
+    return (below & (L * (cf1 - cp1) >= 0.0)) | (inv & (ct1 < 0.0)) | (cp1 < 0.0)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -471,7 +473,8 @@ def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
     dt = s[S.DT]
     spk = np.int64(s[S.STEPS_PER_KNOT])
     n = np.int64(z[Z.N * stride + j])
-    which, h = _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1)
+    inv = s[S.INVERSION_STOP] != 0.0
+    which, h = _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1, inv)
     # The short step to the event, from the same start (and its carried sines and cosines).
     y_ev = dyn.rk4_piece(k, genome, n, spk, dt, 0.0, h, y, trig)
     e1, ev = dyn.step_energy(k, genome, n, spk, dt, h, y, trig, y_ev)
@@ -482,7 +485,7 @@ def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
         z[Z.ROW * stride + j] = _record(traj, np.int64(z[Z.ROW * stride + j]), t_ev, z[Z.HOLD * stride + j], y_ev,
                                         float(np.int64(z[Z.SWINGS * stride + j])))
     z[Z.EN * stride + j] = e1
-    stop = _stop_of(which, y_ev)
+    stop = _stop_of(which, y_ev, inv)
     if stop >= 0:
         _finish(z, j, stride, result, stop, t_ev)
         return
@@ -490,9 +493,10 @@ def _event_step(z, j, stride, genome, k, s, grabs, traj, result, y, trig, trig1)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
+def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1, inv):
     """Which event (a `dyn.Crossing` below N_EVENTS) the step from y to the end with sines and cosines trig1
-    reaches first, and the step length to it. Counts the root finder's RK4 steps in Z.STEPS."""
+    reaches first, and the step length to it; the inversion is one only with `inv` (the setting
+    inversion_stop). Counts the root finder's RK4 steps in Z.STEPS."""
     below = z[Z.BELOW * stride + j] != 0.0
     L = k[K.L]
     _, cp, _, ct, _, cf = trig
@@ -503,7 +507,7 @@ def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
         g1 = dyn.event_value(which, L, cp1, ct1, cf1)
         if not dyn.event_reached(which, g1):
             continue
-        if which == Crossing.GRAB and not below:
+        if (which == Crossing.GRAB and not below) or (which == Crossing.INVERTED and not inv):
             continue
         g0 = dyn.event_value(which, L, cp, ct, cf)
         h_ev, ev = dyn.locate_crossing(which, k, genome, n, spk, dt, dt, y, trig, g0, g1)
@@ -516,12 +520,13 @@ def _first_event(z, j, stride, genome, k, dt, spk, n, y, trig, trig1):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _stop_of(which, y_ev):
+def _stop_of(which, y_ev, inv):
     """The stop (a `dyn.Stop`) that event `which` at state y_ev is, or -1 for a grab: a grab whose pose is
-    inverted or over the ceiling is that stop instead. Branch-free (selects), as it is inlined."""
+    inverted (with `inv`, the setting inversion_stop; without it such a grab is a grab) or over the
+    ceiling is that stop instead. Branch-free (selects), as it is inlined."""
     grab = which == Crossing.GRAB
-    inverted = (which == Crossing.INVERTED) | (grab & (math.cos(y_ev[1]) < 0.0))
-    ceiling = (which == Crossing.CEILING) | (grab & (not (math.cos(y_ev[1]) < 0.0)) & (math.cos(y_ev[0]) < 0.0))
+    inverted = inv & ((which == Crossing.INVERTED) | (grab & (math.cos(y_ev[1]) < 0.0)))
+    ceiling = (which == Crossing.CEILING) | (grab & (not inverted) & (math.cos(y_ev[0]) < 0.0))
     return select(inverted, np.int64(Stop.INVERTED), select(ceiling, np.int64(Stop.CEILING), np.int64(-1)))
 
 
@@ -582,8 +587,9 @@ def _add_to_periodicity(z, j, stride, alpha, th, wt):
 def _loop_constants(k, s):
     spk = np.int64(s[S.STEPS_PER_KNOT])
     dt = s[S.DT]
-    # spk and steps_max as floats; du is dyn.rk4_piece's (h/dt)/spk for h = dt
-    return dyn.body_terms(k), k[K.L], dt, (dt / dt) / spk, float(spk), float(np.int64(s[S.STEPS_MAX]))
+    # spk and steps_max as floats; du is dyn.rk4_piece's (h/dt)/spk for h = dt; whether inversion is an event
+    return (dyn.body_terms(k), k[K.L], dt, (dt / dt) / spk, float(spk), float(np.int64(s[S.STEPS_MAX])),
+            s[S.INVERSION_STOP] != 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -591,13 +597,13 @@ def _run_brachiator(genome, k, s, result, grabs, traj, z):
     """`run_brachiator`, compiled."""
     if z.shape[0] < WORK_SIZE:
         raise ValueError("run_brachiator: the work array z needs WORK_SIZE numbers")
-    c, L, dt, du, spk, steps_max = _loop_constants(k, s)
+    c, L, dt, du, spk, steps_max, inv = _loop_constants(k, s)
     rec_every = np.int64(s[S.RECORD_EVERY])
     lane = np.int64(0)  # not literals: the callees are compiled once, for run_lanes and for this
     stride = np.int64(LANES)
     init_lane(z, lane, stride, genome, k, s, traj, result)
     while z[Z.LIVE * LANES] != 0.0:
-        vector_step(z, 1, c, L, dt, du, spk, steps_max)
+        vector_step(z, 1, c, L, dt, du, spk, steps_max, inv)
         if z[Z.FLAG * LANES] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z.N * LANES]) % rec_every == 0:
@@ -627,11 +633,11 @@ def run_lane(genome, k, s, result, grabs, traj, z, lane, stride):
     kernel's body (one thread per lane, the lanes' fields side by side for coalesced reads)."""
     if not (0 <= lane < stride and z.shape[0] >= Z_SIZE * stride):
         raise ValueError("run_lane: lane outside the work array")
-    c, L, dt, du, spk, steps_max = _loop_constants(k, s)
+    c, L, dt, du, spk, steps_max, inv = _loop_constants(k, s)
     rec_every = np.int64(s[S.RECORD_EVERY])
     init_lane(z, lane, stride, genome, k, s, traj, result)
     while z[Z.LIVE * stride + lane] != 0.0:
-        candidate_step(z, lane, stride, c, L, dt, du, spk, steps_max)
+        candidate_step(z, lane, stride, c, L, dt, du, spk, steps_max, inv)
         if z[Z.FLAG * stride + lane] != 0.0:
             slow_step(z, lane, stride, genome, k, s, grabs, traj, result)
         elif rec_every > 0 and np.int64(z[Z.N * stride + lane]) % rec_every == 0:
@@ -650,7 +656,7 @@ def run_lanes(genomes, k, s, results, first, every, z, rows, no_grabs, no_traj):
     """
     if z.shape[0] < WORK_SIZE or rows.shape[0] < LANES:
         raise ValueError("run_lanes: the work arrays need WORK_SIZE and LANES numbers")
-    c, L, dt, du, spk, steps_max = _loop_constants(k, s)
+    c, L, dt, du, spk, steps_max, inv = _loop_constants(k, s)
     stride = np.int64(LANES)
     n_rows = genomes.shape[0]
     every = np.int64(every)
@@ -666,7 +672,7 @@ def run_lanes(genomes, k, s, results, first, every, z, rows, no_grabs, no_traj):
                 active += 1
         if active == 0:
             return
-        vector_step(z, active, c, L, dt, du, spk, steps_max)
+        vector_step(z, active, c, L, dt, du, spk, steps_max, inv)
         for j in range(active):
             if z[Z.FLAG * LANES + j] != 0.0:
                 i = rows[j]
@@ -712,7 +718,7 @@ def run_population(genomes, k, s, results, groups):
 
 #: The kernels `warm_up` compiles before a first run, with the argument types the drivers call them with.
 SIGNATURES = {
-    "vector_step": (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8),  # (z, active, c, L, dt, du, spk, …)
+    "vector_step": (_A1, _I8, types.UniTuple(_F8, 8), _F8, _F8, _F8, _F8, _F8, types.boolean),  # (z, active, c, …, inv)
     "init_lane": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A1),  # (z, j, stride, genome, k, s, traj, result)
     "slow_step": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1),  # (z, j, stride, genome, k, s, grabs, traj, result)
     "_grab": (_A1, _I8, _I8, _A1, _A1, _A1, _A2, _A2, _A1, types.UniTuple(_F8, 7), _F8),  # (…, result, y_ev, t_ev)

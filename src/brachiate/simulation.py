@@ -108,6 +108,8 @@ class Settings:
     backward_tol: float = field(
         default=1e-9, metadata={"unit": "m", "doc": "a grab must land more than this ahead of the handhold"}
     )
+    inversion_stop: bool = field(default=True, metadata={
+        "unit": "", "doc": "a torso turned over (cos θ < 0) stops the run (inverted); false: it may turn over"})
 
     def __post_init__(self) -> None:
         for name in ("dt", "swing_time_max", "knot_dt", "backward_tol"):
@@ -116,6 +118,10 @@ class Settings:
                 raise SettingsError(f"{name} must be a finite number, got {v!r}")
             # a float32 is taken as the decimal it prints as: np.float32(0.002) is 0.002, not 0.00200000009
             object.__setattr__(self, name, float(str(v)) if isinstance(v, np.floating) and v.itemsize < 8 else float(v))
+        if isinstance(self.inversion_stop, np.bool_):
+            object.__setattr__(self, "inversion_stop", bool(self.inversion_stop))
+        if not isinstance(self.inversion_stop, bool):
+            raise SettingsError(f"inversion_stop must be true or false, got {self.inversion_stop!r}")
         if isinstance(self.max_swings, numbers.Integral) and not isinstance(self.max_swings, (bool, np.bool_)):
             object.__setattr__(self, "max_swings", int(self.max_swings))  # np.int64(60) too
         if self.dt <= 0 or self.knot_dt <= 0 or self.swing_time_max <= 0 or self.backward_tol < 0:
@@ -154,10 +160,16 @@ class Settings:
         s[dyn.S.MAX_SWINGS] = self.max_swings
         s[dyn.S.RECORD_EVERY] = record_every
         s[dyn.S.BACKWARD_TOL] = self.backward_tol
+        s[dyn.S.INVERSION_STOP] = 1.0 if self.inversion_stop else 0.0
         return s
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        """The settings by name; inversion_stop only where it is off, so that what a run writes at the default
+        (config.toml, best.json, a front's metadata) stays as it was before the setting."""
+        out = dataclasses.asdict(self)
+        if self.inversion_stop:
+            del out["inversion_stop"]
+        return out
 
 
 @dataclass(frozen=True)

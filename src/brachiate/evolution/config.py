@@ -190,7 +190,8 @@ class _EvolveConfig:
             if (f.name == "confirm_dt" and not v) or (f.name == "budget" and v == Budget()):
                 continue  # left out when off, so that config.toml stays as it was before the setting
             if dataclasses.is_dataclass(v):
-                out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
+                d = v.to_dict() if isinstance(v, Settings) else dataclasses.asdict(v)  # [simulation]: Settings.to_dict
+                out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in d.items()}
             else:
                 out[f.name] = v
         return out
