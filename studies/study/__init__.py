@@ -33,11 +33,12 @@ The sweeps, one TOML file each in studies/study/, in the order they run:
   (optimisers.toml: nsga2 and epscma; best.toml: the preset best as it was,
   epscma; orbitcma.toml: the preset best as it is now), the sensitivity cells
   (sensitivity.toml: max_swings; sensitivity_time.toml: the swing-time
-  limit), and the optimisers at ten times the budget (optimisers_10x.toml,
-  best_10x.toml). Each file's comment says its seeds and why. The seven
-  primary arms (paper_arms' three readings, optimisers' two, best, orbitcma)
-  take turns ten seeds at a time, and so do the two sensitivity files and
-  the two 10× files (`TOGETHER`).
+  limit; sensitivity_inversion.toml: the inversion stop off), and the
+  optimisers at ten times the budget (optimisers_10x.toml, best_10x.toml).
+  Each file's comment says its seeds and why. The seven primary arms
+  (paper_arms' three readings, optimisers' two, best, orbitcma) take turns
+  ten seeds at a time, and so do the three sensitivity files and the two
+  10× files (`TOGETHER`).
 
 They are resumable like any sweep: run the command again to finish an
 interrupted one; a sweep stopped part-way is studied as far as it got.
@@ -68,7 +69,7 @@ from studies import git_commit, shown
 ROOT = Path(__file__).resolve().parents[2]
 ORIGINAL = ("readings", "long")
 EXTENDED = ("controls", "random", "paper_arms", "optimisers", "best", "orbitcma", "sensitivity",
-            "sensitivity_time", "optimisers_10x", "best_10x")
+            "sensitivity_time", "sensitivity_inversion", "optimisers_10x", "best_10x")
 SWEEPS = ORIGINAL + EXTENDED
 GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
 #: The sections of docs/study.md that each grid's numbers go in (between `NAME:begin` and `NAME:end`).
@@ -208,8 +209,8 @@ def study_sweep(out: Path, name: str, measure: str, *, null_samples: int, calibr
 
 #: Sweeps that run together, in rounds of ROUND more seeds each: a grid stopped part-way then has every one of
 #: them at about the same number of seeds, where one after the other would leave the last with none.
-TOGETHER = (("paper_arms", "optimisers", "best", "orbitcma"), ("sensitivity", "sensitivity_time"),
-            ("optimisers_10x", "best_10x"))
+TOGETHER = (("paper_arms", "optimisers", "best", "orbitcma"),
+            ("sensitivity", "sensitivity_time", "sensitivity_inversion"), ("optimisers_10x", "best_10x"))
 ROUND = 10
 
 

@@ -49,6 +49,7 @@ SENSITIVITY = {
     "complete, max_swings 120": ("sensitivity", "study", "simulation.max_swings=120"),
     "complete, swing_time_max 1.5 s": ("sensitivity_time", "study", "simulation.swing_time_max=1.5"),
     "complete, swing_time_max 3 s": ("sensitivity_time", "study", "simulation.swing_time_max=3.0"),
+    "complete, inversion stop off": ("sensitivity_inversion", "study", "all"),
     "complete, measure steady": ("paper_arms", "study-steady", _GA.format("complete")),
     "complete, measure scaled": ("paper_arms", "study-scaled", _GA.format("complete")),
 }
