@@ -101,7 +101,7 @@ def _lane_with(ws: float) -> np.ndarray:
 def _step(z: np.ndarray) -> None:
     spk = brachiate.Settings().steps_per_knot
     dt = brachiate.Settings().dt
-    lanes.vector_step(z, 1, dyn.body_terms(K), K[dyn.K_L], dt, (dt / dt) / spk, float(spk), 1e18)
+    lanes.vector_step(z, 1, dyn.body_terms(K), K[dyn.K_L], dt, (dt / dt) / spk, float(spk), 1e18, True)
 
 
 def test_a_rotation_beyond_the_series_is_flagged_and_taken_again_exactly():
@@ -126,7 +126,7 @@ def test_carried_sines_and_cosines_stay_those_of_the_angles():
     z = _lane_with(1.0)
     w = lanes.LANES
     for _ in range(700):  # most of a swing, no knots or events looked at (steps_max, spk huge)
-        lanes.vector_step(z, 1, dyn.body_terms(K), K[dyn.K_L], 0.002, 0.0, 1e18, 1e18)
+        lanes.vector_step(z, 1, dyn.body_terms(K), K[dyn.K_L], 0.002, 0.0, 1e18, 1e18, True)
         z[lanes.Z.FLAG * w] = 0.0
     for s_f, a_f in ((lanes.Z.SP, lanes.Z.PS), (lanes.Z.ST, lanes.Z.TH), (lanes.Z.SF, lanes.Z.PF)):
         a = z[a_f * w]
@@ -137,7 +137,7 @@ def test_carried_sines_and_cosines_stay_those_of_the_angles():
 def test_the_lanes_loop_is_vectorized():
     """A branch or a call in candidate_step would silently cost the SIMD speed-up: the loop must use vectors."""
     fresh = numba.njit(error_model="numpy")(lanes.vector_step.py_func)  # compiled here, so its IR can be read
-    _ = fresh(np.zeros(lanes.WORK_SIZE), 1, dyn.body_terms(K), 1.0, 0.002, 0.01, 75.0, 1e18)
+    _ = fresh(np.zeros(lanes.WORK_SIZE), 1, dyn.body_terms(K), 1.0, 0.002, 0.01, 75.0, 1e18, True)
     ir = "".join(fresh.inspect_llvm().values())
     assert any(f"<{n} x double>" in ir for n in (2, 4, 8)), "vector_step did not vectorize"
     assert "fdiv <" in ir  # the accelerations' division itself runs in vector registers

@@ -567,7 +567,7 @@ def _swing_lanes(genomes, k, s, results, states, first, every, z, rows, grab, no
     """`lanes.run_lanes` for one-swing runs (s's max_swings = 1) that also keeps each row's grab: its state
     (α, θ, ω⁺) into `states` (left as it is where the swing fails). `grab` is one (1, G_SIZE) row of work
     space: a lane's grab writes it, and finishes the lane, within the slow step that finds it."""
-    c, L, dt, du, spk, steps_max = lanes._loop_constants(k, s)
+    c, L, dt, du, spk, steps_max, inv = lanes._loop_constants(k, s)
     stride = np.int64(lanes.LANES)
     n_rows = genomes.shape[0]
     every = np.int64(every)
@@ -583,7 +583,7 @@ def _swing_lanes(genomes, k, s, results, states, first, every, z, rows, grab, no
                 active += 1
         if active == 0:
             return
-        lanes.vector_step(z, active, c, L, dt, du, spk, steps_max)
+        lanes.vector_step(z, active, c, L, dt, du, spk, steps_max, inv)
         for j in range(active):
             if z[lanes.Z.FLAG * lanes.LANES + j] != 0.0:
                 i = rows[j]
