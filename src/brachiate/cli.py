@@ -32,7 +32,7 @@ from . import sweep as sweep_mod
 from .body import LENGTH_MAX, PRESETS, BodyError, get_body, preset_name
 from .evolution import ConfigError, registry
 from .evolution import run as evolution
-from .evolution.config import PRESET_NAMES
+from .evolution.config import PRESET_NAMES, simulation_changes
 from .genome_file import GenomeFileError, read_brachiator
 from .limits import ResourceLimitError, check_address_space, open_file_limit
 from .runs import DiskFull, Interrupted, RunFolderError, json_safe, one_line, signals_interrupt
@@ -112,12 +112,15 @@ def simulate(
     body: BodyName = typer.Option(None, "--body", help="body preset (default: the file's, else paper)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (the simulate contract)"),
     dt: float = typer.Option(None, "--dt", help="RK4 step [s] (default: the file's, else the converged default)"),
+    assignments: list[str] = typer.Option(None, "--set", metavar="simulation.KEY=VALUE",
+                                          help="a simulation setting: --set simulation.inversion_stop=false"),
 ) -> None:
     """Simulate one brachiator and print its measures (with the body and settings its file holds, if any)."""
     try:
-        b = read_brachiator(genome_file, body=body, dt=dt)
+        changes = simulation_changes(assignments)
+        b = read_brachiator(genome_file, body=body, dt=dt, changes=changes)
         result = simulate_one(b.genome, body=b.body, settings=b.settings)
-    except (GenomeFileError, BodyError, GenomeError, SettingsError) as e:
+    except (ConfigError, GenomeFileError, BodyError, GenomeError, SettingsError) as e:
         fail(str(e))
     if as_json:
         print(json.dumps(json_safe(result.measures()), allow_nan=False))

@@ -59,14 +59,17 @@ class GenomeFile:
     settings: Settings | None
     doc: dict
 
-    def model(self, *, body: str | Body | None = None, dt: float | None = None) -> tuple[Body, Settings]:
+    def model(self, *, body: str | Body | None = None, dt: float | None = None,
+              changes: dict | None = None) -> tuple[Body, Settings]:
         """The body and settings to simulate the genome with: the file's own where it holds them (a run's
-        best.json does), else ``body`` (default: the paper's) and the default settings with step ``dt``.
+        best.json does), else ``body`` (default: the paper's) and the default settings with step ``dt`` and
+        the settings ``changes`` (by name: ``{"inversion_stop": False}``).
 
-        A body or step that the file says otherwise about is a GenomeFileError (naming the command's flags,
-        --body and --dt), never silently obeyed or ignored; BodyError for an unknown body, SettingsError for
-        a step out of range.
+        A body, step or setting that the file says otherwise about is a GenomeFileError (naming the
+        command's flags, --body, --dt and --set), never silently obeyed or ignored; BodyError for an unknown
+        body, SettingsError for a setting out of range.
         """
+        changes = changes or {}
         if self.body is not None:
             if body is not None and get_body(body) != self.body:
                 given = body if isinstance(body, str) else preset_name(body)
@@ -77,7 +80,12 @@ class GenomeFile:
         else:
             own = get_body(body or "paper")
         if self.settings is None:
-            return own, Settings() if dt is None else replace(Settings(), dt=dt)
+            return own, replace(Settings() if dt is None else replace(Settings(), dt=dt), **changes)
+        for key, value in changes.items():
+            if getattr(self.settings, key) != value:
+                raise GenomeFileError(f"{self.path} holds the settings it was simulated with ({key} "
+                                      f"{getattr(self.settings, key)!r}); --set simulation.{key} conflicts with "
+                                      "them (leave it out, or remove \"simulation\" from the file)")
         if dt is not None and dt != self.settings.dt:
             raise GenomeFileError(f"{self.path} holds the step it was simulated with ({self.settings.dt:g} s); "
                                   f"--dt {dt:g} conflicts with it (leave --dt out, or remove "
@@ -255,8 +263,9 @@ class Brachiator:
     settings: Settings
 
 
-def read_brachiator(path: str | os.PathLike, *, body: str | Body | None = None, dt: float | None = None) -> Brachiator:
+def read_brachiator(path: str | os.PathLike, *, body: str | Body | None = None, dt: float | None = None,
+                    changes: dict | None = None) -> Brachiator:
     """The genome file at `path` (`read_genome_file`) with the body and settings to simulate it with
     (`GenomeFile.model`): GenomeFileError, BodyError or SettingsError, one line naming the problem."""
     gf = read_genome_file(path)
-    return Brachiator(gf.genome, *gf.model(body=body, dt=dt))
+    return Brachiator(gf.genome, *gf.model(body=body, dt=dt, changes=changes))

@@ -498,6 +498,23 @@ def _assign(doc: dict, assignment: str) -> None:
     table[name] = value
 
 
+def simulation_changes(assignments: list[str] | None) -> dict:
+    """The ``[simulation]`` settings that ``--set simulation.KEY=VALUE`` strings give (`brachiate simulate`), each
+    read and checked as a config file's (ConfigError naming the key); a key of any other section is refused."""
+    doc: dict = {}
+    for a in assignments or ():
+        _assign(doc, a)
+        if set(doc) - {"simulation"}:
+            raise ConfigError(f"--set {a!r}: brachiate simulate takes simulation.KEY=VALUE only")
+    names = {f.name: f for f in fields(Settings)}
+    out = {}
+    for k, v in doc.get("simulation", {}).items():
+        if k not in names:
+            raise ConfigError(f"--set: unknown key {k!r} in [simulation]{_suggest(k, names)}")
+        out[k] = _check_type(f"--set: [simulation] {k}", v, names[k].default)
+    return out
+
+
 def resolve_doc(doc: dict, source: str, *, preset_name: str | None = None, overrides: dict | None = None):
     """As `resolve`, from a parsed TOML document (`source` names it in messages)."""
     name = preset_name
