@@ -64,13 +64,21 @@ def test_without_the_stop_the_measures_converge_as_the_step_shrinks():
         assert gaps[-1] < 1e-7, (name, gaps)
 
 
-def test_lanes_give_each_brachiator_its_own_result_without_the_stop_too():
+def test_lanes_and_the_gpu_kernels_body_give_each_brachiator_its_own_result_without_the_stop_too():
+    from brachiate import dynamics as dyn
+    from brachiate import lanes
+
     rows = np.array([TURNS_OVER, genome(0.8, 0.5, 3.0, a=3.0, b=3.0), genome(0.8, 2.0, 0.0)])
     batch = brachiate.evaluate(rows, settings=OFF)
+    k, s = dyn.model_constants(brachiate.get_body("paper")), OFF.vector(0)
+    z, n = np.zeros(lanes.Z_SIZE * len(rows)), len(rows)
     for i, g in enumerate(rows):
         one = brachiate.simulate(g, settings=OFF)
         assert (batch["distance"][i], batch["energy"][i], batch["stop_reason"][i]) == \
             (one.distance, one.energy, one.stop_reason)
+        row = np.zeros(dyn.R_SIZE)  # run_lane: what each CUDA thread runs, in lane i of a stride-n array
+        lanes.run_lane(g, k, s, row, np.zeros((0, dyn.G_SIZE)), np.zeros((0, dyn.T_SIZE)), z, i, n)
+        assert (row[dyn.R_DISTANCE], row[dyn.R_ENERGY], row[dyn.R_SWINGS]) == (one.distance, one.energy, one.swings)
 
 
 def test_the_setting_is_a_boolean_and_written_only_where_it_is_off():
