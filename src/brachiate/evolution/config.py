@@ -190,7 +190,8 @@ class _EvolveConfig:
             if (f.name == "confirm_dt" and not v) or (f.name == "budget" and v == Budget()):
                 continue  # left out when off, so that config.toml stays as it was before the setting
             if dataclasses.is_dataclass(v):
-                out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in dataclasses.asdict(v).items()}
+                d = v.to_dict() if isinstance(v, Settings) else dataclasses.asdict(v)  # [simulation]: Settings.to_dict
+                out[f.name] = {k: (list(x) if isinstance(x, tuple) else x) for k, x in d.items()}
             else:
                 out[f.name] = v
         return out
@@ -495,6 +496,23 @@ def _assign(doc: dict, assignment: str) -> None:
     if not isinstance(table, dict):
         raise ConfigError(f"--set {assignment!r}: [{section}] of the config file is not a table")
     table[name] = value
+
+
+def simulation_changes(assignments: list[str] | None) -> dict:
+    """The ``[simulation]`` settings that ``--set simulation.KEY=VALUE`` strings give (`brachiate simulate`), each
+    read and checked as a config file's (ConfigError naming the key); a key of any other section is refused."""
+    doc: dict = {}
+    for a in assignments or ():
+        _assign(doc, a)
+        if set(doc) - {"simulation"}:
+            raise ConfigError(f"--set {a!r}: brachiate simulate takes simulation.KEY=VALUE only")
+    names = {f.name: f for f in fields(Settings)}
+    out = {}
+    for k, v in doc.get("simulation", {}).items():
+        if k not in names:
+            raise ConfigError(f"--set: unknown key {k!r} in [simulation]{_suggest(k, names)}")
+        out[k] = _check_type(f"--set: [simulation] {k}", v, names[k].default)
+    return out
 
 
 def resolve_doc(doc: dict, source: str, *, preset_name: str | None = None, overrides: dict | None = None):
