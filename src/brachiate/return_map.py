@@ -683,8 +683,9 @@ def _central_jacobian(Y, h) -> np.ndarray:
 
 def project_starts(genomes, *, body: str | Body = "paper", settings: Settings | None = None,
                    bounds: GenomeBounds | None = None, tol: float = 1e-11, max_iter: int = 8,
-                   step: float = 1e-6, halvings: int = 3) -> Projection:
-    """Newton's method on P(s) − s for every genome at once, from its own start, under its own torques.
+                   step: float = 1e-6, halvings: int = 3, period: int = 1) -> Projection:
+    """Newton's method on P(s) − s for every genome at once, from its own start, under its own torques; with
+    `period` k > 1, on P^k(s) − s (k swings a map: a start on a period-k orbit, e.g. a two-swing gait).
 
     Each iteration evaluates the map at the iterate and at ± `step` (relative, as `jacobian`) along each
     coordinate: 7 swings a genome, batched (`swing_map`); a Newton step that does not lower the residual is
@@ -701,13 +702,24 @@ def project_starts(genomes, *, body: str | Body = "paper", settings: Settings | 
     swings = np.zeros(n, dtype=np.int64)
     iterations = np.zeros(n, dtype=np.int64)
 
+    if isinstance(period, bool) or not isinstance(period, (int, np.integer)) or period < 1:
+        raise ValueError(f"period must be an integer >= 1, got {period!r}")
+
     def P(rows, points, reps=1):
-        out = swing_map(points, np.repeat(T[rows], reps, axis=0) if reps > 1 else T[rows], body=body,
-                        settings=settings)
-        per = out.steps.reshape(-1, reps).sum(axis=1)
-        np.add.at(steps, rows, per)
-        np.add.at(swings, rows, reps)
-        return out.states
+        torques = np.repeat(T[rows], reps, axis=0) if reps > 1 else T[rows]
+        out = swing_map(points, torques, body=body, settings=settings)
+        y, used, done = out.states, out.steps, np.ones(len(points), dtype=np.int64)
+        for _ in range(period - 1):  # P^k: the swings after the first, from each grab that was reached
+            live = np.flatnonzero(np.isfinite(y).all(axis=1))
+            nxt = swing_map(y[live], torques[live], body=body, settings=settings)
+            y = y.copy()
+            y[live] = nxt.states
+            used = used.copy()
+            used[live] += nxt.steps
+            done[live] += 1
+        np.add.at(steps, rows, used.reshape(-1, reps).sum(axis=1))
+        np.add.at(swings, rows, done.reshape(-1, reps).sum(axis=1))
+        return y
 
     f = P(np.arange(n), x) - x
     norm = np.linalg.norm(f, axis=1)

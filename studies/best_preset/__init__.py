@@ -58,11 +58,24 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
     wall = time.time() - t0
     ind = run.individuals.to_pydict()
     X = np.column_stack([ind[g] for g in GENE_NAMES])
-    d, e = np.asarray(ind["distance"], float), np.asarray(ind["efficiency"], float)
-    X, idx = np.unique(X, axis=0, return_index=True)  # survivors repeat across generations
+    cost = {"evaluations": run.evaluations, "distinct": run.generations.column("distinct_evaluations")[-1].as_py(),
+            "steps": run.generations.column("steps")[-1].as_py(), "generations": run.generations.num_rows,
+            "wall_s": round(wall, 1)}
+    return {"seed": seed, **cost, **measure_archive(config, X, ind["distance"], ind["efficiency"], ind["stop_reason"],
+                                                    ind["swings"], ref_hv, goal_d, goal_eta)}
+
+
+def measure_archive(config, X, distance, efficiency, stop_reason, swings, ref_hv: float, goal_d: float = GOAL_D,
+                    goal_eta: float = GOAL_ETA) -> dict:
+    """The measures of `measure` on an archive of simulated genomes X (rows may repeat) and their measures,
+    simulated under `config`'s body and settings: the front confirmed at dt/4, its hypervolume fraction, the
+    longest confirmed 60-swing brachiator and the goal (also for a search that `brachiate.evolve` does not run,
+    studies/routes)."""
+    d, e = np.asarray(distance, float), np.asarray(efficiency, float)
+    X, idx = np.unique(np.asarray(X, float), axis=0, return_index=True)  # survivors repeat across generations
     d, e = d[idx], e[idx]
-    stop = np.asarray(ind["stop_reason"], dtype=object)[idx]
-    swings = np.asarray(ind["swings"])[idx]
+    stop = np.asarray(stop_reason, dtype=object)[idx]
+    swings = np.asarray(swings)[idx]
     # confirm every 60-swing candidate for the goals, and the front: a front member that fails at dt/4 is
     # dropped and the front taken again among the rest, until every member of it holds
     ok = np.zeros(len(d), dtype=bool)
@@ -86,12 +99,6 @@ def measure(seed: int, assignments: list[str], ref_hv: float, goal_d: float = GO
     complete = (stop == "complete") & ok
     at_goal = complete & (e >= goal_eta)
     return {
-        "seed": seed,
-        "evaluations": run.evaluations,
-        "distinct": run.generations.column("distinct_evaluations")[-1].as_py(),
-        "steps": run.generations.column("steps")[-1].as_py(),
-        "generations": run.generations.num_rows,
-        "wall_s": round(wall, 1),
         "front": int(cf.sum()),
         "front_unconfirmed": int((first_front & checked & ~ok).sum()),
         "hypervolume": hv,
