@@ -117,3 +117,19 @@ def test_start_orbits_multipliers_are_the_scalar_fixed_points_and_nan_without_on
         r = brachiate.simulate(X[i])
         want = X[i, :3] if short[i] == 0 else [r.grabs[-1].alpha, r.grabs[-1].theta, r.grabs[-1].omega]
         assert np.allclose(last[i], want, atol=1e-12)
+
+
+def test_the_two_swing_map_s_fixed_points_return_after_two_swings_and_both_swings_are_counted():
+    pr = project_starts(X[:24], period=2)
+    moved = np.flatnonzero(pr.moved)
+    assert moved.size >= 1
+    s = pr.genomes[moved, :3]
+    one = swing_map(s, X[moved, 3:])
+    two = swing_map(one.states, X[moved, 3:])
+    assert two.ok.all() and np.abs(two.states - s).max() < 1e-9  # P(P(s*)) = s*
+    assert np.array_equal(pr.genomes[~pr.moved], X[:24][~pr.moved])
+    first = swing_map(X[:24, :3], X[:24, 3:])
+    assert (pr.steps >= first.steps).all() and (pr.swings[first.ok] >= 2).all()  # the second swing counted too
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="period"):
+            project_starts(X[:1], period=bad)
