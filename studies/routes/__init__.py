@@ -86,6 +86,11 @@ def seeded_first(path: Path, share: float):
     return first
 
 
+#: What the period-2 route's projection moved in the run being measured: genomes projected, and those moved onto
+#: a one-swing and onto a two-swing fixed point.
+MOVED = {"genomes": 0, "period1": 0, "period2": 0}
+
+
 def project_period2(self, X: np.ndarray) -> np.ndarray:
     """`OrbitCMAAlgorithm.project`, then P(P(s)) = s for the genomes it did not move (module docstring)."""
     kw = {"body": self.config.body, "settings": self.config.simulation, "bounds": self.config.genome}
@@ -97,8 +102,9 @@ def project_period2(self, X: np.ndarray) -> np.ndarray:
         pr2 = project_starts(X[rest], period=2, **kw)
         self.problem.steps += pr2.total_steps
         G[rest] = pr2.genomes
-        self.period2_moved = getattr(self, "period2_moved", 0) + int(pr2.moved.sum())
-    self.period1_moved = getattr(self, "period1_moved", 0) + int(pr.moved.sum())
+        MOVED["period2"] += int(pr2.moved.sum())
+    MOVED["period1"] += int(pr.moved.sum())
+    MOVED["genomes"] += len(X)
     return G
 
 
@@ -125,10 +131,7 @@ def run_driver(seed: int, assignments: list[str], restarts: int, bipop: bool) ->
             phases.append([objective, per_gen])
     log = []
     for k, (objective, budget) in enumerate(phases):
-        X = np.vstack(X_all)
-        m = {key: np.concatenate([mm[key] for mm in m_all]) for key in m_all[0]}
-        x0 = np.clip((X[int(np.argmin(algo.fitness(objective, m)))] - lo) / (hi - lo), 0.0, 1.0)
-        left = [budget]
+        left, stops, calls = [budget], [], 0
 
         def evaluate(U, objective=objective, left=left):
             U = np.asarray(U, float)
@@ -143,15 +146,21 @@ def run_driver(seed: int, assignments: list[str], restarts: int, bipop: bool) ->
                 left[0] -= n
             return [float(v) for v in f]
 
-        np.random.seed((seed * 1000 + k) % 2**32)
-        opts = {"seed": (seed * 1000 + k) % 2**31 + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0,
-                "bounds": [0.0, 1.0], "popsize": config.epscma.popsize,
-                "termination_callback": [lambda es, left=left: left[0] <= 0]}
-        sigma = config.epscma.sigma0 if k == 0 else config.epscma.sigma_restart
-        _, es = cma.fmin2(None, x0, sigma, opts, parallel_objective=evaluate, restarts=restarts,
-                          incpopsize=2, bipop=bipop)
-        stops = [sorted(s) for s in getattr(es, "all_stoppings", [])[1:]]
-        log.append({"objective": list(objective), "simulations": budget, "runs": len(stops), "stops": stops})
+        while left[0] > 0:  # a phase whose restarts stop before its budget is spent starts again, as epscma does
+            X = np.vstack(X_all)
+            m = {key: np.concatenate([mm[key] for mm in m_all]) for key in m_all[0]}
+            x0 = np.clip((X[int(np.argmin(algo.fitness(objective, m)))] - lo) / (hi - lo), 0.0, 1.0)
+            tag = (seed * 1000 + 10 * k + calls) % 2**31
+            np.random.seed(tag)
+            opts = {"seed": tag + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0, "bounds": [0.0, 1.0],
+                    "popsize": config.epscma.popsize, "termination_callback": [lambda es, left=left: left[0] <= 0]}
+            sigma = config.epscma.sigma0 if k == 0 and calls == 0 else config.epscma.sigma_restart
+            _, es = cma.fmin2(None, x0, sigma, opts, parallel_objective=evaluate, restarts=restarts,
+                              incpopsize=2, bipop=bipop)
+            stops += [sorted(s) for s in getattr(es, "all_stoppings", [])[1:]]
+            calls += 1
+        log.append({"objective": list(objective), "simulations": budget, "fmin2_calls": calls, "runs": len(stops),
+                    "stops": stops})
     wall = time.time() - t0
     X = np.vstack(X_all)
     m = {key: np.concatenate([mm[key] for mm in m_all]) for key in m_all[0]}
@@ -167,8 +176,9 @@ def measure_route(route: str, seed: int, ref_hv: float) -> dict:
         with mock.patch.object(OrbitCMAAlgorithm, "first", seeded_first(GIBBON, SEED_SHARE)):
             return {"route": route, **measure(seed, [], ref_hv)}
     if route == "period2":
+        MOVED.update(genomes=0, period1=0, period2=0)
         with mock.patch.object(OrbitCMAAlgorithm, "project", project_period2):
-            return {"route": route, **measure(seed, [], ref_hv)}
+            return {"route": route, **measure(seed, [], ref_hv), "moved": dict(MOVED)}
     restarts = {"driver": 0, "ipop": 9, "bipop": 9}[route]
     config, X, m, cost, log = run_driver(seed, [], restarts, route == "bipop")
     out = measure_archive(config, X, m["distance"], m["efficiency"], m["stop_reason"], m["swings"], ref_hv)
