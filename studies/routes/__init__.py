@@ -15,6 +15,10 @@ simulations, distinct genomes and RK4 steps (the projection's included). The rou
   map onto the paper body's genome is the identity, clipped to the bounds), evenly along its distance, the
   other half the seed's random genomes; then projected onto the orbit like every genome. Prior knowledge: that
   front cost 210,584 simulations of the other body;
+- ``passive_seed``: the same, with half of its first population started at the paper body's closest approach to
+  a passive (zero-torque) gait (results/periodic/periodic_results.json, ``brachiate passive``: no passive fixed
+  point exists; the smallest residual, 7.8e-6, is at s = (0.397, -0.001, 1.679)), under the random genomes'
+  torques times 0.1 (small torques near the passive swing), the other half the seed's random genomes;
 - ``driver``, ``ipop``, ``bipop``: orbitcma's schedule (the same first population, the same objectives for the
   same numbers of simulations: the distance phase, then the four levels), but each phase run by `cma.fmin2`
   with its restarts: ``driver`` without restarts (the control: what the driver itself changes), ``ipop`` with
@@ -55,7 +59,10 @@ from studies.best_preset import REFERENCE, measure, measure_archive
 ROOT = Path(__file__).resolve().parents[2]
 GIBBON = ROOT / "results" / "fronts" / "gibbon_torque_max_1.parquet"
 DATA = ROOT / "results" / "optimisers"
-ROUTES = ("orbitcma", "gibbon_seed", "driver", "ipop", "bipop", "period2")
+ROUTES = ("orbitcma", "gibbon_seed", "passive_seed", "driver", "ipop", "bipop", "period2")
+PASSIVE = ROOT / "results" / "periodic" / "periodic_results.json"
+#: The passive seeds' torques: the random genomes' knots times this (near zero torque, near the passive gait).
+PASSIVE_TORQUE = 0.1
 SEED_SHARE = 0.5
 COMMIT = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
 
@@ -69,14 +76,26 @@ def front_genomes(path: Path, n: int, bounds) -> np.ndarray:
     return np.clip(X[pick], bounds.lower, bounds.upper)
 
 
-def seeded_first(path: Path, share: float):
-    """`OrbitCMAAlgorithm.first` with round(share × population) of its genomes from the front at `path`."""
+def passive_genomes(rng, n: int, bounds) -> np.ndarray:
+    """`n` genomes started at the paper body's closest approach to a passive gait, under small random torques."""
+    body = json.loads(PASSIVE.read_text())["passive"][0]
+    assert body["body"]["arm_length"] == 1.37, "the first passive search is the paper body's"
+    X = random_population(rng, n, bounds)
+    X[:, :3] = body["smallest_residual_at"]
+    X[:, 3:] *= PASSIVE_TORQUE
+    return np.clip(X, bounds.lower, bounds.upper)
+
+
+def seeded_first(path: Path | None, share: float):
+    """`OrbitCMAAlgorithm.first` with round(share × population) of its genomes from the front at `path`, or
+    near the passive gait (`passive_genomes`) where `path` is None."""
 
     def first(self, rng):
         from brachiate.evolution.algorithms.base import Population, _trim
 
         n = self.config.population
-        S = front_genomes(path, int(round(share * n)), self.config.genome)
+        k = int(round(share * n))
+        S = front_genomes(path, k, self.config.genome) if path else passive_genomes(rng, k, self.config.genome)
         X = self.project(np.vstack([S, random_population(rng, n - len(S), self.config.genome)]))
         origin = np.array(["seeded"] * len(S) + ["random"] * (n - len(S)), dtype=object)
         pop = Population(X=X, measures=_trim(self.problem.measure(X)), origin=origin, parent_a=np.full(n, -1),
@@ -174,6 +193,9 @@ def measure_route(route: str, seed: int, ref_hv: float) -> dict:
         return {"route": route, **measure(seed, [], ref_hv)}
     if route == "gibbon_seed":
         with mock.patch.object(OrbitCMAAlgorithm, "first", seeded_first(GIBBON, SEED_SHARE)):
+            return {"route": route, **measure(seed, [], ref_hv)}
+    if route == "passive_seed":
+        with mock.patch.object(OrbitCMAAlgorithm, "first", seeded_first(None, SEED_SHARE)):
             return {"route": route, **measure(seed, [], ref_hv)}
     if route == "period2":
         MOVED.update(genomes=0, period1=0, period2=0)
