@@ -224,12 +224,40 @@ def summary(runs: list[dict]) -> dict:
     return out
 
 
+DOC = ROOT / "docs" / "optimisers.md"
+SECTION = "routes-table"
+
+
+def table(runs: list[dict]) -> str:
+    """The Markdown table of docs/optimisers.md's section `SECTION`: each route against orbitcma, seed by seed."""
+    summ = summary(runs)
+    base = {r["seed"]: r for r in runs if r["route"] == "orbitcma"}
+    seeds = sorted(base)
+    lines = ["| route | " + " | ".join(f"seed {s}: HV / best η ≥ 160 m [m/J]" for s in seeds)
+             + " | median HV | beats orbitcma (HV, η) | RK4 steps [10^6], median | CPU [s], median |",
+             "| --- | " + " | ".join("---:" for _ in seeds) + " | ---: | --- | ---: | ---: |"]
+    for route in [r for r in ROUTES if r in summ]:
+        rs = {r["seed"]: r for r in runs if r["route"] == route}
+        cells = [f"{rs[s]['hypervolume_fraction']:.3f} / {rs[s]['best_eta_at_160']:.2f}" if s in rs else "–"
+                 for s in seeds]
+        wins = ("–" if route == "orbitcma" else
+                f"{sum(rs[s]['hypervolume_fraction'] > base[s]['hypervolume_fraction'] for s in seeds if s in rs)}, "
+                f"{sum(rs[s]['best_eta_at_160'] > base[s]['best_eta_at_160'] for s in seeds if s in rs)} of "
+                f"{sum(s in rs for s in seeds)}")
+        steps = statistics.median(r["steps"] for r in rs.values()) / 1e6
+        cpu = statistics.median(r["cpu_s"] for r in rs.values())
+        lines.append(f"| `{route}` | " + " | ".join(cells) +
+                     f" | {summ[route]['median_hypervolume_fraction']:.3f} | {wins} | {steps:.1f} | {cpu:.0f} |")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--routes", default=",".join(ROUTES[:2]))
     p.add_argument("--seeds", default="100,101,102")
     p.add_argument("--out", type=Path, help="the JSON to write (default: results/optimisers/routes_<routes>.json)")
-    p.add_argument("--merge", nargs="+", type=Path, help="run nothing: merge these JSON files into --out")
+    p.add_argument("--merge", nargs="+", type=Path,
+                   help="run nothing: merge these JSON files into --out and write docs/optimisers.md's table")
     a = p.parse_args(argv)
     if a.merge:
         parts = [json.loads(f.read_text()) for f in a.merge]
@@ -237,6 +265,9 @@ def main(argv: list[str] | None = None) -> int:
         doc = {"commands": [c for part in parts for c in part["commands"]], "summary": summary(runs), "runs": runs}
         out = a.out or DATA / "routes.json"
         out.write_text(json.dumps(doc, indent=1) + "\n")
+        from brachiate.docsection import write_section
+
+        write_section(DOC, SECTION, table(runs), missing="error")
         return 0
     routes, seeds = a.routes.split(","), [int(s) for s in a.seeds.split(",")]
     if bad := [r for r in routes if r not in ROUTES]:
