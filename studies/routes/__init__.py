@@ -39,7 +39,6 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
 import time
 from pathlib import Path
 from unittest import mock
@@ -54,6 +53,7 @@ from brachiate.evolution.algorithms.orbitcma import OrbitCMAAlgorithm
 from brachiate.evolution.problem import BrachiationProblem
 from brachiate.genome import random_population
 from brachiate.return_map import project_starts
+from studies import git_commit
 from studies.best_preset import REFERENCE, measure, measure_archive
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -64,7 +64,6 @@ PASSIVE = ROOT / "results" / "periodic" / "periodic_results.json"
 #: The passive seeds' torques: the random genomes' knots times this (near zero torque, near the passive gait).
 PASSIVE_TORQUE = 0.1
 SEED_SHARE = 0.5
-COMMIT = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
 
 
 def front_genomes(path: Path, n: int, bounds) -> np.ndarray:
@@ -286,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
             r = measure_route(route, seed, ref_hv)
             r["measure_wall_s"], r["cpu_s"] = round(time.time() - t0, 1), round(time.process_time() - c0, 1)
             r["loadavg"] = [round(x, 2) for x in __import__("os").getloadavg()]
-            r["commit"] = COMMIT
+            r["commit"] = git_commit()
             runs.append(r)
             print(json.dumps(r), flush=True)
             out.parent.mkdir(parents=True, exist_ok=True)
