@@ -187,29 +187,35 @@ def run_driver(seed: int, assignments: list[str], restarts: int, bipop: bool) ->
     return config, X, m, cost, log
 
 
-def measure_route(route: str, seed: int, ref_hv: float) -> dict:
+def measure_route(route: str, seed: int, ref_hv: float, assignments: list[str] = ()) -> dict:
+    assignments = list(assignments)
     if route == "orbitcma":
-        return {"route": route, **measure(seed, [], ref_hv)}
+        return {"route": route, **measure(seed, assignments, ref_hv)}
     if route == "gibbon_seed":
         with mock.patch.object(OrbitCMAAlgorithm, "first", seeded_first(GIBBON, SEED_SHARE)):
-            return {"route": route, **measure(seed, [], ref_hv)}
+            return {"route": route, **measure(seed, assignments, ref_hv)}
     if route == "passive_seed":
         with mock.patch.object(OrbitCMAAlgorithm, "first", seeded_first(None, SEED_SHARE)):
-            return {"route": route, **measure(seed, [], ref_hv)}
+            return {"route": route, **measure(seed, assignments, ref_hv)}
     if route == "period2":
         MOVED.update(genomes=0, period1=0, period2=0)
         with mock.patch.object(OrbitCMAAlgorithm, "project", project_period2):
-            return {"route": route, **measure(seed, [], ref_hv), "moved": dict(MOVED)}
+            return {"route": route, **measure(seed, assignments, ref_hv), "moved": dict(MOVED)}
     restarts = {"driver": 0, "ipop": 9, "bipop": 9}[route]
-    config, X, m, cost, log = run_driver(seed, [], restarts, route == "bipop")
+    config, X, m, cost, log = run_driver(seed, assignments, restarts, route == "bipop")
     out = measure_archive(config, X, m["distance"], m["efficiency"], m["stop_reason"], m["swings"], ref_hv)
     return {"route": route, "seed": seed, **cost, **out, "phases": log}
+
+
+def label(run: dict) -> str:
+    """The route of a run, with the settings it changed (``--set``)."""
+    return " ".join([run["route"], *run.get("settings", [])])
 
 
 def summary(runs: list[dict]) -> dict:
     by = {}
     for r in runs:
-        by.setdefault(r["route"], []).append(r)
+        by.setdefault(label(r), []).append(r)
     out = {}
     for route, rs in by.items():
         rs.sort(key=lambda r: r["seed"])
@@ -230,13 +236,13 @@ SECTION = "routes-table"
 def table(runs: list[dict]) -> str:
     """The Markdown table of docs/optimisers.md's section `SECTION`: each route against orbitcma, seed by seed."""
     summ = summary(runs)
-    base = {r["seed"]: r for r in runs if r["route"] == "orbitcma"}
+    base = {r["seed"]: r for r in runs if label(r) == "orbitcma"}
     seeds = sorted(base)
     lines = ["| route | " + " | ".join(f"seed {s}: HV / best η ≥ 160 m [m/J]" for s in seeds)
              + " | median HV | beats orbitcma (HV, η) | RK4 steps [10^6], median | CPU [s], median |",
              "| --- | " + " | ".join("---:" for _ in seeds) + " | ---: | --- | ---: | ---: |"]
-    for route in [r for r in ROUTES if r in summ]:
-        rs = {r["seed"]: r for r in runs if r["route"] == route}
+    for route in summ:
+        rs = {r["seed"]: r for r in runs if label(r) == route}
         cells = [f"{rs[s]['hypervolume_fraction']:.3f} / {rs[s]['best_eta_at_160']:.2f}" if s in rs else "–"
                  for s in seeds]
         wins = ("–" if route == "orbitcma" else
@@ -254,6 +260,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--routes", default=",".join(ROUTES[:2]))
     p.add_argument("--seeds", default="100,101,102")
+    p.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE",
+                   help="change the preset best for every route, as brachiate evolve --set does")
     p.add_argument("--out", type=Path, help="the JSON to write (default: results/optimisers/routes_<routes>.json)")
     p.add_argument("--merge", nargs="+", type=Path,
                    help="run nothing: merge these JSON files into --out and write docs/optimisers.md's table")
@@ -276,13 +284,15 @@ def main(argv: list[str] | None = None) -> int:
     ref = load_front(REFERENCE)
     ref_hv = indicators.hypervolume(ref.columns["distance"], ref.columns["efficiency"],
                                     indicators.distance_ceiling(ref.body, ref.settings))
-    command = f"python -m studies.routes --routes {a.routes} --seeds {a.seeds}"
+    command = f"python -m studies.routes --routes {a.routes} --seeds {a.seeds}" + "".join(
+        f" --set {x}" for x in a.assignments)
     runs = []
     out = a.out or DATA / f"routes_{'_'.join(routes)}.json"
     for route in routes:
         for seed in seeds:
             t0, c0 = time.time(), time.process_time()
-            r = measure_route(route, seed, ref_hv)
+            r = measure_route(route, seed, ref_hv, a.assignments)
+            r["settings"] = a.assignments
             r["measure_wall_s"], r["cpu_s"] = round(time.time() - t0, 1), round(time.process_time() - c0, 1)
             r["loadavg"] = [round(x, 2) for x in __import__("os").getloadavg()]
             r["commit"] = git_commit()
