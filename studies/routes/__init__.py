@@ -28,7 +28,9 @@ simulations, distinct genomes and RK4 steps (the projection's included). The rou
   ``termination_callback``), the asks past the budget told a value worse than any, never simulated. Each phase
   starts from the best genome simulated so far for its objective, at orbitcma's steps (0.3, then 0.05), with orbitcma's
   projection and fitness (`OrbitCMAAlgorithm.project`, `.fitness`); numpy's global generator, which BIPOP draws
-  from, is seeded from the seed and the phase;
+  from, is seeded from the seed and the phase. At cma's own stop criteria no restart fires at this budget (a
+  phase is 70-290 iterations, its criteria wait longer), so ``ipop_tol`` and ``bipop_tol`` are the same with
+  cma's ``tolfun`` and ``tolfunhist`` at `TOL` (a run that has stopped improving u by 1e-3 restarts larger);
 - ``period2``: orbitcma, each genome whose start has no one-swing fixed point inside the bounds projected onto a
   fixed point of the two-swing map P(P(s)) instead, where Newton finds one inside them (`project_starts` with
   ``period=2``, from its own start): a start on a period-2 orbit.
@@ -59,7 +61,10 @@ from studies.best_preset import REFERENCE, measure, measure_archive
 ROOT = Path(__file__).resolve().parents[2]
 GIBBON = ROOT / "results" / "fronts" / "gibbon_torque_max_1.parquet"
 DATA = ROOT / "results" / "optimisers"
-ROUTES = ("orbitcma", "gibbon_seed", "passive_seed", "driver", "ipop", "bipop", "period2")
+ROUTES = ("orbitcma", "gibbon_seed", "passive_seed", "driver", "ipop", "bipop", "ipop_tol", "bipop_tol", "period2")
+#: The tolerances (cma's ``tolfun`` and ``tolfunhist``) of the routes ``ipop_tol`` and ``bipop_tol``: a run stops,
+#: and restarts larger, when its fitness (−u at a level, u = η/(η + 1 m/J)) spreads or moves less than this.
+TOL = 1e-3
 PASSIVE = ROOT / "results" / "periodic" / "periodic_results.json"
 #: The passive seeds' torques: the random genomes' knots times this (near zero torque, near the passive gait).
 PASSIVE_TORQUE = 0.1
@@ -126,7 +131,7 @@ def project_period2(self, X: np.ndarray) -> np.ndarray:
     return G
 
 
-def run_driver(seed: int, assignments: list[str], restarts: int, bipop: bool) -> tuple:
+def run_driver(seed: int, assignments: list[str], restarts: int, bipop: bool, tol: float | None = None) -> tuple:
     """orbitcma's schedule, each phase one `cma.fmin2` with `restarts` (module docstring): (config, archive
     (X, measures), cost, the phases' restarts)."""
     import cma
@@ -172,6 +177,8 @@ def run_driver(seed: int, assignments: list[str], restarts: int, bipop: bool) ->
             np.random.seed(tag)
             opts = {"seed": tag + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0, "bounds": [0.0, 1.0],
                     "popsize": config.epscma.popsize, "termination_callback": [lambda es, left=left: left[0] <= 0]}
+            if tol is not None:
+                opts.update(tolfun=tol, tolfunhist=tol)
             sigma = config.epscma.sigma0 if k == 0 and calls == 0 else config.epscma.sigma_restart
             _, es = cma.fmin2(None, x0, sigma, opts, parallel_objective=evaluate, restarts=restarts,
                               incpopsize=2, bipop=bipop)
@@ -201,8 +208,9 @@ def measure_route(route: str, seed: int, ref_hv: float, assignments: list[str] =
         MOVED.update(genomes=0, period1=0, period2=0)
         with mock.patch.object(OrbitCMAAlgorithm, "project", project_period2):
             return {"route": route, **measure(seed, assignments, ref_hv), "moved": dict(MOVED)}
-    restarts = {"driver": 0, "ipop": 9, "bipop": 9}[route]
-    config, X, m, cost, log = run_driver(seed, assignments, restarts, route == "bipop")
+    restarts = {"driver": 0, "ipop": 9, "bipop": 9, "ipop_tol": 9, "bipop_tol": 9}[route]
+    config, X, m, cost, log = run_driver(seed, assignments, restarts, route.startswith("bipop"),
+                                         TOL if route.endswith("_tol") else None)
     out = measure_archive(config, X, m["distance"], m["efficiency"], m["stop_reason"], m["swings"], ref_hv)
     return {"route": route, "seed": seed, **cost, **out, "phases": log}
 
