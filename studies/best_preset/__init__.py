@@ -11,9 +11,10 @@ For each seed, one run of ``brachiate evolve --preset best`` (in memory), at the
 (100 × 53: 5196 simulations) unless `--set budget...` says otherwise. With `--from-runs DIR`, nothing is run:
 the finished run of each seed in DIR (a sweep's folder of run folders, as `studies.study` makes them) is read
 back, hash-checked, and refused unless its config is this arm's setting for setting; its individuals.parquet
-holds every individual of every generation, the archive an in-memory run measures (results/best_preset/
-from_runs_check.json: the same measures to the last bit on one seed). Measured on everything the run
-simulated (its archive):
+holds every individual of every generation, which is what an in-memory run is measured on too (results/best_preset/
+from_runs_check.json: the same measures to the last bit on one seed). Measured on every individual of every
+generation (each generation's population; a genome simulated but not kept is not seen: on seed 30 the front's HV
+is 4e-6 below the whole archive's, results/optimisers/from_sweep_check.json):
 
 - the non-dominated front's hypervolume as a fraction of the reference front's
   (results/fronts/torque_max_1.parquet; `brachiate.analysis.indicators.hypervolume`, on the normalised square
@@ -195,7 +196,8 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
     seeds = _seeds([r["seed"] for r in results])
     lines = [
         f"`{command}` (studies/best_preset; {_name(data / f'{name}.json')}): one `--preset best` run a seed at "
-        f"{budget}, seeds {seeds}, measured on everything it simulated, each front member confirmed at dt/4 first. "
+        f"{budget}, seeds {seeds}, measured on every individual of every generation, each front member "
+        f"confirmed at dt/4 first. "
         f"Goal: on every seed a confirmed 60-swing brachiator of >= {goal_d:g} m at >= {goal_eta:g} m/J, and a "
         f"median hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {_name(reference)}).",
         "",
