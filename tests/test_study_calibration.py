@@ -151,3 +151,77 @@ def test_the_arms_are_tested_against_the_neutral_cell_and_holm_runs_over_the_pri
     flagged = [cal.row(cal.test_of("fig5", cal.BM_NEUTRAL), "walks", np.ones(100, bool))]
     (t,) = [r for r in tests_of(rows, values, flagged) if r["test"] == cal.BM_NEUTRAL and r["claim"] == "fig5"]
     assert t["verdict"] == "test flagged: no verdict"
+
+
+# --- the pool's subset simulation on a toy score of uniforms, whose conditional distribution is known -------
+
+_D = 10
+
+
+def _toy(u):
+    """A score of uniform draws (the sum of their normal scores over √d, standard normal) and a measure
+    independent of it (z₁ minus the mean of z, normal with variance 1 − 1/d whatever the score)."""
+    from scipy.special import ndtri
+
+    z = ndtri(np.clip(u, 1e-12, 1 - 1e-12))
+    return z.sum(1) / np.sqrt(_D), z[:, 0] - z.mean(1)
+
+
+def _random_walk(rng, z, step):  # a proposal that does not keep the standard normal distribution
+    return z + step * rng.standard_normal(z.shape)
+
+
+def _band_draws(propose, reps=200):
+    """One state a band [3.5, 4) of the score (probability 2e-4: beyond 500 plain draws) from each of `reps`
+    independent subset simulations: independent draws, so that a KS test is exact."""
+    from brachiate.analysis.study import subset_simulation
+
+    rng = np.random.default_rng(11)
+    picks, levels = [], []
+    for _ in range(reps):
+        s = subset_simulation(_toy, rng.random((500, _D)), rng=rng, cover=4.0, level_samples=500, propose=propose)
+        band = np.flatnonzero((s["score"] >= 3.5) & (s["score"] < 4.0))
+        levels.append(int(s["level"].max()))
+        if band.size:
+            picks.append(s["extra"][rng.choice(band)])
+    return np.array(picks), np.array(levels)
+
+
+def test_subset_simulation_draws_the_conditional_distribution_and_a_biased_sampler_fails_the_check():
+    from scipy import stats as sps
+
+    known = sps.norm(0, np.sqrt(1 - 1 / _D)).cdf  # the measure's distribution given any band of the score
+    picks, levels = _band_draws(None)
+    assert picks.size >= 190 and levels.min() >= 2  # the band is reached, through levels
+    assert sps.kstest(picks, known).pvalue > 0.05
+    biased, _ = _band_draws(_random_walk)  # random-walk proposals kept inside the level: too wide a spread
+    assert sps.kstest(biased, known).pvalue < 1e-4
+
+
+def test_the_pool_extension_stops_at_its_cost_cap_and_traces_each_level():
+    from brachiate.analysis.study import subset_simulation
+
+    rng = np.random.default_rng(12)
+    trace = []
+    s = subset_simulation(_toy, rng.random((1000, _D)), rng=rng, cover=10.0, level_samples=500,
+                          max_simulations=4000, trace=trace)
+    assert 2 <= len(trace) and trace[-1].simulations <= 4000  # cover 10 is out of reach: the cap stops it
+    assert all(a.threshold < b.threshold for a, b in zip(trace, trace[1:], strict=False))
+    assert all(a.lineages >= b.lineages for a, b in zip(trace, trace[1:], strict=False))
+    for lv in trace:  # every state of a level lies at or above its threshold, and descends from a plain draw
+        mine = s["level"] == lv.level
+        assert mine.any() and s["score"][mine].min() >= lv.threshold
+    assert s["lineage"].max() < 1000 and (s["level"] == 0).sum() == 1000
+
+
+def test_the_long_range_null_draws_far_and_keeps_lineages_apart():
+    rng = np.random.default_rng(13)
+    n = 4000
+    d = np.concatenate([rng.uniform(15, 100, n), rng.uniform(100, 130, n)])
+    pool = {"distance": d, "periodicity": 0.2 * d + rng.normal(0, 5, 2 * n), "lineage": np.repeat(np.arange(80), 100)}
+    ref, held = cal.split_pool(pool, rng, "lineage")
+    assert not set(pool["lineage"][ref]) & set(pool["lineage"][held]) and held.size + ref.size == 2 * n
+    res = cal.beats_chance(pool, samples=20, rng=rng, runs=10, at_least=110.0, split="state", earlier=False)
+    assert res["testable"].min() >= 8 and res[cal.SIGN_AUC].mean() <= cal.TOLERANCE * cal.ALPHA
+    with pytest.raises(ValueError, match="unknown split"):
+        cal.split_pool(pool, rng, "genome")

@@ -22,6 +22,7 @@ not used for a verdict).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -224,51 +225,81 @@ def per_run(test_key: str, pairs: Pairs, *, samples: int, rng, length: int = LEN
 # --- beats_chance ----------------------------------------------------------------------------------------
 
 
-def _null_run(rng, held_d, free: np.ndarray, distinct: int, members: int):
+def _null_run(rng, held_d, free: np.ndarray, distinct: int, members: int, at_least: float = -math.inf):
     """One null 'evolved' generation: `distinct` held-out random brachiators near a random distance (as a
-    converged population is), none used by another null run of the same study (runs are independent), each
-    repeated so that the generation has `members` (shared parents). `free` marks the unused ones."""
+    converged population is; at least `at_least` m), none used by another null run of the same study (runs
+    are independent), each repeated so that the generation has `members` (shared parents). `free` marks the
+    unused ones; None when no free one lies at `at_least` or beyond."""
     idx = np.flatnonzero(free)
-    centre = held_d[idx[rng.integers(idx.size)]]
+    far = idx[held_d[idx] >= at_least]
+    if far.size == 0:
+        return None
+    centre = held_d[far[rng.integers(far.size)]]
     pick = idx[np.argsort(np.abs(held_d[idx] - centre), kind="stable")[:distinct]]
     free[pick] = False
     reps = rng.multinomial(members - pick.size, np.full(pick.size, 1 / pick.size)) + 1
     return pick, reps
 
 
+def split_pool(pool: dict, rng, by: str = "state") -> tuple[np.ndarray, np.ndarray]:
+    """A random half of the pool's distinct brachiators as the reference, the other half held out (the
+    null's 'evolved' ones): by `state` (each distinct (distance, periodicity) once), or by `lineage` (the
+    subset simulation's chains that descend from one plain draw kept on one side, so that the held-out ones
+    are not relatives of their matches)."""
+    d, p = np.asarray(pool["distance"], float), np.asarray(pool["periodicity"], float)
+    if by == "lineage" and "lineage" in pool:
+        groups = np.asarray(pool["lineage"])
+    elif by in {"state", "lineage"}:
+        groups = np.unique(np.column_stack([d, p]), axis=0, return_inverse=True)[1].ravel()
+    else:
+        raise ValueError(f"unknown split {by!r} (allowed: state, lineage)")
+    labels = np.unique(groups)
+    ref_labels = rng.permutation(labels)[: labels.size // 2]
+    ref = np.isin(groups, ref_labels)
+    _, first = np.unique(np.column_stack([d, p]), axis=0, return_index=True)
+    once = np.zeros(d.size, bool)
+    once[first] = True
+    return np.flatnonzero(ref), np.flatnonzero(~ref & once)
+
+
 def beats_chance(pool: dict, *, samples: int, rng, runs: int = RUNS, distinct: int = 20, members: int = 90,
-                 k: int = 20, band: float = 2.5) -> dict[str, np.ndarray]:
+                 k: int = 20, band: float = 2.5, at_least: float = -math.inf, split: str = "state",
+                 earlier: bool = True) -> dict[str, np.ndarray]:
     """The primary test (sign test of the per-run AUC on distinct brachiators), the earlier one (Mann-Whitney
     over members with duplicates, each matched to its nearest random one) and the selection contrast
-    (two-sided Mann-Whitney of two arms' AUC), on null runs drawn from `pool` (distance, periodicity of
-    random 60-swing brachiators): each sample splits the pool at random into a reference half and a
-    held-out half from which the null runs' 'evolved' brachiators come."""
+    (two-sided Brunner-Munzel of two arms' AUC), on null runs drawn from `pool` (distance, periodicity of
+    random 60-swing brachiators): each sample splits the pool at random (`split_pool`, by `split`) into a
+    reference half and a held-out half from which the null runs' 'evolved' brachiators come, centred at
+    `at_least` m or beyond (the strong range). A sample whose runs are all untestable rejects nothing; the
+    returned `testable` holds each sample's testable runs."""
     d, p = np.asarray(pool["distance"], float), np.asarray(pool["periodicity"], float)
-    primary, earlier, selection = [], [], []
+    primary, earlier_rejects, selection, testable = [], [], [], []
     for _ in range(samples):
-        perm = rng.permutation(d.size)
-        ref, held = perm[: d.size // 2], perm[d.size // 2:]
+        ref, held = split_pool(pool, rng, split)
         aucs = []
         free = np.ones(held.size, bool)
         for r in range(2 * runs):
-            if free.sum() < distinct:
+            drawn = _null_run(rng, d[held], free, distinct, members, at_least) if free.sum() >= distinct else None
+            if drawn is None:
                 aucs.append(np.nan)
                 continue
-            pick, reps = _null_run(rng, d[held], free, distinct, members)
+            pick, reps = drawn
             ev_d, ev_p = d[held][pick], p[held][pick]
             auc, matched = stats.matched_auc(ev_p, ev_d, p[ref], d[ref], k=k, band=band)
             aucs.append(auc if matched >= 3 else np.nan)
-            if r == 0:  # the earlier test, one run per sample
+            if r == 0 and earlier:  # the earlier test, one run per sample
                 md, mp = np.repeat(ev_d, reps), np.repeat(ev_p, reps)
                 sd_order = np.argsort(d[ref], kind="stable")
                 sd, sp = d[ref][sd_order], p[ref][sd_order]
                 j = np.clip(np.searchsorted(sd, md), 1, sd.size - 1)
                 j = np.where(np.abs(sd[j - 1] - md) <= np.abs(sd[j] - md), j - 1, j)
-                earlier.append(sps.mannwhitneyu(mp, sp[j], alternative="greater").pvalue < ALPHA)
+                earlier_rejects.append(sps.mannwhitneyu(mp, sp[j], alternative="greater").pvalue < ALPHA)
         a = np.asarray(aucs)
+        testable.append(int(np.isfinite(a[:runs]).sum()))
         primary.append(stats.sign_test(a[:runs], 0.5) < ALPHA)
         selection.append(stats.brunner_munzel(a[:runs], a[runs:], "two-sided") < ALPHA)
-    return {SIGN_AUC: np.array(primary), MW_MEMBERS: np.array(earlier), BM_SELECTION: np.array(selection)}
+    return {SIGN_AUC: np.array(primary), MW_MEMBERS: np.array(earlier_rejects), BM_SELECTION: np.array(selection),
+            "testable": np.array(testable)}
 
 
 # --- fig6 ------------------------------------------------------------------------------------------------

@@ -156,72 +156,134 @@ def uniform_width(bounds) -> int:
     return split(bounds.lower).start.shape[0] + 2 * (KNOTS + 1)
 
 
-def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: float | None = None,
-              level_samples: int | None = None, max_levels: int = 12,
-              measure: str = "paper") -> dict[str, np.ndarray]:
-    """Random first-generation brachiators (the run's own first-population distribution) that complete their
-    swings: their distance and periodicity (`measure`'s too, and the draw's `level`). The null model of
-    `beats_chance`: what survivorship alone gives, with no evolution.
+#: The random pool's extension toward long distances by subset simulation: the chains' states a level, the
+#: quantile of the states that sets the next level, the simulations it may spend beyond the plain draws (its
+#: cost cap), and the most levels.
+LEVEL_SAMPLES, LEVEL_QUANTILE, POOL_SIMULATIONS, MAX_LEVELS = 5000, 0.9, 150_000, 40
 
-    With `cover` (m), the pool is extended toward long brachiators, which plain draws almost never reach,
-    by subset simulation (Au & Beck 2001): the draws above a level seed Markov chains in the space of the
-    normal scores of the uniform draws (preconditioned Crank-Nicolson proposals, which keep that
-    distribution), each step kept only if it completes its swings above the level, until the level passes
-    `cover` or `max_levels`. Within any distance band the chains' states are distributed as the first
-    population restricted to that band (their repeats are part of that weighting and are kept), so an
-    evolved brachiator is matched with random ones of its own distance however long it is."""
+
+@dataclass(frozen=True)
+class PoolLevel:
+    """One level of the pool's subset simulation: what it reached and what it cost."""
+
+    level: int
+    threshold: float  # m: the chains' states all lie at or above it
+    seeds: int  # chains started (states of the level below at or above the threshold)
+    lineages: int  # distinct plain draws the level's states descend from
+    steps: int  # proposals a chain
+    step: float  # the pCN step, sqrt(1 - ρ²)
+    acceptance: float  # share of the proposals kept
+    simulations: int  # cumulative, the plain draws included
+    longest: float  # m: the level's longest state
+
+
+def subset_simulation(score, u, *, rng, cover: float, level_samples: int = LEVEL_SAMPLES,
+                      quantile: float = LEVEL_QUANTILE, max_levels: int = MAX_LEVELS,
+                      max_simulations: int | None = POOL_SIMULATIONS, step: float = 0.6, target: float = 0.3,
+                      propose=None, trace: list | None = None) -> dict[str, np.ndarray]:
+    """Draws of the uniform distribution on [0, 1]^width conditioned on ever higher levels of `score` (Au &
+    Beck 2001), from the plain draws `u` up: `score(u)` gives each row's value (−inf outside the domain of
+    interest) and one extra measure. Each level's threshold is the `quantile` of the
+    states below; the states at or above it seed Markov chains in the normal scores z of the draws, with
+    preconditioned Crank–Nicolson proposals z' = ρ z + √(1−ρ²) ε, which keep the standard normal
+    distribution (`propose(rng, z, step)` replaces them), a proposal kept only if its score stays at or
+    above the threshold, so that each chain keeps the distribution conditioned on the level. The step
+    √(1−ρ²) is fixed within a level and set for the next one from this one's acceptance (toward `target`).
+    It stops when a threshold passes `cover`, after `max_levels`, or when the next level would spend more
+    than `max_simulations` in all (the plain draws counted). Returns every state (the plain draws inside the
+    domain, then each level's chain states, a chain's repeats included: they are part of its weighting): u, score,
+    extra, level, and lineage (the plain draw each descends from); `trace` gets one PoolLevel a level."""
     from scipy.special import ndtr, ndtri
 
-    rng = np.random.default_rng(seed)
-    width = uniform_width(config.genome)
-    level_samples = level_samples or max(100, min(2000, samples // 5))
-
-    def simulate(u):
-        m = evaluate(genomes_from_uniforms(u, config.genome), body=config.body, settings=config.simulation)
-        ok = m["stop_reason"] == "complete"
-        return np.where(ok, m["distance"], -1.0), m["periodicity"], ok
-
-    U = rng.random((samples, width)) if samples else np.zeros((0, width))
-    f, P, ok = simulate(U) if samples else (np.zeros(0), np.zeros(0), np.zeros(0, bool))
-    keep_u, keep_f, keep_p, keep_level = [U[ok]], [f[ok]], [P[ok]], [np.zeros(int(ok.sum()), int)]
-    level, z, fz = 0, ndtri(np.clip(U, 1e-12, 1 - 1e-12)), f
-    rho = 0.8
-    while cover is not None and samples and level < max_levels:
-        threshold = float(np.quantile(fz, 0.9))
-        if threshold <= 0:
-            threshold = float(fz[fz > 0].min()) if (fz > 0).any() else math.inf
+    propose = propose or _pcn
+    f, extra = score(u)
+    spent = len(u)
+    inside = np.isfinite(f)
+    out = {"u": [u[inside]], "score": [f[inside]], "extra": [extra[inside]],
+           "level": [np.zeros(int(inside.sum()), int)], "lineage": [np.flatnonzero(inside)]}
+    z, fz, xz, lineage = ndtri(np.clip(u, 1e-12, 1 - 1e-12)), f, extra, np.arange(len(u))
+    level = 0
+    while fz.size and level < max_levels:
+        threshold = float(np.quantile(fz, quantile, method="higher"))
+        if not math.isfinite(threshold):  # most states outside: the level is the domain itself
+            threshold = float(fz[np.isfinite(fz)].min()) if np.isfinite(fz).any() else math.inf
         if not math.isfinite(threshold) or threshold >= cover:
             break
         seeds = np.flatnonzero(fz >= threshold)
         steps = max(1, -(-level_samples // seeds.size))
-        cz, cf, cp = z[seeds], fz[seeds], np.full(seeds.size, np.nan)
-        states_z, states_f, states_p = [], [], []
+        if max_simulations is not None and spent + steps * seeds.size > max_simulations:
+            break
+        cz, cf, cx, cl = z[seeds], fz[seeds], xz[seeds], lineage[seeds]
+        states = []
         accepted = 0
         for _ in range(steps):
-            prop = rho * cz + math.sqrt(1 - rho * rho) * rng.standard_normal(cz.shape)
-            pf, pp, _ = simulate(ndtr(prop))
+            prop = propose(rng, cz, step)
+            pf, px = score(ndtr(prop))
             take = pf >= threshold
             accepted += int(take.sum())
-            cz, cf, cp = np.where(take[:, None], prop, cz), np.where(take, pf, cf), np.where(take, pp, cp)
-            states_z.append(cz.copy()), states_f.append(cf.copy()), states_p.append(cp.copy())
+            cz, cf, cx = np.where(take[:, None], prop, cz), np.where(take, pf, cf), np.where(take, px, cx)
+            states.append((cz, cf, cx))
+        spent += steps * seeds.size
         level += 1
-        z, fz = np.vstack(states_z), np.concatenate(states_f)
-        pz = np.concatenate(states_p)
-        fresh = np.isfinite(pz)  # a seed that never moved has no periodicity of its own here: its draw has one
-        keep_u.append(ndtr(z[fresh])), keep_f.append(fz[fresh]), keep_p.append(pz[fresh])
-        keep_level.append(np.full(int(fresh.sum()), level))
+        z, fz, xz = (np.concatenate([s[i] for s in states]) for i in range(3))
+        lineage = np.tile(cl, steps)
+        out["u"].append(ndtr(z)), out["score"].append(fz), out["extra"].append(xz)
+        out["level"].append(np.full(fz.size, level)), out["lineage"].append(lineage)
         rate = accepted / (steps * seeds.size)
-        if rate < 0.2:  # smaller steps where the level is hard to stay above; larger where it is easy
-            rho = 1 - (1 - rho) / 2
-        elif rate > 0.5:
-            rho = max(0.5, 1 - (1 - rho) * 1.5)
-    pool = {"distance": np.concatenate(keep_f), "periodicity": np.concatenate(keep_p),
-            "level": np.concatenate(keep_level)}
+        if trace is not None:
+            trace.append(PoolLevel(level, threshold, int(seeds.size), int(np.unique(cl).size), steps, step, rate,
+                                   spent, float(fz.max())))
+        step = float(np.clip(step * math.exp(rate - target), 1e-3, 0.9))
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def _pcn(rng, z, step):
+    return math.sqrt(1 - step * step) * z + step * rng.standard_normal(z.shape)
+
+
+def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: float | None = None,
+              level_samples: int | None = None, quantile: float = LEVEL_QUANTILE, max_levels: int = MAX_LEVELS,
+              max_simulations: int | None = None, measure: str = "paper",
+              trace: list | None = None) -> dict[str, np.ndarray]:
+    """Random first-generation brachiators (the run's own first-population distribution) that complete their
+    swings: their distance and periodicity (`measure`'s too), the subset-simulation `level` each comes from
+    and its `lineage` (the plain draw it descends from). The null model of `beats_chance`: what survivorship
+    alone gives, with no evolution.
+
+    With `cover` (m), the pool is extended toward long brachiators, which plain draws almost never reach,
+    by `subset_simulation` on the uniform draws that `random_population` maps to a genome
+    (`genomes_from_uniforms`), the score a draw's distance if it completes its swings, until a level passes
+    `cover`, after `max_levels`, or at `max_simulations` (plain draws counted; the cost cap). A smaller
+    pool scales both down: by default `level_samples` is a quarter of `samples` (at most LEVEL_SAMPLES) and
+    `max_simulations` eight times `samples` (at most POOL_SIMULATIONS). Every state
+    at distance D is distributed as the first population restricted to distance D, so an evolved
+    brachiator is matched with random ones of its own distance however long it is, as far as the pool
+    reaches (`trace` gets each level's PoolLevel: how far it got and at what cost)."""
+    rng = np.random.default_rng(seed)
+    width = uniform_width(config.genome)
+    level_samples = level_samples or max(100, min(LEVEL_SAMPLES, samples // 4))
+    max_simulations = max_simulations or min(POOL_SIMULATIONS, 8 * samples)
+
+    def score(u):
+        m = evaluate(genomes_from_uniforms(u, config.genome), body=config.body, settings=config.simulation)
+        return np.where(m["stop_reason"] == "complete", m["distance"], -np.inf), m["periodicity"]
+
+    u = rng.random((samples, width))
+    if samples == 0:
+        states = {"u": u, "score": np.zeros(0), "extra": np.zeros(0), "level": np.zeros(0, int),
+                  "lineage": np.zeros(0, int)}
+    else:
+        states = subset_simulation(score, u, rng=rng, cover=math.inf if cover is None else cover,
+                                   level_samples=level_samples, quantile=quantile,
+                                   max_levels=max_levels if cover is not None else 0,
+                                   max_simulations=max_simulations, trace=trace)
+    pool = {"distance": states["score"], "periodicity": states["extra"], "level": states["level"],
+            "lineage": states["lineage"]}
     if measure != "paper":
-        v = variants(genomes_from_uniforms(np.vstack(keep_u), config.genome), body=config.body,
-                     settings=config.simulation)
-        pool[measure] = v[measure]
-        pool["periodicity"] = v[measure]
+        distinct, back = np.unique(states["u"], axis=0, return_inverse=True)
+        v = variants(genomes_from_uniforms(distinct, config.genome), body=config.body, settings=config.simulation)
+        pool[measure] = np.asarray(v[measure])[back.ravel()]
+        pool["periodicity"] = pool[measure]
     return pool
 
 
