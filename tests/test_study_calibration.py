@@ -225,3 +225,12 @@ def test_the_long_range_null_draws_far_and_keeps_lineages_apart():
     assert res["testable"].min() >= 8 and res[cal.SIGN_AUC].mean() <= cal.TOLERANCE * cal.ALPHA
     with pytest.raises(ValueError, match="unknown split"):
         cal.split_pool(pool, rng, "genome")
+
+
+def test_the_pools_reach_is_the_first_distance_without_its_matches():
+    from brachiate.analysis.study import matched_reach
+
+    d = np.concatenate([np.linspace(20, 80, 2401), [90.0] * 30])  # 40 a metre up to 80 m, then one gap
+    assert matched_reach(d, k=20, band=2.5) == pytest.approx(82.5, abs=0.5)
+    assert matched_reach(np.linspace(20, 80, 2401), k=20, band=2.5) >= 82.0
+    assert matched_reach(np.zeros(0)) == 30.0

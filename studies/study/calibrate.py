@@ -11,6 +11,12 @@ the random pool for beats_chance; permutations of η for fig6), it measures beat
 runs (--random): every generation of a random-search run holds fresh draws from the first-population
 distribution, independent of the other generations', so each generation's fresh 60-swing brachiators are
 one null run; disjoint groups of 30 such null runs are null studies, sign-tested as the study's arms are.
+
+    .venv/bin/python -m studies.study.calibrate --strong 100 --samples 200
+
+calibrates beats_chance in the strong range alone (null runs centred at 100 m or beyond, where only the
+subset simulation's chains reach; the pool split by state and by lineage) and adds its rows to the table
+and the page, keeping every row already there.
 """
 
 from __future__ import annotations
@@ -79,6 +85,32 @@ def random_search_nulls(folder: Path, pool: dict, *, runs_per_study: int = 30) -
     return aucs, np.array([stats.sign_test(g, 0.5) < cal.ALPHA for g in groups])
 
 
+def strong_range(pool: dict, at_least: float, *, samples: int) -> tuple[list[dict], list[str]]:
+    """beats_chance's primary tests (the sign test of the per-run AUC, the selection contrast) on null studies
+    of 30 + 30 runs whose 'evolved' brachiators come from a held-out half of the pool at `at_least` m or
+    beyond: the pool split by state (the label permutation), and by lineage (no held-out brachiator a
+    relative of its matches). Rows and one line each on how many null runs were testable."""
+    from brachiate.analysis import calibration as cal
+
+    rows, notes = [], []
+    for split, words in (("state", "split by state"), ("lineage", "split by lineage")):
+        res = cal.beats_chance(pool, samples=samples, rng=np.random.default_rng(cal.SEED + 7), at_least=at_least,
+                               split=split, earlier=False)
+        null = f"label permutation at ≥ {at_least:g} m: evolved drawn from half of the extended pool, {words}"
+        rows.append(cal.row(cal.test_of("beats_chance", cal.SIGN_AUC), null, res[cal.SIGN_AUC]))
+        rows.append(cal.row(cal.test_of("selection", cal.BM_SELECTION), null, res[cal.BM_SELECTION]))
+        t = res["testable"]
+        notes.append(f"{words}: median {np.median(t):.0f} of 30 null runs testable (range {t.min()}–{t.max()})")
+    return rows, notes
+
+
+def _with_table(section: str, table: list[str]) -> list[str]:
+    """The lines of a written section with its (one) table replaced by `table`."""
+    lines = section.split("\n")
+    at = [i for i, line in enumerate(lines) if line.startswith("|")]
+    return lines[: at[0]] + table + lines[at[-1] + 1:] if at else lines + [""] + table
+
+
 def _commit() -> str:
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
@@ -101,7 +133,11 @@ def main() -> None:
     parser.add_argument("--random", type=Path, help="a sweep of random-search runs (beats_chance's null)")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "study" / "calibration")
     parser.add_argument("--no-doc", action="store_true", help="do not write docs/study.md")
+    parser.add_argument("--strong", type=float, help="only beats_chance in the strong range (null runs centred "
+                        "at this distance, m, or beyond), added to the table already written")
     args = parser.parse_args()
+    if args.strong is not None:
+        return add_strong(args)
     t0 = time.perf_counter()
     series, last = [], []
     for folder in args.sweep:
@@ -150,6 +186,52 @@ def main() -> None:
     if not args.no_doc:
         write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(text), missing="error")
     print("\n".join(text))
+
+
+def add_strong(args) -> None:
+    """--strong: the strong range's rows added to results/study/calibration/ and the page's section."""
+    from brachiate.analysis.study import calibration_markdown, null_pool
+    from brachiate.docsection import markers
+    from brachiate.evolution.config import preset
+
+    t0 = time.perf_counter()
+    table = args.out / "calibration.parquet"
+    old = runs.read_table(table).to_pylist() if table.is_file() else []
+    trace: list = []
+    pool = null_pool(preset("paper"), samples=args.pool, cover=args.cover, trace=trace)
+    longest = float(pool["distance"].max())
+    print(f"pool: {pool['distance'].size} states up to {longest:.1f} m, {len(trace)} levels, "
+          f"{trace[-1].simulations if trace else args.pool} simulations", flush=True)
+    new, notes = strong_range(pool, args.strong, samples=args.samples)
+    names = {r["null"] for r in new}
+    rows = [r for r in old if r["null"] not in names] + new
+    wall = time.perf_counter() - t0
+    command = (f"python -m studies.study.calibrate --strong {args.strong:g} --samples {args.samples} "
+               f"--pool {args.pool}")
+    runs.write_parquet(table, pa.Table.from_pylist(rows))
+    prov_path = args.out / "provenance.json"
+    prov = json.loads(prov_path.read_text()) if prov_path.is_file() else {}
+    added = [a for a in prov.get("added", []) if a.get("command") != command]
+    prov["added"] = added + [{"command": command, "commit": _commit(), "wall_s": round(wall, 1),
+                              "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                              "pool": int(pool["distance"].size), "pool_longest": longest,
+                              "levels": len(trace), "simulations": int(trace[-1].simulations if trace else args.pool),
+                              "rows": sorted(names)}]
+    prov_path.write_text(json.dumps(prov, indent=1) + "\n")
+    note = (f"The rows at ≥ {args.strong:g} m were added by `{command}` (commit {_commit()}, "
+            f"{time.strftime('%Y-%m-%d')}, {wall:.0f} s of wall time on the shared 2-core machine), on the pool "
+            f"extended as `brachiate study` extends it ({pool['distance'].size} states, {len(trace)} levels, the "
+            f"longest {longest:.1f} m): " + "; ".join(notes) + ".")
+    if not args.no_doc:
+        doc = ROOT / "docs" / "study.md"
+        begin, end = markers(SECTION)
+        text = doc.read_text()
+        section = text[text.index(begin) + len(begin) + 1: text.index(end)].rstrip("\n")
+        lines = [x for x in _with_table(section, calibration_markdown(rows)) if not x.startswith("The rows at ≥")]
+        while lines and not lines[-1]:
+            lines.pop()
+        write_section(doc, SECTION, "\n".join(lines + ["", note, ""]), missing="error")
+    print("\n".join(calibration_markdown(rows)) + "\n\n" + note)
 
 
 if __name__ == "__main__":

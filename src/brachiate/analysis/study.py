@@ -41,7 +41,7 @@ from ..periodicity import VARIANTS, variants
 from ..simulation import evaluate
 from . import calibration as cal
 from . import stats
-from .claims import BAND, REGISTRY, Context, Reading, beats_chance_reading
+from .claims import BAND, MATCHES, REGISTRY, Context, Reading, beats_chance_reading
 from .data import RunData, load_run
 
 STUDY = "study"
@@ -183,16 +183,18 @@ def subset_simulation(score, u, *, rng, cover: float, level_samples: int = LEVEL
                       propose=None, trace: list | None = None) -> dict[str, np.ndarray]:
     """Draws of the uniform distribution on [0, 1]^width conditioned on ever higher levels of `score` (Au &
     Beck 2001), from the plain draws `u` up: `score(u)` gives each row's value (−inf outside the domain of
-    interest) and one extra measure. Each level's threshold is the `quantile` of the
-    states below; the states at or above it seed Markov chains in the normal scores z of the draws, with
-    preconditioned Crank–Nicolson proposals z' = ρ z + √(1−ρ²) ε, which keep the standard normal
-    distribution (`propose(rng, z, step)` replaces them), a proposal kept only if its score stays at or
-    above the threshold, so that each chain keeps the distribution conditioned on the level. The step
-    √(1−ρ²) is fixed within a level and set for the next one from this one's acceptance (toward `target`).
-    It stops when a threshold passes `cover`, after `max_levels`, or when the next level would spend more
-    than `max_simulations` in all (the plain draws counted). Returns every state (the plain draws inside the
-    domain, then each level's chain states, a chain's repeats included: they are part of its weighting): u, score,
-    extra, level, and lineage (the plain draw each descends from); `trace` gets one PoolLevel a level."""
+    interest) and one extra measure. Each level's threshold is the `quantile` of the states below (or, where
+    that quantile falls on a stuck chain's repeats and would not rise, the next value above the last
+    threshold); the states at or above it (at most `level_samples` of them, drawn at random) seed Markov
+    chains in the normal scores z of the draws, with preconditioned Crank–Nicolson proposals
+    z' = ρ z + √(1−ρ²) ε, which keep the standard normal distribution (`propose(rng, z, step)` replaces
+    them), a proposal kept only if its score stays at or above the threshold, so that each chain keeps the
+    distribution conditioned on the level. The step √(1−ρ²) is fixed within a level and set for the next
+    one from this one's acceptance (toward `target`). It stops when a threshold passes `cover`, after
+    `max_levels`, or when the next level would spend more than `max_simulations` in all (the plain draws
+    counted). Returns every state (the plain draws inside the domain, then each level's chain states, a
+    chain's repeats included: they are part of its weighting): u, score, extra, level, and lineage (the
+    plain draw each descends from); `trace` gets one PoolLevel a level."""
     from scipy.special import ndtr, ndtri
 
     propose = propose or _pcn
@@ -202,14 +204,19 @@ def subset_simulation(score, u, *, rng, cover: float, level_samples: int = LEVEL
     out = {"u": [u[inside]], "score": [f[inside]], "extra": [extra[inside]],
            "level": [np.zeros(int(inside.sum()), int)], "lineage": [np.flatnonzero(inside)]}
     z, fz, xz, lineage = ndtri(np.clip(u, 1e-12, 1 - 1e-12)), f, extra, np.arange(len(u))
-    level = 0
+    level, previous = 0, -math.inf
     while fz.size and level < max_levels:
         threshold = float(np.quantile(fz, quantile, method="higher"))
         if not math.isfinite(threshold):  # most states outside: the level is the domain itself
             threshold = float(fz[np.isfinite(fz)].min()) if np.isfinite(fz).any() else math.inf
+        if threshold <= previous:  # the quantile fell on a stuck chain's repeats: the next value above
+            above = fz[fz > previous]
+            threshold = float(above.min()) if above.size else math.inf
         if not math.isfinite(threshold) or threshold >= cover:
             break
         seeds = np.flatnonzero(fz >= threshold)
+        if seeds.size > level_samples:
+            seeds = rng.choice(seeds, level_samples, replace=False)
         steps = max(1, -(-level_samples // seeds.size))
         if max_simulations is not None and spent + steps * seeds.size > max_simulations:
             break
@@ -224,7 +231,7 @@ def subset_simulation(score, u, *, rng, cover: float, level_samples: int = LEVEL
             cz, cf, cx = np.where(take[:, None], prop, cz), np.where(take, pf, cf), np.where(take, px, cx)
             states.append((cz, cf, cx))
         spent += steps * seeds.size
-        level += 1
+        level, previous = level + 1, threshold
         z, fz, xz = (np.concatenate([s[i] for s in states]) for i in range(3))
         lineage = np.tile(cl, steps)
         out["u"].append(ndtr(z)), out["score"].append(fz), out["extra"].append(xz)
@@ -285,6 +292,17 @@ def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: floa
         pool[measure] = np.asarray(v[measure])[back.ravel()]
         pool["periodicity"] = pool[measure]
     return pool
+
+
+def matched_reach(distance, *, k: int = MATCHES, band: float = BAND, start: float = 30.0) -> float:
+    """How far the pool serves beats_chance: the first distance from `start` on (a 0.5 m grid) without `k`
+    pool states within ±`band` m (the last distance held, plus 0.5 m, where none is missing)."""
+    d = np.sort(np.asarray(distance, float))
+    if d.size == 0:
+        return start
+    grid = np.arange(start, d[-1] + band + 0.5, 0.5)
+    held = np.searchsorted(d, grid + band, side="right") - np.searchsorted(d, grid - band)
+    return float(grid[np.argmax(held < k)]) if (held < k).any() else float(grid[-1] + 0.5)
 
 
 # --- the claims of one run ------------------------------------------------------------------------------
@@ -571,8 +589,11 @@ def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None, 
                               and r["testable"]])
                 emergence.append({"cell": cell, "claim": claim, **z})
     pool_rows = [{"model": i, "random_brachiators": int(p["distance"].size),
+                  "distinct": int(np.unique(np.column_stack([p["distance"], p["periodicity"]]), axis=0).shape[0]),
                   "longest": float(p["distance"].max()) if p["distance"].size else float("nan"),
-                  "levels": int(p["level"].max()) if p["level"].size else 0} for i, p in enumerate(pools.values())]
+                  "levels": int(p["level"].max()) if p["level"].size else 0,
+                  "lineages": int(np.unique(p["lineage"]).size), "reach": matched_reach(p["distance"])}
+                 for i, p in enumerate(pools.values())]
     return {"sweep": sweep, "by_run": by_run, "by_cell": cells, "effects": eff, "emergence": emergence,
             "runs": run_rows, "tests": tests, "calibration": calibration, "pools": pool_rows, "measure": measure}
 
@@ -722,7 +743,10 @@ def markdown(s: dict) -> str:
                          f"{np.median([r['distinct'] for r in rr]):.0f} |")
     for p in s.get("pools", []):
         lines += ["", f"Random pool of beats_chance (model {p['model']}): {p['random_brachiators']} random 60-swing "
-                  f"brachiators, the longest {p['longest']:.1f} m, {p['levels']} levels of subset simulation."]
+                  f"brachiators ({p.get('distinct', p['random_brachiators'])} distinct; a chain's repeats are part of "
+                  f"its weighting), the longest {p['longest']:.1f} m, {p['levels']} levels of subset simulation"
+                  + (f"; every distance from 30 m to {p['reach']:.1f} m has its {MATCHES} matches within ±{BAND} m."
+                     if "reach" in p else ".")]
     lines += ["", "## Hold rates of the descriptive rules (over the testable runs; Wilson 95% intervals)", "",
               "| cell | " + " | ".join(claims) + " |", "|---|" + "---|" * len(claims)]
     for c in cells:
