@@ -305,6 +305,22 @@ def matched_reach(distance, *, k: int = MATCHES, band: float = BAND, start: floa
     return float(grid[np.argmax(held < k)]) if (held < k).any() else float(grid[-1] + 0.5)
 
 
+_POOLS: dict[tuple, dict[str, np.ndarray]] = {}
+
+
+def _shared_pool(key: str, config, *, samples: int, cover: float, measure: str) -> dict[str, np.ndarray]:
+    """`null_pool`, built once for the sweeps of one process that share a model: a pool whose longest state
+    falls short of both covers stopped before either (at its cost cap or its levels), so it is the pool
+    either cover gives, draw for draw."""
+    kept = _POOLS.get((key, samples, measure))
+    if kept is not None and float(kept["distance"].max(initial=0.0)) < min(cover, float(kept["cover"][0])):
+        return kept
+    pool = null_pool(config, samples=samples, cover=cover, measure=measure)
+    pool["cover"] = np.array([cover])
+    _POOLS[(key, samples, measure)] = pool
+    return pool
+
+
 # --- the claims of one run ------------------------------------------------------------------------------
 
 
@@ -566,7 +582,7 @@ def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None, 
     if null_samples:
         for key, config in configs.items():
             cover = max((float(np.max(d)) for _, k, _, d in pending.values() if k == key and len(d)), default=0.0)
-            pools[key] = null_pool(config, samples=null_samples, cover=cover + BAND, measure=measure)
+            pools[key] = _shared_pool(key, config, samples=null_samples, cover=cover + BAND, measure=measure)
     for name, (cell, key, p, d) in pending.items():
         for claim, dcl in REGISTRY.items():
             if dcl.needs_pool:
