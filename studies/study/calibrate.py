@@ -96,7 +96,8 @@ def strong_range(pool: dict, at_least: float, *, samples: int) -> tuple[list[dic
     for split, words in (("state", "split by state"), ("lineage", "split by lineage")):
         res = cal.beats_chance(pool, samples=samples, rng=np.random.default_rng(cal.SEED + 7), at_least=at_least,
                                split=split, earlier=False)
-        null = f"label permutation at ≥ {at_least:g} m: evolved drawn from half of the extended pool, {words}"
+        where = f"at ≥ {at_least:g} m" if at_least > 0 else "at every distance"
+        null = f"label permutation {where}: evolved drawn from half of the extended pool, {words}"
         rows.append(cal.row(cal.test_of("beats_chance", cal.SIGN_AUC), null, res[cal.SIGN_AUC]))
         rows.append(cal.row(cal.test_of("selection", cal.BM_SELECTION), null, res[cal.BM_SELECTION]))
         t = res["testable"]
@@ -218,7 +219,8 @@ def add_strong(args) -> None:
                               "levels": len(trace), "simulations": int(trace[-1].simulations if trace else args.pool),
                               "rows": sorted(names)}]
     prov_path.write_text(json.dumps(prov, indent=1) + "\n")
-    note = (f"The rows at ≥ {args.strong:g} m were added by `{command}` (commit {_commit()}, "
+    where = f"at ≥ {args.strong:g} m" if args.strong > 0 else "at every distance"
+    note = (f"The rows {where} were added by `{command}` (commit {_commit()}, "
             f"{time.strftime('%Y-%m-%d')}, {wall:.0f} s of wall time on the shared 2-core machine), on the pool "
             f"extended as `brachiate study` extends it ({pool['distance'].size} states, {len(trace)} levels, the "
             f"longest {longest:.1f} m): " + "; ".join(notes) + ".")
@@ -227,7 +229,7 @@ def add_strong(args) -> None:
         begin, end = markers(SECTION)
         text = doc.read_text()
         section = text[text.index(begin) + len(begin) + 1: text.index(end)].rstrip("\n")
-        lines = [x for x in _with_table(section, calibration_markdown(rows)) if not x.startswith("The rows at ≥")]
+        lines = [x for x in _with_table(section, calibration_markdown(rows)) if not x.startswith(note[:19])]
         while lines and not lines[-1]:
             lines.pop()
         write_section(doc, SECTION, "\n".join(lines + ["", note, ""]), missing="error")

@@ -241,25 +241,31 @@ def _null_run(rng, held_d, free: np.ndarray, distinct: int, members: int, at_lea
     return pick, reps
 
 
-def split_pool(pool: dict, rng, by: str = "state") -> tuple[np.ndarray, np.ndarray]:
+def split_pool(pool: dict, rng, by: str = "state", *, groups=None) -> tuple[np.ndarray, np.ndarray]:
     """A random half of the pool's distinct brachiators as the reference, the other half held out (the
     null's 'evolved' ones): by `state` (each distinct (distance, periodicity) once), or by `lineage` (the
     subset simulation's chains that descend from one plain draw kept on one side, so that the held-out ones
-    are not relatives of their matches)."""
+    are not relatives of their matches). `groups` is `split_groups(pool, by)`, computed once for many
+    splits."""
+    labels, once = groups if groups is not None else split_groups(pool, by)
+    ref = np.isin(labels, rng.permutation(np.unique(labels))[: np.unique(labels).size // 2])
+    return np.flatnonzero(ref), np.flatnonzero(~ref & once)
+
+
+def split_groups(pool: dict, by: str) -> tuple[np.ndarray, np.ndarray]:
+    """Each pool state's group for `split_pool` (its lineage, or its distinct state) and whether it is the
+    first of its distinct state."""
     d, p = np.asarray(pool["distance"], float), np.asarray(pool["periodicity"], float)
+    _, first, inverse = np.unique(np.column_stack([d, p]), axis=0, return_index=True, return_inverse=True)
     if by == "lineage" and "lineage" in pool:
-        groups = np.asarray(pool["lineage"])
+        labels = np.asarray(pool["lineage"])
     elif by in {"state", "lineage"}:
-        groups = np.unique(np.column_stack([d, p]), axis=0, return_inverse=True)[1].ravel()
+        labels = inverse.ravel()
     else:
         raise ValueError(f"unknown split {by!r} (allowed: state, lineage)")
-    labels = np.unique(groups)
-    ref_labels = rng.permutation(labels)[: labels.size // 2]
-    ref = np.isin(groups, ref_labels)
-    _, first = np.unique(np.column_stack([d, p]), axis=0, return_index=True)
     once = np.zeros(d.size, bool)
     once[first] = True
-    return np.flatnonzero(ref), np.flatnonzero(~ref & once)
+    return labels, once
 
 
 def beats_chance(pool: dict, *, samples: int, rng, runs: int = RUNS, distinct: int = 20, members: int = 90,
@@ -274,8 +280,9 @@ def beats_chance(pool: dict, *, samples: int, rng, runs: int = RUNS, distinct: i
     returned `testable` holds each sample's testable runs."""
     d, p = np.asarray(pool["distance"], float), np.asarray(pool["periodicity"], float)
     primary, earlier_rejects, selection, testable = [], [], [], []
+    groups = split_groups(pool, split)
     for _ in range(samples):
-        ref, held = split_pool(pool, rng, split)
+        ref, held = split_pool(pool, rng, split, groups=groups)
         aucs = []
         free = np.ones(held.size, bool)
         for r in range(2 * runs):
