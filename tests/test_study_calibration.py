@@ -234,3 +234,16 @@ def test_the_pools_reach_is_the_first_distance_without_its_matches():
     assert matched_reach(d, k=20, band=2.5) == pytest.approx(82.5, abs=0.5)
     assert matched_reach(np.linspace(20, 80, 2401), k=20, band=2.5) >= 82.0
     assert matched_reach(np.zeros(0)) == 30.0
+
+
+def test_lineage_aware_matching_counts_a_chain_once():
+    # 200 repeats of one chain right at 50 m with a high P, and 30 other lineages' states nearby with a low one
+    d = np.concatenate([np.full(200, 50.0), np.linspace(48, 52, 30)])
+    p = np.concatenate([np.full(200, 9.0), np.full(30, 1.0)])
+    lineage = np.concatenate([np.zeros(200, int), np.arange(1, 31)])
+    plain, _ = stats.matched_auc([5.0], [50.0], p, d, k=20)
+    own, m = stats.matched_auc([5.0], [50.0], p, d, k=20, lineage=lineage)
+    assert plain == 0.0  # every match a repeat of the one chain
+    assert m == 1 and own == pytest.approx(19 / 20)  # the chain once, 19 other lineages
+    auc, m = stats.matched_auc([5.0], [50.0], p, d, k=40, lineage=lineage)  # 31 lineages: too few
+    assert m == 0 and np.isnan(auc)

@@ -85,7 +85,12 @@ def random_search_nulls(folder: Path, pool: dict, *, runs_per_study: int = 30) -
     return aucs, np.array([stats.sign_test(g, 0.5) < cal.ALPHA for g in groups])
 
 
-def strong_range(pool: dict, at_least: float, *, samples: int) -> tuple[list[dict], list[str]]:
+VARIANTS = {"state": ("state", "split by state", False), "lineage": ("lineage", "split by lineage", False),
+            "lineage-matched": ("lineage", "split by lineage, each match from a lineage of its own", True)}
+
+
+def strong_range(pool: dict, at_least: float, *, samples: int,
+                 variants=("state", "lineage")) -> tuple[list[dict], list[str]]:
     """beats_chance's primary tests (the sign test of the per-run AUC, the selection contrast) on null studies
     of 30 + 30 runs whose 'evolved' brachiators come from a held-out half of the pool at `at_least` m or
     beyond: the pool split by state (the label permutation), and by lineage (no held-out brachiator a
@@ -93,9 +98,9 @@ def strong_range(pool: dict, at_least: float, *, samples: int) -> tuple[list[dic
     from brachiate.analysis import calibration as cal
 
     rows, notes = [], []
-    for split, words in (("state", "split by state"), ("lineage", "split by lineage")):
+    for split, words, own in (VARIANTS[v] for v in variants):
         res = cal.beats_chance(pool, samples=samples, rng=np.random.default_rng(cal.SEED + 7), at_least=at_least,
-                               split=split, earlier=False)
+                               split=split, earlier=False, lineage_matches=own)
         where = f"at ≥ {at_least:g} m" if at_least > 0 else "at every distance"
         null = f"label permutation {where}: evolved drawn from half of the extended pool, {words}"
         rows.append(cal.row(cal.test_of("beats_chance", cal.SIGN_AUC), null, res[cal.SIGN_AUC]))
@@ -136,6 +141,8 @@ def main() -> None:
     parser.add_argument("--no-doc", action="store_true", help="do not write docs/study.md")
     parser.add_argument("--strong", type=float, help="only beats_chance in the strong range (null runs centred "
                         "at this distance, m, or beyond), added to the table already written")
+    parser.add_argument("--variants", default="state,lineage", help="with --strong: the nulls, among "
+                        f"{', '.join(VARIANTS)}")
     args = parser.parse_args()
     if args.strong is not None:
         return add_strong(args)
@@ -203,12 +210,15 @@ def add_strong(args) -> None:
     longest = float(pool["distance"].max())
     print(f"pool: {pool['distance'].size} states up to {longest:.1f} m, {len(trace)} levels, "
           f"{trace[-1].simulations if trace else args.pool} simulations", flush=True)
-    new, notes = strong_range(pool, args.strong, samples=args.samples)
+    variants = tuple(v for v in args.variants.split(",") if v)
+    if not set(variants) <= set(VARIANTS):
+        raise SystemExit(f"calibrate: error: unknown --variants {args.variants!r} (allowed: {', '.join(VARIANTS)})")
+    new, notes = strong_range(pool, args.strong, samples=args.samples, variants=variants)
     names = {r["null"] for r in new}
     rows = [r for r in old if r["null"] not in names] + new
     wall = time.perf_counter() - t0
     command = (f"python -m studies.study.calibrate --strong {args.strong:g} --samples {args.samples} "
-               f"--pool {args.pool}")
+               f"--pool {args.pool}" + (f" --variants {args.variants}" if args.variants != "state,lineage" else ""))
     runs.write_parquet(table, pa.Table.from_pylist(rows))
     prov_path = args.out / "provenance.json"
     prov = json.loads(prov_path.read_text()) if prov_path.is_file() else {}
@@ -229,7 +239,8 @@ def add_strong(args) -> None:
         begin, end = markers(SECTION)
         text = doc.read_text()
         section = text[text.index(begin) + len(begin) + 1: text.index(end)].rstrip("\n")
-        lines = [x for x in _with_table(section, calibration_markdown(rows)) if not x.startswith(note[:19])]
+        lines = [x for x in _with_table(section, calibration_markdown(rows))
+                 if not (x.startswith(note[:19]) and command in x)]
         while lines and not lines[-1]:
             lines.pop()
         write_section(doc, SECTION, "\n".join(lines + ["", note, ""]), missing="error")

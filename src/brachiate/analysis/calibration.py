@@ -270,14 +270,15 @@ def split_groups(pool: dict, by: str) -> tuple[np.ndarray, np.ndarray]:
 
 def beats_chance(pool: dict, *, samples: int, rng, runs: int = RUNS, distinct: int = 20, members: int = 90,
                  k: int = 20, band: float = 2.5, at_least: float = -math.inf, split: str = "state",
-                 earlier: bool = True) -> dict[str, np.ndarray]:
+                 earlier: bool = True, lineage_matches: bool = False) -> dict[str, np.ndarray]:
     """The primary test (sign test of the per-run AUC on distinct brachiators), the earlier one (Mann-Whitney
     over members with duplicates, each matched to its nearest random one) and the selection contrast
     (two-sided Brunner-Munzel of two arms' AUC), on null runs drawn from `pool` (distance, periodicity of
     random 60-swing brachiators): each sample splits the pool at random (`split_pool`, by `split`) into a
     reference half and a held-out half from which the null runs' 'evolved' brachiators come, centred at
     `at_least` m or beyond (the strong range). A sample whose runs are all untestable rejects nothing; the
-    returned `testable` holds each sample's testable runs."""
+    returned `testable` holds each sample's testable runs. With `lineage_matches`, each match of a
+    brachiator comes from a lineage of its own (`stats.matched_auc`'s `lineage`)."""
     d, p = np.asarray(pool["distance"], float), np.asarray(pool["periodicity"], float)
     primary, earlier_rejects, selection, testable = [], [], [], []
     groups = split_groups(pool, split)
@@ -292,7 +293,8 @@ def beats_chance(pool: dict, *, samples: int, rng, runs: int = RUNS, distinct: i
                 continue
             pick, reps = drawn
             ev_d, ev_p = d[held][pick], p[held][pick]
-            auc, matched = stats.matched_auc(ev_p, ev_d, p[ref], d[ref], k=k, band=band)
+            auc, matched = stats.matched_auc(ev_p, ev_d, p[ref], d[ref], k=k, band=band,
+                                             lineage=np.asarray(pool["lineage"])[ref] if lineage_matches else None)
             aucs.append(auc if matched >= 3 else np.nan)
             if r == 0 and earlier:  # the earlier test, one run per sample
                 md, mp = np.repeat(ev_d, reps), np.repeat(ev_p, reps)

@@ -310,14 +310,17 @@ def distinct_rows(X) -> np.ndarray:
     return np.sort(first)
 
 
-def matched_auc(p, d, pool_p, pool_d, *, k: int = 20, band: float = 2.5) -> tuple[float, int]:
+def matched_auc(p, d, pool_p, pool_d, *, k: int = 20, band: float = 2.5, lineage=None) -> tuple[float, int]:
     """The per-run effect of beats_chance: for each (distinct) evolved brachiator of periodicity `p` and
     distance `d`, the fraction of its `k` distance-nearest random brachiators (`pool_*`) it exceeds in P
     (ties count ½), averaged over the evolved ones that have their `k` matches within ±`band` metres.
     Returns (AUC, evolved brachiators matched); AUC is NaN with none. Under the null (P independent of
-    evolution given D) its expectation is ½."""
+    evolution given D) its expectation is ½. With `lineage` (each pool state's lineage), the `k` matches
+    come from `k` distinct lineages, each its lineage's nearest state."""
     p, d = np.asarray(p, float), np.asarray(d, float)
     pool_p, pool_d = np.asarray(pool_p, float), np.asarray(pool_d, float)
+    if lineage is not None:
+        return _matched_auc_lineages(p, d, pool_p, pool_d, np.asarray(lineage), k=k, band=band)
     if pool_d.size < k or p.size == 0:
         return float("nan"), 0
     order = np.argsort(pool_d, kind="stable")
@@ -337,6 +340,24 @@ def matched_auc(p, d, pool_p, pool_d, *, k: int = 20, band: float = 2.5) -> tupl
     pi = p[use][:, None]
     auc = np.mean(pi > q, axis=1) + 0.5 * np.mean(pi == q, axis=1)
     return float(auc.mean()), int(use.sum())
+
+
+def _matched_auc_lineages(p, d, pool_p, pool_d, lineage, *, k: int, band: float) -> tuple[float, int]:
+    keys = np.unique(np.column_stack([pool_d, pool_p, lineage]), axis=0)  # a chain's repeats once
+    keys = keys[np.argsort(keys[:, 0], kind="stable")]
+    sd, sp, sl = keys[:, 0], keys[:, 1], keys[:, 2]
+    ok = np.isfinite(p) & np.isfinite(d)
+    lo, hi = np.searchsorted(sd, d - band), np.searchsorted(sd, d + band, side="right")
+    aucs = []
+    for i in np.flatnonzero(ok):
+        idx = np.arange(lo[i], hi[i])
+        idx = idx[np.argsort(np.abs(sd[idx] - d[i]), kind="stable")]
+        _, first = np.unique(sl[idx], return_index=True)  # each lineage's nearest state
+        if first.size < k:
+            continue
+        q = sp[idx[np.sort(first)[:k]]]
+        aucs.append(np.mean(p[i] > q) + 0.5 * np.mean(p[i] == q))
+    return (float(np.mean(aucs)) if aucs else float("nan")), len(aucs)
 
 
 # --- null series of the same shape and dependence (calibration) -----------------------------------------
