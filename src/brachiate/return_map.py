@@ -18,7 +18,8 @@ stable when all have modulus below 1.
 - `passive_search`: fixed points of the zero-torque map from a grid of starts.
 - `swing_map` and `project_starts`: the map and Newton batched over a population, in the CPU lanes: each
   genome's start moved onto its torques' fixed point (when one lies inside the bounds), and the RK4 steps
-  that cost, for the optimisers that search the torques alone (docs/optimisers.md, "The start from the orbit").
+  that cost, for the optimisers that search the torques alone (docs/optimisers.md, "The start from the orbit");
+  `run_grab_states`: every genome's run as its grab states, by the map iterated, batched.
 
 The map is evaluated by `brachiate.simulate` with one swing, so every grab is
 located inside the RK4 step and P is smooth to near rounding (docs/periodic.md).
@@ -793,18 +794,29 @@ def start_orbits(genomes, *, body: str | Body = "paper", settings: Settings | No
     return StartOrbits(found=np.isfinite(rho), states=states, multipliers=mult, spectral_radius=rho)
 
 
-def last_grab_states(genomes, *, body: str | Body = "paper", settings: Settings | None = None) -> np.ndarray:
-    """Each genome's last grab state (α, θ, ω⁺) of up to ``settings.max_swings`` swings from its start, by the
-    map iterated in `swing_map` (batched); its start where the first swing fails."""
+def run_grab_states(genomes, *, body: str | Body = "paper", settings: Settings | None = None) -> np.ndarray:
+    """Each genome's run as its states: (N, max_swings + 1, 3), row 0 its start (α0, θ0, ω0), row j its grab
+    state (α, θ, ω⁺) after swing j, NaN after the run stops. The map iterated in `swing_map` (batched), each
+    swing from the last grab state: the same bits as `simulate`'s grabs, genome by genome."""
     G = as_population(genomes)
     settings = settings or Settings()
+    out = np.full((len(G), settings.max_swings + 1, 3), np.nan)
+    out[:, 0] = G[:, :3]
     x = G[:, :3].copy()
     live = np.ones(len(G), dtype=bool)
-    for _ in range(settings.max_swings):
+    for j in range(1, settings.max_swings + 1):
         rows = np.flatnonzero(live)
         if not rows.size:
             break
-        out = swing_map(x[rows], G[rows, 3:], body=body, settings=settings)
-        x[rows[out.ok]] = out.states[out.ok]
-        live[rows[~out.ok]] = False
-    return x
+        step = swing_map(x[rows], G[rows, 3:], body=body, settings=settings)
+        x[rows[step.ok]] = out[rows[step.ok], j] = step.states[step.ok]
+        live[rows[~step.ok]] = False
+    return out
+
+
+def last_grab_states(genomes, *, body: str | Body = "paper", settings: Settings | None = None) -> np.ndarray:
+    """Each genome's last grab state (α, θ, ω⁺) of up to ``settings.max_swings`` swings from its start
+    (`run_grab_states`); its start where the first swing fails."""
+    states = run_grab_states(genomes, body=body, settings=settings)
+    last = np.isfinite(states[:, :, 0]).sum(axis=1) - 1
+    return states[np.arange(len(states)), last].copy()
