@@ -15,6 +15,16 @@ measures here read the gait instead, through the return map (`brachiate.return_m
   on its torques (and on which of their orbits is nearest).
 
 `read_gait` computes all of them for one genome; `read_gaits` for each row of a population.
+
+The study's fourth periodicity measure (docs/study.md, "Periodicity variants"), batched over a population:
+
+- `fixed_point_distances`: each genome's grab states s_1 … s_N against the fixed point s* of its torques'
+  one-swing map (Newton, `return_map.project_starts`, from the genome's start and from its last grab state;
+  the one nearer the grab states where both converge inside the start's bounds); the mean ‖s_j − s*‖ and
+  the paper's formula with that distance, N / Σ_j ‖s_j − s*‖ (`periodicity.orbit_periodicity`). A genome
+  with no fixed point inside the bounds is infinitely far from one and scores 0, as one that never grabs;
+- `variants`: `periodicity.variants` batched (`return_map.run_grab_states`), with `fixed_point` beside
+  the paper's, `steady` and `scaled`: every name of `MEASURES`.
 """
 
 from __future__ import annotations
@@ -24,12 +34,24 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .body import Body, get_body
-from .genome import split
+from .genome import GenomeBounds, split
 from .genome import torques as torques_of
-from .periodicity import STEADY_K, follows_orbit, from_states, orbit_periodicity
-from .return_map import SwingFailed, best_period, fixed_points_of, grab_states, periodic_orbit
+from .periodicity import STEADY_K, VARIANTS, follows_orbit, from_states, orbit_periodicity
+from .return_map import (
+    SwingFailed,
+    best_period,
+    fixed_points_of,
+    grab_states,
+    periodic_orbit,
+    project_starts,
+    run_grab_states,
+)
 from .simulation import Settings, as_genome, simulate
 
+#: The study's fourth periodicity measure: the grab states' distance to the torques' fixed point.
+FIXED_POINT = "fixed_point"
+#: Every periodicity measure `brachiate study --measure` reads: the paper's, its variants, the fixed point's.
+MEASURES = (*VARIANTS, FIXED_POINT)
 #: The longest period looked for.
 KMAX = 4
 #: A run follows its orbit when every grab state lies within this distance of the orbit point of its phase.
@@ -150,3 +172,69 @@ def read_gaits(genomes, *, body: str | Body = "paper", settings: Settings | None
     return {k: np.array([r[k] for r in rows], dtype=object if isinstance(rows[0][k], str) else None)
             for k in rows[0]}
 
+
+
+# --- the study's fixed-point measure, batched -----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FixedPointDistances:
+    """Each genome's grab states against its torques' fixed point (`fixed_point_distances`)."""
+
+    found: np.ndarray  # (N,) a fixed point inside the start's bounds was found
+    states: np.ndarray  # (N, 3) s*; NaN where none was found
+    swings: np.ndarray  # (N,) the run's grab states s_1 … s_N: N
+    distance: np.ndarray  # (N,) mean ‖s_j − s*‖ over them; +inf without a fixed point, NaN without a grab
+    periodicity: np.ndarray  # (N,) N / Σ_j ‖s_j − s*‖; 0 without a fixed point or a grab, +inf on it
+
+
+def fixed_point_distances(genomes, *, body: str | Body = "paper", settings: Settings | None = None,
+                          bounds: GenomeBounds | None = None, states: np.ndarray | None = None
+                          ) -> FixedPointDistances:
+    """The fixed point of each genome's torques nearest its run (the module's docstring), batched: Newton
+    (`return_map.project_starts`) from the genome's start and from its last grab state; where both reach a
+    fixed point inside `bounds`' start bounds (default `GenomeBounds()`), the one with the smaller mean
+    distance to the grab states. `states`: the runs' `return_map.run_grab_states`, if already computed."""
+    G = np.atleast_2d(np.asarray(genomes, dtype=float))
+    n = len(G)
+    if states is None:
+        states = run_grab_states(G, body=body, settings=settings)
+    grabs = states[:, 1:]
+    swings = np.isfinite(grabs[:, :, 0]).sum(axis=1)
+    best_state = np.full((n, 3), np.nan)
+    best = np.full(n, np.inf)
+    rows = np.flatnonzero(swings > 0)  # a genome that never grabs has no swing to start Newton from
+    if rows.size:
+        last = grabs[rows, swings[rows] - 1]
+        for starts in (G[rows, :3], last):
+            proj = project_starts(np.column_stack([starts, G[rows, 3:]]), body=body, settings=settings,
+                                  bounds=bounds)
+            x = proj.genomes[:, :3]
+            mean = np.nanmean(np.linalg.norm(grabs[rows] - x[:, None, :], axis=2), axis=1)
+            better = proj.moved & (mean < best[rows])
+            best[rows[better]], best_state[rows[better]] = mean[better], x[better]
+    found = np.isfinite(best)
+    distance = np.where(swings > 0, best, np.nan)
+    with np.errstate(divide="ignore"):
+        periodicity = np.where(found, 1.0 / best, 0.0)  # N / Σ_j d_j = 1 / mean d_j
+    return FixedPointDistances(found=found, states=best_state, swings=swings, distance=distance,
+                               periodicity=periodicity)
+
+
+def variants(genomes, *, body: str | Body = "paper", settings: Settings | None = None, k: int = STEADY_K,
+             bounds: GenomeBounds | None = None, names=MEASURES) -> dict[str, np.ndarray]:
+    """The periodicity of each genome (rows of `genomes`) by each measure of `names` (of `MEASURES`), its run
+    computed once for all of them, batched (`return_map.run_grab_states`): `periodicity.variants`' numbers,
+    and `fixed_point_distances`' periodicity as `fixed_point`."""
+    unknown = [m for m in names if m not in MEASURES]
+    if unknown:
+        raise ValueError(f"unknown periodicity measure {unknown[0]!r} (allowed: {', '.join(MEASURES)})")
+    G = np.atleast_2d(np.asarray(genomes, dtype=float))
+    states = run_grab_states(G, body=body, settings=settings)
+    out = {}
+    for v in (m for m in names if m in VARIANTS):
+        out[v] = np.array([from_states(s[np.isfinite(s[:, 0])], v, k=k) for s in states], dtype=float)
+    if FIXED_POINT in names:
+        out[FIXED_POINT] = fixed_point_distances(G, body=body, settings=settings, bounds=bounds,
+                                                 states=states).periodicity
+    return out
