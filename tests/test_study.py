@@ -179,7 +179,7 @@ def test_an_unknown_measure_is_one_line_before_anything_runs(cli, tmp_path):
     r = subprocess.run([cli, "study", str(tmp_path / "nowhere"), "--measure", "wobbly", "--quiet"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1, r.stderr
-    assert "unknown measure 'wobbly'" in r.stderr and "paper, steady, scaled" in r.stderr
+    assert "unknown measure 'wobbly'" in r.stderr and "paper, steady, scaled, fixed_point" in r.stderr
 
 
 def test_a_claim_declared_once_reaches_the_report_and_the_study(swept, monkeypatch):

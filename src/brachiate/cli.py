@@ -511,7 +511,7 @@ def study(
     out: str = typer.Option(None, "--out", metavar="DIR", help="where to write the study [default: SWEEP_DIR/study]"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress display"),
     measure: str = typer.Option("paper", "--measure", metavar="NAME", help="periodicity measure: paper, steady, "
-                                "scaled (docs/study.md)"),
+                                "scaled, fixed_point (docs/study.md)"),
     calibration_samples: int = typer.Option(300, "--calibration-samples", metavar="N",
                                             help="null studies per test for the calibration (0: skip it)"),
 ) -> None:

@@ -22,7 +22,8 @@ import numpy as np
 from scipy import stats as sps
 
 from ..genome import GENE_NAMES
-from ..periodicity import VARIANTS, variants
+from ..orbit_periodicity import FIXED_POINT, variants
+from ..periodicity import VARIANTS
 from . import calibration as cal
 from . import stats
 from .data import RunData
@@ -49,7 +50,7 @@ class Reading:
 @dataclass
 class Context:
     """One run as the claims read it: the run, the random pool of beats_chance (or None), the periodicity
-    measure (a `brachiate.periodicity.VARIANTS` name), and what is computed once per run."""
+    measure (a `brachiate.orbit_periodicity.MEASURES` name), and what is computed once per run."""
 
     run: RunData
     pool: dict | None = None
@@ -63,19 +64,22 @@ class Context:
         return self.variant(self.measure, rows)
 
     def variant(self, name: str, rows: np.ndarray) -> np.ndarray:
-        """The periodicity by variant `name` of the individuals at `rows`, re-simulating each distinct genome
-        not yet simulated once (every variant of it is kept)."""
+        """The periodicity by measure `name` of the individuals at `rows`, computing each distinct genome not
+        yet computed once, batched (`brachiate.orbit_periodicity.variants`: the variants of it all kept, and
+        its fixed point found only where `name` asks for it)."""
         ind = self.run.individuals
         rows = np.asarray(rows, int)
         X = np.ascontiguousarray(np.column_stack([ind[g][rows] for g in GENE_NAMES]))
         keys = [x.tobytes() for x in X]
         known = self.cache.setdefault("variants", {})
-        todo = list(dict.fromkeys(k for k in keys if k not in known))
+        todo = list(dict.fromkeys(k for k in keys if name not in known.get(k, ())))
         if todo:
             where = {k: i for i, k in reversed(list(enumerate(keys)))}
-            v = variants(X[[where[k] for k in todo]], body=self.run.config.body, settings=self.run.config.simulation)
+            names = VARIANTS + ((FIXED_POINT,) if name == FIXED_POINT else ())
+            v = variants(X[[where[k] for k in todo]], body=self.run.config.body, settings=self.run.config.simulation,
+                         bounds=self.run.config.genome, names=names)
             for j, k in enumerate(todo):
-                known[k] = {n: float(v[n][j]) for n in VARIANTS}
+                known.setdefault(k, {}).update({n: float(v[n][j]) for n in names})
         return np.array([known[k][name] for k in keys], float)
 
     def generation_rows(self, g: int) -> np.ndarray:

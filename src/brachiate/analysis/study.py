@@ -37,7 +37,7 @@ import pyarrow as pa
 
 from .. import runs
 from ..genome import GENE_NAMES, KNOTS, split
-from ..periodicity import VARIANTS, variants
+from ..orbit_periodicity import MEASURES, variants
 from ..simulation import evaluate
 from . import calibration as cal
 from . import stats
@@ -76,8 +76,8 @@ CLAIMS = _Readings()
 
 def check_measure(measure: str) -> None:
     """An unknown periodicity measure is a StudyError naming the allowed ones."""
-    if measure not in VARIANTS:
-        raise StudyError(f"unknown measure {measure!r} (allowed: {', '.join(VARIANTS)})")
+    if measure not in MEASURES:
+        raise StudyError(f"unknown measure {measure!r} (allowed: {', '.join(MEASURES)})")
 
 
 @dataclass(frozen=True)
