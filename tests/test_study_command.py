@@ -27,14 +27,15 @@ def test_the_plan_runs_then_studies_the_controls_first_then_the_primary_analysis
     assert studied[0] == ("controls", "paper")  # the neutral reference of every other sweep's tests
     assert {n for n, m in studied if m == "paper"} == set(study.EXTENDED)
     assert [x for x in studied if x[1] != "paper"] == [("controls", "steady"), ("paper_arms", "steady"),
-                                                       ("controls", "scaled"), ("paper_arms", "scaled")]
+                                                       ("controls", "scaled"), ("paper_arms", "scaled"),
+                                                       ("controls", "fixed_point"), ("paper_arms", "fixed_point")]
     assert not any(tmp_path.iterdir())  # planning makes nothing
 
 
 def test_without_runs_only_the_sweeps_that_are_there_are_studied_and_a_matching_stamp_skips_one(tmp_path):
     _sweep(tmp_path / "controls", ["a", "b"])
     steps = study.plan(tmp_path, study.EXTENDED, run=False)
-    assert [s.kind for s in steps] == ["study", "study", "study", "primary", "write"]
+    assert [s.kind for s in steps] == ["study"] * 4 + ["primary", "write"]
     assert not any(s.note for s in steps)
     where = study.study_dir(tmp_path, "controls")
     where.mkdir()

@@ -77,7 +77,7 @@ SECTIONS = {"original": "study", "extended": "study-extended"}
 
 #: The sweeps studied again under each secondary periodicity measure (docs/study.md, the amendment: the
 #: sensitivity family's measure cells read the `complete` arm, and the neutral control under the same measure).
-MEASURES = {"controls": ("steady", "scaled"), "paper_arms": ("steady", "scaled")}
+MEASURES = {"controls": ("steady", "scaled", "fixed_point"), "paper_arms": ("steady", "scaled", "fixed_point")}
 #: The code a study's numbers depend on: a change to it makes every study out of date (`stamp`).
 ANALYSIS = ("src/brachiate/analysis/claims.py", "src/brachiate/analysis/study.py",
             "src/brachiate/analysis/calibration.py", "src/brachiate/analysis/stats.py", "src/brachiate/periodicity.py")
@@ -154,7 +154,8 @@ def plan(out: Path, names, *, run: bool = True, restudy: bool = False, null_samp
     # the controls first: their neutral cell is every other sweep's reference
     order = sorted(studied, key=lambda n: n != CONTROLS)
     pairs = [(n, "paper") for n in order]
-    pairs += [(n, m) for m in ("steady", "scaled") for n in order if m in MEASURES.get(n, ())]
+    pairs += [(n, m) for m in dict.fromkeys(m for ms in MEASURES.values() for m in ms) for n in order
+              if m in MEASURES.get(n, ())]
     for n, m in pairs:
         fresh = not restudy and up_to_date(out, n, m, null_samples, calibration_samples)
         steps.append(Step("study", n, measure=m, note="up to date now: skipped unless the runs change it"

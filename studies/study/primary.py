@@ -51,6 +51,7 @@ SENSITIVITY = {
     "complete, swing_time_max 3 s": ("sensitivity_time", "study", "simulation.swing_time_max=3.0"),
     "complete, measure steady": ("paper_arms", "study-steady", _GA.format("complete")),
     "complete, measure scaled": ("paper_arms", "study-scaled", _GA.format("complete")),
+    "complete, measure fixed_point": ("paper_arms", "study-fixed_point", _GA.format("complete")),  # a departure
 }
 #: Fewest runs for a sensitivity cell's verdict (the amendment).
 MIN_RUNS = 10
