@@ -83,3 +83,33 @@ def test_the_trend_is_decided_by_the_sign_test_so_a_falling_neutral_control_pass
     assert by["flat"]["test"] == cal.SIGN_TAU and by["flat"]["p"] > 0.5
     assert by["rising"]["p"] < 1e-6
     assert run_test(cal.BM_NEUTRAL, flat, falling) < 1e-6  # what the first-declared test said of the flat arm
+
+
+def test_a_secondary_family_flips_only_between_decisions_and_against_its_own_arm(tmp_path):
+    """The 10× family compares each cell with its own algorithm's primary verdict; a test that decides nothing
+    on either side (flagged, untestable) is no flip, and a cell with a different verdict is."""
+    import numpy as np
+    from studies.study import primary
+
+    def rows(cell, values):
+        return [{"run": f"{cell}-{i}", "cell": cell, "claim": "trend", "holds": bool(v > 0), "testable": True,
+                 "value": float(v)} for i, v in enumerate(values)]
+
+    rising, flat = 0.3 + np.linspace(-0.1, 0.1, 30), np.tile([-0.2, 0.2], 15) + np.linspace(-0.01, 0.01, 30)
+    for sweep, table in (("sw", rows("algorithm=a", rising) + rows("algorithm=b", flat)),
+                         ("controls", rows("selection.objective=neutral", -0.5 + 0 * rising))):
+        (tmp_path / sweep / "study").mkdir(parents=True)
+        runs.write_parquet(tmp_path / sweep / "study" / "claims_by_run.parquet", pa.Table.from_pylist(table))
+    cells = {"a at 10×": ("sw", "study", "algorithm=a"), "b at 10×": ("sw", "study", "algorithm=b")}
+    family = [{"cell": "a", "claim": "trend", "verdict": "rejects the null"},
+              {"cell": "b", "claim": "trend", "verdict": "rejects the null"}]
+    ref = {"a at 10×": "a", "b at 10×": "b"}
+    calibration = runs.read_table(primary.ROOT / "results" / "study" / "calibration" / "calibration.parquet")
+    calibration = calibration.to_pylist()  # the trend's sign test is calibrated there, and not flagged
+    got, _ = primary.secondary_family(tmp_path, family, calibration, cells, "10× budget", ref)
+    flip = {r["cell"]: r["flip"] for r in got if r["claim"] == "trend"}
+    assert flip == {"a at 10×": "same", "b at 10×": "flips"}  # each against its own arm
+    assert all(r["role"] == "secondary (10× budget)" for r in got)
+    family[0]["verdict"] = "test flagged: no verdict"
+    got, _ = primary.secondary_family(tmp_path, family, calibration, cells, "10× budget", ref)
+    assert {r["cell"]: r["flip"] for r in got if r["claim"] == "trend"}["a at 10×"] == "nothing to compare"

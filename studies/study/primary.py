@@ -54,10 +54,20 @@ SENSITIVITY = {
     "complete, measure scaled": ("paper_arms", "study-scaled", _GA.format("complete")),
     "complete, measure fixed_point": ("paper_arms", "study-fixed_point", _GA.format("complete")),  # a departure
 }
+#: The verdicts that decide; a flip is a change between these two.
+DECISIONS = ("rejects the null", "does not reject the null")
 #: Fewest runs for a sensitivity cell's verdict (the amendment).
 MIN_RUNS = 10
 SENSITIVITY_SECTION = "study-sensitivity"  # of docs/study.md
 REFERENCE_ARM = "GA complete"  # whose primary verdicts the sensitivity cells are compared with
+#: The 10× budget family (the pre-registration's secondary families): label -> (sweep, study folder, cell),
+#: each cell compared with its own algorithm's arm at the paper's budget (`BUDGET_REFERENCE`).
+BUDGET = {
+    "nsga2 at 10×": ("optimisers_10x", "study", "algorithm=nsga2"),
+    "epscma at 10×": ("optimisers_10x", "study", "algorithm=epscma"),
+}
+BUDGET_REFERENCE = {"nsga2 at 10×": "nsga2", "epscma at 10×": "epscma"}
+BUDGET_SECTION = "study-budget"  # of docs/study.md
 
 
 def _rows(out: Path, where: tuple[str, str], folder: str = "study") -> list[dict] | None:
@@ -154,39 +164,54 @@ def trend_against_neutral(arms: dict[str, list[dict]], neutral: list[dict], rand
 def sensitivity(out: Path, family: list[dict], calibration: list[dict]) -> tuple[list[dict], list[str]]:
     """The sensitivity family (`SENSITIVITY`): each cell's primary tests, Holm over the family, and whether
     its verdict differs from the `REFERENCE_ARM`'s in the primary family (a flip)."""
-    from brachiate.analysis.study import compare, tests_markdown
+    return secondary_family(out, family, calibration, SENSITIVITY, "sensitivity",
+                            {label: REFERENCE_ARM for label in SENSITIVITY})
+
+
+def budget(out: Path, family: list[dict], calibration: list[dict]) -> tuple[list[dict], list[str]]:
+    """The 10× budget family (`BUDGET`): each cell's primary tests, Holm over the family, and whether its
+    verdict differs from its own algorithm's at the paper's budget in the primary family (a flip)."""
+    return secondary_family(out, family, calibration, BUDGET, "10× budget", BUDGET_REFERENCE)
+
+
+def secondary_family(out: Path, family: list[dict], calibration: list[dict], cells: dict, role: str,
+                     reference: dict[str, str]) -> tuple[list[dict], list[str]]:
+    """A secondary family: `cells` (label -> sweep, study folder, cell), each cell's fig5 against the neutral
+    cell of the controls' study in the same folder, Holm over the family, each verdict set beside that of
+    the primary arm `reference[label]` (a flip where they differ)."""
+    from brachiate.analysis.study import _attach_calibration, compare, holm_families, tests_markdown
 
     arms, missing = {}, []
-    for label, (sweep, folder, cell) in SENSITIVITY.items():
+    for label, (sweep, folder, cell) in cells.items():
         rows = _rows(out, (sweep, cell), folder)
         (arms.__setitem__(label, rows) if rows else missing.append(label))
     lines = [""]
     if not arms:
-        return [], lines + ["Not run yet: no sensitivity cell has been studied.", ""]
-    neutral_of = {f: _rows(out, NEUTRAL, f) for f in {v[1] for v in SENSITIVITY.values()}}
+        return [], lines + [f"Not run yet: no cell of the {role} family has been studied.", ""]
+    neutral_of = {f: _rows(out, NEUTRAL, f) for f in {v[1] for v in cells.values()}}
     rows = []
-    for folder in dict.fromkeys(SENSITIVITY[k][1] for k in arms):
-        group = {k: v for k, v in arms.items() if SENSITIVITY[k][1] == folder}
+    for folder in dict.fromkeys(cells[k][1] for k in arms):
+        group = {k: v for k, v in arms.items() if cells[k][1] == folder}
         if neutral_of.get(folder):
             rows += compare(group, neutral_of[folder], calibration=calibration)
-    from brachiate.analysis.study import holm_families
-
     holm_families(rows)  # one family over every cell and claim
     for r in rows:
-        r["role"] = "secondary (sensitivity)"
-    from brachiate.analysis.study import _attach_calibration
-
+        r["role"] = f"secondary ({role})"
     _attach_calibration(rows, calibration)
-    ref = {r["claim"]: r["verdict"] for r in family if r["cell"] == REFERENCE_ARM}
+    verdict = {(r["cell"], r["claim"]): r["verdict"] for r in family}
     for r in rows:
         runs_ = r["runs"]
+        ref = verdict.get((reference[r["cell"]], r["claim"]))
         if runs_ < MIN_RUNS:
             r["verdict"] = f"no verdict ({runs_} runs, fewer than {MIN_RUNS})"
             r["flip"] = ""
+        elif ref not in DECISIONS or r["verdict"] not in DECISIONS:
+            r["flip"] = "nothing to compare"  # a flagged or untestable test decides nothing either side
         else:
-            r["flip"] = "flips" if ref.get(r["claim"]) and r["verdict"] != ref[r["claim"]] else "same"
+            r["flip"] = "flips" if r["verdict"] != ref else "same"
     lines += tests_markdown(rows)
-    lines += ["", f"Against {REFERENCE_ARM}'s primary verdicts: " + "; ".join(
+    lines += ["", "Against the primary verdicts of " + ", ".join(dict.fromkeys(
+        reference[k] for k in arms)) + ": " + "; ".join(
         f"{r['cell']} {r['claim']}: {r['flip']}" for r in rows if r["flip"]) + "."]
     if missing:
         lines.append(f"Not run or not studied: {', '.join(missing)}.")
@@ -221,22 +246,27 @@ def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROO
                   "since the amendment), random search beside it, Holm over these rows:", ""]
         lines += trend_against_neutral(arms, neutral, random) + [""]
     sens_rows, sens_lines = sensitivity(out, rows, calibration) if rows else ([], ["", "Not run yet.", ""])
+    budget_rows, budget_lines = budget(out, rows, calibration) if rows else ([], ["", "Not run yet.", ""])
     kept = ROOT / "results" / "study" / "primary"
     if rows:
         runs.make_dirs(kept)
         runs.write_parquet(kept / "primary.parquet", pa.Table.from_pylist(rows))
         if sens_rows:
             runs.write_parquet(kept / "sensitivity.parquet", pa.Table.from_pylist(sens_rows))
+        if budget_rows:
+            runs.write_parquet(kept / "budget.parquet", pa.Table.from_pylist(budget_rows))
         (kept / "provenance.json").write_text(json.dumps({
             "command": "python -m studies.study (its primary step)", "arms": {k: list(v) for k, v in ARMS.items()},
             "sensitivity": {k: list(v) for k, v in SENSITIVITY.items()},
+            "budget": {k: list(v) for k, v in BUDGET.items()},
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}, indent=1) + "\n")
     before = earlier()
     if doc:
         write_section(ROOT / "docs" / "study.md", SECTION, "\n".join(lines), missing="error")
         write_section(ROOT / "docs" / "study.md", EARLIER, "\n".join(before), missing="error")
         write_section(ROOT / "docs" / "study.md", SENSITIVITY_SECTION, "\n".join(sens_lines), missing="error")
-    print("\n".join(lines + sens_lines + before))
+        write_section(ROOT / "docs" / "study.md", BUDGET_SECTION, "\n".join(budget_lines), missing="error")
+    print("\n".join(lines + sens_lines + budget_lines + before))
     return rows
 
 
