@@ -652,34 +652,44 @@ def markdown(result: dict) -> str:
         lines += ["Pairwise, two-sided Mann–Whitney U with Holm's correction over the pairs of one measure: each "
                   "cell is A (the chance that the row's run beats the column's, in the measure's better direction) "
                   f"and, bold, where the Holm-adjusted p < {ALPHA}.", ""]
-        for m in ("hv_fraction", "igd_plus", "longest_complete", "best_efficiency_100"):
-            pairs = st[b][m]["pairs"]
-            present = [a for a in arm_names if a in st[b][m]["medians"]]
-            if len(present) < 2:
-                continue
-            lines += [f"{LABELS[m]}:", "", "| | " + " | ".join(present) + " |",
-                      "| --- | " + " | ".join("---:" for _ in present) + " |"]
-            look = {(p["a"], p["b"]): p for p in pairs}
-            for a in present:
-                cells = []
-                for c in present:
-                    if a == c:
-                        cells.append("")
-                        continue
-                    p = look.get((a, c)) or look.get((c, a))
-                    a12 = p["a12"] if (a, c) in look else 1.0 - p["a12"]
-                    if not METRICS[m]:
-                        a12 = 1.0 - a12
-                    txt = f"{a12:.2f}"
-                    cells.append(f"**{txt}** ({p['p_holm']:.2g})" if p["significant"] else f"{txt}")
-                lines.append(f"| {a} | " + " | ".join(cells) + " |")
-            lines.append("")
+        lines += pairwise_tables(st[b], arm_names)
     lines += ["![median attainment surfaces of every arm against the reference front]"
               "(images/optimisers_attainment.png)", "",
               "The median attainment surface of an arm bounds what at least half of its runs attained (the "
               "level k of n in the legend, moocore's empirical attainment function); the axes are the normalised "
               "square of the indicators, labelled in metres and m/J.", ""]
     return "\n".join(lines)
+
+
+PAIRWISE = ("hv_fraction", "igd_plus", "longest_complete", "best_efficiency_100")
+
+
+def pairwise_tables(stats_of_budget: dict, names: list[str]) -> list[str]:
+    """One Markdown table a measure of `PAIRWISE`: for each pair of the arms `names` that have that measure,
+    A (the chance that the row's run beats the column's, in the measure's better direction), bold with the
+    Holm-adjusted p where it is below `ALPHA` (`statistics`' pairs)."""
+    lines = []
+    for m in PAIRWISE:
+        present = [a for a in names if a in stats_of_budget[m]["medians"]]
+        if len(present) < 2:
+            continue
+        lines += [f"{LABELS[m]}:", "", "| | " + " | ".join(present) + " |",
+                  "| --- | " + " | ".join("---:" for _ in present) + " |"]
+        look = {(p["a"], p["b"]): p for p in stats_of_budget[m]["pairs"]}
+        for a in present:
+            cells = []
+            for c in present:
+                if a == c:
+                    cells.append("")
+                    continue
+                p = look.get((a, c)) or look.get((c, a))
+                a12 = p["a12"] if (a, c) in look else 1.0 - p["a12"]
+                if not METRICS[m]:
+                    a12 = 1.0 - a12
+                cells.append(f"**{a12:.2f}** ({p['p_holm']:.2g})" if p["significant"] else f"{a12:.2f}")
+            lines.append(f"| {a} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
 
 
 def readme_table(result: dict) -> str:

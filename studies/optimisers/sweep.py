@@ -246,7 +246,7 @@ def label(r: dict) -> str:
 
 
 def markdown(result: dict) -> str:
-    from studies.optimisers import ALPHA, LABELS, METRICS, _cell, cost_lines, parse_budget
+    from studies.optimisers import ALPHA, LABELS, METRICS, _cell, cost_lines, pairwise_tables, parse_budget
 
     st, budgets, groups, runs_ = result["stats"], result["budgets"], result["groups"], result["runs"]
     lines = ["", f"Written by `{result['command']}` ({result['date']}, commit {result['commit'][:7]}); what it "
@@ -305,26 +305,7 @@ def markdown(result: dict) -> str:
                   "cell is A (the chance that the row's run beats the column's, in the measure's better direction) "
                   f"and, bold, where the Holm-adjusted p < {ALPHA}. Rows of different seeds are independent "
                   "samples of the arms' runs; a sweep row's measure is a lower bound (above).", ""]
-        for m in ("hv_fraction", "igd_plus", "longest_complete", "best_efficiency_100"):
-            here = [g for g in present if g in st[b][m]["medians"]]
-            if len(here) < 2:
-                continue
-            look = {(p["a"], p["b"]): p for p in st[b][m]["pairs"]}
-            lines += [f"{LABELS[m]}:", "", "| | " + " | ".join(here) + " |",
-                      "| --- | " + " | ".join("---:" for _ in here) + " |"]
-            for a in here:
-                cells = []
-                for c in here:
-                    if a == c:
-                        cells.append("")
-                        continue
-                    p = look.get((a, c)) or look.get((c, a))
-                    a12 = p["a12"] if (a, c) in look else 1.0 - p["a12"]
-                    if not METRICS[m]:
-                        a12 = 1.0 - a12
-                    cells.append(f"**{a12:.2f}** ({p['p_holm']:.2g})" if p["significant"] else f"{a12:.2f}")
-                lines.append(f"| {a} | " + " | ".join(cells) + " |")
-            lines.append("")
+        lines += pairwise_tables(st[b], present)
     return "\n".join(lines)
 
 
