@@ -113,3 +113,17 @@ def test_a_secondary_family_flips_only_between_decisions_and_against_its_own_arm
     family[0]["verdict"] = "test flagged: no verdict"
     got, _ = primary.secondary_family(tmp_path, family, calibration, cells, "10× budget", ref)
     assert {r["cell"]: r["flip"] for r in got if r["claim"] == "trend"}["a at 10×"] == "nothing to compare"
+
+
+def test_a_time_record_keeps_what_another_process_wrote_meanwhile(tmp_path):
+    """Two `studies.study` processes share runs/study/times.json: one that read it before the other wrote must
+    not drop the other's sweep when it records its own."""
+    path = tmp_path / "times.json"
+    path.write_text(json.dumps({"controls": {"wall_s": 1.0}}))
+    mine = json.loads(path.read_text())  # read at this process's start
+    path.write_text(json.dumps({"controls": {"wall_s": 1.0}, "other": {"wall_s": 2.0}}))  # the other process
+    mine["sensitivity"] = {"wall_s": 3.0}
+    merged = study.record_times(path, "sensitivity", mine["sensitivity"])
+    assert json.loads(path.read_text()) == merged == {"controls": {"wall_s": 1.0}, "other": {"wall_s": 2.0},
+                                                       "sensitivity": {"wall_s": 3.0}}
+    assert not (tmp_path / "times.json.tmp").exists()

@@ -415,6 +415,18 @@ def write_doc(grid: str, text: str) -> None:
     write_section(ROOT / "docs" / "study.md", SECTIONS[grid], text, missing="error")
 
 
+def record_times(path: Path, name: str, entry: dict) -> dict:
+    """Write sweep `name`'s time record into the times file at `path`, as the file is now: another
+    `studies.study` process may have recorded its own sweeps there since this one read it, and those are
+    kept. The file is replaced whole (written beside it, then renamed). Returns every record in it."""
+    times = json.loads(path.read_text()) if path.is_file() else {}
+    times[name] = entry
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(times, indent=1))
+    tmp.replace(path)
+    return times
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "study", help="where the sweeps go")
@@ -449,7 +461,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 run_sweep(args.out, args.local, step.name, step.seeds, times, commit)
             finally:  # an interrupted grid keeps the times of what ran
-                times_path.write_text(json.dumps(times, indent=1))
+                times = record_times(times_path, step.name, times[step.name]) if step.name in times else times
         elif step.kind == "study":
             study_sweep(args.out, step.name, step.measure, restudy=args.restudy, **samples)
         elif step.kind == "primary":
