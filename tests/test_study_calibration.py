@@ -247,3 +247,22 @@ def test_lineage_aware_matching_counts_a_chain_once():
     assert m == 1 and own == pytest.approx(19 / 20)  # the chain once, 19 other lineages
     auc, m = stats.matched_auc([5.0], [50.0], p, d, k=40, lineage=lineage)  # 31 lineages: too few
     assert m == 0 and np.isnan(auc)
+
+
+def test_a_pool_under_another_measure_computes_only_that_measure_within_the_runs_bounds(monkeypatch):
+    """The pool's periodicity under a secondary measure comes from the batched variants, asked for that measure
+    alone (the fixed point's Newton is not run for steady) and within the run's own genome bounds."""
+    from brachiate.analysis import study
+    from brachiate.evolution.config import preset
+
+    config = preset("paper")
+    calls = []
+
+    def spy(genomes, **kw):
+        calls.append(kw)
+        return {m: np.zeros(len(genomes)) for m in kw["names"]}
+
+    monkeypatch.setattr(study, "variants", spy)
+    pool = study.null_pool(config, samples=60, measure="steady")
+    assert calls and all(c["names"] == ("steady",) and c["bounds"] is config.genome for c in calls)
+    assert pool["periodicity"] is pool["steady"] and pool["steady"].shape == pool["distance"].shape

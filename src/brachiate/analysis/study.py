@@ -288,7 +288,8 @@ def null_pool(config, *, samples: int = NULL_SAMPLES, seed: int = 0, cover: floa
             "lineage": states["lineage"]}
     if measure != "paper":
         distinct, back = np.unique(states["u"], axis=0, return_inverse=True)
-        v = variants(genomes_from_uniforms(distinct, config.genome), body=config.body, settings=config.simulation)
+        v = variants(genomes_from_uniforms(distinct, config.genome), body=config.body, settings=config.simulation,
+                     bounds=config.genome, names=(measure,))
         pool[measure] = np.asarray(v[measure])[back.ravel()]
         pool["periodicity"] = pool[measure]
     return pool
