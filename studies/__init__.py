@@ -31,3 +31,16 @@ def shown(path: str | Path) -> str:
         return path.relative_to(ROOT).as_posix()
     except ValueError:
         return f"{path.name} (a folder outside the repository)"
+
+
+def seed_ranges(seeds, dash: str = "–") -> str:
+    """Seeds as runs of consecutive numbers: [30, 31, 32, 35] -> "30–32, 35" (`dash` between a run's ends)."""
+    parts, run = [], []
+    for s in sorted(seeds):
+        if run and s != run[-1] + 1:
+            parts.append(f"{run[0]}" if len(run) == 1 else f"{run[0]}{dash}{run[-1]}")
+            run = []
+        run.append(s)
+    if run:
+        parts.append(f"{run[0]}" if len(run) == 1 else f"{run[0]}{dash}{run[-1]}")
+    return ", ".join(parts)

@@ -193,13 +193,13 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
     config = resolve(preset_name="best", assignments=assignments)
     budget = (f"the paper's budget in RK4 steps ({config.budget.steps:,})" if config.budget.unit == "steps"
               else "the paper's budget")
-    seeds = _seeds([r["seed"] for r in results])
+    seeds = studies.seed_ranges([r["seed"] for r in results], dash="-")
     lines = [
-        f"`{command}` (studies/best_preset; {_name(data / f'{name}.json')}): one `--preset best` run a seed at "
+        f"`{command}` (studies/best_preset; {studies.shown(data / f'{name}.json')}): one `--preset best` run a seed at "
         f"{budget}, seeds {seeds}, measured on every individual of every generation, each front member "
         f"confirmed at dt/4 first. "
         f"Goal: on every seed a confirmed 60-swing brachiator of >= {goal_d:g} m at >= {goal_eta:g} m/J, and a "
-        f"median hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {_name(reference)}).",
+        f"median hypervolume >= {GOAL_HV:.0%} of the reference front's ({ref_hv:.3f}, {studies.shown(reference)}).",
         "",
         f"Settings beyond the preset: {', '.join(assignments) or 'none'}. Median hypervolume fraction "
         f"{summary['median_hypervolume_fraction']:.3f}; seeds with a confirmed 60-swing brachiator of >= {goal_d:g} m "
@@ -225,18 +225,6 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
     docsection.write_section(out.with_suffix(".md"), name, "\n".join(lines))
 
 
-def _seeds(seeds: list[int]) -> str:
-    """1,2,3,5 -> "1-3, 5"."""
-    parts, start = [], None
-    for i, s in enumerate(seeds):
-        if start is None:
-            start = s
-        if i + 1 == len(seeds) or seeds[i + 1] != s + 1:
-            parts.append(f"{start}" if start == s else f"{start}-{s}")
-            start = None
-    return ", ".join(parts)
-
-
 def commit() -> str:
     """The commit of the code that makes the numbers (src, studies), marked if that code has changes not
     committed: taken when the study starts, since a commit made while it runs is not the code it ran."""
@@ -253,11 +241,6 @@ def _provenance(started: float, load: tuple, code: str) -> dict:
             "wall_s": round(time.time() - started, 1), "cpus": os.cpu_count(),
             "load_average_start": [round(x, 2) for x in load],
             "load_average_end": [round(x, 2) for x in os.getloadavg()]}
-
-
-def _name(path: Path) -> str:
-    path = Path(path).resolve()
-    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else studies.shown(path)
 
 
 def _runs_name(path: Path) -> str:
@@ -304,7 +287,8 @@ def main(argv: list[str] | None = None) -> int:
                           for old in parts for r in old["runs"]], key=lambda r: r["seed"])
         commands = " and ".join(old["command"].split(" (rescored")[0] for old in parts)
         command = (commands if len(parts) == 1 else f"{commands}, merged") + \
-            f" (rescored against {_name(a.reference)} at >= {a.goal_distance:g} m, >= {a.goal_eta:g} m/J by --rescore)"
+            f" (rescored against {studies.shown(a.reference)} at >= {a.goal_distance:g} m, >= {a.goal_eta:g} m/J" \
+            " by --rescore)"
         keys = ("commit", "started", "ended", "wall_s", "cpus", "load_average_start", "load_average_end")
         provenance = {"parts": [{"command": old["command"], **{k: old[k] for k in keys if k in old}} for old in parts]}
         write(a.out, a.data, results, parts[0]["settings"], ref_hv, command, a.reference, a.goal_distance, a.goal_eta,
@@ -319,11 +303,12 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(results[-1]), flush=True)
     command = f"python -m studies.best_preset --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.assignments)
     if a.reference != REFERENCE:
-        command += f" --reference {_name(a.reference)} --goal-distance {a.goal_distance:g} --goal-eta {a.goal_eta:g}"
+        command += (f" --reference {studies.shown(a.reference)} --goal-distance {a.goal_distance:g}"
+                    f" --goal-eta {a.goal_eta:g}")
     if a.from_runs is not None:
         command += f" --from-runs {_runs_name(a.from_runs)}"
     if a.out.resolve() != (ROOT / "docs" / "best_preset").resolve():
-        command += f" --out {_name(a.out)}"
+        command += f" --out {studies.shown(a.out)}"
     if a.name:
         command += f" --name {a.name}"
     write(a.out, a.data, results, a.assignments, ref_hv, command, a.reference, a.goal_distance, a.goal_eta,

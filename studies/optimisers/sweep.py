@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from studies import seed_ranges
+
 #: The arms whose settings were tuned, and on which seeds (docs/optimisers.md, "What the tuning cost").
 TUNED = {"epscma": "1–3", "orbitcma": "1–3 (epscma's settings), 100", "best": "1–3, 1–6, 100",
          "best_epscma": "1–3"}
@@ -226,20 +228,6 @@ def measure_all(sweeps: list[tuple[str, Path]], cache: Path, front: Path, worker
     return rows, counts
 
 
-def _seeds(seeds) -> str:
-    """[30, 31, 32, 35] -> "30–32, 35"."""
-    seeds, parts = sorted(seeds), []
-    start = prev = None
-    for s in seeds + [None]:
-        if start is not None and s == prev + 1:
-            prev = s
-            continue
-        if start is not None:
-            parts.append(f"{start}" if start == prev else f"{start}–{prev}")
-        start = prev = s
-    return ", ".join(parts)
-
-
 def label(r: dict) -> str:
     """The group a row is compared in: the arm, marked where it was read back from a sweep."""
     return f"{r['arm']} (sweep)" if r.get("source") == "sweep" else r["arm"]
@@ -257,7 +245,7 @@ def markdown(result: dict) -> str:
              "algorithms a lower bound on the archive's measure (never better), so that a sweep row that beats "
              "an unmarked one would beat it on its archive too. An unmarked arm is one of the earlier "
              "comparison's runs, run here and measured on its archive (everything it simulated), on seeds "
-             f"{_seeds(result['cache_seeds'])}: none of these arms was tuned (they run at defaults). The tuned "
+             f"{seed_ranges(result['cache_seeds'])}: none of these arms was tuned (they run at defaults). The tuned "
              "arms (tuning seeds: " + "; ".join(f"{a} {s}" for a, s in TUNED.items()) + ") appear only as "
              "sweep rows here; their runs on seeds 0–9 are in the earlier section above.", ""]
     lines += ["| arm | its preset, algorithm, settings (a sweep's runs match them) | measured on | budget | seeds "
@@ -272,12 +260,12 @@ def markdown(result: dict) -> str:
             source = (f"survivors ({'; '.join(sorted({r['run'].rsplit('/', 1)[0] for r in mine}))})"
                       if r0.get("source") == "sweep" else "archive (run here)")
             lines.append(f"| {g} | {r0['preset']}, {r0['algorithm']}{result['settings'].get(r0['arm'], '')} | "
-                         f"{source} | {b} | {_seeds(r['seed'] for r in mine)} | {len(mine)} |")
+                         f"{source} | {b} | {seed_ranges(r['seed'] for r in mine)} | {len(mine)} |")
     lines += pair_lines(result.get("survivors_against_archive", []))
     filled = {g: [r["seed"] for r in runs_ if r["group"] == g and r.get("cost_from")] for g in groups}
     filled = {g: v for g, v in filled.items() if v}
     if filled:
-        lines += ["", "Distinct genomes and RK4 steps of " + ", ".join(f"{g} (seeds {_seeds(v)})"
+        lines += ["", "Distinct genomes and RK4 steps of " + ", ".join(f"{g} (seeds {seed_ranges(v)})"
                                                                    for g, v in filled.items())
                   + ": their sweeps' runs were made before the run loop counted them, so they are those of the "
                   "same runs made here in memory (the table above; a run is a function of its config and seed). "
@@ -297,7 +285,7 @@ def markdown(result: dict) -> str:
                   "| --- | ---: | " + " | ".join("---:" for _ in METRICS) + " | ---: |"]
         for g in present:
             rows = [r for r in runs_ if r["budget"] == b and r["group"] == g]
-            lines.append(f"| {g} | {_seeds(r['seed'] for r in rows)} | "
+            lines.append(f"| {g} | {seed_ranges(r['seed'] for r in rows)} | "
                          + " | ".join(_cell(m, st[b][m]["medians"][g]) for m in METRICS)
                          + f" | {sum(r['rejected_at_dt4'] for r in rows)} |")
         lines += cost_lines([{**r, "arm": r["group"]} for r in runs_], b, present)
@@ -351,7 +339,7 @@ def pair_lines(pairs: list[dict]) -> list[str]:
             never &= all(x >= -1e-12 for x in short)
             same = sum(x == 0 for x in short)
             cells.append(f"{same} of {len(mine)}, {max(short) + 0.0:.2g}")  # + 0.0: never "-0"
-        lines.append(f"| {key[0]} (sweep) | {key[1]} | {_seeds(p['seed'] for p in mine)} | " + " | ".join(cells)
+        lines.append(f"| {key[0]} (sweep) | {key[1]} | {seed_ranges(p['seed'] for p in mine)} | " + " | ".join(cells)
                      + f" | {'yes' if never else 'no'} |")
     return lines + [""]
 
