@@ -266,3 +266,79 @@ def test_a_pool_under_another_measure_computes_only_that_measure_within_the_runs
     pool = study.null_pool(config, samples=60, measure="steady")
     assert calls and all(c["names"] == ("steady",) and c["bounds"] is config.genome for c in calls)
     assert pool["periodicity"] is pool["steady"] and pool["steady"].shape == pool["distance"].shape
+
+
+def _chained_pool(rng, *, local=300, wide=3, per_local=10, per_wide=800):
+    """A pool with lineages as a subset simulation leaves them: many local chains (a few states near one
+    distance, each with its own offset in P) and a few wide ones that wander over every distance and hold most
+    of the states, so that a brachiator's 20 nearest states are mostly the wide chains'."""
+    d, p, lineage = [], [], []
+    for i in range(local + wide):
+        n = per_local if i < local else per_wide
+        x = rng.uniform(20, 100) + rng.uniform(-2, 2, n) if i < local else rng.uniform(20, 100, n)
+        offset = rng.normal(0, 1.0 if i < local else 4.0)
+        d.append(x), p.append(0.2 * x + offset + rng.normal(0, 0.3, n)), lineage.append(np.full(n, i))
+    return {"distance": np.concatenate(d), "periodicity": np.concatenate(p), "lineage": np.concatenate(lineage)}
+
+
+def test_the_plain_sign_test_fails_a_pool_of_few_wide_chains_split_by_lineage():
+    # the failure amendment 2 answers: every null run matched against the same few chains of the one pool
+    rng = np.random.default_rng(cal.SEED + 30)
+    pool = _chained_pool(rng)
+    res = cal.beats_chance(pool, samples=30, rng=rng, runs=15, split="lineage", earlier=False)
+    assert res["testable"].min() == 15 and res[cal.SIGN_AUC].mean() > 4 * cal.ALPHA
+    far = cal.beats_chance(pool, samples=5, rng=rng, runs=15, split="lineage", earlier=False, lineage_matches=True,
+                           at_least=1e9)
+    assert far["testable"].max() == 0 and not far[cal.SIGN_AUC].any()  # nothing testable rejects nothing
+
+
+def test_calibrate_keys_the_lineage_matched_rows_apart_and_splits_by_lineage():
+    rng = np.random.default_rng(cal.SEED + 31)
+    rows = cal.calibrate(samples=20, per_run_samples=5, pool=_chained_pool(rng), runs=10, earlier=False)
+    beats = {(r["claim"], r["test"]): r for r in rows if "permutation" in r["null"]}
+    assert set(beats) == {("beats_chance", cal.SIGN_AUC), ("selection", cal.BM_SELECTION),
+                          ("beats_chance_lineage", cal.SIGN_AUC), ("selection_lineage", cal.BM_SELECTION)}
+    assert all("split by lineage" in r["null"] for r in beats.values())
+    assert "lineage of its own" in beats["beats_chance_lineage", cal.SIGN_AUC]["null"]
+    assert beats["beats_chance_lineage", cal.SIGN_AUC]["role"] == "confirmatory"
+    assert beats["beats_chance", cal.SIGN_AUC]["flagged"]  # the few wide chains, as above
+
+
+def test_beats_chance_by_lineage_needs_twenty_lineages_where_plain_matching_needs_twenty_states():
+    rng = np.random.default_rng(5)
+    # 25 lineages at 40-60 m (P low), and one chain of 500 states at 80 m (P high)
+    d = np.concatenate([rng.uniform(40, 60, 25 * 40), rng.uniform(79, 81, 500)])
+    p = np.concatenate([rng.uniform(0, 1, 25 * 40), rng.uniform(5, 6, 500)])
+    pool = {"distance": d, "periodicity": p, "lineage": np.concatenate([np.repeat(np.arange(25), 40),
+                                                                         np.full(500, 99)])}
+    near = beats_chance_reading(np.full(4, 3.0), np.array([45.0, 50.0, 52.0, 55.0]), pool, by_lineage=True)
+    assert near.testable and near.value == 1.0 and "4 of 4" in near.note
+    far_p, far_d = np.full(4, 3.0), np.array([79.5, 80.0, 80.2, 80.5])
+    plain = beats_chance_reading(far_p, far_d, pool)
+    own = beats_chance_reading(far_p, far_d, pool, by_lineage=True)
+    assert plain.testable and plain.value == 0.0  # 20 states of the one chain
+    assert not own.testable and "distinct lineages" in own.note and "fewer than 3" in own.note
+    bare = beats_chance_reading(far_p, far_d, {"distance": d, "periodicity": p}, by_lineage=True)
+    assert not bare.testable and "lineages" in bare.note
+
+
+def test_the_confirmatory_family_is_its_own_holm_family_and_leaves_the_primary_one_alone():
+    from brachiate.analysis.study import compare
+
+    def arm(values, claim):
+        return [{"run": f"r{i}", "cell": "c", "claim": claim, "value": v, "holds": v > 0.5, "testable": True}
+                for i, v in enumerate(values)]
+
+    high = np.linspace(0.6, 0.9, 20)
+    arms = {"a": arm(high, "beats_chance") + arm(high, "beats_chance_lineage"),
+            "b": arm(high - 0.4, "beats_chance") + arm(high - 0.4, "beats_chance_lineage")}
+    primary = compare(arms, [], calibration=[])
+    assert {r["claim"] for r in primary} >= {"beats_chance"} and "beats_chance_lineage" not in {
+        r["claim"] for r in primary}
+    conf = compare(arms, [], calibration=[], role="confirmatory")
+    assert [(r["cell"], r["claim"], r["role"]) for r in conf] == [("a", "beats_chance_lineage", "confirmatory"),
+                                                                   ("b", "beats_chance_lineage", "confirmatory")]
+    assert {r["family"] for r in conf} == {"confirmatory"}
+    (a,) = [r for r in conf if r["cell"] == "a"]
+    assert a["p"] == pytest.approx(stats.sign_test(high, 0.5)) and a["p_holm"] == pytest.approx(2 * a["p"])
+    assert a["verdict"] == "not calibrated"  # no calibration row: no verdict

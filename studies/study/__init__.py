@@ -34,7 +34,9 @@ The sweeps, one TOML file each in studies/study/, in the order they run:
   epscma; orbitcma.toml: the preset best as it is now), the sensitivity cells
   (sensitivity.toml: max_swings; sensitivity_time.toml: the swing-time
   limit; sensitivity_inversion.toml: the inversion stop off), and the
-  optimisers at ten times the budget (optimisers_10x.toml, best_10x.toml).
+  optimisers at ten times the budget (optimisers_10x.toml, best_10x.toml), and
+  amendment 2's confirmation runs on fresh seeds (confirm.toml: the three
+  readings; confirm_nsga2.toml).
   Each file's comment says its seeds and why. The seven primary arms
   (paper_arms' three readings, optimisers' two, best, orbitcma) take turns
   ten seeds at a time, and so do the three sensitivity files and the two
@@ -69,7 +71,7 @@ from studies import git_commit, shown
 ROOT = Path(__file__).resolve().parents[2]
 ORIGINAL = ("readings", "long")
 EXTENDED = ("controls", "random", "paper_arms", "optimisers", "best", "orbitcma", "sensitivity",
-            "sensitivity_time", "sensitivity_inversion", "optimisers_10x", "best_10x")
+            "sensitivity_time", "sensitivity_inversion", "optimisers_10x", "best_10x", "confirm", "confirm_nsga2")
 SWEEPS = ORIGINAL + EXTENDED
 GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
 #: The sections of docs/study.md that each grid's numbers go in (between `NAME:begin` and `NAME:end`).
@@ -81,7 +83,8 @@ SECTIONS = {"original": "study", "extended": "study-extended"}
 MEASURES = {"controls": ("steady", "scaled", "fixed_point"), "paper_arms": ("steady", "scaled", "fixed_point")}
 #: The code a study's numbers depend on: a change to it makes every study out of date (`stamp`).
 ANALYSIS = ("src/brachiate/analysis/claims.py", "src/brachiate/analysis/study.py",
-            "src/brachiate/analysis/calibration.py", "src/brachiate/analysis/stats.py", "src/brachiate/periodicity.py")
+            "src/brachiate/analysis/calibration.py", "src/brachiate/analysis/stats.py", "src/brachiate/periodicity.py",
+            "src/brachiate/orbit_periodicity.py", "src/brachiate/return_map.py")
 STUDY = "study"
 #: The sweep whose `neutral` cell is the reference of the other sweeps' tests against the neutral control.
 CONTROLS = "controls"
@@ -211,7 +214,8 @@ def study_sweep(out: Path, name: str, measure: str, *, null_samples: int, calibr
 #: Sweeps that run together, in rounds of ROUND more seeds each: a grid stopped part-way then has every one of
 #: them at about the same number of seeds, where one after the other would leave the last with none.
 TOGETHER = (("paper_arms", "optimisers", "best", "orbitcma"),
-            ("sensitivity", "sensitivity_time", "sensitivity_inversion"), ("optimisers_10x", "best_10x"))
+            ("sensitivity", "sensitivity_time", "sensitivity_inversion"), ("optimisers_10x", "best_10x"),
+            ("confirm", "confirm_nsga2"))
 ROUND = 10
 
 

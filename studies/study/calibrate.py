@@ -89,22 +89,24 @@ VARIANTS = {"state": ("state", "split by state", False), "lineage": ("lineage", 
             "lineage-matched": ("lineage", "split by lineage, each match from a lineage of its own", True)}
 
 
-def strong_range(pool: dict, at_least: float, *, samples: int,
-                 variants=("state", "lineage")) -> tuple[list[dict], list[str]]:
+def strong_range(pool: dict, at_least: float, *, samples: int, variants=("state", "lineage"),
+                 seed: int = 10_007) -> tuple[list[dict], list[str]]:
     """beats_chance's primary tests (the sign test of the per-run AUC, the selection contrast) on null studies
     of 30 + 30 runs whose 'evolved' brachiators come from a held-out half of the pool at `at_least` m or
     beyond: the pool split by state (the label permutation), and by lineage (no held-out brachiator a
-    relative of its matches). Rows and one line each on how many null runs were testable."""
+    relative of its matches), or by lineage with each match from a lineage of its own (calibrated as
+    beats_chance_lineage, amendment 2). Rows and one line each on how many null runs were testable."""
     from brachiate.analysis import calibration as cal
 
     rows, notes = [], []
     for split, words, own in (VARIANTS[v] for v in variants):
-        res = cal.beats_chance(pool, samples=samples, rng=np.random.default_rng(cal.SEED + 7), at_least=at_least,
+        res = cal.beats_chance(pool, samples=samples, rng=np.random.default_rng(seed), at_least=at_least,
                                split=split, earlier=False, lineage_matches=own)
         where = f"at ≥ {at_least:g} m" if at_least > 0 else "at every distance"
         null = f"label permutation {where}: evolved drawn from half of the extended pool, {words}"
-        rows.append(cal.row(cal.test_of("beats_chance", cal.SIGN_AUC), null, res[cal.SIGN_AUC]))
-        rows.append(cal.row(cal.test_of("selection", cal.BM_SELECTION), null, res[cal.BM_SELECTION]))
+        claim, contrast = cal.BEATS[own]
+        rows.append(cal.row(cal.test_of(claim, cal.SIGN_AUC), null, res[cal.SIGN_AUC]))
+        rows.append(cal.row(cal.test_of(contrast, cal.BM_SELECTION), null, res[cal.BM_SELECTION]))
         t = res["testable"]
         notes.append(f"{words}: median {np.median(t):.0f} of 30 null runs testable (range {t.min()}–{t.max()})")
     return rows, notes
@@ -143,6 +145,8 @@ def main() -> None:
                         "at this distance, m, or beyond), added to the table already written")
     parser.add_argument("--variants", default="state,lineage", help="with --strong: the nulls, among "
                         f"{', '.join(VARIANTS)}")
+    parser.add_argument("--seed", type=int, default=10_007, help="with --strong: the null studies' seed (apart "
+                        "from the study's seeds)")
     args = parser.parse_args()
     if args.strong is not None:
         return add_strong(args)
@@ -213,12 +217,13 @@ def add_strong(args) -> None:
     variants = tuple(v for v in args.variants.split(",") if v)
     if not set(variants) <= set(VARIANTS):
         raise SystemExit(f"calibrate: error: unknown --variants {args.variants!r} (allowed: {', '.join(VARIANTS)})")
-    new, notes = strong_range(pool, args.strong, samples=args.samples, variants=variants)
+    new, notes = strong_range(pool, args.strong, samples=args.samples, variants=variants, seed=args.seed)
     names = {r["null"] for r in new}
     rows = [r for r in old if r["null"] not in names] + new
     wall = time.perf_counter() - t0
     command = (f"python -m studies.study.calibrate --strong {args.strong:g} --samples {args.samples} "
-               f"--pool {args.pool}" + (f" --variants {args.variants}" if args.variants != "state,lineage" else ""))
+               f"--pool {args.pool}" + (f" --variants {args.variants}" if args.variants != "state,lineage" else "")
+               + (f" --seed {args.seed}" if args.seed != 10_007 else ""))
     runs.write_parquet(table, pa.Table.from_pylist(rows))
     prov_path = args.out / "provenance.json"
     prov = json.loads(prov_path.read_text()) if prov_path.is_file() else {}

@@ -65,9 +65,19 @@ REFERENCE_ARM = "GA complete"  # whose primary verdicts the sensitivity cells ar
 BUDGET = {
     "nsga2 at 10×": ("optimisers_10x", "study", "algorithm=nsga2"),
     "epscma at 10×": ("optimisers_10x", "study", "algorithm=epscma"),
+    "best (epscma) at 10×": ("best_10x", "study", "all"),
 }
-BUDGET_REFERENCE = {"nsga2 at 10×": "nsga2", "epscma at 10×": "epscma"}
+BUDGET_REFERENCE = {"nsga2 at 10×": "nsga2", "epscma at 10×": "epscma", "best (epscma) at 10×": "best (epscma)"}
 BUDGET_SECTION = "study-budget"  # of docs/study.md
+#: Amendment 2's confirmatory family (docs/study.md): beats_chance with each match from a lineage of its own, on
+#: seeds 60-89, run after the amendment was committed; label -> (sweep, cell).
+CONFIRM = {
+    "GA literal": ("confirm", _GA.format("literal")),
+    "GA complete": ("confirm", _GA.format("complete")),
+    "GA reserve": ("confirm", _GA.format("reserve")),
+    "nsga2": ("confirm_nsga2", "all"),
+}
+CONFIRM_SECTION = "study-confirm"  # of docs/study.md
 
 
 def _rows(out: Path, where: tuple[str, str], folder: str = "study") -> list[dict] | None:
@@ -218,6 +228,36 @@ def secondary_family(out: Path, family: list[dict], calibration: list[dict], cel
     return rows, lines + [""]
 
 
+def confirm(out: Path, calibration: list[dict]) -> tuple[list[dict], list[str]]:
+    """Amendment 2's confirmatory family (`CONFIRM`: beats_chance_lineage's sign test, Holm over its arms), and
+    beside it, exploratory and labelled so, the same test on the primary arms' runs (seen before the
+    amendment)."""
+    from brachiate.analysis.study import compare, tests_markdown
+
+    arms = {label: rows for label, where in CONFIRM.items() if (rows := _rows(out, where))}
+    missing = [label for label in CONFIRM if label not in arms]
+    lines = [""]
+    rows = compare(arms, [], calibration=calibration, role="confirmatory") if arms else []
+    if rows:
+        lines += ["The confirmatory family (seeds 60–89, run after amendment 2 was committed), Holm over its "
+                  f"{len(rows)} tests:", "", *tests_markdown(rows), ""]
+    else:
+        lines += ["Not run yet: the confirmation sweeps (studies/study/confirm.toml, confirm_nsga2.toml).", ""]
+    if missing:
+        lines += [f"Not run or not studied: {', '.join(missing)}.", ""]
+    seen = {label: rows_ for label, where in ARMS.items() if (rows_ := _rows(out, where))}
+    if seen:
+        again = compare(seen, [], calibration=calibration, role="confirmatory")
+        for r in again:
+            r["role"] = "exploratory (seen before amendment 2)"
+            r["verdict"] = f"exploratory: {r['verdict']}"
+        lines += ["Exploratory, not a verdict: the same test on the primary arms' runs (seeds 0–29 and 30–59), "
+                  "whose plain beats_chance results were seen before amendment 2; Holm over these rows:", "",
+                  *tests_markdown(again), ""]
+        rows = rows + again
+    return rows, lines
+
+
 def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROOT / "results" / "study" / "calibration"
             / "calibration.parquet", doc: bool = True) -> list[dict]:
     """The primary family, the trend's first-declared test, the sensitivity family and the earlier sweeps'
@@ -247,6 +287,7 @@ def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROO
         lines += trend_against_neutral(arms, neutral, random) + [""]
     sens_rows, sens_lines = sensitivity(out, rows, calibration) if rows else ([], ["", "Not run yet.", ""])
     budget_rows, budget_lines = budget(out, rows, calibration) if rows else ([], ["", "Not run yet.", ""])
+    confirm_rows, confirm_lines = confirm(out, calibration)
     kept = ROOT / "results" / "study" / "primary"
     if rows:
         runs.make_dirs(kept)
@@ -255,10 +296,12 @@ def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROO
             runs.write_parquet(kept / "sensitivity.parquet", pa.Table.from_pylist(sens_rows))
         if budget_rows:
             runs.write_parquet(kept / "budget.parquet", pa.Table.from_pylist(budget_rows))
+        if confirm_rows:
+            runs.write_parquet(kept / "confirm.parquet", pa.Table.from_pylist(confirm_rows))
         (kept / "provenance.json").write_text(json.dumps({
             "command": "python -m studies.study (its primary step)", "arms": {k: list(v) for k, v in ARMS.items()},
             "sensitivity": {k: list(v) for k, v in SENSITIVITY.items()},
-            "budget": {k: list(v) for k, v in BUDGET.items()},
+            "budget": {k: list(v) for k, v in BUDGET.items()}, "confirm": {k: list(v) for k, v in CONFIRM.items()},
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}, indent=1) + "\n")
     before = earlier()
     if doc:
@@ -266,7 +309,8 @@ def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROO
         write_section(ROOT / "docs" / "study.md", EARLIER, "\n".join(before), missing="error")
         write_section(ROOT / "docs" / "study.md", SENSITIVITY_SECTION, "\n".join(sens_lines), missing="error")
         write_section(ROOT / "docs" / "study.md", BUDGET_SECTION, "\n".join(budget_lines), missing="error")
-    print("\n".join(lines + sens_lines + budget_lines + before))
+        write_section(ROOT / "docs" / "study.md", CONFIRM_SECTION, "\n".join(confirm_lines), missing="error")
+    print("\n".join(lines + sens_lines + budget_lines + confirm_lines + before))
     return rows
 
 

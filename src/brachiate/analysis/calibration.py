@@ -79,7 +79,15 @@ TESTS = (
     Test("trend", BLOCK, "earlier", 0.025, "within one run: moving-block 95% interval of τ above 0"),
     Test("beats_chance", MW_MEMBERS, "earlier", ALPHA, "within one run: Mann-Whitney over the last generation's "
                                                        "members, duplicates counted"),
+    Test("beats_chance_lineage", SIGN_AUC, "confirmatory", ALPHA, "per-run AUC, each match from a lineage of its "
+                                                                  "own, > 0.5 (sign test; amendment 2)"),
+    Test("selection_lineage", BM_SELECTION, "secondary", ALPHA, "per-run AUC with each match from a lineage of "
+                                                               "its own, paper selection ≠ distance control"),
 )
+
+#: The claim a beats_chance test's rows are calibrated under: plain matching, or each match from its own
+#: lineage (amendment 2).
+BEATS = {False: ("beats_chance", "selection"), True: ("beats_chance_lineage", "selection_lineage")}
 
 
 def test_of(claim: str, key: str) -> Test:
@@ -373,13 +381,18 @@ def calibrate(*, samples: int = 1000, seed: int = SEED, runs: int = RUNS, length
         for name, pairs in nulls[:2]:
             rows.append(row(test_of(claim, key), name, per_run(key, pairs, samples=per, rng=rng, length=length)))
     if pool is not None and np.asarray(pool["distance"]).size >= 200:
-        res = beats_chance(pool, samples=max(1, samples // 5), rng=rng, runs=runs)
-        null = "label permutation: evolved drawn from half of the random pool"
-        rows.append(row(test_of("beats_chance", SIGN_AUC), null, res[SIGN_AUC]))
-        rows.append(row(test_of("selection", BM_SELECTION), null, res[BM_SELECTION]))
-        if earlier:
-            rows.append(row(test_of("beats_chance", MW_MEMBERS), null + ", 90 members of 20 distinct",
-                            res[MW_MEMBERS]))
+        split = "lineage" if "lineage" in pool else "state"
+        for own in (False, True) if split == "lineage" else (False,):
+            res = beats_chance(pool, samples=max(1, samples // 5), rng=rng, runs=runs, split=split,
+                               earlier=earlier and not own, lineage_matches=own)
+            null = f"label permutation: evolved drawn from half of the random pool, split by {split}"
+            null += ", each match from a lineage of its own" if own else ""
+            claim, contrast = BEATS[own]
+            rows.append(row(test_of(claim, SIGN_AUC), null, res[SIGN_AUC]))
+            rows.append(row(test_of(contrast, BM_SELECTION), null, res[BM_SELECTION]))
+            if earlier and not own:
+                rows.append(row(test_of("beats_chance", MW_MEMBERS), null + ", 90 members of 20 distinct",
+                                res[MW_MEMBERS]))
     rejects = fig6(last, samples=samples, rng=rng, runs=runs) if last else np.zeros(0, bool)
     if rejects.size:
         rows.append(row(test_of("fig6", WILCOXON_Z), "η permuted within each run", rejects))

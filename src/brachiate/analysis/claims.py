@@ -131,11 +131,15 @@ class Declaration:
     tests: tuple[TestSpec, ...] = ()  # none: a descriptive claim (hold rates only)
     correlation: bool = False  # the statistic is a correlation (combined across runs by Fisher z)
     needs_pool: bool = False
+    lineage_matches: bool = False  # a pool claim whose matches come from distinct lineages
 
     @property
     def role(self) -> str:
         roles = {t.role for t in self.tests}
-        return "primary" if "primary" in roles else ("secondary" if roles else "descriptive")
+        for role in ("primary", "confirmatory", "secondary"):
+            if role in roles:
+                return role
+        return "descriptive"
 
 
 REGISTRY: dict[str, Declaration] = {}
@@ -261,25 +265,36 @@ def _not_collapsed(c: Context) -> Reading:
 
 
 def beats_chance_reading(p, d, pool: dict | None, *, k: int = MATCHES, band: float = BAND,
-                         minimum: int = MIN_BEATS) -> Reading:
+                         minimum: int = MIN_BEATS, by_lineage: bool = False) -> Reading:
     """beats_chance on one run's distinct 60-swing brachiators (periodicity `p`, distance `d`) against the
     random pool: the matched AUC (`brachiate.analysis.stats.matched_auc`), untestable with fewer than
-    `minimum` matched."""
+    `minimum` matched. With `by_lineage`, each of the `k` matches is the nearest state of a lineage of its
+    own (the pool's `lineage`: the plain draw a subset-simulation state descends from; docs/study.md,
+    amendment 2)."""
     if pool is None:
         return Reading(float("nan"), False, False, "needs the random pool (brachiate study)")
-    auc, matched = stats.matched_auc(p, d, pool["periodicity"], pool["distance"], k=k, band=band)
+    lineage = None
+    if by_lineage:
+        if "lineage" not in pool:
+            return Reading(float("nan"), False, False, "needs the random pool's lineages (brachiate study)")
+        lineage = pool["lineage"]
+    auc, matched = stats.matched_auc(p, d, pool["periodicity"], pool["distance"], k=k, band=band, lineage=lineage)
     if matched < minimum:
+        whom = f"{k} random ones of distinct lineages" if by_lineage else f"{k} random ones"
         return Reading(float("nan"), False, False, f"{matched} distinct 60-swing brachiators matched within "
-                                                   f"±{band} m of {k} random ones (fewer than {minimum})")
+                                                   f"±{band} m of {whom} (fewer than {minimum})")
     return Reading(auc, auc > 0.5, True, f"{matched} of {len(p)} distinct matched")
 
 
-def _beats_chance(c: Context) -> Reading:
-    rows = c.distinct_complete()
-    pool = c.pool
-    if pool is not None and c.measure != "paper":
-        pool = {"distance": pool["distance"], "periodicity": pool.get(c.measure, pool["periodicity"])}
-    return beats_chance_reading(c.periodicity(rows), c.run.individuals["distance"][rows], pool)
+def _beats_chance(by_lineage: bool):
+    def measure(c: Context) -> Reading:
+        rows = c.distinct_complete()
+        pool = c.pool
+        if pool is not None and c.measure != "paper":
+            pool = {**pool, "periodicity": pool.get(c.measure, pool["periodicity"])}
+        return beats_chance_reading(c.periodicity(rows), c.run.individuals["distance"][rows], pool,
+                                    by_lineage=by_lineage)
+    return measure
 
 
 # --- the declarations ------------------------------------------------------------------------------------
@@ -347,7 +362,12 @@ declare(Declaration(
     "beats_chance", "Periodicity comes from evolution, not from reaching 60 swings.",
     f"AUC of the last generation's distinct 60-swing brachiators against their {MATCHES} distance-nearest "
     f"random 60-swing brachiators (within ±{BAND} m; untestable with fewer than {MIN_BEATS} matched); "
-    "holds: AUC > 0.5", _beats_chance, (TestSpec(cal.SIGN_AUC, "primary"),), needs_pool=True))
+    "holds: AUC > 0.5", _beats_chance(False), (TestSpec(cal.SIGN_AUC, "primary"),), needs_pool=True))
+declare(Declaration(
+    "beats_chance_lineage", "(beats_chance with each random match from a lineage of its own: amendment 2)",
+    f"beats_chance's AUC, each of the {MATCHES} matches the distance-nearest state of a distinct lineage of the "
+    f"random pool (within ±{BAND} m; untestable with fewer than {MIN_BEATS} matched); holds: AUC > 0.5",
+    _beats_chance(True), (TestSpec(cal.SIGN_AUC, "confirmatory"),), needs_pool=True, lineage_matches=True))
 
 
 def measure_run(run: RunData, *, pool: dict | None = None, measure: str = "paper",

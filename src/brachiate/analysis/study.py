@@ -467,11 +467,11 @@ def _verdict(p_holm: float, flagged: bool | None, testable: int) -> str:
 
 
 def holm_families(rows: list[dict]) -> None:
-    """Holm-adjust `p` in place: the primary rows together (the pre-registered family), each secondary
-    (claim, test) together."""
+    """Holm-adjust `p` in place: the primary rows together (the pre-registered family), the confirmatory ones
+    together (amendment 2's), each secondary (claim, test) together."""
     fams: dict[tuple, list[int]] = {}
     for i, r in enumerate(rows):
-        fam = ("primary",) if r["role"] == "primary" else ("secondary", r["claim"], r["test"])
+        fam = (r["role"],) if r["role"] in ("primary", "confirmatory") else ("secondary", r["claim"], r["test"])
         r["family"] = " / ".join(fam)
         fams.setdefault(fam, []).append(i)
     for idx in fams.values():
@@ -587,7 +587,7 @@ def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None, 
     for name, (cell, key, p, d) in pending.items():
         for claim, dcl in REGISTRY.items():
             if dcl.needs_pool:
-                r: Reading = beats_chance_reading(p, d, pools.get(key))
+                r: Reading = beats_chance_reading(p, d, pools.get(key), by_lineage=dcl.lineage_matches)
                 by_run.append({"run": name, "cell": cell, "claim": claim, "value": float(r.value),
                                "holds": bool(r.holds), "testable": bool(r.testable)})
     # null studies of this sweep's shape: its runs' length and its cells' number of runs
@@ -668,25 +668,27 @@ def read_by_run(study_dir: str | Path) -> list[dict]:
 
 
 def compare(arms: dict[str, list[dict]], neutral: list[dict], *, distance: list[dict] | None = None,
-            selection_arm: str | None = None, calibration: list[dict] | None = None) -> list[dict]:
+            selection_arm: str | None = None, calibration: list[dict] | None = None,
+            role: str = "primary") -> list[dict]:
     """The pre-registered primary family (docs/study.md, Pre-registration): for each primary arm (label ->
     its runs' claims_by_run rows), its primary tests (fig5 and trend against the `neutral` control's rows,
     beats_chance and fig6 one-sample), and the selection contrast (`selection_arm`'s beats_chance AUC
-    against the `distance` control's); Holm over the whole family; the calibrated rates beside."""
+    against the `distance` control's); Holm over the whole family; the calibrated rates beside. With
+    `role="confirmatory"`, the tests of that role instead (amendment 2's family)."""
     rows = []
     for label, arm_rows in arms.items():
         for claim, d in REGISTRY.items():
             for t in d.tests:
-                if t.role != "primary":
+                if t.role != role:
                     continue
                 arm = [r for r in arm_rows if r["claim"] == claim]
                 ref = [r for r in neutral if r["claim"] == claim] if t.reference == NEUTRAL else None
                 testable = int(_statistic(arm).size)
-                rows.append({"cell": label, "claim": claim, "test": t.key, "role": "primary",
+                rows.append({"cell": label, "claim": claim, "test": t.key, "role": role,
                              "reference": "neutral" if ref is not None else "", "runs": len(arm),
                              "testable": testable, "untestable": len(arm) - testable, **_effect(claim, arm),
                              "p": run_test(t.key, arm, ref)})
-    if distance is not None and selection_arm in arms:
+    if role == "primary" and distance is not None and selection_arm in arms:
         arm = [r for r in arms[selection_arm] if r["claim"] == "beats_chance"]
         ref = [r for r in distance if r["claim"] == "beats_chance"]
         testable = int(_statistic(arm).size)
