@@ -20,7 +20,7 @@ SRC = ROOT / "src" / "brachiate"
 LABORATORY = ("studies", "benchmarks", "tools")
 #: The tests that may import the laboratory: the tests of the studies' own science.
 STUDY_TESTS = ("test_fronts.py", "test_front_gaits.py", "test_optimisers_benchmark.py", "test_frontier.py",
-               "test_study_command.py")
+               "test_study_command.py", "test_best_preset_study.py")
 
 #: Each module's layer: a module imports only from its own layer or lower ones (docs/architecture.md).
 LAYERS = (
