@@ -64,6 +64,7 @@ def test_ten_times_the_budget_has_the_median_alone_for_its_goal(tmp_path, fracti
     assert "at 10 times the paper's budget (100 × 530, 51,942 simulations), seeds 30-32" in page
     assert "Goal: a median hypervolume >= 100% of the reference front's" in page
     assert f"Goal reached: {'yes' if reached else 'no'}." in page
+    assert "| 60-swing >= 160 m at >= 5 m/J |" in page and "| goal |" not in page
     assert "| 30 | " in page and " | 1500 | 1410 | 4.4, 5.0 |" in page and "Wall \"–\"" not in page
     # the default goal also asks every seed for the goal brachiator, which none of these has
     bp.write(tmp_path / "page", tmp_path, results, ["generations=530"], 0.9, "the command", name="tenx")

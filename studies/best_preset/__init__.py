@@ -263,6 +263,8 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
             f"median hypervolume >= {GOAL_HV:.0%} of the reference front's" if goal_hv is None else
             f"Goal: a median hypervolume >= {goal_hv:.0%} of the reference front's")
     timed = any("cpu_s" in r for r in results)
+    # with a median-only goal, a seed's own column is the goal brachiator, which is then not the goal
+    column = "goal" if goal_hv is None else f"60-swing >= {goal_d:g} m at >= {goal_eta:g} m/J"
     seeds = studies.seed_ranges([r["seed"] for r in results], dash="-")
     lines = [
         f"`{command}` (studies/best_preset; {studies.shown(data / f'{name}.json')}): one `--preset best` run a seed at "
@@ -274,7 +276,7 @@ def write(out: Path, data: Path, results: list[dict], assignments: list[str], re
         f"at >= {goal_eta:g} m/J: {summary['seeds_at_goal']} of {len(results)}. Goal reached: "
         f"{'yes' if reached else 'no'}.",
         "",
-        f"| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | best η at D >= {goal_d:g} m [m/J] | goal | "
+        f"| seed | HV fraction | longest 60-swing [m] (its η [m/J]) | best η at D >= {goal_d:g} m [m/J] | {column} | "
         "front (unconfirmed) | generations | simulations | distinct genomes | RK4 steps [10^6] | wall [s] |"
         + (" CPU [s] | load (start, end) |" if timed else ""),
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |" + (" --- | --- |" if timed else ""),
