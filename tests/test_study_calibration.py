@@ -342,3 +342,27 @@ def test_the_confirmatory_family_is_its_own_holm_family_and_leaves_the_primary_o
     (a,) = [r for r in conf if r["cell"] == "a"]
     assert a["p"] == pytest.approx(stats.sign_test(high, 0.5)) and a["p_holm"] == pytest.approx(2 * a["p"])
     assert a["verdict"] == "not calibrated"  # no calibration row: no verdict
+
+
+def test_lineage_matching_by_a_window_is_the_whole_bands_reading():
+    # the windowed search (a few hundred states either side) must pick what a scan of the whole band picks,
+    # ties and chains' repeats included; a dense pool makes the window decide, a sparse one the band
+    rng = np.random.default_rng(8)
+    for n, lineages, decimals in ((60_000, 300, 1), (3000, 40, 0), (20_000, 2000, 2)):
+        d = np.round(rng.uniform(15, 125, n), decimals)
+        p, lineage = np.round(rng.normal(size=n), 1), rng.integers(0, lineages, n)
+        qd, qp = rng.uniform(10, 130, 40), np.round(rng.normal(size=40), 1)
+        index = stats.lineage_index(p, d, lineage)
+        got = stats.matched_auc(qp, qd, p, d, lineage=lineage)
+        assert stats.matched_auc(qp, qd, p, d, index=index) == got
+        keys = np.unique(np.column_stack([d, p, lineage]), axis=0)
+        sd, sp, sl = keys[:, 0], keys[:, 1], keys[:, 2]
+        aucs = []
+        for x, y in zip(qp, qd, strict=True):  # the whole band, by hand
+            inside = np.flatnonzero(np.abs(sd - y) <= 2.5)
+            inside = inside[np.lexsort((inside, np.abs(sd[inside] - y)))]
+            _, first = np.unique(sl[inside], return_index=True)
+            if first.size >= 20:
+                q = sp[inside[np.sort(first)[:20]]]
+                aucs.append(np.mean(x > q) + 0.5 * np.mean(x == q))
+        assert got[1] == len(aucs) and (got[0] == pytest.approx(np.mean(aucs)) if aucs else np.isnan(got[0]))

@@ -292,6 +292,7 @@ def beats_chance(pool: dict, *, samples: int, rng, runs: int = RUNS, distinct: i
     groups = split_groups(pool, split)
     for _ in range(samples):
         ref, held = split_pool(pool, rng, split, groups=groups)
+        index = stats.lineage_index(p[ref], d[ref], np.asarray(pool["lineage"])[ref]) if lineage_matches else None
         aucs = []
         free = np.ones(held.size, bool)
         for r in range(2 * runs):
@@ -301,8 +302,7 @@ def beats_chance(pool: dict, *, samples: int, rng, runs: int = RUNS, distinct: i
                 continue
             pick, reps = drawn
             ev_d, ev_p = d[held][pick], p[held][pick]
-            auc, matched = stats.matched_auc(ev_p, ev_d, p[ref], d[ref], k=k, band=band,
-                                             lineage=np.asarray(pool["lineage"])[ref] if lineage_matches else None)
+            auc, matched = stats.matched_auc(ev_p, ev_d, p[ref], d[ref], k=k, band=band, index=index)
             aucs.append(auc if matched >= 3 else np.nan)
             if r == 0 and earlier:  # the earlier test, one run per sample
                 md, mp = np.repeat(ev_d, reps), np.repeat(ev_p, reps)

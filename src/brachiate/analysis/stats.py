@@ -310,17 +310,20 @@ def distinct_rows(X) -> np.ndarray:
     return np.sort(first)
 
 
-def matched_auc(p, d, pool_p, pool_d, *, k: int = 20, band: float = 2.5, lineage=None) -> tuple[float, int]:
+def matched_auc(p, d, pool_p, pool_d, *, k: int = 20, band: float = 2.5, lineage=None,
+                index: LineageIndex | None = None) -> tuple[float, int]:
     """The per-run effect of beats_chance: for each (distinct) evolved brachiator of periodicity `p` and
     distance `d`, the fraction of its `k` distance-nearest random brachiators (`pool_*`) it exceeds in P
     (ties count ½), averaged over the evolved ones that have their `k` matches within ±`band` metres.
     Returns (AUC, evolved brachiators matched); AUC is NaN with none. Under the null (P independent of
     evolution given D) its expectation is ½. With `lineage` (each pool state's lineage), the `k` matches
-    come from `k` distinct lineages, each its lineage's nearest state."""
+    come from `k` distinct lineages, each its lineage's nearest state; `index` is `lineage_index` of the
+    same pool, computed once for many calls."""
     p, d = np.asarray(p, float), np.asarray(d, float)
+    if index is not None or lineage is not None:
+        index = index if index is not None else lineage_index(pool_p, pool_d, lineage)
+        return _matched_auc_lineages(p, d, index, k=k, band=band)
     pool_p, pool_d = np.asarray(pool_p, float), np.asarray(pool_d, float)
-    if lineage is not None:
-        return _matched_auc_lineages(p, d, pool_p, pool_d, np.asarray(lineage), k=k, band=band)
     if pool_d.size < k or p.size == 0:
         return float("nan"), 0
     order = np.argsort(pool_d, kind="stable")
@@ -342,22 +345,59 @@ def matched_auc(p, d, pool_p, pool_d, *, k: int = 20, band: float = 2.5, lineage
     return float(auc.mean()), int(use.sum())
 
 
-def _matched_auc_lineages(p, d, pool_p, pool_d, lineage, *, k: int, band: float) -> tuple[float, int]:
-    keys = np.unique(np.column_stack([pool_d, pool_p, lineage]), axis=0)  # a chain's repeats once
+@dataclass(frozen=True)
+class LineageIndex:
+    """A pool's distinct (distance, P, lineage) states (a chain's repeats once), in order of distance."""
+
+    distance: np.ndarray
+    periodicity: np.ndarray
+    lineage: np.ndarray
+
+
+def lineage_index(pool_p, pool_d, lineage) -> LineageIndex:
+    keys = np.unique(np.column_stack([np.asarray(pool_d, float), np.asarray(pool_p, float),
+                                      np.asarray(lineage, float)]), axis=0)
     keys = keys[np.argsort(keys[:, 0], kind="stable")]
-    sd, sp, sl = keys[:, 0], keys[:, 1], keys[:, 2]
+    return LineageIndex(keys[:, 0], keys[:, 1], keys[:, 2])
+
+
+#: States on each side of an evolved brachiator looked at first for its k lineages; the whole band when they
+#: do not settle it.
+_WINDOW = 512
+
+
+def _matched_auc_lineages(p, d, index: LineageIndex, *, k: int, band: float) -> tuple[float, int]:
+    sd, sp, sl = index.distance, index.periodicity, index.lineage
     ok = np.isfinite(p) & np.isfinite(d)
     lo, hi = np.searchsorted(sd, d - band), np.searchsorted(sd, d + band, side="right")
+    at = np.searchsorted(sd, d)
     aucs = []
     for i in np.flatnonzero(ok):
-        idx = np.arange(lo[i], hi[i])
-        idx = idx[np.argsort(np.abs(sd[idx] - d[i]), kind="stable")]
-        _, first = np.unique(sl[idx], return_index=True)  # each lineage's nearest state
-        if first.size < k:
-            continue
-        q = sp[idx[np.sort(first)[:k]]]
-        aucs.append(np.mean(p[i] > q) + 0.5 * np.mean(p[i] == q))
+        q = _lineage_matches(sd, sp, sl, d[i], int(lo[i]), int(hi[i]), int(at[i]), k)
+        if q is not None:
+            aucs.append(np.mean(p[i] > q) + 0.5 * np.mean(p[i] == q))
     return (float(np.mean(aucs)) if aucs else float("nan")), len(aucs)
+
+
+def _lineage_matches(sd, sp, sl, x: float, lo: int, hi: int, at: int, k: int) -> np.ndarray | None:
+    """The P of the k distinct lineages nearest `x` within the band [lo, hi) (each its nearest state; ties
+    in distance broken by position), or None when the band holds fewer. A window of states around `x`
+    decides when every state outside it lies strictly farther than its k-th lineage; else the band."""
+    a, b = max(lo, at - _WINDOW), min(hi, at + _WINDOW)
+    if (a, b) != (lo, hi):
+        pick = _nearest_lineages(sd, sl, x, a, b, k)
+        outside = min(x - sd[a - 1] if a > lo else np.inf, sd[b] - x if b < hi else np.inf)
+        if pick is not None and abs(sd[pick[-1]] - x) < outside:
+            return sp[pick]
+    pick = _nearest_lineages(sd, sl, x, lo, hi, k)
+    return None if pick is None else sp[pick]
+
+
+def _nearest_lineages(sd, sl, x: float, a: int, b: int, k: int) -> np.ndarray | None:
+    idx = np.arange(a, b)
+    idx = idx[np.argsort(np.abs(sd[idx] - x), kind="stable")]
+    _, first = np.unique(sl[idx], return_index=True)  # each lineage's nearest state
+    return idx[np.sort(first)[:k]] if first.size >= k else None
 
 
 # --- null series of the same shape and dependence (calibration) -----------------------------------------
