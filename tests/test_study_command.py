@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pyarrow as pa
+import pytest
 from studies import study
 
 from brachiate import runs
@@ -113,6 +114,34 @@ def test_a_secondary_family_flips_only_between_decisions_and_against_its_own_arm
     family[0]["verdict"] = "test flagged: no verdict"
     got, _ = primary.secondary_family(tmp_path, family, calibration, cells, "10× budget", ref)
     assert {r["cell"]: r["flip"] for r in got if r["claim"] == "trend"}["a at 10×"] == "nothing to compare"
+
+
+def test_the_confirmatory_family_reads_the_fresh_seeds_and_labels_the_seen_ones_exploratory(tmp_path):
+    """Amendment 2: beats_chance_lineage decides on the confirm sweeps (Holm over their arms); the same test
+    on the primary arms' runs, seen before the amendment, is beside it and says it is exploratory."""
+    import numpy as np
+    from studies.study import primary
+
+    def rows(cell, values):
+        return [{"run": f"{cell}-{i}", "cell": cell, "claim": "beats_chance_lineage", "holds": bool(v > 0.5),
+                 "testable": bool(np.isfinite(v)), "value": float(v)} for i, v in enumerate(values)]
+
+    high, flat = 0.7 + np.linspace(-0.1, 0.1, 30), np.tile([0.4, 0.6], 15)
+    tables = {"confirm": rows("stable_rule=complete", high) + rows("stable_rule=literal", flat),
+              "paper_arms": rows("stable_rule=reserve", high)}
+    for sweep, table in tables.items():
+        (tmp_path / sweep / "study").mkdir(parents=True)
+        runs.write_parquet(tmp_path / sweep / "study" / "claims_by_run.parquet", pa.Table.from_pylist(table))
+    calibration = runs.read_table(primary.ROOT / "results" / "study" / "calibration" / "calibration.parquet")
+    got, lines = primary.confirm(tmp_path, calibration.to_pylist())
+    conf = {r["cell"]: r for r in got if r["role"] == "confirmatory"}
+    assert set(conf) == {"GA complete", "GA literal"}  # GA reserve and nsga2 not run: named, not tested
+    assert conf["GA complete"]["verdict"] == "rejects the null" and conf["GA complete"]["family"] == "confirmatory"
+    assert conf["GA literal"]["verdict"] == "does not reject the null"
+    assert conf["GA complete"]["p_holm"] == pytest.approx(min(1.0, 2 * conf["GA complete"]["p"]))
+    seen = [r for r in got if r["role"].startswith("exploratory")]
+    assert [r["cell"] for r in seen] == ["GA reserve"] and seen[0]["verdict"] == "exploratory: rejects the null"
+    assert any("Not run or not studied: GA reserve, nsga2." in line for line in lines)
 
 
 def test_a_time_record_keeps_what_another_process_wrote_meanwhile(tmp_path):
