@@ -36,7 +36,8 @@ The sweeps, one TOML file each in studies/study/, in the order they run:
   limit; sensitivity_inversion.toml: the inversion stop off), and the
   optimisers at ten times the budget (optimisers_10x.toml, best_10x.toml), and
   amendment 2's confirmation runs on fresh seeds (confirm.toml: the three
-  readings; confirm_nsga2.toml).
+  readings; confirm_nsga2.toml), and the preset best as it is now at ten
+  times the budget (orbitcma_10x.toml, exploratory).
   Each file's comment says its seeds and why. The seven primary arms
   (paper_arms' three readings, optimisers' two, best, orbitcma) take turns
   ten seeds at a time, and so do the three sensitivity files and the two
@@ -71,7 +72,8 @@ from studies import git_commit, shown
 ROOT = Path(__file__).resolve().parents[2]
 ORIGINAL = ("readings", "long")
 EXTENDED = ("controls", "random", "paper_arms", "optimisers", "best", "orbitcma", "sensitivity",
-            "sensitivity_time", "sensitivity_inversion", "optimisers_10x", "best_10x", "confirm", "confirm_nsga2")
+            "sensitivity_time", "sensitivity_inversion", "optimisers_10x", "best_10x", "confirm", "confirm_nsga2",
+            "orbitcma_10x")
 SWEEPS = ORIGINAL + EXTENDED
 GRIDS = {"all": SWEEPS, "original": ORIGINAL, "extended": EXTENDED}
 #: The sections of docs/study.md that each grid's numbers go in (between `NAME:begin` and `NAME:end`).

@@ -35,7 +35,8 @@ from brachiate import runs
 
 ROOT = Path(__file__).resolve().parents[2]
 SWEEP_ORDER = ("controls", "random", "paper_arms", "optimisers", "best", "orbitcma", "sensitivity",
-               "sensitivity_time", "sensitivity_inversion", "optimisers_10x", "best_10x", "confirm", "confirm_nsga2")
+               "sensitivity_time", "sensitivity_inversion", "optimisers_10x", "best_10x", "confirm", "confirm_nsga2",
+               "orbitcma_10x")
 
 
 def _z(r: float) -> float:

@@ -69,6 +69,9 @@ BUDGET = {
 }
 BUDGET_REFERENCE = {"nsga2 at 10×": "nsga2", "epscma at 10×": "epscma", "best (epscma) at 10×": "best (epscma)"}
 BUDGET_SECTION = "study-budget"  # of docs/study.md
+#: 10× cells added after the family's other runs were seen: each its own Holm family, labelled exploratory.
+BUDGET_EXPLORATORY = {"orbitcma at 10×": ("orbitcma_10x", "study", "all")}
+BUDGET_EXPLORATORY_REFERENCE = {"orbitcma at 10×": "orbitcma"}
 #: Amendment 2's confirmatory family (docs/study.md): beats_chance with each match from a lineage of its own, on
 #: seeds 60-89, run after the amendment was committed; label -> (sweep, cell).
 CONFIRM = {
@@ -181,7 +184,13 @@ def sensitivity(out: Path, family: list[dict], calibration: list[dict]) -> tuple
 def budget(out: Path, family: list[dict], calibration: list[dict]) -> tuple[list[dict], list[str]]:
     """The 10× budget family (`BUDGET`): each cell's primary tests, Holm over the family, and whether its
     verdict differs from its own algorithm's at the paper's budget in the primary family (a flip)."""
-    return secondary_family(out, family, calibration, BUDGET, "10× budget", BUDGET_REFERENCE)
+    rows, lines = secondary_family(out, family, calibration, BUDGET, "10× budget", BUDGET_REFERENCE)
+    more, more_lines = secondary_family(out, family, calibration, BUDGET_EXPLORATORY, "10× budget, exploratory",
+                                        BUDGET_EXPLORATORY_REFERENCE)
+    if more:
+        lines += ["Exploratory, not in the family above (added after its results were seen), Holm over its own "
+                  "tests:", *more_lines]
+    return rows + more, lines
 
 
 def secondary_family(out: Path, family: list[dict], calibration: list[dict], cells: dict, role: str,
@@ -301,7 +310,8 @@ def analyse(out: Path = ROOT / "runs" / "study", *, calibration_path: Path = ROO
         (kept / "provenance.json").write_text(json.dumps({
             "command": "python -m studies.study (its primary step)", "arms": {k: list(v) for k, v in ARMS.items()},
             "sensitivity": {k: list(v) for k, v in SENSITIVITY.items()},
-            "budget": {k: list(v) for k, v in BUDGET.items()}, "confirm": {k: list(v) for k, v in CONFIRM.items()},
+            "budget": {k: list(v) for k, v in {**BUDGET, **BUDGET_EXPLORATORY}.items()},
+            "confirm": {k: list(v) for k, v in CONFIRM.items()},
             "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}, indent=1) + "\n")
     before = earlier()
     if doc:
