@@ -341,3 +341,26 @@ def test_a_bad_numba_thread_count_in_the_environment_is_one_line(cli, tmp_path, 
     assert not (tmp_path / "s").exists()
     r = subprocess.run([sys.executable, "-c", "import brachiate"], capture_output=True, text=True, env=env)
     assert r.returncode == 1 and "EnvironmentSettingError: NUMBA_NUM_THREADS" in r.stderr
+
+
+def test_run_folders_moved_into_a_sweep_folder_get_its_table_with_a_cluster_asked_for(tmp_path):
+    """Every run already finished (moved in from elsewhere, or a sweep.parquet lost): a sweep run with a
+    cluster starts none and still writes the table that lists them finished (it wrote none before)."""
+    import shutil
+
+    from brachiate import runs, sweep
+
+    f = write_paper_sweep(tmp_path / "grid.toml")
+    sweep.run(read_sweep(f), tmp_path / "made")
+    out = tmp_path / "s"
+    out.mkdir()
+    for p in sweep.folder_names(read_sweep(f), tmp_path / "made"):
+        shutil.copytree(tmp_path / "made" / p.name, out / p.name)
+
+    def no_cluster():
+        raise AssertionError("no run is left: no cluster may start")
+
+    outcome = sweep.run(read_sweep(f), out, cluster=no_cluster)
+    assert len(outcome.finals) == 2 and not outcome.errors
+    table = runs.read_table(out / "sweep.parquet").to_pylist()
+    assert [r["status"] for r in table] == ["finished", "finished"]

@@ -271,6 +271,8 @@ def run(points: list[Point], folder: Path, *, cluster=None, on_progress=None, po
         if todo:
             with cluster() as client:
                 _on_cluster(client, todo, folder, finals, errors, report, poll_s)
+        else:  # every run finished already (resumed, or folders moved in): the table still says so
+            report(0)
         return Outcome(finals, errors)
 
 
