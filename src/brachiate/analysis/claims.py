@@ -265,12 +265,13 @@ def _not_collapsed(c: Context) -> Reading:
 
 
 def beats_chance_reading(p, d, pool: dict | None, *, k: int = MATCHES, band: float = BAND,
-                         minimum: int = MIN_BEATS, by_lineage: bool = False) -> Reading:
+                         minimum: int = MIN_BEATS, by_lineage: bool = False,
+                         index: stats.LineageIndex | None = None) -> Reading:
     """beats_chance on one run's distinct 60-swing brachiators (periodicity `p`, distance `d`) against the
     random pool: the matched AUC (`brachiate.analysis.stats.matched_auc`), untestable with fewer than
     `minimum` matched. With `by_lineage`, each of the `k` matches is the nearest state of a lineage of its
     own (the pool's `lineage`: the plain draw a subset-simulation state descends from; docs/study.md,
-    amendment 2)."""
+    amendment 2); `index`, `stats.lineage_index` of this pool, saves computing it again for each run."""
     if pool is None:
         return Reading(float("nan"), False, False, "needs the random pool (brachiate study)")
     lineage = None
@@ -278,7 +279,8 @@ def beats_chance_reading(p, d, pool: dict | None, *, k: int = MATCHES, band: flo
         if "lineage" not in pool:
             return Reading(float("nan"), False, False, "needs the random pool's lineages (brachiate study)")
         lineage = pool["lineage"]
-    auc, matched = stats.matched_auc(p, d, pool["periodicity"], pool["distance"], k=k, band=band, lineage=lineage)
+    auc, matched = stats.matched_auc(p, d, pool["periodicity"], pool["distance"], k=k, band=band, lineage=lineage,
+                                     index=index if by_lineage else None)
     if matched < minimum:
         whom = f"{k} random ones of distinct lineages" if by_lineage else f"{k} random ones"
         return Reading(float("nan"), False, False, f"{matched} distinct 60-swing brachiators matched within "

@@ -584,10 +584,13 @@ def study(folder: str | Path, *, null_samples: int = NULL_SAMPLES, on_run=None, 
         for key, config in configs.items():
             cover = max((float(np.max(d)) for _, k, _, d in pending.values() if k == key and len(d)), default=0.0)
             pools[key] = _shared_pool(key, config, samples=null_samples, cover=cover + BAND, measure=measure)
+    indexes = {key: stats.lineage_index(pool["periodicity"], pool["distance"], pool["lineage"])
+               for key, pool in pools.items()}  # once a pool, not once a run
     for name, (cell, key, p, d) in pending.items():
         for claim, dcl in REGISTRY.items():
             if dcl.needs_pool:
-                r: Reading = beats_chance_reading(p, d, pools.get(key), by_lineage=dcl.lineage_matches)
+                r: Reading = beats_chance_reading(p, d, pools.get(key), by_lineage=dcl.lineage_matches,
+                                                  index=indexes.get(key))
                 by_run.append({"run": name, "cell": cell, "claim": claim, "value": float(r.value),
                                "holds": bool(r.holds), "testable": bool(r.testable)})
     # null studies of this sweep's shape: its runs' length and its cells' number of runs
